@@ -1,0 +1,2 @@
+//! Coupled vehicle–bridge interaction: Newmark-β stepping of the modal bridge coupled to the
+//! rigid-body vehicle through moving tyre contacts, and recovery of responses.

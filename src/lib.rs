@@ -1,0 +1,10 @@
+//! bridgebounds: interval bounds of vehicle-induced bridge responses for load-test campaigns.
+//!
+//! The library is organised as the pipeline of `DESIGN.md`: `model` (bridge, vehicle and
+//! road descriptions and their finite-element / rigid-body matrices), `dynamics` (the coupled
+//! vehicle–bridge interaction solver), and the campaign stages built on them. The binary in
+//! `main.rs` is a thin clap shell over these modules.
+
+pub mod campaign;
+pub mod dynamics;
+pub mod model;

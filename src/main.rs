@@ -1,0 +1,37 @@
+//! The `bridgebounds` command line: parse arguments, call the library, map errors to exit codes.
+//!
+//! Exit codes: 0 success / every check passes, 1 a check failed, 2 bad input or internal error.
+//! Nothing here computes physics or reads file formats; each sub-command lives in `cli/`.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "bridgebounds", version, about = "Interval bounds of vehicle-induced bridge responses for load-test campaigns")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect a bridge model: natural frequencies, static deflections, FE export.
+    #[command(subcommand)]
+    Model(cli::model::ModelCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Model(cmd) => cli::model::run(cmd),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}

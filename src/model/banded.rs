@@ -1,0 +1,235 @@
+//! Symmetric banded matrices and their Cholesky factorisation.
+//!
+//! Grillage stiffness and mass matrices, numbered line by line across the girders, have a half
+//! bandwidth of (girders + 1) × DOFs-per-node, so a banded LLᵀ costs O(n·b²) once and each
+//! solve O(n·b). That is all the bridge needs: the factorisation is done once per model
+//! (modes, static correction), never per time step. A hand-written band solver keeps the
+//! dependency tree small and its cost predictable; it knows nothing about beams or bridges.
+
+use std::fmt;
+
+/// A symmetric matrix stored as its lower band: entry (i, j) with i − b ≤ j ≤ i.
+#[derive(Clone, Debug)]
+pub struct SymBand {
+    n: usize,
+    bw: usize,
+    /// Row-major, row i holds columns i−bw ..= i at offsets 0 ..= bw.
+    data: Vec<f64>,
+}
+
+/// The matrix is not positive definite (a mechanism, a missing support or a zero mass).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotPositiveDefinite {
+    pub row: usize,
+    pub pivot: f64,
+}
+
+impl fmt::Display for NotPositiveDefinite {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "matrix is not positive definite at equation {} (pivot {:.3e}): the model has a mechanism or an unsupported degree of freedom",
+            self.row, self.pivot
+        )
+    }
+}
+
+impl std::error::Error for NotPositiveDefinite {}
+
+impl SymBand {
+    pub fn zeros(n: usize, bw: usize) -> Self {
+        let bw = bw.min(n.saturating_sub(1));
+        SymBand {
+            n,
+            bw,
+            data: vec![0.0; n * (bw + 1)],
+        }
+    }
+
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    pub fn bandwidth(&self) -> usize {
+        self.bw
+    }
+
+    #[inline]
+    fn idx(&self, i: usize, j: usize) -> usize {
+        debug_assert!(j <= i && i - j <= self.bw);
+        i * (self.bw + 1) + (j + self.bw - i)
+    }
+
+    /// Adds `v` to entry (i, j) (and implicitly (j, i)).
+    #[inline]
+    pub fn add(&mut self, i: usize, j: usize, v: f64) {
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        assert!(
+            i - j <= self.bw,
+            "entry ({i},{j}) outside half bandwidth {}",
+            self.bw
+        );
+        let k = self.idx(i, j);
+        self.data[k] += v;
+    }
+
+    #[inline]
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        if i - j > self.bw {
+            0.0
+        } else {
+            self.data[self.idx(i, j)]
+        }
+    }
+
+    /// y = A x.
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..self.n {
+            let j0 = i.saturating_sub(self.bw);
+            let row = &self.data[i * (self.bw + 1)..(i + 1) * (self.bw + 1)];
+            let mut acc = 0.0;
+            for j in j0..i {
+                let a = row[j + self.bw - i];
+                acc += a * x[j];
+                y[j] += a * x[i];
+            }
+            acc += row[self.bw] * x[i];
+            y[i] += acc;
+        }
+    }
+
+    /// Cholesky factorisation A = L Lᵀ, L banded with the same bandwidth.
+    pub fn cholesky(&self) -> Result<BandCholesky, NotPositiveDefinite> {
+        let n = self.n;
+        let bw = self.bw;
+        let w = bw + 1;
+        let mut l = self.data.clone();
+        // Scale used to detect pivots that are zero up to round-off.
+        let max_diag = (0..n).map(|i| self.get(i, i).abs()).fold(0.0, f64::max);
+        let tiny = max_diag * 1e-13;
+        for i in 0..n {
+            let j0 = i.saturating_sub(bw);
+            for j in j0..=i {
+                // s = A_ij − Σ_k L_ik L_jk, k from max(i−bw, j−bw) to j−1
+                let k0 = j0.max(j.saturating_sub(bw));
+                let mut s = l[i * w + (j + bw - i)];
+                let ri = i * w + bw - i;
+                let rj = j * w + bw - j;
+                for k in k0..j {
+                    s -= l[ri + k] * l[rj + k];
+                }
+                if j == i {
+                    if !(s > tiny) || !s.is_finite() {
+                        return Err(NotPositiveDefinite { row: i, pivot: s });
+                    }
+                    l[i * w + bw] = s.sqrt();
+                } else {
+                    l[i * w + (j + bw - i)] = s / l[j * w + bw];
+                }
+            }
+        }
+        Ok(BandCholesky { n, bw, l })
+    }
+
+    /// Dense copy, for tests and small problems.
+    pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(self.n, self.n, |i, j| self.get(i, j))
+    }
+}
+
+/// The factor L of a banded SPD matrix.
+#[derive(Clone, Debug)]
+pub struct BandCholesky {
+    n: usize,
+    bw: usize,
+    l: Vec<f64>,
+}
+
+impl BandCholesky {
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    /// Solves A x = b in place.
+    pub fn solve_in_place(&self, b: &mut [f64]) {
+        let n = self.n;
+        let bw = self.bw;
+        let w = bw + 1;
+        // forward: L y = b
+        for i in 0..n {
+            let j0 = i.saturating_sub(bw);
+            let ri = i * w + bw - i;
+            let mut s = b[i];
+            for j in j0..i {
+                s -= self.l[ri + j] * b[j];
+            }
+            b[i] = s / self.l[i * w + bw];
+        }
+        // backward: Lᵀ x = y
+        for i in (0..n).rev() {
+            b[i] /= self.l[i * w + bw];
+            let xi = b[i];
+            let j0 = i.saturating_sub(bw);
+            let ri = i * w + bw - i;
+            for j in j0..i {
+                b[j] -= self.l[ri + j] * xi;
+            }
+        }
+    }
+
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let mut x = b.to_vec();
+        self.solve_in_place(&mut x);
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_spd(n: usize, bw: usize) -> SymBand {
+        let mut a = SymBand::zeros(n, bw);
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for i in 0..n {
+            for j in i.saturating_sub(bw)..i {
+                a.add(i, j, rnd());
+            }
+            a.add(i, i, 2.0 * bw as f64 + 1.0);
+        }
+        a
+    }
+
+    #[test]
+    fn cholesky_solves_like_dense() {
+        let a = random_spd(40, 5);
+        let b: Vec<f64> = (0..40).map(|i| (i as f64).sin()).collect();
+        let x = a.cholesky().unwrap().solve(&b);
+        let mut ax = vec![0.0; 40];
+        a.mul_vec(&x, &mut ax);
+        for i in 0..40 {
+            assert!((ax[i] - b[i]).abs() < 1e-12, "row {i}");
+        }
+        let dense = a.to_dense().lu().solve(&nalgebra::DVector::from_vec(b)).unwrap();
+        for i in 0..40 {
+            assert!((dense[i] - x[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn detects_indefinite() {
+        let mut a = SymBand::zeros(3, 1);
+        a.add(0, 0, 1.0);
+        a.add(1, 1, -1.0);
+        a.add(2, 2, 1.0);
+        assert_eq!(a.cholesky().unwrap_err().row, 1);
+    }
+}

@@ -9,7 +9,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "bridgebounds", version, about = "Interval bounds of vehicle-induced bridge responses for load-test campaigns")]
+#[command(
+    name = "bridgebounds",
+    version,
+    about = "Interval bounds of vehicle-induced bridge responses for load-test campaigns"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -20,12 +24,15 @@ enum Command {
     /// Inspect a bridge model: natural frequencies, static deflections, FE export.
     #[command(subcommand)]
     Model(cli::model::ModelCommand),
+    /// Simulate one crossing of a vehicle over a bridge; time histories to CSV.
+    Simulate(cli::simulate::SimulateArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(cmd) => cli::model::run(cmd),
+        Command::Simulate(args) => cli::simulate::run(args),
     };
     match result {
         Ok(code) => code,

@@ -62,22 +62,30 @@ impl SectionSpec {
     fn overlay(&self, over: &SectionSpec) -> SectionSpec {
         SectionSpec {
             e: over.e.or(self.e),
-            g: over.g.or(if over.poisson.is_some() { None } else { self.g }),
-            poisson: over.poisson.or(if over.g.is_some() { None } else { self.poisson }),
+            g: over
+                .g
+                .or(if over.poisson.is_some() { None } else { self.g }),
+            poisson: over
+                .poisson
+                .or(if over.g.is_some() { None } else { self.poisson }),
             a: over.a.or(self.a),
             iy: over.iy.or(self.iy),
             iz: over.iz.or(self.iz),
             j: over.j.or(self.j),
-            weight_per_length: over.weight_per_length.or(if over.mass_per_length.is_some() {
-                None
-            } else {
-                self.weight_per_length
-            }),
-            mass_per_length: over.mass_per_length.or(if over.weight_per_length.is_some() {
-                None
-            } else {
-                self.mass_per_length
-            }),
+            weight_per_length: over
+                .weight_per_length
+                .or(if over.mass_per_length.is_some() {
+                    None
+                } else {
+                    self.weight_per_length
+                }),
+            mass_per_length: over
+                .mass_per_length
+                .or(if over.weight_per_length.is_some() {
+                    None
+                } else {
+                    self.mass_per_length
+                }),
             depth: over.depth.or(self.depth),
             neutral_axis_height: over.neutral_axis_height.or(self.neutral_axis_height),
         }
@@ -255,9 +263,7 @@ impl Bridge {
     }
 
     pub fn span_at(&self, x: f64) -> Option<&Span> {
-        self.spans
-            .iter()
-            .find(|s| x >= s.x_start && x <= s.x_end())
+        self.spans.iter().find(|s| x >= s.x_start && x <= s.x_end())
     }
 
     /// Loads a bridge file (TOML).
@@ -311,7 +317,10 @@ impl Bridge {
         } else {
             generate_grillage(&spec, path)?
         };
-        bridge.fe.validate().map_err(|e| ferr("model", e.to_string()))?;
+        bridge
+            .fe
+            .validate()
+            .map_err(|e| ferr("model", e.to_string()))?;
         Ok(bridge)
     }
 }
@@ -613,7 +622,11 @@ fn generate_grillage(spec: &BridgeSpec, path: &Path) -> Result<Bridge, BridgeErr
         };
         let mut girder_lines = Vec::new();
         for g in 0..ng {
-            let sec = if g == 0 || g == ng - 1 { &exterior } else { &interior };
+            let sec = if g == 0 || g == ng - 1 {
+                &exterior
+            } else {
+                &interior
+            };
             let source = if (g == 0 || g == ng - 1) && spec.exterior_girder.is_some() {
                 "exterior_girder"
             } else {
@@ -648,7 +661,11 @@ fn generate_grillage(spec: &BridgeSpec, path: &Path) -> Result<Bridge, BridgeErr
         }
         if has_transverse {
             for line in 0..=ne {
-                let tributary = if line == 0 || line == ne { dx / 2.0 } else { dx };
+                let tributary = if line == 0 || line == ne {
+                    dx / 2.0
+                } else {
+                    dx
+                };
                 let (section, group, source) = match diaphragm_line(line) {
                     Some(true) => {
                         let sec = end_diaphragm.as_ref().or(diaphragm.as_ref()).ok_or_else(|| {
@@ -657,18 +674,29 @@ fn generate_grillage(spec: &BridgeSpec, path: &Path) -> Result<Bridge, BridgeErr
                                 "diaphragm stations include the span ends but neither [end_diaphragm] nor [diaphragm] is given".into(),
                             )
                         })?;
-                        let src = if end_diaphragm.is_some() { "end_diaphragm" } else { "diaphragm" };
+                        let src = if end_diaphragm.is_some() {
+                            "end_diaphragm"
+                        } else {
+                            "diaphragm"
+                        };
                         (sec.section.clone(), "diaphragm-end", src)
                     }
                     Some(false) => {
                         let sec = diaphragm.as_ref().ok_or_else(|| {
-                            ferr("diaphragm", "diaphragm stations are given but [diaphragm] is missing".into())
+                            ferr(
+                                "diaphragm",
+                                "diaphragm stations are given but [diaphragm] is missing".into(),
+                            )
                         })?;
                         (sec.section.clone(), "diaphragm", "diaphragm")
                     }
                     None => {
                         let dk = deck.as_ref().ok_or_else(|| {
-                            ferr("deck", "missing the [deck] plate (thickness, E) for the transverse strips".into())
+                            ferr(
+                                "deck",
+                                "missing the [deck] plate (thickness, E) for the transverse strips"
+                                    .into(),
+                            )
                         })?;
                         (deck_strip(dk, tributary), "deck", "deck")
                     }
@@ -745,7 +773,10 @@ fn explicit_bridge(
         message: e.to_string(),
     })?;
     if ex.girder_lines.is_empty() {
-        return Err(ferr("explicit.girder_lines", "expected at least one line of node ids".into()));
+        return Err(ferr(
+            "explicit.girder_lines",
+            "expected at least one line of node ids".into(),
+        ));
     }
     let mut girders = Vec::new();
     for (g, line) in ex.girder_lines.iter().enumerate() {

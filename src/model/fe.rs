@@ -102,7 +102,10 @@ pub fn local_axes(xi: [f64; 3], xj: [f64; 3], vecxz: [f64; 3]) -> Option<(f64, M
     }
     let ey = ey / ny;
     let ez = ex.cross(&ey);
-    Some((len, Matrix3::from_rows(&[ex.transpose(), ey.transpose(), ez.transpose()])))
+    Some((
+        len,
+        Matrix3::from_rows(&[ex.transpose(), ey.transpose(), ez.transpose()]),
+    ))
 }
 
 /// Local 12×12 stiffness of a space-frame element, DOFs ux uy uz rx ry rz at i then j.
@@ -253,9 +256,10 @@ impl FeModel {
     /// only excites the former.
     pub fn is_flat_grillage(&self) -> bool {
         self.nodes.iter().all(|n| n.xyz[2].abs() < 1e-12)
-            && self.elements.iter().all(|e| {
-                e.vecxz[0].abs() < 1e-12 && e.vecxz[1].abs() < 1e-12 && e.vecxz[2] > 0.0
-            })
+            && self
+                .elements
+                .iter()
+                .all(|e| e.vecxz[0].abs() < 1e-12 && e.vecxz[1].abs() < 1e-12 && e.vecxz[2] > 0.0)
     }
 
     pub fn validate(&self) -> Result<(), FeError> {
@@ -263,7 +267,10 @@ impl FeModel {
             if n.id != i {
                 return Err(FeError::Node {
                     id: n.id,
-                    what: format!("node ids must be 0..n in order, found {} at position {i}", n.id),
+                    what: format!(
+                        "node ids must be 0..n in order, found {} at position {i}",
+                        n.id
+                    ),
                 });
             }
             if n.xyz.iter().any(|v| !v.is_finite()) {
@@ -304,7 +311,7 @@ impl FeModel {
             let (xi, xj) = (self.nodes[e.nodes[0]].xyz, self.nodes[e.nodes[1]].xyz);
             if local_axes(xi, xj, e.vecxz).is_none() {
                 return Err(bad(
-                    "zero length, or vecxz parallel to the member axis".into(),
+                    "zero length, or vecxz parallel to the member axis".into()
                 ));
             }
         }
@@ -427,7 +434,9 @@ impl FeModel {
             .iter()
             .map(|e| {
                 let (xi, xj) = (self.nodes[e.nodes[0]].xyz, self.nodes[e.nodes[1]].xyz);
-                let l = ((xj[0] - xi[0]).powi(2) + (xj[1] - xi[1]).powi(2) + (xj[2] - xi[2]).powi(2)).sqrt();
+                let l =
+                    ((xj[0] - xi[0]).powi(2) + (xj[1] - xi[1]).powi(2) + (xj[2] - xi[2]).powi(2))
+                        .sqrt();
                 e.section.mass_per_length * l
             })
             .sum()
@@ -519,7 +528,10 @@ impl FeModel {
             nodes: self
                 .nodes
                 .iter()
-                .map(|n| ExportNode { id: n.id, xyz: n.xyz })
+                .map(|n| ExportNode {
+                    id: n.id,
+                    xyz: n.xyz,
+                })
                 .collect(),
             elements: self
                 .elements
@@ -561,7 +573,10 @@ impl FeModel {
             nodes: x
                 .nodes
                 .iter()
-                .map(|n| Node { id: n.id, xyz: n.xyz })
+                .map(|n| Node {
+                    id: n.id,
+                    xyz: n.xyz,
+                })
                 .collect(),
             elements: x
                 .elements
@@ -631,9 +646,14 @@ mod tests {
         let (l, r) = local_axes(xi, xj, [0.0, 0.0, 1.0]).unwrap();
         let t = transformation(&r);
         let k = t.transpose() * local_stiffness(&sec(), l) * t;
-        let eig = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_fn(12, 12, |i, j| k[(i, j)]));
+        let eig =
+            nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_fn(12, 12, |i, j| k[(i, j)]));
         let maxe = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-        let zeros = eig.eigenvalues.iter().filter(|v| v.abs() < 1e-9 * maxe).count();
+        let zeros = eig
+            .eigenvalues
+            .iter()
+            .filter(|v| v.abs() < 1e-9 * maxe)
+            .count();
         assert_eq!(zeros, 6);
         // rigid rotation about z through node i: u = θ × r
         let mut d = nalgebra::SVector::<f64, 12>::zeros();
@@ -652,7 +672,12 @@ mod tests {
         let l = 0.7;
         let k = local_stiffness(&s, l);
         let ei = s.e * s.iy;
-        let eq13 = [-6.0 * ei / (l * l), 4.0 * ei / l, 6.0 * ei / (l * l), 2.0 * ei / l];
+        let eq13 = [
+            -6.0 * ei / (l * l),
+            4.0 * ei / l,
+            6.0 * ei / (l * l),
+            2.0 * ei / l,
+        ];
         let row = [k[(4, 2)], k[(4, 4)], k[(4, 8)], k[(4, 10)]];
         for (a, b) in row.iter().zip(eq13) {
             assert!((a - b).abs() < 1e-9 * ei, "{a} vs {b}");

@@ -69,7 +69,9 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
     let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
     let vals: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
-    let y = DMatrix::from_fn(a.nrows(), order.len(), |r, c| eig.eigenvectors[(r, order[c])]);
+    let y = DMatrix::from_fn(a.nrows(), order.len(), |r, c| {
+        eig.eigenvectors[(r, order[c])]
+    });
     let x = linv.transpose() * y;
     Some((vals, x))
 }

@@ -167,11 +167,26 @@ pub struct Vehicle {
 
 /// Names of the presets shipped in `examples/vehicles/`.
 pub const PRESETS: &[(&str, &str)] = &[
-    ("paper-5-axle", include_str!("../../examples/vehicles/paper-5-axle.toml")),
-    ("dump-truck-2-axle", include_str!("../../examples/vehicles/dump-truck-2-axle.toml")),
-    ("quarter-car", include_str!("../../examples/vehicles/quarter-car.toml")),
-    ("sprung-mass", include_str!("../../examples/vehicles/sprung-mass.toml")),
-    ("moving-force", include_str!("../../examples/vehicles/moving-force.toml")),
+    (
+        "paper-5-axle",
+        include_str!("../../examples/vehicles/paper-5-axle.toml"),
+    ),
+    (
+        "dump-truck-2-axle",
+        include_str!("../../examples/vehicles/dump-truck-2-axle.toml"),
+    ),
+    (
+        "quarter-car",
+        include_str!("../../examples/vehicles/quarter-car.toml"),
+    ),
+    (
+        "sprung-mass",
+        include_str!("../../examples/vehicles/sprung-mass.toml"),
+    ),
+    (
+        "moving-force",
+        include_str!("../../examples/vehicles/moving-force.toml"),
+    ),
 ];
 
 impl Vehicle {
@@ -312,7 +327,10 @@ impl Vehicle {
                 return Err(ferr(format!("body[{i}].x"), "expected a number".into()));
             }
             if spec.bodies[..i].iter().any(|o| o.name == b.name) {
-                return Err(ferr(format!("body[{i}].name"), format!("duplicate body `{}`", b.name)));
+                return Err(ferr(
+                    format!("body[{i}].name"),
+                    format!("duplicate body `{}`", b.name),
+                ));
             }
             let z = names.len();
             names.push(format!("{}.bounce", b.name));
@@ -327,17 +345,29 @@ impl Vehicle {
                 full_mass.push(b.roll_inertia);
                 names.len() - 1
             });
-            bodies.push(BodyDofs { z, pitch, roll, x: b.x });
+            bodies.push(BodyDofs {
+                z,
+                pitch,
+                roll,
+                x: b.x,
+            });
         }
         let body_index = |name: &str, field: String| -> Result<usize, VehicleError> {
-            spec.bodies.iter().position(|b| b.name == name).ok_or_else(|| VehicleError::Field {
-                file: path.to_path_buf(),
-                field,
-                message: format!(
-                    "unknown body `{name}`; the bodies are: {}",
-                    spec.bodies.iter().map(|b| b.name.as_str()).collect::<Vec<_>>().join(", ")
-                ),
-            })
+            spec.bodies
+                .iter()
+                .position(|b| b.name == name)
+                .ok_or_else(|| VehicleError::Field {
+                    file: path.to_path_buf(),
+                    field,
+                    message: format!(
+                        "unknown body `{name}`; the bodies are: {}",
+                        spec.bodies
+                            .iter()
+                            .map(|b| b.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                })
         };
         struct AxleDofs {
             body: usize,
@@ -350,11 +380,17 @@ impl Vehicle {
             if !a.x.is_finite() || a.x < 0.0 {
                 return Err(ferr(
                     format!("axle[{i}].x"),
-                    format!("expected a distance behind the front axle (>= 0 m), found {}", a.x),
+                    format!(
+                        "expected a distance behind the front axle (>= 0 m), found {}",
+                        a.x
+                    ),
                 ));
             }
             if a.wheels != 1 && a.wheels != 2 {
-                return Err(ferr(format!("axle[{i}].wheels"), format!("expected 1 or 2, found {}", a.wheels)));
+                return Err(ferr(
+                    format!("axle[{i}].wheels"),
+                    format!("expected 1 or 2, found {}", a.wheels),
+                ));
             }
             if a.wheels == 2 {
                 check(format!("axle[{i}].track"), a.track, true)?;
@@ -370,7 +406,11 @@ impl Vehicle {
                     if !(s.offset >= 0.0 && s.offset < a.track / 2.0) {
                         return Err(ferr(
                             format!("axle[{i}].suspension.offset"),
-                            format!("expected an inset in [0, track/2 = {}) m, found {}", a.track / 2.0, s.offset),
+                            format!(
+                                "expected an inset in [0, track/2 = {}) m, found {}",
+                                a.track / 2.0,
+                                s.offset
+                            ),
                         ));
                     }
                     check(format!("axle[{i}].roll_inertia"), a.roll_inertia, true)?;
@@ -412,7 +452,10 @@ impl Vehicle {
             let f = body_index(&art.front, "articulation.front".into())?;
             let r = body_index(&art.rear, "articulation.rear".into())?;
             if f == r {
-                return Err(ferr("articulation.rear".into(), "the rear body must differ from the front body".into()));
+                return Err(ferr(
+                    "articulation.rear".into(),
+                    "the rear body must differ from the front body".into(),
+                ));
             }
             // w_front(x_a) = w_rear(x_a): z_r = row_f·u − (row_r − e_zr)·u
             let rf = body_point(f, art.x, 0.0);
@@ -429,18 +472,27 @@ impl Vehicle {
         // Assemble in full coordinates.
         let mut kf = DMatrix::<f64>::zeros(nf, nf);
         let mut cf = DMatrix::<f64>::zeros(nf, nf);
-        let add_spring = |kf: &mut DMatrix<f64>, cf: &mut DMatrix<f64>, g: &DVector<f64>, k: f64, c: f64| {
-            *kf += g * g.transpose() * k;
-            *cf += g * g.transpose() * c;
-        };
+        let add_spring =
+            |kf: &mut DMatrix<f64>, cf: &mut DMatrix<f64>, g: &DVector<f64>, k: f64, c: f64| {
+                *kf += g * g.transpose() * k;
+                *cf += g * g.transpose() * c;
+            };
         let mut contacts_full = Vec::new();
         for (i, a) in spec.axles.iter().enumerate() {
             let ad = &axles[i];
-            let sides: Vec<f64> = if a.wheels == 2 { vec![a.track / 2.0, -a.track / 2.0] } else { vec![0.0] };
+            let sides: Vec<f64> = if a.wheels == 2 {
+                vec![a.track / 2.0, -a.track / 2.0]
+            } else {
+                vec![0.0]
+            };
             for &yt in &sides {
                 let wheel = match (&a.suspension, ad.z) {
                     (Some(s), Some(za)) => {
-                        let ys = if yt == 0.0 { 0.0 } else { yt.signum() * (yt.abs() - s.offset) };
+                        let ys = if yt == 0.0 {
+                            0.0
+                        } else {
+                            yt.signum() * (yt.abs() - s.offset)
+                        };
                         let mut axle_pt = DVector::zeros(nf);
                         axle_pt[za] = 1.0;
                         if let Some(ra) = ad.roll {
@@ -489,13 +541,23 @@ impl Vehicle {
                 )
             })?
             .solve(&gravity);
-        mass.clone().cholesky().ok_or_else(|| ferr("body".into(), "mass matrix is not positive definite".into()))?;
+        mass.clone()
+            .cholesky()
+            .ok_or_else(|| ferr("body".into(), "mass matrix is not positive definite".into()))?;
         let contacts = contacts_full
             .into_iter()
             .map(|(axle, x, y, k, c, w)| {
                 let selection = &tt * w;
                 let static_load = -k * selection.dot(&static_displacement);
-                Contact { axle, x, y, k, c, selection, static_load }
+                Contact {
+                    axle,
+                    x,
+                    y,
+                    k,
+                    c,
+                    selection,
+                    static_load,
+                }
             })
             .collect();
         Ok(Vehicle {
@@ -528,7 +590,11 @@ mod tests {
                     * (v.spec.bodies.iter().map(|b| b.mass).sum::<f64>()
                         + v.spec.axles.iter().map(|a| a.mass).sum::<f64>())
             };
-            assert!((v.total_weight() - w).abs() < 1e-6 * w, "{name}: {} vs {w}", v.total_weight());
+            assert!(
+                (v.total_weight() - w).abs() < 1e-6 * w,
+                "{name}: {} vs {w}",
+                v.total_weight()
+            );
         }
     }
 
@@ -537,7 +603,11 @@ mod tests {
         let v = Vehicle::load("paper-5-axle").unwrap();
         assert_eq!(v.n_dof(), 15);
         let w = (7000.0 + 38770.0 + 700.0 + 1000.0 + 3.0 * 800.0) * GRAVITY;
-        assert!((v.total_weight() - w).abs() < 1e-6 * w, "{} vs {w}", v.total_weight());
+        assert!(
+            (v.total_weight() - w).abs() < 1e-6 * w,
+            "{} vs {w}",
+            v.total_weight()
+        );
         assert!((v.length() - 12.10).abs() < 1e-9);
         assert_eq!(v.contacts.len(), 10);
     }
@@ -569,10 +639,18 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_field() {
-        let text = include_str!("../../examples/vehicles/quarter-car.toml").replace("k = 1.6e5", "k = -1.0");
-        let err = Vehicle::from_toml(&text, Path::new("q.toml")).unwrap_err().to_string();
-        assert!(err.contains("axle[0].suspension.k") && err.contains("positive"), "{err}");
-        let err = Vehicle::from_toml("name = \"x\"\nbogus = 1\n", Path::new("q.toml")).unwrap_err().to_string();
+        let text = include_str!("../../examples/vehicles/quarter-car.toml")
+            .replace("k = 1.6e5", "k = -1.0");
+        let err = Vehicle::from_toml(&text, Path::new("q.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("axle[0].suspension.k") && err.contains("positive"),
+            "{err}"
+        );
+        let err = Vehicle::from_toml("name = \"x\"\nbogus = 1\n", Path::new("q.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("line 2") && err.contains("bogus"), "{err}");
     }
 }

@@ -342,7 +342,16 @@ impl BridgeSystem {
                     let across: Vec<f64> = span.girders.iter().map(|g| uz(g.nodes[bi])).collect();
                     trans = sign_changes(&across, tol);
                 }
-                let family = if max_abs == 0.0 {
+                // A mode whose vertical girder motion is a negligible part of its shape is
+                // pure rotation (torsion of a single girder line).
+                let total: f64 = modes.shapes.column(m).iter().map(|v| v * v).sum();
+                let vertical: f64 = span
+                    .girders
+                    .iter()
+                    .flat_map(|g| g.nodes.iter())
+                    .map(|&n| uz(n).powi(2))
+                    .sum();
+                let family = if vertical <= 1e-10 * total {
                     "rotation only"
                 } else {
                     match trans {

@@ -81,8 +81,8 @@ pub struct Solution {
     pub contact_losses: Vec<(usize, f64)>,
     /// Bridge modal coordinates at every step (`[step][mode]`), when requested.
     pub modal: Option<Vec<Vec<f64>>>,
-    /// Vehicle DOFs at every step.
-    pub vehicle: Vec<Vec<f64>>,
+    /// Vehicle DOFs at every step, flattened: step k holds `[k*n_dof .. (k+1)*n_dof]`.
+    pub vehicle: Vec<f64>,
 }
 
 impl Solution {
@@ -289,7 +289,7 @@ pub fn solve(
         contact_forces: vec![Vec::with_capacity(n_out); nc],
         contact_losses: vec![],
         modal: opts.keep_modal.then(|| Vec::with_capacity(n_out)),
-        vehicle: Vec::with_capacity(n_out),
+        vehicle: Vec::with_capacity(n_out * nv),
     };
     let mut lost = vec![false; nc];
 
@@ -378,7 +378,7 @@ pub fn solve(
         if let Some(m) = sol.modal.as_mut() {
             m.push(q.to_vec());
         }
-        sol.vehicle.push(u.iter().copied().collect());
+        sol.vehicle.extend(u.iter().copied());
     };
 
     locate(0.0, &mut on, &mut p, &mut shapes, &mut r, &mut rd);
@@ -390,7 +390,16 @@ pub fn solve(
     for (i, c) in vehicle.contacts.iter().enumerate() {
         shat[i] = c.k + a1 * c.c;
     }
-    let mut y = vec![0.0; nc];
+    let mut hum = DVector::<f64>::zeros(nv);
+    let mut huc = DVector::<f64>::zeros(nv);
+    let mut bv = DVector::<f64>::zeros(nv);
+    let mut wv = DVector::<f64>::zeros(nv);
+    let mut dp = vec![0.0; nm];
+    let mut rhs = vec![0.0; nc];
+    let mut wy = vec![0.0; nc];
+    let mut hmat = vec![0.0; nc * nc];
+    let mut wmat = vec![0.0; nc * nc];
+    let mut amat = vec![0.0; nc * nc];
     for step in 1..=nsteps {
         let t = step as f64 * dt;
         locate(t, &mut on, &mut p, &mut shapes, &mut r, &mut rd);
@@ -416,12 +425,17 @@ pub fn solve(
                 q[j] = qn;
             }
         } else {
-            let hum = &u * a0 + &ud * a2 + &ua * a3;
-            let huc = &u * a1 + &ud * a4 + &ua * a5;
-            let mut bv = &vehicle.gravity + &vehicle.mass * &hum + &vehicle.damping * &huc;
+            // History vectors of the vehicle and the right-hand side b_v (no allocation).
+            for k in 0..nv {
+                hum[k] = a0 * u[k] + a2 * ud[k] + a3 * ua[k];
+                huc[k] = a1 * u[k] + a4 * ud[k] + a5 * ua[k];
+            }
+            bv.copy_from(&vehicle.gravity);
+            bv.gemv(1.0, &vehicle.mass, &hum, 1.0);
+            bv.gemv(1.0, &vehicle.damping, &huc, 1.0);
             for i in 0..nc {
                 let c = &vehicle.contacts[i];
-                bv += sel[i] * (c.k * r[i] + c.c * rd[i]);
+                bv.axpy(c.k * r[i] + c.c * rd[i], sel[i], 1.0);
             }
             for &i in &on {
                 let c = &vehicle.contacts[i];
@@ -434,92 +448,67 @@ pub fn solve(
                     bq[j] += coef * pi[j];
                 }
                 // vehicle: −c_i L_i p_iᵀ hq_c
-                bv -= sel[i] * (c.c * phq);
+                bv.axpy(-c.c * phq, sel[i], 1.0);
             }
-            let wv = &vhat_inv * &bv;
+            wv.gemv(1.0, &vhat_inv, &bv, 0.0);
             let no = on.len();
-            if no == 0 {
+            // b̃_q = b_q + P Ŝ h, h_i = L_iᵀ w_v
+            for &i in &on {
+                let s = shat[i] * sel[i].dot(&wv);
+                let pi = &p[i * nm..(i + 1) * nm];
                 for j in 0..nm {
-                    let qn = bq[j] * dq_inv[j];
-                    let an = a0 * (qn - q[j]) - a2 * qd[j] - a3 * qa[j];
-                    qd[j] += dt * ((1.0 - gamma) * qa[j] + gamma * an);
-                    qa[j] = an;
-                    q[j] = qn;
+                    bq[j] += s * pi[j];
                 }
-                let un = wv;
-                let an = (&un - &u) * a0 - &ud * a2 - &ua * a3;
-                ud += (&ua * (1.0 - gamma) + &an * gamma) * dt;
-                ua = an;
-                u = un;
-            } else {
-                // b̃_q = b_q + P Ŝ h, h_i = L_iᵀ w_v
-                for &i in &on {
-                    let hi = sel[i].dot(&wv);
-                    let s = shat[i] * hi;
-                    let pi = &p[i * nm..(i + 1) * nm];
-                    for j in 0..nm {
-                        bq[j] += s * pi[j];
-                    }
-                }
-                // W = Ŝ − Ŝ G Ŝ over the on-deck tyres; H = Pᵀ D⁻¹ P.
-                let mut wmat = DMatrix::<f64>::zeros(no, no);
-                let mut hmat = DMatrix::<f64>::zeros(no, no);
-                let mut rhs = DVector::<f64>::zeros(no);
+            }
+            if no > 0 {
+                // W = Ŝ − Ŝ G Ŝ over the on-deck tyres; H = Pᵀ D⁻¹ P; solve (I + H W) y = Pᵀ D⁻¹ b̃_q.
                 for (a, &i) in on.iter().enumerate() {
                     let pi = &p[i * nm..(i + 1) * nm];
-                    let mut acc = 0.0;
                     for j in 0..nm {
-                        acc += pi[j] * dq_inv[j] * bq[j];
+                        dp[j] = pi[j] * dq_inv[j];
                     }
-                    rhs[a] = acc;
-                    for (b, &k) in on.iter().enumerate().take(a + 1) {
-                        let pk = &p[k * nm..(k + 1) * nm];
-                        let mut h = 0.0;
-                        for j in 0..nm {
-                            h += pi[j] * dq_inv[j] * pk[j];
-                        }
-                        hmat[(a, b)] = h;
-                        hmat[(b, a)] = h;
-                        let w = if a == b { shat[i] } else { 0.0 } - shat[i] * g[(i, k)] * shat[k];
-                        wmat[(a, b)] = w;
-                        wmat[(b, a)] = if a == b {
-                            w
-                        } else {
-                            -shat[k] * g[(k, i)] * shat[i]
-                        };
+                    rhs[a] = dot(&dp[..nm], &bq);
+                    for (b, &k) in on.iter().enumerate() {
+                        hmat[a * no + b] = dot(&dp[..nm], &p[k * nm..(k + 1) * nm]);
+                        wmat[a * no + b] =
+                            if a == b { shat[i] } else { 0.0 } - shat[i] * g[(i, k)] * shat[k];
                     }
                 }
-                let mut sys_m = &hmat * &wmat;
                 for a in 0..no {
-                    sys_m[(a, a)] += 1.0;
-                }
-                let yv = sys_m
-                    .lu()
-                    .solve(&rhs)
-                    .ok_or_else(|| SolveError::Input("singular contact system".into()))?;
-                let wy = &wmat * &yv;
-                for j in 0..nm {
-                    let mut s = bq[j];
-                    for (a, &i) in on.iter().enumerate() {
-                        s -= p[i * nm + j] * wy[a];
+                    for b in 0..no {
+                        let mut acc = if a == b { 1.0 } else { 0.0 };
+                        for c in 0..no {
+                            acc += hmat[a * no + c] * wmat[c * no + b];
+                        }
+                        amat[a * no + b] = acc;
                     }
-                    let qn = s * dq_inv[j];
-                    let an = a0 * (qn - q[j]) - a2 * qd[j] - a3 * qa[j];
-                    qd[j] += dt * ((1.0 - gamma) * qa[j] + gamma * an);
-                    qa[j] = an;
-                    q[j] = qn;
                 }
+                solve_dense_in_place(&mut amat[..no * no], &mut rhs[..no], no)
+                    .ok_or_else(|| SolveError::Input("singular contact system".into()))?;
+                for a in 0..no {
+                    wy[a] = (0..no).map(|b| wmat[a * no + b] * rhs[b]).sum();
+                }
+            }
+            for j in 0..nm {
+                let mut s = bq[j];
                 for (a, &i) in on.iter().enumerate() {
-                    y[i] = yv[a];
+                    s -= p[i * nm + j] * wy[a];
                 }
-                let mut un = wv;
-                for &i in &on {
-                    un += &z[i] * (shat[i] * y[i]);
-                }
-                let an = (&un - &u) * a0 - &ud * a2 - &ua * a3;
-                ud += (&ua * (1.0 - gamma) + &an * gamma) * dt;
-                ua = an;
-                u = un;
+                let qn = s * dq_inv[j];
+                let an = a0 * (qn - q[j]) - a2 * qd[j] - a3 * qa[j];
+                qd[j] += dt * ((1.0 - gamma) * qa[j] + gamma * an);
+                qa[j] = an;
+                q[j] = qn;
+            }
+            // u = w_v + Σ Z_i Ŝ_i y_i
+            for (a, &i) in on.iter().enumerate() {
+                wv.axpy(shat[i] * rhs[a], &z[i], 1.0);
+            }
+            for k in 0..nv {
+                let an = a0 * (wv[k] - u[k]) - a2 * ud[k] - a3 * ua[k];
+                ud[k] += dt * ((1.0 - gamma) * ua[k] + gamma * an);
+                ua[k] = an;
+                u[k] = wv[k];
             }
         }
         record(
@@ -527,6 +516,41 @@ pub fn solve(
         );
     }
     Ok(sol)
+}
+
+/// Gaussian elimination with partial pivoting of a small row-major system; x overwrites b.
+fn solve_dense_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> Option<()> {
+    for col in 0..n {
+        let piv =
+            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
+        if a[piv * n + col] == 0.0 || !a[piv * n + col].is_finite() {
+            return None;
+        }
+        if piv != col {
+            for k in 0..n {
+                a.swap(col * n + k, piv * n + k);
+            }
+            b.swap(col, piv);
+        }
+        let d = a[col * n + col];
+        for row in col + 1..n {
+            let f = a[row * n + col] / d;
+            if f != 0.0 {
+                for k in col..n {
+                    a[row * n + k] -= f * a[col * n + k];
+                }
+                b[row] -= f * b[col];
+            }
+        }
+    }
+    for row in (0..n).rev() {
+        let mut s = b[row];
+        for k in row + 1..n {
+            s -= a[row * n + k] * b[k];
+        }
+        b[row] = s / a[row * n + row];
+    }
+    Some(())
 }
 
 #[inline]

@@ -21,7 +21,7 @@
 //! wheel) is neglected, as in Deng & Cai (2010): it is of order c·v·θ ≈ 3e3·20·1e-4 = 6 N
 //! against wheel loads of tens of kN.
 
-use crate::dynamics::system::{BridgeSystem, ResponseSpec};
+use crate::dynamics::system::{BridgeSystem, PointShape, ResponseSpec};
 use crate::model::road::RoadProfile;
 use crate::model::vehicle::Vehicle;
 use nalgebra::{DMatrix, DVector};
@@ -98,13 +98,6 @@ impl Solution {
             f64::NAN
         }
     }
-}
-
-/// Pre-computed per-response recovery data.
-struct Recovery {
-    modal: DVector<f64>,
-    flex: DVector<f64>,
-    kinv: Vec<f64>,
 }
 
 impl Crossing {
@@ -187,6 +180,423 @@ pub struct SolveOptions {
     pub keep_modal: bool,
 }
 
+/// State of the coupled system (or of one sensitivity of it): q, q̇, q̈ and u, u̇, ü.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qa: Vec<f64>,
+    pub u: DVector<f64>,
+    pub ud: DVector<f64>,
+    pub ua: DVector<f64>,
+}
+
+impl State {
+    pub fn zeros(nm: usize, nv: usize) -> State {
+        State {
+            q: vec![0.0; nm],
+            qd: vec![0.0; nm],
+            qa: vec![0.0; nm],
+            u: DVector::zeros(nv),
+            ud: DVector::zeros(nv),
+            ua: DVector::zeros(nv),
+        }
+    }
+}
+
+/// Recovery data of one response: Φᵀc, Φᵀc/ω² and K⁻¹c.
+pub struct Recovery {
+    pub modal: DVector<f64>,
+    pub flex: DVector<f64>,
+    pub kinv: Vec<f64>,
+}
+
+/// The Newmark machinery of one crossing: constants, the contacts of the current step, and
+/// the factorised contact system, reusable for any number of right-hand sides (the midpoint
+/// solution and each of its sensitivities share it, as Eq. 9 of the paper allows).
+pub struct Stepper<'a> {
+    pub sys: &'a BridgeSystem,
+    pub vehicle: &'a Vehicle,
+    pub road: &'a RoadProfile,
+    pub crossing: &'a Crossing,
+    pub nm: usize,
+    pub nv: usize,
+    pub nc: usize,
+    a: [f64; 6],
+    dq_inv: Vec<f64>,
+    vhat_inv: DMatrix<f64>,
+    /// Z_i = V̂⁻¹ L_i
+    z: Vec<DVector<f64>>,
+    /// G = Lᵀ V̂⁻¹ L
+    g: DMatrix<f64>,
+    shat: Vec<f64>,
+    // Contacts at the current time.
+    pub t: f64,
+    /// Tyres on the deck.
+    pub on: Vec<usize>,
+    /// p_i = Φᵀ N_i, row i.
+    pub p: Vec<f64>,
+    pub shapes: Vec<Option<PointShape>>,
+    /// Road elevation and its rate v·r' under each tyre.
+    pub r: Vec<f64>,
+    pub rd: Vec<f64>,
+    // Factorised contact system (I + H W), row-major LU with row pivots.
+    lu: Vec<f64>,
+    piv: Vec<usize>,
+    wmat: Vec<f64>,
+    // Work arrays.
+    hqc: Vec<f64>,
+    bq: Vec<f64>,
+    dp: Vec<f64>,
+    rhs: Vec<f64>,
+    wy: Vec<f64>,
+    hum: DVector<f64>,
+    huc: DVector<f64>,
+    bv: DVector<f64>,
+    wv: DVector<f64>,
+}
+
+impl<'a> Stepper<'a> {
+    pub fn new(
+        sys: &'a BridgeSystem,
+        vehicle: &'a Vehicle,
+        road: &'a RoadProfile,
+        crossing: &'a Crossing,
+    ) -> Result<Stepper<'a>, SolveError> {
+        let nm = sys.n_modes();
+        let nv = vehicle.n_dof();
+        let nc = vehicle.contacts.len();
+        let dt = crossing.dt;
+        let Newmark { beta, gamma } = crossing.newmark;
+        let a = [
+            1.0 / (beta * dt * dt),
+            gamma / (beta * dt),
+            1.0 / (beta * dt),
+            1.0 / (2.0 * beta) - 1.0,
+            gamma / beta - 1.0,
+            dt / 2.0 * (gamma / beta - 2.0),
+        ];
+        let omega2 = &sys.modes.eigenvalues;
+        let dq_inv = (0..nm)
+            .map(|j| 1.0 / (omega2[j] + a[1] * sys.modal_damping[j] + a[0]))
+            .collect();
+        let vhat = &vehicle.stiffness + &vehicle.damping * a[1] + &vehicle.mass * a[0];
+        let vhat_inv = if nv > 0 {
+            vhat.cholesky()
+                .ok_or_else(|| {
+                    SolveError::Input("vehicle effective matrix is not positive definite".into())
+                })?
+                .inverse()
+        } else {
+            DMatrix::zeros(0, 0)
+        };
+        let z: Vec<DVector<f64>> = vehicle
+            .contacts
+            .iter()
+            .map(|c| &vhat_inv * &c.selection)
+            .collect();
+        let g = DMatrix::from_fn(nc, nc, |i, j| {
+            if nv > 0 {
+                vehicle.contacts[i].selection.dot(&z[j])
+            } else {
+                0.0
+            }
+        });
+        let shat = vehicle.contacts.iter().map(|c| c.k + a[1] * c.c).collect();
+        Ok(Stepper {
+            sys,
+            vehicle,
+            road,
+            crossing,
+            nm,
+            nv,
+            nc,
+            a,
+            dq_inv,
+            vhat_inv,
+            z,
+            g,
+            shat,
+            t: 0.0,
+            on: Vec::with_capacity(nc),
+            p: vec![0.0; nc * nm],
+            shapes: vec![None; nc],
+            r: vec![0.0; nc],
+            rd: vec![0.0; nc],
+            lu: vec![0.0; nc * nc],
+            piv: vec![0; nc],
+            wmat: vec![0.0; nc * nc],
+            hqc: vec![0.0; nm],
+            bq: vec![0.0; nm],
+            dp: vec![0.0; nm],
+            rhs: vec![0.0; nc],
+            wy: vec![0.0; nc],
+            hum: DVector::zeros(nv),
+            huc: DVector::zeros(nv),
+            bv: DVector::zeros(nv),
+            wv: DVector::zeros(nv),
+        })
+    }
+
+    /// Front-axle position at time t.
+    pub fn front_x(&self, t: f64) -> f64 {
+        self.crossing.x_start + self.crossing.speed * t
+    }
+
+    /// The modal shape p_i of tyre i (valid when it is on the deck).
+    pub fn p_row(&self, i: usize) -> &[f64] {
+        &self.p[i * self.nm..(i + 1) * self.nm]
+    }
+
+    /// Locates the contacts at time t and factorises the contact system of that step.
+    pub fn prepare(&mut self, t: f64) -> Result<(), SolveError> {
+        self.t = t;
+        let (nm, nc) = (self.nm, self.nc);
+        let v = self.crossing.speed;
+        self.on.clear();
+        for i in 0..nc {
+            let c = &self.vehicle.contacts[i];
+            let x = self.front_x(t) - c.x;
+            let y = self.crossing.lane_center + c.y;
+            let (ri, si) = self.road.at(x, c.y);
+            self.r[i] = ri;
+            self.rd[i] = v * si;
+            self.shapes[i] = self.sys.point_shape(x, y);
+            if let Some(s) = &self.shapes[i] {
+                self.sys.modal_shape(s, &mut self.p[i * nm..(i + 1) * nm]);
+                self.on.push(i);
+            }
+        }
+        let no = self.on.len();
+        if self.vehicle.is_force || no == 0 {
+            return Ok(());
+        }
+        // W = Ŝ − Ŝ G Ŝ over the on-deck tyres; H = Pᵀ D⁻¹ P; A = I + H W.
+        let mut hmat = vec![0.0; no * no];
+        for (ai, &i) in self.on.iter().enumerate() {
+            for j in 0..nm {
+                self.dp[j] = self.p[i * nm + j] * self.dq_inv[j];
+            }
+            for (bi, &k) in self.on.iter().enumerate() {
+                hmat[ai * no + bi] = dot(&self.dp, &self.p[k * nm..(k + 1) * nm]);
+                self.wmat[ai * no + bi] = if ai == bi { self.shat[i] } else { 0.0 }
+                    - self.shat[i] * self.g[(i, k)] * self.shat[k];
+            }
+        }
+        for ai in 0..no {
+            for bi in 0..no {
+                let mut acc = if ai == bi { 1.0 } else { 0.0 };
+                for ci in 0..no {
+                    acc += hmat[ai * no + ci] * self.wmat[ci * no + bi];
+                }
+                self.lu[ai * no + bi] = acc;
+            }
+        }
+        lu_factor(&mut self.lu[..no * no], &mut self.piv[..no], no)
+            .ok_or_else(|| SolveError::Input("singular contact system".into()))
+    }
+
+    /// The forcing of the midpoint equation at the current step: bridge −Σ_on p_i(k r + c ṙ)
+    /// (or −Σ P_i p_i for moving forces), vehicle F_G + Σ L_i (k r + c ṙ).
+    pub fn road_forcing(&self, fq: &mut [f64], fv: &mut DVector<f64>) {
+        fq.iter_mut().for_each(|x| *x = 0.0);
+        let veh = self.vehicle;
+        for &i in &self.on {
+            let c = &veh.contacts[i];
+            let f = if veh.is_force {
+                c.static_load
+            } else {
+                c.k * self.r[i] + c.c * self.rd[i]
+            };
+            let pi = self.p_row(i);
+            for j in 0..self.nm {
+                fq[j] -= f * pi[j];
+            }
+        }
+        if self.nv > 0 {
+            fv.copy_from(&veh.gravity);
+            for (i, c) in veh.contacts.iter().enumerate() {
+                fv.axpy(c.k * self.r[i] + c.c * self.rd[i], &c.selection, 1.0);
+            }
+        }
+    }
+
+    /// Advances `st` by one step to the prepared time under the forcing (fq, fv) at that time.
+    pub fn advance(&mut self, st: &mut State, fq: &[f64], fv: &DVector<f64>) {
+        let [a0, a1, a2, a3, a4, a5] = self.a;
+        let (nm, nv) = (self.nm, self.nv);
+        let dt = self.crossing.dt;
+        let gamma = self.crossing.newmark.gamma;
+        let cq = &self.sys.modal_damping;
+        for j in 0..nm {
+            let hm = a0 * st.q[j] + a2 * st.qd[j] + a3 * st.qa[j];
+            self.hqc[j] = a1 * st.q[j] + a4 * st.qd[j] + a5 * st.qa[j];
+            self.bq[j] = fq[j] + hm + cq[j] * self.hqc[j];
+        }
+        let veh = self.vehicle;
+        let no = self.on.len();
+        if nv > 0 {
+            for k in 0..nv {
+                self.hum[k] = a0 * st.u[k] + a2 * st.ud[k] + a3 * st.ua[k];
+                self.huc[k] = a1 * st.u[k] + a4 * st.ud[k] + a5 * st.ua[k];
+            }
+            self.bv.copy_from(fv);
+            self.bv.gemv(1.0, &veh.mass, &self.hum, 1.0);
+            self.bv.gemv(1.0, &veh.damping, &self.huc, 1.0);
+            for &i in &self.on {
+                let c = &veh.contacts[i];
+                let pi = &self.p[i * nm..(i + 1) * nm];
+                let phq = dot(pi, &self.hqc);
+                let lhu = c.selection.dot(&self.huc);
+                // coupling damping of the history: bridge c_i p_i (p_iᵀh_q − L_iᵀh_u),
+                // vehicle −c_i L_i p_iᵀ h_q
+                let coef = c.c * (phq - lhu);
+                for j in 0..nm {
+                    self.bq[j] += coef * pi[j];
+                }
+                self.bv.axpy(-c.c * phq, &c.selection, 1.0);
+            }
+            self.wv.gemv(1.0, &self.vhat_inv, &self.bv, 0.0);
+            // b̃_q = b_q + P Ŝ h, h_i = L_iᵀ w_v
+            for &i in &self.on {
+                let s = self.shat[i] * veh.contacts[i].selection.dot(&self.wv);
+                let pi = &self.p[i * nm..(i + 1) * nm];
+                for j in 0..nm {
+                    self.bq[j] += s * pi[j];
+                }
+            }
+            if no > 0 {
+                for (ai, &i) in self.on.iter().enumerate() {
+                    let pi = &self.p[i * nm..(i + 1) * nm];
+                    let mut acc = 0.0;
+                    for j in 0..nm {
+                        acc += pi[j] * self.dq_inv[j] * self.bq[j];
+                    }
+                    self.rhs[ai] = acc;
+                }
+                lu_solve(
+                    &self.lu[..no * no],
+                    &self.piv[..no],
+                    &mut self.rhs[..no],
+                    no,
+                );
+                for ai in 0..no {
+                    self.wy[ai] = (0..no)
+                        .map(|bi| self.wmat[ai * no + bi] * self.rhs[bi])
+                        .sum();
+                }
+            }
+        }
+        for j in 0..nm {
+            let mut s = self.bq[j];
+            if nv > 0 {
+                for (ai, &i) in self.on.iter().enumerate() {
+                    s -= self.p[i * nm + j] * self.wy[ai];
+                }
+            }
+            let qn = s * self.dq_inv[j];
+            let an = a0 * (qn - st.q[j]) - a2 * st.qd[j] - a3 * st.qa[j];
+            st.qd[j] += dt * ((1.0 - gamma) * st.qa[j] + gamma * an);
+            st.qa[j] = an;
+            st.q[j] = qn;
+        }
+        if nv > 0 {
+            // u = w_v + Σ Z_i Ŝ_i y_i
+            for (ai, &i) in self.on.iter().enumerate() {
+                self.wv.axpy(self.shat[i] * self.rhs[ai], &self.z[i], 1.0);
+            }
+            for k in 0..nv {
+                let an = a0 * (self.wv[k] - st.u[k]) - a2 * st.ud[k] - a3 * st.ua[k];
+                st.ud[k] += dt * ((1.0 - gamma) * st.ua[k] + gamma * an);
+                st.ua[k] = an;
+                st.u[k] = self.wv[k];
+            }
+        }
+    }
+
+    /// Initial state: the vehicle in static equilibrium on the road under its wheels (off the
+    /// bridge), the bridge at rest.
+    pub fn initial_state(&mut self) -> Result<State, SolveError> {
+        self.prepare(0.0)?;
+        let (nm, nv) = (self.nm, self.nv);
+        let mut st = State::zeros(nm, nv);
+        if nv > 0 {
+            let veh = self.vehicle;
+            let mut f = veh.gravity.clone();
+            let mut fd = DVector::zeros(nv);
+            for (i, c) in veh.contacts.iter().enumerate() {
+                f.axpy(c.k * self.r[i], &c.selection, 1.0);
+                fd.axpy(c.c * self.rd[i], &c.selection, 1.0);
+            }
+            st.u = veh
+                .stiffness
+                .clone()
+                .cholesky()
+                .expect("vehicle stiffness checked at load")
+                .solve(&f);
+            st.ua = veh
+                .mass
+                .clone()
+                .cholesky()
+                .expect("vehicle mass checked at load")
+                .solve(&fd);
+        }
+        Ok(st)
+    }
+
+    /// Tyre contact forces of a state (compression positive).
+    pub fn contact_forces(&self, st: &State, out: &mut [f64]) {
+        for (i, c) in self.vehicle.contacts.iter().enumerate() {
+            out[i] = if self.vehicle.is_force {
+                c.static_load
+            } else {
+                let (yb, ybd) = if self.shapes[i].is_some() {
+                    let pi = self.p_row(i);
+                    (dot(pi, &st.q), dot(pi, &st.qd))
+                } else {
+                    (0.0, 0.0)
+                };
+                c.k * (self.r[i] + yb - c.selection.dot(&st.u))
+                    + c.c * (self.rd[i] + ybd - c.selection.dot(&st.ud))
+            };
+        }
+    }
+
+    /// Value of a response for a state whose contact forces are `force`.
+    pub fn response_value(&self, rc: &Recovery, st: &State, force: &[f64]) -> f64 {
+        let mut val = dot(rc.modal.as_slice(), &st.q);
+        if self.sys.options.static_correction {
+            for &i in &self.on {
+                let kn = self.shapes[i].as_ref().unwrap().dot(&rc.kinv);
+                val -= force[i] * (kn - dot(rc.flex.as_slice(), self.p_row(i)));
+            }
+        }
+        val
+    }
+
+    /// Quasi-static value of a response under the static wheel loads at the current positions.
+    pub fn static_value(&self, rc: &Recovery) -> f64 {
+        self.on
+            .iter()
+            .map(|&i| {
+                -self.vehicle.contacts[i].static_load
+                    * self.shapes[i].as_ref().unwrap().dot(&rc.kinv)
+            })
+            .sum()
+    }
+}
+
+/// Recovery data of each response.
+pub fn recoveries(sys: &BridgeSystem, responses: &[ResponseSpec]) -> Vec<Recovery> {
+    responses
+        .iter()
+        .map(|r| {
+            let (modal, flex, kinv) = sys.correction_data(&r.functional);
+            Recovery { modal, flex, kinv }
+        })
+        .collect()
+}
+
 /// Runs one crossing.
 pub fn solve(
     sys: &BridgeSystem,
@@ -197,89 +607,9 @@ pub fn solve(
     opts: &SolveOptions,
 ) -> Result<Solution, SolveError> {
     let nsteps = crossing.validate(sys, vehicle)?;
-    let nm = sys.n_modes();
-    let nv = vehicle.n_dof();
-    let nc = vehicle.contacts.len();
-    let dt = crossing.dt;
-    let v = crossing.speed;
-    let Newmark { beta, gamma } = crossing.newmark;
-    let a0 = 1.0 / (beta * dt * dt);
-    let a1 = gamma / (beta * dt);
-    let a2 = 1.0 / (beta * dt);
-    let a3 = 1.0 / (2.0 * beta) - 1.0;
-    let a4 = gamma / beta - 1.0;
-    let a5 = dt / 2.0 * (gamma / beta - 2.0);
-
-    let omega2 = &sys.modes.eigenvalues;
-    let cq = &sys.modal_damping;
-    let dq_inv: Vec<f64> = (0..nm)
-        .map(|j| 1.0 / (omega2[j] + a1 * cq[j] + a0))
-        .collect();
-
-    // Vehicle constants.
-    let vhat = &vehicle.stiffness + &vehicle.damping * a1 + &vehicle.mass * a0;
-    let vhat_inv = if nv > 0 {
-        vhat.clone()
-            .cholesky()
-            .ok_or_else(|| {
-                SolveError::Input("vehicle effective matrix is not positive definite".into())
-            })?
-            .inverse()
-    } else {
-        DMatrix::zeros(0, 0)
-    };
-    let sel: Vec<&DVector<f64>> = vehicle.contacts.iter().map(|c| &c.selection).collect();
-    // Z_i = V̂⁻¹ L_i and G_ij = L_iᵀ V̂⁻¹ L_j.
-    let z: Vec<DVector<f64>> = sel.iter().map(|l| &vhat_inv * *l).collect();
-    let g = DMatrix::from_fn(nc, nc, |i, j| if nv > 0 { sel[i].dot(&z[j]) } else { 0.0 });
-
-    let recov: Vec<Recovery> = responses
-        .iter()
-        .map(|r| {
-            let (modal, flex, kinv) = sys.correction_data(&r.functional);
-            Recovery { modal, flex, kinv }
-        })
-        .collect();
-    let corr = sys.options.static_correction;
-
-    // Initial state: vehicle in static equilibrium on the road under its wheels, bridge at rest.
-    let contact_pos = |t: f64, i: usize| -> (f64, f64) {
-        let c = &vehicle.contacts[i];
-        (crossing.x_start + v * t - c.x, crossing.lane_center + c.y)
-    };
-    let road_at = |x: f64, i: usize| -> (f64, f64) {
-        let (r, s) = road.at(x, vehicle.contacts[i].y);
-        (r, v * s)
-    };
-    let mut q = vec![0.0; nm];
-    let mut qd = vec![0.0; nm];
-    let mut qa = vec![0.0; nm];
-    let mut u = DVector::<f64>::zeros(nv);
-    let mut ud = DVector::<f64>::zeros(nv);
-    let mut ua = DVector::<f64>::zeros(nv);
-    if nv > 0 {
-        let mut f = vehicle.gravity.clone();
-        let mut fd = DVector::zeros(nv);
-        for i in 0..nc {
-            let (x, _) = contact_pos(0.0, i);
-            let (r, rd) = road_at(x, i);
-            f += sel[i] * (vehicle.contacts[i].k * r);
-            fd += sel[i] * (vehicle.contacts[i].c * rd);
-        }
-        u = vehicle
-            .stiffness
-            .clone()
-            .cholesky()
-            .expect("vehicle stiffness checked at load")
-            .solve(&f);
-        ua = vehicle
-            .mass
-            .clone()
-            .cholesky()
-            .expect("mass checked")
-            .solve(&fd);
-    }
-
+    let mut stp = Stepper::new(sys, vehicle, road, crossing)?;
+    let (nm, nv, nc) = (stp.nm, stp.nv, stp.nc);
+    let recov = recoveries(sys, responses);
     let n_out = nsteps + 1;
     let mut sol = Solution {
         time: Vec::with_capacity(n_out),
@@ -292,268 +622,89 @@ pub fn solve(
         vehicle: Vec::with_capacity(n_out * nv),
     };
     let mut lost = vec![false; nc];
-
-    // Work arrays.
-    let mut p = vec![0.0; nc * nm]; // p_i = Φᵀ N_i, row i
-    let mut shapes = vec![None; nc];
-    let mut on: Vec<usize> = Vec::with_capacity(nc);
-    let mut r = vec![0.0; nc];
-    let mut rd = vec![0.0; nc];
-    let mut bq = vec![0.0; nm];
-    let mut hqc = vec![0.0; nm];
     let mut force = vec![0.0; nc];
-
-    // Evaluates contacts at time t: which tyres are on the deck, their modal shapes, road.
-    let locate = |t: f64,
-                  on: &mut Vec<usize>,
-                  p: &mut [f64],
-                  shapes: &mut [Option<crate::dynamics::system::PointShape>],
-                  r: &mut [f64],
-                  rd: &mut [f64]| {
-        on.clear();
+    let mut fq = vec![0.0; nm];
+    let mut fv = DVector::<f64>::zeros(nv);
+    let mut st = stp.initial_state()?;
+    let mut record = |stp: &Stepper, st: &State, force: &mut [f64], sol: &mut Solution| {
+        stp.contact_forces(st, force);
+        sol.time.push(stp.t);
+        sol.front_axle_x.push(stp.front_x(stp.t));
         for i in 0..nc {
-            let (x, y) = contact_pos(t, i);
-            let (ri, rdi) = road_at(x, i);
-            r[i] = ri;
-            rd[i] = rdi;
-            shapes[i] = sys.point_shape(x, y);
-            if let Some(s) = &shapes[i] {
-                sys.modal_shape(s, &mut p[i * nm..(i + 1) * nm]);
-                on.push(i);
-            }
-        }
-    };
-
-    // Records the outputs of the current state.
-    let record = |t: f64,
-                  q: &[f64],
-                  qd: &[f64],
-                  u: &DVector<f64>,
-                  ud: &DVector<f64>,
-                  on: &[usize],
-                  p: &[f64],
-                  shapes: &[Option<crate::dynamics::system::PointShape>],
-                  r: &[f64],
-                  rd: &[f64],
-                  force: &mut [f64],
-                  sol: &mut Solution,
-                  lost: &mut [bool]| {
-        sol.time.push(t);
-        sol.front_axle_x.push(crossing.x_start + v * t);
-        for i in 0..nc {
-            let c = &vehicle.contacts[i];
-            if vehicle.is_force {
-                force[i] = c.static_load;
-            } else {
-                let (yb, ybd) = if shapes[i].is_some() {
-                    let pi = &p[i * nm..(i + 1) * nm];
-                    (dot(pi, q), dot(pi, qd))
-                } else {
-                    (0.0, 0.0)
-                };
-                force[i] = c.k * (r[i] + yb - sel[i].dot(u)) + c.c * (rd[i] + ybd - sel[i].dot(ud));
-            }
             sol.contact_forces[i].push(force[i]);
             if force[i] < 0.0 && !lost[i] {
                 lost[i] = true;
-                sol.contact_losses.push((i, t));
+                sol.contact_losses.push((i, stp.t));
             }
         }
         for (k, rc) in recov.iter().enumerate() {
-            let mut val = dot(rc.modal.as_slice(), q);
-            let mut stat = 0.0;
-            for &i in on {
-                let s = shapes[i].as_ref().unwrap();
-                let kn = s.dot(&rc.kinv);
-                // bridge load vector: −F_i N_i
-                if corr {
-                    let pi = &p[i * nm..(i + 1) * nm];
-                    val += -force[i] * (kn - dot(rc.flex.as_slice(), pi));
-                }
-                stat += -vehicle.contacts[i].static_load * kn;
-            }
-            sol.responses[k].push(val);
-            sol.static_responses[k].push(stat);
+            sol.responses[k].push(stp.response_value(rc, st, force));
+            sol.static_responses[k].push(stp.static_value(rc));
         }
         if let Some(m) = sol.modal.as_mut() {
-            m.push(q.to_vec());
+            m.push(st.q.clone());
         }
-        sol.vehicle.extend(u.iter().copied());
+        sol.vehicle.extend(st.u.iter().copied());
     };
-
-    locate(0.0, &mut on, &mut p, &mut shapes, &mut r, &mut rd);
-    record(
-        0.0, &q, &qd, &u, &ud, &on, &p, &shapes, &r, &rd, &mut force, &mut sol, &mut lost,
-    );
-
-    let mut shat = vec![0.0; nc];
-    for (i, c) in vehicle.contacts.iter().enumerate() {
-        shat[i] = c.k + a1 * c.c;
-    }
-    let mut hum = DVector::<f64>::zeros(nv);
-    let mut huc = DVector::<f64>::zeros(nv);
-    let mut bv = DVector::<f64>::zeros(nv);
-    let mut wv = DVector::<f64>::zeros(nv);
-    let mut dp = vec![0.0; nm];
-    let mut rhs = vec![0.0; nc];
-    let mut wy = vec![0.0; nc];
-    let mut hmat = vec![0.0; nc * nc];
-    let mut wmat = vec![0.0; nc * nc];
-    let mut amat = vec![0.0; nc * nc];
+    record(&stp, &st, &mut force, &mut sol);
     for step in 1..=nsteps {
-        let t = step as f64 * dt;
-        locate(t, &mut on, &mut p, &mut shapes, &mut r, &mut rd);
-        // History terms.
-        for j in 0..nm {
-            let hm = a0 * q[j] + a2 * qd[j] + a3 * qa[j];
-            hqc[j] = a1 * q[j] + a4 * qd[j] + a5 * qa[j];
-            bq[j] = hm + cq[j] * hqc[j];
-        }
-        if vehicle.is_force {
-            for &i in &on {
-                let pi = &p[i * nm..(i + 1) * nm];
-                let fi = vehicle.contacts[i].static_load;
-                for j in 0..nm {
-                    bq[j] -= fi * pi[j];
-                }
-            }
-            for j in 0..nm {
-                let qn = bq[j] * dq_inv[j];
-                let an = a0 * (qn - q[j]) - a2 * qd[j] - a3 * qa[j];
-                qd[j] += dt * ((1.0 - gamma) * qa[j] + gamma * an);
-                qa[j] = an;
-                q[j] = qn;
-            }
-        } else {
-            // History vectors of the vehicle and the right-hand side b_v (no allocation).
-            for k in 0..nv {
-                hum[k] = a0 * u[k] + a2 * ud[k] + a3 * ua[k];
-                huc[k] = a1 * u[k] + a4 * ud[k] + a5 * ua[k];
-            }
-            bv.copy_from(&vehicle.gravity);
-            bv.gemv(1.0, &vehicle.mass, &hum, 1.0);
-            bv.gemv(1.0, &vehicle.damping, &huc, 1.0);
-            for i in 0..nc {
-                let c = &vehicle.contacts[i];
-                bv.axpy(c.k * r[i] + c.c * rd[i], sel[i], 1.0);
-            }
-            for &i in &on {
-                let c = &vehicle.contacts[i];
-                let pi = &p[i * nm..(i + 1) * nm];
-                let phq = dot(pi, &hqc);
-                let lhu = sel[i].dot(&huc);
-                // bridge: −p_i(k r + c ṙ) + c_i p_i (p_iᵀ hq_c − L_iᵀ hu_c)
-                let coef = -(c.k * r[i] + c.c * rd[i]) + c.c * (phq - lhu);
-                for j in 0..nm {
-                    bq[j] += coef * pi[j];
-                }
-                // vehicle: −c_i L_i p_iᵀ hq_c
-                bv.axpy(-c.c * phq, sel[i], 1.0);
-            }
-            wv.gemv(1.0, &vhat_inv, &bv, 0.0);
-            let no = on.len();
-            // b̃_q = b_q + P Ŝ h, h_i = L_iᵀ w_v
-            for &i in &on {
-                let s = shat[i] * sel[i].dot(&wv);
-                let pi = &p[i * nm..(i + 1) * nm];
-                for j in 0..nm {
-                    bq[j] += s * pi[j];
-                }
-            }
-            if no > 0 {
-                // W = Ŝ − Ŝ G Ŝ over the on-deck tyres; H = Pᵀ D⁻¹ P; solve (I + H W) y = Pᵀ D⁻¹ b̃_q.
-                for (a, &i) in on.iter().enumerate() {
-                    let pi = &p[i * nm..(i + 1) * nm];
-                    for j in 0..nm {
-                        dp[j] = pi[j] * dq_inv[j];
-                    }
-                    rhs[a] = dot(&dp[..nm], &bq);
-                    for (b, &k) in on.iter().enumerate() {
-                        hmat[a * no + b] = dot(&dp[..nm], &p[k * nm..(k + 1) * nm]);
-                        wmat[a * no + b] =
-                            if a == b { shat[i] } else { 0.0 } - shat[i] * g[(i, k)] * shat[k];
-                    }
-                }
-                for a in 0..no {
-                    for b in 0..no {
-                        let mut acc = if a == b { 1.0 } else { 0.0 };
-                        for c in 0..no {
-                            acc += hmat[a * no + c] * wmat[c * no + b];
-                        }
-                        amat[a * no + b] = acc;
-                    }
-                }
-                solve_dense_in_place(&mut amat[..no * no], &mut rhs[..no], no)
-                    .ok_or_else(|| SolveError::Input("singular contact system".into()))?;
-                for a in 0..no {
-                    wy[a] = (0..no).map(|b| wmat[a * no + b] * rhs[b]).sum();
-                }
-            }
-            for j in 0..nm {
-                let mut s = bq[j];
-                for (a, &i) in on.iter().enumerate() {
-                    s -= p[i * nm + j] * wy[a];
-                }
-                let qn = s * dq_inv[j];
-                let an = a0 * (qn - q[j]) - a2 * qd[j] - a3 * qa[j];
-                qd[j] += dt * ((1.0 - gamma) * qa[j] + gamma * an);
-                qa[j] = an;
-                q[j] = qn;
-            }
-            // u = w_v + Σ Z_i Ŝ_i y_i
-            for (a, &i) in on.iter().enumerate() {
-                wv.axpy(shat[i] * rhs[a], &z[i], 1.0);
-            }
-            for k in 0..nv {
-                let an = a0 * (wv[k] - u[k]) - a2 * ud[k] - a3 * ua[k];
-                ud[k] += dt * ((1.0 - gamma) * ua[k] + gamma * an);
-                ua[k] = an;
-                u[k] = wv[k];
-            }
-        }
-        record(
-            t, &q, &qd, &u, &ud, &on, &p, &shapes, &r, &rd, &mut force, &mut sol, &mut lost,
-        );
+        stp.prepare(step as f64 * crossing.dt)?;
+        stp.road_forcing(&mut fq, &mut fv);
+        stp.advance(&mut st, &fq, &fv);
+        record(&stp, &st, &mut force, &mut sol);
     }
     Ok(sol)
 }
 
-/// Gaussian elimination with partial pivoting of a small row-major system; x overwrites b.
-fn solve_dense_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> Option<()> {
+/// LU factorisation with partial pivoting of a small row-major matrix, in place.
+fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> Option<()> {
     for col in 0..n {
-        let piv =
-            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
-        if a[piv * n + col] == 0.0 || !a[piv * n + col].is_finite() {
+        let p = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
+        piv[col] = p;
+        if a[p * n + col] == 0.0 || !a[p * n + col].is_finite() {
             return None;
         }
-        if piv != col {
+        if p != col {
             for k in 0..n {
-                a.swap(col * n + k, piv * n + k);
+                a.swap(col * n + k, p * n + k);
             }
-            b.swap(col, piv);
         }
         let d = a[col * n + col];
         for row in col + 1..n {
             let f = a[row * n + col] / d;
+            a[row * n + col] = f;
             if f != 0.0 {
-                for k in col..n {
+                for k in col + 1..n {
                     a[row * n + k] -= f * a[col * n + k];
                 }
-                b[row] -= f * b[col];
             }
         }
-    }
-    for row in (0..n).rev() {
-        let mut s = b[row];
-        for k in row + 1..n {
-            s -= a[row * n + k] * b[k];
-        }
-        b[row] = s / a[row * n + row];
     }
     Some(())
 }
 
+/// Solves with the factors of [`lu_factor`]; x overwrites b.
+fn lu_solve(lu: &[f64], piv: &[usize], b: &mut [f64], n: usize) {
+    for col in 0..n {
+        b.swap(col, piv[col]);
+    }
+    for row in 0..n {
+        let mut s = b[row];
+        for k in 0..row {
+            s -= lu[row * n + k] * b[k];
+        }
+        b[row] = s;
+    }
+    for row in (0..n).rev() {
+        let mut s = b[row];
+        for k in row + 1..n {
+            s -= lu[row * n + k] * b[k];
+        }
+        b[row] = s / lu[row * n + row];
+    }
+}
+
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

@@ -7,4 +7,7 @@
 
 pub mod campaign;
 pub mod dynamics;
+pub mod ingest;
+pub mod interval;
 pub mod model;
+pub mod store;

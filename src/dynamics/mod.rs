@@ -2,5 +2,6 @@
 //! rigid-body vehicle through moving tyre contacts, and recovery of responses.
 
 pub mod physical;
+pub mod sensitivity;
 pub mod system;
 pub mod vbi;

@@ -256,6 +256,48 @@ impl BridgeSystem {
         Ok(sys)
     }
 
+    /// The same structure with other section values (a perturbed or sampled bridge), reduced
+    /// on the retained modes of `base`: K_r = Φ₀ᵀKΦ₀ and M_r = Φ₀ᵀMΦ₀ are diagonalised again in
+    /// that subspace (Φ = Φ₀Ψ), Rayleigh α and β are kept, and the static correction uses the
+    /// new K. This is the reduced model whose parameter derivatives the sensitivity analysis
+    /// computes, so Monte Carlo, finite differences and the Taylor expansion all describe the
+    /// same discrete system.
+    pub fn in_basis_of(bridge: Bridge, base: &BridgeSystem) -> Result<BridgeSystem, SystemError> {
+        bridge.fe.validate()?;
+        let map = base.map.clone();
+        if bridge.fe.nodes.len() != base.bridge.fe.nodes.len()
+            || bridge.fe.elements.len() != base.bridge.fe.elements.len()
+        {
+            return Err(SystemError::Response(
+                "the bridge's structure differs from the base model".into(),
+            ));
+        }
+        let (stiffness, mass) = bridge.fe.assemble(&map);
+        let k_factor = stiffness.cholesky().map_err(SystemError::Stiffness)?;
+        let phi0 = &base.modes.shapes;
+        let kr = stiffness.project(phi0);
+        let mr = mass.project(phi0);
+        let (vals, psi) = crate::model::modes::dense_generalized(&kr, &mr)
+            .ok_or(SystemError::Modes(ModesError::Mass))?;
+        let modes = Modes {
+            eigenvalues: vals.clone(),
+            shapes: phi0 * psi,
+        };
+        let (a, b) = (base.rayleigh_alpha, base.rayleigh_beta);
+        Ok(BridgeSystem {
+            bridge,
+            map,
+            stiffness,
+            mass,
+            k_factor,
+            modes,
+            modal_damping: vals.iter().map(|l| a + b * l).collect(),
+            rayleigh_alpha: a,
+            rayleigh_beta: b,
+            options: base.options.clone(),
+        })
+    }
+
     pub fn n_modes(&self) -> usize {
         self.modes.len()
     }

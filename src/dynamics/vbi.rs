@@ -657,7 +657,7 @@ pub fn solve(
 }
 
 /// LU factorisation with partial pivoting of a small row-major matrix, in place.
-fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> Option<()> {
+pub(crate) fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> Option<()> {
     for col in 0..n {
         let p = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
         piv[col] = p;
@@ -684,7 +684,7 @@ fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> Option<()> {
 }
 
 /// Solves with the factors of [`lu_factor`]; x overwrites b.
-fn lu_solve(lu: &[f64], piv: &[usize], b: &mut [f64], n: usize) {
+pub(crate) fn lu_solve(lu: &[f64], piv: &[usize], b: &mut [f64], n: usize) {
     for col in 0..n {
         b.swap(col, piv[col]);
     }

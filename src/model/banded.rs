@@ -100,6 +100,36 @@ impl SymBand {
         }
     }
 
+    /// (a − b) / h for two matrices of the same size and band (central differences).
+    pub fn difference_quotient(a: &SymBand, b: &SymBand, h: f64) -> SymBand {
+        assert!(a.n == b.n && a.bw == b.bw, "band structures differ");
+        SymBand {
+            n: a.n,
+            bw: a.bw,
+            data: a
+                .data
+                .iter()
+                .zip(&b.data)
+                .map(|(x, y)| (x - y) / h)
+                .collect(),
+        }
+    }
+
+    /// Aᵀ-projection Φᵀ A Φ of the matrix onto the columns of `phi` (n × m, column-major).
+    pub fn project(&self, phi: &nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
+        let m = phi.ncols();
+        let mut aphi = nalgebra::DMatrix::<f64>::zeros(self.n, m);
+        let mut col = vec![0.0; self.n];
+        for c in 0..m {
+            self.mul_vec(phi.column(c).as_slice(), &mut col);
+            aphi.column_mut(c).copy_from_slice(&col);
+        }
+        let mut out = phi.transpose() * aphi;
+        let t = out.transpose();
+        out = (out + t) * 0.5;
+        out
+    }
+
     /// Cholesky factorisation A = L Lᵀ, L banded with the same bandwidth.
     pub fn cholesky(&self) -> Result<BandCholesky, NotPositiveDefinite> {
         let n = self.n;
@@ -218,7 +248,11 @@ mod tests {
         for i in 0..40 {
             assert!((ax[i] - b[i]).abs() < 1e-12, "row {i}");
         }
-        let dense = a.to_dense().lu().solve(&nalgebra::DVector::from_vec(b)).unwrap();
+        let dense = a
+            .to_dense()
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(b))
+            .unwrap();
         for i in 0..40 {
             assert!((dense[i] - x[i]).abs() < 1e-12);
         }

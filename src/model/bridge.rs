@@ -59,7 +59,8 @@ pub struct SectionSpec {
 }
 
 impl SectionSpec {
-    fn overlay(&self, over: &SectionSpec) -> SectionSpec {
+    /// `self` with the fields of `over` that are set (how `[exterior_girder]` inherits).
+    pub fn overlay(&self, over: &SectionSpec) -> SectionSpec {
         SectionSpec {
             e: over.e.or(self.e),
             g: over

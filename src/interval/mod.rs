@@ -1,0 +1,339 @@
+//! The interval analysis method (IAM) of the paper, and its references.
+//!
+//! Given interval parameters of the bridge and the vehicle, the IAM solves the midpoint
+//! crossing (Eq. 8) and the sensitivity of every response to every parameter (Eq. 9, matrix
+//! derivatives by central differences, Eq. 10), and bounds the first-order Taylor expansion
+//! (Eq. 7) over the box: per time step (Eq. 11/12), for the bending moment with its E·I factor
+//! (Eq. 14/15), and for the peak over the crossing. Subintervals (Eq. 16) tighten it, Monte
+//! Carlo and direct global optimisation of the full model give references.
+//!
+//! All solves of perturbed or sampled models use the midpoint's retained mode shapes as their
+//! reduced basis (`BridgeSystem::in_basis_of`), so every method bounds the same discrete model.
+//! This module knows parameters, boxes and optimisation; the physics lives in `dynamics`.
+
+pub mod bounds;
+pub mod params;
+pub mod pso;
+
+use crate::dynamics::sensitivity::{solve_with_sensitivities, ModelDerivative};
+use crate::dynamics::system::{
+    BridgeSystem, ModalOptions, ResponseKind, ResponseLocation, ResponseSpec,
+};
+use crate::dynamics::vbi::{solve, Crossing, SolveOptions};
+use crate::model::banded::SymBand;
+use crate::model::road::RoadProfile;
+use crate::model::vehicle::Vehicle;
+use nalgebra::{DMatrix, DVector};
+use params::{ParamError, ParametricModel};
+
+#[derive(Debug, thiserror::Error)]
+pub enum IntervalError {
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error("{0}")]
+    System(#[from] crate::dynamics::system::SystemError),
+    #[error("{0}")]
+    Solve(#[from] crate::dynamics::vbi::SolveError),
+    #[error("{0}")]
+    Input(String),
+}
+
+/// What to compute a crossing for: the road, the lane, the speed and the time step.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub speed: f64,
+    pub lane_center: f64,
+    pub dt: f64,
+    pub road: RoadProfile,
+    /// Overrides of the default crossing extent.
+    pub x_start: Option<f64>,
+    pub x_end: Option<f64>,
+}
+
+impl Scenario {
+    pub fn crossing(&self, sys: &BridgeSystem, vehicle: &Vehicle) -> Crossing {
+        let mut c = Crossing::over(sys, vehicle, self.speed, self.lane_center, self.dt);
+        if let Some(x) = self.x_start {
+            c.x_start = x;
+        }
+        if let Some(x) = self.x_end {
+            c.x_end = x;
+        }
+        c
+    }
+}
+
+/// The midpoint model ready for analysis.
+pub struct Analysis {
+    pub model: ParametricModel,
+    pub base: BridgeSystem,
+    pub vehicle: Vehicle,
+    pub locations: Vec<(ResponseKind, ResponseLocation)>,
+    pub responses: Vec<ResponseSpec>,
+}
+
+/// Midpoint responses, sensitivities and what the bounds need about each response.
+#[derive(Clone, Debug)]
+pub struct IamResult {
+    pub time: Vec<f64>,
+    pub front_axle_x: Vec<f64>,
+    /// `[response][step]`
+    pub midpoint: Vec<Vec<f64>>,
+    /// `[parameter][response][step]`: ∂response/∂a_i with the response functional held at
+    /// the midpoint.
+    pub sensitivity: Vec<Vec<Vec<f64>>>,
+    /// Radii Δa_i.
+    pub radius: Vec<f64>,
+    /// For each response, the parameters in its E·I factor (bending moment, Eq. 14) and the
+    /// relative change of E·I per unit λ of each: EI(λ)/EI_c = Π (1 + ε_i λ_i).
+    pub ei_factor: Vec<Vec<(usize, f64)>>,
+    /// Number of solves of the equation of motion (1 midpoint + one per parameter).
+    pub solves: usize,
+}
+
+impl Analysis {
+    pub fn new(
+        model: ParametricModel,
+        locations: Vec<(ResponseKind, ResponseLocation)>,
+        modal: ModalOptions,
+    ) -> Result<Analysis, IntervalError> {
+        let (bridge, vehicle) = model.build(&model.midpoint())?;
+        let base = BridgeSystem::new(bridge, modal)?;
+        let responses = locations
+            .iter()
+            .map(|(k, l)| base.response(k.clone(), l.clone()))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Analysis {
+            model,
+            base,
+            vehicle,
+            locations,
+            responses,
+        })
+    }
+
+    /// The model (bridge system in the midpoint basis, vehicle) at parameter values `a`.
+    pub fn system_at(&self, a: &[f64]) -> Result<(BridgeSystem, Vehicle), IntervalError> {
+        let (bridge, vehicle) = self.model.build(a)?;
+        let sys = BridgeSystem::in_basis_of(bridge, &self.base)?;
+        Ok((sys, vehicle))
+    }
+
+    /// Matrix derivatives at the midpoint by central differences (Eq. 10) with step
+    /// δ_i = 1e-3·|a_c| (exact for terms linear or quadratic in a_i).
+    pub fn derivatives(
+        &self,
+        center: &[f64],
+        center_sys: &BridgeSystem,
+        center_vehicle: &Vehicle,
+    ) -> Result<Vec<ModelDerivative>, IntervalError> {
+        let mut out = Vec::new();
+        for i in 0..self.model.params.len() {
+            let h = 1e-3 * center[i].abs().max(1e-12);
+            let mut ap = center.to_vec();
+            let mut am = center.to_vec();
+            ap[i] += h;
+            am[i] -= h;
+            let (bp, vp) = self.model.build(&ap)?;
+            let (bm, vm) = self.model.build(&am)?;
+            let mut d = ModelDerivative::default();
+            if self.model.is_bridge_param(i) {
+                let (kp, mp) = bp.fe.assemble(&center_sys.map);
+                let (km, mm) = bm.fe.assemble(&center_sys.map);
+                let dk = SymBand::difference_quotient(&kp, &km, 2.0 * h);
+                let dm = SymBand::difference_quotient(&mp, &mm, 2.0 * h);
+                let phi = &center_sys.modes.shapes;
+                let dkr = dk.project(phi);
+                let dmr = dm.project(phi);
+                if dkr.iter().any(|v| *v != 0.0) {
+                    d.modal_k = Some(dkr);
+                    d.bridge_k = Some(dk);
+                }
+                if dmr.iter().any(|v| *v != 0.0) {
+                    d.modal_m = Some(dmr);
+                }
+            } else {
+                let nz = |m: DMatrix<f64>| {
+                    if m.iter().any(|v| *v != 0.0) {
+                        Some(m)
+                    } else {
+                        None
+                    }
+                };
+                d.vehicle_m = nz((&vp.mass - &vm.mass) / (2.0 * h));
+                d.vehicle_c = nz((&vp.damping - &vm.damping) / (2.0 * h));
+                d.vehicle_k = nz((&vp.stiffness - &vm.stiffness) / (2.0 * h));
+                let g: DVector<f64> = (&vp.gravity - &vm.gravity) / (2.0 * h);
+                if g.iter().any(|v| *v != 0.0) {
+                    d.vehicle_gravity = Some(g);
+                }
+                d.tyre_k = vp
+                    .contacts
+                    .iter()
+                    .zip(&vm.contacts)
+                    .map(|(p, m)| (p.k - m.k) / (2.0 * h))
+                    .collect();
+                d.tyre_c = vp
+                    .contacts
+                    .iter()
+                    .zip(&vm.contacts)
+                    .map(|(p, m)| (p.c - m.c) / (2.0 * h))
+                    .collect();
+            }
+            let _ = center_vehicle;
+            out.push(d);
+        }
+        Ok(out)
+    }
+
+    /// The IAM for the box centred at `center` with radii `radius` (the whole box, or one
+    /// subinterval of it).
+    pub fn iam_at(
+        &self,
+        scenario: &Scenario,
+        center: &[f64],
+        radius: &[f64],
+    ) -> Result<IamResult, IntervalError> {
+        let (sys, vehicle) = if center == self.model.midpoint().as_slice() {
+            (None, None)
+        } else {
+            let (s, v) = self.system_at(center)?;
+            (Some(s), Some(v))
+        };
+        let sys_ref = sys.as_ref().unwrap_or(&self.base);
+        let veh_ref = vehicle.as_ref().unwrap_or(&self.vehicle);
+        let derivs = self.derivatives(center, sys_ref, veh_ref)?;
+        let crossing = scenario.crossing(sys_ref, veh_ref);
+        // Response functionals at this centre (a moment's E·I is the centre's).
+        let responses: Vec<ResponseSpec> = self
+            .locations
+            .iter()
+            .map(|(k, l)| sys_ref.response(k.clone(), l.clone()))
+            .collect::<Result<_, _>>()?;
+        let sol = solve_with_sensitivities(
+            sys_ref,
+            veh_ref,
+            &scenario.road,
+            &crossing,
+            &responses,
+            &derivs,
+        )?;
+        let ei_factor = self.ei_factors(center, radius)?;
+        Ok(IamResult {
+            time: sol.time,
+            front_axle_x: sol.front_axle_x,
+            midpoint: sol.responses,
+            sensitivity: sol.sensitivities,
+            radius: radius.to_vec(),
+            ei_factor,
+            solves: 1 + derivs.len(),
+        })
+    }
+
+    /// The IAM over the whole box.
+    pub fn iam(&self, scenario: &Scenario) -> Result<IamResult, IntervalError> {
+        let c = self.model.midpoint();
+        let r: Vec<f64> = self.model.params.iter().map(|p| p.radius).collect();
+        self.iam_at(scenario, &c, &r)
+    }
+
+    /// For moment responses: how E·I of the element at the response changes with each
+    /// parameter, per unit λ (ε_i = Δa_i · ∂ln(EI)/∂a_i), found by building the bridge at the
+    /// interval ends.
+    fn ei_factors(
+        &self,
+        center: &[f64],
+        radius: &[f64],
+    ) -> Result<Vec<Vec<(usize, f64)>>, IntervalError> {
+        let mut out = vec![Vec::new(); self.locations.len()];
+        let moment_idx: Vec<usize> = (0..self.locations.len())
+            .filter(|&k| self.locations[k].0 == ResponseKind::Moment)
+            .collect();
+        if moment_idx.is_empty() {
+            return Ok(out);
+        }
+        let ei_at = |a: &[f64]| -> Result<Vec<f64>, IntervalError> {
+            let (b, _) = self.model.build(a)?;
+            Ok(moment_idx
+                .iter()
+                .map(|&k| {
+                    let loc = &self.locations[k].1;
+                    let span = b.spans.iter().find(|s| s.number == loc.span).unwrap();
+                    let line = span
+                        .girders
+                        .iter()
+                        .find(|g| g.number == loc.girder)
+                        .unwrap();
+                    let x = span.x_start + loc.x_fraction * span.length;
+                    // the girder element at x
+                    let k = line
+                        .nodes
+                        .windows(2)
+                        .position(|w| b.fe.nodes[w[1]].xyz[0] >= x - 1e-9)
+                        .unwrap_or(0);
+                    let (na, nb) = (line.nodes[k], line.nodes[k + 1]);
+                    let e =
+                        b.fe.elements
+                            .iter()
+                            .find(|e| {
+                                (e.nodes[0] == na && e.nodes[1] == nb)
+                                    || (e.nodes[0] == nb && e.nodes[1] == na)
+                            })
+                            .unwrap();
+                    e.section.e * e.section.iy
+                })
+                .collect())
+        };
+        let ei0 = ei_at(center)?;
+        for i in 0..self.model.params.len() {
+            if !self.model.is_bridge_param(i) || radius[i] == 0.0 {
+                continue;
+            }
+            let mut ap = center.to_vec();
+            ap[i] += radius[i];
+            let eip = ei_at(&ap)?;
+            for (j, &k) in moment_idx.iter().enumerate() {
+                let eps = eip[j] / ei0[j] - 1.0;
+                if eps.abs() > 1e-12 {
+                    out[k].push((i, eps));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// One full solve at parameter values `a`, with the response functionals of that model.
+    pub fn solve_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
+        let (sys, vehicle) = self.system_at(a)?;
+        let responses: Vec<ResponseSpec> = self
+            .locations
+            .iter()
+            .map(|(k, l)| sys.response(k.clone(), l.clone()))
+            .collect::<Result<_, _>>()?;
+        let crossing = scenario.crossing(&sys, &vehicle);
+        Ok(solve(
+            &sys,
+            &vehicle,
+            &scenario.road,
+            &crossing,
+            &responses,
+            &SolveOptions::default(),
+        )?
+        .responses)
+    }
+}
+
+/// The full derivative of each response w.r.t. each parameter (for a moment, including the
+/// E·I factor of the functional): `[parameter][response][step]`.
+pub fn full_sensitivities(r: &IamResult) -> Vec<Vec<Vec<f64>>> {
+    let mut s = r.sensitivity.clone();
+    for (k, factors) in r.ei_factor.iter().enumerate() {
+        for &(i, eps) in factors {
+            let per_unit = eps / r.radius[i];
+            for (t, v) in s[i][k].iter_mut().enumerate() {
+                *v += per_unit * r.midpoint[k][t];
+            }
+        }
+    }
+    s
+}

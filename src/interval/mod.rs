@@ -14,6 +14,7 @@
 pub mod bounds;
 pub mod params;
 pub mod pso;
+pub mod reference;
 
 use crate::dynamics::sensitivity::{solve_with_sensitivities, ModelDerivative};
 use crate::dynamics::system::{

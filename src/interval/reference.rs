@@ -1,0 +1,336 @@
+//! References and refinements of the IAM: Monte Carlo over the box, the subinterval
+//! technique (Eq. 16), and direct global optimisation of the full model.
+//!
+//! Monte Carlo samples λ uniformly (or by Latin hypercube) with one ChaCha8 stream per
+//! sample, so the result does not depend on the number of threads; samples run in parallel
+//! (rayon) and are folded into running minima and maxima, never held all at once.
+
+use crate::interval::bounds::{peak_bounds, Expansion, PeakBounds};
+use crate::interval::pso::{self, PsoOptions};
+use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Per-step and peak bounds of every response.
+#[derive(Clone, Debug)]
+pub struct BoundsSet {
+    /// `[response][step]`
+    pub lower: Vec<Vec<f64>>,
+    pub upper: Vec<Vec<f64>>,
+    pub peak: Vec<PeakBounds>,
+    /// Number of solves of the equation of motion.
+    pub solves: usize,
+}
+
+/// The expansion of response k of an IAM result (coefficients ∂r/∂a_i·Δa_i).
+pub fn expansion(r: &IamResult, k: usize) -> Expansion<'_> {
+    Expansion {
+        midpoint: &r.midpoint[k],
+        coef: (0..r.radius.len())
+            .map(|i| {
+                r.sensitivity[i][k]
+                    .iter()
+                    .map(|s| s * r.radius[i])
+                    .collect()
+            })
+            .collect(),
+        ei: r.ei_factor[k].clone(),
+    }
+}
+
+/// Per-step and peak bounds of an IAM result.
+pub fn iam_bounds(r: &IamResult, pso: &PsoOptions) -> BoundsSet {
+    let n = r.midpoint.len();
+    let mut out = BoundsSet {
+        lower: vec![],
+        upper: vec![],
+        peak: vec![],
+        solves: r.solves,
+    };
+    for k in 0..n {
+        let x = expansion(r, k);
+        let (lo, hi) = x.time_bounds();
+        out.lower.push(lo);
+        out.upper.push(hi);
+        out.peak.push(peak_bounds(&x, pso));
+    }
+    out
+}
+
+/// The subinterval technique (Eq. 16): parameters `split` = (index, L_i) are cut into L_i
+/// equal subintervals, the IAM runs on each of the Π L_i sub-boxes (in parallel), and the
+/// bounds are merged by interval union.
+pub fn subinterval_bounds(
+    an: &Analysis,
+    sc: &Scenario,
+    split: &[(usize, usize)],
+    pso: &PsoOptions,
+) -> Result<BoundsSet, IntervalError> {
+    for &(i, l) in split {
+        if l == 0 {
+            return Err(IntervalError::Input(format!(
+                "subinterval count for `{}` must be at least 1",
+                an.model.params[i].name
+            )));
+        }
+    }
+    let total: usize = split.iter().map(|s| s.1).product();
+    let mid = an.model.midpoint();
+    let rad: Vec<f64> = an.model.params.iter().map(|p| p.radius).collect();
+    let boxes: Vec<(Vec<f64>, Vec<f64>)> = (0..total)
+        .map(|mut idx| {
+            let mut c = mid.clone();
+            let mut r = rad.clone();
+            for &(i, l) in split {
+                let s = idx % l;
+                idx /= l;
+                let lower = mid[i] - rad[i];
+                // Eq. (16): [a_lo + 2(s−1)Δ/L, a_lo + 2sΔ/L], s from 1
+                c[i] = lower + (2 * s + 1) as f64 * rad[i] / l as f64;
+                r[i] = rad[i] / l as f64;
+            }
+            (c, r)
+        })
+        .collect();
+    let parts: Vec<Result<BoundsSet, IntervalError>> = boxes
+        .par_iter()
+        .map(|(c, r)| {
+            let res = an.iam_at(sc, c, r)?;
+            Ok(iam_bounds(&res, pso))
+        })
+        .collect();
+    let mut merged: Option<BoundsSet> = None;
+    for p in parts {
+        let p = p?;
+        merged = Some(match merged {
+            None => p,
+            Some(mut m) => {
+                for k in 0..m.lower.len() {
+                    for t in 0..m.lower[k].len().min(p.lower[k].len()) {
+                        m.lower[k][t] = m.lower[k][t].min(p.lower[k][t]);
+                        m.upper[k][t] = m.upper[k][t].max(p.upper[k][t]);
+                    }
+                    m.peak[k].lower = m.peak[k].lower.min(p.peak[k].lower);
+                    m.peak[k].upper = m.peak[k].upper.max(p.peak[k].upper);
+                    m.peak[k].inner_pso = if m.peak[k].sign > 0.0 {
+                        m.peak[k].inner_pso.min(p.peak[k].inner_pso)
+                    } else {
+                        m.peak[k].inner_pso.max(p.peak[k].inner_pso)
+                    };
+                }
+                m.solves += p.solves;
+                m
+            }
+        });
+    }
+    let mut m = merged.expect("at least one sub-box");
+    // the midpoint peak is the whole box's
+    let whole = an.model.midpoint();
+    let _ = whole;
+    for pk in &mut m.peak {
+        pk.inner_method = format!("{} (union of {total} sub-boxes)", pk.inner_method);
+    }
+    Ok(m)
+}
+
+/// Chooses the `top` parameters with the largest contribution to the width of the peak of
+/// response `k`.
+pub fn top_contributors(r: &IamResult, k: usize, top: usize) -> Vec<usize> {
+    let x = expansion(r, k);
+    let t = x
+        .midpoint
+        .iter()
+        .enumerate()
+        .fold(
+            (0, 0.0f64),
+            |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
+        )
+        .0;
+    crate::interval::bounds::contributions(&x, t)
+        .into_iter()
+        .take(top)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[derive(Clone, Debug)]
+pub struct McOptions {
+    pub samples: usize,
+    pub seed: u64,
+    pub latin_hypercube: bool,
+    /// Show progress on stderr.
+    pub progress: bool,
+}
+
+/// Monte Carlo bounds, with the running peak bounds after every sample (convergence, Fig. 7).
+#[derive(Clone, Debug)]
+pub struct McResult {
+    pub lower: Vec<Vec<f64>>,
+    pub upper: Vec<Vec<f64>>,
+    /// Peak of each sample, `[sample][response]`, in sample order.
+    pub peaks: Vec<Vec<f64>>,
+    /// Peak bounds (lower, upper) of each response.
+    pub peak_bounds: Vec<(f64, f64)>,
+}
+
+impl McResult {
+    /// (n, lower, upper) of the peak of response k after n samples, at the given counts.
+    pub fn convergence(&self, k: usize, counts: &[usize]) -> Vec<(usize, f64, f64)> {
+        counts
+            .iter()
+            .filter(|&&n| n <= self.peaks.len() && n > 0)
+            .map(|&n| {
+                let (lo, hi) = self.peaks[..n]
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                        (a.0.min(p[k]), a.1.max(p[k]))
+                    });
+                (n, lo, hi)
+            })
+            .collect()
+    }
+}
+
+/// The λ of sample `i` of `n`.
+fn sample_lambda(opts: &McOptions, n_params: usize, i: usize, perms: &[Vec<usize>]) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    rng.set_stream(i as u64 + 1);
+    (0..n_params)
+        .map(|d| {
+            let u: f64 = rng.random();
+            if opts.latin_hypercube {
+                let stratum = perms[d][i] as f64;
+                2.0 * (stratum + u) / opts.samples as f64 - 1.0
+            } else {
+                2.0 * u - 1.0
+            }
+        })
+        .collect()
+}
+
+/// Peak of a history in the direction `sign` (+1 maximum, −1 minimum).
+pub fn signed_peak(h: &[f64], sign: f64) -> f64 {
+    sign * h.iter().map(|v| sign * v).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Monte Carlo over the box. `signs` gives the direction of each response's peak.
+pub fn monte_carlo(
+    an: &Analysis,
+    sc: &Scenario,
+    opts: &McOptions,
+    signs: &[f64],
+) -> Result<McResult, IntervalError> {
+    if opts.samples == 0 {
+        return Err(IntervalError::Input(
+            "the Monte Carlo sample count must be at least 1".into(),
+        ));
+    }
+    let np = an.model.params.len();
+    let perms: Vec<Vec<usize>> = if opts.latin_hypercube {
+        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5EED_1A7E);
+        (0..np)
+            .map(|_| {
+                let mut p: Vec<usize> = (0..opts.samples).collect();
+                for i in (1..p.len()).rev() {
+                    let j = rng.random_range(0..=i);
+                    p.swap(i, j);
+                }
+                p
+            })
+            .collect()
+    } else {
+        vec![]
+    };
+    let done = AtomicUsize::new(0);
+    let show = opts.progress && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let results: Vec<Result<Vec<Vec<f64>>, IntervalError>> = (0..opts.samples)
+        .into_par_iter()
+        .map(|i| {
+            let lambda = sample_lambda(opts, np, i, &perms);
+            let r = an.solve_at(sc, &an.model.at_lambda(&lambda));
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if show && (d % 50 == 0 || d == opts.samples) {
+                eprint!("\rMonte Carlo: {d}/{} samples", opts.samples);
+                if d == opts.samples {
+                    eprintln!();
+                }
+            }
+            r
+        })
+        .collect();
+    let mut lower: Vec<Vec<f64>> = vec![];
+    let mut upper: Vec<Vec<f64>> = vec![];
+    let mut peaks = Vec::with_capacity(opts.samples);
+    for r in results {
+        let r = r?;
+        if lower.is_empty() {
+            lower = r.clone();
+            upper = r.clone();
+        }
+        for k in 0..r.len() {
+            for t in 0..r[k].len().min(lower[k].len()) {
+                lower[k][t] = lower[k][t].min(r[k][t]);
+                upper[k][t] = upper[k][t].max(r[k][t]);
+            }
+        }
+        peaks.push(
+            r.iter()
+                .zip(signs)
+                .map(|(h, &s)| signed_peak(h, s))
+                .collect::<Vec<f64>>(),
+        );
+    }
+    let nr = lower.len();
+    let peak_bounds = (0..nr)
+        .map(|k| {
+            peaks
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p: &Vec<f64>| {
+                    (a.0.min(p[k]), a.1.max(p[k]))
+                })
+        })
+        .collect();
+    Ok(McResult {
+        lower,
+        upper,
+        peaks,
+        peak_bounds,
+    })
+}
+
+/// Bounds of the peak of response `k` of the full model by PSO directly over the VBI solver
+/// within the box (beyond the paper: a third reference, not limited by the Taylor expansion
+/// nor by sampling). Returns (lower, upper, solves).
+pub fn global_peak_bounds(
+    an: &Analysis,
+    sc: &Scenario,
+    k: usize,
+    sign: f64,
+    opts: &PsoOptions,
+    seeds: &[Vec<f64>],
+) -> Result<(f64, f64, usize), IntervalError> {
+    let np = an.model.params.len();
+    let solves = AtomicUsize::new(0);
+    let mut failure: Option<IntervalError> = None;
+    let mut run = |dir: f64| -> f64 {
+        let mut f = |l: &[f64]| -> f64 {
+            solves.fetch_add(1, Ordering::Relaxed);
+            match an.solve_at(sc, &an.model.at_lambda(l)) {
+                Ok(r) => dir * signed_peak(&r[k], sign),
+                Err(e) => {
+                    failure.get_or_insert(e);
+                    f64::INFINITY
+                }
+            }
+        };
+        dir * pso::minimize(np, &mut f, opts, seeds).1
+    };
+    let lo = run(1.0);
+    let hi = run(-1.0);
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok((lo, hi, solves.load(Ordering::Relaxed)))
+}

@@ -161,3 +161,45 @@ fn taylor_bounds_contain_vertex_solves_at_small_eta() {
         lo[t]
     );
 }
+
+#[test]
+fn iam_at_a_sub_box_centre_matches_direct_solves() {
+    let (an, sc) = paper_analysis(0.15);
+    let mut c = an.model.midpoint();
+    let mut r: Vec<f64> = an.model.params.iter().map(|p| p.radius).collect();
+    for i in [0usize, 9] {
+        c[i] -= r[i] / 2.0;
+        r[i] /= 2.0;
+    }
+    let iam = an.iam_at(&sc, &c, &r).unwrap();
+    let direct = an.solve_at(&sc, &c).unwrap();
+    let k = 0;
+    let peak = iam.midpoint[k].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let worst = iam.midpoint[k]
+        .iter()
+        .zip(&direct[k])
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    assert!(
+        worst < 1e-9 * peak,
+        "midpoint of the sub-box differs from a direct solve by {worst}"
+    );
+    // first-order prediction at the sub-box corner (E, I low) against a direct solve there
+    let t = iam.midpoint[k]
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap()
+        .0;
+    let mut a = c.clone();
+    let mut pred = iam.midpoint[k][t];
+    for i in [0usize, 9] {
+        a[i] -= r[i];
+        pred -= iam.sensitivity[i][k][t] * r[i];
+    }
+    let full = an.solve_at(&sc, &a).unwrap()[k][t];
+    assert!(
+        (pred - full).abs() < 0.04 * full.abs(),
+        "prediction {pred} vs solve {full} (midpoint {})",
+        iam.midpoint[k][t]
+    );
+}

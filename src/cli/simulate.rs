@@ -58,7 +58,7 @@ pub struct SimulateArgs {
     pub force: bool,
 }
 
-fn parse_response(s: &str, sys: &BridgeSystem) -> Result<ResponseSpec> {
+pub fn parse_response(s: &str, sys: &BridgeSystem) -> Result<ResponseSpec> {
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() < 2 || parts.len() > 4 {
         bail!("--response `{s}`: expected KIND:GIRDER[:FRACTION[:SPAN]], e.g. deflection:4:0.5");
@@ -194,30 +194,7 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
     }
     let bridge = Bridge::from_file(&a.bridge)?;
     let vehicle = Vehicle::load(&a.vehicle)?;
-    let lane_center = if let Some(y) = a.lane.strip_prefix("y=") {
-        y.parse::<f64>()
-            .with_context(|| format!("--lane `{}`: `{y}` is not a number", a.lane))?
-    } else {
-        match bridge.lane(&a.lane) {
-            Some(l) => l.center,
-            None => bail!(
-                "--lane `{}`: no such lane in {}; the lanes are: {} (or give y=<metres>)",
-                a.lane,
-                a.bridge.display(),
-                if bridge.lanes.is_empty() {
-                    "none".to_string()
-                } else {
-                    bridge
-                        .lanes
-                        .iter()
-                        .enumerate()
-                        .map(|(i, l)| format!("{} `{}`", i + 1, l.name))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                }
-            ),
-        }
-    };
+    let lane_center = resolve_lane(&bridge, &a.lane, &a.bridge)?;
     if !(a.max_mode_hz > 0.0) {
         bail!("--max-mode-hz must be positive");
     }
@@ -255,47 +232,7 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
             .collect::<Result<_>>()?
     };
     let crossing = Crossing::over(&sys, &vehicle, a.speed, lane_center, a.dt);
-    let road = match &a.profile {
-        Some(p) => {
-            let r = read_profile_csv(p)?;
-            if r.x0 > crossing.x_start - vehicle.length() || r.x_end() < crossing.x_end {
-                bail!(
-                    "{}: the profile covers x = {:.2} to {:.2} m but the crossing needs {:.2} to {:.2} m (approach, bridge and the vehicle's length)",
-                    p.display(),
-                    r.x0,
-                    r.x_end(),
-                    crossing.x_start - vehicle.length(),
-                    crossing.x_end
-                );
-            }
-            r
-        }
-        None if a.road == "smooth" => RoadProfile::flat(
-            crossing.x_start - vehicle.length() - 1.0,
-            crossing.x_end - crossing.x_start + vehicle.length() + 2.0,
-            0.05,
-        ),
-        None => {
-            let psd =
-                RoughnessPsd::from_name(&a.road).with_context(|| format!("--road `{}`", a.road))?;
-            let offsets: Vec<f64> = {
-                let mut v: Vec<f64> = vehicle.contacts.iter().map(|c| c.y).collect();
-                v.sort_by(f64::total_cmp);
-                v.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-                v
-            };
-            let x0 = crossing.x_start - vehicle.length() - 1.0;
-            synthesize(
-                &psd,
-                Band::default(),
-                x0,
-                crossing.x_end - x0 + 1.0,
-                0.02,
-                &offsets,
-                a.seed,
-            )?
-        }
-    };
+    let road = build_road(a.profile.as_deref(), &a.road, a.seed, &vehicle, &crossing)?;
     let sol = solve(
         &sys,
         &vehicle,
@@ -387,4 +324,81 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The lateral position of the vehicle's centre line for `--lane`.
+pub fn resolve_lane(bridge: &Bridge, lane: &str, bridge_path: &Path) -> Result<f64> {
+    if let Some(y) = lane.strip_prefix("y=") {
+        return y
+            .parse::<f64>()
+            .with_context(|| format!("--lane `{lane}`: `{y}` is not a number"));
+    }
+    match bridge.lane(lane) {
+        Some(l) => Ok(l.center),
+        None => bail!(
+            "--lane `{lane}`: no such lane in {}; the lanes are: {} (or give y=<metres>)",
+            bridge_path.display(),
+            if bridge.lanes.is_empty() {
+                "none".to_string()
+            } else {
+                bridge
+                    .lanes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| format!("{} `{}`", i + 1, l.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        ),
+    }
+}
+
+/// The road under the crossing: a measured profile, a smooth road or a random one.
+pub fn build_road(
+    profile: Option<&Path>,
+    road: &str,
+    seed: u64,
+    vehicle: &Vehicle,
+    crossing: &Crossing,
+) -> Result<RoadProfile> {
+    Ok(match profile {
+        Some(p) => {
+            let r = read_profile_csv(p)?;
+            if r.x0 > crossing.x_start - vehicle.length() || r.x_end() < crossing.x_end {
+                bail!(
+                    "{}: the profile covers x = {:.2} to {:.2} m but the crossing needs {:.2} to {:.2} m (approach, bridge and the vehicle's length)",
+                    p.display(),
+                    r.x0,
+                    r.x_end(),
+                    crossing.x_start - vehicle.length(),
+                    crossing.x_end
+                );
+            }
+            r
+        }
+        None if road == "smooth" => RoadProfile::flat(
+            crossing.x_start - vehicle.length() - 1.0,
+            crossing.x_end - crossing.x_start + vehicle.length() + 2.0,
+            0.05,
+        ),
+        None => {
+            let psd = RoughnessPsd::from_name(road).with_context(|| format!("--road `{road}`"))?;
+            let offsets: Vec<f64> = {
+                let mut v: Vec<f64> = vehicle.contacts.iter().map(|c| c.y).collect();
+                v.sort_by(f64::total_cmp);
+                v.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+                v
+            };
+            let x0 = crossing.x_start - vehicle.length() - 1.0;
+            synthesize(
+                &psd,
+                Band::default(),
+                x0,
+                crossing.x_end - x0 + 1.0,
+                0.02,
+                &offsets,
+                seed,
+            )?
+        }
+    })
 }

@@ -1,0 +1,314 @@
+//! `bridgebounds reproduce --table 2|3|4`: the paper's Tables 2–4 with our implementation,
+//! beside the published values (examples/paper/published.csv).
+
+use anyhow::{bail, Context, Result};
+use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
+use bridgebounds::interval::params::{ParamFile, ParametricModel};
+use bridgebounds::interval::pso::PsoOptions;
+use bridgebounds::interval::reference::{iam_bounds, monte_carlo, subinterval_bounds, McOptions};
+use bridgebounds::interval::{Analysis, Scenario};
+use bridgebounds::model::bridge::BridgeSpec;
+use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
+use bridgebounds::model::vehicle::VehicleSpec;
+use clap::Args;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// 2 (deflection bounds), 3 (bending-moment bounds) or 4 (computing cost).
+    #[arg(long)]
+    pub table: u8,
+    /// Few profiles and samples, for CI (2 profiles, 100 Monte Carlo samples, speeds 20 m/s).
+    #[arg(long)]
+    pub quick: bool,
+    /// Random road profiles per case (default 10, the paper's).
+    #[arg(long)]
+    pub profiles: Option<usize>,
+    /// Monte Carlo samples per profile (default 2000, the paper's).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Output directory (table2.csv / table3.csv / table4.csv and .md).
+    #[arg(long, default_value = "reproduction")]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+struct Published {
+    table: u8,
+    speed: f64,
+    eta: f64,
+    v: [Option<f64>; 6],
+}
+
+fn published() -> Result<Vec<Published>> {
+    let text = include_str!("../../examples/paper/published.csv");
+    let mut out = Vec::new();
+    for (ln, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#') && !l.starts_with("table"))
+    {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |s: &str| -> Result<Option<f64>> {
+            if s.trim().is_empty() {
+                Ok(None)
+            } else {
+                Ok(Some(s.trim().parse().with_context(|| {
+                    format!("published.csv line {}: `{s}`", ln + 1)
+                })?))
+            }
+        };
+        out.push(Published {
+            table: f[0].parse()?,
+            speed: f[1].parse()?,
+            eta: f[2].parse()?,
+            v: [
+                num(f[3])?,
+                num(f[4])?,
+                num(f[5])?,
+                num(f[6])?,
+                num(f[7])?,
+                num(f[8])?,
+            ],
+        });
+    }
+    Ok(out)
+}
+
+#[derive(Default, Clone)]
+struct CaseResult {
+    iam: (f64, f64),
+    sub: (f64, f64),
+    mcm: (f64, f64),
+    iam_s: f64,
+    sub_s: f64,
+    mcm_s: f64,
+    iam_solves: usize,
+    sub_solves: usize,
+}
+
+pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
+    if !(2..=4).contains(&a.table) {
+        bail!("--table must be 2, 3 or 4, found {}", a.table);
+    }
+    let profiles = a.profiles.unwrap_or(if a.quick { 2 } else { 10 });
+    let samples = a.samples.unwrap_or(if a.quick { 100 } else { 2000 });
+    if profiles == 0 {
+        bail!("--profiles must be at least 1");
+    }
+    if samples == 0 {
+        bail!("--samples must be at least 1");
+    }
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/paper");
+    let bpath = dir.join("bridge.toml");
+    let vpath = dir.join("truck.toml");
+    let bspec: BridgeSpec = toml::from_str(include_str!("../../examples/paper/bridge.toml"))?;
+    let vspec: VehicleSpec = toml::from_str(include_str!("../../examples/paper/truck.toml"))?;
+    let base_file: ParamFile =
+        toml::from_str(include_str!("../../examples/paper/parameters.toml"))?;
+    let speeds: Vec<f64> = if a.quick {
+        vec![20.0]
+    } else {
+        vec![10.0, 20.0, 30.0]
+    };
+    let etas: Vec<f64> = if a.table == 4 {
+        vec![0.10]
+    } else {
+        vec![0.01, 0.05, 0.10, 0.15]
+    };
+    let kind = if a.table == 3 {
+        ResponseKind::Moment
+    } else {
+        ResponseKind::Deflection
+    };
+    let loc = ResponseLocation {
+        span: 1,
+        girder: 4,
+        x_fraction: 0.5,
+    };
+    let psd = RoughnessPsd::from_name("good")?;
+    let pso = PsoOptions {
+        seed: a.seed,
+        ..PsoOptions::default()
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut rows: Vec<(f64, f64, CaseResult)> = Vec::new();
+    for &eta in &etas {
+        let mut file = base_file.clone();
+        file.eta = Some(eta);
+        let model = ParametricModel::new(&bpath, &vpath, bspec.clone(), vspec.clone(), &file)?;
+        let an = Analysis::new(
+            model,
+            vec![(kind.clone(), loc.clone())],
+            ModalOptions::default(),
+        )?;
+        let lane = an.base.bridge.lane("right").unwrap().center;
+        // The paper's three most contributing parameters a1, a10, a23, two subintervals each.
+        let split: Vec<(usize, usize)> = ["a1", "a10", "a23"]
+            .iter()
+            .map(|l| {
+                (
+                    an.model.params.iter().position(|p| p.label == *l).unwrap(),
+                    2,
+                )
+            })
+            .collect();
+        for &speed in &speeds {
+            let mut acc = CaseResult::default();
+            for prof in 0..profiles {
+                let seed = a.seed * 1000 + prof as u64;
+                let road = synthesize(
+                    &psd,
+                    Band::default(),
+                    -70.0,
+                    110.0,
+                    0.02,
+                    &[-0.9, 0.9],
+                    seed,
+                )?;
+                let sc = Scenario {
+                    speed,
+                    lane_center: lane,
+                    dt: 1e-3,
+                    road,
+                    x_start: None,
+                    x_end: None,
+                };
+                let t = Instant::now();
+                let iam = an.iam(&sc)?;
+                let b = iam_bounds(&iam, &pso);
+                acc.iam_s += t.elapsed().as_secs_f64();
+                acc.iam_solves = iam.solves;
+                let t = Instant::now();
+                let sb = subinterval_bounds(&an, &sc, &split, &pso)?;
+                acc.sub_s += t.elapsed().as_secs_f64();
+                acc.sub_solves = sb.solves;
+                let t = Instant::now();
+                let mc = monte_carlo(
+                    &an,
+                    &sc,
+                    &McOptions {
+                        samples,
+                        seed,
+                        latin_hypercube: false,
+                        progress: false,
+                    },
+                    &[b.peak[0].sign],
+                )?;
+                acc.mcm_s += t.elapsed().as_secs_f64();
+                acc.iam.0 += b.peak[0].lower;
+                acc.iam.1 += b.peak[0].upper;
+                acc.sub.0 += sb.peak[0].lower;
+                acc.sub.1 += sb.peak[0].upper;
+                acc.mcm.0 += mc.peak_bounds[0].0;
+                acc.mcm.1 += mc.peak_bounds[0].1;
+            }
+            let n = profiles as f64;
+            for v in [&mut acc.iam, &mut acc.sub, &mut acc.mcm] {
+                v.0 /= n;
+                v.1 /= n;
+            }
+            eprintln!(
+                "v = {speed} m/s, eta = {eta}: IAM [{:.4e}, {:.4e}], IAM+sub [{:.4e}, {:.4e}], MCM [{:.4e}, {:.4e}] ({profiles} profiles, {samples} samples)",
+                acc.iam.0, acc.iam.1, acc.sub.0, acc.sub.1, acc.mcm.0, acc.mcm.1
+            );
+            rows.push((speed, eta, acc));
+        }
+    }
+    let pubs = published()?;
+    let find = |speed: f64, eta: f64| {
+        pubs.iter()
+            .find(|p| p.table == a.table && p.speed == speed && (p.eta - eta).abs() < 1e-9)
+    };
+    let (scale, unit) = if a.table == 3 {
+        (1e5, "1e5 N·m")
+    } else {
+        (1e-3, "mm")
+    };
+    let rel = |x: f64, r: f64| 100.0 * (x - r) / r.abs();
+    if a.table == 4 {
+        let (_, _, r) = &rows[0];
+        let n = profiles as f64;
+        let mut md = String::from("| Method | Solves of the VBI equation | Computing time, ours (s) | Paper (s) |\n|---|---|---|---|\n");
+        let _ = writeln!(
+            md,
+            "| IAM | {} | {:.3} | 1,500 |",
+            r.iam_solves,
+            r.iam_s / n
+        );
+        let _ = writeln!(
+            md,
+            "| IAM with subintervals | {} | {:.3} | 12,000 |",
+            r.sub_solves,
+            r.sub_s / n
+        );
+        let _ = writeln!(
+            md,
+            "| MCM ({samples}) | {samples} | {:.3} | 110,000 |",
+            r.mcm_s / n
+        );
+        let csv = format!(
+            "method,solves,seconds,paper_seconds\niam,{},{:.4},1500\niam_sub,{},{:.4},12000\nmcm,{samples},{:.4},110000\n",
+            r.iam_solves,
+            r.iam_s / n,
+            r.sub_solves,
+            r.sub_s / n,
+            r.mcm_s / n
+        );
+        super::write_atomically(&a.out.join("table4.csv"), csv.as_bytes())?;
+        super::write_atomically(&a.out.join("table4.md"), md.as_bytes())?;
+        println!("{md}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut csv = String::from("speed_m_s,eta,iam_upper,iam_sub_upper,mcm_upper,paper_iam_upper,paper_mcm_upper,iam_lower,iam_sub_lower,mcm_lower,paper_iam_lower,paper_mcm_lower\n");
+    let mut md = format!(
+        "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {profiles} good-road profiles, MCM with {samples} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        a.table,
+        if a.table == 3 { "bending moment" } else { "deflection" }
+    );
+    let opt = |v: Option<f64>, s: f64| v.map(|x| format!("{:.6e}", x * s)).unwrap_or_default();
+    for (speed, eta, r) in &rows {
+        let p = find(*speed, *eta);
+        let pv = |i: usize| p.and_then(|p| p.v[i]);
+        let _ = writeln!(
+            csv,
+            "{speed},{eta},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{},{}",
+            r.iam.1,
+            r.sub.1,
+            r.mcm.1,
+            opt(pv(0), scale),
+            opt(pv(2), scale),
+            r.iam.0,
+            r.sub.0,
+            r.mcm.0,
+            opt(pv(3), scale),
+            opt(pv(5), scale)
+        );
+        let pp = |i: usize| pv(i).map(|v| format!(" ({v:.2})")).unwrap_or_default();
+        let prel = |a: usize, b: usize| match (pv(a), pv(b)) {
+            (Some(x), Some(y)) => format!(" ({:.2})", rel(x, y)),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            md,
+            "| {speed} | {eta} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} |",
+            r.iam.1 / scale, pp(0), r.sub.1 / scale, pp(1), r.mcm.1 / scale, pp(2), rel(r.iam.1, r.mcm.1), prel(0, 2),
+            r.iam.0 / scale, pp(3), r.sub.0 / scale, pp(4), r.mcm.0 / scale, pp(5), rel(r.iam.0, r.mcm.0), prel(3, 5)
+        );
+    }
+    let name = format!("table{}", a.table);
+    super::write_atomically(&a.out.join(format!("{name}.csv")), csv.as_bytes())?;
+    super::write_atomically(&a.out.join(format!("{name}.md")), md.as_bytes())?;
+    println!("{md}");
+    eprintln!(
+        "wrote {} and {}",
+        a.out.join(format!("{name}.csv")).display(),
+        a.out.join(format!("{name}.md")).display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

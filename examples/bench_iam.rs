@@ -63,8 +63,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for _ in 0..5 {
                 let t = Instant::now();
                 let r = an.iam(&sc)?;
+                let t_sens = t.elapsed().as_secs_f64();
                 let b = iam_bounds(&r, &pso);
                 times.push(t.elapsed().as_secs_f64());
+                eprintln!(
+                    "  midpoint + 27 sensitivities {:.3} s, bounds {:.3} s",
+                    t_sens,
+                    t.elapsed().as_secs_f64() - t_sens
+                );
                 last = Some(b);
             }
             times.sort_by(f64::total_cmp);

@@ -26,6 +26,14 @@ enum Command {
     Model(cli::model::ModelCommand),
     /// Simulate one crossing of a vehicle over a bridge; time histories to CSV.
     Simulate(cli::simulate::SimulateArgs),
+    /// Interval bounds of bridge responses for one crossing (IAM, subintervals, Monte Carlo).
+    Bounds(cli::bounds::BoundsArgs),
+    /// Reproduce the paper's Tables 2 (deflection), 3 (bending moment) or 4 (computing cost).
+    Reproduce(cli::reproduce::ReproduceArgs),
+    /// Ingest a campaign's raw files (CSV, TOA5, ERD) into one MCAP file.
+    Ingest(cli::campaign::IngestArgs),
+    /// Summarise an MCAP file: channels, counts, time range, attachments, metadata.
+    Info(cli::campaign::InfoArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +41,10 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Model(cmd) => cli::model::run(cmd),
         Command::Simulate(args) => cli::simulate::run(args),
+        Command::Bounds(args) => cli::bounds::run(args),
+        Command::Reproduce(args) => cli::reproduce::run(args),
+        Command::Ingest(args) => cli::campaign::run_ingest(args),
+        Command::Info(args) => cli::campaign::run_info(args),
     };
     match result {
         Ok(code) => code,

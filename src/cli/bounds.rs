@@ -64,9 +64,9 @@ pub struct BoundsArgs {
     /// Also bound the peaks by PSO directly over the full model.
     #[arg(long)]
     pub global: bool,
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 30)]
     pub pso_particles: usize,
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 150)]
     pub pso_iterations: usize,
     /// Write bounds.csv and summary.json here.
     #[arg(long)]

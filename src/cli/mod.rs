@@ -1,7 +1,10 @@
 //! One file per sub-command group. Each exposes clap argument types and a `run` function
 //! returning the process exit code; errors bubble up as `anyhow::Error` (exit code 2).
 
+pub mod bounds;
+pub mod campaign;
 pub mod model;
+pub mod reproduce;
 pub mod simulate;
 
 use anyhow::{Context, Result};

@@ -1,0 +1,914 @@
+//! The campaign manifest (`campaign.toml`): serde types and cross-field validation.
+//!
+//! Field names and meanings are mirrored in `schemas/campaign.schema.json`. Unknown keys
+//! are errors. Quantities carry their units (see [`super::quantity`]); the parsed values
+//! are SI. Paths are relative to the campaign directory and are only carried here:
+//! reading the files is the job of `ingest`.
+
+use super::quantity::{
+    DataUnitField, Force, LaneRef, Length, LengthUnitField, Offset, RunTime, Speed, Timestamp,
+};
+use super::time::UtcOffset;
+use super::units::DataUnit;
+use super::CampaignError;
+use serde::Deserialize;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// A whole campaign manifest.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Test-level facts.
+    pub campaign: CampaignInfo,
+    /// The bridge and its model file.
+    pub bridge: BridgeInfo,
+    /// The test vehicle, its model file and measured axle weights.
+    pub vehicle: VehicleInfo,
+    /// Named lanes (`[[lane]]`).
+    #[serde(default, rename = "lane")]
+    pub lanes: Vec<Lane>,
+    /// Sensors (`[[sensor]]`).
+    #[serde(rename = "sensor")]
+    pub sensors: Vec<Sensor>,
+    /// Vehicle crossings (`[[run]]`).
+    #[serde(rename = "run")]
+    pub runs: Vec<Run>,
+    /// Road profile files (`[[road_profile]]`).
+    #[serde(default, rename = "road_profile")]
+    pub road_profiles: Vec<RoadProfileFile>,
+    /// Interval parameters (`[[interval]]`), validated by the interval module.
+    #[serde(default, rename = "interval")]
+    pub intervals: Vec<IntervalSpec>,
+    /// Options for the predict stage, carried verbatim; the predict stage validates them.
+    #[serde(default)]
+    pub predict: Option<toml::Table>,
+    /// The text being validated, kept only to locate fields for error messages.
+    #[serde(skip)]
+    source: Option<String>,
+}
+
+/// The 1-based line of a field path like `run[0] ("run1").file[1].columns` in a manifest
+/// text, or of its deepest existing parent.
+pub fn locate_line(text: &str, field: &str) -> Option<usize> {
+    let doc = toml_edit::ImDocument::parse(text).ok()?;
+    // Drop the human-readable ` ("id")` labels, then walk `name[index]` segments.
+    let mut clean = String::with_capacity(field.len());
+    let mut rest = field;
+    while let Some(i) = rest.find(" (\"") {
+        clean.push_str(&rest[..i]);
+        match rest[i + 3..].find("\")") {
+            Some(j) => rest = &rest[i + 3 + j + 2..],
+            None => {
+                rest = "";
+            }
+        }
+    }
+    clean.push_str(rest);
+    let mut item = doc.as_item();
+    let mut best = None;
+    for seg in clean.split('.') {
+        let seg = seg.split('/').next().unwrap_or(seg);
+        let (name, index) = match seg.find('[') {
+            Some(i) => (
+                &seg[..i],
+                seg[i + 1..].trim_end_matches(']').parse::<usize>().ok(),
+            ),
+            None => (seg, None),
+        };
+        let Some(next) = item.get(name) else { break };
+        item = next;
+        best = item.span().or(best);
+        if let Some(ix) = index {
+            let Some(next) = item.get(ix) else { break };
+            item = next;
+            best = item.span().or(best);
+        }
+    }
+    let start = best?.start;
+    Some(
+        text[..start.min(text.len())]
+            .bytes()
+            .filter(|&b| b == b'\n')
+            .count()
+            + 1,
+    )
+}
+
+/// `[campaign]`: test-level facts.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignInfo {
+    /// Campaign name.
+    pub name: String,
+    /// Test date and time with UTC offset.
+    pub start: Timestamp,
+    /// Offset of logger clocks that write local time without a zone (TOA5, many CSVs);
+    /// defaults to the offset of `start`.
+    #[serde(default)]
+    pub utc_offset: Option<Offset>,
+    /// Who ran the test.
+    #[serde(default)]
+    pub operator: Option<String>,
+    /// Free text. Required when `synthetic = true`: say how the data were made.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// True when the data are synthetic (generated, not measured).
+    #[serde(default)]
+    pub synthetic: bool,
+}
+
+/// `[bridge]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BridgeInfo {
+    pub name: String,
+    #[serde(default)]
+    pub location: Option<String>,
+    /// Bridge model file, relative to the campaign directory (format defined by `model`).
+    pub model: String,
+}
+
+/// `[vehicle]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleInfo {
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Vehicle model file, relative to the campaign directory (format defined by `model`).
+    pub model: String,
+    /// Measured axle weights, front to rear, in N.
+    #[serde(default)]
+    pub axle_weights: Vec<Force>,
+}
+
+/// `[[lane]]`: a named lane and the lateral position of its centreline.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Lane {
+    pub name: String,
+    /// Deck `y` of the lane centreline, m.
+    pub y: Length,
+    #[serde(default)]
+    pub width: Option<Length>,
+}
+
+/// What a sensor measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorKind {
+    Deflection,
+    Strain,
+}
+
+impl SensorKind {
+    /// The quantity name used in topics (`/sensor/<id>/<quantity>`).
+    pub fn quantity(self) -> &'static str {
+        match self {
+            Self::Deflection => "deflection",
+            Self::Strain => "strain",
+        }
+    }
+
+    /// The SI unit of the stored values.
+    pub fn si_unit(self) -> &'static str {
+        match self {
+            Self::Deflection => "m",
+            Self::Strain => "m/m",
+        }
+    }
+
+    /// Parses `deflection` / `strain`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "deflection" => Some(Self::Deflection),
+            "strain" => Some(Self::Strain),
+            _ => None,
+        }
+    }
+}
+
+/// Which fibre of the girder section a strain gauge sits on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fibre {
+    Bottom,
+    Top,
+}
+
+impl Fibre {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Bottom => "bottom",
+            Self::Top => "top",
+        }
+    }
+}
+
+/// `[[sensor]]`.
+///
+/// Calibration: `value[unit] = scale · raw + offset`; the stored value is `value` in SI.
+/// `valid_range` and `noise` are in `unit` (after calibration).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensor {
+    /// Identifier, also the topic segment: letters, digits, `_`, `-`, `.`.
+    pub id: String,
+    pub kind: SensorKind,
+    /// Girder number (1 = first girder from the deck's y origin).
+    pub girder: u32,
+    /// Span number (1 = first span from x = 0).
+    pub span: u32,
+    /// Position along the span from its entry support, m.
+    pub x: Length,
+    /// Position across the deck, m.
+    pub y: Length,
+    /// Unit of the raw data after calibration.
+    pub unit: DataUnitField,
+    #[serde(default = "one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+    /// Nominal sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Plausible range `[min, max]` in `unit`; samples outside are flagged, not dropped.
+    #[serde(default)]
+    pub valid_range: Option<[f64; 2]>,
+    /// Sensor noise (one standard deviation) in `unit`, for the check stage's tolerance.
+    #[serde(default)]
+    pub noise: Option<f64>,
+    /// Strain gauges: the fibre of the section (default bottom).
+    #[serde(default)]
+    pub fibre: Option<Fibre>,
+    #[serde(default)]
+    pub description: Option<String>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Sensor {
+    /// The raw data unit.
+    pub fn data_unit(&self) -> DataUnit {
+        self.unit.0
+    }
+
+    /// Converts a raw reading to SI: calibration, then unit conversion.
+    #[inline]
+    pub fn to_si(&self, raw: f64) -> f64 {
+        (self.scale * raw + self.offset) * self.unit.0.to_si()
+    }
+
+    /// Nominal sample interval in ns.
+    pub fn nominal_dt_ns(&self) -> f64 {
+        1e9 / self.sample_rate_hz
+    }
+
+    /// The MCAP topic of this sensor.
+    pub fn topic(&self) -> String {
+        format!("/sensor/{}/{}", self.id, self.kind.quantity())
+    }
+}
+
+/// Travel direction of a run along the bridge x axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Direction {
+    IncreasingX,
+    DecreasingX,
+}
+
+impl Direction {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::IncreasingX => "increasing-x",
+            Self::DecreasingX => "decreasing-x",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "increasing-x" => Some(Self::IncreasingX),
+            "decreasing-x" => Some(Self::DecreasingX),
+            _ => None,
+        }
+    }
+}
+
+/// `[[run]]`: one crossing of the test vehicle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Identifier, also a topic segment.
+    pub id: String,
+    pub lane: LaneRef,
+    pub direction: Direction,
+    pub speed: Speed,
+    /// Start of the recording; relative file times count from here.
+    pub start: Timestamp,
+    /// Recorded time at which the front axle entered the bridge, if known.
+    #[serde(default)]
+    pub entry_time: Option<RunTime>,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Sensors that recorded nothing in this run (declared, so their absence is not an error).
+    #[serde(default)]
+    pub missing_sensors: Vec<String>,
+    /// Raw data files (`[[run.file]]`).
+    #[serde(rename = "file")]
+    pub files: Vec<RawFile>,
+}
+
+/// Raw data file layouts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RawFormat {
+    /// One time column and one column per sensor.
+    CsvWide,
+    /// Columns time, sensor, value: one row per sample.
+    CsvLong,
+    /// Campbell Scientific TOA5 data-logger table.
+    Toa5,
+}
+
+impl RawFormat {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::CsvWide => "csv-wide",
+            Self::CsvLong => "csv-long",
+            Self::Toa5 => "toa5",
+        }
+    }
+}
+
+/// How the time column is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeFormat {
+    /// Seconds after the run's `start`.
+    RelativeS,
+    /// Milliseconds after the run's `start`.
+    RelativeMs,
+    /// Seconds since the Unix epoch.
+    UnixS,
+    /// Milliseconds since the Unix epoch.
+    UnixMs,
+    /// Nanoseconds since the Unix epoch.
+    UnixNs,
+    /// `YYYY-MM-DD HH:MM:SS[.f][offset]`; without an offset, in the file's `utc_offset`.
+    Datetime,
+}
+
+/// `[[run.file]]`: one raw data file and how to read it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFile {
+    /// Path relative to the campaign directory.
+    pub path: String,
+    pub format: RawFormat,
+    /// Time column name. Default: `TIMESTAMP` (toa5) or `time` (csv).
+    #[serde(default)]
+    pub time_column: Option<String>,
+    /// Default: `datetime` (toa5) or `relative-s` (csv).
+    #[serde(default)]
+    pub time_format: Option<TimeFormat>,
+    /// Offset of local `datetime` stamps; default `campaign.utc_offset`.
+    #[serde(default)]
+    pub utc_offset: Option<Offset>,
+    /// CSV delimiter (default `,`).
+    #[serde(default)]
+    pub delimiter: Option<char>,
+    /// Lines to skip before the CSV header line.
+    #[serde(default)]
+    pub skip_lines: usize,
+    /// csv-long: the sensor-name column (default `sensor`).
+    #[serde(default)]
+    pub sensor_column: Option<String>,
+    /// csv-long: the value column (default `value`).
+    #[serde(default)]
+    pub value_column: Option<String>,
+    /// Columns present in the file that are not sensors (battery voltage, panel temperature…).
+    #[serde(default)]
+    pub ignore_columns: Vec<String>,
+    /// Sensor id → column name (wide, toa5) or name in the sensor column (long).
+    /// Without it, the names in the file are the sensor ids.
+    #[serde(default)]
+    pub columns: BTreeMap<String, String>,
+}
+
+impl RawFile {
+    /// The time column name with its default.
+    pub fn time_column(&self) -> &str {
+        self.time_column.as_deref().unwrap_or(match self.format {
+            RawFormat::Toa5 => "TIMESTAMP",
+            _ => "time",
+        })
+    }
+
+    /// The time format with its default.
+    pub fn time_format(&self) -> TimeFormat {
+        self.time_format.unwrap_or(match self.format {
+            RawFormat::Toa5 => TimeFormat::Datetime,
+            _ => TimeFormat::RelativeS,
+        })
+    }
+
+    /// Name in the file of a sensor id (identity when no column map is given).
+    pub fn file_name_of<'a>(&'a self, sensor_id: &'a str) -> &'a str {
+        self.columns
+            .get(sensor_id)
+            .map(String::as_str)
+            .unwrap_or(sensor_id)
+    }
+}
+
+/// Road profile file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProfileFormat {
+    /// UMTRI ERD (text data section).
+    Erd,
+    /// CSV with a distance column and one column per track.
+    Csv,
+}
+
+impl ProfileFormat {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Erd => "erd",
+            Self::Csv => "csv",
+        }
+    }
+}
+
+/// `[[road_profile]]`: a profile file and its tracks.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadProfileFile {
+    pub path: String,
+    pub format: ProfileFormat,
+    /// Bridge x of the first sample (negative: on the approach before the entry support).
+    pub x_start: Length,
+    /// Direction in which the profiler travelled (default increasing-x).
+    #[serde(default)]
+    pub direction: Option<Direction>,
+    /// Elevation unit. ERD: defaults to `UNITSNAM`; CSV: required.
+    #[serde(default)]
+    pub unit: Option<LengthUnitField>,
+    /// Distance unit. ERD: defaults to `XUNITS`; CSV: default m.
+    #[serde(default)]
+    pub x_unit: Option<LengthUnitField>,
+    /// CSV: the distance column (default `x`).
+    #[serde(default)]
+    pub x_column: Option<String>,
+    #[serde(default)]
+    pub delimiter: Option<char>,
+    /// Whether the exporter filtered the profile, and how (recorded in metadata).
+    #[serde(default)]
+    pub filtered: Option<String>,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Tracks (`[[road_profile.track]]`).
+    #[serde(rename = "track")]
+    pub tracks: Vec<ProfileTrackSpec>,
+}
+
+/// `[[road_profile.track]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileTrackSpec {
+    /// Track name, also the topic segment (`/road/profile/<name>`).
+    pub name: String,
+    /// Deck y of the wheel path, m.
+    pub y: Length,
+    /// ERD: 1-based channel number.
+    #[serde(default)]
+    pub channel: Option<usize>,
+    /// CSV: column name (default: the track name).
+    #[serde(default)]
+    pub column: Option<String>,
+}
+
+/// `[[interval]]`: an uncertain-but-bounded parameter. Names are validated by the interval
+/// module; here only the shape is checked (η, or lower and upper).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntervalSpec {
+    /// Parameter name, e.g. `girder.E`.
+    pub name: String,
+    /// Uncertainty level η: bounds are midpoint·(1 ∓ η).
+    #[serde(default)]
+    pub eta: Option<f64>,
+    #[serde(default)]
+    pub lower: Option<f64>,
+    #[serde(default)]
+    pub upper: Option<f64>,
+    /// Midpoint, SI; default: the model's nominal value.
+    #[serde(default)]
+    pub midpoint: Option<f64>,
+    #[serde(default)]
+    pub description: Option<String>,
+}
+
+/// True for identifiers usable as a topic segment.
+pub fn is_topic_safe(id: &str) -> bool {
+    !id.is_empty()
+        && id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
+        && id != "."
+        && id != ".."
+}
+
+impl Manifest {
+    /// Parses and validates a manifest. `origin` names the text in errors (a path).
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Manifest, CampaignError> {
+        let mut m: Manifest = toml::from_str(text).map_err(|e| CampaignError::Toml {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        m.source = Some(text.to_string());
+        m.validate(origin)?;
+        m.source = None;
+        Ok(m)
+    }
+
+    /// Offset for local time stamps without a zone.
+    pub fn utc_offset(&self) -> UtcOffset {
+        self.campaign
+            .utc_offset
+            .map(|o| o.0)
+            .unwrap_or_else(|| self.campaign.start.offset())
+    }
+
+    /// Looks a sensor up by id.
+    pub fn sensor(&self, id: &str) -> Option<&Sensor> {
+        self.sensors.iter().find(|s| s.id == id)
+    }
+
+    /// Looks a run up by id.
+    pub fn run(&self, id: &str) -> Option<&Run> {
+        self.runs.iter().find(|r| r.id == id)
+    }
+
+    /// Lateral position (deck y, m) of a run's lane centre.
+    pub fn lane_y(&self, run: &Run) -> f64 {
+        match &run.lane {
+            LaneRef::Position(l) => l.0,
+            LaneRef::Name(n) => self
+                .lanes
+                .iter()
+                .find(|l| &l.name == n)
+                .map(|l| l.y.0)
+                .unwrap_or(f64::NAN),
+        }
+    }
+
+    /// Every file the manifest references, with the field that names it
+    /// (`bridge.model`, `run[0].file[1].path`, …).
+    pub fn referenced_files(&self) -> Vec<(String, &str)> {
+        let mut v = vec![
+            ("bridge.model".to_string(), self.bridge.model.as_str()),
+            ("vehicle.model".to_string(), self.vehicle.model.as_str()),
+        ];
+        for (i, r) in self.runs.iter().enumerate() {
+            for (j, f) in r.files.iter().enumerate() {
+                v.push((format!("run[{i}].file[{j}].path"), f.path.as_str()));
+            }
+        }
+        for (i, p) in self.road_profiles.iter().enumerate() {
+            v.push((format!("road_profile[{i}].path"), p.path.as_str()));
+        }
+        v
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), CampaignError> {
+        let bad = |field: String, message: String| CampaignError::Invalid {
+            path: origin.to_string(),
+            line: self.source.as_deref().and_then(|t| locate_line(t, &field)),
+            field,
+            message,
+        };
+        if self.campaign.name.trim().is_empty() {
+            return Err(bad(
+                "campaign.name".into(),
+                "expected a non-empty name".into(),
+            ));
+        }
+        if self.campaign.synthetic
+            && self
+                .campaign
+                .description
+                .as_deref()
+                .is_none_or(|d| d.trim().is_empty())
+        {
+            return Err(bad(
+                "campaign.description".into(),
+                "a synthetic campaign must say how its data were generated; found no description"
+                    .into(),
+            ));
+        }
+        // Lanes.
+        let mut lane_names = BTreeSet::new();
+        for (i, l) in self.lanes.iter().enumerate() {
+            if !lane_names.insert(l.name.as_str()) {
+                return Err(bad(
+                    format!("lane[{i}].name"),
+                    format!("duplicate lane name \"{}\"", l.name),
+                ));
+            }
+        }
+        // Sensors.
+        if self.sensors.is_empty() {
+            return Err(bad(
+                "sensor".into(),
+                "expected at least one [[sensor]]".into(),
+            ));
+        }
+        let mut ids = BTreeSet::new();
+        for (i, s) in self.sensors.iter().enumerate() {
+            let f = |name: &str| format!("sensor[{i}] (\"{}\").{name}", s.id);
+            if !is_topic_safe(&s.id) {
+                return Err(bad(
+                    format!("sensor[{i}].id"),
+                    format!(
+                        "expected letters, digits, '_', '-' or '.'; found \"{}\"",
+                        s.id
+                    ),
+                ));
+            }
+            if !ids.insert(s.id.as_str()) {
+                return Err(bad(
+                    format!("sensor[{i}].id"),
+                    format!("duplicate sensor id \"{}\"", s.id),
+                ));
+            }
+            match (s.kind, s.unit.0) {
+                (SensorKind::Deflection, DataUnit::Length(_))
+                | (SensorKind::Strain, DataUnit::Strain(_)) => {}
+                (k, u) => {
+                    let valid = match k {
+                        SensorKind::Deflection => super::units::LengthUnit::VALID,
+                        SensorKind::Strain => super::units::StrainUnit::VALID,
+                    };
+                    return Err(bad(
+                        f("unit"),
+                        format!(
+                            "a {} sensor needs a unit of {}: {valid}; found \"{u}\"",
+                            k.quantity(),
+                            k.quantity()
+                        ),
+                    ));
+                }
+            }
+            if !(s.sample_rate_hz.is_finite() && s.sample_rate_hz > 0.0) {
+                return Err(bad(
+                    f("sample_rate_hz"),
+                    format!("expected a positive rate in Hz; found {}", s.sample_rate_hz),
+                ));
+            }
+            if !(s.scale.is_finite() && s.scale != 0.0) {
+                return Err(bad(
+                    f("scale"),
+                    format!(
+                        "expected a finite non-zero calibration scale; found {}",
+                        s.scale
+                    ),
+                ));
+            }
+            if !s.offset.is_finite() {
+                return Err(bad(
+                    f("offset"),
+                    format!("expected a finite calibration offset; found {}", s.offset),
+                ));
+            }
+            if let Some([lo, hi]) = s.valid_range {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(bad(
+                        f("valid_range"),
+                        format!("expected [min, max] with min < max; found [{lo}, {hi}]"),
+                    ));
+                }
+            }
+            if let Some(n) = s.noise {
+                if !(n.is_finite() && n >= 0.0) {
+                    return Err(bad(
+                        f("noise"),
+                        format!("expected a non-negative noise level; found {n}"),
+                    ));
+                }
+            }
+            if s.girder == 0 || s.span == 0 {
+                return Err(bad(
+                    f("girder/span"),
+                    "girders and spans are numbered from 1".into(),
+                ));
+            }
+            if s.fibre.is_some() && s.kind != SensorKind::Strain {
+                return Err(bad(f("fibre"), "only strain sensors have a fibre".into()));
+            }
+        }
+        // Runs.
+        if self.runs.is_empty() {
+            return Err(bad("run".into(), "expected at least one [[run]]".into()));
+        }
+        let mut run_ids = BTreeSet::new();
+        for (i, r) in self.runs.iter().enumerate() {
+            let f = |name: &str| format!("run[{i}] (\"{}\").{name}", r.id);
+            if !is_topic_safe(&r.id) {
+                return Err(bad(
+                    format!("run[{i}].id"),
+                    format!(
+                        "expected letters, digits, '_', '-' or '.'; found \"{}\"",
+                        r.id
+                    ),
+                ));
+            }
+            if !run_ids.insert(r.id.as_str()) {
+                return Err(bad(
+                    format!("run[{i}].id"),
+                    format!("duplicate run id \"{}\"", r.id),
+                ));
+            }
+            if let LaneRef::Name(n) = &r.lane {
+                if !lane_names.contains(n.as_str()) {
+                    let known: Vec<_> = lane_names.iter().copied().collect();
+                    return Err(bad(
+                        f("lane"),
+                        format!(
+                            "expected a [[lane]] name ({}) or a lateral position like \"1.83 m\"; found \"{n}\"",
+                            if known.is_empty() { "none defined".to_string() } else { known.join(", ") }
+                        ),
+                    ));
+                }
+            }
+            if let Some(RunTime::AfterStart(ns)) = r.entry_time {
+                if ns < 0 {
+                    return Err(bad(
+                        f("entry_time"),
+                        format!(
+                            "expected a time after the run start; found {} s",
+                            ns as f64 / 1e9
+                        ),
+                    ));
+                }
+            }
+            for m in &r.missing_sensors {
+                if !ids.contains(m.as_str()) {
+                    return Err(bad(
+                        f("missing_sensors"),
+                        format!("\"{m}\" is not a [[sensor]] id"),
+                    ));
+                }
+            }
+            if r.files.is_empty() {
+                return Err(bad(f("file"), "expected at least one [[run.file]]".into()));
+            }
+            for (j, file) in r.files.iter().enumerate() {
+                let ff = |name: &str| format!("run[{i}] (\"{}\").file[{j}].{name}", r.id);
+                for sid in file.columns.keys() {
+                    if !ids.contains(sid.as_str()) {
+                        return Err(bad(
+                            ff("columns"),
+                            format!("\"{sid}\" is not a [[sensor]] id (keys are sensor ids, values are names in the file)"),
+                        ));
+                    }
+                }
+                let long_only = file.sensor_column.is_some() || file.value_column.is_some();
+                if long_only && file.format != RawFormat::CsvLong {
+                    return Err(bad(
+                        ff("sensor_column"),
+                        format!(
+                            "only csv-long files have sensor/value columns; this file is {}",
+                            file.format.as_str()
+                        ),
+                    ));
+                }
+                if (file.delimiter.is_some() || file.skip_lines > 0)
+                    && file.format == RawFormat::Toa5
+                {
+                    return Err(bad(
+                        ff("delimiter"),
+                        "TOA5 files are always comma-separated with four header lines".into(),
+                    ));
+                }
+                if file.format == RawFormat::Toa5
+                    && !matches!(file.time_format(), TimeFormat::Datetime)
+                {
+                    return Err(bad(
+                        ff("time_format"),
+                        "TOA5 TIMESTAMPs are date-times; expected \"datetime\"".into(),
+                    ));
+                }
+            }
+        }
+        // Road profiles.
+        let mut tracks = BTreeSet::new();
+        for (i, p) in self.road_profiles.iter().enumerate() {
+            if p.tracks.is_empty() {
+                return Err(bad(
+                    format!("road_profile[{i}].track"),
+                    "expected at least one [[road_profile.track]]".into(),
+                ));
+            }
+            if p.format == ProfileFormat::Csv && p.unit.is_none() {
+                return Err(bad(
+                    format!("road_profile[{i}].unit"),
+                    "a CSV profile needs its elevation unit (e.g. \"mm\")".into(),
+                ));
+            }
+            for (j, t) in p.tracks.iter().enumerate() {
+                let f = format!("road_profile[{i}].track[{j}]");
+                if !is_topic_safe(&t.name) {
+                    return Err(bad(
+                        format!("{f}.name"),
+                        format!(
+                            "expected letters, digits, '_', '-' or '.'; found \"{}\"",
+                            t.name
+                        ),
+                    ));
+                }
+                if !tracks.insert(t.name.as_str()) {
+                    return Err(bad(
+                        format!("{f}.name"),
+                        format!("duplicate track name \"{}\"", t.name),
+                    ));
+                }
+                match p.format {
+                    ProfileFormat::Erd if t.channel.is_none() => {
+                        return Err(bad(
+                            format!("{f}.channel"),
+                            "an ERD track needs its 1-based channel number".into(),
+                        ))
+                    }
+                    ProfileFormat::Erd if t.column.is_some() => {
+                        return Err(bad(
+                            format!("{f}.column"),
+                            "ERD tracks are selected by channel, not column".into(),
+                        ))
+                    }
+                    ProfileFormat::Csv if t.channel.is_some() => {
+                        return Err(bad(
+                            format!("{f}.channel"),
+                            "CSV tracks are selected by column, not channel".into(),
+                        ))
+                    }
+                    _ => {}
+                }
+                if t.channel == Some(0) {
+                    return Err(bad(
+                        format!("{f}.channel"),
+                        "channels are numbered from 1".into(),
+                    ));
+                }
+            }
+        }
+        // Interval parameters: shape only.
+        let mut names = BTreeSet::new();
+        for (i, p) in self.intervals.iter().enumerate() {
+            let f = |n: &str| format!("interval[{i}] (\"{}\").{n}", p.name);
+            if p.name.trim().is_empty() {
+                return Err(bad(
+                    format!("interval[{i}].name"),
+                    "expected a parameter name like \"girder.E\"".into(),
+                ));
+            }
+            if !names.insert(p.name.as_str()) {
+                return Err(bad(
+                    format!("interval[{i}].name"),
+                    format!("duplicate interval parameter \"{}\"", p.name),
+                ));
+            }
+            match (p.eta, p.lower, p.upper) {
+                (Some(eta), None, None) => {
+                    if !(eta.is_finite() && eta > 0.0 && eta < 1.0) {
+                        return Err(bad(f("eta"), format!("expected 0 < η < 1; found {eta}")));
+                    }
+                }
+                (None, Some(lo), Some(hi)) => {
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return Err(bad(
+                            f("lower"),
+                            format!("expected lower < upper; found [{lo}, {hi}]"),
+                        ));
+                    }
+                    if let Some(m) = p.midpoint {
+                        if !(lo..=hi).contains(&m) {
+                            return Err(bad(
+                                f("midpoint"),
+                                format!("midpoint {m} is outside [{lo}, {hi}]"),
+                            ));
+                        }
+                    }
+                }
+                _ => {
+                    return Err(bad(
+                        f("eta"),
+                        "expected either eta = <level> or both lower = <…> and upper = <…>".into(),
+                    ))
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,715 @@
+//! Tabular raw data: generic CSV (wide and long) and Campbell Scientific TOA5.
+//!
+//! Each reader turns one file into per-sensor columns of (time, SI value, flags, sequence),
+//! checking the header against the manifest (missing and extra columns are errors), and
+//! time for strict monotonicity (an error naming the file and line). Missing, NaN and INF
+//! values and values outside `valid_range` are kept and flagged. Parsing works on the file's
+//! bytes with one reused record: no allocation per sample.
+
+use super::IngestError;
+use crate::campaign::time::{parse_datetime_fast, parse_decimal_time, UtcOffset};
+use crate::campaign::{flags, Manifest, RawFile, RawFormat, SensorSeries, TimeFormat};
+use std::collections::{BTreeMap, HashMap};
+
+/// What the reader needs to know about the run a file belongs to.
+pub struct FileContext<'a> {
+    pub manifest: &'a Manifest,
+    /// The file's name in messages (its manifest path).
+    pub shown: &'a str,
+    pub spec: &'a RawFile,
+    pub run_start_ns: u64,
+    /// Offset for date-times without a zone.
+    pub utc_offset: UtcOffset,
+}
+
+/// One file's samples, per sensor.
+pub struct FileData {
+    /// `(index of the sensor in the manifest, its samples)`; gaps are not flagged yet.
+    pub series: Vec<(usize, SensorSeries)>,
+    /// Data rows read.
+    pub rows: u64,
+    /// Facts about the file for the metadata (TOA5 header, columns…).
+    pub facts: BTreeMap<String, String>,
+}
+
+struct Col {
+    field: usize,
+    slot: usize,
+    scale: f64,
+    offset: f64,
+    to_si: f64,
+    range: Option<(f64, f64)>,
+}
+
+#[inline]
+fn parse_value(cell: &[u8]) -> Result<(f64, u8), ()> {
+    let t = crate::campaign::time::trim_ascii(cell);
+    if t.is_empty() {
+        return Ok((f64::NAN, flags::NAN));
+    }
+    let s = std::str::from_utf8(t).map_err(|_| ())?;
+    match s.parse::<f64>() {
+        Ok(v) if v.is_nan() => Ok((f64::NAN, flags::NAN)),
+        Ok(v) if v.is_infinite() => Ok((f64::NAN, flags::INF)),
+        Ok(v) => Ok((v, 0)),
+        Err(_) => Err(()),
+    }
+}
+
+impl Col {
+    #[inline]
+    fn convert(&self, cell: &[u8]) -> Result<(f64, u8), ()> {
+        let (raw, mut f) = parse_value(cell)?;
+        if f != 0 {
+            return Ok((f64::NAN, f));
+        }
+        let cal = self.scale * raw + self.offset;
+        if let Some((lo, hi)) = self.range {
+            if !(lo..=hi).contains(&cal) {
+                f |= flags::OUT_OF_RANGE;
+            }
+        }
+        Ok((cal * self.to_si, f))
+    }
+}
+
+struct TimeParser {
+    format: TimeFormat,
+    run_start_ns: i128,
+    offset: UtcOffset,
+}
+
+impl TimeParser {
+    #[inline]
+    fn parse(&self, cell: &[u8]) -> Option<i128> {
+        let v = match self.format {
+            TimeFormat::RelativeS => self.run_start_ns + parse_decimal_time(cell, 0)? as i128,
+            TimeFormat::RelativeMs => self.run_start_ns + parse_decimal_time(cell, 3)? as i128,
+            TimeFormat::UnixS => parse_decimal_time(cell, 0)? as i128,
+            TimeFormat::UnixMs => parse_decimal_time(cell, 3)? as i128,
+            TimeFormat::UnixNs => parse_decimal_time(cell, 9)? as i128,
+            TimeFormat::Datetime => parse_datetime_fast(cell)?.to_unix_ns(self.offset) as i128,
+        };
+        Some(v)
+    }
+
+    fn expected(&self) -> &'static str {
+        match self.format {
+            TimeFormat::RelativeS => "seconds after the run start (time_format = \"relative-s\")",
+            TimeFormat::RelativeMs => {
+                "milliseconds after the run start (time_format = \"relative-ms\")"
+            }
+            TimeFormat::UnixS => "seconds since the Unix epoch (time_format = \"unix-s\")",
+            TimeFormat::UnixMs => "milliseconds since the Unix epoch (time_format = \"unix-ms\")",
+            TimeFormat::UnixNs => "nanoseconds since the Unix epoch (time_format = \"unix-ns\")",
+            TimeFormat::Datetime => {
+                "a date-time like 2026-05-03 10:15:00.005 (time_format = \"datetime\")"
+            }
+        }
+    }
+}
+
+fn show(cell: &[u8]) -> String {
+    let s = String::from_utf8_lossy(cell);
+    if s.chars().count() > 40 {
+        format!("{}…", s.chars().take(40).collect::<String>())
+    } else {
+        s.into_owned()
+    }
+}
+
+/// Byte offset just after the first `n` lines.
+fn skip_lines(bytes: &[u8], n: usize) -> usize {
+    let mut pos = 0;
+    for _ in 0..n {
+        match bytes[pos..].iter().position(|&b| b == b'\n') {
+            Some(i) => pos += i + 1,
+            None => return bytes.len(),
+        }
+    }
+    pos
+}
+
+fn csv_reader(bytes: &[u8], delimiter: u8) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delimiter)
+        .buffer_capacity(1 << 16)
+        .from_reader(bytes)
+}
+
+fn delimiter(ctx: &FileContext<'_>) -> Result<u8, IngestError> {
+    let d = ctx.spec.delimiter.unwrap_or(',');
+    if !d.is_ascii() {
+        return Err(IngestError::format(
+            ctx.shown,
+            None,
+            format!("the delimiter must be an ASCII character; found '{d}'"),
+        ));
+    }
+    Ok(d as u8)
+}
+
+/// Reads one raw data file.
+pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+    match ctx.spec.format {
+        RawFormat::CsvWide => read_wide(ctx, bytes, false),
+        RawFormat::Toa5 => read_wide(ctx, bytes, true),
+        RawFormat::CsvLong => read_long(ctx, bytes),
+    }
+}
+
+/// 1-based line of a byte offset into `data`, plus `line_offset` skipped lines. Computed
+/// from the bytes because the csv crate's own line count is off by one after CRLF line
+/// ends (TOA5 files use CRLF); the offset it reports then points at the previous `\n`.
+fn line_at(data: &[u8], byte: u64, line_offset: u64) -> u64 {
+    let mut b = (byte as usize).min(data.len());
+    while b < data.len() && (data[b] == b'\n' || data[b] == b'\r') {
+        b += 1;
+    }
+    data[..b].iter().filter(|&&c| c == b'\n').count() as u64 + 1 + line_offset
+}
+
+#[inline]
+fn record_byte(rec: &csv::ByteRecord) -> u64 {
+    rec.position().map(|p| p.byte()).unwrap_or(0)
+}
+
+fn record_line(data: &[u8], rec: &csv::ByteRecord, line_offset: u64) -> u64 {
+    line_at(data, record_byte(rec), line_offset)
+}
+
+fn csv_error(shown: &str, data: &[u8], line_offset: u64, e: csv::Error) -> IngestError {
+    let line = e.position().map(|p| line_at(data, p.byte(), line_offset));
+    IngestError::format(shown, line, format!("unreadable CSV: {e}"))
+}
+
+/// Maps names in the file to sensor indices for this file.
+fn name_map<'a>(ctx: &'a FileContext<'_>) -> HashMap<&'a str, usize> {
+    let m = ctx.manifest;
+    let mut map = HashMap::new();
+    if ctx.spec.columns.is_empty() {
+        for (i, s) in m.sensors.iter().enumerate() {
+            map.insert(s.id.as_str(), i);
+        }
+    } else {
+        for (sid, name) in &ctx.spec.columns {
+            if let Some(i) = m.sensors.iter().position(|s| &s.id == sid) {
+                map.insert(name.as_str(), i);
+            }
+        }
+    }
+    map
+}
+
+fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData, IngestError> {
+    let shown = ctx.shown;
+    let m = ctx.manifest;
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), ctx.spec.format.as_str().to_string());
+    let (start, line_offset, delim) = if toa5 {
+        (0, 0, b',')
+    } else {
+        let n = ctx.spec.skip_lines;
+        (skip_lines(bytes, n), n as u64, delimiter(ctx)?)
+    };
+    let data = &bytes[start..];
+    let mut rdr = csv_reader(data, delim);
+    let mut rec = csv::ByteRecord::new();
+    let next =
+        |rdr: &mut csv::Reader<&[u8]>, rec: &mut csv::ByteRecord| -> Result<bool, IngestError> {
+            rdr.read_byte_record(rec)
+                .map_err(|e| csv_error(shown, data, line_offset, e))
+        };
+    // Header lines.
+    if toa5 {
+        if !next(&mut rdr, &mut rec)? {
+            return Err(IngestError::format(
+                shown,
+                Some(1),
+                "empty file; expected a TOA5 header".into(),
+            ));
+        }
+        if rec.get(0) != Some(b"TOA5") {
+            return Err(IngestError::format(
+                shown,
+                Some(1),
+                format!(
+                    "expected a TOA5 file (first field \"TOA5\"); found \"{}\"",
+                    show(rec.get(0).unwrap_or(b""))
+                ),
+            ));
+        }
+        for (i, key) in [
+            "station",
+            "logger",
+            "serial",
+            "os",
+            "program",
+            "signature",
+            "table",
+        ]
+        .iter()
+        .enumerate()
+        {
+            if let Some(v) = rec.get(i + 1) {
+                facts.insert(
+                    format!("toa5.{key}"),
+                    String::from_utf8_lossy(v).into_owned(),
+                );
+            }
+        }
+    }
+    if !next(&mut rdr, &mut rec)? {
+        return Err(IngestError::format(
+            shown,
+            Some(line_offset + 1),
+            "no header line".into(),
+        ));
+    }
+    let header: Vec<String> = rec
+        .iter()
+        .map(|c| String::from_utf8_lossy(crate::campaign::time::trim_ascii(c)).into_owned())
+        .collect();
+    let header_line = record_line(data, &rec, line_offset);
+    let mut units: Vec<String> = Vec::new();
+    if toa5 {
+        if !next(&mut rdr, &mut rec)? {
+            return Err(IngestError::format(
+                shown,
+                Some(3),
+                "truncated TOA5 header: no units line".into(),
+            ));
+        }
+        units = rec
+            .iter()
+            .map(|c| String::from_utf8_lossy(c).into_owned())
+            .collect();
+        if !next(&mut rdr, &mut rec)? {
+            return Err(IngestError::format(
+                shown,
+                Some(4),
+                "truncated TOA5 header: no processing line".into(),
+            ));
+        }
+    }
+    // Columns.
+    let time_name = ctx.spec.time_column();
+    let time_field = header.iter().position(|h| h == time_name).ok_or_else(|| {
+        IngestError::format(
+            shown,
+            Some(header_line),
+            format!(
+                "missing time column \"{time_name}\"; found columns: {}",
+                header.join(", ")
+            ),
+        )
+    })?;
+    let record_field = if toa5 {
+        header.iter().position(|h| h == "RECORD")
+    } else {
+        None
+    };
+    // Missing columns first: a renamed column is then reported as missing, not as extra.
+    for (sid, name) in &ctx.spec.columns {
+        if !header.iter().any(|h| h == name) {
+            return Err(IngestError::format(
+                shown,
+                Some(header_line),
+                format!(
+                    "missing column \"{name}\" for sensor \"{sid}\"; found columns: {}",
+                    header.join(", ")
+                ),
+            ));
+        }
+    }
+    let names = name_map(ctx);
+    let mut seen = HashMap::new();
+    let mut cols = Vec::new();
+    for (j, h) in header.iter().enumerate() {
+        if let Some(prev) = seen.insert(h.as_str(), j) {
+            return Err(IngestError::format(
+                shown,
+                Some(header_line),
+                format!(
+                    "duplicate column \"{h}\" (columns {} and {})",
+                    prev + 1,
+                    j + 1
+                ),
+            ));
+        }
+        if j == time_field
+            || Some(j) == record_field
+            || ctx.spec.ignore_columns.iter().any(|c| c == h)
+        {
+            continue;
+        }
+        let Some(&slot) = names.get(h.as_str()) else {
+            return Err(IngestError::format(
+                shown,
+                Some(header_line),
+                format!(
+                    "column \"{h}\" is not a sensor in the manifest; expected one of: {} \
+                     (map it in [run.file.columns] or list it in ignore_columns)",
+                    names
+                        .keys()
+                        .copied()
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .into_iter()
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        };
+        let s = &m.sensors[slot];
+        if let Some(u) = units.get(j) {
+            facts.insert(format!("toa5.units.{h}"), u.clone());
+        }
+        cols.push(Col {
+            field: j,
+            slot,
+            scale: s.scale,
+            offset: s.offset,
+            to_si: s.data_unit().to_si(),
+            range: s.valid_range.map(|[a, b]| (a, b)),
+        });
+    }
+    if cols.is_empty() {
+        return Err(IngestError::format(
+            shown,
+            Some(header_line),
+            "no sensor columns in this file".into(),
+        ));
+    }
+    facts.insert("time_column".into(), time_name.to_string());
+    facts.insert("columns".into(), header.join(","));
+    let tp = TimeParser {
+        format: ctx.spec.time_format(),
+        run_start_ns: ctx.run_start_ns as i128,
+        offset: ctx.utc_offset,
+    };
+    let est_rows = bytes.len() / (header.len() * 8).max(16);
+    let mut out: Vec<SensorSeries> = cols
+        .iter()
+        .map(|c| {
+            let s = &m.sensors[c.slot];
+            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
+            ss.log_time.reserve(est_rows);
+            ss.value.reserve(est_rows);
+            ss.flags.reserve(est_rows);
+            ss.sequence.reserve(est_rows);
+            ss
+        })
+        .collect();
+    let nfields = header.len();
+    let mut prev_t: Option<(i128, u64)> = None;
+    let mut rows = 0u64;
+    let mut seq_row: u32 = 0;
+    while next(&mut rdr, &mut rec)? {
+        let line = || record_line(data, &rec, line_offset);
+        if rec.len() == 1
+            && rec
+                .get(0)
+                .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
+        {
+            continue; // blank line
+        }
+        if rec.len() != nfields {
+            return Err(IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "expected {nfields} fields as in the header (line {header_line}); found {}",
+                    rec.len()
+                ),
+            ));
+        }
+        let tcell = &rec[time_field];
+        let t = tp.parse(tcell).ok_or_else(|| {
+            IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "column \"{time_name}\": expected {}; found \"{}\"",
+                    tp.expected(),
+                    show(tcell)
+                ),
+            )
+        })?;
+        if let Some((pt, pline)) = prev_t {
+            if t <= pt {
+                return Err(IngestError::format(
+                    shown,
+                    Some(line()),
+                    format!(
+                        "time is not increasing: \"{}\" is {} the previous sample (line {})",
+                        show(tcell),
+                        if t == pt { "equal to" } else { "before" },
+                        line_at(data, pline, line_offset)
+                    ),
+                ));
+            }
+        }
+        if !(0..=u64::MAX as i128).contains(&t) {
+            return Err(IngestError::format(
+                shown,
+                Some(line()),
+                format!("time \"{}\" is before 1970", show(tcell)),
+            ));
+        }
+        prev_t = Some((t, record_byte(&rec)));
+        let seq = match record_field {
+            Some(rf) => {
+                let c = crate::campaign::time::trim_ascii(&rec[rf]);
+                std::str::from_utf8(c)
+                    .ok()
+                    .and_then(|s| s.parse::<u64>().ok())
+                    .map(|r| r as u32)
+                    .unwrap_or(seq_row)
+            }
+            None => seq_row,
+        };
+        for (k, c) in cols.iter().enumerate() {
+            let cell = &rec[c.field];
+            let (v, f) = c.convert(cell).map_err(|_| {
+                IngestError::format(
+                    shown,
+                    Some(line()),
+                    format!(
+                        "column \"{}\": expected a number, NAN or INF; found \"{}\"",
+                        header[c.field],
+                        show(cell)
+                    ),
+                )
+            })?;
+            out[k].push(t as u64, v, f, seq);
+        }
+        rows += 1;
+        seq_row = seq_row.wrapping_add(1);
+    }
+    facts.insert("rows".into(), rows.to_string());
+    Ok(FileData {
+        series: cols.iter().map(|c| c.slot).zip(out).collect(),
+        rows,
+        facts,
+    })
+}
+
+fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+    let shown = ctx.shown;
+    let m = ctx.manifest;
+    let n = ctx.spec.skip_lines;
+    let line_offset = n as u64;
+    let data = &bytes[skip_lines(bytes, n)..];
+    let mut rdr = csv_reader(data, delimiter(ctx)?);
+    let mut rec = csv::ByteRecord::new();
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "csv-long".to_string());
+    if !rdr
+        .read_byte_record(&mut rec)
+        .map_err(|e| csv_error(shown, data, line_offset, e))?
+    {
+        return Err(IngestError::format(
+            shown,
+            Some(line_offset + 1),
+            "no header line".into(),
+        ));
+    }
+    let header: Vec<String> = rec
+        .iter()
+        .map(|c| String::from_utf8_lossy(crate::campaign::time::trim_ascii(c)).into_owned())
+        .collect();
+    let header_line = record_line(data, &rec, line_offset);
+    let find = |name: &str, what: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            IngestError::format(
+                shown,
+                Some(header_line),
+                format!(
+                    "missing {what} column \"{name}\"; found columns: {}",
+                    header.join(", ")
+                ),
+            )
+        })
+    };
+    let time_name = ctx.spec.time_column();
+    let sensor_name = ctx.spec.sensor_column.as_deref().unwrap_or("sensor");
+    let value_name = ctx.spec.value_column.as_deref().unwrap_or("value");
+    let tf = find(time_name, "time")?;
+    let sf = find(sensor_name, "sensor")?;
+    let vf = find(value_name, "value")?;
+    for (j, h) in header.iter().enumerate() {
+        if j != tf && j != sf && j != vf && !ctx.spec.ignore_columns.iter().any(|c| c == h) {
+            return Err(IngestError::format(
+                shown,
+                Some(header_line),
+                format!(
+                    "unexpected column \"{h}\"; a csv-long file has the columns {time_name}, {sensor_name}, {value_name} \
+                     (list others in ignore_columns)"
+                ),
+            ));
+        }
+    }
+    let names = name_map(ctx);
+    let by_bytes: HashMap<Vec<u8>, usize> = names
+        .iter()
+        .map(|(k, v)| (k.as_bytes().to_vec(), *v))
+        .collect();
+    // Per sensor: converter, samples, (previous time, its byte offset).
+    type Slot = (Col, SensorSeries, Option<(i128, u64)>);
+    let mut slots: HashMap<usize, Slot> = HashMap::new();
+    let tp = TimeParser {
+        format: ctx.spec.time_format(),
+        run_start_ns: ctx.run_start_ns as i128,
+        offset: ctx.utc_offset,
+    };
+    let nfields = header.len();
+    let mut rows = 0u64;
+    while rdr
+        .read_byte_record(&mut rec)
+        .map_err(|e| csv_error(shown, data, line_offset, e))?
+    {
+        let line = || record_line(data, &rec, line_offset);
+        if rec.len() == 1
+            && rec
+                .get(0)
+                .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
+        {
+            continue;
+        }
+        if rec.len() != nfields {
+            return Err(IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "expected {nfields} fields as in the header (line {header_line}); found {}",
+                    rec.len()
+                ),
+            ));
+        }
+        let name = crate::campaign::time::trim_ascii(&rec[sf]);
+        let Some(&slot) = by_bytes.get(name) else {
+            return Err(IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "sensor \"{}\" in the data is not in the manifest; expected one of: {}",
+                    show(name),
+                    names
+                        .keys()
+                        .copied()
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .into_iter()
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        };
+        let entry = slots.entry(slot).or_insert_with(|| {
+            let s = &m.sensors[slot];
+            (
+                Col {
+                    field: vf,
+                    slot,
+                    scale: s.scale,
+                    offset: s.offset,
+                    to_si: s.data_unit().to_si(),
+                    range: s.valid_range.map(|[a, b]| (a, b)),
+                },
+                SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit()),
+                None,
+            )
+        });
+        let tcell = &rec[tf];
+        let t = tp.parse(tcell).ok_or_else(|| {
+            IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "column \"{time_name}\": expected {}; found \"{}\"",
+                    tp.expected(),
+                    show(tcell)
+                ),
+            )
+        })?;
+        if let Some((pt, pline)) = entry.2 {
+            if t <= pt {
+                return Err(IngestError::format(
+                    shown,
+                    Some(line()),
+                    format!(
+                        "time is not increasing for sensor \"{}\": \"{}\" is {} its previous sample (line {})",
+                        show(name),
+                        show(tcell),
+                        if t == pt { "equal to" } else { "before" },
+                        line_at(data, pline, line_offset)
+                    ),
+                ));
+            }
+        }
+        if !(0..=u64::MAX as i128).contains(&t) {
+            return Err(IngestError::format(
+                shown,
+                Some(line()),
+                format!("time \"{}\" is before 1970", show(tcell)),
+            ));
+        }
+        entry.2 = Some((t, record_byte(&rec)));
+        let cell = &rec[vf];
+        let (v, f) = entry.0.convert(cell).map_err(|_| {
+            IngestError::format(
+                shown,
+                Some(line()),
+                format!(
+                    "column \"{value_name}\": expected a number, NAN or INF; found \"{}\"",
+                    show(cell)
+                ),
+            )
+        })?;
+        let seq = entry.1.len() as u32;
+        entry.1.push(t as u64, v, f, seq);
+        rows += 1;
+    }
+    for (sid, name) in &ctx.spec.columns {
+        let slot = m
+            .sensors
+            .iter()
+            .position(|s| &s.id == sid)
+            .expect("validated");
+        if !slots.contains_key(&slot) {
+            return Err(IngestError::format(
+                shown,
+                None,
+                format!(
+                    "no rows for sensor \"{sid}\" (named \"{name}\" in the {sensor_name} column)"
+                ),
+            ));
+        }
+    }
+    let mut series: Vec<(usize, SensorSeries)> =
+        slots.into_iter().map(|(k, (_, s, _))| (k, s)).collect();
+    series.sort_by_key(|(k, _)| *k);
+    facts.insert("rows".into(), rows.to_string());
+    facts.insert("columns".into(), header.join(","));
+    Ok(FileData {
+        series,
+        rows,
+        facts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_are_flagged_not_dropped() {
+        assert_eq!(parse_value(b" 1.5 "), Ok((1.5, 0)));
+        let (v, f) = parse_value(b"NAN").unwrap();
+        assert!(v.is_nan() && f == flags::NAN);
+        assert_eq!(parse_value(b"-INF").unwrap().1, flags::INF);
+        assert_eq!(parse_value(b"").unwrap().1, flags::NAN);
+        assert!(parse_value(b"1.2.3").is_err());
+    }
+}

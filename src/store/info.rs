@@ -1,0 +1,329 @@
+//! An `mcap info`-style summary of any MCAP file: header, message count, time range,
+//! chunks and compression, channels with counts, rates and schemas, attachments and
+//! metadata records.
+
+use super::{guard, mcap_err, StoreError};
+use crate::campaign::time::format_ns_utc;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+
+/// One channel in a [`FileInfo`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub messages: u64,
+    /// Messages per second over the file's time range (None when it is zero).
+    pub rate_hz: Option<f64>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// One attachment in a [`FileInfo`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AttachmentInfo {
+    pub name: String,
+    pub media_type: String,
+    pub size: u64,
+    pub log_time: u64,
+}
+
+/// Summary of an MCAP file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileInfo {
+    pub path: String,
+    pub file_size: u64,
+    pub library: String,
+    pub profile: String,
+    pub messages: u64,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub chunks: u64,
+    /// Compression name (`""` = none) → (chunks, compressed bytes, uncompressed bytes).
+    pub compression: BTreeMap<String, (u64, u64, u64)>,
+    pub channels: Vec<ChannelInfo>,
+    pub attachments: Vec<AttachmentInfo>,
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+}
+
+impl FileInfo {
+    /// Reads the header and summary of `path`. Fails on a file without a summary
+    /// (unfinished or truncated) or that is not MCAP.
+    pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
+        let shown = path.display().to_string();
+        let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+            path: shown.clone(),
+            action: "read",
+            source,
+        })?;
+        guard(&shown, || Self::from_bytes(&buf, &shown))
+    }
+
+    fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+        let summary = mcap::Summary::read(buf)
+            .map_err(mcap_err(shown))?
+            .ok_or_else(|| StoreError::Corrupt {
+                path: shown.to_string(),
+                detail: "no summary section (unfinished or unindexed file)".into(),
+            })?;
+        let (mut library, mut profile) = (String::new(), String::new());
+        if let Some(rec) = mcap::read::LinearReader::new_with_options(
+            buf,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .map_err(mcap_err(shown))?
+        .next()
+        {
+            if let mcap::records::Record::Header(h) = rec.map_err(mcap_err(shown))? {
+                library = h.library;
+                profile = h.profile;
+            }
+        }
+        let stats = summary.stats.clone().unwrap_or_default();
+        let (start_ns, end_ns, messages) = if summary.stats.is_some() {
+            let has = stats.message_count > 0;
+            (
+                has.then_some(stats.message_start_time),
+                has.then_some(stats.message_end_time),
+                stats.message_count,
+            )
+        } else {
+            let s = summary
+                .chunk_indexes
+                .iter()
+                .map(|c| c.message_start_time)
+                .min();
+            let e = summary
+                .chunk_indexes
+                .iter()
+                .map(|c| c.message_end_time)
+                .max();
+            (s, e, 0)
+        };
+        let duration_s = match (start_ns, end_ns) {
+            (Some(a), Some(b)) if b > a => Some((b - a) as f64 / 1e9),
+            _ => None,
+        };
+        let mut compression = BTreeMap::new();
+        for c in &summary.chunk_indexes {
+            let e = compression
+                .entry(c.compression.clone())
+                .or_insert((0, 0, 0));
+            e.0 += 1;
+            e.1 += c.compressed_size;
+            e.2 += c.uncompressed_size;
+        }
+        let mut ids: Vec<u16> = summary.channels.keys().copied().collect();
+        ids.sort_unstable();
+        let channels = ids
+            .into_iter()
+            .map(|id| {
+                let c = &summary.channels[&id];
+                let n = stats.channel_message_counts.get(&id).copied().unwrap_or(0);
+                ChannelInfo {
+                    id,
+                    topic: c.topic.clone(),
+                    message_encoding: c.message_encoding.clone(),
+                    schema_name: c.schema.as_ref().map(|s| s.name.clone()),
+                    schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()),
+                    messages: n,
+                    rate_hz: duration_s.map(|d| n as f64 / d),
+                    metadata: c.metadata.clone(),
+                }
+            })
+            .collect();
+        let attachments = summary
+            .attachment_indexes
+            .iter()
+            .map(|a| AttachmentInfo {
+                name: a.name.clone(),
+                media_type: a.media_type.clone(),
+                size: a.data_size,
+                log_time: a.log_time,
+            })
+            .collect();
+        let mut metadata = Vec::new();
+        for idx in &summary.metadata_indexes {
+            let m = mcap::read::metadata(buf, idx).map_err(mcap_err(shown))?;
+            metadata.push((m.name, m.metadata));
+        }
+        Ok(FileInfo {
+            path: shown.to_string(),
+            file_size: buf.len() as u64,
+            library,
+            profile,
+            messages,
+            start_ns,
+            end_ns,
+            chunks: summary.chunk_indexes.len() as u64,
+            compression,
+            channels,
+            attachments,
+            metadata,
+        })
+    }
+
+    /// Duration between the first and last message, s.
+    pub fn duration_s(&self) -> Option<f64> {
+        match (self.start_ns, self.end_ns) {
+            (Some(a), Some(b)) if b >= a => Some((b - a) as f64 / 1e9),
+            _ => None,
+        }
+    }
+}
+
+fn human_bytes(n: u64) -> String {
+    const U: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = n as f64;
+    let mut i = 0;
+    while v >= 1024.0 && i < U.len() - 1 {
+        v /= 1024.0;
+        i += 1;
+    }
+    if i == 0 {
+        format!("{n} B")
+    } else {
+        format!("{v:.2} {}", U[i])
+    }
+}
+
+impl fmt::Display for FileInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write(f, false)
+    }
+}
+
+impl FileInfo {
+    /// The report as text; `full` shows every metadata key instead of the first 12 per record.
+    pub fn render(&self, full: bool) -> String {
+        struct R<'a>(&'a FileInfo, bool);
+        impl fmt::Display for R<'_> {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                self.0.write(f, self.1)
+            }
+        }
+        R(self, full).to_string()
+    }
+
+    fn write(&self, f: &mut fmt::Formatter<'_>, full: bool) -> fmt::Result {
+        writeln!(
+            f,
+            "file:         {} ({})",
+            self.path,
+            human_bytes(self.file_size)
+        )?;
+        writeln!(f, "library:      {}", self.library)?;
+        writeln!(
+            f,
+            "profile:      {}",
+            if self.profile.is_empty() {
+                "(none)"
+            } else {
+                &self.profile
+            }
+        )?;
+        writeln!(f, "messages:     {}", self.messages)?;
+        match (self.start_ns, self.end_ns) {
+            (Some(a), Some(b)) => {
+                writeln!(f, "duration:     {:.3} s", self.duration_s().unwrap_or(0.0))?;
+                writeln!(
+                    f,
+                    "start:        {} ({}.{:09})",
+                    format_ns_utc(a),
+                    a / 1_000_000_000,
+                    a % 1_000_000_000
+                )?;
+                writeln!(
+                    f,
+                    "end:          {} ({}.{:09})",
+                    format_ns_utc(b),
+                    b / 1_000_000_000,
+                    b % 1_000_000_000
+                )?;
+            }
+            _ => writeln!(f, "duration:     (no messages)")?,
+        }
+        writeln!(f, "chunks:       {}", self.chunks)?;
+        if !self.compression.is_empty() {
+            writeln!(f, "compression:")?;
+            for (name, (n, c, u)) in &self.compression {
+                let name = if name.is_empty() { "none" } else { name };
+                let ratio = if *u > 0 {
+                    100.0 * *c as f64 / *u as f64
+                } else {
+                    0.0
+                };
+                writeln!(
+                    f,
+                    "  {name}: [{n}/{} chunks] [{}/{} ({ratio:.2}%)]",
+                    self.chunks,
+                    human_bytes(*c),
+                    human_bytes(*u)
+                )?;
+            }
+        }
+        writeln!(f, "channels:     {}", self.channels.len())?;
+        let w = self
+            .channels
+            .iter()
+            .map(|c| c.topic.len())
+            .max()
+            .unwrap_or(0);
+        let wn = self
+            .channels
+            .iter()
+            .map(|c| c.messages.to_string().len())
+            .max()
+            .unwrap_or(1);
+        for c in &self.channels {
+            let rate = c
+                .rate_hz
+                .map(|r| format!("{r:.2} Hz"))
+                .unwrap_or_else(|| "-".into());
+            let schema = match (&c.schema_name, &c.schema_encoding) {
+                (Some(n), Some(e)) => format!("{n} [{e}]"),
+                _ => "(no schema)".into(),
+            };
+            let unit = c
+                .metadata
+                .get("unit")
+                .map(|u| format!(" unit={u}"))
+                .unwrap_or_default();
+            writeln!(
+                f,
+                "  ({:>3}) {:<w$}  {:>wn$} msgs ({rate})  : {schema} [{}]{unit}",
+                c.id, c.topic, c.messages, c.message_encoding
+            )?;
+        }
+        writeln!(f, "attachments:  {}", self.attachments.len())?;
+        for a in &self.attachments {
+            writeln!(
+                f,
+                "  {}  [{}]  {}",
+                a.name,
+                a.media_type,
+                human_bytes(a.size)
+            )?;
+        }
+        writeln!(f, "metadata:     {}", self.metadata.len())?;
+        for (name, m) in &self.metadata {
+            writeln!(f, "  {name}: {} keys", m.len())?;
+            for (shown, (k, v)) in m.iter().enumerate() {
+                if shown == 12 && !full {
+                    writeln!(f, "    … {} more", m.len() - shown)?;
+                    break;
+                }
+                let v = if !full && v.chars().count() > 70 {
+                    format!("{}…", v.chars().take(70).collect::<String>())
+                } else {
+                    v.clone()
+                };
+                writeln!(f, "    {k} = {v}")?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,1030 @@
+//! Writing campaign MCAP files: the generic [`CampaignWriter`] used by every stage and
+//! [`write_ingested`], which lays out a freshly ingested campaign.
+//!
+//! Output goes to a temporary file in the destination's directory and is renamed into place
+//! by [`CampaignWriter::finish`]; a writer dropped before `finish` removes its temporary
+//! file. Attachments and metadata are queued and written after the last message, so they
+//! never split chunks.
+
+use super::codec::{encode_bounds, encode_profile, encode_sensor, BoundsSample};
+use super::reader::{BoundsSeries, CampaignReader};
+use super::schemas::MessageSchema;
+use super::{mcap_err, profile_topic, run_topic, StoreError, LAYOUT_VERSION, MANIFEST_ATTACHMENT};
+use crate::campaign::time::format_ns;
+use crate::campaign::{Manifest, ProfileTrack, RoadProfile, Sensor, SensorSeries};
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// A channel of the file being written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ChannelId(pub u16);
+
+/// What [`CampaignWriter::finish`] wrote.
+#[derive(Debug, Clone)]
+pub struct WriteSummary {
+    pub path: PathBuf,
+    pub messages: u64,
+    pub channels: usize,
+    pub attachments: usize,
+    pub metadata: usize,
+    pub bytes: u64,
+}
+
+struct PendingAttachment {
+    name: String,
+    media_type: String,
+    log_time: u64,
+    data: Vec<u8>,
+}
+
+/// Writes one MCAP file of the store layout.
+///
+/// ```no_run
+/// # use bridgebounds::store::*;
+/// # fn f() -> Result<(), StoreError> {
+/// let input = CampaignReader::open("campaign.mcap".as_ref())?;
+/// let mut w = CampaignWriter::create("campaign.bounds.mcap".as_ref(), &[input.path().to_path_buf()])?;
+/// w.copy_from(&input)?;
+/// let ch = w.add_bounds_channel("G1-D", "deflection", "m", Default::default())?;
+/// w.write_bounds(ch, 1_777_821_300_000_000_000, 0, &BoundsSample { midpoint: -1e-3, lower: -1.2e-3, upper: -0.8e-3 })?;
+/// w.set_metadata("predict", [("method".to_string(), "taylor".to_string())].into());
+/// w.finish()?;
+/// # Ok(()) }
+/// ```
+pub struct CampaignWriter {
+    dest: PathBuf,
+    tmp: PathBuf,
+    shown: String,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    schema_ids: HashMap<MessageSchema, u16>,
+    topics: HashMap<String, ChannelId>,
+    attachments: Vec<PendingAttachment>,
+    metadata: Vec<(String, BTreeMap<String, String>)>,
+    buf: Vec<u8>,
+    messages: u64,
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
+        }
+    }
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+impl CampaignWriter {
+    /// Starts writing `dest` (through a temporary file next to it). Fails if `dest` is one of
+    /// `inputs` (or the same file under another name).
+    pub fn create(dest: &Path, inputs: &[PathBuf]) -> Result<CampaignWriter, StoreError> {
+        let shown = dest.display().to_string();
+        if dest.is_dir() {
+            return Err(StoreError::Io {
+                path: shown,
+                action: "create output",
+                source: std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a directory"),
+            });
+        }
+        if dest.exists() {
+            for i in inputs {
+                if same_file(dest, i) {
+                    return Err(StoreError::OverwriteInput {
+                        output: shown,
+                        input: i.display().to_string(),
+                    });
+                }
+            }
+        }
+        let dir = match dest.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out.mcap".into());
+        let (tmp, file) = {
+            let mut k = 0u32;
+            loop {
+                let tmp = dir.join(format!(".{name}.tmp-{}-{k}", std::process::id()));
+                match std::fs::OpenOptions::new()
+                    .write(true)
+                    .create_new(true)
+                    .open(&tmp)
+                {
+                    Ok(f) => break (tmp, f),
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
+                    Err(source) => {
+                        return Err(StoreError::Io {
+                            path: tmp.display().to_string(),
+                            action: "create temporary output",
+                            source,
+                        })
+                    }
+                }
+            }
+        };
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(format!(
+                "bridgebounds {} (mcap-rs 0.26)",
+                env!("CARGO_PKG_VERSION")
+            ))
+            .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE))
+            .compression_level(1)
+            .compression_threads(0);
+        let writer = opts
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(mcap_err(&shown));
+        let writer = match writer {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        };
+        Ok(CampaignWriter {
+            dest: dest.to_path_buf(),
+            tmp,
+            shown,
+            writer: Some(writer),
+            schema_ids: HashMap::new(),
+            topics: HashMap::new(),
+            attachments: Vec::new(),
+            metadata: Vec::new(),
+            buf: Vec::with_capacity(128),
+            messages: 0,
+        })
+    }
+
+    fn w(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, StoreError> {
+        self.writer
+            .as_mut()
+            .ok_or_else(|| StoreError::Usage("writer already finished".into()))
+    }
+
+    fn schema_id(&mut self, schema: MessageSchema) -> Result<u16, StoreError> {
+        if let Some(&id) = self.schema_ids.get(&schema) {
+            return Ok(id);
+        }
+        let shown = self.shown.clone();
+        let id = self
+            .w()?
+            .add_schema(
+                schema.name(),
+                MessageSchema::ENCODING,
+                schema.text().as_bytes(),
+            )
+            .map_err(mcap_err(&shown))?;
+        self.schema_ids.insert(schema, id);
+        Ok(id)
+    }
+
+    /// Adds a JSON channel with one of the store's schemas. Channel metadata values are strings.
+    pub fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: MessageSchema,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<ChannelId, StoreError> {
+        if self.topics.contains_key(topic) {
+            return Err(StoreError::Usage(format!(
+                "{}: channel {topic} already exists",
+                self.shown
+            )));
+        }
+        let sid = self.schema_id(schema)?;
+        let shown = self.shown.clone();
+        let id = self
+            .w()?
+            .add_channel(sid, topic, MessageSchema::MESSAGE_ENCODING, &metadata)
+            .map_err(mcap_err(&shown))?;
+        self.topics.insert(topic.to_string(), ChannelId(id));
+        Ok(ChannelId(id))
+    }
+
+    /// Adds a JSON channel with a schema of the caller's own (`schema_text` is a JSON Schema;
+    /// identical schemas are stored once). For message types the store does not define.
+    pub fn add_custom_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_text: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<ChannelId, StoreError> {
+        if self.topics.contains_key(topic) {
+            return Err(StoreError::Usage(format!(
+                "{}: channel {topic} already exists",
+                self.shown
+            )));
+        }
+        let shown = self.shown.clone();
+        let w = self.w()?;
+        let sid = w
+            .add_schema(schema_name, MessageSchema::ENCODING, schema_text.as_bytes())
+            .map_err(mcap_err(&shown))?;
+        let id = w
+            .add_channel(sid, topic, MessageSchema::MESSAGE_ENCODING, &metadata)
+            .map_err(mcap_err(&shown))?;
+        self.topics.insert(topic.to_string(), ChannelId(id));
+        Ok(ChannelId(id))
+    }
+
+    /// The channel of a topic already added or copied.
+    pub fn channel(&self, topic: &str) -> Option<ChannelId> {
+        self.topics.get(topic).copied()
+    }
+
+    /// Adds `/sensor/<id>/<quantity>` with the sensor's description as channel metadata.
+    pub fn add_sensor_channel(&mut self, sensor: &Sensor) -> Result<ChannelId, StoreError> {
+        self.add_channel(
+            &sensor.topic(),
+            MessageSchema::SensorSample,
+            sensor_channel_metadata(sensor),
+        )
+    }
+
+    /// Adds `/bounds/<id>/<quantity>` (unit: the SI unit of the values, `m` or `m/m`).
+    /// `extra` is merged into the channel metadata (e.g. method, peak bounds).
+    pub fn add_bounds_channel(
+        &mut self,
+        sensor_id: &str,
+        quantity: &str,
+        unit: &str,
+        extra: BTreeMap<String, String>,
+    ) -> Result<ChannelId, StoreError> {
+        let mut md = extra;
+        md.insert("sensor_id".into(), sensor_id.into());
+        md.insert("quantity".into(), quantity.into());
+        md.insert("unit".into(), unit.into());
+        md.insert(
+            "measured_topic".into(),
+            super::sensor_topic(sensor_id, quantity),
+        );
+        self.add_channel(
+            &super::bounds_topic(sensor_id, quantity),
+            MessageSchema::BoundsSample,
+            md,
+        )
+    }
+
+    /// Writes a message whose payload is already encoded.
+    #[inline]
+    pub fn write_raw(
+        &mut self,
+        ch: ChannelId,
+        log_time: u64,
+        sequence: u32,
+        data: &[u8],
+    ) -> Result<(), StoreError> {
+        let header = mcap::records::MessageHeader {
+            channel_id: ch.0,
+            sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        let shown = &self.shown;
+        let w = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| StoreError::Usage("writer already finished".into()))?;
+        w.write_to_known_channel(&header, data)
+            .map_err(mcap_err(shown))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Serializes `value` as JSON and writes it.
+    pub fn write_json<T: Serialize>(
+        &mut self,
+        ch: ChannelId,
+        log_time: u64,
+        sequence: u32,
+        value: &T,
+    ) -> Result<(), StoreError> {
+        let data = serde_json::to_vec(value)
+            .map_err(|e| StoreError::Usage(format!("cannot encode message: {e}")))?;
+        self.write_raw(ch, log_time, sequence, &data)
+    }
+
+    /// Writes one sensor sample (SI; NaN/∞ are written as null).
+    #[inline]
+    pub fn write_sensor_sample(
+        &mut self,
+        ch: ChannelId,
+        log_time: u64,
+        sequence: u32,
+        value: f64,
+        flags: u8,
+    ) -> Result<(), StoreError> {
+        let mut buf = std::mem::take(&mut self.buf);
+        encode_sensor(&mut buf, value, flags);
+        let r = self.write_raw(ch, log_time, sequence, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Writes one bounds sample.
+    pub fn write_bounds(
+        &mut self,
+        ch: ChannelId,
+        log_time: u64,
+        sequence: u32,
+        b: &BoundsSample,
+    ) -> Result<(), StoreError> {
+        let mut buf = std::mem::take(&mut self.buf);
+        encode_bounds(&mut buf, b);
+        let r = self.write_raw(ch, log_time, sequence, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Writes a whole bounds series (sequence = sample index).
+    pub fn write_bounds_series(
+        &mut self,
+        ch: ChannelId,
+        s: &BoundsSeries,
+    ) -> Result<(), StoreError> {
+        for i in 0..s.log_time.len() {
+            let b = BoundsSample {
+                midpoint: s.midpoint[i],
+                lower: s.lower[i],
+                upper: s.upper[i],
+            };
+            self.write_bounds(ch, s.log_time[i], i as u32, &b)?;
+        }
+        Ok(())
+    }
+
+    /// Queues a metadata record (written at `finish`); replaces a queued record of the same name.
+    pub fn set_metadata(&mut self, name: &str, map: BTreeMap<String, String>) {
+        if let Some(slot) = self.metadata.iter_mut().find(|(n, _)| n == name) {
+            slot.1 = map;
+        } else {
+            self.metadata.push((name.to_string(), map));
+        }
+    }
+
+    /// Queues an attachment (written at `finish`); replaces a queued attachment of the same name.
+    pub fn attach(&mut self, name: &str, media_type: &str, log_time: u64, data: Vec<u8>) {
+        let a = PendingAttachment {
+            name: name.into(),
+            media_type: media_type.into(),
+            log_time,
+            data,
+        };
+        if let Some(slot) = self.attachments.iter_mut().find(|p| p.name == name) {
+            *slot = a;
+        } else {
+            self.attachments.push(a);
+        }
+    }
+
+    /// Copies every channel, message, attachment and metadata record of `input`.
+    pub fn copy_from(&mut self, input: &CampaignReader) -> Result<u64, StoreError> {
+        self.copy_from_filtered(input, |_| true)
+    }
+
+    /// Like [`copy_from`](Self::copy_from), but only channels whose topic `keep` accepts
+    /// (e.g. to drop old `/bounds/…` channels when predicting again).
+    pub fn copy_from_filtered(
+        &mut self,
+        input: &CampaignReader,
+        keep: impl Fn(&str) -> bool,
+    ) -> Result<u64, StoreError> {
+        let in_path = input.path().display().to_string();
+        let shown = self.shown.clone();
+        let mut map: HashMap<u16, Option<u16>> = HashMap::new();
+        let mut ids: Vec<_> = input.summary().channels.keys().copied().collect();
+        ids.sort_unstable();
+        let register =
+            |this: &mut Self, ch: &mcap::Channel<'_>| -> Result<Option<u16>, StoreError> {
+                if !keep(&ch.topic) {
+                    return Ok(None);
+                }
+                let sid = match &ch.schema {
+                    Some(s) => this
+                        .w()?
+                        .add_schema(&s.name, &s.encoding, &s.data)
+                        .map_err(mcap_err(&shown))?,
+                    None => 0,
+                };
+                let id = this
+                    .w()?
+                    .add_channel(sid, &ch.topic, &ch.message_encoding, &ch.metadata)
+                    .map_err(mcap_err(&shown))?;
+                this.topics.insert(ch.topic.clone(), ChannelId(id));
+                Ok(Some(id))
+            };
+        for id in ids {
+            let ch = input.summary().channels[&id].clone();
+            let new = register(self, &ch)?;
+            map.insert(id, new);
+        }
+        let mut copied = 0u64;
+        super::guard(&in_path, || {
+            let stream = mcap::MessageStream::new_with_options(
+                input.bytes(),
+                mcap::read::Options::ValidateChunkCrcs.into(),
+            )
+            .map_err(mcap_err(&in_path))?;
+            for m in stream {
+                let m = m.map_err(mcap_err(&in_path))?;
+                let new = match map.get(&m.channel.id) {
+                    Some(n) => *n,
+                    None => {
+                        let n = register(self, &m.channel)?;
+                        map.insert(m.channel.id, n);
+                        n
+                    }
+                };
+                if let Some(cid) = new {
+                    let header = mcap::records::MessageHeader {
+                        channel_id: cid,
+                        sequence: m.sequence,
+                        log_time: m.log_time,
+                        publish_time: m.publish_time,
+                    };
+                    self.w()?
+                        .write_to_known_channel(&header, &m.data)
+                        .map_err(mcap_err(&shown))?;
+                    self.messages += 1;
+                    copied += 1;
+                }
+            }
+            Ok(())
+        })?;
+        for (name, media_type, log_time, data) in input.attachments_raw()? {
+            self.attach(&name, &media_type, log_time, data);
+        }
+        for (name, map) in input.metadata_records() {
+            self.set_metadata(name, map.clone());
+        }
+        Ok(copied)
+    }
+
+    /// Writes the queued attachments and metadata, the summary and indexes, and renames the
+    /// temporary file into place.
+    pub fn finish(mut self) -> Result<WriteSummary, StoreError> {
+        let shown = self.shown.clone();
+        let attachments = std::mem::take(&mut self.attachments);
+        let metadata = std::mem::take(&mut self.metadata);
+        let mut w = self
+            .writer
+            .take()
+            .ok_or_else(|| StoreError::Usage("writer already finished".into()))?;
+        for a in &attachments {
+            w.attach(&mcap::Attachment {
+                log_time: a.log_time,
+                create_time: a.log_time,
+                name: a.name.clone(),
+                media_type: a.media_type.clone(),
+                data: Cow::Borrowed(&a.data),
+            })
+            .map_err(mcap_err(&shown))?;
+        }
+        for (name, map) in &metadata {
+            w.write_metadata(&mcap::records::Metadata {
+                name: name.clone(),
+                metadata: map.clone(),
+            })
+            .map_err(mcap_err(&shown))?;
+        }
+        let summary = w.finish().map_err(mcap_err(&shown))?;
+        let channels = summary.channels.len();
+        let buffered = w.into_inner();
+        let file = buffered.into_inner().map_err(|e| StoreError::Io {
+            path: self.tmp.display().to_string(),
+            action: "write",
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(|source| StoreError::Io {
+            path: self.tmp.display().to_string(),
+            action: "sync",
+            source,
+        })?;
+        let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        drop(file);
+        std::fs::rename(&self.tmp, &self.dest).map_err(|source| StoreError::Io {
+            path: shown.clone(),
+            action: "rename temporary output into place",
+            source,
+        })?;
+        Ok(WriteSummary {
+            path: self.dest.clone(),
+            messages: self.messages,
+            channels,
+            attachments: attachments.len(),
+            metadata: metadata.len(),
+            bytes,
+        })
+    }
+}
+
+impl Drop for CampaignWriter {
+    fn drop(&mut self) {
+        if let Some(w) = self.writer.take() {
+            // Not finished: abandon the temporary file. Dropping the mcap writer would try to
+            // finish it, so leak-proofly take its file out first.
+            let buffered = w.into_inner();
+            drop(buffered);
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+fn fmt_f64(v: f64) -> String {
+    format!("{v}")
+}
+
+/// Channel metadata describing a sensor (all values are strings).
+pub fn sensor_channel_metadata(s: &Sensor) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    let u = s.data_unit();
+    m.insert("sensor_id".into(), s.id.clone());
+    m.insert("kind".into(), s.kind.quantity().into());
+    m.insert("quantity".into(), s.kind.quantity().into());
+    m.insert("unit".into(), s.kind.si_unit().into());
+    m.insert("raw_unit".into(), u.symbol().into());
+    m.insert("raw_to_si".into(), fmt_f64(u.to_si()));
+    m.insert("scale".into(), fmt_f64(s.scale));
+    m.insert("offset".into(), fmt_f64(s.offset));
+    m.insert(
+        "calibration".into(),
+        format!("value[{}] = {} * raw + {}", u.symbol(), s.scale, s.offset),
+    );
+    m.insert("girder".into(), s.girder.to_string());
+    m.insert("span".into(), s.span.to_string());
+    m.insert("x_m".into(), fmt_f64(s.x.0));
+    m.insert("y_m".into(), fmt_f64(s.y.0));
+    m.insert("sample_rate_hz".into(), fmt_f64(s.sample_rate_hz));
+    if let Some([lo, hi]) = s.valid_range {
+        m.insert("valid_min".into(), fmt_f64(lo));
+        m.insert("valid_max".into(), fmt_f64(hi));
+        m.insert("valid_min_si".into(), fmt_f64(lo * u.to_si()));
+        m.insert("valid_max_si".into(), fmt_f64(hi * u.to_si()));
+    }
+    if let Some(n) = s.noise {
+        m.insert("noise".into(), fmt_f64(n));
+        m.insert("noise_si".into(), fmt_f64(n * u.to_si()));
+    }
+    if s.kind == crate::campaign::SensorKind::Strain {
+        m.insert(
+            "fibre".into(),
+            s.fibre
+                .unwrap_or(crate::campaign::Fibre::Bottom)
+                .as_str()
+                .into(),
+        );
+    }
+    if let Some(d) = &s.description {
+        m.insert("description".into(), d.clone());
+    }
+    m
+}
+
+/// One raw file of a run, as recorded in the run description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFileRecord {
+    pub path: String,
+    pub format: String,
+}
+
+/// Sample and flag counts of one sensor in one run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSensorQuality {
+    pub samples: u64,
+    pub gaps: u64,
+    pub nan: u64,
+    pub inf: u64,
+    pub out_of_range: u64,
+    pub first_ns: u64,
+    pub last_ns: u64,
+}
+
+/// A run description (`/run/<id>`, `schemas/run.json`). Times are ns since the Unix epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    pub id: String,
+    /// Lane name, or empty when the manifest gave a position.
+    pub lane: String,
+    /// Deck y of the lane centreline, m.
+    pub lane_y: f64,
+    /// `increasing-x` or `decreasing-x`.
+    pub direction: String,
+    /// m/s.
+    pub speed: f64,
+    /// RFC 3339.
+    pub start: String,
+    pub start_ns: u64,
+    /// Time of the last sample of the run.
+    pub end_ns: u64,
+    /// Recorded bridge entry time, if given.
+    pub entry_time_ns: Option<u64>,
+    #[serde(default)]
+    pub description: Option<String>,
+    pub files: Vec<RunFileRecord>,
+    pub missing_sensors: Vec<String>,
+    pub sensors: BTreeMap<String, RunSensorQuality>,
+}
+
+/// A file to attach verbatim.
+#[derive(Debug, Clone)]
+pub struct InputFile {
+    /// Attachment name: the path as written in the manifest.
+    pub name: String,
+    pub media_type: String,
+    pub data: Vec<u8>,
+    /// Where it was read from (protected from being overwritten).
+    pub source: PathBuf,
+}
+
+/// Everything `ingest` produced, ready to be laid out in an MCAP file.
+#[derive(Debug, Clone)]
+pub struct IngestedCampaign<'a> {
+    pub manifest: &'a Manifest,
+    pub manifest_text: &'a str,
+    pub manifest_path: PathBuf,
+    /// Model, raw-data and profile files, attached verbatim.
+    pub files: Vec<InputFile>,
+    /// One per manifest sensor, in manifest order.
+    pub series: Vec<SensorSeries>,
+    pub profile: RoadProfile,
+    /// Channel metadata per profile track (merged with the store's own keys).
+    pub profile_channel_metadata: Vec<BTreeMap<String, String>>,
+    pub runs: Vec<RunRecord>,
+    /// Extra metadata records (e.g. `road_profile` details from the ERD header).
+    pub extra_metadata: Vec<(String, BTreeMap<String, String>)>,
+}
+
+enum Src<'a> {
+    Sensor(ChannelId, &'a SensorSeries),
+    Profile(ChannelId, &'a ProfileTrack, u64),
+    Run(ChannelId, &'a RunRecord),
+}
+
+impl Src<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Src::Sensor(_, s) => s.len(),
+            Src::Profile(_, t, _) => t.x.len(),
+            Src::Run(..) => 1,
+        }
+    }
+    fn time(&self, i: usize) -> u64 {
+        match self {
+            Src::Sensor(_, s) => s.log_time[i],
+            Src::Profile(_, _, t) => *t,
+            Src::Run(_, r) => r.start_ns,
+        }
+    }
+}
+
+/// Encoded messages: `(channel, log_time, sequence, start, end)` into `data`.
+struct Batch {
+    data: Vec<u8>,
+    msgs: Vec<(u16, u64, u32, u32, u32)>,
+}
+
+const BATCH_MESSAGES: usize = 8192;
+
+/// Merges the sources by log_time and encodes their messages into batches.
+fn produce_batches(
+    sources: &[Src<'_>],
+    tx: std::sync::mpsc::SyncSender<Batch>,
+    recycle: std::sync::mpsc::Receiver<Batch>,
+) {
+    let new_batch = |recycle: &std::sync::mpsc::Receiver<Batch>| match recycle.try_recv() {
+        Ok(mut b) => {
+            b.data.clear();
+            b.msgs.clear();
+            b
+        }
+        Err(_) => Batch {
+            data: Vec::with_capacity(BATCH_MESSAGES * 40),
+            msgs: Vec::with_capacity(BATCH_MESSAGES),
+        },
+    };
+    let mut batch = new_batch(&recycle);
+    let mut buf = Vec::with_capacity(128);
+    let push = |batch: &mut Batch, ch: ChannelId, t: u64, seq: u32, data: &[u8]| -> bool {
+        let a = batch.data.len() as u32;
+        batch.data.extend_from_slice(data);
+        batch.msgs.push((ch.0, t, seq, a, batch.data.len() as u32));
+        batch.msgs.len() >= BATCH_MESSAGES
+    };
+    let mut heap = BinaryHeap::with_capacity(sources.len());
+    let mut next = vec![0usize; sources.len()];
+    for (k, s) in sources.iter().enumerate() {
+        if s.len() > 0 {
+            heap.push(Reverse((s.time(0), k)));
+        }
+    }
+    while let Some(Reverse((t, k))) = heap.pop() {
+        let i = next[k];
+        let mut full = false;
+        match &sources[k] {
+            Src::Sensor(ch, s) => {
+                // Emit this sensor's samples while it stays the earliest source.
+                let limit = heap.peek().map(|Reverse((t2, k2))| (*t2, *k2));
+                let mut j = i;
+                while j < s.len() && !full {
+                    let tj = s.log_time[j];
+                    if j > i {
+                        if let Some((t2, k2)) = limit {
+                            if (tj, k) > (t2, k2) {
+                                break;
+                            }
+                        }
+                    }
+                    encode_sensor(&mut buf, s.value[j], s.flags[j]);
+                    full = push(&mut batch, *ch, tj, s.sequence[j], &buf);
+                    j += 1;
+                }
+                next[k] = j;
+            }
+            Src::Profile(ch, tr, lt) => {
+                for j in 0..tr.x.len() {
+                    encode_profile(&mut buf, tr.x[j], tr.elevation[j], tr.flags[j]);
+                    push(&mut batch, *ch, *lt, j as u32, &buf);
+                }
+                full = batch.msgs.len() >= BATCH_MESSAGES;
+                next[k] = tr.x.len();
+            }
+            Src::Run(ch, r) => {
+                let data = serde_json::to_vec(*r).expect("a RunRecord always serializes");
+                full = push(&mut batch, *ch, t, 0, &data);
+                next[k] = 1;
+            }
+        }
+        if next[k] < sources[k].len() {
+            heap.push(Reverse((sources[k].time(next[k]), k)));
+        }
+        if full {
+            let b = std::mem::replace(&mut batch, new_batch(&recycle));
+            if tx.send(b).is_err() {
+                return; // the writer stopped on an error
+            }
+        }
+    }
+    if !batch.msgs.is_empty() {
+        let _ = tx.send(batch);
+    }
+}
+
+/// Writes an ingested campaign to `dest` in the store layout and returns what was written.
+/// `progress(done, total)` is called now and then with message counts.
+pub fn write_ingested(
+    dest: &Path,
+    c: &IngestedCampaign<'_>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<WriteSummary, StoreError> {
+    let mut inputs: Vec<PathBuf> = c.files.iter().map(|f| f.source.clone()).collect();
+    inputs.push(c.manifest_path.clone());
+    let mut w = CampaignWriter::create(dest, &inputs)?;
+    let m = c.manifest;
+    let offset = m.campaign.start.offset();
+    let campaign_start = m.campaign.start.unix_ns();
+
+    // Channels: sensors in manifest order, then profile tracks, then runs.
+    let mut sources = Vec::new();
+    for s in &c.series {
+        let sensor = m.sensor(&s.sensor_id).ok_or_else(|| {
+            StoreError::Usage(format!("series for unknown sensor {}", s.sensor_id))
+        })?;
+        let ch = w.add_sensor_channel(sensor)?;
+        sources.push(Src::Sensor(ch, s));
+    }
+    for (i, t) in c.profile.tracks.iter().enumerate() {
+        let mut md = c
+            .profile_channel_metadata
+            .get(i)
+            .cloned()
+            .unwrap_or_default();
+        md.insert("track".into(), t.name.clone());
+        md.insert("unit".into(), "m".into());
+        md.insert("y_m".into(), fmt_f64(t.y));
+        md.insert("dx_m".into(), fmt_f64(t.dx()));
+        md.insert("samples".into(), t.x.len().to_string());
+        md.insert("source".into(), t.source.clone());
+        if let Some((a, b)) = t.extent() {
+            md.insert("x_min_m".into(), fmt_f64(a));
+            md.insert("x_max_m".into(), fmt_f64(b));
+        }
+        let ch = w.add_channel(
+            &profile_topic(&t.name),
+            MessageSchema::RoadProfileSample,
+            md,
+        )?;
+        sources.push(Src::Profile(ch, t, campaign_start));
+    }
+    for r in &c.runs {
+        let mut md = BTreeMap::new();
+        md.insert("run_id".into(), r.id.clone());
+        let ch = w.add_channel(&run_topic(&r.id), MessageSchema::Run, md)?;
+        sources.push(Src::Run(ch, r));
+    }
+
+    // Merge all sources in log_time order (ties: channel order) so the file plays back in
+    // time. A second thread merges and encodes into batches while this one feeds the MCAP
+    // writer (whose chunk compression is single-threaded), so the two overlap.
+    let total: u64 = sources.iter().map(|s| s.len() as u64).sum();
+    progress(0, total);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
+    let (recycle_tx, recycle_rx) = std::sync::mpsc::channel::<Batch>();
+    std::thread::scope(|scope| -> Result<(), StoreError> {
+        let sources = &sources;
+        scope.spawn(move || produce_batches(sources, tx, recycle_rx));
+        let mut done = 0u64;
+        let mut reported = 0u64;
+        for batch in rx.iter() {
+            for &(ch, t, seq, a, b) in &batch.msgs {
+                w.write_raw(ChannelId(ch), t, seq, &batch.data[a as usize..b as usize])?;
+            }
+            done += batch.msgs.len() as u64;
+            if done >= reported + (1 << 16) {
+                reported = done;
+                progress(done, total);
+            }
+            // The producer may have finished; a failed send just drops the buffer.
+            let _ = recycle_tx.send(batch);
+        }
+        Ok(())
+    })?;
+    progress(total, total);
+
+    // Attachments: the manifest, then every referenced file.
+    w.attach(
+        MANIFEST_ATTACHMENT,
+        "application/toml",
+        campaign_start,
+        c.manifest_text.as_bytes().to_vec(),
+    );
+    for f in &c.files {
+        w.attach(&f.name, &f.media_type, campaign_start, f.data.clone());
+    }
+
+    // Metadata.
+    let mut md = BTreeMap::new();
+    let ci = &m.campaign;
+    md.insert("name".into(), ci.name.clone());
+    md.insert("start".into(), ci.start.to_rfc3339());
+    md.insert("start_ns".into(), campaign_start.to_string());
+    md.insert("utc_offset".into(), m.utc_offset().to_iso());
+    md.insert("synthetic".into(), ci.synthetic.to_string());
+    if let Some(o) = &ci.operator {
+        md.insert("operator".into(), o.clone());
+    }
+    if let Some(d) = &ci.description {
+        md.insert("description".into(), d.clone());
+    }
+    md.insert("bridge.name".into(), m.bridge.name.clone());
+    if let Some(l) = &m.bridge.location {
+        md.insert("bridge.location".into(), l.clone());
+    }
+    md.insert("bridge.model".into(), m.bridge.model.clone());
+    if let Some(n) = &m.vehicle.name {
+        md.insert("vehicle.name".into(), n.clone());
+    }
+    md.insert("vehicle.model".into(), m.vehicle.model.clone());
+    if !m.vehicle.axle_weights.is_empty() {
+        let w: Vec<String> = m
+            .vehicle
+            .axle_weights
+            .iter()
+            .map(|f| fmt_f64(f.0))
+            .collect();
+        md.insert("vehicle.axle_weights_n".into(), w.join(","));
+    }
+    for l in &m.lanes {
+        md.insert(format!("lane.{}.y_m", l.name), fmt_f64(l.y.0));
+    }
+    md.insert("manifest".into(), MANIFEST_ATTACHMENT.into());
+    md.insert(
+        "sensors".into(),
+        m.sensors
+            .iter()
+            .map(|s| s.id.as_str())
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    md.insert(
+        "runs".into(),
+        m.runs
+            .iter()
+            .map(|r| r.id.as_str())
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    md.insert(
+        "tracks".into(),
+        c.profile
+            .tracks
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    w.set_metadata("campaign", md);
+
+    let mut md = BTreeMap::new();
+    md.insert("tool".into(), "bridgebounds".into());
+    md.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    md.insert("layout".into(), LAYOUT_VERSION.into());
+    md.insert("message_layout".into(), "one message per sample".into());
+    md.insert(
+        "time_base".into(),
+        "log_time = ns since the Unix epoch (UTC) of the test clock".into(),
+    );
+    md.insert(
+        "units".into(),
+        "SI: deflection m, strain m/m, profile m".into(),
+    );
+    md.insert(
+        "sensor_samples".into(),
+        c.series
+            .iter()
+            .map(|s| s.len() as u64)
+            .sum::<u64>()
+            .to_string(),
+    );
+    md.insert(
+        "profile_samples".into(),
+        c.profile
+            .tracks
+            .iter()
+            .map(|t| t.x.len() as u64)
+            .sum::<u64>()
+            .to_string(),
+    );
+    if let (Some(a), Some(b)) = (
+        c.series.iter().filter_map(|s| s.log_time.first()).min(),
+        c.series.iter().filter_map(|s| s.log_time.last()).max(),
+    ) {
+        md.insert("first_sample".into(), format_ns(*a, offset));
+        md.insert("last_sample".into(), format_ns(*b, offset));
+    }
+    w.set_metadata("ingest", md);
+
+    let mut md = BTreeMap::new();
+    let mut total_q = crate::campaign::QualityCounts::default();
+    for s in &c.series {
+        let q = s.quality();
+        total_q.add(&q);
+        md.insert(format!("{}.samples", s.sensor_id), q.samples.to_string());
+        md.insert(format!("{}.gaps", s.sensor_id), q.gaps.to_string());
+        md.insert(format!("{}.nan", s.sensor_id), q.nan.to_string());
+        md.insert(format!("{}.inf", s.sensor_id), q.inf.to_string());
+        md.insert(
+            format!("{}.out_of_range", s.sensor_id),
+            q.out_of_range.to_string(),
+        );
+    }
+    md.insert("total.samples".into(), total_q.samples.to_string());
+    md.insert("total.gaps".into(), total_q.gaps.to_string());
+    md.insert("total.nan".into(), total_q.nan.to_string());
+    md.insert("total.inf".into(), total_q.inf.to_string());
+    md.insert(
+        "total.out_of_range".into(),
+        total_q.out_of_range.to_string(),
+    );
+    md.insert(
+        "flags".into(),
+        "1 = gap before, 2 = NaN/missing, 4 = infinite, 8 = out of valid_range".into(),
+    );
+    w.set_metadata("quality", md);
+
+    if !m.intervals.is_empty() {
+        let mut md = BTreeMap::new();
+        for p in &m.intervals {
+            let mut v = match (p.eta, p.lower, p.upper) {
+                (Some(eta), _, _) => format!("eta={eta}"),
+                (_, Some(lo), Some(hi)) => format!("lower={lo};upper={hi}"),
+                _ => String::new(),
+            };
+            if let Some(mid) = p.midpoint {
+                v.push_str(&format!(";midpoint={mid}"));
+            }
+            md.insert(p.name.clone(), v);
+        }
+        w.set_metadata("intervals", md);
+    }
+    for (name, map) in &c.extra_metadata {
+        w.set_metadata(name, map.clone());
+    }
+    w.finish()
+}

@@ -139,7 +139,8 @@ pub struct PeakBounds {
     pub midpoint: f64,
     pub lower: f64,
     pub upper: f64,
-    /// The bound towards zero by PSO, for comparison with the exact one.
+    /// The bound towards zero by PSO, for comparison with the exact one (NaN when the LP
+    /// was exact and no cross-check was asked for).
     pub inner_pso: f64,
     /// How the inner bound was found: "lp" (exact) or "pso".
     pub inner_method: String,
@@ -199,7 +200,13 @@ pub fn peak_bounds(x: &Expansion, opts: &PsoOptions) -> PeakBounds {
         }
         (f64::NAN, "pso", seeds)
     };
-    let (_, pso_val) = pso::minimize(n, &mut |l| peak_of(l), opts, &seeds);
+    // PSO: the method itself when the objective has an E·I factor; otherwise only a
+    // cross-check of the exact LP, run when asked.
+    let pso_val = if inner.is_nan() || opts.cross_check {
+        pso::minimize(n, &mut |l| peak_of(l), opts, &seeds).1
+    } else {
+        f64::NAN
+    };
     let inner = if inner.is_nan() { pso_val } else { inner };
     let (lower, upper) = if s > 0.0 {
         (inner, outer)
@@ -335,7 +342,13 @@ mod tests {
             coef,
             ei: vec![],
         };
-        let pb = peak_bounds(&x, &PsoOptions::default());
+        let pb = peak_bounds(
+            &x,
+            &PsoOptions {
+                cross_check: true,
+                ..PsoOptions::default()
+            },
+        );
         // the peak is a minimum (negative); outer = most negative per-step lower bound
         assert_eq!(pb.sign, -1.0);
         let (lo, _) = x.time_bounds();

@@ -15,18 +15,21 @@ pub struct PsoOptions {
     pub w_start: f64,
     pub w_end: f64,
     pub seed: u64,
+    /// Also run PSO where an exact solution exists, to compare with it.
+    pub cross_check: bool,
 }
 
 impl Default for PsoOptions {
     fn default() -> Self {
         PsoOptions {
-            particles: 40,
-            iterations: 200,
+            particles: 30,
+            iterations: 150,
             c1: 2.0,
             c2: 2.0,
             w_start: 0.9,
             w_end: 0.4,
             seed: 1,
+            cross_check: false,
         }
     }
 }

@@ -10,4 +10,5 @@ pub mod dynamics;
 pub mod ingest;
 pub mod interval;
 pub mod model;
+pub mod plot;
 pub mod store;

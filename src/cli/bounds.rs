@@ -331,6 +331,23 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             cell(global.as_ref().map(|g| (g[k].0, g[k].1)))
         );
     }
+    // Convergence of the Monte Carlo peak bounds with the number of samples (Fig. 7).
+    if let Some(m) = &mc {
+        let counts: Vec<usize> = [50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000]
+            .into_iter()
+            .filter(|&n| n < a.mc)
+            .chain(std::iter::once(a.mc))
+            .collect();
+        for k in 0..names.len() {
+            println!(
+                "\nMonte Carlo convergence of the peak of {} (samples, lower, upper):",
+                names[k]
+            );
+            for (n, lo, hi) in m.convergence(k, &counts) {
+                println!("  {n:6}  {lo:.5e}  {hi:.5e}");
+            }
+        }
+    }
     // Contribution ranking for each response at its midpoint peak (Fig. 9).
     for k in 0..names.len() {
         let x = expansion(&iam, k);

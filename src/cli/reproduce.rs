@@ -138,6 +138,13 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut rows: Vec<(f64, f64, CaseResult)> = Vec::new();
+    // Time histories of the first profile at 20 m/s (or the only speed), one panel per η.
+    let fig_speed = if speeds.contains(&20.0) {
+        20.0
+    } else {
+        speeds[0]
+    };
+    let mut panels: Vec<bridgebounds::plot::Panel> = Vec::new();
     for &eta in &etas {
         let mut file = base_file.clone();
         file.eta = Some(eta);
@@ -201,6 +208,34 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
                     &[b.peak[0].sign],
                 )?;
                 acc.mcm_s += t.elapsed().as_secs_f64();
+                if speed == fig_speed && prof == 0 && a.table != 4 {
+                    use bridgebounds::plot::{Panel, Series};
+                    let s = if a.table == 3 { 1e-5 } else { 1e3 };
+                    let tm = iam.time.clone();
+                    let ser = |label: &str, y: &[f64], color: [u8; 3], dashed: bool| Series {
+                        label: label.into(),
+                        x: tm.clone(),
+                        y: y.iter().map(|v| v * s).collect(),
+                        color,
+                        dashed,
+                    };
+                    panels.push(Panel {
+                        title: format!("ETA = {eta}"),
+                        xlabel: "TIME (S)".into(),
+                        ylabel: if a.table == 3 {
+                            "MOMENT (1E5 N M)".into()
+                        } else {
+                            "DEFLECTION (MM)".into()
+                        },
+                        series: vec![
+                            ser("MIDPOINT", &iam.midpoint[0], [0, 0, 0], false),
+                            ser("IAM LOWER", &b.lower[0], [200, 30, 30], false),
+                            ser("IAM UPPER", &b.upper[0], [200, 30, 30], false),
+                            ser("MCM LOWER", &mc.lower[0], [30, 60, 200], true),
+                            ser("MCM UPPER", &mc.upper[0], [30, 60, 200], true),
+                        ],
+                    });
+                }
                 acc.iam.0 += b.peak[0].lower;
                 acc.iam.1 += b.peak[0].upper;
                 acc.sub.0 += sb.peak[0].lower;
@@ -302,6 +337,15 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         );
     }
     let name = format!("table{}", a.table);
+    if !panels.is_empty() {
+        let fig = a.out.join(if a.table == 3 {
+            "fig11_moment_bounds.png"
+        } else {
+            "fig8_deflection_bounds.png"
+        });
+        bridgebounds::plot::render_png(&panels, 2, 640, 420, &fig)?;
+        eprintln!("wrote {}", fig.display());
+    }
     super::write_atomically(&a.out.join(format!("{name}.csv")), csv.as_bytes())?;
     super::write_atomically(&a.out.join(format!("{name}.md")), md.as_bytes())?;
     println!("{md}");

@@ -6,9 +6,11 @@
 //! `main.rs` is a thin clap shell over these modules.
 
 pub mod campaign;
+pub mod check;
 pub mod dynamics;
 pub mod ingest;
 pub mod interval;
 pub mod model;
 pub mod plot;
+pub mod predict;
 pub mod store;

@@ -34,6 +34,12 @@ enum Command {
     Ingest(cli::campaign::IngestArgs),
     /// Summarise an MCAP file: channels, counts, time range, attachments, metadata.
     Info(cli::campaign::InfoArgs),
+    /// Predict the interval bounds of every sensor for every run of an ingested campaign.
+    Predict(cli::pipeline::PredictArgs),
+    /// Check measured responses against predicted bounds (exit 0 all pass, 1 any fail).
+    Check(cli::pipeline::CheckArgs),
+    /// Ingest, predict and check a campaign directory in one command.
+    Run(cli::pipeline::RunArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +51,9 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => cli::reproduce::run(args),
         Command::Ingest(args) => cli::campaign::run_ingest(args),
         Command::Info(args) => cli::campaign::run_info(args),
+        Command::Predict(args) => cli::pipeline::run_predict(args),
+        Command::Check(args) => cli::pipeline::run_check(args),
+        Command::Run(args) => cli::pipeline::run_run(args),
     };
     match result {
         Ok(code) => code,

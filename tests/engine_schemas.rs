@@ -222,7 +222,18 @@ fn export_has_the_documented_layout_and_usable_vecxz() {
         ("element", elements, "element"),
         ("support", supports, "support"),
     ] {
-        let expected = keys(&defs[def]["properties"], &format!("$defs/{def}/properties"));
+        // Exported objects carry exactly the schema's required keys (optional ones, such as
+        // an element's polar_mass_per_length, are for input only).
+        let expected: BTreeSet<String> = defs[def]["required"]
+            .as_array()
+            .unwrap_or_else(|| panic!("$defs/{def}/required is an array"))
+            .iter()
+            .map(|v| v.as_str().unwrap().to_string())
+            .collect();
+        assert!(expected.is_subset(&keys(
+            &defs[def]["properties"],
+            &format!("$defs/{def}/properties")
+        )));
         for (k, item) in items.iter().enumerate() {
             assert_eq!(
                 keys(item, &format!("{what} {k}")),
@@ -231,6 +242,25 @@ fn export_has_the_documented_layout_and_usable_vecxz() {
             );
         }
     }
+
+    // The element layout of the issue, exactly.
+    let issue_keys: BTreeSet<String> = [
+        "id",
+        "nodes",
+        "group",
+        "E",
+        "G",
+        "A",
+        "Iy",
+        "Iz",
+        "J",
+        "mass_per_length",
+        "vecxz",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    assert_eq!(keys(&elements[0], "element 0"), issue_keys);
 
     // Node ids are positions; every element's vecxz gives a proper local frame.
     let xyz: Vec<[f64; 3]> = nodes

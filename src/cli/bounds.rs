@@ -55,9 +55,9 @@ pub struct BoundsArgs {
     /// `NAME:L,NAME:L`.
     #[arg(long)]
     pub subintervals: Option<String>,
-    /// Monte Carlo samples (0: none).
-    #[arg(long, default_value_t = 0)]
-    pub mc: usize,
+    /// Monte Carlo samples (none by default).
+    #[arg(long)]
+    pub mc: Option<usize>,
     /// Latin hypercube sampling instead of uniform.
     #[arg(long)]
     pub lhs: bool,
@@ -144,6 +144,9 @@ pub fn parse_split(
 }
 
 pub fn run(a: BoundsArgs) -> Result<ExitCode> {
+    if a.mc == Some(0) {
+        bail!("--mc: the Monte Carlo sample count must be at least 1");
+    }
     let bspec: BridgeSpec = read_toml(&a.bridge)?;
     let (vspec, vpath) = vehicle_spec(&a.vehicle)?;
     let mut file = ParamFile::from_file(&a.params)?;
@@ -263,12 +266,12 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         None => None,
     };
     let signs: Vec<f64> = bounds.peak.iter().map(|p| p.sign).collect();
-    let mc = if a.mc > 0 {
+    let mc = if let Some(samples) = a.mc {
         Some(monte_carlo(
             &an,
             &sc,
             &McOptions {
-                samples: a.mc,
+                samples,
                 seed: a.seed,
                 latin_hypercube: a.lhs,
                 progress: true,
@@ -335,8 +338,8 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     if let Some(m) = &mc {
         let counts: Vec<usize> = [50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000]
             .into_iter()
-            .filter(|&n| n < a.mc)
-            .chain(std::iter::once(a.mc))
+            .filter(|&n| n < m.peaks.len())
+            .chain(std::iter::once(m.peaks.len()))
             .collect();
         for k in 0..names.len() {
             println!(

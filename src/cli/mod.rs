@@ -4,6 +4,7 @@
 pub mod bounds;
 pub mod campaign;
 pub mod model;
+pub mod pipeline;
 pub mod reproduce;
 pub mod simulate;
 

@@ -479,10 +479,11 @@ pub struct ExportElement {
     #[serde(rename = "J")]
     pub j: f64,
     pub mass_per_length: f64,
-    /// Torsional (polar) mass moment per length, kg·m²/m — OpenSees has no slot for it in
-    /// elasticBeamColumn; it is given so that a rebuilt model can match the frequencies.
-    #[serde(default)]
-    pub polar_mass_per_length: f64,
+    /// Torsional (polar) mass moment per length, kg·m²/m. Not written by the export (which
+    /// keeps the exact layout); on input it defaults to m·(Iy + Iz)/A, the rule the
+    /// grillage generator uses (for a rectangular deck strip this equals m(b² + t²)/12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polar_mass_per_length: Option<f64>,
     pub vecxz: [f64; 3],
 }
 
@@ -547,7 +548,7 @@ impl FeModel {
                     iz: e.section.iz,
                     j: e.section.j,
                     mass_per_length: e.section.mass_per_length,
-                    polar_mass_per_length: e.section.polar_mass_per_length,
+                    polar_mass_per_length: None,
                     vecxz: e.vecxz,
                 })
                 .collect(),
@@ -593,7 +594,9 @@ impl FeModel {
                         iz: e.iz,
                         j: e.j,
                         mass_per_length: e.mass_per_length,
-                        polar_mass_per_length: e.polar_mass_per_length,
+                        polar_mass_per_length: e
+                            .polar_mass_per_length
+                            .unwrap_or(e.mass_per_length * (e.iy + e.iz) / e.a),
                     },
                     vecxz: e.vecxz,
                     source: e.group.clone(),

@@ -164,6 +164,7 @@ def main(argv: list[str]) -> int:
     fe_v = load_validator("fe-model.schema.json")
     bridge_v = load_validator("bridge.schema.json")
     vehicle_v = load_validator("vehicle.schema.json")
+    params_v = load_validator("parameters.schema.json")
 
     print("example and recorded files:")
     vehicles = sorted((ROOT / "examples" / "vehicles").glob("*.toml"))
@@ -178,6 +179,17 @@ def main(argv: list[str]) -> int:
         validate_files(bridge_v, [paper_bridge], "bridge")
     else:
         fail("bridge examples/paper/bridge.toml", "file not found")
+    validate_files(params_v, sorted((ROOT / "examples").glob("**/parameters*.toml")), "parameters")
+    params_path = ROOT / "examples" / "paper" / "parameters.toml"
+    if params_path.exists():
+        params = read_toml(params_path, "parameters examples/paper/parameters.toml")
+        for label, mut in {
+            "eta of 1": lambda d: d.update(eta=1.0),
+            "unknown key": lambda d: d["parameter"][0].update(sigma=0.1),
+            "lower without upper": lambda d: d["parameter"][0].update(lower=1.0),
+            "lower with eta": lambda d: d["parameter"][0].update(lower=1.0, upper=2.0, eta=0.1),
+        }.items():
+            expect_invalid(params_v, mutated(params, mut), f"parameters: {label}")
     rec = ROOT / "recordings"
     rec_bridges = sorted(rec.glob("**/bridge*.toml")) if rec.is_dir() else []
     rec_vehicles = sorted(rec.glob("**/vehicle*.toml")) if rec.is_dir() else []
@@ -258,7 +270,7 @@ def main(argv: list[str]) -> int:
         "negative E": lambda d: d["elements"][0].update(E=-3.45e10),
         "zero Iy": lambda d: d["elements"][0].update(Iy=0.0),
         "negative mass_per_length": lambda d: d["elements"][0].update(mass_per_length=-1.0),
-        "missing polar_mass_per_length": lambda d: d["elements"][0].pop("polar_mass_per_length"),
+        "negative polar_mass_per_length": lambda d: d["elements"][0].update(polar_mass_per_length=-1.0),
         "zero vecxz": lambda d: d["elements"][0].update(vecxz=[0, 0, 0]),
         "support with five flags": lambda d: d["supports"][0].update(fixed=[True] * 5),
         "mass form \"diagonal\"": lambda d: d.update(mass="diagonal"),

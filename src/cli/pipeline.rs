@@ -1,0 +1,204 @@
+//! `bridgebounds predict`, `bridgebounds check` and `bridgebounds run`: the campaign
+//! pipeline after ingest (see `bridgebounds::predict` and `bridgebounds::check`).
+//!
+//! `run CAMPAIGN_DIR [--out DIR]` chains ingest → predict → check and writes
+//! `DIR/campaign.mcap`, `DIR/campaign.bounds.mcap`, `DIR/check.json` and `DIR/check.junit.xml`.
+//! The default DIR is `./<campaign directory name>-out` in the current directory (never
+//! inside the campaign directory, so the shipped recordings stay untouched). Progress lines
+//! go to stderr; the check table to stdout; the exit code is the check's.
+
+use anyhow::{bail, Context, Result};
+use bridgebounds::check::{check, CheckError, CheckOptions, CheckReport};
+use bridgebounds::predict::{predict, PredictError};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Arguments of `bridgebounds predict`.
+#[derive(Args, Debug)]
+pub struct PredictArgs {
+    /// Campaign MCAP file written by `ingest`.
+    pub input: PathBuf,
+    /// Output MCAP file: every input channel plus /bounds/<id>/<quantity>.
+    #[arg(short, long, default_value = "campaign.bounds.mcap")]
+    pub output: PathBuf,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `bridgebounds check`.
+#[derive(Args, Debug)]
+pub struct CheckArgs {
+    /// MCAP file written by `predict`.
+    pub input: PathBuf,
+    /// Print the report as JSON on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write a JUnit XML report (one test case per sensor and run).
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+    /// Tolerance for sensor noise, in noise standard deviations.
+    #[arg(long, default_value_t = 3.0)]
+    pub noise_sigmas: f64,
+    /// Minimum fraction of samples inside the bounds for a pass.
+    #[arg(long, default_value_t = 0.95)]
+    pub min_inside: f64,
+}
+
+/// Arguments of `bridgebounds run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Campaign directory holding campaign.toml.
+    pub campaign: PathBuf,
+    /// Output directory (default: ./<campaign name>-out).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long, default_value_t = 3.0)]
+    pub noise_sigmas: f64,
+    #[arg(long, default_value_t = 0.95)]
+    pub min_inside: f64,
+}
+
+fn predict_err(input: &Path, e: PredictError) -> anyhow::Error {
+    if e.is_invalid_data() {
+        anyhow::anyhow!(
+            "{}: invalid data, the file cannot be trusted: {e}",
+            input.display()
+        )
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
+fn check_err(input: &Path, e: CheckError) -> anyhow::Error {
+    if e.is_invalid_data() {
+        anyhow::anyhow!(
+            "{}: invalid data, no verdict (the file's CRCs or structure do not validate): {e}",
+            input.display()
+        )
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
+fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let mut progress = |line: &str| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    };
+    let r = predict(input, output, &mut progress).map_err(|e| predict_err(input, e))?;
+    if !quiet {
+        for run in &r.runs {
+            for n in &run.notes {
+                eprintln!("predict: run {}: note: {n}", run.run_id);
+            }
+        }
+        eprintln!(
+            "predict: wrote {} ({}, {} runs, {:.1} s)",
+            r.output.display(),
+            r.method,
+            r.runs.len(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+fn write_reports(report: &CheckReport, json: Option<&Path>, junit: Option<&Path>) -> Result<()> {
+    if let Some(p) = json {
+        let text = serde_json::to_string_pretty(&report.to_json())? + "\n";
+        super::write_atomically(p, text.as_bytes())?;
+    }
+    if let Some(p) = junit {
+        super::write_atomically(p, report.to_junit().as_bytes())?;
+    }
+    Ok(())
+}
+
+fn exit_of(report: &CheckReport) -> ExitCode {
+    if report.passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// Runs `bridgebounds predict`.
+pub fn run_predict(a: PredictArgs) -> Result<ExitCode> {
+    do_predict(&a.input, &a.output, a.quiet)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `bridgebounds check`.
+pub fn run_check(a: CheckArgs) -> Result<ExitCode> {
+    let opts = CheckOptions {
+        noise_sigmas: a.noise_sigmas,
+        min_inside: a.min_inside,
+    };
+    let report = check(&a.input, &opts).map_err(|e| check_err(&a.input, e))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report.to_json())?);
+    } else {
+        print!("{}", report.table());
+    }
+    write_reports(&report, None, a.junit.as_deref())?;
+    Ok(exit_of(&report))
+}
+
+/// Runs `bridgebounds run`.
+pub fn run_run(a: RunArgs) -> Result<ExitCode> {
+    if !a.campaign.is_dir() {
+        bail!(
+            "{}: expected a campaign directory holding campaign.toml",
+            a.campaign.display()
+        );
+    }
+    let out = match &a.out {
+        Some(d) => d.clone(),
+        None => {
+            let name = a
+                .campaign
+                .canonicalize()
+                .ok()
+                .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| "bridgebounds".into());
+            PathBuf::from(format!("{name}-out"))
+        }
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let t0 = std::time::Instant::now();
+    let mcap = out.join("campaign.mcap");
+    let bounds = out.join("campaign.bounds.mcap");
+    eprintln!("[1/3] ingest {} → {}", a.campaign.display(), mcap.display());
+    let mut nop = |_: &str, _: u64, _: u64| {};
+    let ing = bridgebounds::ingest::ingest(&a.campaign, &mcap, &mut nop)?;
+    eprintln!(
+        "      {} sensors, {} runs, {} samples, {} profile tracks ({:.1} s)",
+        ing.sensors,
+        ing.runs,
+        ing.sensor_samples,
+        ing.tracks,
+        t0.elapsed().as_secs_f64()
+    );
+    eprintln!("[2/3] predict → {}", bounds.display());
+    do_predict(&mcap, &bounds, false)?;
+    let json = out.join("check.json");
+    let junit = out.join("check.junit.xml");
+    eprintln!("[3/3] check → {}, {}", json.display(), junit.display());
+    let opts = CheckOptions {
+        noise_sigmas: a.noise_sigmas,
+        min_inside: a.min_inside,
+    };
+    let report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
+    print!("{}", report.table());
+    write_reports(&report, Some(&json), Some(&junit))?;
+    eprintln!(
+        "done in {:.1} s: {}",
+        t0.elapsed().as_secs_f64(),
+        report.verdict.to_uppercase()
+    );
+    Ok(exit_of(&report))
+}

@@ -1,0 +1,176 @@
+//! `bridgebounds bounds` and `reproduce` as a user meets them: a full run with subintervals
+//! and Monte Carlo, and the bad inputs of the interval method (exit code 2 or a warning).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bb-int-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn bounds(params: &PathBuf, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+        .arg("bounds")
+        .arg("--bridge")
+        .arg(root().join("examples/paper/bridge.toml"))
+        .arg("--vehicle")
+        .arg(root().join("examples/paper/truck.toml"))
+        .arg("--params")
+        .arg(params)
+        .args([
+            "--speed",
+            "20",
+            "--lane",
+            "right",
+            "--response",
+            "deflection:4",
+        ])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn fails_with(o: Output, needles: &[&str]) {
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    for n in needles {
+        assert!(e.contains(n), "`{n}` not in: {e}");
+    }
+}
+
+fn params_file(dir: &PathBuf, name: &str, body: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+#[test]
+fn bounds_with_subintervals_and_monte_carlo() {
+    let dir = tmpdir("run");
+    let out = dir.join("out");
+    let o = bounds(
+        &root().join("examples/paper/parameters.toml"),
+        &[
+            "--subintervals",
+            "a1:2,a10:2",
+            "--mc",
+            "40",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("contributions to the width"), "{stdout}");
+    assert!(stdout.contains("Monte Carlo convergence"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &v["responses"][0];
+    let (lo, mid, hi) = (
+        r["iam"]["lower"].as_f64().unwrap(),
+        r["iam"]["midpoint"].as_f64().unwrap(),
+        r["iam"]["upper"].as_f64().unwrap(),
+    );
+    assert!(lo < mid && mid < hi, "{lo} {mid} {hi}");
+    // 40 samples lie inside the first-order box at η = 0.1 (the IAM is conservative here)
+    let (mlo, mhi) = (r["mcm"][0].as_f64().unwrap(), r["mcm"][1].as_f64().unwrap());
+    assert!(
+        lo <= mlo && mhi <= hi,
+        "MCM [{mlo}, {mhi}] vs IAM [{lo}, {hi}]"
+    );
+    assert_eq!(v["iam_solves"], 28);
+    let csv = std::fs::read_to_string(out.join("bounds.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("iam_sub_lower"));
+}
+
+#[test]
+fn bad_interval_inputs_are_refused() {
+    let dir = tmpdir("bad");
+    let one = |body: &str| params_file(&dir, "p.toml", body);
+    fails_with(
+        bounds(&one("[[parameter]]\nname = \"girder.E\"\neta = 1.5\n"), &[]),
+        &["girder.E", "eta", "[0, 1)"],
+    );
+    fails_with(
+        bounds(
+            &one("[[parameter]]\nname = \"girder.E\"\nlower = 3e10\nupper = 2e10\n"),
+            &[],
+        ),
+        &["girder.E", "lower <= upper"],
+    );
+    fails_with(
+        bounds(
+            &one("[[parameter]]\nname = \"girder.Ex\"\neta = 0.1\n"),
+            &[],
+        ),
+        &[
+            "girder.Ex",
+            "valid names",
+            "girder.Iy",
+            "vehicle.steer.tyre.k",
+        ],
+    );
+    fails_with(
+        bounds(
+            &one("[[parameter]]\nname = \"girder.E\"\nmidpoint = 0.0\neta = 0.1\n"),
+            &[],
+        ),
+        &["midpoint of zero"],
+    );
+    fails_with(
+        bounds(&one("[[parameter]]\nname = \"girder.E\"\n"), &[]),
+        &["eta", "lower"],
+    );
+    fails_with(
+        bounds(
+            &one("[[parameter]]\nname = \"girder.E\"\neta = 0.1\nsigma = 2\n"),
+            &[],
+        ),
+        &["p.toml", "sigma"],
+    );
+    let ok = one("[[parameter]]\nname = \"girder.E\"\neta = 0.1\n");
+    fails_with(
+        bounds(&ok, &["--subintervals", "girder.E:0"]),
+        &["at least 1"],
+    );
+    fails_with(
+        bounds(&ok, &["--subintervals", "girder.Q:2"]),
+        &["girder.Q", "not one of the interval parameters"],
+    );
+    fails_with(bounds(&ok, &["--mc", "0"]), &["sample count"]);
+    fails_with(bounds(&ok, &["--eta=-0.1"]), &["--eta"]);
+    // a parameter that cannot move a vertical response: in-plane bending of the diaphragms
+    let o = bounds(&one("[[parameter]]\nname = \"girder.E\"\neta = 0.1\n[[parameter]]\nname = \"diaphragm.Iz\"\neta = 0.1\n"), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: parameter `diaphragm.Iz` does not affect"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn reproduce_refuses_bad_counts() {
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+            .arg("reproduce")
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    fails_with(run(&["--table", "5"]), &["--table"]);
+    fails_with(run(&["--table", "2", "--samples", "0"]), &["--samples"]);
+    fails_with(run(&["--table", "2", "--profiles", "0"]), &["--profiles"]);
+}

@@ -491,3 +491,60 @@ fn multi_span_bridge_and_lumped_mass() {
     };
     assert!(argmin(3) < argmin(2));
 }
+
+#[test]
+fn derived_time_step_resolves_the_highest_retained_mode() {
+    let dir = tmpdir("dtauto");
+    let o = bin()
+        .args(["simulate", "--bridge"])
+        .arg(paper_bridge())
+        .args([
+            "--vehicle",
+            "dump-truck-2-axle",
+            "--speed",
+            "20",
+            "--lane",
+            "right",
+            "--dt",
+            "auto",
+            "--response",
+            "deflection:4",
+            "-o",
+        ])
+        .arg(dir.join("a.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("auto: highest retained bridge mode"), "{e}");
+    let text = std::fs::read_to_string(dir.join("a.csv")).unwrap();
+    let t: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .take(2)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let dt = t[1] - t[0];
+    // 10 steps per period of the 99 Hz mode
+    assert!(dt > 0.9e-3 && dt < 1.05e-3, "dt = {dt}");
+    fails_with(
+        bin()
+            .args(["simulate", "--bridge"])
+            .arg(paper_bridge())
+            .args([
+                "--vehicle",
+                "dump-truck-2-axle",
+                "--speed",
+                "20",
+                "--lane",
+                "right",
+                "--dt",
+                "fast",
+                "-o",
+            ])
+            .arg(dir.join("b.csv"))
+            .output()
+            .unwrap(),
+        &["--dt", "auto"],
+    );
+}

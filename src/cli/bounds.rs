@@ -45,8 +45,9 @@ pub struct BoundsArgs {
     pub profile: Option<PathBuf>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[arg(long, default_value_t = 0.001)]
-    pub dt: f64,
+    /// Time step (s) or `auto` (see `simulate --help`).
+    #[arg(long, default_value = "0.001")]
+    pub dt: String,
     /// Responses KIND:GIRDER[:FRACTION[:SPAN]]; default deflection, moment and strain at
     /// midspan of the girder nearest the lane on the last span.
     #[arg(long = "response")]
@@ -202,8 +203,9 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             .collect::<Result<_>>()?
     };
     let an = Analysis::new(model, locations, ModalOptions::default())?;
+    let dt = super::simulate::parse_dt(&a.dt, &an.base, &an.vehicle)?;
     let crossing0 =
-        bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, a.speed, lane, a.dt);
+        bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, a.speed, lane, dt);
     let road = super::simulate::build_road(
         a.profile.as_deref(),
         &a.road,
@@ -214,7 +216,7 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     let sc = Scenario {
         speed: a.speed,
         lane_center: lane,
-        dt: a.dt,
+        dt,
         road,
         x_start: None,
         x_end: None,
@@ -304,7 +306,7 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         iam_time,
         an.base.n_modes(),
         iam.time.len() - 1,
-        a.dt
+        dt
     );
     println!("\npeak bounds (SI units: m, N·m, m/m)");
     println!(

@@ -39,9 +39,10 @@ pub struct SimulateArgs {
     /// Seed of the random road.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Time step (s).
-    #[arg(long, default_value_t = 0.001)]
-    pub dt: f64,
+    /// Time step (s), or `auto`: 10 steps per period of the highest retained bridge mode and
+    /// 20 per period of the vehicle's highest mode, whichever is shorter.
+    #[arg(long, default_value = "0.001")]
+    pub dt: String,
     /// Keep bridge modes up to this frequency (Hz).
     #[arg(long, default_value_t = 100.0)]
     pub max_mode_hz: f64,
@@ -231,7 +232,8 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
             .map(|s| parse_response(s, &sys))
             .collect::<Result<_>>()?
     };
-    let crossing = Crossing::over(&sys, &vehicle, a.speed, lane_center, a.dt);
+    let dt = parse_dt(&a.dt, &sys, &vehicle)?;
+    let crossing = Crossing::over(&sys, &vehicle, a.speed, lane_center, dt);
     let road = build_road(a.profile.as_deref(), &a.road, a.seed, &vehicle, &crossing)?;
     let sol = solve(
         &sys,
@@ -288,7 +290,7 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
     eprintln!(
         "{} steps of {} s, {} bridge modes (to {:.1} Hz); wrote {}",
         sol.time.len() - 1,
-        a.dt,
+        dt,
         sys.n_modes(),
         sys.modes.frequency_hz(sys.n_modes() - 1),
         a.output.display()
@@ -401,4 +403,21 @@ pub fn build_road(
             )?
         }
     })
+}
+
+/// `--dt`: a number of seconds, or `auto` (derived from the highest modes of interest).
+pub fn parse_dt(s: &str, sys: &BridgeSystem, vehicle: &Vehicle) -> Result<f64> {
+    if s == "auto" {
+        let fb = sys.modes.frequency_hz(sys.n_modes() - 1);
+        let fv = vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
+        let dt = (1.0 / (10.0 * fb)).min(if fv > 0.0 {
+            1.0 / (20.0 * fv)
+        } else {
+            f64::INFINITY
+        });
+        eprintln!("time step {dt:.6} s (auto: highest retained bridge mode {fb:.1} Hz, vehicle {fv:.1} Hz)");
+        return Ok(dt);
+    }
+    s.parse::<f64>()
+        .with_context(|| format!("--dt `{s}`: expected a time step in seconds or `auto`"))
 }

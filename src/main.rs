@@ -24,6 +24,9 @@ enum Command {
     /// Inspect a bridge model: natural frequencies, static deflections, FE export.
     #[command(subcommand)]
     Model(cli::model::ModelCommand),
+    /// Road profiles: synthesise one, or its IRI and ISO 8608 class.
+    #[command(subcommand)]
+    Road(cli::road::RoadCommand),
     /// Simulate one crossing of a vehicle over a bridge; time histories to CSV.
     Simulate(cli::simulate::SimulateArgs),
     /// Interval bounds of bridge responses for one crossing (IAM, subintervals, Monte Carlo).
@@ -46,6 +49,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(cmd) => cli::model::run(cmd),
+        Command::Road(cmd) => cli::road::run(cmd),
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bounds(args) => cli::bounds::run(args),
         Command::Reproduce(args) => cli::reproduce::run(args),

@@ -548,3 +548,55 @@ fn derived_time_step_resolves_the_highest_retained_mode() {
         &["--dt", "auto"],
     );
 }
+
+#[test]
+fn road_synth_then_stats_and_simulate_on_it() {
+    let dir = tmpdir("road");
+    let p = dir.join("c.csv");
+    let o = bin()
+        .args([
+            "road", "synth", "--class", "C", "--length", "400", "--seed", "3", "-o",
+        ])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = bin()
+        .args(["road", "stats", "--json"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for t in v.as_array().unwrap() {
+        assert_eq!(t["iso8608_class"], "C");
+        let iri = t["iri_m_per_km"].as_f64().unwrap();
+        assert!(iri > 2.0 && iri < 20.0, "IRI {iri}");
+    }
+    let o = bin()
+        .args(["simulate", "--bridge"])
+        .arg(paper_bridge())
+        .args([
+            "--vehicle",
+            "paper-5-axle",
+            "--speed",
+            "20",
+            "--lane",
+            "right",
+            "--profile",
+        ])
+        .arg(&p)
+        .args(["--response", "deflection:4", "-o"])
+        .arg(dir.join("s.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    fails_with(
+        bin()
+            .args(["road", "synth", "--class", "Q", "-o"])
+            .arg(dir.join("q.csv"))
+            .output()
+            .unwrap(),
+        &["--class `Q`"],
+    );
+}

@@ -6,6 +6,7 @@ pub mod campaign;
 pub mod model;
 pub mod pipeline;
 pub mod reproduce;
+pub mod road;
 pub mod simulate;
 
 use anyhow::{Context, Result};

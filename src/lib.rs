@@ -8,6 +8,8 @@
 pub mod campaign;
 pub mod check;
 pub mod dynamics;
+#[cfg(feature = "viz")]
+pub mod export;
 pub mod ingest;
 pub mod interval;
 pub mod model;

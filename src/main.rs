@@ -24,6 +24,9 @@ enum Command {
     /// Inspect a bridge model: natural frequencies, static deflections, FE export.
     #[command(subcommand)]
     Model(cli::model::ModelCommand),
+    /// Replay a checked campaign in the Rerun viewer (.rrd file, live viewer or a new one).
+    #[cfg(feature = "viz")]
+    Export(cli::export::ExportArgs),
     /// Road profiles: synthesise one, or its IRI and ISO 8608 class.
     #[command(subcommand)]
     Road(cli::road::RoadCommand),
@@ -49,6 +52,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(cmd) => cli::model::run(cmd),
+        #[cfg(feature = "viz")]
+        Command::Export(args) => cli::export::run(args),
         Command::Road(cmd) => cli::road::run(cmd),
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bounds(args) => cli::bounds::run(args),

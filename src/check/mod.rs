@@ -96,6 +96,10 @@ pub struct SensorCheck {
     pub worst_exceedance_time: Option<String>,
     /// Seconds since the entry of the worst exceedance.
     pub worst_exceedance_s: Option<f64>,
+    /// Pre-crossing mean that `predict` took as the zero (already in the bounds).
+    pub baseline_offset: Option<f64>,
+    /// Post-crossing mean − pre-crossing mean, as `predict` measured it.
+    pub drift: Option<f64>,
 }
 
 impl SensorCheck {
@@ -210,6 +214,8 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
                 worst_exceedance: 0.0,
                 worst_exceedance_time: None,
                 worst_exceedance_s: None,
+                baseline_offset: num(&md, &format!("{}.baseline_offset", sensor.id)),
+                drift: num(&md, &format!("{}.drift", sensor.id)),
             };
             if run.missing_sensors.contains(&sensor.id) {
                 c.verdict = "pass".into();
@@ -521,5 +527,46 @@ impl CheckReport {
         }
         o.push_str("</testsuites>\n");
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn xml_escape_escapes_markup_and_drops_control_characters() {
+        assert_eq!(
+            xml_escape("a<b>&\"c\"'\u{1}"),
+            "a&lt;b&gt;&amp;&quot;c&quot;&apos;"
+        );
+    }
+
+    #[test]
+    fn si_values_are_shown_in_engineering_units() {
+        assert_eq!(fmt_si(-1.5e-3, "m"), "-1.500 mm");
+        assert_eq!(fmt_si(6.25e-5, "m/m"), "62.5 µε");
+    }
+
+    #[test]
+    fn bad_options_are_rejected_before_reading() {
+        let e = check(
+            Path::new("/nonexistent.mcap"),
+            &CheckOptions {
+                noise_sigmas: -1.0,
+                min_inside: 0.95,
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("--noise-sigmas"), "{e}");
+        let e = check(
+            Path::new("/nonexistent.mcap"),
+            &CheckOptions {
+                noise_sigmas: 3.0,
+                min_inside: 1.5,
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("--min-inside"), "{e}");
     }
 }

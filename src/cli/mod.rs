@@ -3,6 +3,8 @@
 
 pub mod bounds;
 pub mod campaign;
+#[cfg(feature = "viz")]
+pub mod export;
 pub mod model;
 pub mod pipeline;
 pub mod reproduce;

@@ -214,8 +214,25 @@ fn bridge_quantity(spec: &mut BridgeSpec, name: &str, set: Option<f64>) -> Optio
     Some(current)
 }
 
-/// Reads or writes every vehicle quantity matching `name`; returns the values read.
-fn vehicle_quantity(spec: &mut VehicleSpec, name: &str, set: Option<f64>) -> Vec<f64> {
+/// A change of the vehicle quantities a name matches.
+#[derive(Clone, Copy)]
+enum Change {
+    Set(f64),
+    Scale(f64),
+}
+
+impl Change {
+    fn apply(self, slot: &mut f64) {
+        match self {
+            Change::Set(v) => *slot = v,
+            Change::Scale(f) => *slot *= f,
+        }
+    }
+}
+
+/// Reads every vehicle quantity matching `name` (`change = None`), or changes each of them;
+/// returns the values before the change.
+fn vehicle_quantity(spec: &mut VehicleSpec, name: &str, change: Option<Change>) -> Vec<f64> {
     let Some(rest) = name.strip_prefix("vehicle.") else {
         return vec![];
     };
@@ -231,8 +248,8 @@ fn vehicle_quantity(spec: &mut VehicleSpec, name: &str, set: Option<f64>) -> Vec
             _ => continue,
         };
         out.push(*slot);
-        if let Some(v) = set {
-            *slot = v;
+        if let Some(c) = change {
+            c.apply(slot);
         }
     }
     for a in spec.axles.iter_mut().filter(|a| glob(who, &a.name)) {
@@ -247,8 +264,8 @@ fn vehicle_quantity(spec: &mut VehicleSpec, name: &str, set: Option<f64>) -> Vec
             _ => continue,
         };
         out.push(*slot);
-        if let Some(v) = set {
-            *slot = v;
+        if let Some(c) = change {
+            c.apply(slot);
         }
     }
     out
@@ -421,20 +438,23 @@ impl ParametricModel {
             .collect()
     }
 
-    /// The specs at parameter values `a` (targets scaled in proportion to their nominal value;
-    /// a single target takes the value itself).
+    /// The specs at parameter values `a`. Every quantity a parameter drives moves in
+    /// proportion to its nominal value, a / a_nominal: a single quantity takes the value a
+    /// itself, and a pattern such as `vehicle.*.tyre.k` keeps the ratio of the front and rear
+    /// tyres. A quantity whose nominal value is zero takes the value a.
     pub fn specs(&self, a: &[f64]) -> (BridgeSpec, VehicleSpec) {
         let mut b = self.bridge_spec.clone();
         let mut v = self.vehicle_spec.clone();
         for (p, &ai) in self.params.iter().zip(a) {
+            let first = p.nominal[0];
             for (t, &nom) in p.targets.iter().zip(&p.nominal) {
-                let value = if p.targets.len() == 1 {
-                    ai
+                let (value, change) = if first == 0.0 {
+                    (ai, Change::Set(ai))
                 } else {
-                    nom * ai / p.nominal[0]
+                    (nom * ai / first, Change::Scale(ai / first))
                 };
                 if bridge_quantity(&mut b, t, Some(value)).is_none() {
-                    vehicle_quantity(&mut v, t, Some(value));
+                    vehicle_quantity(&mut v, t, Some(change));
                 }
             }
         }
@@ -452,5 +472,31 @@ impl ParametricModel {
     /// True when parameter i acts on the bridge (else on the vehicle).
     pub fn is_bridge_param(&self, i: usize) -> bool {
         !self.params[i].targets[0].starts_with("vehicle.")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wildcard_keeps_the_ratio_of_the_quantities_it_matches() {
+        let b: BridgeSpec =
+            toml::from_str(include_str!("../../examples/paper/bridge.toml")).unwrap();
+        let v: VehicleSpec = toml::from_str(include_str!(
+            "../../examples/vehicles/dump-truck-2-axle.toml"
+        ))
+        .unwrap();
+        let file: ParamFile = toml::from_str("[[parameter]]\nname = \"vehicle.*.tyre.k\"\neta = 0.137\n[[parameter]]\nname = \"girder.E\"\neta = 0.147\n").unwrap();
+        let m =
+            ParametricModel::new(Path::new("b.toml"), Path::new("v.toml"), b, v, &file).unwrap();
+        assert_eq!(m.params[0].midpoint, 1972900.0);
+        let mut a = m.midpoint();
+        a[0] *= 1.1;
+        a[1] = 3.0e10;
+        let (bs, vs) = m.specs(&a);
+        assert!((vs.axles[0].tyre.k - 1972900.0 * 1.1).abs() < 1e-6);
+        assert!((vs.axles[1].tyre.k - 4735000.0 * 1.1).abs() < 1e-6);
+        assert_eq!(bs.girder.unwrap().e, Some(3.0e10));
     }
 }

@@ -431,7 +431,9 @@ fn run_road(
         });
     }
     // Tracks in the vehicle frame: x' = x or L − x, offset relative to the lane, +y left.
-    let mut tracks: Vec<(String, String, f64, Vec<f64>, Vec<f64>)> = Vec::new();
+    // (name, source file, lateral offset, x in the vehicle frame, elevation)
+    type VehicleFrameTrack = (String, String, f64, Vec<f64>, Vec<f64>);
+    let mut tracks: Vec<VehicleFrameTrack> = Vec::new();
     for t in &near {
         let (mut xs, mut es): (Vec<f64>, Vec<f64>) = (t.x.clone(), t.elevation.clone());
         let off = if decreasing {
@@ -507,7 +509,9 @@ fn run_road(
         .map(|t| (t.3[t.3.len() - 1] - t.3[0]) / (t.3.len() - 1) as f64)
         .fold(f64::INFINITY, f64::min)
         .max(0.005);
-    let x0 = need.0 - dx;
+    // On the first track's grid, so its samples are used as they are.
+    let g0 = tracks[0].3[0];
+    let x0 = g0 + ((need.0 - dx - g0) / dx).floor() * dx;
     let x1 = need.1 + dx;
     let n = ((x1 - x0) / dx).ceil() as usize + 1;
     // Remove the common mean level (the profile's datum is arbitrary).
@@ -595,10 +599,29 @@ pub fn predict(
     let deck_width = bridge0.deck_width;
     let n_spans = bridge0.spans.len();
     let n_girders = bridge0.spans.first().map(|s| s.girders.len()).unwrap_or(0);
-    let param_err = |e: ParamError| PredictError::Manifest {
-        file: manifest_file.clone(),
-        field: "interval".into(),
-        message: e.to_string(),
+    let manifest_text = reader.manifest_text().to_string();
+    let param_err = |e: ParamError| {
+        // Name the [[interval]] entry (and its line in the manifest) the error is about.
+        let idx = match &e {
+            ParamError::Param { name, .. } => m
+                .intervals
+                .iter()
+                .position(|iv| &iv.name == name || (iv.name.contains('*') && glob(&iv.name, name))),
+            _ => None,
+        };
+        let field = match idx {
+            Some(i) => format!("interval[{i}].name"),
+            None => "interval".into(),
+        };
+        let line = crate::campaign::manifest::locate_line(&manifest_text, &field);
+        PredictError::Manifest {
+            file: match line {
+                Some(l) => format!("{manifest_file}: line {l}"),
+                None => manifest_file.clone(),
+            },
+            field,
+            message: e.to_string(),
+        }
     };
     // Sensor locations in the bridge's own frame (validated once).
     let mut sensor_loc: Vec<(ResponseKind, usize, usize, f64)> = Vec::new();
@@ -1078,5 +1101,77 @@ fn align(
     };
     let (e, _) = search(lo, hi, 10e6)?;
     let (e, c) = search((e - 10e6).max(lo), (e + 10e6).min(hi), 0.5e6)?;
-    Some((e.round() as u64, c))
+    // Reported to 0.1 ms: finer is below the sample interval and only noise.
+    Some(((e / 1e5).round() as u64 * 100_000, c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn glob_matches_one_wildcard() {
+        assert!(glob("vehicle.*.tyre.k", "vehicle.front.tyre.k"));
+        assert!(glob("vehicle.*.tyre.k", "vehicle.rear.tyre.k"));
+        assert!(!glob("vehicle.*.tyre.k", "vehicle.rear.tyre.c"));
+        assert!(glob("girder.E", "girder.E"));
+        assert!(!glob("girder.E", "girder.Iy"));
+    }
+
+    #[test]
+    fn interpolation_clamps_at_the_ends() {
+        let y = [0.0, 1.0, 4.0];
+        assert_eq!(interp(&y, 0.5, -1.0), 0.0);
+        assert_eq!(interp(&y, 0.5, 0.25), 0.5);
+        assert_eq!(interp(&y, 0.5, 0.75), 2.5);
+        assert_eq!(interp(&y, 0.5, 9.0), 4.0);
+    }
+
+    #[test]
+    fn mirrored_spec_reverses_spans_and_stations() {
+        let text = r#"
+name = "t"
+span_lengths = [10.0, 12.0]
+girders = 3
+girder_spacing = 2.0
+elements_per_girder = 10
+deck_width = 7.0
+lanes = [{ name = "a", center = 2.0 }]
+[girder]
+E = 3e10
+A = 0.3
+Iy = 0.04
+Iz = 0.005
+J = 0.006
+mass_per_length = 800.0
+depth = 1.0
+neutral_axis_height = 0.5
+[diaphragms]
+stations = [0.0, 0.3, 1.0]
+"#;
+        let spec: BridgeSpec = toml::from_str(text).unwrap();
+        let m = mirrored(&spec);
+        assert_eq!(m.span_lengths, vec![12.0, 10.0]);
+        assert_eq!(m.lanes[0].center, 5.0);
+        match &m.diaphragms.as_ref().unwrap().stations {
+            Stations::Fractions(f) => assert_eq!(f, &vec![0.0, 0.7, 1.0]),
+            _ => panic!("fractions expected"),
+        }
+    }
+
+    #[test]
+    fn predict_options_are_validated() {
+        let base = include_str!("../../recordings/cypress-bayou/campaign.toml");
+        let m = Manifest::from_toml_str(base, "campaign.toml").unwrap();
+        let o = PredictOptions::from_manifest(&m, "campaign.toml").unwrap();
+        assert_eq!(o.subintervals.as_deref(), Some("auto:2:2"));
+        let bad = base.replace("subintervals = \"auto:2:2\"", "subintervals = 0");
+        let m = Manifest::from_toml_str(&bad, "campaign.toml").unwrap();
+        let e = PredictOptions::from_manifest(&m, "campaign.toml").unwrap_err();
+        assert!(e.to_string().contains("predict.subintervals"), "{e}");
+        let bad = base.replace("subintervals = \"auto:2:2\"", "colour = 1");
+        let m = Manifest::from_toml_str(&bad, "campaign.toml").unwrap();
+        let e = PredictOptions::from_manifest(&m, "campaign.toml").unwrap_err();
+        assert!(e.to_string().contains("predict.colour"), "{e}");
+    }
 }

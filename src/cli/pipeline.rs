@@ -2,7 +2,8 @@
 //! pipeline after ingest (see `bridgebounds::predict` and `bridgebounds::check`).
 //!
 //! `run CAMPAIGN_DIR [--out DIR]` chains ingest → predict → check and writes
-//! `DIR/campaign.mcap`, `DIR/campaign.bounds.mcap`, `DIR/check.json` and `DIR/check.junit.xml`.
+//! `DIR/campaign.mcap`, `DIR/campaign.bounds.mcap`, `DIR/check.json`, `DIR/check.junit.xml` and,
+//! with the `viz` feature, `DIR/campaign.rrd` for the Rerun viewer.
 //! The default DIR is `./<campaign directory name>-out` in the current directory (never
 //! inside the campaign directory, so the shipped recordings stay untouched). Progress lines
 //! go to stderr; the check table to stdout; the exit code is the check's.
@@ -195,6 +196,22 @@ pub fn run_run(a: RunArgs) -> Result<ExitCode> {
     let report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
     print!("{}", report.table());
     write_reports(&report, Some(&json), Some(&junit))?;
+    #[cfg(feature = "viz")]
+    {
+        let rrd = out.join("campaign.rrd");
+        eprintln!("[4/4] export → {}", rrd.display());
+        let s = bridgebounds::export::export(
+            &bounds,
+            bridgebounds::export::Sink::File(rrd.clone()),
+            500.0,
+        )?;
+        eprintln!(
+            "      {} sensors, {} samples outside their bounds; open it with: rerun {}   (pip install rerun-sdk==0.36.3)",
+            s.sensors,
+            s.violations,
+            rrd.display()
+        );
+    }
     eprintln!(
         "done in {:.1} s: {}",
         t0.elapsed().as_secs_f64(),

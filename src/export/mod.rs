@@ -72,7 +72,15 @@ fn unit_label(unit: &str, quantity: &str) -> (&'static str, f64) {
 
 /// Exports `path` (a bounds MCAP) to `sink`; `exaggeration` scales the 3D deflected shape.
 pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummary, ExportError> {
-    let report: CheckReport = crate::check::check(path, &CheckOptions::default())?;
+    // Verdicts need bounds; a campaign MCAP without them is exported with its measured
+    // channels only. Invalid data is always an error.
+    let report: Option<CheckReport> = match crate::check::check(path, &CheckOptions::default()) {
+        Ok(r) => Some(r),
+        Err(e) if e.is_invalid_data() => return Err(e.into()),
+        Err(_) => None,
+    };
+    let check_runs: &[crate::check::RunCheck] =
+        report.as_ref().map(|r| r.runs.as_slice()).unwrap_or(&[]);
     let (reader, _) = CampaignReader::open_verified(path)?;
     let manifest = reader.manifest().clone();
     let series = reader.all_sensor_series()?;
@@ -90,16 +98,14 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         }
     };
     let verdict_of = |id: &str| -> Option<&str> {
-        report
-            .runs
+        check_runs
             .iter()
             .flat_map(|r| r.sensors.iter())
             .filter(|s| s.sensor == id)
             .map(|s| s.verdict.as_str())
             .find(|v| *v == "fail")
             .or_else(|| {
-                report
-                    .runs
+                check_runs
                     .iter()
                     .flat_map(|r| r.sensors.iter())
                     .find(|s| s.sensor == id)
@@ -143,7 +149,10 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         .with_blueprint(blueprint);
     let rec = match &sink {
         Sink::File(p) => builder.save(p).map_err(rr)?,
-        Sink::Connect(url) => builder.connect_grpc_opts(url.clone()).map_err(rr)?,
+        Sink::Connect(url) => {
+            probe(url)?;
+            builder.connect_grpc_opts(url.clone()).map_err(rr)?
+        }
         Sink::Spawn => builder.spawn().map_err(rr)?,
     };
 
@@ -152,8 +161,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         .runs()
         .iter()
         .map(|r| {
-            let entry = report
-                .runs
+            let entry = check_runs
                 .iter()
                 .find(|c| c.run == r.id)
                 .and_then(|c| c.entry_time.as_deref())
@@ -230,8 +238,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             log_line("midpoint", MIDPOINT, 1.0, &b.midpoint, &b.log_time)?;
             log_line("upper", BOUND, 1.0, &b.upper, &b.log_time)?;
             // Samples outside [lower − tol, upper + tol] (the check's tolerance).
-            let tol = report
-                .runs
+            let tol = check_runs
                 .iter()
                 .flat_map(|r| r.sensors.iter())
                 .find(|c| c.sensor == s.sensor_id)
@@ -283,7 +290,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
     }
 
     // Verdicts as text-log entries at the worst exceedance (or the measured peak).
-    for run in &report.runs {
+    for run in check_runs {
         for c in &run.sensors {
             let at = c
                 .worst_exceedance_time
@@ -508,6 +515,32 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             t += 50_000_000;
         }
     }
-    rec.flush_blocking().map_err(rr)?;
+    // A viewer that stops answering must not hang the export.
+    rec.flush_with_timeout(std::time::Duration::from_secs(30))
+        .map_err(|e| {
+            ExportError::Rerun(format!("could not deliver the recording within 30 s: {e}"))
+        })?;
     Ok(summary)
+}
+
+/// Checks that something listens at the viewer URL (TCP connect, 3 s timeout), so that a
+/// wrong address is an error at once rather than a silent wait.
+fn probe(url: &str) -> Result<(), ExportError> {
+    use std::net::ToSocketAddrs;
+    let rest = url.split("://").nth(1).unwrap_or(url);
+    let hostport = rest.split('/').next().unwrap_or(rest);
+    let addrs: Vec<_> = hostport
+        .to_socket_addrs()
+        .map_err(|e| {
+            ExportError::Input(format!("--connect {url}: cannot resolve `{hostport}`: {e}"))
+        })?
+        .collect();
+    for a in &addrs {
+        if std::net::TcpStream::connect_timeout(a, std::time::Duration::from_secs(3)).is_ok() {
+            return Ok(());
+        }
+    }
+    Err(ExportError::Input(format!(
+        "--connect {url}: no Rerun viewer answers at {hostport} (start one with `rerun`, from `pip install rerun-sdk==0.36.3`, or use --rrd FILE)"
+    )))
 }

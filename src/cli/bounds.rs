@@ -7,8 +7,7 @@ use bridgebounds::interval::bounds::contributions;
 use bridgebounds::interval::params::{ParamFile, ParametricModel};
 use bridgebounds::interval::pso::PsoOptions;
 use bridgebounds::interval::reference::{
-    expansion, global_peak_bounds, iam_bounds, monte_carlo, subinterval_bounds, top_contributors,
-    McOptions,
+    expansion, global_peak_bounds, iam_bounds, monte_carlo, subinterval_bounds, McOptions,
 };
 use bridgebounds::interval::{Analysis, Scenario};
 use bridgebounds::model::bridge::{describe_toml_error, Bridge, BridgeSpec};
@@ -90,58 +89,6 @@ pub fn vehicle_spec(name_or_path: &str) -> Result<(VehicleSpec, PathBuf)> {
     }
     let p = PathBuf::from(name_or_path);
     Ok((read_toml(&p)?, p))
-}
-
-/// Parses `--subintervals`.
-pub fn parse_split(
-    s: &str,
-    model: &ParametricModel,
-    rank: impl Fn(usize) -> Vec<usize>,
-) -> Result<Vec<(usize, usize)>> {
-    if let Some(rest) = s.strip_prefix("auto:") {
-        let (k, l) = rest
-            .split_once(':')
-            .with_context(|| format!("--subintervals `{s}`: expected auto:K:L"))?;
-        let k: usize = k
-            .parse()
-            .with_context(|| format!("--subintervals `{s}`: K `{k}` is not a number"))?;
-        let l: usize = l
-            .parse()
-            .with_context(|| format!("--subintervals `{s}`: L `{l}` is not a number"))?;
-        if l == 0 {
-            bail!("--subintervals `{s}`: the number of subintervals must be at least 1");
-        }
-        return Ok(rank(k).into_iter().map(|i| (i, l)).collect());
-    }
-    s.split(',')
-        .map(|part| {
-            let (name, l) = part
-                .rsplit_once(':')
-                .with_context(|| format!("--subintervals `{part}`: expected NAME:L"))?;
-            let l: usize = l
-                .parse()
-                .with_context(|| format!("--subintervals `{part}`: `{l}` is not a number"))?;
-            if l == 0 {
-                bail!("--subintervals `{part}`: the number of subintervals must be at least 1");
-            }
-            let i = model
-                .params
-                .iter()
-                .position(|p| p.name == name || p.label == name)
-                .with_context(|| {
-                    format!(
-                        "--subintervals: `{name}` is not one of the interval parameters ({})",
-                        model
-                            .params
-                            .iter()
-                            .map(|p| p.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                })?;
-            Ok((i, l))
-        })
-        .collect()
 }
 
 pub fn run(a: BoundsArgs) -> Result<ExitCode> {
@@ -260,7 +207,10 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         }
     }
     let split = match &a.subintervals {
-        Some(s) => Some(parse_split(s, &an.model, |k| top_contributors(&iam, 0, k))?),
+        Some(s) => Some(
+            bridgebounds::interval::reference::parse_subintervals(s, &an.model, &iam)
+                .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?,
+        ),
         None => None,
     };
     let sub = match &split {

@@ -6,6 +6,7 @@
 //! (rayon) and are folded into running minima and maxima, never held all at once.
 
 use crate::interval::bounds::{peak_bounds, Expansion, PeakBounds};
+use crate::interval::params::ParametricModel;
 use crate::interval::pso::{self, PsoOptions};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use rand::{Rng, SeedableRng};
@@ -333,4 +334,94 @@ pub fn global_peak_bounds(
         return Err(e);
     }
     Ok((lo, hi, solves.load(Ordering::Relaxed)))
+}
+
+/// Parses a subinterval request against the model and the midpoint result: `L` (every
+/// parameter in L subintervals), `auto:K:L` (the K parameters contributing most to the
+/// peaks of all responses, each response weighted by its own peak), or `NAME:L,NAME:L`
+/// (names or labels). Errors are messages for the caller to place.
+pub fn parse_subintervals(
+    s: &str,
+    model: &ParametricModel,
+    iam: &IamResult,
+) -> Result<Vec<(usize, usize)>, String> {
+    let s = s.trim();
+    if let Ok(l) = s.parse::<usize>() {
+        if l == 0 {
+            return Err("the number of subintervals must be at least 1".into());
+        }
+        return Ok((0..model.params.len()).map(|i| (i, l)).collect());
+    }
+    if let Some(rest) = s.strip_prefix("auto:") {
+        let (k, l) = rest
+            .split_once(':')
+            .ok_or_else(|| format!("`{s}`: expected auto:K:L"))?;
+        let k: usize = k
+            .parse()
+            .map_err(|_| format!("`{s}`: K `{k}` is not a number"))?;
+        let l: usize = l
+            .parse()
+            .map_err(|_| format!("`{s}`: L `{l}` is not a number"))?;
+        if l == 0 {
+            return Err(format!(
+                "`{s}`: the number of subintervals must be at least 1"
+            ));
+        }
+        // Rank parameters by their contribution to every response's peak, each response
+        // normalised by its own peak.
+        let np = model.params.len();
+        let mut score = vec![0.0; np];
+        for kk in 0..iam.midpoint.len() {
+            let x = expansion(iam, kk);
+            let (t, peak) = x
+                .midpoint
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, 0.0f64),
+                    |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
+                );
+            if peak <= 0.0 {
+                continue;
+            }
+            for (i, c) in crate::interval::bounds::contributions(&x, t) {
+                score[i] += c / peak;
+            }
+        }
+        let mut idx: Vec<usize> = (0..np).collect();
+        idx.sort_by(|a, b| score[*b].total_cmp(&score[*a]));
+        return Ok(idx.into_iter().take(k).map(|i| (i, l)).collect());
+    }
+    s.split(',')
+        .map(|part| {
+            let (name, l) = part
+                .trim()
+                .rsplit_once(':')
+                .ok_or_else(|| format!("`{part}`: expected NAME:L"))?;
+            let l: usize = l
+                .parse()
+                .map_err(|_| format!("`{part}`: `{l}` is not a number"))?;
+            if l == 0 {
+                return Err(format!(
+                    "`{part}`: the number of subintervals must be at least 1"
+                ));
+            }
+            let i = model
+                .params
+                .iter()
+                .position(|p| p.name == name || p.label == name)
+                .ok_or_else(|| {
+                    format!(
+                        "`{name}` is not one of the interval parameters ({})",
+                        model
+                            .params
+                            .iter()
+                            .map(|p| p.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                })?;
+            Ok((i, l))
+        })
+        .collect()
 }

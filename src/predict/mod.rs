@@ -45,7 +45,7 @@ use crate::campaign::{flags, Manifest, Sensor, SensorKind, SensorSeries};
 use crate::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use crate::interval::params::{ParamError, ParamFile, ParamSpec, ParametricModel};
 use crate::interval::pso::PsoOptions;
-use crate::interval::reference::{expansion, iam_bounds, subinterval_bounds, BoundsSet};
+use crate::interval::reference::{iam_bounds, subinterval_bounds, BoundsSet};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec, Stations};
 use crate::model::road::{RoadProfile as ModelRoad, Track};
@@ -277,93 +277,6 @@ fn mirrored(spec: &BridgeSpec) -> BridgeSpec {
         l.center = s.deck_width - l.center;
     }
     s
-}
-
-/// Parses `subintervals` against the model and the midpoint result.
-fn parse_split(
-    s: &str,
-    model: &ParametricModel,
-    iam: &IamResult,
-) -> Result<Vec<(usize, usize)>, String> {
-    let s = s.trim();
-    if let Ok(l) = s.parse::<usize>() {
-        if l == 0 {
-            return Err("the number of subintervals must be at least 1".into());
-        }
-        return Ok((0..model.params.len()).map(|i| (i, l)).collect());
-    }
-    if let Some(rest) = s.strip_prefix("auto:") {
-        let (k, l) = rest
-            .split_once(':')
-            .ok_or_else(|| format!("`{s}`: expected auto:K:L"))?;
-        let k: usize = k
-            .parse()
-            .map_err(|_| format!("`{s}`: K `{k}` is not a number"))?;
-        let l: usize = l
-            .parse()
-            .map_err(|_| format!("`{s}`: L `{l}` is not a number"))?;
-        if l == 0 {
-            return Err(format!(
-                "`{s}`: the number of subintervals must be at least 1"
-            ));
-        }
-        // Rank parameters by their contribution to every response's peak, each response
-        // normalised by its own peak.
-        let np = model.params.len();
-        let mut score = vec![0.0; np];
-        for kk in 0..iam.midpoint.len() {
-            let x = expansion(iam, kk);
-            let (t, peak) = x
-                .midpoint
-                .iter()
-                .enumerate()
-                .fold(
-                    (0, 0.0f64),
-                    |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
-                );
-            if peak <= 0.0 {
-                continue;
-            }
-            for (i, c) in crate::interval::bounds::contributions(&x, t) {
-                score[i] += c / peak;
-            }
-        }
-        let mut idx: Vec<usize> = (0..np).collect();
-        idx.sort_by(|a, b| score[*b].total_cmp(&score[*a]));
-        return Ok(idx.into_iter().take(k).map(|i| (i, l)).collect());
-    }
-    s.split(',')
-        .map(|part| {
-            let (name, l) = part
-                .trim()
-                .rsplit_once(':')
-                .ok_or_else(|| format!("`{part}`: expected NAME:L"))?;
-            let l: usize = l
-                .parse()
-                .map_err(|_| format!("`{part}`: `{l}` is not a number"))?;
-            if l == 0 {
-                return Err(format!(
-                    "`{part}`: the number of subintervals must be at least 1"
-                ));
-            }
-            let i = model
-                .params
-                .iter()
-                .position(|p| p.name == name)
-                .ok_or_else(|| {
-                    format!(
-                        "`{name}` is not one of the interval parameters ({})",
-                        model
-                            .params
-                            .iter()
-                            .map(|p| p.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                })?;
-            Ok((i, l))
-        })
-        .collect()
 }
 
 /// Linear interpolation of `y` sampled at t0 + i·dt.
@@ -799,11 +712,12 @@ pub fn predict(
         let mut bounds: BoundsSet = iam_bounds(&iam, &opts.pso);
         let mut solves = iam.solves;
         if let Some(s) = &opts.subintervals {
-            let split = parse_split(s, &an.model, &iam).map_err(|msg| PredictError::Manifest {
-                file: manifest_file.clone(),
-                field: "predict.subintervals".into(),
-                message: msg,
-            })?;
+            let split = crate::interval::reference::parse_subintervals(s, &an.model, &iam)
+                .map_err(|msg| PredictError::Manifest {
+                    file: manifest_file.clone(),
+                    field: "predict.subintervals".into(),
+                    message: msg,
+                })?;
             let names: Vec<String> = split
                 .iter()
                 .map(|(i, l)| format!("{}:{l}", an.model.params[*i].name))

@@ -83,7 +83,9 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         report.as_ref().map(|r| r.runs.as_slice()).unwrap_or(&[]);
     let (reader, _) = CampaignReader::open_verified(path)?;
     let manifest = reader.manifest().clone();
-    let series = reader.all_sensor_series()?;
+    // Sensors are read and sent one at a time, so memory holds one sensor's samples (and
+    // Rerun's copy of them while it is sent), however long the recording.
+    let sensor_ids: Vec<String> = manifest.sensors.iter().map(|s| s.id.clone()).collect();
     let mut summary = ExportSummary::default();
 
     // Entity paths: sensors/<id>/<span-girder>/<quantity>.
@@ -115,7 +117,11 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
 
     // Layout: time series per quantity, the 3D view, the road, the verdict log.
     let quantities: Vec<String> = {
-        let mut q: Vec<String> = series.iter().map(|s| s.quantity.clone()).collect();
+        let mut q: Vec<String> = manifest
+            .sensors
+            .iter()
+            .map(|s| s.kind.quantity().to_string())
+            .collect();
         q.sort();
         q.dedup();
         q
@@ -199,7 +205,8 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         ]
     };
 
-    for s in &series {
+    for id in &sensor_ids {
+        let s = &reader.sensor_series(id)?;
         let (unit, scale) = unit_label(&s.unit, &s.quantity);
         let base = entity(&s.sensor_id, &s.quantity);
         summary.sensors += 1;

@@ -18,7 +18,8 @@ use crate::model::bridge::{Bridge, BridgeSpec};
 use crate::model::vehicle::Vehicle;
 use crate::store::CampaignReader;
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
 };
 use rerun::TimeColumn;
 use std::path::{Path, PathBuf};
@@ -56,7 +57,7 @@ pub struct ExportSummary {
     pub frames: usize,
 }
 
-const MEASURED: [u8; 4] = [20, 20, 20, 255];
+const MEASURED: [u8; 4] = [235, 235, 235, 255];
 const BOUND: [u8; 4] = [214, 39, 40, 255];
 const MIDPOINT: [u8; 4] = [31, 119, 180, 255];
 const PASS: [u8; 4] = [44, 160, 44, 255];
@@ -88,33 +89,17 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
     let sensor_ids: Vec<String> = manifest.sensors.iter().map(|s| s.id.clone()).collect();
     let mut summary = ExportSummary::default();
 
-    // Entity paths: sensors/<id>/<span-girder>/<quantity>.
-    let entity = |id: &str, quantity: &str| -> String {
-        let s = manifest.sensors.iter().find(|s| s.id == id);
-        match s {
-            Some(s) => format!(
-                "sensors/{}/span{}_girder{}/{}",
-                id, s.span, s.girder, quantity
-            ),
-            None => format!("sensors/{id}/{quantity}"),
-        }
-    };
-    let verdict_of = |id: &str| -> Option<&str> {
+    // Entity paths: runs/<run>/<quantity>/<sensor id>/{measured,lower,midpoint,upper,outside},
+    // so that each run is replayed on its own (its time since entry starts at 0).
+    let entity =
+        |run: &str, id: &str, quantity: &str| -> String { format!("runs/{run}/{quantity}/{id}") };
+    let verdict_of = |run: &str, id: &str| -> Option<&str> {
         check_runs
             .iter()
-            .flat_map(|r| r.sensors.iter())
-            .filter(|s| s.sensor == id)
+            .find(|r| r.run == run)
+            .and_then(|r| r.sensors.iter().find(|s| s.sensor == id))
             .map(|s| s.verdict.as_str())
-            .find(|v| *v == "fail")
-            .or_else(|| {
-                check_runs
-                    .iter()
-                    .flat_map(|r| r.sensors.iter())
-                    .find(|s| s.sensor == id)
-                    .map(|s| s.verdict.as_str())
-            })
     };
-
     // Layout: time series per quantity, the 3D view, the road, the verdict log.
     let quantities: Vec<String> = {
         let mut q: Vec<String> = manifest
@@ -126,30 +111,51 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         q.dedup();
         q
     };
-    let mut plots: Vec<ContainerLike> = quantities
-        .iter()
-        .map(|q| {
-            let (u, _) = unit_label("", q);
-            TimeSeriesView::new(format!("{q} [{u}]"))
-                .with_contents([format!("+ /sensors/**/{q}/**")])
-                .into()
-        })
-        .collect();
-    plots.push(
-        TimeSeriesView::new("road profile [mm] vs distance")
+    // One tab per run: a time-series panel per quantity, the 3D view and the verdict log.
+    let mut tabs: Vec<ContainerLike> = Vec::new();
+    for run in reader.runs() {
+        let plots: Vec<ContainerLike> = quantities
+            .iter()
+            .map(|q| {
+                let (u, _) = unit_label("", q);
+                TimeSeriesView::new(format!("{} {q} [{u}]", run.id))
+                    .with_origin(format!("/runs/{}/{q}", run.id))
+                    .into()
+            })
+            .collect();
+        tabs.push(
+            Horizontal::new([
+                Vertical::new(plots).into(),
+                Vertical::new([
+                    Spatial3DView::new(format!(
+                        "{} bridge (deflection ×{exaggeration:.0})",
+                        run.id
+                    ))
+                    .with_origin("/world")
+                    .with_contents([
+                        "+ /world/bridge/**".to_string(),
+                        format!("+ /world/{}/**", run.id),
+                    ])
+                    .into(),
+                    TextLogView::new(format!("{} verdicts", run.id))
+                        .with_origin(format!("/verdicts/{}", run.id))
+                        .into(),
+                ])
+                .into(),
+            ])
+            .with_name(run.id.clone())
+            .into(),
+        );
+    }
+    tabs.push(
+        TimeSeriesView::new("road profile [mm] against distance (timeline position_mm)")
             .with_origin("/road")
             .into(),
     );
-    let blueprint = Blueprint::new(Horizontal::new([
-        Vertical::new(plots).into(),
-        Vertical::new([
-            Spatial3DView::new(format!("bridge (deflection ×{exaggeration:.0})"))
-                .with_origin("/world")
-                .into(),
-            TextLogView::new("verdicts").with_origin("/verdicts").into(),
-        ])
-        .into(),
-    ]));
+    // Open on the time since the truck entered the bridge; the real time and the position
+    // along the bridge are the other timelines.
+    let blueprint = Blueprint::new(Tabs::new(tabs))
+        .with_time_panel(TimePanel::new().with_timeline("since_entry"));
     let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
         .recording_id(format!("{}", manifest.campaign.name))
         .with_blueprint(blueprint);
@@ -208,52 +214,72 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
     for id in &sensor_ids {
         let s = &reader.sensor_series(id)?;
         let (unit, scale) = unit_label(&s.unit, &s.quantity);
-        let base = entity(&s.sensor_id, &s.quantity);
+        let bounds = reader.bounds_series(&s.sensor_id)?;
         summary.sensors += 1;
         summary.samples += s.value.len();
-        let log_line = |name: &str,
-                        color: [u8; 4],
-                        width: f32,
-                        values: &[f64],
-                        times: &[u64]|
-         -> Result<(), ExportError> {
-            let path = format!("{base}/{name}");
-            rec.log_static(
-                path.as_str(),
-                &rerun::SeriesLines::new()
-                    .with_colors([rerun::Color::from_unmultiplied_rgba(
-                        color[0], color[1], color[2], color[3],
-                    )])
-                    .with_names([format!("{} {name} [{unit}]", s.sensor_id)])
-                    .with_widths([width]),
-            )
-            .map_err(rr)?;
-            rec.send_columns(
-                path.as_str(),
-                timelines(times),
-                rerun::Scalars::new(values.iter().map(|v| v * scale))
-                    .columns_of_unit_batches()
-                    .map_err(rr)?,
-            )
-            .map_err(rr)?;
-            Ok(())
-        };
-        log_line("measured", MEASURED, 1.5, &s.value, &s.log_time)?;
-        if let Some(b) = reader.bounds_series(&s.sensor_id)? {
+        if bounds.is_some() {
             summary.with_bounds += 1;
+        } else {
+            eprintln!(
+                "note: sensor {} has no bounds channel; exported as measured only",
+                s.sensor_id
+            );
+        }
+        for run in reader.runs() {
+            let base = entity(&run.id, &s.sensor_id, &s.quantity);
+            let window = |times: &[u64]| -> Vec<usize> {
+                (0..times.len())
+                    .filter(|&k| times[k] >= run.start_ns && times[k] <= run.end_ns)
+                    .collect()
+            };
+            let log_line = |name: &str,
+                            color: [u8; 4],
+                            width: f32,
+                            values: &[f64],
+                            times: &[u64]|
+             -> Result<(), ExportError> {
+                let idx = window(times);
+                if idx.is_empty() {
+                    return Ok(());
+                }
+                let path = format!("{base}/{name}");
+                rec.log_static(
+                    path.as_str(),
+                    &rerun::SeriesLines::new()
+                        .with_colors([rerun::Color::from_unmultiplied_rgba(
+                            color[0], color[1], color[2], color[3],
+                        )])
+                        .with_names([format!("{} {name} [{unit}]", s.sensor_id)])
+                        .with_widths([width]),
+                )
+                .map_err(rr)?;
+                let t: Vec<u64> = idx.iter().map(|&k| times[k]).collect();
+                rec.send_columns(
+                    path.as_str(),
+                    timelines(&t),
+                    rerun::Scalars::new(idx.iter().map(|&k| values[k] * scale))
+                        .columns_of_unit_batches()
+                        .map_err(rr)?,
+                )
+                .map_err(rr)?;
+                Ok(())
+            };
+            log_line("measured", MEASURED, 1.5, &s.value, &s.log_time)?;
+            let Some(b) = &bounds else { continue };
             log_line("lower", BOUND, 1.0, &b.lower, &b.log_time)?;
             log_line("midpoint", MIDPOINT, 1.0, &b.midpoint, &b.log_time)?;
             log_line("upper", BOUND, 1.0, &b.upper, &b.log_time)?;
-            // Samples outside [lower − tol, upper + tol] (the check's tolerance).
+            // Samples outside [lower − tol, upper + tol] (the check's tolerance for this run).
             let tol = check_runs
                 .iter()
-                .flat_map(|r| r.sensors.iter())
-                .find(|c| c.sensor == s.sensor_id)
+                .find(|r| r.run == run.id)
+                .and_then(|r| r.sensors.iter().find(|c| c.sensor == s.sensor_id))
                 .map(|c| c.tolerance)
                 .unwrap_or(0.0);
             let mut vt = Vec::new();
             let mut vv = Vec::new();
-            for (k, &t) in s.log_time.iter().enumerate() {
+            for k in window(&s.log_time) {
+                let t = s.log_time[k];
                 if let Ok(j) = b.log_time.binary_search(&t) {
                     let v = s.value[k];
                     if v.is_finite() && (v < b.lower[j] - tol || v > b.upper[j] + tol) {
@@ -285,11 +311,6 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
                 )
                 .map_err(rr)?;
             }
-        } else {
-            eprintln!(
-                "note: sensor {} has no bounds channel; exported as measured only",
-                s.sensor_id
-            );
         }
     }
     if summary.with_bounds == 0 {
@@ -421,40 +442,50 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             .with_colors([rerun::Color::from_unmultiplied_rgba(170, 170, 170, 255)]),
     )
     .map_err(rr)?;
-    // Sensors coloured by verdict.
-    let mut pts = Vec::new();
-    let mut cols = Vec::new();
-    let mut labels = Vec::new();
-    for s in &manifest.sensors {
-        if let Some(span) = sys
-            .bridge
-            .spans
-            .iter()
-            .find(|sp| sp.number == s.span as usize)
-        {
-            if let Some(g) = span.girders.iter().find(|g| g.number == s.girder as usize) {
-                pts.push([(span.x_start + s.x.0) as f32, g.y as f32, 0.0f32]);
-                let c = if verdict_of(&s.id) == Some("fail") {
-                    FAIL
-                } else {
-                    PASS
-                };
-                cols.push(rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3]));
-                labels.push(s.id.clone());
-            }
+    // Sensors coloured by each run's verdict.
+    for run in reader.runs() {
+        let mut pts = Vec::new();
+        let mut cols = Vec::new();
+        let mut labels = Vec::new();
+        for s in &manifest.sensors {
+            let Some(span) = sys
+                .bridge
+                .spans
+                .iter()
+                .find(|sp| sp.number == s.span as usize)
+            else {
+                continue;
+            };
+            let Some(g) = span.girders.iter().find(|g| g.number == s.girder as usize) else {
+                continue;
+            };
+            // deflection and strain sensors of a girder share a location: offset strain a little
+            let dz = if s.kind.quantity() == "strain" {
+                -0.3f32
+            } else {
+                0.0
+            };
+            pts.push([(span.x_start + s.x.0) as f32, g.y as f32, dz]);
+            let c = if verdict_of(&run.id, &s.id) == Some("fail") {
+                FAIL
+            } else {
+                PASS
+            };
+            cols.push(rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3]));
+            labels.push(s.id.clone());
         }
+        rec.log_static(
+            format!("world/{}/sensors", run.id).as_str(),
+            &rerun::Points3D::new(pts)
+                .with_colors(cols)
+                .with_labels(labels)
+                .with_radii([0.08]),
+        )
+        .map_err(rr)?;
     }
-    rec.log_static(
-        "world/sensors",
-        &rerun::Points3D::new(pts)
-            .with_colors(cols)
-            .with_labels(labels)
-            .with_radii([0.08]),
-    )
-    .map_err(rr)?;
     // Frames: every 50 ms of each run, the quasi-static deflected shape under the static
     // wheel loads at that position, and the truck.
-    for &(start, end, entry, speed) in &entries {
+    for (run, &(start, end, entry, speed)) in reader.runs().iter().zip(&entries) {
         let mut t = start.max(entry.max(0) as u64);
         let t_end = end.min(
             (entry as f64 + ((sys.bridge.length() + vehicle.length()) / speed.max(0.1)) * 1e9)
@@ -482,7 +513,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             rec.set_duration_secs("since_entry", (t as i64 - entry) as f64 * 1e-9);
             rec.set_time_sequence("position_mm", (x_front * 1000.0).round() as i64);
             rec.log(
-                "world/bridge/deflected",
+                format!("world/{}/bridge_deflected", run.id).as_str(),
                 &rerun::LineStrips3D::new(strips(&uz))
                     .with_radii([0.02])
                     .with_colors([rerun::Color::from_unmultiplied_rgba(31, 119, 180, 255)]),
@@ -499,14 +530,14 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
                 .map(|_| [0.5f32, 0.15, 0.5])
                 .collect();
             rec.log(
-                "world/truck/wheels",
+                format!("world/{}/truck/wheels", run.id).as_str(),
                 &rerun::Boxes3D::from_centers_and_half_sizes(centers, halves)
                     .with_colors([rerun::Color::from_unmultiplied_rgba(60, 60, 60, 255)]),
             )
             .map_err(rr)?;
             let len = vehicle.length().max(2.0);
             rec.log(
-                "world/truck/body",
+                format!("world/{}/truck/body", run.id).as_str(),
                 &rerun::Boxes3D::from_centers_and_half_sizes(
                     [[(x_front - len / 2.0) as f32, lane_y as f32, 2.0]],
                     [[

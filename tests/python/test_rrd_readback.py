@@ -4,10 +4,11 @@ against the bounds MCAP it came from.
     pip install "rerun-sdk[datafusion]==0.36.3" "mcap==1.6.0"
     python3 tests/python/test_rrd_readback.py OUT.rrd campaign.bounds.mcap
 
-Checks: one recording; for every sensor the entities measured/lower/midpoint/upper exist
-with as many samples as the MCAP has messages on /sensor/<id>/<quantity> and
+Checks: one recording; for every run and sensor the entities
+/runs/<run>/<quantity>/<id>/{measured,lower,midpoint,upper} exist and, summed over the runs,
+hold as many samples as the MCAP has messages on /sensor/<id>/<quantity> and
 /bounds/<id>/<quantity>; measured values equal the MCAP's (converted to mm or µε); the
-verdict log, the 3D scene and the road profile exist. Exits 1 on any failure.
+verdict log, the 3D scene per run and the road profile exist. Exits 1 on any failure.
 """
 
 import json
@@ -47,33 +48,39 @@ def main(rrd_path, mcap_path):
                 bounds.setdefault(topic, []).append(message.log_time)
     check(len(measured) > 0, f"{len(measured)} sensor channels in the MCAP")
 
+    runs = sorted({e.split("/")[2] for e in entities if e.startswith("/runs/")})
+    check(len(runs) >= 1, f"runs in the recording: {runs}")
     for topic, msgs in sorted(measured.items()):
         _, _, sid, quantity = topic.split("/")
-        base = [e for e in entities if e.startswith(f"/sensors/{sid}/") and e.endswith(f"/{quantity}/measured")]
-        check(len(base) == 1, f"{sid}: entity …/{quantity}/measured")
-        if not base:
-            continue
-        root = base[0].removesuffix("/measured")
-        col = f"{root}/measured:Scalars:scalars"
-        series = df[["time", col]].dropna()
-        check(len(series) == len(msgs), f"{sid}: {len(series)} measured samples in the .rrd, {len(msgs)} messages in the MCAP")
+        roots = [f"/runs/{run}/{quantity}/{sid}" for run in runs if f"/runs/{run}/{quantity}/{sid}/measured" in entities]
+        check(len(roots) == len(runs), f"{sid}: entity /runs/<run>/{quantity}/{sid}/measured for every run")
         scale = 1e3 if quantity == "deflection" else 1e6
-        # compare the first, middle and last valid samples
-        by_time = {int(t.value if hasattr(t, "value") else t): v for t, v in zip(series["time"], series[col])}
+        total = 0
+        by_time = {}
+        for root in roots:
+            col = f"{root}/measured:Scalars:scalars"
+            series = df[["time", col]].dropna()
+            total += len(series)
+            for t, v in zip(series["time"], series[col]):
+                by_time[int(t.value if hasattr(t, "value") else t)] = float(np.asarray(v).ravel()[0])
+        check(total == len(msgs), f"{sid}: {total} measured samples in the .rrd (all runs), {len(msgs)} messages in the MCAP")
         for t_ns, data in (msgs[0], msgs[len(msgs) // 2], msgs[-1]):
             v = data.get("value")
             if v is None:
                 continue
             got = by_time.get(t_ns)
-            got = float(np.asarray(got).ravel()[0]) if got is not None else None
             check(got is not None and abs(got - v * scale) <= 1e-9 * max(1.0, abs(v * scale)), f"{sid}: value at {t_ns} ns: rrd {got} vs mcap {v * scale}")
         btopic = f"/bounds/{sid}/{quantity}"
         for part in ("lower", "midpoint", "upper"):
-            c = f"{root}/{part}:Scalars:scalars"
-            n = len(df[c].dropna()) if c in df.columns else 0
+            n = 0
+            for root in roots:
+                c = f"{root}/{part}:Scalars:scalars"
+                n += len(df[c].dropna()) if c in df.columns else 0
             check(n == len(bounds.get(btopic, [])), f"{sid}: {n} {part} samples, {len(bounds.get(btopic, []))} bounds messages")
-    for e in ("/world/bridge/undeformed", "/world/bridge/deflected", "/world/truck/body", "/world/truck/wheels", "/world/sensors"):
-        check(e in entities, f"3D entity {e}")
+    check("/world/bridge/undeformed" in entities, "3D entity /world/bridge/undeformed")
+    for run in runs:
+        for e in (f"/world/{run}/bridge_deflected", f"/world/{run}/truck/body", f"/world/{run}/truck/wheels", f"/world/{run}/sensors"):
+            check(e in entities, f"3D entity {e}")
     check(any(e.startswith("/verdicts/") for e in entities), "verdict log entries")
     check(any(e.startswith("/road/") for e in entities), "road profile series")
     check(len(reader.blueprints()) >= 1, "a default blueprint")

@@ -493,12 +493,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         );
         while t <= t_end {
             let x_front = (t as i64 - entry) as f64 * 1e-9 * speed;
-            let lane_y = reader
-                .runs()
-                .iter()
-                .find(|r| r.start_ns == start)
-                .map(|r| r.lane_y)
-                .unwrap_or(sys.bridge.deck_width / 2.0);
+            let lane_y = run.lane_y;
             let loads: Vec<(f64, f64, f64)> = vehicle
                 .contacts
                 .iter()

@@ -42,6 +42,10 @@ pub struct Manifest {
     /// Options for the predict stage, carried verbatim; the predict stage validates them.
     #[serde(default)]
     pub predict: Option<toml::Table>,
+    /// Options for the verdict (`[check]`: `model_error`, …), carried verbatim; the predict
+    /// and check stages validate them.
+    #[serde(default)]
+    pub check: Option<toml::Table>,
     /// The text being validated, kept only to locate fields for error messages.
     #[serde(skip)]
     source: Option<String>,

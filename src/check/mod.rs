@@ -1,29 +1,32 @@
-//! Measured-vs-bounds evaluation of a predicted campaign, and its reports.
+//! Verdicts of a predicted campaign, and their reports.
 //!
 //! [`check`] opens a file written by `predict` (after validating every CRC: a damaged file
-//! is an error, never a pass) and evaluates, for every run and sensor, the samples inside the
-//! run's crossing window (the span of its `/bounds/…` samples):
+//! is an error, never a pass), reads each run's typed [`PredictionRecord`] and judges it:
 //!
-//! - **tolerance** `tol = k·σ`, σ the sensor's noise: the manifest's `noise` when given
-//!   (converted to SI), else the standard deviation of the valid pre-crossing samples (run
-//!   start to the entry); `k` = `noise_sigmas` (default 3);
-//! - **fraction inside**: valid samples with `lower − tol ≤ value ≤ upper + tol`;
-//! - **peak**: the measured extreme in the direction of the predicted peak (minimum for a
-//!   downward deflection), and whether it lies in `[peak_lower − tol, peak_upper + tol]`;
-//! - **worst exceedance**: the largest distance of a sample outside `[lower, upper]` (without
-//!   the tolerance; 0 when every sample is inside), with its time (RFC 3339 in the campaign's
-//!   offset, and seconds since the entry);
-//! - **verdict**: pass when the fraction inside ≥ `min_inside` (default 0.95) and the peak
-//!   lies inside its bounds.
+//! - **tolerance** of each channel `tol = model error + z·σ`: the declared model error
+//!   (`[check] model_error`, a fraction of the channel's predicted peak) and the noise σ
+//!   (the manifest's, else the pre-crossing window's); `z` is the Šidák-corrected normal
+//!   quantile for a 95 % family-wise level over every sample judged in the run (the
+//!   threshold of error-domain model falsification, Goulet & Smith), or `--noise-sigmas`;
+//! - **envelope**: the attained bounds, widened by the tolerance and, in time, to their
+//!   extremes over t ± Δt (Δt: 3 σ of the alignment's entry time); a channel lies inside when
+//!   at least `min_inside` (default 99 %) of its samples do and its peak lies within the
+//!   widened peak bounds;
+//! - **falsification**: the in-box fit explains the run when every channel's largest
+//!   residual is within its tolerance;
+//! - **verdict**: a run passes when it can be judged (alignment identifiable, data present),
+//!   every channel lies inside its envelope and the in-box fit explains it. Each failure says
+//!   why, and the free fit says which parameters explain it.
 //!
-//! The baseline is already in the bounds (see `predict`), so raw values are compared as
-//! stored. Reports: [`CheckReport::table`] (terminal), [`CheckReport::to_json`],
-//! [`CheckReport::to_junit`] (one test case per run and sensor).
-//!
-//! This module reads the store and the `predict.<run>` metadata; it knows nothing of the
-//! physics or of how the bounds were computed.
+//! Reports: [`CheckReport::table`] (terminal, values relative to the baseline),
+//! [`CheckReport::to_json`], [`CheckReport::to_junit`] (one test case per run and sensor).
+//! This module reads the store and its records; it knows nothing of how they were computed.
 
 use crate::campaign::{flags, time::format_ns, Manifest};
+use crate::store::records::{
+    from_metadata, prediction_record_name, AlignmentSource, CampaignFitRecord, FitRecord,
+    PredictionRecord, CAMPAIGN_RECORD,
+};
 use crate::store::{CampaignReader, StoreError};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -35,7 +38,7 @@ pub enum CheckError {
     /// The file cannot be read, or its CRCs or structure are invalid.
     #[error(transparent)]
     Store(#[from] StoreError),
-    /// The file holds no predicted bounds, or their metadata are inconsistent.
+    /// The file holds no predicted bounds, or their records are inconsistent.
     #[error("{path}: {message}")]
     NotPredicted { path: String, message: String },
     /// Bad options.
@@ -53,17 +56,33 @@ impl CheckError {
 /// Options of the check.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct CheckOptions {
-    /// Tolerance in noise standard deviations.
-    pub noise_sigmas: f64,
-    /// Minimum fraction of samples inside the bounds for a pass.
+    /// Noise multiple of the tolerance; `None`: the Šidák-corrected quantile.
+    pub noise_sigmas: Option<f64>,
+    /// Minimum fraction of samples inside the envelope.
     pub min_inside: f64,
 }
 
 impl Default for CheckOptions {
     fn default() -> Self {
-        CheckOptions {
-            noise_sigmas: 3.0,
-            min_inside: 0.95,
+        CheckOptions { noise_sigmas: None, min_inside: 0.99 }
+    }
+}
+
+/// The verdict of a sensor or a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    Pass,
+    Fail,
+    CannotJudge,
+}
+
+impl Verdict {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Verdict::Pass => "pass",
+            Verdict::Fail => "fail",
+            Verdict::CannotJudge => "cannot judge",
         }
     }
 }
@@ -74,7 +93,7 @@ pub struct SensorCheck {
     pub sensor: String,
     pub quantity: String,
     pub unit: String,
-    /// "pass" or "fail".
+    /// "pass", "fail" or "cannot judge".
     pub verdict: String,
     /// Why it failed (empty on a pass).
     pub message: String,
@@ -83,22 +102,32 @@ pub struct SensorCheck {
     pub inside: usize,
     pub fraction_inside: f64,
     pub noise_sigma: f64,
-    /// `manifest`, `pre-crossing` or `none`.
+    /// `manifest`, `pre-crossing`, `post-crossing`, `differences` or `none`.
     pub noise_source: String,
+    pub model_error: f64,
+    /// model error + z·σ.
     pub tolerance: f64,
     pub measured_peak: Option<f64>,
+    /// Measured peak minus the baseline at its time.
+    pub measured_peak_change: Option<f64>,
     pub measured_peak_time: Option<String>,
     pub peak_lower: Option<f64>,
     pub peak_upper: Option<f64>,
+    /// The same relative to the baseline.
+    pub peak_lower_change: Option<f64>,
+    pub peak_upper_change: Option<f64>,
     pub peak_inside: bool,
-    /// Largest distance outside [lower, upper] (0 when never outside).
+    /// Largest distance outside the time-tolerant envelope (0 when never outside).
     pub worst_exceedance: f64,
     pub worst_exceedance_time: Option<String>,
     /// Seconds since the entry of the worst exceedance.
     pub worst_exceedance_s: Option<f64>,
-    /// Pre-crossing mean that `predict` took as the zero (already in the bounds).
+    /// Largest |measured − in-box fit| and whether it is within the tolerance.
+    pub fit_residual: Option<f64>,
+    pub fit_explains: Option<bool>,
+    /// Inside the time-tolerant envelope (enough samples and the peak).
+    pub inside_envelope: Option<bool>,
     pub baseline_offset: Option<f64>,
-    /// Post-crossing mean − pre-crossing mean, as `predict` measured it.
     pub drift: Option<f64>,
 }
 
@@ -112,9 +141,26 @@ impl SensorCheck {
 #[derive(Clone, Debug, Serialize)]
 pub struct RunCheck {
     pub run: String,
+    /// "pass", "fail" or "cannot judge".
     pub verdict: String,
+    /// Why (empty on a pass).
+    pub reasons: Vec<String>,
     pub entry_time: Option<String>,
+    /// How the entry was fixed (`estimated`, `recorded-verified`, `recorded`, `none`).
     pub alignment: Option<String>,
+    pub alignment_sigma_s: Option<f64>,
+    pub alignment_explained: Option<f64>,
+    pub entry_shift_from_recorded_s: Option<f64>,
+    pub speed_factor: Option<f64>,
+    pub time_tolerance_s: Option<f64>,
+    /// z of the noise part of the tolerance.
+    pub noise_z: f64,
+    pub fit_in_box: Option<FitRecord>,
+    pub fit_free: Option<FitRecord>,
+    /// "girder.E = 0.79 × midpoint ± 0.01, outside [0.853, 1.147]" for every free-fit
+    /// parameter outside its interval.
+    pub diagnosis: Vec<String>,
+    pub notes: Vec<String>,
     pub sensors: Vec<SensorCheck>,
 }
 
@@ -126,11 +172,9 @@ pub struct CheckReport {
     pub synthetic: bool,
     pub verdict: String,
     pub options: CheckOptions,
+    pub model_error: Option<f64>,
+    pub campaign_fit: Option<CampaignFitRecord>,
     pub runs: Vec<RunCheck>,
-}
-
-fn num(md: &std::collections::BTreeMap<String, String>, key: &str) -> Option<f64> {
-    md.get(key).and_then(|v| v.parse().ok())
 }
 
 fn fmt_si(v: f64, unit: &str) -> String {
@@ -141,32 +185,57 @@ fn fmt_si(v: f64, unit: &str) -> String {
     }
 }
 
-/// Evaluates every run and sensor of a predicted campaign file.
-pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError> {
-    if !(opts.noise_sigmas >= 0.0 && opts.noise_sigmas.is_finite()) {
-        return Err(CheckError::Options(format!(
-            "--noise-sigmas must be a non-negative number, found {}",
-            opts.noise_sigmas
-        )));
+/// Standard normal quantile (Acklam's rational approximation, |error| < 1.2e-9).
+pub fn normal_quantile(p: f64) -> f64 {
+    let a = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    let b = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    let c = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    let d = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let p = p.clamp(1e-300, 1.0 - 1e-16);
+    let pl = 0.02425;
+    if p < pl {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
+    } else if p <= 1.0 - pl {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+    } else {
+        -normal_quantile(1.0 - p)
+    }
+}
+
+/// Šidák-corrected two-sided z for `n` comparisons at family-wise level 95 %.
+pub fn sidak_z(n: usize) -> f64 {
+    let n = n.max(1) as f64;
+    // 1 − 0.95^(1/n), computed without cancellation.
+    let p_each = -(0.95f64.ln() / n).exp_m1();
+    normal_quantile(1.0 - p_each / 2.0)
+}
+
+fn validate(opts: &CheckOptions) -> Result<(), CheckError> {
+    if let Some(z) = opts.noise_sigmas {
+        if !(z >= 0.0 && z.is_finite()) {
+            return Err(CheckError::Options(format!("--noise-sigmas must be a non-negative number, found {z}")));
+        }
     }
     if !(0.0..=1.0).contains(&opts.min_inside) {
-        return Err(CheckError::Options(format!(
-            "--min-inside must lie in [0, 1], found {}",
-            opts.min_inside
-        )));
+        return Err(CheckError::Options(format!("--min-inside must lie in [0, 1], found {}", opts.min_inside)));
     }
+    Ok(())
+}
+
+/// Judges every run of a predicted campaign file.
+pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError> {
+    validate(opts)?;
     let shown = path.display().to_string();
     let (reader, _) = CampaignReader::open_verified(path)?;
     let m: &Manifest = reader.manifest();
-    let offset = m.utc_offset();
     let mut bounds = Vec::new();
-    let mut any = false;
     for s in &m.sensors {
-        let b = reader.bounds_series(&s.id)?;
-        any |= b.is_some();
-        bounds.push(b);
+        bounds.push(reader.bounds_series(&s.id)?);
     }
-    if !any {
+    if bounds.iter().all(|b| b.is_none()) {
         return Err(CheckError::NotPredicted {
             path: shown,
             message: "no /bounds/… channels: run `bridgebounds predict` on it first".into(),
@@ -174,192 +243,358 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
     }
     let series = reader.all_sensor_series()?;
     let mut runs = Vec::new();
+    let mut model_error = None;
     for run in reader.runs() {
-        let md = reader
-            .metadata(&crate::predict::run_record_name(&run.id))
-            .cloned()
-            .unwrap_or_default();
-        let entry_ns = md
-            .get("entry_ns")
-            .and_then(|v| v.parse::<u64>().ok())
-            .or(run.entry_time_ns);
-        let (w0, w1) = match (
-            md.get("window_start_ns")
-                .and_then(|v| v.parse::<u64>().ok()),
-            md.get("window_end_ns").and_then(|v| v.parse::<u64>().ok()),
-        ) {
-            (Some(a), Some(b)) => (a, b),
-            _ => (run.start_ns, run.end_ns),
-        };
-        let mut sensors = Vec::new();
-        for (k, sensor) in m.sensors.iter().enumerate() {
-            let unit = sensor.kind.si_unit().to_string();
-            let mut c = SensorCheck {
-                sensor: sensor.id.clone(),
-                quantity: sensor.kind.quantity().to_string(),
-                unit: unit.clone(),
-                verdict: "fail".into(),
-                message: String::new(),
-                samples: 0,
-                inside: 0,
-                fraction_inside: 0.0,
-                noise_sigma: 0.0,
-                noise_source: "none".into(),
-                tolerance: 0.0,
-                measured_peak: None,
-                measured_peak_time: None,
-                peak_lower: num(&md, &format!("{}.peak_lower", sensor.id)),
-                peak_upper: num(&md, &format!("{}.peak_upper", sensor.id)),
-                peak_inside: false,
-                worst_exceedance: 0.0,
-                worst_exceedance_time: None,
-                worst_exceedance_s: None,
-                baseline_offset: num(&md, &format!("{}.baseline_offset", sensor.id)),
-                drift: num(&md, &format!("{}.drift", sensor.id)),
-            };
-            if run.missing_sensors.contains(&sensor.id) {
-                c.verdict = "pass".into();
-                c.message = "declared missing in this run; not evaluated".into();
-                sensors.push(c);
-                continue;
-            }
-            let s = &series[k];
-            // Noise.
-            if let Some(n) = sensor.noise {
-                c.noise_sigma = n.abs() * sensor.data_unit().to_si();
-                c.noise_source = "manifest".into();
-            } else if let Some(e) = entry_ns {
-                let r = s.range(run.start_ns, e);
-                let v: Vec<f64> = r
-                    .filter(|&i| s.flags[i] & flags::INVALID == 0 && s.value[i].is_finite())
-                    .map(|i| s.value[i])
-                    .collect();
-                if v.len() >= 10 {
-                    let mean = v.iter().sum::<f64>() / v.len() as f64;
-                    let var =
-                        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-                    c.noise_sigma = var.sqrt();
-                    c.noise_source = "pre-crossing".into();
-                }
-            }
-            c.tolerance = opts.noise_sigmas * c.noise_sigma;
-            let tol = c.tolerance;
-            let Some(b) = &bounds[k] else {
-                c.message = "no predicted bounds for this sensor".into();
-                sensors.push(c);
-                continue;
-            };
-            let br =
-                b.log_time.partition_point(|&t| t < w0)..b.log_time.partition_point(|&t| t <= w1);
-            let sign = num(&md, &format!("{}.peak_sign", sensor.id)).unwrap_or(-1.0);
-            let mut peak: Option<(f64, u64)> = None;
-            let mut worst: (f64, u64) = (0.0, 0);
-            let mut j = s.range(w0, w1.saturating_add(1)).start;
-            for bi in br {
-                let t = b.log_time[bi];
-                while j < s.len() && s.log_time[j] < t {
-                    j += 1;
-                }
-                if j >= s.len() || s.log_time[j] != t {
-                    continue;
-                }
-                let v = s.value[j];
-                if !v.is_finite() || s.flags[j] & flags::INVALID != 0 {
-                    continue;
-                }
-                c.samples += 1;
-                let (lo, hi) = (b.lower[bi], b.upper[bi]);
-                if v >= lo - tol && v <= hi + tol {
-                    c.inside += 1;
-                }
-                let out = (lo - v).max(v - hi).max(0.0);
-                if out > worst.0 {
-                    worst = (out, t);
-                }
-                if peak.is_none_or(|(p, _)| sign * v > sign * p) {
-                    peak = Some((v, t));
-                }
-            }
-            if c.samples == 0 {
-                c.message = "no valid measured samples in the crossing window".into();
-                sensors.push(c);
-                continue;
-            }
-            c.fraction_inside = c.inside as f64 / c.samples as f64;
-            if let Some((p, t)) = peak {
-                c.measured_peak = Some(p);
-                c.measured_peak_time = Some(format_ns(t, offset));
-                c.peak_inside = match (c.peak_lower, c.peak_upper) {
-                    (Some(lo), Some(hi)) => p >= lo - tol && p <= hi + tol,
-                    _ => false,
-                };
-            }
-            c.worst_exceedance = worst.0;
-            if worst.0 > 0.0 {
-                c.worst_exceedance_time = Some(format_ns(worst.1, offset));
-                c.worst_exceedance_s = entry_ns.map(|e| (worst.1 as f64 - e as f64) * 1e-9);
-            }
-            let mut why = Vec::new();
-            if c.fraction_inside < opts.min_inside {
-                why.push(format!(
-                    "{:.1} % of samples inside the bounds ± {} (required {:.1} %)",
-                    100.0 * c.fraction_inside,
-                    fmt_si(tol, &unit),
-                    100.0 * opts.min_inside
-                ));
-            }
-            if !c.peak_inside {
-                why.push(match (c.measured_peak, c.peak_lower, c.peak_upper) {
-                    (Some(p), Some(lo), Some(hi)) => format!(
-                        "measured peak {} outside the peak bounds [{}, {}] ± {}",
-                        fmt_si(p, &unit),
-                        fmt_si(lo, &unit),
-                        fmt_si(hi, &unit),
-                        fmt_si(tol, &unit)
-                    ),
-                    _ => "no peak bounds recorded for this run".into(),
-                });
-            }
-            if why.is_empty() {
-                c.verdict = "pass".into();
-            } else {
-                if c.worst_exceedance > 0.0 {
-                    why.push(format!(
-                        "worst exceedance {} at {:+.3} s after entry",
-                        fmt_si(c.worst_exceedance, &unit),
-                        c.worst_exceedance_s.unwrap_or(f64::NAN)
-                    ));
-                }
-                c.message = why.join("; ");
-            }
-            sensors.push(c);
-        }
-        let verdict = if sensors.iter().all(|s| s.passed()) {
-            "pass"
-        } else {
-            "fail"
-        };
-        runs.push(RunCheck {
-            run: run.id.clone(),
-            verdict: verdict.into(),
-            entry_time: entry_ns.map(|e| format_ns(e, offset)),
-            alignment: md.get("alignment").cloned(),
-            sensors,
-        });
+        let name = prediction_record_name(&run.id);
+        let rec: PredictionRecord = reader
+            .metadata(&name)
+            .ok_or_else(|| format!("no `{name}` record"))
+            .and_then(from_metadata)
+            .map_err(|e| CheckError::NotPredicted {
+                path: shown.clone(),
+                message: format!("run \"{}\": {e} (predicted by an older bridgebounds? run `bridgebounds predict` again)", run.id),
+            })?;
+        model_error = Some(rec.model_error_fraction);
+        runs.push(judge_run(m, run, &rec, &bounds, &series, opts));
     }
-    let verdict = if runs.iter().all(|r| r.verdict == "pass") {
-        "pass"
+    let campaign_fit = reader.metadata(CAMPAIGN_RECORD).and_then(|md| from_metadata(md).ok());
+    let verdict = if runs.iter().any(|r| r.verdict == "fail") {
+        Verdict::Fail
+    } else if runs.iter().any(|r| r.verdict != "pass") {
+        Verdict::CannotJudge
     } else {
-        "fail"
+        Verdict::Pass
     };
     Ok(CheckReport {
         file: path.to_path_buf(),
         campaign: m.campaign.name.clone(),
         synthetic: m.campaign.synthetic,
-        verdict: verdict.into(),
+        verdict: verdict.as_str().into(),
         options: *opts,
+        model_error,
+        campaign_fit,
         runs,
     })
+}
+
+/// The envelope widened in time: extremes of lower and upper over ±`half` samples' times.
+fn time_tolerant(b: &crate::store::BoundsSeries, r: std::ops::Range<usize>, dt_ns: f64) -> (Vec<f64>, Vec<f64>) {
+    let (lo, hi): (Vec<f64>, Vec<f64>) = r
+        .clone()
+        .map(|i| {
+            let t = b.log_time[i] as f64;
+            let a = b.log_time[r.clone()].partition_point(|&x| (x as f64) < t - dt_ns) + r.start;
+            let z = b.log_time[r.clone()].partition_point(|&x| (x as f64) <= t + dt_ns) + r.start;
+            let lo = b.lower[a..z.max(a + 1)].iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = b.upper[a..z.max(a + 1)].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            (lo, hi)
+        })
+        .unzip();
+    (lo, hi)
+}
+
+fn judge_run(
+    m: &Manifest,
+    run: &crate::store::RunRecord,
+    rec: &PredictionRecord,
+    bounds: &[Option<crate::store::BoundsSeries>],
+    series: &[crate::campaign::SensorSeries],
+    opts: &CheckOptions,
+) -> RunCheck {
+    let offset = m.utc_offset();
+    let (w0, w1) = rec.window_ns;
+    let entry_ns = rec.alignment.entry_ns;
+    let total: usize = rec.sensors.iter().map(|s| s.samples).sum();
+    let z = opts.noise_sigmas.unwrap_or_else(|| sidak_z(total));
+    let dt_ns = rec.alignment.time_tolerance_s.max(0.0) * 1e9;
+    let mut sensors = Vec::new();
+    for (k, sensor) in m.sensors.iter().enumerate() {
+        let sp = rec.sensors.get(k);
+        let mut c = new_sensor_check(sensor, sp, z);
+        if run.missing_sensors.contains(&sensor.id) {
+            c.verdict = "pass".into();
+            c.message = "declared missing in this run; not evaluated".into();
+            sensors.push(c);
+            continue;
+        }
+        if let (Some(b), Some(sp)) = (&bounds[k], sp) {
+            envelope(&mut c, b, &series[k], (w0, w1), dt_ns, sp, entry_ns, offset);
+        } else {
+            c.message = "no predicted bounds for this sensor".into();
+            c.verdict = Verdict::CannotJudge.as_str().into();
+        }
+        if let Some(f) = &rec.fit_in_box {
+            if let Some(&r) = f.max_residual.get(k) {
+                if r.is_finite() && c.samples > 0 {
+                    c.fit_residual = Some(r);
+                    c.fit_explains = Some(r <= c.tolerance);
+                }
+            }
+        }
+        sensor_verdict(&mut c, opts);
+        sensors.push(c);
+    }
+    let (verdict, reasons) = run_verdict(rec, &sensors);
+    RunCheck {
+        run: run.id.clone(),
+        verdict: verdict.as_str().into(),
+        reasons,
+        entry_time: Some(format_ns(entry_ns, offset)),
+        alignment: Some(serde_json::to_value(rec.alignment.source).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()),
+        alignment_sigma_s: Some(rec.alignment.sigma_entry_s).filter(|v| v.is_finite()),
+        alignment_explained: Some(rec.alignment.explained),
+        entry_shift_from_recorded_s: rec.alignment.shift_s,
+        speed_factor: Some(rec.alignment.speed_factor),
+        time_tolerance_s: Some(rec.alignment.time_tolerance_s),
+        noise_z: z,
+        fit_in_box: rec.fit_in_box.clone(),
+        fit_free: rec.fit_free.clone(),
+        diagnosis: diagnosis(rec.fit_free.as_ref()),
+        notes: rec.notes.clone(),
+        sensors,
+    }
+}
+
+fn new_sensor_check(sensor: &crate::campaign::Sensor, sp: Option<&crate::store::records::SensorPredictionRecord>, z: f64) -> SensorCheck {
+    let (sigma, source, me) = sp.map(|s| (s.noise_sigma, s.noise_source.clone(), s.model_error)).unwrap_or((0.0, "none".into(), 0.0));
+    let sigma = if sigma.is_finite() { sigma } else { 0.0 };
+    SensorCheck {
+        sensor: sensor.id.clone(),
+        quantity: sensor.kind.quantity().to_string(),
+        unit: sensor.kind.si_unit().to_string(),
+        verdict: "fail".into(),
+        message: String::new(),
+        samples: 0,
+        inside: 0,
+        fraction_inside: 0.0,
+        noise_sigma: sigma,
+        noise_source: source,
+        model_error: me,
+        tolerance: me + z * sigma,
+        measured_peak: None,
+        measured_peak_change: None,
+        measured_peak_time: None,
+        peak_lower: sp.map(|s| s.peak_lower),
+        peak_upper: sp.map(|s| s.peak_upper),
+        peak_lower_change: sp.map(|s| s.peak_lower - s.baseline_offset),
+        peak_upper_change: sp.map(|s| s.peak_upper - s.baseline_offset),
+        peak_inside: false,
+        worst_exceedance: 0.0,
+        worst_exceedance_time: None,
+        worst_exceedance_s: None,
+        fit_residual: None,
+        fit_explains: None,
+        inside_envelope: None,
+        baseline_offset: sp.map(|s| s.baseline_offset),
+        drift: sp.and_then(|s| s.drift),
+    }
+}
+
+/// Samples inside the time-tolerant envelope, the peak and the worst exceedance.
+#[allow(clippy::too_many_arguments)]
+fn envelope(
+    c: &mut SensorCheck,
+    b: &crate::store::BoundsSeries,
+    s: &crate::campaign::SensorSeries,
+    (w0, w1): (u64, u64),
+    dt_ns: f64,
+    sp: &crate::store::records::SensorPredictionRecord,
+    entry_ns: u64,
+    offset: crate::campaign::time::UtcOffset,
+) {
+    let tol = c.tolerance;
+    let br = b.log_time.partition_point(|&t| t < w0)..b.log_time.partition_point(|&t| t <= w1);
+    let (lo_t, hi_t) = time_tolerant(b, br.clone(), dt_ns);
+    let sign = sp.peak_sign;
+    let mut peak: Option<(f64, u64, f64)> = None;
+    let mut worst: (f64, u64) = (0.0, 0);
+    let mut j = s.range(w0, w1.saturating_add(1)).start;
+    for (n, bi) in br.enumerate() {
+        let t = b.log_time[bi];
+        while j < s.len() && s.log_time[j] < t {
+            j += 1;
+        }
+        if j >= s.len() || s.log_time[j] != t {
+            continue;
+        }
+        let v = s.value[j];
+        if !v.is_finite() || s.flags[j] & flags::INVALID != 0 {
+            continue;
+        }
+        c.samples += 1;
+        let (lo, hi) = (lo_t[n], hi_t[n]);
+        if v >= lo - tol && v <= hi + tol {
+            c.inside += 1;
+        }
+        let out = (lo - tol - v).max(v - hi - tol).max(0.0);
+        if out > worst.0 {
+            worst = (out, t);
+        }
+        if peak.is_none_or(|(p, _, _)| sign * v > sign * p) {
+            peak = Some((v, t, b.midpoint[bi]));
+        }
+    }
+    if c.samples == 0 {
+        c.message = "no valid measured samples in the crossing window".into();
+        c.verdict = Verdict::CannotJudge.as_str().into();
+        return;
+    }
+    c.fraction_inside = c.inside as f64 / c.samples as f64;
+    if let Some((p, t, _)) = peak {
+        c.measured_peak = Some(p);
+        c.measured_peak_change = Some(p - sp.baseline_offset);
+        c.measured_peak_time = Some(format_ns(t, offset));
+        c.peak_inside = p >= sp.peak_lower - tol && p <= sp.peak_upper + tol;
+    }
+    c.worst_exceedance = worst.0;
+    if worst.0 > 0.0 {
+        c.worst_exceedance_time = Some(format_ns(worst.1, offset));
+        c.worst_exceedance_s = Some((worst.1 as f64 - entry_ns as f64) * 1e-9);
+    }
+}
+
+fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
+    if c.verdict == Verdict::CannotJudge.as_str() {
+        return;
+    }
+    let unit = c.unit.clone();
+    let mut why = Vec::new();
+    c.inside_envelope = Some(c.fraction_inside >= opts.min_inside && c.peak_inside);
+    if c.fraction_inside < opts.min_inside {
+        why.push(format!(
+            "{:.1} % of samples inside the envelope ± {} (required {:.1} %)",
+            100.0 * c.fraction_inside,
+            fmt_si(c.tolerance, &unit),
+            100.0 * opts.min_inside
+        ));
+    }
+    if !c.peak_inside {
+        if let (Some(p), Some(lo), Some(hi)) = (c.measured_peak_change, c.peak_lower_change, c.peak_upper_change) {
+            why.push(format!(
+                "peak change {} outside the peak bounds [{}, {}] ± {}",
+                fmt_si(p, &unit),
+                fmt_si(lo, &unit),
+                fmt_si(hi, &unit),
+                fmt_si(c.tolerance, &unit)
+            ));
+        }
+    }
+    if c.fit_explains == Some(false) {
+        why.push(format!(
+            "no parameter set inside the intervals explains it: best in-box fit misses by {} (tolerance {})",
+            fmt_si(c.fit_residual.unwrap_or(f64::NAN), &unit),
+            fmt_si(c.tolerance, &unit)
+        ));
+    }
+    if why.is_empty() {
+        c.verdict = "pass".into();
+    } else {
+        if c.worst_exceedance > 0.0 {
+            why.push(format!(
+                "worst exceedance {} at {:+.3} s after entry",
+                fmt_si(c.worst_exceedance, &unit),
+                c.worst_exceedance_s.unwrap_or(f64::NAN)
+            ));
+        }
+        c.verdict = "fail".into();
+        c.message = why.join("; ");
+    }
+}
+
+fn run_verdict(rec: &PredictionRecord, sensors: &[SensorCheck]) -> (Verdict, Vec<String>) {
+    if !rec.cannot_judge.is_empty() {
+        return (Verdict::CannotJudge, vec![rec.cannot_judge.clone()]);
+    }
+    if rec.alignment.source == AlignmentSource::None {
+        return (Verdict::CannotJudge, vec![format!("alignment not identifiable: {}", rec.alignment.problem)]);
+    }
+    let mut reasons = Vec::new();
+    let outside: Vec<&str> =
+        sensors.iter().filter(|s| s.inside_envelope == Some(false)).map(|s| s.sensor.as_str()).collect();
+    if !outside.is_empty() {
+        reasons.push(format!("outside the envelope: {}", outside.join(", ")));
+    }
+    let unexplained: Vec<&str> = sensors.iter().filter(|s| s.fit_explains == Some(false)).map(|s| s.sensor.as_str()).collect();
+    if !unexplained.is_empty() {
+        reasons.push(format!("not explainable by any parameter set inside the intervals: {}", unexplained.join(", ")));
+    }
+    if rec.fit_in_box.is_none() {
+        reasons.push("no in-box fit: the run cannot be falsified".into());
+        return (Verdict::CannotJudge, reasons);
+    }
+    let undetermined: Vec<&str> = sensors.iter().filter(|s| s.verdict == Verdict::CannotJudge.as_str()).map(|s| s.sensor.as_str()).collect();
+    if reasons.is_empty() && !undetermined.is_empty() && undetermined.len() == sensors.len() {
+        return (Verdict::CannotJudge, vec![format!("no sensor could be judged ({})", undetermined.join(", "))]);
+    }
+    if reasons.is_empty() {
+        (Verdict::Pass, reasons)
+    } else {
+        (Verdict::Fail, reasons)
+    }
+}
+
+/// One line per free-fit parameter outside its interval.
+fn diagnosis(free: Option<&FitRecord>) -> Vec<String> {
+    let Some(f) = free else { return vec![] };
+    f.parameters
+        .iter()
+        .filter(|p| !p.fixed && p.identifiable && (p.ratio < p.ratio_lower - 1e-9 || p.ratio > p.ratio_upper + 1e-9))
+        .map(|p| {
+            format!(
+                "{} = {:.3} × midpoint ± {:.3}, outside [{:.3}, {:.3}]",
+                p.name, p.ratio, p.ratio_se, p.ratio_lower, p.ratio_upper
+            )
+        })
+        .collect()
+}
+
+fn run_table(o: &mut String, r: &RunCheck) {
+    let _ = writeln!(
+        o,
+        "\nrun {}: {}   entry {} ({}, ± {} s, explains {}, speed × {})",
+        r.run,
+        r.verdict.to_uppercase(),
+        r.entry_time.as_deref().unwrap_or("?"),
+        r.alignment.as_deref().unwrap_or("?"),
+        r.alignment_sigma_s.map(|v| format!("{v:.3}")).unwrap_or_else(|| "?".into()),
+        r.alignment_explained.map(|v| format!("{:.1} %", 100.0 * v)).unwrap_or_else(|| "?".into()),
+        r.speed_factor.map(|v| format!("{v:.4}")).unwrap_or_else(|| "?".into()),
+    );
+    for why in &r.reasons {
+        let _ = writeln!(o, "  why: {why}");
+    }
+    for d in &r.diagnosis {
+        let _ = writeln!(o, "  diagnosis (free fit): {d}");
+    }
+    for n in &r.notes {
+        let _ = writeln!(o, "  note: {n}");
+    }
+    let _ = writeln!(
+        o,
+        "  {:<10} {:<10} {:>8} {:>11} {:>12} {:>25} {:>6} {:>11} {:>12}  verdict",
+        "sensor", "quantity", "inside", "tolerance", "peak Δ", "peak bounds Δ", "in", "fit resid.", "worst exc."
+    );
+    for s in &r.sensors {
+        let peak = s.measured_peak_change.map(|p| fmt_si(p, &s.unit)).unwrap_or_else(|| "-".into());
+        let pb = match (s.peak_lower_change, s.peak_upper_change) {
+            (Some(a), Some(b)) => format!("[{}, {}]", fmt_si(a, &s.unit), fmt_si(b, &s.unit)),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            o,
+            "  {:<10} {:<10} {:>7.1}% {:>11} {:>12} {:>25} {:>6} {:>11} {:>12}  {}",
+            s.sensor,
+            s.quantity,
+            100.0 * s.fraction_inside,
+            fmt_si(s.tolerance, &s.unit),
+            peak,
+            pb,
+            if s.peak_inside { "yes" } else { "NO" },
+            s.fit_residual.map(|v| fmt_si(v, &s.unit)).unwrap_or_else(|| "-".into()),
+            fmt_si(s.worst_exceedance, &s.unit),
+            s.verdict.to_uppercase()
+        );
+    }
 }
 
 fn xml_escape(s: &str) -> String {
@@ -384,84 +619,37 @@ impl CheckReport {
         self.verdict == "pass"
     }
 
-    /// A readable table, one line per run and sensor.
+    /// True when some run failed (exit code 1); a campaign with runs that cannot be judged
+    /// and none failed exits with 2.
+    pub fn failed(&self) -> bool {
+        self.verdict == "fail"
+    }
+
+    /// A readable table, one line per run and sensor; values relative to the baseline.
     pub fn table(&self) -> String {
         let mut o = String::new();
         let _ = writeln!(
             o,
-            "check of {} ({}{}): tolerance {} noise σ, pass when ≥ {:.0} % inside and the peak within its bounds",
+            "check of {} ({}{}): model error {}, noise z {}, pass when ≥ {:.0} % inside the envelope, the peak within its bounds and the in-box fit within the tolerance",
             self.file.display(),
             self.campaign,
             if self.synthetic { ", SYNTHETIC data" } else { "" },
-            self.options.noise_sigmas,
+            self.model_error.map(|e| format!("{:.1} % of each peak", 100.0 * e)).unwrap_or_else(|| "-".into()),
+            self.options.noise_sigmas.map(|z| format!("{z}")).unwrap_or_else(|| "Šidák 95 %".into()),
             100.0 * self.options.min_inside
         );
         for r in &self.runs {
-            let _ = writeln!(
-                o,
-                "\nrun {}: {}   entry {} ({})",
-                r.run,
-                r.verdict.to_uppercase(),
-                r.entry_time.as_deref().unwrap_or("?"),
-                r.alignment.as_deref().unwrap_or("?")
-            );
-            let _ = writeln!(
-                o,
-                "  {:<10} {:<10} {:>8} {:>11} {:>12} {:>25} {:>6} {:>12} {:>9}  verdict",
-                "sensor",
-                "quantity",
-                "inside",
-                "tolerance",
-                "peak",
-                "peak bounds",
-                "in",
-                "worst exc.",
-                "at [s]"
-            );
-            for s in &r.sensors {
-                let peak = s
-                    .measured_peak
-                    .map(|p| fmt_si(p, &s.unit))
-                    .unwrap_or_else(|| "-".into());
-                let pb = match (s.peak_lower, s.peak_upper) {
-                    (Some(a), Some(b)) => {
-                        format!("[{}, {}]", fmt_si(a, &s.unit), fmt_si(b, &s.unit))
-                    }
-                    _ => "-".into(),
-                };
-                let at = s
-                    .worst_exceedance_s
-                    .map(|t| format!("{t:+.2}"))
-                    .unwrap_or_else(|| "-".into());
-                let _ = writeln!(
-                    o,
-                    "  {:<10} {:<10} {:>7.1}% {:>11} {:>12} {:>25} {:>6} {:>12} {:>9}  {}",
-                    s.sensor,
-                    s.quantity,
-                    100.0 * s.fraction_inside,
-                    fmt_si(s.tolerance, &s.unit),
-                    peak,
-                    pb,
-                    if s.peak_inside { "yes" } else { "NO" },
-                    fmt_si(s.worst_exceedance, &s.unit),
-                    at,
-                    s.verdict.to_uppercase()
-                );
+            run_table(&mut o, r);
+        }
+        if let Some(c) = &self.campaign_fit {
+            let _ = writeln!(o, "\ncampaign fit of the bridge parameters to runs {}:", c.runs.join(", "));
+            for p in c.fit.parameters.iter().filter(|p| p.identifiable && !p.name.starts_with("vehicle.")) {
+                let _ = writeln!(o, "  {} = {:.3} × midpoint ± {:.3} (interval [{:.3}, {:.3}])", p.name, p.ratio, p.ratio_se, p.ratio_lower, p.ratio_upper);
             }
         }
         let n: usize = self.runs.iter().map(|r| r.sensors.len()).sum();
-        let failed: usize = self
-            .runs
-            .iter()
-            .map(|r| r.sensors.iter().filter(|s| !s.passed()).count())
-            .sum();
-        let _ = writeln!(
-            o,
-            "\noverall: {} ({} of {} sensor checks failed)",
-            self.verdict.to_uppercase(),
-            failed,
-            n
-        );
+        let failed: usize = self.runs.iter().map(|r| r.sensors.iter().filter(|s| !s.passed()).count()).sum();
+        let _ = writeln!(o, "\noverall: {} ({} of {} sensor checks did not pass)", self.verdict.to_uppercase(), failed, n);
         o
     }
 
@@ -507,8 +695,9 @@ impl CheckReport {
                 } else {
                     let _ = writeln!(
                         o,
-                        ">\n      <failure message=\"{}\" type=\"outside-bounds\">{}</failure>\n    </testcase>",
+                        ">\n      <failure message=\"{}\" type=\"{}\">{}</failure>\n    </testcase>",
                         xml_escape(&s.message),
+                        if s.verdict == "cannot judge" { "cannot-judge" } else { "outside-bounds" },
                         xml_escape(&format!(
                             "fraction inside {:.4}, peak {:?} in [{:?}, {:?}], tolerance {:e} ({}), worst exceedance {:e} at {}",
                             s.fraction_inside,
@@ -543,6 +732,17 @@ mod tests {
     }
 
     #[test]
+    fn normal_quantile_and_sidak_match_tables() {
+        assert!((normal_quantile(0.975) - 1.959964).abs() < 1e-6);
+        assert!((normal_quantile(0.5)).abs() < 1e-12);
+        assert!((normal_quantile(1e-6) + 4.753424).abs() < 1e-5);
+        // one comparison: the plain two-sided 95 % quantile
+        assert!((sidak_z(1) - 1.959964).abs() < 1e-6);
+        // 1 − 0.95^(1/10) = 0.0051162 → z = 2.80
+        assert!((sidak_z(10) - 2.7971).abs() < 1e-3);
+    }
+
+    #[test]
     fn si_values_are_shown_in_engineering_units() {
         assert_eq!(fmt_si(-1.5e-3, "m"), "-1.500 mm");
         assert_eq!(fmt_si(6.25e-5, "m/m"), "62.5 µε");
@@ -553,7 +753,7 @@ mod tests {
         let e = check(
             Path::new("/nonexistent.mcap"),
             &CheckOptions {
-                noise_sigmas: -1.0,
+                noise_sigmas: Some(-1.0),
                 min_inside: 0.95,
             },
         )
@@ -562,7 +762,7 @@ mod tests {
         let e = check(
             Path::new("/nonexistent.mcap"),
             &CheckOptions {
-                noise_sigmas: 3.0,
+                noise_sigmas: Some(3.0),
                 min_inside: 1.5,
             },
         )

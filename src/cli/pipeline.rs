@@ -39,11 +39,12 @@ pub struct CheckArgs {
     /// Also write a JUnit XML report (one test case per sensor and run).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
-    /// Tolerance for sensor noise, in noise standard deviations.
-    #[arg(long, default_value_t = 3.0)]
-    pub noise_sigmas: f64,
-    /// Minimum fraction of samples inside the bounds for a pass.
-    #[arg(long, default_value_t = 0.95)]
+    /// Noise part of the tolerance, in noise standard deviations (default: the
+    /// Šidák-corrected 95 % quantile over the run's samples).
+    #[arg(long)]
+    pub noise_sigmas: Option<f64>,
+    /// Minimum fraction of samples inside the envelope for a pass.
+    #[arg(long, default_value_t = 0.99)]
     pub min_inside: f64,
 }
 
@@ -55,9 +56,10 @@ pub struct RunArgs {
     /// Output directory (default: ./<campaign name>-out).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long, default_value_t = 3.0)]
-    pub noise_sigmas: f64,
-    #[arg(long, default_value_t = 0.95)]
+    /// As for `check`.
+    #[arg(long)]
+    pub noise_sigmas: Option<f64>,
+    #[arg(long, default_value_t = 0.99)]
     pub min_inside: f64,
 }
 
@@ -93,8 +95,8 @@ fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
     let r = predict(input, output, &mut progress).map_err(|e| predict_err(input, e))?;
     if !quiet {
         for run in &r.runs {
-            for n in &run.notes {
-                eprintln!("predict: run {}: note: {n}", run.run_id);
+            for n in &run.record.notes {
+                eprintln!("predict: run {}: note: {n}", run.record.run_id);
             }
         }
         eprintln!(
@@ -119,11 +121,14 @@ fn write_reports(report: &CheckReport, json: Option<&Path>, junit: Option<&Path>
     Ok(())
 }
 
+/// 0 every run passes, 1 a run failed, 2 no run failed but some could not be judged.
 fn exit_of(report: &CheckReport) -> ExitCode {
     if report.passed() {
         ExitCode::SUCCESS
-    } else {
+    } else if report.failed() {
         ExitCode::from(1)
+    } else {
+        ExitCode::from(2)
     }
 }
 

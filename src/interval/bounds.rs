@@ -224,6 +224,26 @@ pub fn peak_bounds(x: &Expansion, opts: &PsoOptions) -> PeakBounds {
     }
 }
 
+/// The λ at which the expansion's peak bound towards zero is attained (the LP optimum, or
+/// PSO's with an E·I factor), for the refinement to solve the full model there.
+pub fn inner_peak_lambda(x: &Expansion, s: f64, opts: &PsoOptions) -> Option<Vec<f64>> {
+    let (lo, hi) = x.time_bounds();
+    let nt = x.midpoint.len();
+    let a: Vec<f64> = (0..nt).map(|t| if s > 0.0 { lo[t] } else { -hi[t] }).collect();
+    let b: Vec<f64> = (0..nt).map(|t| if s > 0.0 { hi[t] } else { -lo[t] }).collect();
+    let floor = a.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let cand: Vec<usize> = (0..nt).filter(|&t| b[t] >= floor).collect();
+    if x.ei.is_empty() {
+        return inner_lp(x, s, &cand, None).map(|(_, l)| l);
+    }
+    let peak_of = |l: &[f64]| {
+        cand.iter()
+            .map(|&t| s * x.value(t, l))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    Some(pso::minimize(x.n_params(), &mut |l| peak_of(l), opts, &[]).0)
+}
+
 /// min over λ of max over t∈cand of s·(m_t + Σ c_it λ_i), the E·I parameters optionally fixed
 /// (their factor then scales each row). Returns the optimum and its λ.
 fn inner_lp(

@@ -15,6 +15,8 @@ pub mod bounds;
 pub mod params;
 pub mod pso;
 pub mod reference;
+pub mod refine;
+pub mod fit;
 
 use crate::dynamics::sensitivity::{solve_with_sensitivities, ModelDerivative};
 use crate::dynamics::system::{

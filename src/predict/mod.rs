@@ -41,7 +41,15 @@
 //! This module knows the store's API and the interval method's API; it does not know MCAP
 //! records or raw file formats, and it computes no physics itself.
 
-use crate::campaign::{flags, Manifest, Sensor, SensorKind, SensorSeries};
+mod evidence;
+
+use crate::campaign::{Manifest, Sensor, SensorKind, SensorSeries};
+use crate::interval::fit;
+use crate::interval::refine::{self, RefineOptions};
+use crate::store::records::{
+    prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
+    PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
+};
 use crate::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use crate::interval::params::{ParamError, ParamFile, ParamSpec, ParametricModel};
 use crate::interval::pso::PsoOptions;
@@ -94,14 +102,28 @@ impl PredictError {
     }
 }
 
-/// Options of the predict stage (from the manifest's `[predict]` table).
+/// How the bounds are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoundsMethod {
+    /// The expansion refined with full solves (the default).
+    Refined,
+    /// The first-order expansion alone (optionally with subintervals).
+    Iam,
+}
+
+/// Options of the predict stage (from the manifest's `[predict]` and `[check]` tables).
 #[derive(Clone, Debug)]
 pub struct PredictOptions {
     /// Time step of the crossing (s).
     pub dt: f64,
-    /// Subinterval request as written in the manifest.
+    /// Subinterval request as written in the manifest (method `iam`).
     pub subintervals: Option<String>,
     pub pso: PsoOptions,
+    pub method: BoundsMethod,
+    pub refine: RefineOptions,
+    /// Declared model error, a fraction of each channel's predicted peak (`[check]
+    /// model_error`, default 5 %).
+    pub model_error: f64,
 }
 
 impl Default for PredictOptions {
@@ -110,14 +132,43 @@ impl Default for PredictOptions {
             dt: 1e-3,
             subintervals: None,
             pso: PsoOptions::default(),
+            method: BoundsMethod::Refined,
+            refine: RefineOptions::default(),
+            model_error: 0.05,
         }
     }
+}
+
+/// Reads a fraction written as `"5 %"`, `"5%"` or a number (a fraction, e.g. 0.05).
+pub fn parse_fraction(v: &toml::Value) -> Option<f64> {
+    let f = match v {
+        toml::Value::String(s) => {
+            let t = s.trim();
+            match t.strip_suffix('%') {
+                Some(p) => p.trim().parse::<f64>().ok().map(|x| x / 100.0),
+                None => t.parse::<f64>().ok(),
+            }
+        }
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }?;
+    (f.is_finite() && (0.0..1.0).contains(&f)).then_some(f)
 }
 
 impl PredictOptions {
     /// Reads `[predict]`: `subintervals` (string or integer), `dt` (s), `seed`.
     pub fn from_manifest(m: &Manifest, file: &str) -> Result<PredictOptions, PredictError> {
         let mut o = PredictOptions::default();
+        if let Some(c) = &m.check {
+            if let Some(v) = c.get("model_error") {
+                o.model_error = parse_fraction(v).ok_or_else(|| PredictError::Manifest {
+                    file: file.to_string(),
+                    field: "check.model_error".into(),
+                    message: format!("expected a fraction of the predicted peak such as \"5 %\" (0 to 100 %), found {v:?}"),
+                })?;
+            }
+        }
         let Some(t) = &m.predict else { return Ok(o) };
         let bad = |field: &str, message: String| PredictError::Manifest {
             file: file.to_string(),
@@ -145,6 +196,21 @@ impl PredictOptions {
                         _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01], found {v:?}"))),
                     }
                 }
+                "method" => {
+                    o.method = match v.as_str() {
+                        Some("refined") => BoundsMethod::Refined,
+                        Some("iam") => BoundsMethod::Iam,
+                        _ => return Err(bad(k, format!("expected \"refined\" or \"iam\", found {v:?}"))),
+                    }
+                }
+                "refine_tolerance" => match parse_fraction(v) {
+                    Some(f) if f > 0.0 => o.refine.tolerance = f,
+                    _ => return Err(bad(k, format!("expected a fraction of the peak such as \"2 %\", found {v:?}"))),
+                },
+                "max_solves" => match v.as_integer() {
+                    Some(n) if (10..=100_000).contains(&n) => o.refine.max_solves = n as usize,
+                    _ => return Err(bad(k, format!("expected an integer in [10, 100000], found {v:?}"))),
+                },
                 "seed" => match v.as_integer() {
                     Some(s) if s >= 0 => o.pso.seed = s as u64,
                     _ => return Err(bad(k, format!("expected a non-negative integer, found {v:?}"))),
@@ -152,7 +218,7 @@ impl PredictOptions {
                 other => {
                     return Err(bad(
                         other,
-                        "unknown option; expected subintervals, dt or seed".into(),
+                        "unknown option; expected method, subintervals, refine_tolerance, max_solves, dt or seed".into(),
                     ))
                 }
             }
@@ -161,44 +227,12 @@ impl PredictOptions {
     }
 }
 
-/// What was predicted for one sensor in one run.
-#[derive(Clone, Debug)]
-pub struct SensorPrediction {
-    pub sensor_id: String,
-    pub quantity: String,
-    /// Bounds at the measured sample times inside the crossing, baseline offset added.
-    pub bounds: BoundsSeries,
-    /// Peak bounds, baseline offset added (SI).
-    pub peak_lower: f64,
-    pub peak_upper: f64,
-    pub peak_midpoint: f64,
-    /// +1: the peak is a maximum; −1: a minimum.
-    pub peak_sign: f64,
-    /// Pre-crossing mean (SI), the measurement's zero.
-    pub baseline_offset: f64,
-    pub pre_samples: usize,
-    /// Post-crossing mean − pre-crossing mean (SI), when both segments have samples.
-    pub drift: Option<f64>,
-}
-
-/// What was predicted for one run.
+/// What was predicted for one run: the typed record and the bounds on the sensors' times.
 #[derive(Clone, Debug)]
 pub struct RunPrediction {
-    pub run_id: String,
-    /// Front axle at the first support (ns since the Unix epoch).
-    pub entry_ns: u64,
-    /// `recorded` or `cross-correlation`.
-    pub alignment: String,
-    /// Mean Pearson correlation of midpoint and measurement at the chosen alignment.
-    pub correlation: f64,
-    /// Crossing window covered by the bounds (ns).
-    pub window_ns: (u64, u64),
-    /// Time the last axle leaves the bridge (ns).
-    pub exit_ns: u64,
-    pub solves: usize,
-    pub sensors: Vec<SensorPrediction>,
-    /// Notes for the report (filled NaNs in the profile, sensors without data…).
-    pub notes: Vec<String>,
+    pub record: PredictionRecord,
+    /// Per sensor (manifest order), baseline added.
+    pub bounds: Vec<BoundsSeries>,
 }
 
 /// Result of [`predict`].
@@ -208,11 +242,12 @@ pub struct PredictReport {
     pub method: String,
     pub parameters: Vec<(String, f64, f64, f64)>,
     pub runs: Vec<RunPrediction>,
+    pub campaign_fit: Option<CampaignFitRecord>,
 }
 
 /// Name of the metadata record of a run's prediction.
 pub fn run_record_name(run_id: &str) -> String {
-    format!("predict.{run_id}")
+    prediction_record_name(run_id)
 }
 
 fn glob(pattern: &str, name: &str) -> bool {
@@ -297,17 +332,6 @@ fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     y[i] + f * (y[i + 1] - y[i])
 }
 
-fn mean_of(s: &SensorSeries, r: std::ops::Range<usize>) -> Option<(f64, usize)> {
-    let mut sum = 0.0;
-    let mut n = 0usize;
-    for i in r {
-        if s.flags[i] & flags::INVALID == 0 && s.value[i].is_finite() {
-            sum += s.value[i];
-            n += 1;
-        }
-    }
-    (n > 0).then(|| (sum / n as f64, n))
-}
 
 /// Builds the analysis road for a run: the tracks near the wheel paths, in the vehicle's
 /// frame, on one grid; checks that it covers `[need_from, need_to]` (vehicle frame).
@@ -583,441 +607,539 @@ pub fn predict(
     }
     let series = reader.all_sensor_series()?;
     let profile = reader.road_profile()?;
+    let ctx = RunContext {
+        shown: &shown,
+        manifest_file: &manifest_file,
+        sensors: &m.sensors,
+        opts: &opts,
+        bridge_len,
+        deck_width,
+        utc_offset: m.utc_offset(),
+    };
     let mut analyses: [Option<Analysis>; 2] = [None, None];
-    let mut runs_out = Vec::new();
-    let mut method = String::from("iam");
+    let mut outcomes: Vec<RunOutcome> = Vec::new();
     let mut parameters = Vec::new();
     for run in reader.runs() {
-        let run_err = |message: String| PredictError::Run {
-            file: shown.clone(),
-            run: run.id.clone(),
-            message,
-        };
-        if !(run.speed.is_finite() && run.speed > 0.0) {
-            return Err(run_err(format!(
-                "field `speed`: expected a positive speed, found {} m/s",
-                run.speed
-            )));
-        }
-        if !run.lane_y.is_finite() {
-            return Err(run_err(
-                "field `lane`: the lane has no lateral position".into(),
-            ));
-        }
-        let decreasing = match run.direction.as_str() {
-            "increasing-x" => false,
-            "decreasing-x" => true,
-            other => {
-                return Err(run_err(format!(
-                    "field `direction`: unknown direction \"{other}\""
-                )))
-            }
-        };
+        let decreasing = run_direction(&ctx, run)?;
         let slot = decreasing as usize;
         if analyses[slot].is_none() {
-            let spec = if decreasing {
-                mirrored(&bspec)
-            } else {
-                bspec.clone()
-            };
-            let model = ParametricModel::new(
-                Path::new(&bname),
-                Path::new(&vname),
-                spec,
-                vspec.clone(),
-                &pfile,
-            )
-            .map_err(param_err)?;
-            let locations = sensor_loc
-                .iter()
-                .map(|(k, span, girder, f)| {
-                    let loc = if decreasing {
-                        ResponseLocation {
-                            span: n_spans + 1 - span,
-                            girder: n_girders + 1 - girder,
-                            x_fraction: 1.0 - f,
-                        }
-                    } else {
-                        ResponseLocation {
-                            span: *span,
-                            girder: *girder,
-                            x_fraction: *f,
-                        }
-                    };
-                    (k.clone(), loc)
-                })
-                .collect();
-            let an = Analysis::new(model, locations, ModalOptions::default()).map_err(|e| {
-                PredictError::Interval {
-                    file: bname.clone(),
-                    source: e,
-                }
-            })?;
+            let spec = if decreasing { mirrored(&bspec) } else { bspec.clone() };
+            let model = ParametricModel::new(Path::new(&bname), Path::new(&vname), spec, vspec.clone(), &pfile)
+                .map_err(param_err)?;
+            let locations = sensor_locations(&sensor_loc, decreasing, n_spans, n_girders);
+            let an = Analysis::new(model, locations, ModalOptions::default())
+                .map_err(|e| PredictError::Interval { file: bname.clone(), source: e })?;
             analyses[slot] = Some(an);
         }
         let an = analyses[slot].as_ref().expect("built above");
         if parameters.is_empty() {
-            parameters = an
-                .model
-                .params
-                .iter()
-                .map(|p| (p.name.clone(), p.midpoint, p.lower(), p.upper()))
-                .collect();
+            parameters = an.model.params.iter().map(|p| (p.name.clone(), p.midpoint, p.lower(), p.upper())).collect();
         }
-        let lane = if decreasing {
-            deck_width - run.lane_y
-        } else {
-            run.lane_y
-        };
-        let crossing0 =
-            crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
-        let vlen = an.vehicle.length();
-        let mut notes = Vec::new();
-        let road = run_road(
-            &profile,
-            &shown,
-            run,
-            decreasing,
-            bridge_len,
-            an.vehicle.half_width(),
-            (crossing0.x_start - vlen, crossing0.x_end),
-            (an.base.bridge.approach_length, bridge_len, vlen),
-            &mut notes,
-        )?;
-        let sc = Scenario {
-            speed: run.speed,
-            lane_center: lane,
-            dt: opts.dt,
-            road,
-            x_start: None,
-            x_end: None,
-        };
-        progress(&format!(
-            "predict: run {}: IAM, {} parameters, {} sensors, {:.1} m/s, lane y = {:.2} m{}",
-            run.id,
-            an.model.params.len(),
-            m.sensors.len(),
-            run.speed,
-            run.lane_y,
-            if decreasing {
-                " (decreasing x, mirrored)"
-            } else {
-                ""
-            }
-        ));
-        let iam = an.iam(&sc).map_err(|e| PredictError::Interval {
-            file: shown.clone(),
-            source: e,
-        })?;
-        let mut bounds: BoundsSet = iam_bounds(&iam, &opts.pso);
-        let mut solves = iam.solves;
-        if let Some(s) = &opts.subintervals {
-            let split = crate::interval::reference::parse_subintervals(s, &an.model, &iam)
-                .map_err(|msg| PredictError::Manifest {
-                    file: manifest_file.clone(),
-                    field: "predict.subintervals".into(),
-                    message: msg,
-                })?;
-            let names: Vec<String> = split
-                .iter()
-                .map(|(i, l)| format!("{}:{l}", an.model.params[*i].name))
-                .collect();
-            progress(&format!(
-                "predict: run {}: subintervals {}",
-                run.id,
-                names.join(", ")
-            ));
-            let sub = subinterval_bounds(an, &sc, &split, &opts.pso).map_err(|e| {
-                PredictError::Interval {
-                    file: shown.clone(),
-                    source: e,
-                }
-            })?;
-            solves += sub.solves;
-            bounds = sub;
-            method = format!("iam+subintervals ({})", names.join(", "));
-        }
-        // Time base: t_e = time of the front axle at x' = 0.
-        let t_e = -crossing0.x_start / run.speed;
-        let t_end = *iam.time.last().unwrap_or(&0.0);
-        let dt = opts.dt;
-        let run_series: Vec<SensorSeries> = series
-            .iter()
-            .map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1)))
-            .collect();
-        let (entry_ns, alignment, corr) = match run.entry_time_ns {
-            Some(e) => {
-                let c = correlation_at(&run_series, &iam, dt, t_e, e as f64);
-                (e, "recorded".to_string(), c)
-            }
-            None => {
-                let (e, c) = align(&run_series, &iam, dt, t_e, t_end, run).ok_or_else(|| {
-                    run_err("no entry_time recorded and too few measured samples to find it by cross-correlation".into())
-                })?;
-                (e, "cross-correlation".to_string(), c)
-            }
-        };
-        progress(&format!(
-            "predict: run {}: entry at {} ({alignment}, correlation {corr:.3})",
-            run.id,
-            crate::campaign::time::format_ns(entry_ns, m.utc_offset())
-        ));
-        let to_ns = |t: f64| (entry_ns as f64 + (t - t_e) * 1e9).max(0.0) as u64;
-        let (w0, w1) = (to_ns(0.0), to_ns(t_end));
-        let exit_ns = to_ns(t_e + (bridge_len + vlen) / run.speed);
-        let mut sensors = Vec::new();
-        for (k, s) in run_series.iter().enumerate() {
-            let sensor: &Sensor = &m.sensors[k];
-            if run.missing_sensors.contains(&sensor.id) || s.is_empty() {
-                notes.push(format!("sensor {} recorded nothing in this run", sensor.id));
-            }
-            let pre = mean_of(s, s.range(run.start_ns, entry_ns));
-            let post = mean_of(s, s.range(exit_ns + 1_000_000_000, u64::MAX));
-            let offset = pre.map(|p| p.0).unwrap_or(0.0);
-            if pre.is_none() && !s.is_empty() {
-                notes.push(format!(
-                    "sensor {}: no pre-crossing samples; zero baseline assumed",
-                    sensor.id
-                ));
-            }
-            let drift = match (pre, post) {
-                (Some(a), Some(b)) => Some(b.0 - a.0),
-                _ => None,
-            };
-            let mut b =
-                BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
-            let r = s.range(w0, w1.saturating_add(1));
-            for i in r {
-                let t = (s.log_time[i] as f64 - entry_ns as f64) * 1e-9 + t_e;
-                b.push(
-                    s.log_time[i],
-                    interp(&iam.midpoint[k], dt, t) + offset,
-                    interp(&bounds.lower[k], dt, t) + offset,
-                    interp(&bounds.upper[k], dt, t) + offset,
-                );
-            }
-            let pk = &bounds.peak[k];
-            sensors.push(SensorPrediction {
-                sensor_id: sensor.id.clone(),
-                quantity: sensor.kind.quantity().to_string(),
-                bounds: b,
-                peak_lower: pk.lower + offset,
-                peak_upper: pk.upper + offset,
-                peak_midpoint: pk.midpoint + offset,
-                peak_sign: pk.sign,
-                baseline_offset: offset,
-                pre_samples: pre.map(|p| p.1).unwrap_or(0),
-                drift,
-            });
-        }
-        runs_out.push(RunPrediction {
-            run_id: run.id.clone(),
-            entry_ns,
-            alignment,
-            correlation: corr,
-            window_ns: (w0, w1),
-            exit_ns,
-            solves,
-            sensors,
-            notes,
-        });
+        let run_series: Vec<SensorSeries> =
+            series.iter().map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1))).collect();
+        let outcome = predict_run(&ctx, an, run, decreasing, &profile, run_series, progress)?;
+        outcomes.push(outcome);
     }
-    // Write.
+    let method = outcomes.first().map(|o| o.record.method.clone()).unwrap_or_else(|| "refined".into());
+    let campaign_fit = campaign_fit(&analyses, &outcomes, progress)?;
+    write_prediction(&reader, input, output, &m, &opts, &bname, &vname, &shown, &method, &parameters, &outcomes, campaign_fit.as_ref())?;
+    Ok(PredictReport {
+        output: output.to_path_buf(),
+        method,
+        parameters,
+        runs: outcomes.into_iter().map(|o| RunPrediction { record: o.record, bounds: o.bounds }).collect(),
+        campaign_fit,
+    })
+}
+
+/// What every run's prediction needs to know of the campaign.
+struct RunContext<'a> {
+    shown: &'a str,
+    manifest_file: &'a str,
+    sensors: &'a [Sensor],
+    opts: &'a PredictOptions,
+    bridge_len: f64,
+    deck_width: f64,
+    utc_offset: crate::campaign::time::UtcOffset,
+}
+
+/// A run's prediction with what the campaign fit and the writer need.
+struct RunOutcome {
+    record: PredictionRecord,
+    bounds: Vec<BoundsSeries>,
+    /// Best-fit history per sensor: (log times, values).
+    fitted: Vec<(Vec<u64>, Vec<f64>)>,
+    /// The run as the campaign fit sees it (None when it cannot be judged).
+    fit_input: Option<(usize, Scenario, f64, Vec<fit::Channel>, f64, f64)>,
+}
+
+fn run_direction(ctx: &RunContext, run: &RunRecord) -> Result<bool, PredictError> {
+    let run_err = |message: String| PredictError::Run { file: ctx.shown.to_string(), run: run.id.clone(), message };
+    if !(run.speed.is_finite() && run.speed > 0.0) {
+        return Err(run_err(format!("field `speed`: expected a positive speed, found {} m/s", run.speed)));
+    }
+    if !run.lane_y.is_finite() {
+        return Err(run_err("field `lane`: the lane has no lateral position".into()));
+    }
+    match run.direction.as_str() {
+        "increasing-x" => Ok(false),
+        "decreasing-x" => Ok(true),
+        other => Err(run_err(format!("field `direction`: unknown direction \"{other}\""))),
+    }
+}
+
+/// Response locations in the analysis frame (mirrored for a run in −x).
+fn sensor_locations(
+    sensor_loc: &[(ResponseKind, usize, usize, f64)],
+    decreasing: bool,
+    n_spans: usize,
+    n_girders: usize,
+) -> Vec<(ResponseKind, ResponseLocation)> {
+    sensor_loc
+        .iter()
+        .map(|(k, span, girder, f)| {
+            let loc = if decreasing {
+                ResponseLocation { span: n_spans + 1 - span, girder: n_girders + 1 - girder, x_fraction: 1.0 - f }
+            } else {
+                ResponseLocation { span: *span, girder: *girder, x_fraction: *f }
+            };
+            (k.clone(), loc)
+        })
+        .collect()
+}
+
+/// Signed peak magnitude of every history (for the model-error scale).
+fn peak_magnitudes(h: &[Vec<f64>]) -> Vec<f64> {
+    h.iter().map(|v| v.iter().fold(0.0f64, |a, x| a.max(x.abs()))).collect()
+}
+
+/// The bounds of one run: the expansion, refined with full solves unless the method is `iam`.
+fn run_bounds(
+    ctx: &RunContext,
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    run: &RunRecord,
+    notes: &mut Vec<String>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(BoundsSet, String, usize, String, bool, Vec<(f64, f64, f64)>), PredictError> {
+    let ierr = |e: IntervalError| PredictError::Interval { file: ctx.shown.to_string(), source: e };
+    let opts = ctx.opts;
+    if opts.method == BoundsMethod::Iam {
+        let mut bounds = iam_bounds(iam, &opts.pso);
+        let mut method = String::from("iam");
+        if let Some(s) = &opts.subintervals {
+            let split = crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| {
+                PredictError::Manifest { file: ctx.manifest_file.to_string(), field: "predict.subintervals".into(), message: msg }
+            })?;
+            let names = refine::describe_split(an, &split);
+            progress(&format!("predict: run {}: subintervals {names}", run.id));
+            bounds = subinterval_bounds(an, sc, &split, &opts.pso).map_err(ierr)?;
+            method = format!("iam+subintervals ({names})");
+        }
+        let outer: Vec<(f64, f64, f64)> = bounds.peak.iter().map(|p| (p.lower, p.upper, 0.0)).collect();
+        let solves = bounds.solves;
+        return Ok((bounds, method, solves, "none".into(), false, outer));
+    }
+    let r = refine::refine(an, sc, iam, &opts.pso, &opts.refine).map_err(ierr)?;
+    notes.extend(r.notes.iter().cloned());
+    let outer: Vec<(f64, f64, f64)> =
+        r.outer.peak.iter().zip(&r.gap).map(|(p, g)| (p.lower, p.upper, *g)).collect();
+    let worst = r.gap.iter().cloned().fold(0.0f64, f64::max);
+    progress(&format!(
+        "predict: run {}: refined with {} full solves (outer over {}), largest gap {:.1} %{}",
+        run.id,
+        r.solves,
+        refine::describe_split(an, &r.split),
+        100.0 * worst,
+        if r.exact { ", exact for a monotone response" } else { "" }
+    ));
+    Ok((r.attained(), "refined".into(), r.solves, refine::describe_split(an, &r.split), r.exact, outer))
+}
+
+/// Predicts, aligns and fits one run.
+fn predict_run(
+    ctx: &RunContext,
+    an: &Analysis,
+    run: &RunRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    run_series: Vec<SensorSeries>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<RunOutcome, PredictError> {
+    let ierr = |e: IntervalError| PredictError::Interval { file: ctx.shown.to_string(), source: e };
+    let opts = ctx.opts;
+    let lane = if decreasing { ctx.deck_width - run.lane_y } else { run.lane_y };
+    let crossing0 = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
+    let vlen = an.vehicle.length();
+    let mut notes = Vec::new();
+    let road = run_road(
+        profile,
+        ctx.shown,
+        run,
+        decreasing,
+        ctx.bridge_len,
+        an.vehicle.half_width(),
+        (crossing0.x_start - vlen, crossing0.x_end),
+        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+        &mut notes,
+    )?;
+    let scenario = |speed: f64| Scenario { speed, lane_center: lane, dt: opts.dt, road: road.clone(), x_start: None, x_end: None };
+    let manifest_noise: Vec<f64> =
+        ctx.sensors.iter().map(|s| s.noise.map(|n| n.abs() * s.data_unit().to_si()).unwrap_or(0.0)).collect();
+    // 1. Alignment at the recorded speed, from the midpoint prediction.
+    let sc0 = scenario(run.speed);
+    let mid0 = an.solve_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
+    let model_err: Vec<f64> = peak_magnitudes(&mid0).iter().map(|p| opts.model_error.max(0.01) * p).collect();
+    let chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &model_err);
+    let t_e0 = -crossing0.x_start / run.speed;
+    let setup = evidence::align_setup(&chans, run.speed, (ctx.bridge_len + vlen) / run.speed, t_e0, vlen);
+    let a0 = fit::align(&fit::Predicted { history: &mid0, dt: opts.dt, t_e: t_e0 }, &chans, &setup);
+    let c0 = if a0.problem.is_empty() { a0.c } else { 1.0 };
+    // 2. Bounds at the corrected speed.
+    let speed = run.speed * c0;
+    let sc = scenario(speed);
+    progress(&format!(
+        "predict: run {}: {} parameters, {} sensors, {speed:.2} m/s (recorded {:.2}), lane y = {:.2} m{}",
+        run.id,
+        an.model.params.len(),
+        ctx.sensors.len(),
+        run.speed,
+        run.lane_y,
+        if decreasing { " (decreasing x, mirrored)" } else { "" }
+    ));
+    let iam = an.iam(&sc).map_err(ierr)?;
+    let (bounds, method, solves, split, exact, outer) = run_bounds(ctx, an, &sc, &iam, run, &mut notes, progress)?;
+    // 3. Re-alignment on the corrected-speed midpoint.
+    let t_e = -crossing0.x_start / speed;
+    let mut setup = evidence::align_setup(&chans, speed, (ctx.bridge_len + vlen) / speed, t_e, vlen);
+    setup.c_range = (0.97, 1.03);
+    let a = fit::align(&fit::Predicted { history: &iam.midpoint, dt: opts.dt, t_e }, &chans, &setup);
+    let sample_dt = median_interval(&chans);
+    let recorded_s = run.entry_time_ns.map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
+    let (mut arec, t0) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
+    let c = if a.problem.is_empty() { a.c } else { 1.0 };
+    arec.speed_factor = c0 * c;
+    describe_alignment(ctx, run, &arec, &a, &mut notes, progress);
+    // 4. Baselines and noise.
+    let speed_true = speed * c;
+    let exit_s = t0 + (ctx.bridge_len + vlen) / speed_true;
+    let margin = 0.25 + if arec.sigma_entry_s.is_finite() { 3.0 * arec.sigma_entry_s } else { 0.5 };
+    let bl = evidence::baselines(&chans, t0, exit_s, margin);
+    let t_end = *iam.time.last().unwrap_or(&0.0);
+    let w0s = t0 - t_e / c;
+    let w1s = t0 + (t_end - t_e) / c;
+    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
+    let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
+    let peaks = peak_magnitudes(&iam.midpoint);
+    let model_abs: Vec<f64> = peaks.iter().map(|p| opts.model_error * p).collect();
+    let mut sensors = Vec::new();
+    let mut series_out = Vec::new();
+    for (k, sensor) in ctx.sensors.iter().enumerate() {
+        let s = &run_series[k];
+        if run.missing_sensors.contains(&sensor.id) || chans[k].t.is_empty() {
+            notes.push(format!("sensor {} recorded nothing in this run", sensor.id));
+        }
+        describe_baseline(&sensor.id, &bl[k], &chans[k], &mut notes);
+        let mut b = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
+        for i in s.range(to_ns(w0s), to_ns(w1s).saturating_add(1)) {
+            let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
+            let t = t_e + c * (tau - t0);
+            let z = bl[k].at(tau);
+            b.push(s.log_time[i], interp(&iam.midpoint[k], opts.dt, t) + z, interp(&bounds.lower[k], opts.dt, t) + z, interp(&bounds.upper[k], opts.dt, t) + z);
+        }
+        let pk = &bounds.peak[k];
+        let z = bl[k].at(t0 + (pk.midpoint_step as f64 * opts.dt - t_e) / c);
+        sensors.push(SensorPredictionRecord {
+            sensor_id: sensor.id.clone(),
+            quantity: sensor.kind.quantity().to_string(),
+            peak_lower: pk.lower + z,
+            peak_upper: pk.upper + z,
+            peak_midpoint: pk.midpoint + z,
+            peak_sign: pk.sign,
+            outer_peak_lower: outer[k].0 + z,
+            outer_peak_upper: outer[k].1 + z,
+            refinement_gap: outer[k].2,
+            baseline_offset: bl[k].at(t0),
+            drift: bl[k].drift(),
+            pre_samples: bl[k].pre.map(|p| p.1).unwrap_or(0),
+            post_samples: bl[k].post.map(|p| p.1).unwrap_or(0),
+            noise_sigma: noise[k].0,
+            noise_source: noise[k].1.to_string(),
+            model_error: model_abs[k],
+            samples: chans[k].t.len(),
+        });
+        series_out.push(b);
+    }
+    // 5. Fits.
+    let mut cannot_judge = if arec.source == AlignmentSource::None {
+        format!("alignment not identifiable: {}", arec.problem)
+    } else {
+        String::new()
+    };
+    if chans.iter().all(|c| c.t.is_empty()) {
+        cannot_judge = "no sensor recorded valid samples in this run".into();
+    }
+    let mut fit_chans = evidence::windowed(&chans, w0s, w1s);
+    for (k, ch) in fit_chans.iter_mut().enumerate() {
+        ch.sigma = noise[k].0;
+        ch.model_error = model_abs[k].max(1e-3 * peaks[k]);
+    }
+    let (fit_in_box, fit_free, fitted) = if cannot_judge.is_empty() {
+        progress(&format!("predict: run {}: fitting the parameters in the box and free", run.id));
+        let fr = fit::FitRun { analysis: an, scenario: sc.clone(), t_e, channels: fit_chans.clone(), t0, c };
+        let (boxed, free) = evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()]).map_err(ierr)?;
+        let fixed: Vec<usize> = boxed.not_identifiable.clone();
+        if !boxed.not_identifiable.is_empty() {
+            notes.push(format!(
+                "not identifiable from this run (standard error beyond the interval's half-width; held at the in-box value in the free fit): {}",
+                boxed.not_identifiable.iter().map(|&i| an.model.params[i].name.as_str()).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        if !boxed.converged || !free.converged {
+            notes.push(format!("the {} fit did not converge within its iterations", if boxed.converged { "free" } else { "in-box" }));
+        }
+        let fitted: Vec<(Vec<u64>, Vec<f64>)> = fit_chans
+            .iter()
+            .zip(&boxed.runs[0].fitted)
+            .map(|(ch, f)| (ch.t.iter().map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64).collect(), f.clone()))
+            .collect();
+        (
+            Some(evidence::fit_record(an, &boxed, 0, true, t0, &[])),
+            Some(evidence::fit_record(an, &free, 0, false, t0, &fixed)),
+            fitted,
+        )
+    } else {
+        (None, None, vec![(vec![], vec![]); ctx.sensors.len()])
+    };
+    let fit_input = cannot_judge.is_empty().then(|| (decreasing as usize, sc.clone(), t_e, fit_chans, t0, c));
+    let record = PredictionRecord {
+        run_id: run.id.clone(),
+        method,
+        alignment: arec,
+        window_ns: (to_ns(w0s), to_ns(w1s)),
+        exit_ns: to_ns(exit_s),
+        speed_recorded: run.speed,
+        speed_used: speed,
+        solves,
+        refinement_split: split,
+        refinement_exact: exact,
+        sensors,
+        fit_in_box,
+        fit_free,
+        model_error_fraction: opts.model_error,
+        cannot_judge,
+        notes,
+    };
+    Ok(RunOutcome { record, bounds: series_out, fitted, fit_input })
+}
+
+/// Median sample interval over the channels (s).
+fn median_interval(chans: &[fit::Channel]) -> f64 {
+    let mut d: Vec<f64> = chans.iter().flat_map(|c| c.t.windows(2).map(|w| w[1] - w[0])).filter(|d| *d > 0.0).collect();
+    if d.is_empty() {
+        return 0.01;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+}
+
+/// Noise of every sensor: the manifest's, else the pre- (or post-) crossing window's SD, else
+/// a robust estimate from the sample-to-sample differences.
+fn noise_levels(
+    ctx: &RunContext,
+    chans: &[fit::Channel],
+    bl: &[evidence::Baseline],
+    manifest: &[f64],
+) -> Vec<(f64, &'static str)> {
+    (0..ctx.sensors.len())
+        .map(|k| {
+            if ctx.sensors[k].noise.is_some() {
+                return (manifest[k], "manifest");
+            }
+            if let Some(s) = bl[k].sigma {
+                return s;
+            }
+            let mut d: Vec<f64> = chans[k].y.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+            if d.len() < 10 {
+                return (0.0, "none");
+            }
+            let mid = d.len() / 2;
+            let mad = *d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+            (1.4826 * mad / std::f64::consts::SQRT_2, "differences")
+        })
+        .collect()
+}
+
+fn describe_alignment(
+    ctx: &RunContext,
+    run: &RunRecord,
+    arec: &AlignmentRecord,
+    a: &fit::Alignment,
+    notes: &mut Vec<String>,
+    progress: &mut dyn FnMut(&str),
+) {
+    let when = crate::campaign::time::format_ns(arec.entry_ns, ctx.utc_offset);
+    match arec.source {
+        AlignmentSource::None => notes.push(format!("the run cannot be aligned: {}", a.problem)),
+        AlignmentSource::Recorded => notes.push(format!(
+            "the data cannot verify the recorded entry time ({}); it is used as recorded",
+            a.problem
+        )),
+        _ => {}
+    }
+    if let Some(shift) = arec.shift_s {
+        if shift.abs() > (3.0 * arec.sigma_entry_s).max(0.02) {
+            notes.push(format!(
+                "the recorded entry time is {:+.3} s off the data's alignment (± {:.3} s); the data's is used",
+                -shift, arec.sigma_entry_s
+            ));
+        }
+    }
+    if (arec.speed_factor - 1.0).abs() > (3.0 * arec.sigma_speed_factor).max(0.005) && arec.source != AlignmentSource::None {
+        notes.push(format!(
+            "the data's speed is {:.2} m/s, {:+.1} % from the recorded {:.2} m/s; bounds computed at the data's speed",
+            run.speed * arec.speed_factor,
+            100.0 * (arec.speed_factor - 1.0),
+            run.speed
+        ));
+    }
+    progress(&format!(
+        "predict: run {}: entry at {when} ({:?}, ± {:.3} s, speed × {:.4}, explains {:.1} % of the signal)",
+        run.id,
+        arec.source,
+        arec.sigma_entry_s,
+        arec.speed_factor,
+        100.0 * arec.explained
+    ));
+}
+
+fn describe_baseline(id: &str, bl: &evidence::Baseline, ch: &fit::Channel, notes: &mut Vec<String>) {
+    if ch.t.is_empty() {
+        return;
+    }
+    match (bl.pre, bl.post) {
+        (Some(_), Some(_)) => {}
+        (Some(_), None) => notes.push(format!(
+            "sensor {id}: the record ends too soon after the truck leaves for a post-crossing window; drift not corrected"
+        )),
+        (None, Some(_)) => notes.push(format!(
+            "sensor {id}: the record starts too late for a pre-crossing window; the zero is the post-crossing mean"
+        )),
+        (None, None) => notes.push(format!(
+            "sensor {id}: the record is too short for a baseline window before or after the crossing; zero assumed"
+        )),
+    }
+}
+
+/// One fit of the bridge parameters to every judgeable run (vehicle parameters and timing per
+/// run), when the campaign has at least two.
+fn campaign_fit(
+    analyses: &[Option<Analysis>; 2],
+    outcomes: &[RunOutcome],
+    progress: &mut dyn FnMut(&str),
+) -> Result<Option<CampaignFitRecord>, PredictError> {
+    let inputs: Vec<(&str, &(usize, Scenario, f64, Vec<fit::Channel>, f64, f64))> =
+        outcomes.iter().filter_map(|o| o.fit_input.as_ref().map(|f| (o.record.run_id.as_str(), f))).collect();
+    if inputs.len() < 2 {
+        return Ok(None);
+    }
+    let Some(an0) = analyses.iter().flatten().next() else { return Ok(None) };
+    progress(&format!("predict: campaign fit of the bridge parameters to {} runs", inputs.len()));
+    let runs: Vec<fit::FitRun> = inputs
+        .iter()
+        .filter_map(|(_, (slot, sc, t_e, ch, t0, c))| {
+            analyses[*slot].as_ref().map(|an| fit::FitRun { analysis: an, scenario: sc.clone(), t_e: *t_e, channels: ch.clone(), t0: *t0, c: *c })
+        })
+        .collect();
+    let shared: Vec<bool> = (0..an0.model.params.len()).map(|i| an0.model.is_bridge_param(i)).collect();
+    let np = shared.len();
+    let start: Vec<Vec<f64>> = outcomes
+        .iter()
+        .filter(|o| o.fit_input.is_some())
+        .map(|o| {
+            o.record.fit_in_box.as_ref().map(|f| f.parameters.iter().map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0)).collect()).unwrap_or(vec![0.0; np])
+        })
+        .collect();
+    let free = fit::fit(&runs, &start, &fit::FitOptions { in_box: false, max_iterations: 15, shared, fixed: vec![false; np] })
+        .map_err(|e| PredictError::Interval { file: "campaign fit".into(), source: e })?;
+    Ok(Some(CampaignFitRecord {
+        runs: inputs.iter().map(|(id, _)| id.to_string()).collect(),
+        fit: evidence::fit_record(an0, &free, 0, false, runs[0].t0, &[]),
+    }))
+}
+
+/// Writes the bounds file: every input channel, the bounds and best-fit channels, and the
+/// typed prediction records.
+#[allow(clippy::too_many_arguments)]
+fn write_prediction(
+    reader: &CampaignReader,
+    input: &Path,
+    output: &Path,
+    m: &Manifest,
+    opts: &PredictOptions,
+    bname: &str,
+    vname: &str,
+    shown: &str,
+    method: &str,
+    parameters: &[(String, f64, f64, f64)],
+    outcomes: &[RunOutcome],
+    campaign: Option<&CampaignFitRecord>,
+) -> Result<(), PredictError> {
     let mut w = CampaignWriter::create(output, &[input.to_path_buf()])?;
-    w.copy_from_filtered(&reader, |t| !t.starts_with("/bounds/"))?;
+    w.copy_from_filtered(reader, |t| !t.starts_with("/bounds/") && !t.starts_with("/fit/"))?;
     for (k, sensor) in m.sensors.iter().enumerate() {
         let mut md = BTreeMap::new();
-        md.insert("method".into(), method.clone());
-        md.insert(
-            "baseline".into(),
-            "pre-crossing mean of the run added to the bounds".into(),
-        );
-        for rp in &runs_out {
-            let sp = &rp.sensors[k];
-            md.insert(
-                format!("{}.peak_lower", rp.run_id),
-                format!("{:e}", sp.peak_lower),
-            );
-            md.insert(
-                format!("{}.peak_upper", rp.run_id),
-                format!("{:e}", sp.peak_upper),
-            );
-        }
-        let ch = w.add_bounds_channel(
-            &sensor.id,
-            sensor.kind.quantity(),
-            sensor.kind.si_unit(),
-            md,
-        )?;
+        md.insert("method".into(), method.to_string());
+        md.insert("baseline".into(), "pre- and post-crossing means of the run added to the bounds".into());
+        let ch = w.add_bounds_channel(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit(), md)?;
         let mut all = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
-        for rp in &runs_out {
-            let b = &rp.sensors[k].bounds;
+        for o in outcomes {
+            let b = &o.bounds[k];
             all.log_time.extend_from_slice(&b.log_time);
             all.midpoint.extend_from_slice(&b.midpoint);
             all.lower.extend_from_slice(&b.lower);
             all.upper.extend_from_slice(&b.upper);
         }
         w.write_bounds_series(ch, &all)?;
+        let mut md = BTreeMap::new();
+        md.insert("sensor_id".into(), sensor.id.clone());
+        md.insert("unit".into(), sensor.kind.si_unit().into());
+        md.insert("what".into(), "in-box best fit (model + fitted zero offset and drift)".into());
+        let fch = w.add_channel(&crate::store::fit_topic(&sensor.id, sensor.kind.quantity()), crate::store::schemas::MessageSchema::SensorSample, md)?;
+        let mut seq = 0u32;
+        for o in outcomes {
+            let (ts, vs) = &o.fitted[k];
+            for (t, v) in ts.iter().zip(vs) {
+                w.write_sensor_sample(fch, *t, seq, *v, 0)?;
+                seq += 1;
+            }
+        }
     }
     let mut md = BTreeMap::new();
-    md.insert("method".into(), method.clone());
-    md.insert(
-        "program".into(),
-        format!("bridgebounds {}", env!("CARGO_PKG_VERSION")),
-    );
-    md.insert("input".into(), shown.clone());
+    md.insert("method".into(), method.to_string());
+    md.insert("program".into(), format!("bridgebounds {}", env!("CARGO_PKG_VERSION")));
+    md.insert("input".into(), shown.to_string());
     md.insert("dt_s".into(), format!("{}", opts.dt));
-    md.insert(
-        "subintervals".into(),
-        opts.subintervals.clone().unwrap_or_else(|| "none".into()),
-    );
-    md.insert("bridge_model".into(), bname.clone());
-    md.insert("vehicle_model".into(), vname.clone());
-    md.insert(
-        "baseline".into(),
-        "pre-crossing mean added to the bounds; raw channels unchanged".into(),
-    );
-    md.insert(
-        "runs".into(),
-        runs_out
-            .iter()
-            .map(|r| r.run_id.as_str())
-            .collect::<Vec<_>>()
-            .join(","),
-    );
-    for (name, mid, lo, hi) in &parameters {
-        md.insert(
-            format!("parameter.{name}"),
-            format!("midpoint={mid:e} lower={lo:e} upper={hi:e}"),
-        );
+    md.insert("subintervals".into(), opts.subintervals.clone().unwrap_or_else(|| "none".into()));
+    md.insert("model_error".into(), format!("{}", opts.model_error));
+    md.insert("bridge_model".into(), bname.to_string());
+    md.insert("vehicle_model".into(), vname.to_string());
+    md.insert("runs".into(), outcomes.iter().map(|r| r.record.run_id.as_str()).collect::<Vec<_>>().join(","));
+    for (name, mid, lo, hi) in parameters {
+        md.insert(format!("parameter.{name}"), format!("midpoint={mid:e} lower={lo:e} upper={hi:e}"));
     }
     w.set_metadata("predict", md);
-    for rp in &runs_out {
-        let mut md = BTreeMap::new();
-        md.insert("entry_ns".into(), rp.entry_ns.to_string());
-        md.insert(
-            "entry_time".into(),
-            crate::campaign::time::format_ns(rp.entry_ns, m.utc_offset()),
-        );
-        md.insert("alignment".into(), rp.alignment.clone());
-        md.insert("correlation".into(), format!("{:.4}", rp.correlation));
-        md.insert("window_start_ns".into(), rp.window_ns.0.to_string());
-        md.insert("window_end_ns".into(), rp.window_ns.1.to_string());
-        md.insert("exit_ns".into(), rp.exit_ns.to_string());
-        md.insert("solves".into(), rp.solves.to_string());
-        for (i, n) in rp.notes.iter().enumerate() {
-            md.insert(format!("note.{i}"), n.clone());
-        }
-        for sp in &rp.sensors {
-            let id = &sp.sensor_id;
-            md.insert(format!("{id}.peak_lower"), format!("{:e}", sp.peak_lower));
-            md.insert(format!("{id}.peak_upper"), format!("{:e}", sp.peak_upper));
-            md.insert(
-                format!("{id}.peak_midpoint"),
-                format!("{:e}", sp.peak_midpoint),
-            );
-            md.insert(format!("{id}.peak_sign"), format!("{}", sp.peak_sign));
-            md.insert(
-                format!("{id}.baseline_offset"),
-                format!("{:e}", sp.baseline_offset),
-            );
-            md.insert(format!("{id}.pre_samples"), sp.pre_samples.to_string());
-            if let Some(d) = sp.drift {
-                md.insert(format!("{id}.drift"), format!("{d:e}"));
-            }
-        }
-        w.set_metadata(&run_record_name(&rp.run_id), md);
+    for o in outcomes {
+        w.set_metadata(&prediction_record_name(&o.record.run_id), to_metadata(&o.record));
+    }
+    if let Some(c) = campaign {
+        w.set_metadata(CAMPAIGN_RECORD, to_metadata(c));
     }
     w.finish()?;
-    Ok(PredictReport {
-        output: output.to_path_buf(),
-        method,
-        parameters,
-        runs: runs_out,
-    })
+    Ok(())
 }
 
-/// Mean Pearson correlation over the sensors of the midpoint prediction placed with the
-/// entry at `entry_ns` and the measurement (only channels with ≥ 10 samples in the window).
-fn correlation_at(
-    series: &[SensorSeries],
-    iam: &IamResult,
-    dt: f64,
-    t_e: f64,
-    entry_ns: f64,
-) -> f64 {
-    let t_end = *iam.time.last().unwrap_or(&0.0);
-    let mut total = 0.0;
-    let mut count = 0usize;
-    for (k, s) in series.iter().enumerate() {
-        let w0 = entry_ns - t_e * 1e9;
-        let w1 = entry_ns + (t_end - t_e) * 1e9;
-        if w1 < 0.0 {
-            continue;
-        }
-        let r = s.range(w0.max(0.0) as u64, w1 as u64);
-        let (mut sm, mut sp, mut smm, mut spp, mut smp, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        for i in r {
-            let v = s.value[i];
-            if !v.is_finite() || s.flags[i] & flags::INVALID != 0 {
-                continue;
-            }
-            let t = (s.log_time[i] as f64 - entry_ns) * 1e-9 + t_e;
-            let p = interp(&iam.midpoint[k], dt, t);
-            sm += v;
-            sp += p;
-            smm += v * v;
-            spp += p * p;
-            smp += v * p;
-            n += 1.0;
-        }
-        if n < 10.0 {
-            continue;
-        }
-        let cov = smp - sm * sp / n;
-        let vm = smm - sm * sm / n;
-        let vp = spp - sp * sp / n;
-        if vm > 0.0 && vp > 0.0 {
-            total += cov / (vm * vp).sqrt();
-            count += 1;
-        }
-    }
-    if count == 0 {
-        f64::NAN
-    } else {
-        total / count as f64
-    }
-}
-
-/// Finds the entry time by maximising [`correlation_at`] over entries that keep the whole
-/// prediction inside the run (10 ms grid, then 0.5 ms around the best).
-fn align(
-    series: &[SensorSeries],
-    iam: &IamResult,
-    dt: f64,
-    t_e: f64,
-    t_end: f64,
-    run: &RunRecord,
-) -> Option<(u64, f64)> {
-    let lo = run.start_ns as f64 + t_e * 1e9;
-    let hi = (run.end_ns as f64 - (t_end - t_e) * 1e9).max(lo);
-    let search = |a: f64, b: f64, step: f64| -> Option<(f64, f64)> {
-        let mut best: Option<(f64, f64)> = None;
-        let mut e = a;
-        while e <= b + 0.5 * step {
-            let c = correlation_at(series, iam, dt, t_e, e);
-            if c.is_finite() && best.is_none_or(|(_, bc)| c > bc) {
-                best = Some((e, c));
-            }
-            e += step;
-        }
-        best
-    };
-    let (e, _) = search(lo, hi, 10e6)?;
-    let (e, c) = search((e - 10e6).max(lo), (e + 10e6).min(hi), 0.5e6)?;
-    // Reported to 0.1 ms: finer is below the sample interval and only noise.
-    Some(((e / 1e5).round() as u64 * 100_000, c))
-}
 
 #[cfg(test)]
 mod tests {

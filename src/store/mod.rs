@@ -55,6 +55,7 @@
 mod codec;
 mod info;
 mod reader;
+pub mod records;
 pub mod schemas;
 mod verify;
 mod writer;
@@ -84,6 +85,12 @@ pub fn sensor_topic(sensor_id: &str, quantity: &str) -> String {
 /// Topic of a sensor's predicted bounds.
 pub fn bounds_topic(sensor_id: &str, quantity: &str) -> String {
     format!("/bounds/{sensor_id}/{quantity}")
+}
+
+/// Topic of a sensor's best-fit history (the in-box fit of the predict stage), with the
+/// sensor-sample schema: `value` is the fitted model response plus the fitted baseline.
+pub fn fit_topic(sensor_id: &str, quantity: &str) -> String {
+    format!("/fit/{sensor_id}/{quantity}")
 }
 
 /// Topic of a road-profile track.

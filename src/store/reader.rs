@@ -539,6 +539,33 @@ impl CampaignReader {
     }
 }
 
+impl CampaignReader {
+    /// The best-fit history of a sensor, if the file holds `/fit/<id>/<quantity>`
+    /// (time-ordered; `value` SI).
+    pub fn fit_series(&self, sensor_id: &str) -> Result<Option<(Vec<u64>, Vec<f64>)>, StoreError> {
+        let Some(s) = self.manifest.sensor(sensor_id) else {
+            return Ok(None);
+        };
+        let topic = super::fit_topic(&s.id, s.kind.quantity());
+        let Some(&id) = self.topic_ids.get(&topic) else {
+            return Ok(None);
+        };
+        let mut pts: Vec<(u64, f64)> = Vec::new();
+        self.for_each_message(&HashSet::from([id]), |_, t, _, seq, data| {
+            let (v, _) = decode_sensor(data).map_err(|detail| StoreError::BadMessage {
+                path: self.shown.clone(),
+                topic: topic.clone(),
+                sequence: seq,
+                detail,
+            })?;
+            pts.push((t, v));
+            Ok(())
+        })?;
+        pts.sort_by_key(|p| p.0);
+        Ok(Some(pts.into_iter().unzip()))
+    }
+}
+
 fn sort_series(s: &mut SensorSeries) {
     if s.log_time.windows(2).all(|w| w[0] <= w[1]) {
         return;

@@ -1,0 +1,560 @@
+//! Refinement of the expansion's bounds with full solves of the model.
+//!
+//! The first-order expansion (the paper's IAM) is an *outer* estimate: fast, but loose where
+//! the response is far from linear in the parameters — above all over long crossings, where a
+//! change of a stiffness shifts the phase of the vehicle's and the bridge's oscillations and
+//! the first-order sensitivity of a shifted oscillation grows with time. This module solves
+//! the full model at the parameter vectors where the bounds are attained and returns, beside
+//! the outer estimate:
+//!
+//! - the **inner** bound: the union of those full solutions, per step and for the peaks — a
+//!   range the model really reaches;
+//! - the **gap** between the two, relative to each response's peak;
+//! - an **adaptive** split of the box (Eq. 16's union of sub-box expansions) where the gap
+//!   exceeds the tolerance, splitting the parameter that contributes most, within a budget.
+//!
+//! Which vectors are solved: for a small box (≤ `vertex_limit` parameters) every vertex, and
+//! for ≤ `grid_limit` parameters the 3ⁿ grid of vertices, edge and face centres (the interior
+//! search for responses that are not monotone), followed by a compass search from the best
+//! grid point of every peak that is not attained at a vertex; for a larger box the distinct
+//! sign patterns that each step's linearisation selects (the most significant steps first),
+//! and the LP and vertex optima of the expansion's peak bounds. When every vertex was solved
+//! and each peak is monotone along every parameter through its optimum, the inner peak bound
+//! is exact for a monotone response, and [`RefinedBounds::exact`] says so.
+//!
+//! This module knows boxes and solves; it does not know campaigns, files or sensors.
+
+use crate::interval::bounds::contributions;
+use crate::interval::pso::PsoOptions;
+use crate::interval::reference::{expansion, iam_bounds, signed_peak, subinterval_bounds, BoundsSet};
+use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
+use rayon::prelude::*;
+use std::collections::BTreeSet;
+
+/// Options of the refinement.
+#[derive(Clone, Debug)]
+pub struct RefineOptions {
+    /// Largest acceptable gap between outer and inner peak bounds, relative to the peak.
+    pub tolerance: f64,
+    /// Budget of full solves (vertex/grid/pattern solves and the sub-box expansions).
+    pub max_solves: usize,
+    /// Enumerate every vertex up to this many parameters.
+    pub vertex_limit: usize,
+    /// Solve the 3ⁿ grid up to this many parameters.
+    pub grid_limit: usize,
+    /// Distinct sign patterns solved for a box too large to enumerate.
+    pub max_patterns: usize,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions {
+            tolerance: 0.02,
+            max_solves: 800,
+            vertex_limit: 6,
+            grid_limit: 4,
+            max_patterns: 48,
+        }
+    }
+}
+
+/// The inner (attained) bound of one response's peak and where it is attained.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct InnerPeak {
+    pub lower: f64,
+    pub upper: f64,
+    /// λ at which `lower` and `upper` are attained.
+    pub lambda_lower: Vec<f64>,
+    pub lambda_upper: Vec<f64>,
+}
+
+/// Outer (expansion) and inner (full-solve) bounds, and how far apart they are.
+#[derive(Clone, Debug)]
+pub struct RefinedBounds {
+    /// The expansion's bounds, over the adaptive split of the box.
+    pub outer: BoundsSet,
+    /// `[response][step]`: the union of the full solutions.
+    pub inner_lower: Vec<Vec<f64>>,
+    pub inner_upper: Vec<Vec<f64>>,
+    pub inner_peak: Vec<InnerPeak>,
+    /// Per response: max(outer.upper − inner.upper, inner.lower − outer.lower) / |peak|.
+    pub gap: Vec<f64>,
+    /// Subintervals of the outer estimate: (parameter, L).
+    pub split: Vec<(usize, usize)>,
+    /// Full solves of the equation of motion, the expansions' included.
+    pub solves: usize,
+    /// Every vertex solved and every peak monotone through its optimum.
+    pub exact: bool,
+    /// What the caller should tell the user (budget reached, expansion failing, …).
+    pub notes: Vec<String>,
+}
+
+impl RefinedBounds {
+    /// The refined bounds as a [`BoundsSet`]: the inner (attained) histories and peaks.
+    pub fn attained(&self) -> BoundsSet {
+        let mut peak = self.outer.peak.clone();
+        for (p, ip) in peak.iter_mut().zip(&self.inner_peak) {
+            p.lower = ip.lower;
+            p.upper = ip.upper;
+            p.inner_method = "full solves (refined)".into();
+        }
+        BoundsSet {
+            lower: self.inner_lower.clone(),
+            upper: self.inner_upper.clone(),
+            peak,
+            solves: self.solves,
+        }
+    }
+}
+
+/// The running union of full solutions.
+struct Union {
+    lower: Vec<Vec<f64>>,
+    upper: Vec<Vec<f64>>,
+    peak: Vec<InnerPeak>,
+    signs: Vec<f64>,
+    /// Signed peaks of every response at each solved λ.
+    solved: std::collections::BTreeMap<Vec<i64>, Vec<f64>>,
+    solves: usize,
+}
+
+impl Union {
+    fn new(iam: &IamResult, signs: Vec<f64>) -> Union {
+        let n = iam.radius.len();
+        Union {
+            lower: iam.midpoint.clone(),
+            upper: iam.midpoint.clone(),
+            peak: iam
+                .midpoint
+                .iter()
+                .zip(&signs)
+                .map(|(h, &s)| {
+                    let p = signed_peak(h, s);
+                    InnerPeak {
+                        lower: p,
+                        upper: p,
+                        lambda_lower: vec![0.0; n],
+                        lambda_upper: vec![0.0; n],
+                    }
+                })
+                .collect(),
+            solved: std::collections::BTreeMap::from([(
+                key(&vec![0.0; n]),
+                iam.midpoint.iter().zip(&signs).map(|(h, &s)| signed_peak(h, s)).collect(),
+            )]),
+            signs,
+            solves: 0,
+        }
+    }
+
+    /// Solves the not yet solved vectors among `cands` (in parallel) and folds them in.
+    fn add(&mut self, an: &Analysis, sc: &Scenario, cands: Vec<Vec<f64>>) -> Result<(), IntervalError> {
+        let mut fresh: Vec<Vec<f64>> = cands
+            .into_iter()
+            .filter(|l| !self.solved.contains_key(&key(l)))
+            .collect();
+        fresh.sort_by(|a, b| key(a).cmp(&key(b)));
+        fresh.dedup_by(|a, b| key(a) == key(b));
+        let sols: Vec<Result<Vec<Vec<f64>>, IntervalError>> = fresh
+            .par_iter()
+            .map(|l| an.solve_at(sc, &an.model.at_lambda(l)))
+            .collect();
+        for (l, s) in fresh.iter().zip(sols) {
+            let s = s?;
+            self.solves += 1;
+            self.fold(l, &s);
+        }
+        Ok(())
+    }
+
+    fn fold(&mut self, l: &[f64], s: &[Vec<f64>]) {
+        let peaks: Vec<f64> = s.iter().zip(&self.signs).map(|(h, &sg)| signed_peak(h, sg)).collect();
+        self.solved.insert(key(l), peaks);
+        for k in 0..s.len() {
+            let m = self.lower[k].len().min(s[k].len());
+            for t in 0..m {
+                self.lower[k][t] = self.lower[k][t].min(s[k][t]);
+                self.upper[k][t] = self.upper[k][t].max(s[k][t]);
+            }
+            let p = signed_peak(&s[k], self.signs[k]);
+            let ip = &mut self.peak[k];
+            if p < ip.lower {
+                ip.lower = p;
+                ip.lambda_lower = l.to_vec();
+            }
+            if p > ip.upper {
+                ip.upper = p;
+                ip.lambda_upper = l.to_vec();
+            }
+        }
+    }
+
+    /// Peak value of response `k` at λ (a fresh solve), counted.
+    fn peak_at(&mut self, an: &Analysis, sc: &Scenario, k: usize, l: &[f64]) -> Result<f64, IntervalError> {
+        if let Some(p) = self.solved.get(&key(l)) {
+            return Ok(p[k]);
+        }
+        let s = an.solve_at(sc, &an.model.at_lambda(l))?;
+        self.solves += 1;
+        self.fold(l, &s);
+        Ok(signed_peak(&s[k], self.signs[k]))
+    }
+}
+
+/// λ rounded to 1e-9, as a set key.
+fn key(l: &[f64]) -> Vec<i64> {
+    l.iter().map(|v| (v * 1e9).round() as i64).collect()
+}
+
+/// Refines the expansion `iam` of the whole box (computed by `an.iam(sc)`).
+pub fn refine(
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    pso: &PsoOptions,
+    opts: &RefineOptions,
+) -> Result<RefinedBounds, IntervalError> {
+    let n = iam.radius.len();
+    let mut notes = Vec::new();
+    let mut outer = iam_bounds(iam, pso);
+    let signs: Vec<f64> = outer.peak.iter().map(|p| p.sign).collect();
+    let inert = inert_parameters(iam);
+    for &i in &inert {
+        notes.push(format!(
+            "parameter `{}` does not move any response: held at its midpoint",
+            an.model.params[i].name
+        ));
+    }
+    let active: Vec<usize> = (0..n).filter(|i| !inert.contains(i)).collect();
+    let mut u = Union::new(iam, signs);
+    let small = active.len() <= opts.vertex_limit;
+    if small {
+        u.add(an, sc, vertices(n, &active))?;
+        if active.len() <= opts.grid_limit {
+            u.add(an, sc, grid3(n, &active))?;
+        }
+    } else {
+        u.add(an, sc, sign_patterns(iam, &active, opts.max_patterns))?;
+    }
+    u.add(an, sc, peak_optima(iam, &outer, pso))?;
+    let monotone = if small {
+        interior_search(an, sc, &mut u, &active, opts)?
+    } else {
+        false
+    };
+    let mut split: Vec<(usize, usize)> = Vec::new();
+    let mut expansion_solves = outer.solves;
+    loop {
+        let gap = gaps(&outer, &u);
+        let worst = (0..gap.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]));
+        let Some(k) = worst.filter(|&k| gap[k] > opts.tolerance) else { break };
+        let Some(i) = next_split(iam, k, &active, &split) else { break };
+        let mut trial = split.clone();
+        match trial.iter_mut().find(|s| s.0 == i) {
+            Some(s) => s.1 *= 2,
+            None => trial.push((i, 2)),
+        }
+        let cost = trial.iter().map(|s| s.1).product::<usize>() * (n + 1);
+        if u.solves + expansion_solves + cost > opts.max_solves {
+            notes.push(format!(
+                "solve budget {} reached with a gap of {:.1} % (tolerance {:.1} %); the outer bound stays the expansion over {}",
+                opts.max_solves,
+                100.0 * gap[k],
+                100.0 * opts.tolerance,
+                describe_split(an, &split)
+            ));
+            break;
+        }
+        let sub = subinterval_bounds(an, sc, &trial, pso)?;
+        expansion_solves += sub.solves;
+        outer = sub;
+        split = trial;
+    }
+    expansion_failures(an, &mut outer, &u, &mut notes);
+    let gap = gaps(&outer, &u);
+    outer.solves = expansion_solves;
+    Ok(RefinedBounds {
+        outer,
+        inner_lower: u.lower,
+        inner_upper: u.upper,
+        inner_peak: u.peak,
+        gap,
+        split,
+        solves: u.solves + expansion_solves,
+        exact: small && monotone,
+        notes,
+    })
+}
+
+/// Parameters whose sensitivity is zero for every response at every step.
+fn inert_parameters(iam: &IamResult) -> Vec<usize> {
+    (0..iam.radius.len())
+        .filter(|&i| {
+            iam.radius[i] == 0.0
+                || iam.sensitivity[i]
+                    .iter()
+                    .all(|h| h.iter().all(|v| *v == 0.0))
+        })
+        .collect()
+}
+
+/// Every vertex of the active parameters (inert ones at 0).
+fn vertices(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
+    (0..1usize << active.len())
+        .map(|mask| {
+            let mut l = vec![0.0; n];
+            for (b, &i) in active.iter().enumerate() {
+                l[i] = if mask >> b & 1 == 1 { 1.0 } else { -1.0 };
+            }
+            l
+        })
+        .collect()
+}
+
+/// The 3ⁿ grid {−1, 0, 1}ⁿ of the active parameters.
+fn grid3(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
+    let total = 3usize.pow(active.len() as u32);
+    (0..total)
+        .map(|mut idx| {
+            let mut l = vec![0.0; n];
+            for &i in active {
+                l[i] = (idx % 3) as f64 - 1.0;
+                idx /= 3;
+            }
+            l
+        })
+        .collect()
+}
+
+/// The distinct vertices that each step's linearisation selects for its lower and upper
+/// bound, the steps of largest |midpoint| of every response first (round robin).
+fn sign_patterns(iam: &IamResult, active: &[usize], max: usize) -> Vec<Vec<f64>> {
+    let n = iam.radius.len();
+    let nr = iam.midpoint.len();
+    let order: Vec<Vec<usize>> = (0..nr)
+        .map(|k| {
+            let mut idx: Vec<usize> = (0..iam.midpoint[k].len()).collect();
+            idx.sort_by(|&a, &b| iam.midpoint[k][b].abs().total_cmp(&iam.midpoint[k][a].abs()));
+            idx
+        })
+        .collect();
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    let longest = order.iter().map(|o| o.len()).max().unwrap_or(0);
+    'outer: for rank in 0..longest {
+        for (k, o) in order.iter().enumerate() {
+            let Some(&t) = o.get(rank) else { continue };
+            let mut l = vec![0.0; n];
+            for &i in active {
+                let c = iam.sensitivity[i][k][t];
+                l[i] = if c >= 0.0 { 1.0 } else { -1.0 };
+            }
+            for cand in [l.clone(), l.iter().map(|v| -v).collect::<Vec<f64>>()] {
+                if seen.insert(key(&cand)) {
+                    out.push(cand);
+                    if out.len() >= max {
+                        break 'outer;
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The λ of the expansion's peak bounds: the vertex of the bound away from zero (at the
+/// step that attains it) and the LP/PSO optimum of the bound towards zero.
+fn peak_optima(iam: &IamResult, outer: &BoundsSet, pso: &PsoOptions) -> Vec<Vec<f64>> {
+    let mut out = Vec::new();
+    for k in 0..iam.midpoint.len() {
+        let x = expansion(iam, k);
+        let s = outer.peak[k].sign;
+        let (lo, hi) = (&outer.lower[k], &outer.upper[k]);
+        let far = (0..lo.len())
+            .max_by(|&a, &b| {
+                let va = if s > 0.0 { hi[a] } else { -lo[a] };
+                let vb = if s > 0.0 { hi[b] } else { -lo[b] };
+                va.total_cmp(&vb)
+            })
+            .unwrap_or(0);
+        out.push(
+            x.coef
+                .iter()
+                .map(|c| if s * c[far] >= 0.0 { 1.0 } else { -1.0 })
+                .collect(),
+        );
+        if let Some(l) = crate::interval::bounds::inner_peak_lambda(&x, s, pso) {
+            out.push(l);
+        }
+    }
+    out
+}
+
+/// Checks monotonicity of every peak along each active parameter through its optimum on
+/// the grid, and runs a compass search from optima that are not at a vertex. Returns true
+/// when every peak optimum is a vertex and monotone along every coordinate line.
+fn interior_search(
+    an: &Analysis,
+    sc: &Scenario,
+    u: &mut Union,
+    active: &[usize],
+    opts: &RefineOptions,
+) -> Result<bool, IntervalError> {
+    let mut monotone = true;
+    for k in 0..u.peak.len() {
+        for dir in [-1.0, 1.0] {
+            let start = if dir < 0.0 {
+                u.peak[k].lambda_lower.clone()
+            } else {
+                u.peak[k].lambda_upper.clone()
+            };
+            let at_vertex = active.iter().all(|&i| start[i].abs() == 1.0);
+            let line_ok = at_vertex && monotone_lines(an, sc, u, k, &start, active)?;
+            if line_ok {
+                continue;
+            }
+            monotone = false;
+            compass(an, sc, u, k, dir, start, active, opts.max_solves / 8)?;
+        }
+    }
+    Ok(monotone)
+}
+
+/// Along each coordinate through the vertex `l`, the peak at λ_i = −1, 0, 1 is monotone.
+fn monotone_lines(
+    an: &Analysis,
+    sc: &Scenario,
+    u: &mut Union,
+    k: usize,
+    l: &[f64],
+    active: &[usize],
+) -> Result<bool, IntervalError> {
+    let s = u.signs[k];
+    for &i in active {
+        let mut vals = [0.0; 3];
+        for (j, v) in [-1.0, 0.0, 1.0].iter().enumerate() {
+            let mut p = l.to_vec();
+            p[i] = *v;
+            vals[j] = u.peak_at(an, sc, k, &p)?;
+        }
+        let _ = s;
+        let up = vals[0] <= vals[1] && vals[1] <= vals[2];
+        let down = vals[0] >= vals[1] && vals[1] >= vals[2];
+        if !(up || down) {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// Compass search for the extreme of peak k in direction `dir` (−1 lower, +1 upper) inside
+/// the box, from `start`, steps 0.5 → 0.0625, within `budget` solves.
+#[allow(clippy::too_many_arguments)]
+fn compass(
+    an: &Analysis,
+    sc: &Scenario,
+    u: &mut Union,
+    k: usize,
+    dir: f64,
+    start: Vec<f64>,
+    active: &[usize],
+    budget: usize,
+) -> Result<(), IntervalError> {
+    let mut best = start;
+    let mut best_val = dir * u.peak_at(an, sc, k, &best)?;
+    let mut step = 0.5;
+    let mut used = 1;
+    while step >= 0.0625 && used < budget {
+        let mut improved = false;
+        for &i in active {
+            for sgn in [-1.0, 1.0] {
+                let mut p = best.clone();
+                p[i] = (p[i] + sgn * step).clamp(-1.0, 1.0);
+                if p[i] == best[i] || used >= budget {
+                    continue;
+                }
+                let v = dir * u.peak_at(an, sc, k, &p)?;
+                used += 1;
+                if v > best_val {
+                    best_val = v;
+                    best = p;
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
+    Ok(())
+}
+
+/// Relative gap of every response's peak between the outer and the inner bound.
+fn gaps(outer: &BoundsSet, u: &Union) -> Vec<f64> {
+    outer
+        .peak
+        .iter()
+        .zip(&u.peak)
+        .map(|(o, i)| {
+            let scale = o.midpoint.abs().max(1e-300);
+            ((o.upper - i.upper).max(i.lower - o.lower)).max(0.0) / scale
+        })
+        .collect()
+}
+
+/// The parameter to split next for response k: the largest contribution at its peak step,
+/// divided by how often it has been split already.
+fn next_split(iam: &IamResult, k: usize, active: &[usize], split: &[(usize, usize)]) -> Option<usize> {
+    let x = expansion(iam, k);
+    let t = x
+        .midpoint
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .map(|(t, _)| t)?;
+    contributions(&x, t)
+        .into_iter()
+        .filter(|(i, c)| active.contains(i) && *c > 0.0)
+        .map(|(i, c)| {
+            let l = split.iter().find(|s| s.0 == i).map(|s| s.1).unwrap_or(1);
+            (i, c / l as f64)
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
+/// Where a full solution lies outside the expansion's outer bound, the expansion fails:
+/// say so and widen the outer bound to contain it.
+fn expansion_failures(an: &Analysis, outer: &mut BoundsSet, u: &Union, notes: &mut Vec<String>) {
+    for k in 0..outer.peak.len() {
+        let (o, i) = (&mut outer.peak[k], &u.peak[k]);
+        let scale = o.midpoint.abs().max(1e-300);
+        let beyond = (o.lower - i.lower).max(i.upper - o.upper);
+        if beyond > 1e-6 * scale {
+            notes.push(format!(
+                "response {}: a full solve reaches {:.2} % of the peak beyond the expansion's outer bound (the first-order expansion fails here; the outer bound is widened to contain it)",
+                k + 1,
+                100.0 * beyond / scale
+            ));
+        }
+        o.lower = o.lower.min(i.lower);
+        o.upper = o.upper.max(i.upper);
+        for t in 0..outer.lower[k].len().min(u.lower[k].len()) {
+            outer.lower[k][t] = outer.lower[k][t].min(u.lower[k][t]);
+            outer.upper[k][t] = outer.upper[k][t].max(u.upper[k][t]);
+        }
+    }
+    let _ = an;
+}
+
+/// `name:L, …` of a split, or "the whole box".
+pub fn describe_split(an: &Analysis, split: &[(usize, usize)]) -> String {
+    if split.is_empty() {
+        return "the whole box".into();
+    }
+    split
+        .iter()
+        .map(|(i, l)| format!("{}:{l}", an.model.params[*i].name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}

@@ -89,7 +89,7 @@ fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mut progress = |line: &str| {
         if !quiet {
-            eprintln!("{line}");
+            eprintln!("[{:6.1} s] {line}", t0.elapsed().as_secs_f64());
         }
     };
     let r = predict(input, output, &mut progress).map_err(|e| predict_err(input, e))?;

@@ -81,6 +81,11 @@ impl Predicted<'_> {
         (self.value(k, t + self.dt) - self.value(k, t - self.dt)) / (2.0 * self.dt)
     }
 
+    /// True when prediction time t lies inside the solved crossing (one step of margin).
+    pub fn covers(&self, t: f64) -> bool {
+        t >= self.dt && t <= (self.history.first().map(|h| h.len()).unwrap_or(0) as f64 - 2.0) * self.dt
+    }
+
     /// Prediction time of record time τ.
     pub fn time(&self, tau: f64, t0: f64, c: f64) -> f64 {
         self.t_e + c * (tau - t0)
@@ -431,6 +436,10 @@ pub struct FitRun<'a> {
     pub channels: Vec<Channel>,
     pub t0: f64,
     pub c: f64,
+    /// How far the fit may move T0 (s) and c from these starting values: the alignment's
+    /// uncertainty, so that the timing cannot absorb what the parameters must explain.
+    pub t0_range: f64,
+    pub c_range: f64,
 }
 
 /// Options of [`fit`].
@@ -464,9 +473,14 @@ pub struct RunFit {
     pub se_lambda: Vec<f64>,
     pub t0: f64,
     pub c: f64,
+    /// Standard errors of T0 (s) and c (NaN when not determined).
+    pub se_t0: f64,
+    pub se_c: f64,
     pub residuals: Vec<ChannelResidual>,
-    /// The fitted history (offset and drift included) at each channel's sample times.
+    /// The fitted history (offset and drift included) at `times` (the samples of each
+    /// channel that the solved crossing covers).
     pub fitted: Vec<Vec<f64>>,
+    pub times: Vec<Vec<f64>>,
 }
 
 #[derive(Clone, Debug)]
@@ -540,7 +554,8 @@ fn run_system(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], 
         rho_den: 0.0,
     };
     let np = lay.np;
-    for (k, ch) in run.channels.iter().enumerate() {
+    for (k, full) in run.channels.iter().enumerate() {
+        let ch = &covered(full, &pred, t0, c);
         let w = ch.weight();
         let pj = Proj::new(ch);
         let n = ch.t.len();
@@ -556,6 +571,10 @@ fn run_system(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], 
         for s in 0..n {
             let tau = ch.t[s];
             let t = pred.time(tau, t0, c);
+            if !pred.covers(t) {
+                // outside the solved crossing the model says nothing: no residual, no slope
+                continue;
+            }
             resid[s] = ch.y[s] - pred.value(k, t);
             if with_jacobian {
                 let u = t / run.scenario.dt;
@@ -618,8 +637,9 @@ fn limits(runs: &[FitRun], lay: &Layout, opts: &FitOptions, start: &[f64]) -> Ve
             };
         }
         let (t0, c) = (lay.t0(r), lay.c(r));
-        lim[t0] = (start[t0] - 2.0, start[t0] + 2.0);
-        lim[c] = (0.85, 1.15);
+        let run = &runs[r];
+        lim[t0] = (run.t0 - run.t0_range, run.t0 + run.t0_range);
+        lim[c] = (run.c - run.c_range, run.c + run.c_range);
     }
     lim
 }
@@ -654,6 +674,19 @@ fn solve_runs(runs: &[FitRun], lay: &Layout, x: &[f64], with_jacobian: bool) -> 
 /// Levenberg–Marquardt fit of λ (and each run's T0, c) to the runs' channels, from `start`
 /// (λ per run; T0 and c from each run).
 pub fn fit(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<FitResult, IntervalError> {
+    let (x, lim, lay) = initial(runs, start, opts);
+    fit_from(runs, x, lim, lay, opts)
+}
+
+/// The cost (weighted sum of squared residuals, offsets and drifts projected out) at λ per
+/// run, with each run's own T0 and c: one solve per run.
+pub fn cost_at(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<f64, IntervalError> {
+    let (x, _, lay) = initial(runs, start, opts);
+    let res = solve_runs(runs, &lay, &x, false)?;
+    Ok(assemble(runs, &res, &lay, &x, false).2)
+}
+
+fn initial(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> (Vec<f64>, Vec<(f64, f64)>, Layout) {
     let np = runs[0].analysis.model.params.len();
     let lay = Layout { np, shared: opts.shared.clone(), nruns: runs.len() };
     let mut x = vec![0.0; lay.len()];
@@ -668,6 +701,10 @@ pub fn fit(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<Fit
     for (v, l) in x.iter_mut().zip(&lim) {
         *v = v.clamp(l.0, l.1);
     }
+    (x, lim, lay)
+}
+
+fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout, opts: &FitOptions) -> Result<FitResult, IntervalError> {
     let mut solves = 0usize;
     let mut res = solve_runs(runs, &lay, &x, true)?;
     solves += res.iter().map(|r| r.solves).sum::<usize>();
@@ -679,16 +716,20 @@ pub fn fit(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<Fit
         iterations += 1;
         let Some(step) = damped_step(&sys.0, &sys.1, mu, &x, &lim) else { break };
         let trial: Vec<f64> = x.iter().zip(&step).zip(&lim).map(|((v, d), l)| (v + d).clamp(l.0, l.1)).collect();
-        let tres = solve_runs(runs, &lay, &trial, true)?;
-        solves += tres.iter().map(|r| r.solves).sum::<usize>();
-        let tsys = assemble(runs, &tres, &lay, &trial, true);
-        if tsys.2 < sys.2 {
-            let rel = (sys.2 - tsys.2) / sys.2.max(1e-300);
+        // A trial costs one solve; the sensitivities only when it is accepted.
+        let tres = solve_runs(runs, &lay, &trial, false)?;
+        solves += tres.len();
+        let tcost = assemble(runs, &tres, &lay, &trial, false).2;
+        if tcost < sys.2 {
+            let rel = (sys.2 - tcost) / sys.2.max(1e-300);
+            let tres = solve_runs(runs, &lay, &trial, true)?;
+            solves += tres.iter().map(|r| r.solves).sum::<usize>();
+            let tsys = assemble(runs, &tres, &lay, &trial, true);
             x = trial;
             res = tres;
             sys = tsys;
             mu = (mu / 3.0).max(1e-9);
-            if rel < 1e-5 {
+            if rel < 1e-4 {
                 converged = true;
                 break;
             }
@@ -807,12 +848,27 @@ fn finish(
     FitResult { runs: runs_out, cost: *cost, iterations, converged, solves, not_identifiable }
 }
 
+/// The samples of a channel that the prediction covers at (T0, c).
+fn covered(ch: &Channel, pred: &Predicted, t0: f64, c: f64) -> Channel {
+    let mut out = Channel { t: vec![], y: vec![], sigma: ch.sigma, model_error: ch.model_error };
+    for (t, y) in ch.t.iter().zip(&ch.y) {
+        if pred.covers(pred.time(*t, t0, c)) {
+            out.t.push(*t);
+            out.y.push(*y);
+        }
+    }
+    out
+}
+
 fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var: &[f64]) -> RunFit {
     let pred = Predicted { history: &res.midpoint, dt: run.scenario.dt, t_e: run.t_e };
     let (t0, c) = (x[lay.t0(r)], x[lay.c(r)]);
     let mut residuals = Vec::new();
     let mut fitted = Vec::new();
-    for (k, ch) in run.channels.iter().enumerate() {
+    let mut times = Vec::new();
+    for (k, full) in run.channels.iter().enumerate() {
+        let ch = &covered(full, &pred, t0, c);
+        times.push(ch.t.clone());
         let pj = Proj::new(ch);
         let p: Vec<f64> = ch.t.iter().map(|&tau| pred.value(k, pred.time(tau, t0, c))).collect();
         let mut e: Vec<f64> = ch.y.iter().zip(&p).map(|(y, p)| y - p).collect();
@@ -840,7 +896,10 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
         se_lambda: (0..lay.np).map(|i| var[lay.param(r, i)].max(0.0).sqrt()).collect(),
         t0,
         c,
+        se_t0: var[lay.t0(r)].max(0.0).sqrt(),
+        se_c: var[lay.c(r)].max(0.0).sqrt(),
         residuals,
         fitted,
+        times,
     }
 }

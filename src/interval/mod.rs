@@ -73,6 +73,9 @@ pub struct Analysis {
     pub vehicle: Vehicle,
     pub locations: Vec<(ResponseKind, ResponseLocation)>,
     pub responses: Vec<ResponseSpec>,
+    /// Bridge systems already built, by the values of the bridge parameters (a vertex or
+    /// a fit iterate that changes only the vehicle reuses its bridge's factorisation).
+    systems: std::sync::Mutex<std::collections::HashMap<Vec<u64>, std::sync::Arc<BridgeSystem>>>,
 }
 
 /// Midpoint responses, sensitivities and what the bounds need about each response.
@@ -112,13 +115,29 @@ impl Analysis {
             vehicle,
             locations,
             responses,
+            systems: Default::default(),
         })
     }
 
     /// The model (bridge system in the midpoint basis, vehicle) at parameter values `a`.
-    pub fn system_at(&self, a: &[f64]) -> Result<(BridgeSystem, Vehicle), IntervalError> {
+    pub fn system_at(&self, a: &[f64]) -> Result<(std::sync::Arc<BridgeSystem>, Vehicle), IntervalError> {
+        let key: Vec<u64> = (0..a.len())
+            .filter(|&i| self.model.is_bridge_param(i))
+            .map(|i| a[i].to_bits())
+            .collect();
+        let cached = self.systems.lock().ok().and_then(|m| m.get(&key).cloned());
         let (bridge, vehicle) = self.model.build(a)?;
-        let sys = BridgeSystem::in_basis_of(bridge, &self.base)?;
+        if let Some(sys) = cached {
+            return Ok((sys, vehicle));
+        }
+        let sys = std::sync::Arc::new(BridgeSystem::in_basis_of(bridge, &self.base)?);
+        if let Ok(mut m) = self.systems.lock() {
+            // bounded: a campaign's boxes and fits visit a few hundred bridge values at most
+            if m.len() > 512 {
+                m.clear();
+            }
+            m.insert(key, sys.clone());
+        }
         Ok((sys, vehicle))
     }
 
@@ -203,7 +222,7 @@ impl Analysis {
             let (s, v) = self.system_at(center)?;
             (Some(s), Some(v))
         };
-        let sys_ref = sys.as_ref().unwrap_or(&self.base);
+        let sys_ref: &BridgeSystem = sys.as_deref().unwrap_or(&self.base);
         let veh_ref = vehicle.as_ref().unwrap_or(&self.vehicle);
         let derivs = self.derivatives(center, sys_ref, veh_ref)?;
         let crossing = scenario.crossing(sys_ref, veh_ref);
@@ -303,6 +322,20 @@ impl Analysis {
             }
         }
         Ok(out)
+    }
+
+    /// The quasi-static responses (static wheel loads at the positions of a crossing) at
+    /// parameter values `a`: what the alignment matches, free of the dynamics that a damaged
+    /// or mis-modelled bridge changes.
+    pub fn static_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
+        let (sys, vehicle) = self.system_at(a)?;
+        let responses: Vec<ResponseSpec> = self
+            .locations
+            .iter()
+            .map(|(k, l)| sys.response(k.clone(), l.clone()))
+            .collect::<Result<_, _>>()?;
+        let crossing = scenario.crossing(&sys, &vehicle);
+        Ok(solve(&sys, &vehicle, &scenario.road, &crossing, &responses, &SolveOptions::default())?.static_responses)
     }
 
     /// One full solve at parameter values `a`, with the response functionals of that model.

@@ -50,9 +50,9 @@ impl Default for RefineOptions {
     fn default() -> Self {
         RefineOptions {
             tolerance: 0.02,
-            max_solves: 800,
+            max_solves: 160,
             vertex_limit: 6,
-            grid_limit: 4,
+            grid_limit: 0,
             max_patterns: 48,
         }
     }
@@ -230,6 +230,7 @@ pub fn refine(
     let small = active.len() <= opts.vertex_limit;
     if small {
         u.add(an, sc, vertices(n, &active))?;
+        u.add(an, sc, face_centres(n, &active))?;
         if active.len() <= opts.grid_limit {
             u.add(an, sc, grid3(n, &active))?;
         }
@@ -309,6 +310,19 @@ fn vertices(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
             l
         })
         .collect()
+}
+
+/// The centres of the box's faces (one active parameter at ±1, the others at 0).
+fn face_centres(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
+    let mut out = Vec::new();
+    for &i in active {
+        for v in [-1.0, 1.0] {
+            let mut l = vec![0.0; n];
+            l[i] = v;
+            out.push(l);
+        }
+    }
+    out
 }
 
 /// The 3ⁿ grid {−1, 0, 1}ⁿ of the active parameters.
@@ -401,6 +415,7 @@ fn interior_search(
     opts: &RefineOptions,
 ) -> Result<bool, IntervalError> {
     let mut monotone = true;
+    let budget = u.solves + opts.max_solves / 4;
     for k in 0..u.peak.len() {
         for dir in [-1.0, 1.0] {
             let start = if dir < 0.0 {
@@ -414,7 +429,9 @@ fn interior_search(
                 continue;
             }
             monotone = false;
-            compass(an, sc, u, k, dir, start, active, opts.max_solves / 8)?;
+            if u.solves < budget {
+                compass(an, sc, u, k, dir, start, active, 16)?;
+            }
         }
     }
     Ok(monotone)

@@ -165,24 +165,16 @@ pub fn run_fits(runs: &[FitRun], shared: Vec<bool>) -> Result<(FitResult, FitRes
     let boxed = fit::fit(
         runs,
         &vec![vec![0.0; np]; runs.len()],
-        &FitOptions { in_box: true, max_iterations: 12, shared: shared.clone(), fixed: vec![false; np] },
+        &FitOptions { in_box: true, max_iterations: 8, shared: shared.clone(), fixed: vec![false; np] },
     )?;
     let fixed: Vec<bool> = (0..np).map(|i| boxed.not_identifiable.contains(&i)).collect();
-    let start: Vec<Vec<f64>> = boxed.runs.iter().map(|r| r.lambda.clone()).collect();
-    // The free fit starts from the in-box optimum with each run's fitted timing.
-    let moved: Vec<FitRun> = runs
-        .iter()
-        .zip(&boxed.runs)
-        .map(|(r, b)| FitRun {
-            analysis: r.analysis,
-            scenario: r.scenario.clone(),
-            t_e: r.t_e,
-            channels: r.channels.clone(),
-            t0: b.t0,
-            c: b.c,
-        })
-        .collect();
-    let free = fit::fit(&moved, &start, &FitOptions { in_box: false, max_iterations: 15, shared, fixed })?;
+    // The free fit from the in-box optimum and from the midpoint; the better one is kept (a
+    // bridge far outside the box can leave the in-box optimum in another basin).
+    let opts = FitOptions { in_box: false, max_iterations: 10, shared, fixed };
+    let from_box: Vec<Vec<f64>> = boxed.runs.iter().map(|r| r.lambda.clone()).collect();
+    let from_mid = vec![vec![0.0; np]; runs.len()];
+    let start = if fit::cost_at(runs, &from_mid, &opts)? < boxed.cost { from_mid } else { from_box };
+    let free = fit::fit(runs, &start, &opts)?;
     Ok((boxed, free))
 }
 

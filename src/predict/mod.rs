@@ -116,6 +116,8 @@ pub enum BoundsMethod {
 pub struct PredictOptions {
     /// Time step of the crossing (s).
     pub dt: f64,
+    /// The time step the manifest sets (`None`: derived from the retained modes).
+    pub dt_set: Option<f64>,
     /// Subinterval request as written in the manifest (method `iam`).
     pub subintervals: Option<String>,
     pub pso: PsoOptions,
@@ -130,6 +132,7 @@ impl Default for PredictOptions {
     fn default() -> Self {
         PredictOptions {
             dt: 1e-3,
+            dt_set: None,
             subintervals: None,
             pso: PsoOptions::default(),
             method: BoundsMethod::Refined,
@@ -192,7 +195,7 @@ impl PredictOptions {
                 "dt" => {
                     let dt = v.as_float().or(v.as_integer().map(|i| i as f64));
                     match dt {
-                        Some(dt) if dt > 0.0 && dt <= 0.01 => o.dt = dt,
+                        Some(dt) if dt > 0.0 && dt <= 0.01 => o.dt_set = Some(dt),
                         _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01], found {v:?}"))),
                     }
                 }
@@ -345,6 +348,7 @@ fn run_road(
     half_width: f64,
     need: (f64, f64),
     lengths: (f64, f64, f64),
+    flat_after: f64,
     notes: &mut Vec<String>,
 ) -> Result<ModelRoad, PredictError> {
     let near: Vec<&crate::campaign::ProfileTrack> = profile
@@ -449,7 +453,9 @@ fn run_road(
     // On the first track's grid, so its samples are used as they are.
     let g0 = tracks[0].3[0];
     let x0 = g0 + ((need.0 - dx - g0) / dx).floor() * dx;
-    let x1 = need.1 + dx;
+    // Beyond what the profile must cover, the road is held at its last elevation (the
+    // vehicle has left the bridge; only the bridge's free vibration is being followed).
+    let x1 = need.1 + dx + flat_after;
     let n = ((x1 - x0) / dx).ceil() as usize + 1;
     // Remove the common mean level (the profile's datum is arbitrary).
     let mut out: Vec<Track> = Vec::new();
@@ -506,6 +512,7 @@ pub fn predict(
     let m = reader.manifest().clone();
     let manifest_file = format!("{shown} (attachment campaign.toml)");
     let opts = PredictOptions::from_manifest(&m, &manifest_file)?;
+    let opts = PredictOptions { dt: opts.dt_set.unwrap_or_else(|| default_dt(&m)), ..opts };
     // Models.
     let (bname, bbytes) = reader.bridge_model()?;
     let (vname, vbytes) = reader.vehicle_model()?;
@@ -627,7 +634,7 @@ pub fn predict(
             let model = ParametricModel::new(Path::new(&bname), Path::new(&vname), spec, vspec.clone(), &pfile)
                 .map_err(param_err)?;
             let locations = sensor_locations(&sensor_loc, decreasing, n_spans, n_girders);
-            let an = Analysis::new(model, locations, ModalOptions::default())
+            let an = Analysis::new(model, locations, modal_options(&m))
                 .map_err(|e| PredictError::Interval { file: bname.clone(), source: e })?;
             analyses[slot] = Some(an);
         }
@@ -652,6 +659,20 @@ pub fn predict(
     })
 }
 
+/// The bridge modes a campaign's records can resolve: up to 0.4 × the highest sample rate
+/// (20–100 Hz); the mode-acceleration static correction carries the rest quasi-statically.
+fn modal_options(m: &Manifest) -> ModalOptions {
+    let fs = m.sensors.iter().map(|s| s.sample_rate_hz).fold(0.0f64, f64::max);
+    ModalOptions { max_frequency_hz: (0.4 * fs).clamp(20.0, 100.0), ..ModalOptions::default() }
+}
+
+/// The default time step for a campaign: 12 steps per period of the highest retained mode,
+/// at most 2 ms.
+fn default_dt(m: &Manifest) -> f64 {
+    let f = modal_options(m).max_frequency_hz;
+    (1.0 / (12.0 * f)).min(2e-3)
+}
+
 /// What every run's prediction needs to know of the campaign.
 struct RunContext<'a> {
     shown: &'a str,
@@ -670,7 +691,7 @@ struct RunOutcome {
     /// Best-fit history per sensor: (log times, values).
     fitted: Vec<(Vec<u64>, Vec<f64>)>,
     /// The run as the campaign fit sees it (None when it cannot be judged).
-    fit_input: Option<(usize, Scenario, f64, Vec<fit::Channel>, f64, f64)>,
+    fit_input: Option<(usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64)>,
 }
 
 fn run_direction(ctx: &RunContext, run: &RunRecord) -> Result<bool, PredictError> {
@@ -757,7 +778,10 @@ fn run_bounds(
     Ok((r.attained(), "refined".into(), r.solves, refine::describe_split(an, &r.split), r.exact, outer))
 }
 
-/// Predicts, aligns and fits one run.
+/// Predicts, aligns and fits one run: align the midpoint on the record (entry time and
+/// speed), fit the parameters in the box (falsification) from there, compute the bounds at
+/// the fitted speed, take the baselines from the windows the fitted entry places before and
+/// after the crossing, and fit again without the box (calibration).
 fn predict_run(
     ctx: &RunContext,
     an: &Analysis,
@@ -773,6 +797,8 @@ fn predict_run(
     let crossing0 = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
     let vlen = an.vehicle.length();
     let mut notes = Vec::new();
+    // 1.5 s of free vibration after the last axle leaves (the road beyond is held flat).
+    let free_x = 1.5 * run.speed * 1.1;
     let road = run_road(
         profile,
         ctx.shown,
@@ -782,22 +808,77 @@ fn predict_run(
         an.vehicle.half_width(),
         (crossing0.x_start - vlen, crossing0.x_end),
         (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+        free_x,
         &mut notes,
     )?;
-    let scenario = |speed: f64| Scenario { speed, lane_center: lane, dt: opts.dt, road: road.clone(), x_start: None, x_end: None };
+    let x_end = crossing0.x_end + free_x / 1.1;
+    let scenario = |speed: f64| Scenario { speed, lane_center: lane, dt: opts.dt, road: road.clone(), x_start: None, x_end: Some(x_end) };
     let manifest_noise: Vec<f64> =
         ctx.sensors.iter().map(|s| s.noise.map(|n| n.abs() * s.data_unit().to_si()).unwrap_or(0.0)).collect();
     // 1. Alignment at the recorded speed, from the midpoint prediction.
     let sc0 = scenario(run.speed);
     let mid0 = an.solve_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
-    let model_err: Vec<f64> = peak_magnitudes(&mid0).iter().map(|p| opts.model_error.max(0.01) * p).collect();
-    let chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &model_err);
+    let static0 = an.static_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
+    let peaks = peak_magnitudes(&mid0);
+    let model_abs: Vec<f64> = peaks.iter().map(|p| opts.model_error * p).collect();
+    let floor: Vec<f64> = peaks.iter().map(|p| opts.model_error.max(0.01) * p).collect();
+    let mut chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &floor);
     let t_e0 = -crossing0.x_start / run.speed;
-    let setup = evidence::align_setup(&chans, run.speed, (ctx.bridge_len + vlen) / run.speed, t_e0, vlen);
-    let a0 = fit::align(&fit::Predicted { history: &mid0, dt: opts.dt, t_e: t_e0 }, &chans, &setup);
-    let c0 = if a0.problem.is_empty() { a0.c } else { 1.0 };
-    // 2. Bounds at the corrected speed.
-    let speed = run.speed * c0;
+    let crossing_s = (ctx.bridge_len + vlen) / run.speed;
+    let mut setup = evidence::align_setup(&chans, run.speed, crossing_s, t_e0, vlen);
+    setup.c_range = (0.95, 1.05);
+    let a = fit::align(&fit::Predicted { history: &static0, dt: opts.dt, t_e: t_e0 }, &chans, &setup);
+    let sample_dt = median_interval(&chans);
+    let recorded_s = run.entry_time_ns.map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
+    let (mut arec, t0a) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
+    let ca = if a.problem.is_empty() { a.c } else { 1.0 };
+    // Noise from the alignment's baseline windows (refined below with the fitted entry).
+    let bl0 = evidence::baselines(&chans, t0a, t0a + crossing_s / ca, 0.5);
+    let noise0 = noise_levels(ctx, &chans, &bl0, &manifest_noise);
+    for (k, ch) in chans.iter_mut().enumerate() {
+        ch.sigma = noise0[k].0;
+        ch.model_error = model_abs[k].max(1e-3 * peaks[k]);
+    }
+    let mut cannot_judge = if arec.source == AlignmentSource::None {
+        format!("alignment not identifiable: {}", arec.problem)
+    } else {
+        String::new()
+    };
+    if chans.iter().all(|c| c.t.is_empty()) {
+        cannot_judge = "no sensor recorded valid samples in this run".into();
+    }
+    // 2. In-box fit at the aligned speed; its entry time and speed are the run's.
+    let t_end0 = (x_end - crossing0.x_start) / run.speed;
+    let sc1 = scenario(run.speed * ca);
+    let t_e1 = t_e0 / ca;
+    let fit_chans = evidence::windowed(&chans, t0a - t_e1 - 0.5, t0a + (t_end0 - t_e0) / ca + 0.5);
+    let t0_range = (4.0 * a.sigma_t0).clamp(2.0 * sample_dt, 0.5);
+    let c_range = (4.0 * a.sigma_c).clamp(0.005, 0.03);
+    let fr = fit::FitRun { analysis: an, scenario: sc1.clone(), t_e: t_e1, channels: fit_chans.clone(), t0: t0a, c: 1.0, t0_range, c_range };
+    let fits = if cannot_judge.is_empty() {
+        progress(&format!("predict: run {}: fitting the parameters in the box and free", run.id));
+        Some(evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()]).map_err(ierr)?)
+    } else {
+        None
+    };
+    let (t0, c_fit) = match &fits {
+        Some((b, _)) if b.runs[0].t0.is_finite() => (b.runs[0].t0, b.runs[0].c),
+        _ => (t0a, 1.0),
+    };
+    if let Some((b, _)) = &fits {
+        arec.entry_ns = (run.start_ns as f64 + t0 * 1e9).max(0.0) as u64;
+        let se = b.runs[0].se_t0;
+        if se.is_finite() && arec.source != AlignmentSource::Recorded {
+            arec.sigma_entry_s = se.max(a.sigma_t0.min(0.05));
+            arec.time_tolerance_s = (3.0 * arec.sigma_entry_s).max(0.5 * sample_dt);
+        }
+        arec.shift_s = recorded_s.map(|r| t0 - r).filter(|_| arec.source == AlignmentSource::RecordedVerified);
+        arec.sigma_speed_factor = (ca * b.runs[0].se_c).max(a.sigma_c);
+    }
+    arec.speed_factor = ca * c_fit;
+    describe_alignment(ctx, run, &arec, &a, &mut notes, progress);
+    // 3. Bounds at the fitted speed.
+    let speed = run.speed * arec.speed_factor;
     let sc = scenario(speed);
     progress(&format!(
         "predict: run {}: {} parameters, {} sensors, {speed:.2} m/s (recorded {:.2}), lane y = {:.2} m{}",
@@ -810,29 +891,15 @@ fn predict_run(
     ));
     let iam = an.iam(&sc).map_err(ierr)?;
     let (bounds, method, solves, split, exact, outer) = run_bounds(ctx, an, &sc, &iam, run, &mut notes, progress)?;
-    // 3. Re-alignment on the corrected-speed midpoint.
+    // 4. Baselines from the windows the fitted entry places before and after the crossing.
     let t_e = -crossing0.x_start / speed;
-    let mut setup = evidence::align_setup(&chans, speed, (ctx.bridge_len + vlen) / speed, t_e, vlen);
-    setup.c_range = (0.97, 1.03);
-    let a = fit::align(&fit::Predicted { history: &iam.midpoint, dt: opts.dt, t_e }, &chans, &setup);
-    let sample_dt = median_interval(&chans);
-    let recorded_s = run.entry_time_ns.map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
-    let (mut arec, t0) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
-    let c = if a.problem.is_empty() { a.c } else { 1.0 };
-    arec.speed_factor = c0 * c;
-    describe_alignment(ctx, run, &arec, &a, &mut notes, progress);
-    // 4. Baselines and noise.
-    let speed_true = speed * c;
-    let exit_s = t0 + (ctx.bridge_len + vlen) / speed_true;
+    let exit_s = t0 + (ctx.bridge_len + vlen) / speed;
     let margin = 0.25 + if arec.sigma_entry_s.is_finite() { 3.0 * arec.sigma_entry_s } else { 0.5 };
     let bl = evidence::baselines(&chans, t0, exit_s, margin);
-    let t_end = *iam.time.last().unwrap_or(&0.0);
-    let w0s = t0 - t_e / c;
-    let w1s = t0 + (t_end - t_e) / c;
-    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
-    let peaks = peak_magnitudes(&iam.midpoint);
-    let model_abs: Vec<f64> = peaks.iter().map(|p| opts.model_error * p).collect();
+    let t_end = *iam.time.last().unwrap_or(&0.0);
+    let (w0s, w1s) = (t0 - t_e, t0 + (t_end - t_e));
+    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let mut sensors = Vec::new();
     let mut series_out = Vec::new();
     for (k, sensor) in ctx.sensors.iter().enumerate() {
@@ -844,12 +911,12 @@ fn predict_run(
         let mut b = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
         for i in s.range(to_ns(w0s), to_ns(w1s).saturating_add(1)) {
             let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
-            let t = t_e + c * (tau - t0);
+            let t = t_e + (tau - t0);
             let z = bl[k].at(tau);
             b.push(s.log_time[i], interp(&iam.midpoint[k], opts.dt, t) + z, interp(&bounds.lower[k], opts.dt, t) + z, interp(&bounds.upper[k], opts.dt, t) + z);
         }
         let pk = &bounds.peak[k];
-        let z = bl[k].at(t0 + (pk.midpoint_step as f64 * opts.dt - t_e) / c);
+        let z = bl[k].at(t0 + pk.midpoint_step as f64 * opts.dt - t_e);
         sensors.push(SensorPredictionRecord {
             sensor_id: sensor.id.clone(),
             quantity: sensor.kind.quantity().to_string(),
@@ -871,48 +938,25 @@ fn predict_run(
         });
         series_out.push(b);
     }
-    // 5. Fits.
-    let mut cannot_judge = if arec.source == AlignmentSource::None {
-        format!("alignment not identifiable: {}", arec.problem)
-    } else {
-        String::new()
-    };
-    if chans.iter().all(|c| c.t.is_empty()) {
-        cannot_judge = "no sensor recorded valid samples in this run".into();
-    }
-    let mut fit_chans = evidence::windowed(&chans, w0s, w1s);
-    for (k, ch) in fit_chans.iter_mut().enumerate() {
-        ch.sigma = noise[k].0;
-        ch.model_error = model_abs[k].max(1e-3 * peaks[k]);
-    }
-    let (fit_in_box, fit_free, fitted) = if cannot_judge.is_empty() {
-        progress(&format!("predict: run {}: fitting the parameters in the box and free", run.id));
-        let fr = fit::FitRun { analysis: an, scenario: sc.clone(), t_e, channels: fit_chans.clone(), t0, c };
-        let (boxed, free) = evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()]).map_err(ierr)?;
-        let fixed: Vec<usize> = boxed.not_identifiable.clone();
-        if !boxed.not_identifiable.is_empty() {
-            notes.push(format!(
-                "not identifiable from this run (standard error beyond the interval's half-width; held at the in-box value in the free fit): {}",
-                boxed.not_identifiable.iter().map(|&i| an.model.params[i].name.as_str()).collect::<Vec<_>>().join(", ")
-            ));
+    // 5. The fits as records.
+    let (fit_in_box, fit_free, fitted) = match &fits {
+        Some((boxed, free)) => {
+            describe_fits(an, boxed, free, &mut notes);
+            let fitted: Vec<(Vec<u64>, Vec<f64>)> = boxed.runs[0]
+                .times
+                .iter()
+                .zip(&boxed.runs[0].fitted)
+                .map(|(ts, f)| (ts.iter().map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64).collect(), f.clone()))
+                .collect();
+            (
+                Some(evidence::fit_record(an, boxed, 0, true, t0a, &[])),
+                Some(evidence::fit_record(an, free, 0, false, t0a, &boxed.not_identifiable)),
+                fitted,
+            )
         }
-        if !boxed.converged || !free.converged {
-            notes.push(format!("the {} fit did not converge within its iterations", if boxed.converged { "free" } else { "in-box" }));
-        }
-        let fitted: Vec<(Vec<u64>, Vec<f64>)> = fit_chans
-            .iter()
-            .zip(&boxed.runs[0].fitted)
-            .map(|(ch, f)| (ch.t.iter().map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64).collect(), f.clone()))
-            .collect();
-        (
-            Some(evidence::fit_record(an, &boxed, 0, true, t0, &[])),
-            Some(evidence::fit_record(an, &free, 0, false, t0, &fixed)),
-            fitted,
-        )
-    } else {
-        (None, None, vec![(vec![], vec![]); ctx.sensors.len()])
+        None => (None, None, vec![(vec![], vec![]); ctx.sensors.len()]),
     };
-    let fit_input = cannot_judge.is_empty().then(|| (decreasing as usize, sc.clone(), t_e, fit_chans, t0, c));
+    let fit_input = cannot_judge.is_empty().then(|| (decreasing as usize, sc1.clone(), t_e1, fit_chans, t0, c_fit, t0_range, c_range));
     let record = PredictionRecord {
         run_id: run.id.clone(),
         method,
@@ -932,6 +976,20 @@ fn predict_run(
         notes,
     };
     Ok(RunOutcome { record, bounds: series_out, fitted, fit_input })
+}
+
+fn describe_fits(an: &Analysis, boxed: &fit::FitResult, free: &fit::FitResult, notes: &mut Vec<String>) {
+    if !boxed.not_identifiable.is_empty() {
+        notes.push(format!(
+            "not identifiable from this run (standard error beyond the interval's half-width; held at the in-box value in the free fit): {}",
+            boxed.not_identifiable.iter().map(|&i| an.model.params[i].name.as_str()).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    for (f, what) in [(boxed, "in-box"), (free, "free")] {
+        if !f.converged {
+            notes.push(format!("the {what} fit did not converge within {} iterations", f.iterations));
+        }
+    }
 }
 
 /// Median sample interval over the channels (s).
@@ -1039,7 +1097,7 @@ fn campaign_fit(
     outcomes: &[RunOutcome],
     progress: &mut dyn FnMut(&str),
 ) -> Result<Option<CampaignFitRecord>, PredictError> {
-    let inputs: Vec<(&str, &(usize, Scenario, f64, Vec<fit::Channel>, f64, f64))> =
+    let inputs: Vec<(&str, &(usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64))> =
         outcomes.iter().filter_map(|o| o.fit_input.as_ref().map(|f| (o.record.run_id.as_str(), f))).collect();
     if inputs.len() < 2 {
         return Ok(None);
@@ -1048,8 +1106,17 @@ fn campaign_fit(
     progress(&format!("predict: campaign fit of the bridge parameters to {} runs", inputs.len()));
     let runs: Vec<fit::FitRun> = inputs
         .iter()
-        .filter_map(|(_, (slot, sc, t_e, ch, t0, c))| {
-            analyses[*slot].as_ref().map(|an| fit::FitRun { analysis: an, scenario: sc.clone(), t_e: *t_e, channels: ch.clone(), t0: *t0, c: *c })
+        .filter_map(|(_, (slot, sc, t_e, ch, t0, c, tr, cr))| {
+            analyses[*slot].as_ref().map(|an| fit::FitRun {
+                analysis: an,
+                scenario: sc.clone(),
+                t_e: *t_e,
+                channels: ch.clone(),
+                t0: *t0,
+                c: *c,
+                t0_range: *tr,
+                c_range: *cr,
+            })
         })
         .collect();
     let shared: Vec<bool> = (0..an0.model.params.len()).map(|i| an0.model.is_bridge_param(i)).collect();

@@ -16,3 +16,5 @@ pub mod model;
 pub mod plot;
 pub mod predict;
 pub mod store;
+/// The independent test bench: synthetic campaigns from a model path that is not predict's.
+pub mod testbench;

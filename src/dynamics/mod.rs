@@ -2,6 +2,7 @@
 //! rigid-body vehicle through moving tyre contacts, and recovery of responses.
 
 pub mod physical;
+pub mod physical_banded;
 pub mod sensitivity;
 pub mod system;
 pub mod vbi;

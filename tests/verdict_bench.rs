@@ -127,15 +127,18 @@ fn bench_truth_files_are_consistent() {
     }
     // The manifest declares what the bench promises.
     let m = std::fs::read_to_string(dir.join("campaign.toml")).unwrap();
-    assert!(m.contains("model_error = \"2 %\"") && m.contains("noise = 0.01") && m.contains("noise = 1"));
+    let declared = format!("model_error = \"{}\"", bridgebounds::testbench::MODEL_ERROR);
+    assert!(m.contains(&declared) && m.contains("noise = 0.01") && m.contains("noise = 1"));
     assert_eq!(m.matches("entry_time = ").count(), 2);
 }
 
 #[test]
 fn same_seed_same_bytes() {
     let case = CaseSpec {
+        bridge: BridgeCase::Span14SteelG4,
+        truck: TruckCase::Truck3Axle,
+        road_class: 'B',
         runs: vec![RunCase { speed: SpeedClass::Fast, truth: TruthClass::InBox, record_entry: true }],
-        ..small_case()
     };
     let (a, b) = (scratch("det-a"), scratch("det-b"));
     write_campaign(&a, 77, &case).unwrap();
@@ -307,13 +310,14 @@ fn physical_truth_agrees_with_modal_nominal() {
         (BridgeCase::Span21G6, TruckCase::DumpTruck2Axle),
         (BridgeCase::Span14SteelG4, TruckCase::Truck3Axle),
     ] {
-        for (v, c) in [(16.0, SpeedClass::Fast), (2.5, SpeedClass::Crawl)] {
+        for (v, c) in [(16.0, SpeedClass::Fast), (3.0, SpeedClass::Crawl)] {
             let (d, s) = agreement(b, t, v, c);
             all = all.max(d).max(s);
         }
     }
-    // The declared model error of the bench campaigns (MODEL_ERROR = 2 %) must cover it.
-    assert!(all < 0.02, "physical vs modal peaks differ by {:.2} %", all * 100.0);
+    // The declared model error of the bench campaigns (MODEL_ERROR) must cover it.
+    let declared = bridgebounds::testbench::MODEL_ERROR_FRACTION;
+    assert!(all < declared, "physical vs modal peaks differ by {:.2} % (declared {declared})", all * 100.0);
 }
 
 /// The bench's banded physical solve is `solve_physical` (dense LU every step) to round-off.

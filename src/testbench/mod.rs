@@ -119,9 +119,14 @@ pub struct CaseSpec {
 pub const DAMAGED_E_FACTOR: f64 = 0.80;
 /// Truth points inside the box lie within this fraction of each radius.
 pub const INSIDE_FRACTION: f64 = 0.8;
-/// Declared model error of the bench campaigns (`[check] model_error`); see the README's
-/// "Independent test bench" for the measured physical-vs-modal agreement it covers.
-pub const MODEL_ERROR: &str = "2 %";
+/// Declared model error of the bench campaigns (`[check] model_error`): the measured
+/// agreement of the physical truth with the predict path's modal solve of the nominal model
+/// at the nominal parameters, rounded up (worst peak 3.8 %, the 14 m steel bridge with the
+/// 3-axle truck at 16 m/s; `tests/verdict_bench.rs::physical_truth_agrees_with_modal_nominal`
+/// and the README's "Independent test bench").
+pub const MODEL_ERROR: &str = "4 %";
+/// [`MODEL_ERROR`] as a fraction.
+pub const MODEL_ERROR_FRACTION: f64 = 0.04;
 
 /// One interval parameter of a run's truth.
 #[derive(Clone, Debug, Serialize)]

@@ -198,7 +198,7 @@ span_lengths = [21.0]
 approach_length = 6.0
 girders = 6
 girder_spacing = 2.0
-elements_per_girder = 8
+elements_per_girder = 16
 deck_width = 11.0
 mass = "consistent"
 
@@ -251,7 +251,7 @@ span_lengths = [14.0]
 approach_length = 6.0
 girders = 4
 girder_spacing = 2.6
-elements_per_girder = 8
+elements_per_girder = 16
 deck_width = 10.0
 mass = "consistent"
 

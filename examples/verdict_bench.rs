@@ -49,7 +49,10 @@ fn parse_args() -> Result<Args, String> {
             "--out" => a.out = PathBuf::from(val("--out")?),
             "--generate-only" => a.generate_only = true,
             "-h" | "--help" => {
-                return Err("usage: verdict_bench [--runs N] [--seed S] [--out DIR] [--generate-only]".into())
+                return Err(
+                    "usage: verdict_bench [--runs N] [--seed S] [--out DIR] [--generate-only]"
+                        .into(),
+                )
             }
             other => return Err(format!("unknown argument {other:?} (try --help)")),
         }
@@ -99,7 +102,9 @@ fn entry_error_ms(run: &Value, truth: &RunTruth) -> Option<f64> {
 fn score_campaign(bin: &Path, dir: &Path, truth: &CampaignTruth) -> Result<Vec<Score>, String> {
     let out = dir.with_file_name(format!(
         "{}-out",
-        dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default()
+        dir.file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default()
     ));
     let t0 = Instant::now();
     let res = Command::new(bin)
@@ -131,12 +136,17 @@ fn score_campaign(bin: &Path, dir: &Path, truth: &CampaignTruth) -> Result<Vec<S
         .and_then(Value::as_array)
         .cloned()
         .unwrap_or_default();
-    let name = dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     Ok(truth
         .runs
         .iter()
         .map(|t| {
-            let run = runs.iter().find(|r| r.get("run").and_then(Value::as_str) == Some(&t.id));
+            let run = runs
+                .iter()
+                .find(|r| r.get("run").and_then(Value::as_str) == Some(&t.id));
             let field = |k: &str| {
                 run.and_then(|r| r.get(k))
                     .and_then(Value::as_str)
@@ -157,7 +167,16 @@ fn score_campaign(bin: &Path, dir: &Path, truth: &CampaignTruth) -> Result<Vec<S
 fn print_runs(scores: &[Score]) {
     println!(
         "\n{:<26} {:<5} {:<14} {:>7} {:>7} {:>7} {:<9} {:<11} {:<18} {:>9}",
-        "campaign", "run", "kind", "v true", "v rec", "E/E0", "expected", "verdict", "alignment", "entry err"
+        "campaign",
+        "run",
+        "kind",
+        "v true",
+        "v rec",
+        "E/E0",
+        "expected",
+        "verdict",
+        "alignment",
+        "entry err"
     );
     for s in scores {
         let e_ratio = s
@@ -180,9 +199,15 @@ fn print_runs(scores: &[Score]) {
             format!(
                 "{}{}",
                 s.alignment,
-                if s.truth.recorded_entry_time_s.is_some() { " (rec)" } else { "" }
+                if s.truth.recorded_entry_time_s.is_some() {
+                    " (rec)"
+                } else {
+                    ""
+                }
             ),
-            s.entry_error_ms.map(|e| format!("{e:+.1} ms")).unwrap_or_else(|| "-".into())
+            s.entry_error_ms
+                .map(|e| format!("{e:+.1} ms"))
+                .unwrap_or_else(|| "-".into())
         );
     }
 }
@@ -250,8 +275,15 @@ fn main() -> ExitCode {
     };
     let mut scores = Vec::new();
     for case in standard_cases(args.runs) {
-        let dir = args.out.join(format!("{}-{}", case.bridge.name(), case.truck.name()));
-        eprintln!("generating {} ({} runs, seed {})", dir.display(), case.runs.len(), args.seed);
+        let dir = args
+            .out
+            .join(format!("{}-{}", case.bridge.name(), case.truck.name()));
+        eprintln!(
+            "generating {} ({} runs, seed {})",
+            dir.display(),
+            case.runs.len(),
+            args.seed
+        );
         let t0 = Instant::now();
         let truth = match write_campaign(&dir, args.seed, &case) {
             Ok(t) => t,

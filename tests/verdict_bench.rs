@@ -4,14 +4,15 @@
 //! and the verdicts recorded. Whether the verdicts are *right* is `verdicts_match_the_truth`,
 //! ignored until issue 8's verdict lands.
 
+use bridgebounds::dynamics::system::{BridgeSystem, ModalOptions};
 use bridgebounds::dynamics::system::{ResponseKind, ResponseLocation};
 use bridgebounds::dynamics::vbi::{solve, Crossing, SolveOptions};
+use bridgebounds::model::bridge::Bridge;
+use bridgebounds::model::vehicle::Vehicle;
 use bridgebounds::testbench::truth::{solve_truth, RunPlan, Setup};
 use bridgebounds::testbench::{
-    write_campaign, BridgeCase, CampaignTruth, CaseSpec, RunCase, SpeedClass, TruckCase,
-    TruthClass,
+    write_campaign, BridgeCase, CampaignTruth, CaseSpec, RunCase, SpeedClass, TruckCase, TruthClass,
 };
-use bridgebounds::dynamics::system::{BridgeSystem, ModalOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -19,7 +20,11 @@ use std::sync::OnceLock;
 const SEED: u64 = 8;
 
 fn small_case() -> CaseSpec {
-    let run = |speed, truth, record_entry| RunCase { speed, truth, record_entry };
+    let run = |speed, truth, record_entry| RunCase {
+        speed,
+        truth,
+        record_entry,
+    };
     CaseSpec {
         bridge: BridgeCase::Span21G6,
         truck: TruckCase::DumpTruck2Axle,
@@ -48,6 +53,13 @@ fn campaign() -> &'static (PathBuf, CampaignTruth, f64) {
         let truth = write_campaign(&dir, SEED, &small_case()).expect("bench campaign");
         (dir, truth, t0.elapsed().as_secs_f64())
     })
+}
+
+/// `bridgebounds run` on the 4-run campaign, once per test binary: (exit code, check.json,
+/// stderr).
+fn pipeline() -> &'static (i32, serde_json::Value, String) {
+    static P: OnceLock<(i32, serde_json::Value, String)> = OnceLock::new();
+    P.get_or_init(|| run_pipeline(&campaign().0))
 }
 
 fn run_pipeline(dir: &Path) -> (i32, serde_json::Value, String) {
@@ -85,14 +97,26 @@ fn verdicts(json: &serde_json::Value) -> Vec<(String, String)> {
 fn bench_truth_files_are_consistent() {
     let (dir, truth, secs) = campaign();
     eprintln!("4-run bench campaign generated in {secs:.1} s");
-    for f in ["campaign.toml", "bridge.toml", "truck.toml", "truth.json", "profile/lane1.erd"] {
+    for f in [
+        "campaign.toml",
+        "bridge.toml",
+        "truck.toml",
+        "truth.json",
+        "profile/lane1.erd",
+    ] {
         assert!(dir.join(f).is_file(), "{f} written");
     }
     assert_eq!(truth.runs.len(), 4);
     for r in &truth.runs {
         eprintln!(
             "{} {}: {:.2} m/s (recorded {:.2}), entry {:.3} s, truth solve {:.2} s, {} DOFs",
-            r.id, r.kind, r.true_speed_mps, r.recorded_speed_mps, r.entry_time_s, r.solve_seconds, r.truth_dofs
+            r.id,
+            r.kind,
+            r.true_speed_mps,
+            r.recorded_speed_mps,
+            r.entry_time_s,
+            r.solve_seconds,
+            r.truth_dofs
         );
         for f in ["deflection.dat", "strain.csv"] {
             assert!(dir.join(format!("raw/{}_{f}", r.id)).is_file());
@@ -101,20 +125,39 @@ fn bench_truth_files_are_consistent() {
             SpeedClass::Crawl => (2.0, 3.0),
             SpeedClass::Fast => (10.0, 22.0),
         };
-        assert!((lo..=hi).contains(&r.true_speed_mps), "{}: speed {}", r.id, r.true_speed_mps);
+        assert!(
+            (lo..=hi).contains(&r.true_speed_mps),
+            "{}: speed {}",
+            r.id,
+            r.true_speed_mps
+        );
         assert!((r.recorded_speed_mps / r.true_speed_mps - 1.0).abs() <= 0.0301);
         assert!((2.0..=5.0).contains(&r.pre_trigger_s) && (2.0..=4.0).contains(&r.post_record_s));
         assert_eq!(r.recorded_entry_time_s.is_some(), r.case.record_entry);
         if let Some(e) = r.recorded_entry_time_s {
-            assert!((e - r.entry_time_s).abs() <= 0.010, "{}: entry {e} vs {}", r.id, r.entry_time_s);
+            assert!(
+                (e - r.entry_time_s).abs() <= 0.010,
+                "{}: entry {e} vs {}",
+                r.id,
+                r.entry_time_s
+            );
         }
-        let e = r.parameters.iter().find(|p| p.name == "girder.E").expect("girder.E");
+        let e = r
+            .parameters
+            .iter()
+            .find(|p| p.name == "girder.E")
+            .expect("girder.E");
         match r.case.truth {
             TruthClass::InBox => {
                 assert!(r.inside_box && r.expected_verdict == "pass");
                 for p in &r.parameters {
                     let (mid, rad) = (0.5 * (p.lower + p.upper), 0.5 * (p.upper - p.lower));
-                    assert!((p.value - mid).abs() <= 0.8 * rad + 1e-9 * mid, "{}: {}", r.id, p.name);
+                    assert!(
+                        (p.value - mid).abs() <= 0.8 * rad + 1e-9 * mid,
+                        "{}: {}",
+                        r.id,
+                        p.name
+                    );
                 }
             }
             TruthClass::Damaged => {
@@ -123,7 +166,11 @@ fn bench_truth_files_are_consistent() {
                 assert!(e.value < 0.95 * e.lower, "damage 5 % below the lower bound");
             }
         }
-        assert!(r.peak_deflection_m < -1e-3 && r.peak_strain > 20e-6, "{}: responses", r.id);
+        assert!(
+            r.peak_deflection_m < -1e-3 && r.peak_strain > 20e-6,
+            "{}: responses",
+            r.id
+        );
     }
     // The manifest declares what the bench promises.
     let m = std::fs::read_to_string(dir.join("campaign.toml")).unwrap();
@@ -138,13 +185,26 @@ fn same_seed_same_bytes() {
         bridge: BridgeCase::Span14SteelG4,
         truck: TruckCase::Truck3Axle,
         road_class: 'B',
-        runs: vec![RunCase { speed: SpeedClass::Fast, truth: TruthClass::InBox, record_entry: true }],
+        runs: vec![RunCase {
+            speed: SpeedClass::Fast,
+            truth: TruthClass::InBox,
+            record_entry: true,
+        }],
     };
     let (a, b) = (scratch("det-a"), scratch("det-b"));
     write_campaign(&a, 77, &case).unwrap();
     write_campaign(&b, 77, &case).unwrap();
-    for f in ["campaign.toml", "truth.json", "profile/lane1.erd", "raw/run1_deflection.dat", "raw/run1_strain.csv"] {
-        let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
+    for f in [
+        "campaign.toml",
+        "truth.json",
+        "profile/lane1.erd",
+        "raw/run1_deflection.dat",
+        "raw/run1_strain.csv",
+    ] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
         assert!(x == y, "{f} differs between two runs with the same seed");
     }
     let _ = std::fs::remove_dir_all(&a);
@@ -168,13 +228,25 @@ fn bench_campaign_ingests_and_runs_through_the_pipeline() {
         String::from_utf8_lossy(&res.stderr)
     );
     let err = String::from_utf8_lossy(&res.stderr);
-    assert!(!err.to_lowercase().contains("warning"), "ingest warns: {err}");
-    let (code, json, stderr) = run_pipeline(dir);
-    assert!(code == 0 || code == 1, "run: exit {code}: {stderr}");
-    let got = verdicts(&json);
+    assert!(
+        !err.to_lowercase().contains("warning"),
+        "ingest warns: {err}"
+    );
+    let (code, json, stderr) = pipeline();
+    assert!(*code == 0 || *code == 1, "run: exit {code}: {stderr}");
+    let got = verdicts(json);
     for r in &truth.runs {
-        let v = got.iter().find(|(id, _)| *id == r.id).map(|(_, v)| v.as_str());
-        eprintln!("{} {:<14} expected {:<5} got {}", r.id, r.kind, r.expected_verdict, v.unwrap_or("-"));
+        let v = got
+            .iter()
+            .find(|(id, _)| *id == r.id)
+            .map(|(_, v)| v.as_str());
+        eprintln!(
+            "{} {:<14} expected {:<5} got {}",
+            r.id,
+            r.kind,
+            r.expected_verdict,
+            v.unwrap_or("-")
+        );
         assert!(v.is_some(), "check.json has no verdict for {}", r.id);
     }
 }
@@ -183,26 +255,43 @@ fn bench_campaign_ingests_and_runs_through_the_pipeline() {
 #[test]
 #[ignore]
 fn verdicts_match_the_truth() {
-    let (dir, truth, _) = campaign();
-    let (code, json, stderr) = run_pipeline(dir);
-    assert!(code == 0 || code == 1, "run: exit {code}: {stderr}");
-    let got = verdicts(&json);
+    let (_, truth, _) = campaign();
+    let (code, json, stderr) = pipeline();
+    assert!(*code == 0 || *code == 1, "run: exit {code}: {stderr}");
+    let got = verdicts(json);
     for r in &truth.runs {
-        let v = got.iter().find(|(id, _)| *id == r.id).map(|(_, v)| v.clone());
-        assert_eq!(v.as_deref(), Some(r.expected_verdict.as_str()), "{} ({})", r.id, r.kind);
+        let v = got
+            .iter()
+            .find(|(id, _)| *id == r.id)
+            .map(|(_, v)| v.clone());
+        assert_eq!(
+            v.as_deref(),
+            Some(r.expected_verdict.as_str()),
+            "{} ({})",
+            r.id,
+            r.kind
+        );
     }
 }
 
 /// Midspan sagging moment of a simple span of length `l` under point loads (a, P).
 fn midspan_moment(l: f64, loads: &[(f64, f64)]) -> f64 {
-    loads.iter().filter(|(a, _)| (0.0..=l).contains(a)).map(|(a, p)| p * a.min(l - a) / 2.0).sum()
+    loads
+        .iter()
+        .filter(|(a, _)| (0.0..=l).contains(a))
+        .map(|(a, p)| p * a.min(l - a) / 2.0)
+        .sum()
 }
 
 #[test]
 fn crawl_truth_matches_statics() {
     let case = small_case();
     let setup = Setup::new(&case, SEED).unwrap();
-    let rc = RunCase { speed: SpeedClass::Crawl, truth: TruthClass::InBox, record_entry: false };
+    let rc = RunCase {
+        speed: SpeedClass::Crawl,
+        truth: TruthClass::InBox,
+        record_entry: false,
+    };
     let plan = RunPlan::draw(&setup, &rc, "crawl", SEED, 0).unwrap();
     let ts = solve_truth(&setup, &plan.values, plan.true_speed, SpeedClass::Crawl).unwrap();
     let sys = &ts.system;
@@ -212,9 +301,21 @@ fn crawl_truth_matches_statics() {
     // Static truth at each step's vehicle position (tyre static loads), by a static solve of
     // the truth model; and Σ girder moments = the closed-form beam moment (equilibrium).
     let resp = |kind: ResponseKind, g: usize| {
-        sys.response(kind, ResponseLocation { span: 1, girder: g, x_fraction: 0.5 }).unwrap()
+        sys.response(
+            kind,
+            ResponseLocation {
+                span: 1,
+                girder: g,
+                x_fraction: 0.5,
+            },
+        )
+        .unwrap()
     };
-    let girders: Vec<usize> = sys.bridge.spans[0].girders.iter().map(|g| g.number).collect();
+    let girders: Vec<usize> = sys.bridge.spans[0]
+        .girders
+        .iter()
+        .map(|g| g.number)
+        .collect();
     let (mut worst_sum, mut peak_dyn, mut peak_static) = (0.0f64, 0.0f64, 0.0f64);
     let n = ts.histories[0].len();
     for step in (0..n).step_by(25) {
@@ -240,7 +341,11 @@ fn crawl_truth_matches_statics() {
         let beam: Vec<(f64, f64)> = loads.iter().map(|(x, _, p)| (*x, *p)).collect();
         let closed = midspan_moment(l, &beam);
         // The cut at midspan is exact whenever no tyre is in an element next to it.
-        let le = l / sys.bridge.spans[0].girders[0].nodes.len().saturating_sub(1).max(1) as f64;
+        let le = l / sys.bridge.spans[0].girders[0]
+            .nodes
+            .len()
+            .saturating_sub(1)
+            .max(1) as f64;
         if beam.iter().all(|(x, _)| (x - l / 2.0).abs() > 1.01 * le) && closed > 1e5 {
             worst_sum = worst_sum.max((sum_m - closed).abs() / closed);
         }
@@ -253,8 +358,14 @@ fn crawl_truth_matches_statics() {
         (peak_dyn / peak_static - 1.0) * 100.0,
         worst_sum
     );
-    assert!(worst_sum < 1e-6, "Σ girder moments off the beam moment by {worst_sum}");
-    assert!((peak_dyn / peak_static - 1.0).abs() < 0.02, "crawl peak vs static");
+    assert!(
+        worst_sum < 1e-6,
+        "Σ girder moments off the beam moment by {worst_sum}"
+    );
+    assert!(
+        (peak_dyn / peak_static - 1.0).abs() < 0.02,
+        "crawl peak vs static"
+    );
 }
 
 fn peak(h: &[f64], kind: &ResponseKind) -> f64 {
@@ -267,7 +378,12 @@ fn peak(h: &[f64], kind: &ResponseKind) -> f64 {
 /// Physical solve of the truth model vs the predict path's modal solve of the nominal model,
 /// both at the nominal parameters: the agreement is the model error the campaigns declare.
 fn agreement(bridge: BridgeCase, truck: TruckCase, speed: f64, class: SpeedClass) -> (f64, f64) {
-    let case = CaseSpec { bridge, truck, road_class: 'A', runs: small_case().runs };
+    let case = CaseSpec {
+        bridge,
+        truck,
+        road_class: 'A',
+        runs: small_case().runs,
+    };
     let setup = Setup::new(&case, SEED).unwrap();
     let mid = setup.nominal_params.midpoint();
     let ts = solve_truth(&setup, &mid, speed, class).unwrap();
@@ -276,17 +392,46 @@ fn agreement(bridge: BridgeCase, truck: TruckCase, speed: f64, class: SpeedClass
     let specs: Vec<_> = setup
         .sensors
         .iter()
-        .map(|s| sys.response(s.kind.clone(), ResponseLocation { span: 1, girder: s.girder, x_fraction: 0.5 }).unwrap())
+        .map(|s| {
+            sys.response(
+                s.kind.clone(),
+                ResponseLocation {
+                    span: 1,
+                    girder: s.girder,
+                    x_fraction: 0.5,
+                },
+            )
+            .unwrap()
+        })
         .collect();
     let crossing = Crossing::over(&sys, &v, speed, setup.lane_y, 1e-3);
-    let modal = solve(&sys, &v, &setup.road, &crossing, &specs, &SolveOptions::default()).unwrap();
+    let modal = solve(
+        &sys,
+        &v,
+        &setup.road,
+        &crossing,
+        &specs,
+        &SolveOptions::default(),
+    )
+    .unwrap();
     // Peak error per kind, over channels carrying at least 30 % of the kind's largest peak.
     let mut worst = [0.0f64; 2];
-    for (ki, kind) in [ResponseKind::Deflection, ResponseKind::Strain].iter().enumerate() {
-        let idx: Vec<usize> = (0..setup.sensors.len()).filter(|&k| setup.sensors[k].kind == *kind).collect();
-        let top = idx.iter().map(|&k| peak(&modal.responses[k], kind).abs()).fold(0.0, f64::max);
+    for (ki, kind) in [ResponseKind::Deflection, ResponseKind::Strain]
+        .iter()
+        .enumerate()
+    {
+        let idx: Vec<usize> = (0..setup.sensors.len())
+            .filter(|&k| setup.sensors[k].kind == *kind)
+            .collect();
+        let top = idx
+            .iter()
+            .map(|&k| peak(&modal.responses[k], kind).abs())
+            .fold(0.0, f64::max);
         for &k in &idx {
-            let (pm, pp) = (peak(&modal.responses[k], kind), peak(&ts.histories[k], kind));
+            let (pm, pp) = (
+                peak(&modal.responses[k], kind),
+                peak(&ts.histories[k], kind),
+            );
             if pm.abs() >= 0.3 * top {
                 worst[ki] = worst[ki].max((pp / pm - 1.0).abs());
             }
@@ -317,7 +462,11 @@ fn physical_truth_agrees_with_modal_nominal() {
     }
     // The declared model error of the bench campaigns (MODEL_ERROR) must cover it.
     let declared = bridgebounds::testbench::MODEL_ERROR_FRACTION;
-    assert!(all < declared, "physical vs modal peaks differ by {:.2} % (declared {declared})", all * 100.0);
+    assert!(
+        all < declared,
+        "physical vs modal peaks differ by {:.2} % (declared {declared})",
+        all * 100.0
+    );
 }
 
 /// The bench's banded physical solve is `solve_physical` (dense LU every step) to round-off.
@@ -325,16 +474,35 @@ fn physical_truth_agrees_with_modal_nominal() {
 fn banded_physical_solve_equals_dense_physical_solve() {
     use bridgebounds::dynamics::physical::solve_physical;
     use bridgebounds::dynamics::physical_banded::solve_physical_banded;
-    let case = CaseSpec { bridge: BridgeCase::Span14SteelG4, truck: TruckCase::Truck3Axle, road_class: 'B', runs: small_case().runs };
+    let case = CaseSpec {
+        bridge: BridgeCase::Span14SteelG4,
+        truck: TruckCase::Truck3Axle,
+        road_class: 'B',
+        runs: small_case().runs,
+    };
     let setup = Setup::new(&case, SEED).unwrap();
     let mut values = setup.nominal_params.midpoint();
     values[0] *= 0.9;
-    let (b, v) = setup.nominal_params.build(&values).unwrap();
+    // 8 elements per girder (101 DOFs): the dense solve is O(n³) per step.
+    let (mut bspec, vspec) = setup.nominal_params.specs(&values);
+    bspec.elements_per_girder = 8;
+    let b = Bridge::from_spec(bspec, Path::new("bridge.toml")).unwrap();
+    let v = Vehicle::from_spec(vspec, Path::new("truck.toml")).unwrap();
     let sys = BridgeSystem::new(b, ModalOptions::default()).unwrap();
     let specs: Vec<_> = setup
         .sensors
         .iter()
-        .map(|s| sys.response(s.kind.clone(), ResponseLocation { span: 1, girder: s.girder, x_fraction: 0.5 }).unwrap())
+        .map(|s| {
+            sys.response(
+                s.kind.clone(),
+                ResponseLocation {
+                    span: 1,
+                    girder: s.girder,
+                    x_fraction: 0.5,
+                },
+            )
+            .unwrap()
+        })
         .collect();
     let crossing = Crossing::over(&sys, &v, 18.0, setup.lane_y, 2e-3);
     let t0 = std::time::Instant::now();
@@ -351,11 +519,25 @@ fn banded_physical_solve_equals_dense_physical_solve() {
     assert_eq!(dense.time.len(), band.time.len());
     for (k, (a, b)) in dense.responses.iter().zip(&band.responses).enumerate() {
         let pk = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let worst = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         assert!(worst <= 1e-9 * pk, "response {k}: {worst:e} of peak {pk:e}");
     }
-    for (i, (a, b)) in dense.contact_forces.iter().zip(&band.contact_forces).enumerate() {
-        let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        assert!(worst <= 1e-9 * v.contacts[i].static_load, "tyre {i}: {worst:e} N");
+    for (i, (a, b)) in dense
+        .contact_forces
+        .iter()
+        .zip(&band.contact_forces)
+        .enumerate()
+    {
+        let worst = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            worst <= 1e-9 * v.contacts[i].static_load,
+            "tyre {i}: {worst:e} N"
+        );
     }
 }

@@ -55,7 +55,9 @@ fn bridge_effective(sys: &BridgeSystem, a0: f64, a1: f64, bw: usize) -> SymBand 
 }
 
 fn span_of(s: &PointShape) -> usize {
-    let (lo, hi) = s.iter().fold((usize::MAX, 0), |(a, b), (e, _)| (a.min(e), b.max(e)));
+    let (lo, hi) = s
+        .iter()
+        .fold((usize::MAX, 0), |(a, b), (e, _)| (a.min(e), b.max(e)));
     hi.saturating_sub(lo)
 }
 
@@ -102,7 +104,12 @@ struct Stepper<'a> {
 }
 
 impl<'a> Stepper<'a> {
-    fn new(sys: &'a BridgeSystem, veh: &'a Vehicle, road: &'a RoadProfile, cr: &'a Crossing) -> Self {
+    fn new(
+        sys: &'a BridgeSystem,
+        veh: &'a Vehicle,
+        road: &'a RoadProfile,
+        cr: &'a Crossing,
+    ) -> Self {
         let a = newmark_constants(cr);
         let nv = veh.n_dof();
         let avv = if nv > 0 {
@@ -111,7 +118,17 @@ impl<'a> Stepper<'a> {
             DMatrix::zeros(0, 0)
         };
         let base = bridge_effective(sys, a[0], a[1], 0);
-        Stepper { sys, veh, road, cr, a, nb: sys.map.n_free, nv, avv, base }
+        Stepper {
+            sys,
+            veh,
+            road,
+            cr,
+            a,
+            nb: sys.map.n_free,
+            nv,
+            avv,
+            base,
+        }
     }
 
     fn tyres(&mut self, t: f64) -> Vec<Tyre> {
@@ -126,7 +143,11 @@ impl<'a> Stepper<'a> {
                     self.base = bridge_effective(self.sys, self.a[0], self.a[1], need);
                 }
             }
-            out.push(Tyre { r, rd: self.cr.speed * s, shape });
+            out.push(Tyre {
+                r,
+                rd: self.cr.speed * s,
+                shape,
+            });
         }
         out
     }
@@ -144,7 +165,13 @@ impl<'a> Stepper<'a> {
                 fd += &c.selection * (c.c * ty.rd);
             }
             let bad = || SolveError::Input("vehicle matrices are not positive definite".into());
-            let u = self.veh.stiffness.clone().cholesky().ok_or_else(bad)?.solve(&fv);
+            let u = self
+                .veh
+                .stiffness
+                .clone()
+                .cholesky()
+                .ok_or_else(bad)?
+                .solve(&fv);
             d.rows_mut(self.nb, self.nv).copy_from(&u);
             let a = self.veh.mass.clone().cholesky().ok_or_else(bad)?.solve(&fd);
             acc.rows_mut(self.nb, self.nv).copy_from(&a);
@@ -152,7 +179,15 @@ impl<'a> Stepper<'a> {
         Ok((d, vel, acc))
     }
 
-    fn record(&self, t: f64, d: &DVector<f64>, vel: &DVector<f64>, tyres: &[Tyre], rs: &[ResponseSpec], out: &mut PhysicalSolution) {
+    fn record(
+        &self,
+        t: f64,
+        d: &DVector<f64>,
+        vel: &DVector<f64>,
+        tyres: &[Tyre],
+        rs: &[ResponseSpec],
+        out: &mut PhysicalSolution,
+    ) {
         let nb = self.nb;
         out.time.push(t);
         for (k, r) in rs.iter().enumerate() {
@@ -168,7 +203,10 @@ impl<'a> Stepper<'a> {
                     .map(|s| (s.dot(d.as_slice()), s.dot(vel.as_slice())))
                     .unwrap_or((0.0, 0.0));
                 let (zv, zvd) = if self.nv > 0 {
-                    (c.selection.dot(&d.rows(nb, self.nv)), c.selection.dot(&vel.rows(nb, self.nv)))
+                    (
+                        c.selection.dot(&d.rows(nb, self.nv)),
+                        c.selection.dot(&vel.rows(nb, self.nv)),
+                    )
                 } else {
                     (0.0, 0.0)
                 };
@@ -209,7 +247,12 @@ impl<'a> Stepper<'a> {
 
 impl Stepper<'_> {
     /// The right-hand side f + M·hm + C(t)·hc, bridge rows then vehicle rows.
-    fn rhs(&self, tyres: &[Tyre], hm: &DVector<f64>, hc: &DVector<f64>) -> (Vec<f64>, DVector<f64>) {
+    fn rhs(
+        &self,
+        tyres: &[Tyre],
+        hm: &DVector<f64>,
+        hc: &DVector<f64>,
+    ) -> (Vec<f64>, DVector<f64>) {
         let (nb, nv) = (self.nb, self.nv);
         let (hm_b, hc_b) = (&hm.as_slice()[..nb], &hc.as_slice()[..nb]);
         let mut rb = vec![0.0; nb];
@@ -235,7 +278,8 @@ impl Stepper<'_> {
             if let Some(s) = &ty.shape {
                 let n_hc = s.dot(hc_b);
                 let l_hc = c.selection.dot(&hc.rows(nb, nv));
-                s.iter().for_each(|(e, w)| rb[e] += w * (c.c * (n_hc - l_hc) - road));
+                s.iter()
+                    .for_each(|(e, w)| rb[e] += w * (c.c * (n_hc - l_hc) - road));
                 rv -= &c.selection * (c.c * n_hc);
             }
         }
@@ -243,7 +287,12 @@ impl Stepper<'_> {
     }
 
     /// Solves the effective system of one step (see the module docs).
-    fn step(&self, tyres: &[Tyre], hm: &DVector<f64>, hc: &DVector<f64>) -> Result<DVector<f64>, SolveError> {
+    fn step(
+        &self,
+        tyres: &[Tyre],
+        hm: &DVector<f64>,
+        hc: &DVector<f64>,
+    ) -> Result<DVector<f64>, SolveError> {
         let (nb, nv) = (self.nb, self.nv);
         let (rb, rv) = self.rhs(tyres, hm, hc);
         let coupled = !self.veh.is_force;

@@ -222,7 +222,10 @@ pub fn write_campaign(dir: &Path, seed: u64, case: &CaseSpec) -> Result<Campaign
         files::write_run_files(dir, &setup, &plan, &record, seed, i as u64)?;
         runs.push(record.truth);
     }
-    files::write_text(&dir.join("campaign.toml"), &files::manifest_text(&setup, &runs, seed))?;
+    files::write_text(
+        &dir.join("campaign.toml"),
+        &files::manifest_text(&setup, &runs, seed),
+    )?;
     let truth = CampaignTruth {
         generator: "bridgebounds::testbench (src/testbench)".into(),
         seed,

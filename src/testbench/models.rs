@@ -133,16 +133,17 @@ pub fn truth_bridge_spec(nominal: &BridgeSpec) -> BridgeSpec {
     let mut s = nominal.clone();
     s.elements_per_girder = nominal.elements_per_girder * TRUTH_REFINE;
     s.mass = MassForm::Lumped;
-    s.name = format!("{} (truth: x{TRUTH_REFINE} mesh, lumped mass)", nominal.name);
+    s.name = format!(
+        "{} (truth: x{TRUTH_REFINE} mesh, lumped mass)",
+        nominal.name
+    );
     s
 }
 
 fn glob(pattern: &str, name: &str) -> bool {
     match pattern.split_once('*') {
         None => pattern == name,
-        Some((a, b)) => {
-            name.len() >= a.len() + b.len() && name.starts_with(a) && name.ends_with(b)
-        }
+        Some((a, b)) => name.len() >= a.len() + b.len() && name.starts_with(a) && name.ends_with(b),
     }
 }
 

@@ -132,19 +132,40 @@ fn road_profile(
     let psd = RoughnessPsd::from_name(&case.road_class.to_string())
         .map_err(|e| BenchError::Model(e.to_string()))?;
     let road_seed = (seed ^ case_salt(case)).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x524f_4144;
-    let raw = synthesize(&psd, Band::default(), x0, len, PROFILE_DX, &[HALF_TRACK, -HALF_TRACK], road_seed)
-        .map_err(|e| BenchError::Model(format!("road synthesis: {e}")))?;
+    let raw = synthesize(
+        &psd,
+        Band::default(),
+        x0,
+        len,
+        PROFILE_DX,
+        &[HALF_TRACK, -HALF_TRACK],
+        road_seed,
+    )
+    .map_err(|e| BenchError::Model(format!("road synthesis: {e}")))?;
     let n = raw.n_samples();
-    let all: Vec<f64> = raw.tracks.iter().flat_map(|t| t.elevation.iter().copied()).collect();
+    let all: Vec<f64> = raw
+        .tracks
+        .iter()
+        .flat_map(|t| t.elevation.iter().copied())
+        .collect();
     let mean = all.iter().sum::<f64>() / all.len().max(1) as f64;
     let mm: Vec<Vec<f64>> = raw
         .tracks
         .iter()
-        .map(|t| t.elevation.iter().map(|e| ((e - mean) * 1e7).round() / 1e4).collect())
+        .map(|t| {
+            t.elevation
+                .iter()
+                .map(|e| ((e - mean) * 1e7).round() / 1e4)
+                .collect()
+        })
         .collect();
     let mut erd = String::new();
     erd.push_str("ERDFILEV2.00\n");
-    let _ = writeln!(erd, "{:>6},{:>8},{:>7},{:>7},{:>7},{:>13.4},{:>7},", 2, n, -1, 1, 5, PROFILE_DX, -1);
+    let _ = writeln!(
+        erd,
+        "{:>6},{:>8},{:>7},{:>7},{:>7},{:>13.4},{:>7},",
+        2, n, -1, 1, 5, PROFILE_DX, -1
+    );
     let _ = writeln!(
         erd,
         "TITLE   bench {} lane 1 wheel paths, ISO 8608 class {}, SYNTHETIC (src/testbench)",
@@ -163,7 +184,10 @@ fn road_profile(
     let road = RoadProfile::new(
         x0,
         PROFILE_DX,
-        vec![track("left", HALF_TRACK, &mm[0]), track("right", -HALF_TRACK, &mm[1])],
+        vec![
+            track("left", HALF_TRACK, &mm[0]),
+            track("right", -HALF_TRACK, &mm[1]),
+        ],
     )
     .map_err(|e| BenchError::Model(format!("road profile: {e}")))?;
     Ok((road, erd))
@@ -182,7 +206,13 @@ pub struct RunPlan {
 }
 
 impl RunPlan {
-    pub fn draw(setup: &Setup, rc: &RunCase, id: &str, seed: u64, index: u64) -> Result<RunPlan, BenchError> {
+    pub fn draw(
+        setup: &Setup,
+        rc: &RunCase,
+        id: &str,
+        seed: u64,
+        index: u64,
+    ) -> Result<RunPlan, BenchError> {
         let mut r = rng(seed ^ setup.salt, 1000 + index);
         let true_speed = match rc.speed {
             SpeedClass::Crawl => uniform(&mut r, 2.0, 3.0),
@@ -221,7 +251,8 @@ impl RunPlan {
 
     /// Run duration: pre-trigger, approach, bridge and vehicle, post-record.
     pub fn duration(&self, setup: &Setup) -> f64 {
-        let last_axle_off = (setup.nominal_bridge.length() + setup.vehicle.length()) / self.true_speed;
+        let last_axle_off =
+            (setup.nominal_bridge.length() + setup.vehicle.length()) / self.true_speed;
         ((self.entry_time(setup) + last_axle_off + self.post_record) * 100.0).ceil() / 100.0
     }
 }
@@ -264,7 +295,11 @@ pub fn solve_truth(
         .sensors
         .iter()
         .map(|s| {
-            let loc = ResponseLocation { span: 1, girder: s.girder, x_fraction: 0.5 };
+            let loc = ResponseLocation {
+                span: 1,
+                girder: s.girder,
+                x_fraction: 0.5,
+            };
             sys.response(s.kind.clone(), loc)
         })
         .collect::<Result<Vec<_>, _>>()
@@ -306,7 +341,11 @@ pub fn solve_run(setup: &Setup, plan: &RunPlan) -> Result<RunRecord, BenchError>
         .map_err(|e| BenchError::Solve(format!("run {}: {e}", plan.id)))?;
     let dofs = ts.system.map.n_free + ts.vehicle.n_dof();
     let truth = run_truth(setup, plan, &ts.histories, ts.seconds, dofs, ts.dt);
-    Ok(RunRecord { truth, dt: ts.dt, histories: ts.histories })
+    Ok(RunRecord {
+        truth,
+        dt: ts.dt,
+        histories: ts.histories,
+    })
 }
 
 fn run_truth(

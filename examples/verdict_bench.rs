@@ -88,6 +88,20 @@ struct Score {
     verdict: String,
     alignment: String,
     entry_error_ms: Option<f64>,
+    /// `fit_free`'s girder.E ratio to nominal, when check.json has it.
+    fit_e_ratio: Option<f64>,
+    /// The run's `speed_factor`, when check.json has it.
+    speed_factor: Option<f64>,
+}
+
+fn fit_e_ratio(run: &Value) -> Option<f64> {
+    run.get("fit_free")?
+        .get("parameters")?
+        .as_array()?
+        .iter()
+        .find(|p| p.get("name").and_then(Value::as_str) == Some("girder.E"))?
+        .get("ratio")?
+        .as_f64()
 }
 
 fn entry_error_ms(run: &Value, truth: &RunTruth) -> Option<f64> {
@@ -159,6 +173,10 @@ fn score_campaign(bin: &Path, dir: &Path, truth: &CampaignTruth) -> Result<Vec<S
                 verdict: field("verdict"),
                 alignment: field("alignment"),
                 entry_error_ms: run.and_then(|r| entry_error_ms(r, t)),
+                fit_e_ratio: run.and_then(fit_e_ratio),
+                speed_factor: run
+                    .and_then(|r| r.get("speed_factor"))
+                    .and_then(Value::as_f64),
             }
         })
         .collect())
@@ -166,18 +184,21 @@ fn score_campaign(bin: &Path, dir: &Path, truth: &CampaignTruth) -> Result<Vec<S
 
 fn print_runs(scores: &[Score]) {
     println!(
-        "\n{:<26} {:<5} {:<14} {:>7} {:>7} {:>7} {:<9} {:<11} {:<18} {:>9}",
+        "\n{:<28} {:<5} {:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:<9} {:<13} {:<24} {:>9}",
         "campaign",
         "run",
         "kind",
         "v true",
         "v rec",
+        "spd fac",
         "E/E0",
+        "E fit",
         "expected",
         "verdict",
         "alignment",
         "entry err"
     );
+    let opt = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
     for s in scores {
         let e_ratio = s
             .truth
@@ -187,13 +208,15 @@ fn print_runs(scores: &[Score]) {
             .map(|p| p.ratio_to_nominal)
             .unwrap_or(f64::NAN);
         println!(
-            "{:<26} {:<5} {:<14} {:>7.2} {:>7.2} {:>7.3} {:<9} {:<11} {:<18} {:>9}",
+            "{:<28} {:<5} {:<14} {:>7.2} {:>7.2} {:>7} {:>7.3} {:>7} {:<9} {:<13} {:<24} {:>9}",
             s.campaign,
             s.truth.id,
             s.truth.kind,
             s.truth.true_speed_mps,
             s.truth.recorded_speed_mps,
+            opt(s.speed_factor, 3),
             e_ratio,
+            opt(s.fit_e_ratio, 3),
             s.truth.expected_verdict,
             s.verdict,
             format!(

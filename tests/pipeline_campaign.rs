@@ -114,7 +114,7 @@ fn run_passes_run1_fails_run2_exit_1() {
         "[1/3] ingest",
         "[2/3] predict",
         "[3/3] check",
-        "cross-correlation",
+        "entry at",
     ] {
         assert!(r.stderr.contains(n), "stderr lacks {n:?}:\n{}", r.stderr);
     }
@@ -131,8 +131,12 @@ fn json_report_has_the_figures() {
     assert_eq!(runs[0]["run"], "run1");
     assert_eq!(runs[0]["verdict"], "pass");
     assert_eq!(runs[1]["verdict"], "fail");
-    assert_eq!(runs[0]["alignment"], "recorded");
-    assert_eq!(runs[1]["alignment"], "cross-correlation");
+    assert_eq!(runs[0]["alignment"], "recorded-verified");
+    assert_eq!(runs[1]["alignment"], "estimated");
+    // run 2 (girder E far below the interval): the free fit says so
+    let diag = runs[1]["diagnosis"].as_array().unwrap();
+    assert!(diag.iter().any(|d| d.as_str().unwrap().starts_with("girder.E")), "{diag:?}");
+    assert!(runs[0]["diagnosis"].as_array().unwrap().iter().all(|d| !d.as_str().unwrap().starts_with("girder.E")));
     for run in runs {
         let sensors = run["sensors"].as_array().unwrap();
         assert_eq!(sensors.len(), 14);
@@ -259,8 +263,8 @@ fn bounds_file_holds_inputs_and_metadata() {
         "profile/lane1.erd",
         "predict.run1",
         "predict.run2",
-        "G4-D.baseline_offset",
-        "G4-D.drift",
+        "baseline_offset",
+        "fit_in_box",
         "program = bridgebounds",
     ] {
         assert!(info.contains(n), "info lacks {n:?}:\n{info}");

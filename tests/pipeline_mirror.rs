@@ -91,19 +91,21 @@ fn decreasing_x_run_equals_the_rotated_increasing_run() {
     predict(&b, &tmp.join("b-out"));
     let ra = CampaignReader::open(&tmp.join("a-out/campaign.bounds.mcap")).unwrap();
     let rb = CampaignReader::open(&tmp.join("b-out/campaign.bounds.mcap")).unwrap();
-    let ma = ra.metadata("predict.run1").unwrap();
-    let mb = rb.metadata("predict.run1").unwrap();
+    use bridgebounds::store::records::{from_metadata, PredictionRecord};
+    let ma: PredictionRecord = from_metadata(ra.metadata("predict.run1").unwrap()).unwrap();
+    let mb: PredictionRecord = from_metadata(rb.metadata("predict.run1").unwrap()).unwrap();
     let mut compared = 0;
-    for s in ra.manifest().sensors.iter() {
+    for (k_s, s) in ra.manifest().sensors.iter().enumerate() {
+        let (pa, pb) = (&ma.sensors[k_s], &mb.sensors[k_s]);
         for key in ["peak_lower", "peak_upper", "peak_midpoint"] {
             let k = format!("{}.{key}", s.id);
-            let va: f64 = ma[&k].parse().unwrap();
-            let vb: f64 = mb[&k].parse().unwrap();
-            let scale: f64 = ma[&format!("{}.peak_lower", s.id)]
-                .parse::<f64>()
-                .unwrap()
-                .abs()
-                .max(1e-9);
+            let pick = |p: &bridgebounds::store::records::SensorPredictionRecord| match key {
+                "peak_lower" => p.peak_lower,
+                "peak_upper" => p.peak_upper,
+                _ => p.peak_midpoint,
+            };
+            let (va, vb) = (pick(pa), pick(pb));
+            let scale: f64 = pa.peak_lower.abs().max(1e-9);
             assert!(
                 (va - vb).abs() <= 1e-6 * scale,
                 "{k}: increasing-x {va:e}, rotated decreasing-x {vb:e}"

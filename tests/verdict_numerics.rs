@@ -188,12 +188,12 @@ fn free_fit_finds_a_soft_girder_that_the_box_cannot_explain() {
     assert!(a.gain > 1.15, "a 20 % softer girder shows as a gain above 1: {}", a.gain);
     let run = FitRun { analysis: &an, scenario: sc.clone(), t_e, channels: chans.clone(), t0: a.t0, c: a.c, t0_range: 0.1, c_range: 0.02 };
     let np = 4;
-    let boxed = fit::fit(std::slice::from_ref(&run), &[vec![0.0; np]], &FitOptions { in_box: true, max_iterations: 12, shared: vec![false; np], fixed: vec![false; np] }).unwrap();
+    let boxed = fit::fit(std::slice::from_ref(&run), &[vec![0.0; np]], &FitOptions { in_box: true, max_iterations: 12, shared: vec![false; np], fixed: vec![false; np], smoothing_s: 0.3 }).unwrap();
     assert!((boxed.runs[0].lambda[0] + 1.0).abs() < 1e-9, "the in-box fit ends on the E bound: {:?}", boxed.runs[0].lambda);
     // the in-box fit misses the deflections by more than 3 % of the peak
     let peak0 = chans[1].model_error / 0.02;
     assert!(boxed.runs[0].residuals[1].max_abs > 0.03 * peak0, "{:?}", boxed.runs[0].residuals[1]);
-    let free = fit::fit(std::slice::from_ref(&run), &[boxed.runs[0].lambda.clone()], &FitOptions { in_box: false, max_iterations: 15, shared: vec![false; np], fixed: vec![false; np] }).unwrap();
+    let free = fit::fit(std::slice::from_ref(&run), &[boxed.runs[0].lambda.clone()], &FitOptions { in_box: false, max_iterations: 15, shared: vec![false; np], fixed: vec![false; np], smoothing_s: 0.3 }).unwrap();
     let e_ratio = 1.0 + 0.147 * free.runs[0].lambda[0];
     assert!((e_ratio - 0.80).abs() < 0.01, "fitted E ratio {e_ratio}");
     assert!((free.runs[0].t0 - t0).abs() < 0.02);

@@ -124,6 +124,9 @@ pub struct SensorCheck {
     pub worst_exceedance_s: Option<f64>,
     /// Largest |measured − in-box fit| and whether it is within the tolerance.
     pub fit_residual: Option<f64>,
+    /// The same for the quasi-static part (moving average over one period of the lowest
+    /// vehicle or bridge frequency): what the falsification compares with the tolerance.
+    pub fit_quasi_static_residual: Option<f64>,
     pub fit_explains: Option<bool>,
     /// Inside the time-tolerant envelope (enough samples and the peak).
     pub inside_envelope: Option<bool>,
@@ -324,10 +327,11 @@ fn judge_run(
             c.verdict = Verdict::CannotJudge.as_str().into();
         }
         if let Some(f) = &rec.fit_in_box {
-            if let Some(&r) = f.max_residual.get(k) {
-                if r.is_finite() && c.samples > 0 {
+            if let (Some(&r), Some(&q)) = (f.max_residual.get(k), f.quasi_static_residual.get(k)) {
+                if q.is_finite() && c.samples > 0 {
                     c.fit_residual = Some(r);
-                    c.fit_explains = Some(r <= c.tolerance);
+                    c.fit_quasi_static_residual = Some(q);
+                    c.fit_explains = Some(q <= c.tolerance);
                 }
             }
         }
@@ -383,6 +387,7 @@ fn new_sensor_check(sensor: &crate::campaign::Sensor, sp: Option<&crate::store::
         worst_exceedance_time: None,
         worst_exceedance_s: None,
         fit_residual: None,
+        fit_quasi_static_residual: None,
         fit_explains: None,
         inside_envelope: None,
         baseline_offset: sp.map(|s| s.baseline_offset),
@@ -481,8 +486,8 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
     }
     if c.fit_explains == Some(false) {
         why.push(format!(
-            "no parameter set inside the intervals explains it: best in-box fit misses by {} (tolerance {})",
-            fmt_si(c.fit_residual.unwrap_or(f64::NAN), &unit),
+            "no parameter set inside the intervals explains it: the best in-box fit misses its quasi-static part by {} (tolerance {})",
+            fmt_si(c.fit_quasi_static_residual.unwrap_or(f64::NAN), &unit),
             fmt_si(c.tolerance, &unit)
         ));
     }
@@ -572,7 +577,7 @@ fn run_table(o: &mut String, r: &RunCheck) {
     let _ = writeln!(
         o,
         "  {:<10} {:<10} {:>8} {:>11} {:>12} {:>25} {:>6} {:>11} {:>12}  verdict",
-        "sensor", "quantity", "inside", "tolerance", "peak Δ", "peak bounds Δ", "in", "fit resid.", "worst exc."
+        "sensor", "quantity", "inside", "tolerance", "peak Δ", "peak bounds Δ", "in", "fit q-s", "worst exc."
     );
     for s in &r.sensors {
         let peak = s.measured_peak_change.map(|p| fmt_si(p, &s.unit)).unwrap_or_else(|| "-".into());
@@ -590,7 +595,7 @@ fn run_table(o: &mut String, r: &RunCheck) {
             peak,
             pb,
             if s.peak_inside { "yes" } else { "NO" },
-            s.fit_residual.map(|v| fmt_si(v, &s.unit)).unwrap_or_else(|| "-".into()),
+            s.fit_quasi_static_residual.map(|v| fmt_si(v, &s.unit)).unwrap_or_else(|| "-".into()),
             fmt_si(s.worst_exceedance, &s.unit),
             s.verdict.to_uppercase()
         );

@@ -452,6 +452,8 @@ pub struct FitOptions {
     pub shared: Vec<bool>,
     /// Parameters held fixed at `start`.
     pub fixed: Vec<bool>,
+    /// Width (s) of the centred moving average that gives the quasi-static residual.
+    pub smoothing_s: f64,
 }
 
 /// Per-channel misfit of the fitted model.
@@ -459,6 +461,10 @@ pub struct FitOptions {
 pub struct ChannelResidual {
     /// Largest |measured − fitted| over the channel's samples (SI).
     pub max_abs: f64,
+    /// Largest |residual| after a centred moving average over the smoothing width: the
+    /// misfit of the quasi-static part (stiffness), free of the dynamics at the vehicle's
+    /// and the bridge's frequencies.
+    pub max_abs_quasi_static: f64,
     pub rms: f64,
     /// Fitted zero offset and drift (SI and SI/s), at the record's mean time.
     pub offset: f64,
@@ -717,12 +723,26 @@ fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout,
         let Some(step) = damped_step(&sys.0, &sys.1, mu, &x, &lim) else { break };
         let trial: Vec<f64> = x.iter().zip(&step).zip(&lim).map(|((v, d), l)| (v + d).clamp(l.0, l.1)).collect();
         // A trial costs one solve; the sensitivities only when it is accepted.
-        let tres = solve_runs(runs, &lay, &trial, false)?;
+        // A model the solver refuses (e.g. a vehicle mode beyond the time step) is a
+        // rejected step, not an error.
+        let tres = match solve_runs(runs, &lay, &trial, false) {
+            Ok(r) => r,
+            Err(_) => {
+                mu *= 8.0;
+                if mu > 1e8 {
+                    break;
+                }
+                continue;
+            }
+        };
         solves += tres.len();
         let tcost = assemble(runs, &tres, &lay, &trial, false).2;
         if tcost < sys.2 {
             let rel = (sys.2 - tcost) / sys.2.max(1e-300);
-            let tres = solve_runs(runs, &lay, &trial, true)?;
+            let Ok(tres) = solve_runs(runs, &lay, &trial, true) else {
+                mu *= 8.0;
+                continue;
+            };
             solves += tres.iter().map(|r| r.solves).sum::<usize>();
             let tsys = assemble(runs, &tres, &lay, &trial, true);
             x = trial;
@@ -741,7 +761,7 @@ fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout,
             }
         }
     }
-    Ok(finish(runs, &res, &lay, &x, &sys, &lim, iterations, converged, solves))
+    Ok(finish(runs, &res, &lay, &x, &sys, &lim, iterations, converged, solves, opts.smoothing_s))
 }
 
 /// Sums every run's normal equations: (JᵀWJ, JᵀWr, cost, samples, lag-1 correlation).
@@ -813,6 +833,7 @@ fn finish(
     iterations: usize,
     converged: bool,
     solves: usize,
+    smoothing_s: f64,
 ) -> FitResult {
     let (jtj, _, cost, nobs, rho) = sys;
     let m = lay.len();
@@ -843,7 +864,7 @@ fn finish(
     let runs_out = runs
         .iter()
         .enumerate()
-        .map(|(r, run)| run_fit(run, &res[r], lay, r, x, &var))
+        .map(|(r, run)| run_fit(run, &res[r], lay, r, x, &var, smoothing_s))
         .collect();
     FitResult { runs: runs_out, cost: *cost, iterations, converged, solves, not_identifiable }
 }
@@ -860,7 +881,28 @@ fn covered(ch: &Channel, pred: &Predicted, t0: f64, c: f64) -> Channel {
     out
 }
 
-fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var: &[f64]) -> RunFit {
+/// Largest |moving average of e over a centred window of `width` s|.
+pub fn smoothed_max(t: &[f64], e: &[f64], width: f64) -> f64 {
+    if t.is_empty() {
+        return 0.0;
+    }
+    let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0f64);
+    let mut best = 0.0f64;
+    for i in 0..t.len() {
+        while hi < t.len() && t[hi] <= t[i] + 0.5 * width {
+            sum += e[hi];
+            hi += 1;
+        }
+        while t[lo] < t[i] - 0.5 * width {
+            sum -= e[lo];
+            lo += 1;
+        }
+        best = best.max((sum / (hi - lo).max(1) as f64).abs());
+    }
+    best
+}
+
+fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var: &[f64], smoothing_s: f64) -> RunFit {
     let pred = Predicted { history: &res.midpoint, dt: run.scenario.dt, t_e: run.t_e };
     let (t0, c) = (x[lay.t0(r)], x[lay.c(r)]);
     let mut residuals = Vec::new();
@@ -885,6 +927,7 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
         };
         residuals.push(ChannelResidual {
             max_abs: e.iter().fold(0.0f64, |a, v| a.max(v.abs())),
+            max_abs_quasi_static: smoothed_max(&ch.t, &e, smoothing_s),
             rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
             offset,
             drift,

@@ -160,17 +160,17 @@ pub fn windowed(chans: &[Channel], from: f64, to: f64) -> Vec<Channel> {
 
 /// The in-box fit (falsification), then the free fit (calibration) from its result with the
 /// parameters the in-box fit could not identify held at their in-box values.
-pub fn run_fits(runs: &[FitRun], shared: Vec<bool>) -> Result<(FitResult, FitResult), IntervalError> {
+pub fn run_fits(runs: &[FitRun], shared: Vec<bool>, smoothing_s: f64) -> Result<(FitResult, FitResult), IntervalError> {
     let np = runs[0].analysis.model.params.len();
     let boxed = fit::fit(
         runs,
         &vec![vec![0.0; np]; runs.len()],
-        &FitOptions { in_box: true, max_iterations: 8, shared: shared.clone(), fixed: vec![false; np] },
+        &FitOptions { in_box: true, max_iterations: 8, shared: shared.clone(), fixed: vec![false; np], smoothing_s },
     )?;
     let fixed: Vec<bool> = (0..np).map(|i| boxed.not_identifiable.contains(&i)).collect();
     // The free fit from the in-box optimum and from the midpoint; the better one is kept (a
     // bridge far outside the box can leave the in-box optimum in another basin).
-    let opts = FitOptions { in_box: false, max_iterations: 10, shared, fixed };
+    let opts = FitOptions { in_box: false, max_iterations: 10, shared, fixed, smoothing_s };
     let from_box: Vec<Vec<f64>> = boxed.runs.iter().map(|r| r.lambda.clone()).collect();
     let from_mid = vec![vec![0.0; np]; runs.len()];
     let start = if fit::cost_at(runs, &from_mid, &opts)? < boxed.cost { from_mid } else { from_box };
@@ -179,7 +179,7 @@ pub fn run_fits(runs: &[FitRun], shared: Vec<bool>) -> Result<(FitResult, FitRes
 }
 
 /// The store's record of run `r` of a fit.
-pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0: f64, fixed: &[usize]) -> FitRecord {
+pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0: f64, fixed: &[usize], smoothing_s: f64) -> FitRecord {
     let rf = &f.runs[r];
     let parameters = an
         .model
@@ -215,5 +215,7 @@ pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0
         speed_factor: rf.c,
         max_residual: rf.residuals.iter().map(|c| c.max_abs).collect(),
         rms_residual: rf.residuals.iter().map(|c| c.rms).collect(),
+        quasi_static_residual: rf.residuals.iter().map(|c| c.max_abs_quasi_static).collect(),
+        smoothing_s,
     }
 }

@@ -820,7 +820,7 @@ fn predict_run(
     let mid0 = an.solve_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
     let static0 = an.static_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
     let peaks = peak_magnitudes(&mid0);
-    let model_abs: Vec<f64> = peaks.iter().map(|p| opts.model_error * p).collect();
+    let model_abs = model_errors(ctx, &peaks, opts.model_error);
     let floor: Vec<f64> = peaks.iter().map(|p| opts.model_error.max(0.01) * p).collect();
     let mut chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &floor);
     let t_e0 = -crossing0.x_start / run.speed;
@@ -855,9 +855,10 @@ fn predict_run(
     let t0_range = (4.0 * a.sigma_t0).clamp(2.0 * sample_dt, 0.5);
     let c_range = (4.0 * a.sigma_c).clamp(0.005, 0.03);
     let fr = fit::FitRun { analysis: an, scenario: sc1.clone(), t_e: t_e1, channels: fit_chans.clone(), t0: t0a, c: 1.0, t0_range, c_range };
+    let smoothing_s = quasi_static_window(an);
     let fits = if cannot_judge.is_empty() {
         progress(&format!("predict: run {}: fitting the parameters in the box and free", run.id));
-        Some(evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()]).map_err(ierr)?)
+        Some(evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()], smoothing_s).map_err(ierr)?)
     } else {
         None
     };
@@ -949,8 +950,8 @@ fn predict_run(
                 .map(|(ts, f)| (ts.iter().map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64).collect(), f.clone()))
                 .collect();
             (
-                Some(evidence::fit_record(an, boxed, 0, true, t0a, &[])),
-                Some(evidence::fit_record(an, free, 0, false, t0a, &boxed.not_identifiable)),
+                Some(evidence::fit_record(an, boxed, 0, true, t0a, &[], smoothing_s)),
+                Some(evidence::fit_record(an, free, 0, false, t0a, &boxed.not_identifiable, smoothing_s)),
                 fitted,
             )
         }
@@ -990,6 +991,46 @@ fn describe_fits(an: &Analysis, boxed: &fit::FitResult, free: &fit::FitResult, n
             notes.push(format!("the {what} fit did not converge within {} iterations", f.iterations));
         }
     }
+}
+
+/// The model error of every channel: the declared fraction of its predicted peak, but not
+/// less than that fraction of half the largest peak of the same quantity in the run. A
+/// grillage's error in the transverse distribution is an absolute error shared by the
+/// girders; relative to the small peak of a far, lightly loaded girder it would be tens of
+/// per cent (seen on the independent test bench).
+fn model_errors(ctx: &RunContext, peaks: &[f64], fraction: f64) -> Vec<f64> {
+    (0..peaks.len())
+        .map(|k| {
+            let q = ctx.sensors[k].kind.quantity();
+            let largest = (0..peaks.len())
+                .filter(|&j| ctx.sensors[j].kind.quantity() == q)
+                .map(|j| peaks[j])
+                .fold(0.0f64, f64::max);
+            fraction * peaks[k].max(0.5 * largest)
+        })
+        .collect()
+}
+
+/// Width of the moving average that separates the quasi-static residual from the dynamics:
+/// one period of the lowest natural frequency of the vehicle (its body bounce, 1.5–3 Hz for
+/// trucks) or of the bridge, whichever is lower; 0.2–1 s.
+fn quasi_static_window(an: &Analysis) -> f64 {
+    let v = &an.vehicle;
+    let lowest_vehicle = v
+        .mass
+        .clone()
+        .cholesky()
+        .and_then(|l| {
+            let li = l.inverse();
+            let li = li.lower_triangle();
+            let a = &li * &v.stiffness * li.transpose();
+            let e = nalgebra::SymmetricEigen::new(a);
+            e.eigenvalues.iter().cloned().filter(|x| *x > 0.0).reduce(f64::min)
+        })
+        .map(|l| l.sqrt() / std::f64::consts::TAU);
+    let bridge = an.base.modes.eigenvalues.first().map(|l| l.max(0.0).sqrt() / std::f64::consts::TAU);
+    let f = [lowest_vehicle, bridge].into_iter().flatten().filter(|f| *f > 0.0).fold(f64::INFINITY, f64::min);
+    if f.is_finite() { (1.0 / f).clamp(0.2, 1.0) } else { 0.5 }
 }
 
 /// Median sample interval over the channels (s).
@@ -1128,11 +1169,18 @@ fn campaign_fit(
             o.record.fit_in_box.as_ref().map(|f| f.parameters.iter().map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0)).collect()).unwrap_or(vec![0.0; np])
         })
         .collect();
-    let free = fit::fit(&runs, &start, &fit::FitOptions { in_box: false, max_iterations: 15, shared, fixed: vec![false; np] })
-        .map_err(|e| PredictError::Interval { file: "campaign fit".into(), source: e })?;
+    let smoothing_s = quasi_static_window(an0);
+    let opts = fit::FitOptions { in_box: false, max_iterations: 15, shared, fixed: vec![false; np], smoothing_s };
+    let free = match fit::fit(&runs, &start, &opts) {
+        Ok(f) => f,
+        Err(e) => {
+            progress(&format!("predict: campaign fit abandoned: {e}"));
+            return Ok(None);
+        }
+    };
     Ok(Some(CampaignFitRecord {
         runs: inputs.iter().map(|(id, _)| id.to_string()).collect(),
-        fit: evidence::fit_record(an0, &free, 0, false, runs[0].t0, &[]),
+        fit: evidence::fit_record(an0, &free, 0, false, runs[0].t0, &[], smoothing_s),
     }))
 }
 

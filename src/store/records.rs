@@ -106,6 +106,12 @@ pub struct FitRecord {
     pub max_residual: Vec<f64>,
     #[serde(deserialize_with = "nans_if_null")]
     pub rms_residual: Vec<f64>,
+    /// Per sensor: the largest |residual| of the quasi-static part (moving average over
+    /// `smoothing_s`), what the falsification compares with the tolerance.
+    #[serde(deserialize_with = "nans_if_null")]
+    pub quasi_static_residual: Vec<f64>,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub smoothing_s: f64,
 }
 
 /// What predict found for one sensor in one run.

@@ -127,6 +127,9 @@ pub struct SensorCheck {
     /// The same for the quasi-static part (moving average over one period of the lowest
     /// vehicle or bridge frequency): what the falsification compares with the tolerance.
     pub fit_quasi_static_residual: Option<f64>,
+    /// Its tolerance: the model error scaled as the smoothing scales the response, plus
+    /// z·σ/√(samples per window).
+    pub fit_tolerance: Option<f64>,
     pub fit_explains: Option<bool>,
     /// Inside the time-tolerant envelope (enough samples and the peak).
     pub inside_envelope: Option<bool>,
@@ -329,9 +332,12 @@ fn judge_run(
         if let Some(f) = &rec.fit_in_box {
             if let (Some(&r), Some(&q)) = (f.max_residual.get(k), f.quasi_static_residual.get(k)) {
                 if q.is_finite() && c.samples > 0 {
+                    let scale = f.quasi_static_scale.get(k).copied().filter(|v| v.is_finite()).unwrap_or(1.0);
+                    let n = f.window_samples.get(k).copied().filter(|v| v.is_finite()).unwrap_or(1.0);
                     c.fit_residual = Some(r);
                     c.fit_quasi_static_residual = Some(q);
-                    c.fit_explains = Some(q <= c.tolerance);
+                    c.fit_tolerance = Some(c.model_error * scale + z * c.noise_sigma / n.max(1.0).sqrt());
+                    c.fit_explains = c.fit_tolerance.map(|t| q <= t);
                 }
             }
         }
@@ -388,6 +394,7 @@ fn new_sensor_check(sensor: &crate::campaign::Sensor, sp: Option<&crate::store::
         worst_exceedance_s: None,
         fit_residual: None,
         fit_quasi_static_residual: None,
+        fit_tolerance: None,
         fit_explains: None,
         inside_envelope: None,
         baseline_offset: sp.map(|s| s.baseline_offset),
@@ -464,7 +471,9 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
     }
     let unit = c.unit.clone();
     let mut why = Vec::new();
-    c.inside_envelope = Some(c.fraction_inside >= opts.min_inside && c.peak_inside);
+    // The time-tolerant envelope judges every sample, the peak included; the peak test
+    // against the peak bounds (which know no time tolerance) is reported, not voted.
+    c.inside_envelope = Some(c.fraction_inside >= opts.min_inside);
     if c.fraction_inside < opts.min_inside {
         why.push(format!(
             "{:.1} % of samples inside the envelope ± {} (required {:.1} %)",
@@ -473,7 +482,7 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
             100.0 * opts.min_inside
         ));
     }
-    if !c.peak_inside {
+    if !c.peak_inside && !why.is_empty() {
         if let (Some(p), Some(lo), Some(hi)) = (c.measured_peak_change, c.peak_lower_change, c.peak_upper_change) {
             why.push(format!(
                 "peak change {} outside the peak bounds [{}, {}] ± {}",
@@ -488,7 +497,7 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
         why.push(format!(
             "no parameter set inside the intervals explains it: the best in-box fit misses its quasi-static part by {} (tolerance {})",
             fmt_si(c.fit_quasi_static_residual.unwrap_or(f64::NAN), &unit),
-            fmt_si(c.tolerance, &unit)
+            fmt_si(c.fit_tolerance.unwrap_or(f64::NAN), &unit)
         ));
     }
     if why.is_empty() {

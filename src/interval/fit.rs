@@ -465,6 +465,11 @@ pub struct ChannelResidual {
     /// misfit of the quasi-static part (stiffness), free of the dynamics at the vehicle's
     /// and the bridge's frequencies.
     pub max_abs_quasi_static: f64,
+    /// Peak of the fitted model's quasi-static part over its raw peak (≤ 1): what the
+    /// smoothing leaves of a response, and so of a model error stated against the peak.
+    pub quasi_static_scale: f64,
+    /// Samples per smoothing window (the noise in the quasi-static residual is σ/√this).
+    pub window_samples: f64,
     pub rms: f64,
     /// Fitted zero offset and drift (SI and SI/s), at the record's mean time.
     pub offset: f64,
@@ -928,6 +933,15 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
         residuals.push(ChannelResidual {
             max_abs: e.iter().fold(0.0f64, |a, v| a.max(v.abs())),
             max_abs_quasi_static: smoothed_max(&ch.t, &e, smoothing_s),
+            quasi_static_scale: {
+                let raw = p.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                if raw > 0.0 { (smoothed_max(&ch.t, &p, smoothing_s) / raw).min(1.0) } else { 1.0 }
+            },
+            window_samples: if ch.t.len() > 1 {
+                (smoothing_s / ((ch.t[ch.t.len() - 1] - ch.t[0]) / (ch.t.len() - 1) as f64)).max(1.0)
+            } else {
+                1.0
+            },
             rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
             offset,
             drift,

@@ -216,6 +216,8 @@ pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0
         max_residual: rf.residuals.iter().map(|c| c.max_abs).collect(),
         rms_residual: rf.residuals.iter().map(|c| c.rms).collect(),
         quasi_static_residual: rf.residuals.iter().map(|c| c.max_abs_quasi_static).collect(),
+        quasi_static_scale: rf.residuals.iter().map(|c| c.quasi_static_scale).collect(),
+        window_samples: rf.residuals.iter().map(|c| c.window_samples).collect(),
         smoothing_s,
     }
 }

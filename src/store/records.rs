@@ -110,6 +110,12 @@ pub struct FitRecord {
     /// `smoothing_s`), what the falsification compares with the tolerance.
     #[serde(deserialize_with = "nans_if_null")]
     pub quasi_static_residual: Vec<f64>,
+    /// Per sensor: the fitted model's quasi-static peak over its raw peak, and the samples
+    /// per smoothing window; they scale the tolerance of the quasi-static residual.
+    #[serde(deserialize_with = "nans_if_null")]
+    pub quasi_static_scale: Vec<f64>,
+    #[serde(deserialize_with = "nans_if_null")]
+    pub window_samples: Vec<f64>,
     #[serde(deserialize_with = "nan_if_null")]
     pub smoothing_s: f64,
 }

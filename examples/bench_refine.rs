@@ -41,11 +41,13 @@ fn main() {
         }
     }
     let t = Instant::now();
-    let an = Analysis::new(model, locations, ModalOptions::default()).unwrap();
+    // as `predict` sets it up for a 100 Hz campaign: modes to 40 Hz, dt 2 ms
+    let modal = ModalOptions { max_frequency_hz: 40.0, ..ModalOptions::default() };
+    let an = Analysis::new(model, locations, modal).unwrap();
     println!("setup_s {:.3} ({} modes)", t.elapsed().as_secs_f64(), an.base.n_modes());
     let psd = RoughnessPsd::from_name("good").unwrap();
     let road = synthesize(&psd, Band::default(), -45.0, 90.0, 0.02, &[-0.9, 0.9], 11).unwrap();
-    let sc = Scenario { speed: 17.88, lane_center: 3.35, dt: 1e-3, road, x_start: None, x_end: None };
+    let sc = Scenario { speed: 17.88, lane_center: 3.35, dt: 2e-3, road, x_start: None, x_end: None };
     let mid = an.model.midpoint();
     let t = Instant::now();
     let _ = an.solve_at(&sc, &mid).unwrap();

@@ -332,7 +332,14 @@ fn judge_run(
         if let Some(f) = &rec.fit_in_box {
             if let (Some(&r), Some(&q)) = (f.max_residual.get(k), f.quasi_static_residual.get(k)) {
                 if q.is_finite() && c.samples > 0 {
-                    let scale = f.quasi_static_scale.get(k).copied().filter(|v| v.is_finite()).unwrap_or(1.0);
+                    // As the model error's floor (half the largest peak of the quantity), its
+                    // scale is that of the quantity's most smoothing-resistant channel.
+                    let scale = (0..m.sensors.len())
+                        .filter(|&j| m.sensors[j].kind.quantity() == sensor.kind.quantity())
+                        .filter_map(|j| f.quasi_static_scale.get(j).copied())
+                        .filter(|v| v.is_finite())
+                        .fold(f64::NAN, f64::max);
+                    let scale = if scale.is_finite() { scale } else { 1.0 };
                     let n = f.window_samples.get(k).copied().filter(|v| v.is_finite()).unwrap_or(1.0);
                     c.fit_residual = Some(r);
                     c.fit_quasi_static_residual = Some(q);

@@ -257,10 +257,8 @@ fn bench_campaign_ingests_cleanly() {
 }
 
 /// The pipeline on the 4-run campaign: verdicts recorded, and they are the truth's expected
-/// ones. Ignored: enabled once issue 8's verdict lands (the lead enables it); it also takes
-/// minutes with the verdict's fits (113 s for 4 runs of the small bridge on 2 shared cores).
+/// ones, and the entry times lie within the issue's targets (20 ms fast, 100 ms crawl).
 #[test]
-#[ignore] // enabled once issue 8's verdict lands (the lead enables it)
 fn verdicts_match_the_truth() {
     let (_, truth, _) = campaign();
     let (code, json, stderr) = pipeline();

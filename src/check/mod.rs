@@ -759,8 +759,8 @@ mod tests {
         assert!((normal_quantile(1e-6) + 4.753424).abs() < 1e-5);
         // one comparison: the plain two-sided 95 % quantile
         assert!((sidak_z(1) - 1.959964).abs() < 1e-6);
-        // 1 − 0.95^(1/10) = 0.0051162 → z = 2.80
-        assert!((sidak_z(10) - 2.7971).abs() < 1e-3);
+        // 1 − 0.95^(1/10) = 0.0051162 → z = 2.79963 (Python's statistics.NormalDist)
+        assert!((sidak_z(10) - 2.799625).abs() < 1e-5);
     }
 
     #[test]

@@ -11,8 +11,10 @@ pub mod dynamics;
 #[cfg(feature = "viz")]
 pub mod export;
 pub mod ingest;
+pub mod input;
 pub mod interval;
 pub mod model;
+pub mod output;
 pub mod plot;
 pub mod predict;
 pub mod store;

@@ -1,6 +1,8 @@
 //! The `bridgebounds` command line: parse arguments, call the library, map errors to exit codes.
 //!
-//! Exit codes: 0 success / every check passes, 1 a check failed, 2 bad input or internal error.
+//! Exit codes: 0 success / every check passes, 1 a check failed, 2 bad input, 70 an internal
+//! error (a panic, reported with a request for a bug report). A closed standard output (`info …
+//! | head -1`) ends the program quietly with exit code 0; SIGINT/SIGTERM remove temporary outputs.
 //! Nothing here computes physics or reads file formats; each sub-command lives in `cli/`.
 
 mod cli;
@@ -48,9 +50,8 @@ enum Command {
     Run(cli::pipeline::RunArgs),
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
         Command::Model(cmd) => cli::model::run(cmd),
         #[cfg(feature = "viz")]
         Command::Export(args) => cli::export::run(args),
@@ -63,12 +64,22 @@ fn main() -> ExitCode {
         Command::Predict(args) => cli::pipeline::run_predict(args),
         Command::Check(args) => cli::pipeline::run_check(args),
         Command::Run(args) => cli::pipeline::run_run(args),
-    };
-    match result {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("error: {err:#}");
-            ExitCode::from(2)
-        }
     }
+}
+
+/// Exit code of a panic that reached the top: EX_SOFTWARE of sysexits.h.
+const EXIT_INTERNAL: u8 = 70;
+
+fn main() -> ExitCode {
+    bridgebounds::output::install_signal_cleanup();
+    cli::guard::install_panic_hook();
+    let outcome = std::panic::catch_unwind(|| dispatch(Cli::parse()));
+    let code = match outcome {
+        Ok(Ok(code)) => code,
+        Ok(Err(err)) => cli::guard::report_error(&err),
+        Err(payload) => cli::guard::report_panic(payload.as_ref(), EXIT_INTERNAL),
+    };
+    // Whatever happens, leave no temporary output behind.
+    bridgebounds::output::remove_registered_temps();
+    code
 }

@@ -549,9 +549,8 @@ pub fn render_png(
         let mut wr = enc.write_header().map_err(|e| err(e.to_string()))?;
         wr.write_image_data(&c.px).map_err(|e| err(e.to_string()))?;
     }
-    let tmp = path.with_extension("png.tmp");
-    std::fs::write(&tmp, &bytes).map_err(|e| err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))?;
+    // The caller has applied the --force rule to the figure's path; inputs are never PNGs.
+    crate::output::write_file(path, &bytes, &[], true).map_err(|e| err(e.to_string()))?;
     Ok(())
 }
 

@@ -391,6 +391,18 @@ fn output_must_not_be_an_input() {
         "-o",
         target.to_str().unwrap(),
     ]);
+    // Without --force the existing file is refused as an existing output…
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--force"), "{stderr}");
+    // …and with --force it is still refused, as an input.
+    let o = bridgebounds(&[
+        "ingest",
+        dir.to_str().unwrap(),
+        "-o",
+        target.to_str().unwrap(),
+        "--force",
+    ]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(

@@ -119,6 +119,11 @@ pub struct CampaignInfo {
     /// True when the data are synthetic (generated, not measured).
     #[serde(default)]
     pub synthetic: bool,
+    /// Allow file paths that leave the campaign directory (absolute paths, `..`, symbolic
+    /// links pointing elsewhere). Off by default, so a manifest cannot make ingest attach
+    /// an arbitrary file (`/etc/passwd`) to the MCAP.
+    #[serde(default)]
+    pub allow_outside: bool,
 }
 
 /// `[bridge]`.

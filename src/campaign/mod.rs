@@ -123,6 +123,16 @@ pub enum CampaignError {
         file: String,
         resolved: String,
     },
+    /// The manifest names a path that is not a readable regular file, or one outside the
+    /// campaign directory without `allow_outside = true`.
+    #[error("{path}:{} {field}: \"{file}\" {message}", line.map(|l| format!(" line {l}:")).unwrap_or_default())]
+    BadFile {
+        path: String,
+        line: Option<usize>,
+        field: String,
+        file: String,
+        message: String,
+    },
 }
 
 /// A campaign on disk: its directory, the manifest text and the parsed manifest.
@@ -157,7 +167,7 @@ impl Campaign {
         };
         let shown = manifest_path.display().to_string();
         let manifest_text =
-            std::fs::read_to_string(&manifest_path).map_err(|source| CampaignError::Io {
+            crate::input::read_text(&manifest_path).map_err(|source| CampaignError::Io {
                 path: shown.clone(),
                 source,
             })?;
@@ -169,18 +179,59 @@ impl Campaign {
             manifest,
         };
         for (field, file) in campaign.manifest.referenced_files() {
-            let resolved = campaign.resolve(file);
-            if !resolved.is_file() {
-                return Err(CampaignError::MissingFile {
-                    path: shown.clone(),
-                    line: manifest::locate_line(&campaign.manifest_text, &field),
-                    field,
-                    file: file.to_string(),
-                    resolved: resolved.display().to_string(),
-                });
-            }
+            campaign.check_file(&field, file)?;
         }
         Ok(campaign)
+    }
+
+    /// Checks that a manifest path names a regular file inside the campaign directory (or
+    /// anywhere, with `allow_outside = true`).
+    fn check_file(&self, field: &str, file: &str) -> Result<(), CampaignError> {
+        let line = manifest::locate_line(&self.manifest_text, field);
+        let bad = |message: String| CampaignError::BadFile {
+            path: self.manifest_display(),
+            line,
+            field: field.to_string(),
+            file: file.to_string(),
+            message,
+        };
+        let resolved = self.resolve(file);
+        let meta = match std::fs::metadata(&resolved) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(CampaignError::MissingFile {
+                    path: self.manifest_display(),
+                    line,
+                    field: field.to_string(),
+                    file: file.to_string(),
+                    resolved: resolved.display().to_string(),
+                })
+            }
+            Err(e) => return Err(bad(format!("cannot be read: {e}"))),
+        };
+        if meta.is_dir() {
+            return Err(bad("is a directory, expected a file".into()));
+        }
+        if !meta.is_file() {
+            return Err(bad("is not a regular file (a device, FIFO or socket); expected a file".into()));
+        }
+        if self.manifest.campaign.allow_outside {
+            return Ok(());
+        }
+        let p = Path::new(file);
+        let escapes = p.is_absolute()
+            || p.components().any(|c| matches!(c, std::path::Component::ParentDir));
+        let inside = match (resolved.canonicalize(), self.dir.canonicalize()) {
+            (Ok(f), Ok(d)) => f.starts_with(d),
+            _ => false,
+        };
+        if escapes || !inside {
+            return Err(bad(format!(
+                "leaves the campaign directory {}; give a path inside it, or set `allow_outside = true` in [campaign]",
+                self.dir.display()
+            )));
+        }
+        Ok(())
     }
 
     /// Resolves a manifest path against the campaign directory.

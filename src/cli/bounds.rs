@@ -29,9 +29,10 @@ pub struct BoundsArgs {
     #[arg(long)]
     pub params: PathBuf,
     /// Override the uncertainty level η of every parameter.
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::eta)]
     pub eta: Option<f64>,
-    #[arg(long)]
+    /// Speed in m/s (0 < v ≤ 100).
+    #[arg(long, value_parser = super::args::speed)]
     pub speed: f64,
     /// Lane name or number, or y=<metres>.
     #[arg(long)]
@@ -56,26 +57,34 @@ pub struct BoundsArgs {
     #[arg(long)]
     pub subintervals: Option<String>,
     /// Monte Carlo samples (none by default).
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::mc_samples)]
     pub mc: Option<usize>,
+    /// Accept more than 100,000 Monte Carlo samples.
+    #[arg(long)]
+    pub allow_large: bool,
     /// Latin hypercube sampling instead of uniform.
     #[arg(long)]
     pub lhs: bool,
     /// Also bound the peaks by PSO directly over the full model.
     #[arg(long)]
     pub global: bool,
-    #[arg(long, default_value_t = 30)]
+    /// PSO swarm size (2–10,000).
+    #[arg(long, default_value_t = 30, value_parser = super::args::pso_particles)]
     pub pso_particles: usize,
-    #[arg(long, default_value_t = 150)]
+    /// PSO iterations (1–100,000; particles × iterations at most 10⁶).
+    #[arg(long, default_value_t = 150, value_parser = super::args::pso_iterations)]
     pub pso_iterations: usize,
     /// Write bounds.csv and summary.json here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Overwrite existing bounds.csv and summary.json in --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        bridgebounds::input::read_text(path).with_context(|| format!("cannot read {}", path.display()))?;
     toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))
 }
@@ -92,8 +101,15 @@ pub fn vehicle_spec(name_or_path: &str) -> Result<(VehicleSpec, PathBuf)> {
 }
 
 pub fn run(a: BoundsArgs) -> Result<ExitCode> {
-    if a.mc == Some(0) {
-        bail!("--mc: the Monte Carlo sample count must be at least 1");
+    if let Some(n) = a.mc {
+        super::args::check_mc(n, a.allow_large)?;
+    }
+    super::args::check_pso(a.pso_particles, a.pso_iterations)?;
+    let mut inputs = super::simulate::simulate_inputs(&a.bridge, &a.vehicle, a.profile.as_deref());
+    inputs.push(a.params.clone());
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        super::precheck(&[dir.join("bounds.csv"), dir.join("summary.json")], &inputs, a.force)?;
     }
     let bspec: BridgeSpec = read_toml(&a.bridge)?;
     let (vspec, vpath) = vehicle_spec(&a.vehicle)?;
@@ -317,7 +333,6 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         }
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let mut csv = String::from("time [s],front_axle_x [m]");
         for n in &names {
             let _ = write!(csv, ",{n} midpoint,{n} iam_lower,{n} iam_upper");
@@ -346,7 +361,7 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             }
             csv.push('\n');
         }
-        super::write_atomically(&dir.join("bounds.csv"), csv.as_bytes())?;
+        super::write_output(&dir.join("bounds.csv"), csv.as_bytes(), &inputs, a.force)?;
         let summary = serde_json::json!({
             "parameters": an.model.params.iter().map(|p| serde_json::json!({"label": p.label, "name": p.name, "midpoint": p.midpoint, "lower": p.lower(), "upper": p.upper()})).collect::<Vec<_>>(),
             "responses": names.iter().enumerate().map(|(k, n)| serde_json::json!({
@@ -359,9 +374,11 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             "iam_solves": iam.solves,
             "iam_seconds": iam_time,
         });
-        super::write_atomically(
+        super::write_output(
             &dir.join("summary.json"),
             serde_json::to_string_pretty(&summary)?.as_bytes(),
+            &inputs,
+            a.force,
         )?;
         eprintln!(
             "wrote {} and {}",

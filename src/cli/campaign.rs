@@ -16,6 +16,9 @@ pub struct IngestArgs {
     /// Output MCAP file (written to a temporary file and renamed into place).
     #[arg(short, long, default_value = "campaign.mcap")]
     pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     pub quiet: bool,
@@ -36,6 +39,7 @@ pub struct InfoArgs {
 
 /// Runs `bridgebounds ingest`.
 pub fn run_ingest(args: IngestArgs) -> Result<ExitCode> {
+    super::precheck(std::slice::from_ref(&args.output), std::slice::from_ref(&args.campaign), args.force)?;
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut last_pct = u64::MAX;
     let mut progress = |stage: &str, done: u64, total: u64| {

@@ -23,19 +23,14 @@ pub struct ExportArgs {
     #[arg(long)]
     pub force: bool,
     /// Exaggeration of the 3D deflected shape.
-    #[arg(long, default_value_t = 500.0)]
+    #[arg(long, default_value_t = 500.0, value_parser = super::args::positive)]
     pub exaggeration: f64,
 }
 
 pub fn run(a: ExportArgs) -> Result<ExitCode> {
     let sink = match (&a.rrd, &a.connect, a.spawn) {
         (Some(p), _, _) => {
-            if p.exists() && !a.force {
-                bail!("{} exists; pass --force to overwrite it", p.display());
-            }
-            if *p == a.input {
-                bail!("the output {} is the input", p.display());
-            }
+            super::precheck(std::slice::from_ref(p), std::slice::from_ref(&a.input), a.force)?;
             Sink::File(p.clone())
         }
         (None, Some(url), _) => Sink::Connect(url.clone()),

@@ -23,7 +23,7 @@ pub struct ModesArgs {
     /// Bridge description (TOML).
     pub bridge: PathBuf,
     /// Number of modes.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = super::args::count_1)]
     pub count: usize,
     /// Print JSON: {"frequencies_hz": [...], "modes": [...]}.
     #[arg(long)]
@@ -206,15 +206,8 @@ fn statics(a: StaticArgs) -> Result<ExitCode> {
 }
 
 fn export(a: ExportArgs) -> Result<ExitCode> {
-    if a.json == a.bridge {
-        bail!(
-            "the output {} is the input bridge file; choose another path",
-            a.json.display()
-        );
-    }
-    if a.json.exists() && !a.force {
-        bail!("{} exists; pass --force to overwrite it", a.json.display());
-    }
+    let inputs = [a.bridge.clone()];
+    super::precheck(std::slice::from_ref(&a.json), &inputs, a.force)?;
     let bridge = Bridge::from_file(&a.bridge)?;
     let sys = BridgeSystem::new(
         bridge,
@@ -228,7 +221,7 @@ fn export(a: ExportArgs) -> Result<ExitCode> {
         .fe
         .to_export(sys.rayleigh_alpha, sys.rayleigh_beta);
     let text = serde_json::to_string_pretty(&export)?;
-    super::write_atomically(&a.json, text.as_bytes())?;
+    super::write_output(&a.json, text.as_bytes(), &inputs, a.force)?;
     eprintln!(
         "wrote {} ({} nodes, {} elements, {} supports)",
         a.json.display(),

@@ -8,7 +8,7 @@
 //! inside the campaign directory, so the shipped recordings stay untouched). Progress lines
 //! go to stderr; the check table to stdout; the exit code is the check's.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use bridgebounds::check::{check, CheckError, CheckOptions, CheckReport};
 use bridgebounds::predict::{predict, PredictError};
 use clap::Args;
@@ -23,6 +23,9 @@ pub struct PredictArgs {
     /// Output MCAP file: every input channel plus /bounds/<id>/<quantity>.
     #[arg(short, long, default_value = "campaign.bounds.mcap")]
     pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     pub quiet: bool,
@@ -39,11 +42,14 @@ pub struct CheckArgs {
     /// Also write a JUnit XML report (one test case per sensor and run).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// Overwrite an existing --junit file.
+    #[arg(long)]
+    pub force: bool,
     /// Tolerance for sensor noise, in noise standard deviations.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = super::args::non_negative)]
     pub noise_sigmas: f64,
     /// Minimum fraction of samples inside the bounds for a pass.
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 0.95, value_parser = super::args::fraction)]
     pub min_inside: f64,
 }
 
@@ -52,12 +58,16 @@ pub struct CheckArgs {
 pub struct RunArgs {
     /// Campaign directory holding campaign.toml.
     pub campaign: PathBuf,
-    /// Output directory (default: ./<campaign name>-out).
+    /// Output directory (default: ./<campaign name>-out). Written as a fresh directory and
+    /// swapped into place at the end.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long, default_value_t = 3.0)]
+    /// Replace an existing output directory (one holding only what `run` writes).
+    #[arg(long)]
+    pub force: bool,
+    #[arg(long, default_value_t = 3.0, value_parser = super::args::non_negative)]
     pub noise_sigmas: f64,
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 0.95, value_parser = super::args::fraction)]
     pub min_inside: f64,
 }
 
@@ -83,7 +93,8 @@ fn check_err(input: &Path, e: CheckError) -> anyhow::Error {
     }
 }
 
-fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
+/// Runs predict; `shown` is the output path to name in messages.
+fn do_predict(input: &Path, output: &Path, shown: &Path, quiet: bool) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mut progress = |line: &str| {
         if !quiet {
@@ -99,7 +110,7 @@ fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
         }
         eprintln!(
             "predict: wrote {} ({}, {} runs, {:.1} s)",
-            r.output.display(),
+            shown.display(),
             r.method,
             r.runs.len(),
             t0.elapsed().as_secs_f64()
@@ -108,13 +119,19 @@ fn do_predict(input: &Path, output: &Path, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-fn write_reports(report: &CheckReport, json: Option<&Path>, junit: Option<&Path>) -> Result<()> {
+fn write_reports(
+    report: &CheckReport,
+    json: Option<&Path>,
+    junit: Option<&Path>,
+    inputs: &[PathBuf],
+    force: bool,
+) -> Result<()> {
     if let Some(p) = json {
         let text = serde_json::to_string_pretty(&report.to_json())? + "\n";
-        super::write_atomically(p, text.as_bytes())?;
+        super::write_output(p, text.as_bytes(), inputs, force)?;
     }
     if let Some(p) = junit {
-        super::write_atomically(p, report.to_junit().as_bytes())?;
+        super::write_output(p, report.to_junit().as_bytes(), inputs, force)?;
     }
     Ok(())
 }
@@ -129,7 +146,8 @@ fn exit_of(report: &CheckReport) -> ExitCode {
 
 /// Runs `bridgebounds predict`.
 pub fn run_predict(a: PredictArgs) -> Result<ExitCode> {
-    do_predict(&a.input, &a.output, a.quiet)?;
+    super::precheck(std::slice::from_ref(&a.output), std::slice::from_ref(&a.input), a.force)?;
+    do_predict(&a.input, &a.output, &a.output, a.quiet)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -139,17 +157,42 @@ pub fn run_check(a: CheckArgs) -> Result<ExitCode> {
         noise_sigmas: a.noise_sigmas,
         min_inside: a.min_inside,
     };
+    let inputs = [a.input.clone()];
+    if let Some(j) = &a.junit {
+        super::precheck(std::slice::from_ref(j), &inputs, a.force)?;
+    }
     let report = check(&a.input, &opts).map_err(|e| check_err(&a.input, e))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {
         print!("{}", report.table());
     }
-    write_reports(&report, None, a.junit.as_deref())?;
+    write_reports(&report, None, a.junit.as_deref(), &inputs, a.force)?;
     Ok(exit_of(&report))
 }
 
-/// Runs `bridgebounds run`.
+/// What `run` writes into its output directory (an existing directory holding anything else
+/// is never replaced).
+const RUN_OUTPUTS: [&str; 5] = [
+    "campaign.mcap",
+    "campaign.bounds.mcap",
+    "check.json",
+    "check.junit.xml",
+    "campaign.rrd",
+];
+
+fn default_out(campaign: &Path) -> PathBuf {
+    let name = campaign
+        .canonicalize()
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "bridgebounds".into());
+    PathBuf::from(format!("{name}-out"))
+}
+
+/// Runs `bridgebounds run`: every output goes into a fresh directory beside the destination,
+/// swapped into place at the end (see `bridgebounds::output::AtomicDir`). Messages name the
+/// final paths, not the temporary directory.
 pub fn run_run(a: RunArgs) -> Result<ExitCode> {
     if !a.campaign.is_dir() {
         bail!(
@@ -157,23 +200,27 @@ pub fn run_run(a: RunArgs) -> Result<ExitCode> {
             a.campaign.display()
         );
     }
-    let out = match &a.out {
-        Some(d) => d.clone(),
-        None => {
-            let name = a
-                .campaign
-                .canonicalize()
-                .ok()
-                .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                .unwrap_or_else(|| "bridgebounds".into());
-            PathBuf::from(format!("{name}-out"))
-        }
-    };
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let out = a.out.clone().unwrap_or_else(|| default_out(&a.campaign));
+    let dir = bridgebounds::output::AtomicDir::create(
+        &out,
+        std::slice::from_ref(&a.campaign),
+        &RUN_OUTPUTS,
+        a.force,
+    )?;
+    let tmp = dir.path().display().to_string();
+    let shown = out.display().to_string();
+    let code = run_stages(&a, dir.path(), &out)
+        .map_err(|e| anyhow::anyhow!("{}", super::guard::render_chain(&e).replace(&tmp, &shown)))?;
+    dir.commit()?;
+    Ok(code)
+}
+
+fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     let t0 = std::time::Instant::now();
-    let mcap = out.join("campaign.mcap");
-    let bounds = out.join("campaign.bounds.mcap");
-    eprintln!("[1/3] ingest {} → {}", a.campaign.display(), mcap.display());
+    let mcap = work.join("campaign.mcap");
+    let bounds = work.join("campaign.bounds.mcap");
+    let shown = |name: &str| out.join(name).display().to_string();
+    eprintln!("[1/3] ingest {} → {}", a.campaign.display(), shown("campaign.mcap"));
     let mut nop = |_: &str, _: u64, _: u64| {};
     let ing = bridgebounds::ingest::ingest(&a.campaign, &mcap, &mut nop)?;
     eprintln!(
@@ -184,22 +231,22 @@ pub fn run_run(a: RunArgs) -> Result<ExitCode> {
         ing.tracks,
         t0.elapsed().as_secs_f64()
     );
-    eprintln!("[2/3] predict → {}", bounds.display());
-    do_predict(&mcap, &bounds, false)?;
-    let json = out.join("check.json");
-    let junit = out.join("check.junit.xml");
-    eprintln!("[3/3] check → {}, {}", json.display(), junit.display());
+    eprintln!("[2/3] predict → {}", shown("campaign.bounds.mcap"));
+    do_predict(&mcap, &bounds, &out.join("campaign.bounds.mcap"), false)?;
+    let json = work.join("check.json");
+    let junit = work.join("check.junit.xml");
+    eprintln!("[3/3] check → {}, {}", shown("check.json"), shown("check.junit.xml"));
     let opts = CheckOptions {
         noise_sigmas: a.noise_sigmas,
         min_inside: a.min_inside,
     };
     let report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
     print!("{}", report.table());
-    write_reports(&report, Some(&json), Some(&junit))?;
+    write_reports(&report, Some(&json), Some(&junit), &[bounds.clone()], false)?;
     #[cfg(feature = "viz")]
     {
-        let rrd = out.join("campaign.rrd");
-        eprintln!("[4/4] export → {}", rrd.display());
+        let rrd = work.join("campaign.rrd");
+        eprintln!("[4/4] export → {}", shown("campaign.rrd"));
         let s = bridgebounds::export::export(
             &bounds,
             bridgebounds::export::Sink::File(rrd.clone()),
@@ -209,7 +256,7 @@ pub fn run_run(a: RunArgs) -> Result<ExitCode> {
             "      {} sensors, {} samples outside their bounds; open it with: rerun {}   (pip install rerun-sdk==0.36.3)",
             s.sensors,
             s.violations,
-            rrd.display()
+            shown("campaign.rrd")
         );
     }
     eprintln!(

@@ -25,16 +25,19 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub quick: bool,
     /// Random road profiles per case (default 10, the paper's).
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::count_1)]
     pub profiles: Option<usize>,
     /// Monte Carlo samples per profile (default 2000, the paper's).
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::mc_samples)]
     pub samples: Option<usize>,
     /// Output directory (table2.csv / table3.csv / table4.csv and .md).
     #[arg(long, default_value = "reproduction")]
     pub out: PathBuf,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Overwrite the tables and figures of an earlier reproduction in --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 struct Published {
@@ -42,6 +45,18 @@ struct Published {
     speed: f64,
     eta: f64,
     v: [Option<f64>; 6],
+}
+
+/// The files a reproduction writes into --out.
+fn outputs_of(a: &ReproduceArgs) -> Vec<std::path::PathBuf> {
+    let t = a.table;
+    let mut v = vec![a.out.join(format!("table{t}.csv")), a.out.join(format!("table{t}.md"))];
+    match t {
+        2 => v.push(a.out.join("fig8_deflection_bounds.png")),
+        3 => v.push(a.out.join("fig11_moment_bounds.png")),
+        _ => {}
+    }
+    v
 }
 
 fn published() -> Result<Vec<Published>> {
@@ -137,6 +152,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     };
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
+    super::precheck(&outputs_of(&a), &[], a.force)?;
     let mut rows: Vec<(f64, f64, CaseResult)> = Vec::new();
     // Time histories of the first profile at 20 m/s (or the only speed), one panel per η.
     let fig_speed = if speeds.contains(&20.0) {
@@ -295,8 +311,8 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
             r.sub_s / n,
             r.mcm_s / n
         );
-        super::write_atomically(&a.out.join("table4.csv"), csv.as_bytes())?;
-        super::write_atomically(&a.out.join("table4.md"), md.as_bytes())?;
+        super::write_output(&a.out.join("table4.csv"), csv.as_bytes(), &[], a.force)?;
+        super::write_output(&a.out.join("table4.md"), md.as_bytes(), &[], a.force)?;
         println!("{md}");
         return Ok(ExitCode::SUCCESS);
     }
@@ -346,8 +362,8 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         bridgebounds::plot::render_png(&panels, 2, 640, 420, &fig)?;
         eprintln!("wrote {}", fig.display());
     }
-    super::write_atomically(&a.out.join(format!("{name}.csv")), csv.as_bytes())?;
-    super::write_atomically(&a.out.join(format!("{name}.md")), md.as_bytes())?;
+    super::write_output(&a.out.join(format!("{name}.csv")), csv.as_bytes(), &[], a.force)?;
+    super::write_output(&a.out.join(format!("{name}.md")), md.as_bytes(), &[], a.force)?;
     println!("{md}");
     eprintln!(
         "wrote {} and {}",

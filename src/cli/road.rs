@@ -1,6 +1,6 @@
 //! `bridgebounds road synth|stats`: random road profiles and the roughness of any profile.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use bridgebounds::model::road::{iri, iso_class, synthesize, Band, RoughnessPsd};
 use clap::{Args, Subcommand};
 use std::fmt::Write as _;
@@ -21,13 +21,13 @@ pub struct SynthArgs {
     #[arg(long)]
     pub class: String,
     /// Start of the profile (m along the road; the first span starts at 0).
-    #[arg(long, default_value_t = -100.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = -100.0, allow_hyphen_values = true, value_parser = super::args::finite)]
     pub x0: f64,
     /// Length (m).
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, default_value_t = 200.0, value_parser = super::args::positive)]
     pub length: f64,
     /// Sample spacing (m).
-    #[arg(long, default_value_t = 0.025)]
+    #[arg(long, default_value_t = 0.025, value_parser = super::args::positive)]
     pub dx: f64,
     /// Lateral offsets of the tracks from the vehicle centre line (m), comma separated.
     #[arg(long, default_value = "-0.9,0.9")]
@@ -51,12 +51,7 @@ pub struct StatsArgs {
 pub fn run(cmd: RoadCommand) -> Result<ExitCode> {
     match cmd {
         RoadCommand::Synth(a) => {
-            if a.output.exists() && !a.force {
-                bail!(
-                    "{} exists; pass --force to overwrite it",
-                    a.output.display()
-                );
-            }
+            super::precheck(std::slice::from_ref(&a.output), &[], a.force)?;
             let psd = RoughnessPsd::from_name(&a.class)
                 .with_context(|| format!("--class `{}`", a.class))?;
             let offsets: Vec<f64> = a
@@ -89,7 +84,7 @@ pub fn run(cmd: RoadCommand) -> Result<ExitCode> {
                 }
                 out.push('\n');
             }
-            super::write_atomically(&a.output, out.as_bytes())?;
+            super::write_output(&a.output, out.as_bytes(), &[], a.force)?;
             eprintln!(
                 "wrote {} ({} samples × {} tracks)",
                 a.output.display(),

@@ -23,7 +23,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub vehicle: String,
     /// Speed in m/s.
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::speed)]
     pub speed: f64,
     /// Lane: a lane name or number from the bridge file, or `y=<metres>` for the vehicle's
     /// centre line measured from the deck's y = 0 edge.
@@ -44,7 +44,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "0.001")]
     pub dt: String,
     /// Keep bridge modes up to this frequency (Hz).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, value_parser = super::args::positive)]
     pub max_mode_hz: f64,
     /// A response `KIND:GIRDER[:FRACTION[:SPAN]]`, KIND = deflection | moment | strain,
     /// FRACTION of the span (default 0.5), SPAN from 1 (default the last). Repeatable;
@@ -100,7 +100,7 @@ pub fn parse_response(s: &str, sys: &BridgeSystem) -> Result<ResponseSpec> {
 /// Reads a measured profile CSV (see `--profile`).
 pub fn read_profile_csv(path: &Path) -> Result<RoadProfile> {
     let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        bridgebounds::input::read_text(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text
         .lines()
         .enumerate()
@@ -187,12 +187,8 @@ pub fn read_profile_csv(path: &Path) -> Result<RoadProfile> {
 }
 
 pub fn run(a: SimulateArgs) -> Result<ExitCode> {
-    if a.output.exists() && !a.force {
-        bail!(
-            "{} exists; pass --force to overwrite it",
-            a.output.display()
-        );
-    }
+    let inputs = simulate_inputs(&a.bridge, &a.vehicle, a.profile.as_deref());
+    super::precheck(std::slice::from_ref(&a.output), &inputs, a.force)?;
     let bridge = Bridge::from_file(&a.bridge)?;
     let vehicle = Vehicle::load(&a.vehicle)?;
     let lane_center = resolve_lane(&bridge, &a.lane, &a.bridge)?;
@@ -286,7 +282,7 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
         }
         out.push('\n');
     }
-    super::write_atomically(&a.output, out.as_bytes())?;
+    super::write_output(&a.output, out.as_bytes(), &inputs, a.force)?;
     eprintln!(
         "{} steps of {} s, {} bridge modes (to {:.1} Hz); wrote {}",
         sol.time.len() - 1,
@@ -328,12 +324,20 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The files a simulation reads (bridge, vehicle file unless a preset, profile), which its
+/// outputs must never replace.
+pub fn simulate_inputs(bridge: &Path, vehicle: &str, profile: Option<&Path>) -> Vec<PathBuf> {
+    let mut v = vec![bridge.to_path_buf(), PathBuf::from(vehicle)];
+    v.extend(profile.map(Path::to_path_buf));
+    v
+}
+
 /// The lateral position of the vehicle's centre line for `--lane`.
 pub fn resolve_lane(bridge: &Bridge, lane: &str, bridge_path: &Path) -> Result<f64> {
     if let Some(y) = lane.strip_prefix("y=") {
-        return y
-            .parse::<f64>()
-            .with_context(|| format!("--lane `{lane}`: `{y}` is not a number"));
+        return super::args::finite(y).map_err(|m| {
+            anyhow::anyhow!("--lane `{}`: {m} (metres from the deck's y = 0 edge)", super::args::shorten(lane))
+        });
     }
     match bridge.lane(lane) {
         Some(l) => Ok(l.center),

@@ -420,6 +420,9 @@ impl BridgeSystem {
     /// bracket y; beyond the outer girders, a rigid cantilever: w = w_g + (y − y_g)·rx_g,
     /// with rx interpolated linearly along the girder.
     pub fn point_shape(&self, x: f64, y: f64) -> Option<PointShape> {
+        if !(x.is_finite() && y.is_finite()) {
+            return None;
+        }
         let span = self.bridge.span_at(x)?;
         let g = &span.girders;
         let mut shape = PointShape::empty();
@@ -457,10 +460,7 @@ impl BridgeSystem {
             let last = &g[g.len() - 1];
             along(last, 1.0, y - last.y, &mut shape);
         } else {
-            let j = g
-                .windows(2)
-                .position(|w| y >= w[0].y && y <= w[1].y)
-                .unwrap();
+            let j = g.windows(2).position(|w| y >= w[0].y && y <= w[1].y)?;
             let eta = (y - g[j].y) / (g[j + 1].y - g[j].y);
             along(&g[j], 1.0 - eta, 0.0, &mut shape);
             along(&g[j + 1], eta, 0.0, &mut shape);

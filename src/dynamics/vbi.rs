@@ -44,6 +44,10 @@ impl Default for Newmark {
 }
 
 /// One crossing.
+/// Most time steps of one crossing (a 10 s crossing at dt = 10 µs); more is refused by
+/// [`Crossing::validate`] rather than run for hours or exhaust memory.
+pub const MAX_STEPS: usize = 1_000_000;
+
 #[derive(Clone, Debug)]
 pub struct Crossing {
     /// Vehicle speed (m/s, > 0), in +x.
@@ -132,6 +136,15 @@ impl Crossing {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad(format!("time step must be positive, found {} s", self.dt));
         }
+        if !self.lane_center.is_finite() {
+            return bad(format!(
+                "the lane's centre line must be a finite y in m, found {}",
+                self.lane_center
+            ));
+        }
+        if !(self.x_start.is_finite() && self.x_end.is_finite()) {
+            return bad("the crossing's start and end must be finite positions in m".into());
+        }
         let half = vehicle.half_width();
         if 2.0 * half >= sys.bridge.deck_width {
             return bad(format!(
@@ -164,9 +177,12 @@ impl Crossing {
         if !(steps >= 1.0) {
             return bad("the crossing has no length: x_end must be beyond x_start".into());
         }
-        if steps > 5.0e7 {
+        if steps > MAX_STEPS as f64 {
             return bad(format!(
-                "{steps} time steps: choose a larger dt or a shorter run"
+                "time step {} s over a {:.2} s crossing gives {steps:.0} steps, more than the {MAX_STEPS} this program solves (memory grows with the steps); choose dt >= {:.2e} s",
+                self.dt,
+                (self.x_end - self.x_start) / self.speed,
+                (self.x_end - self.x_start) / self.speed / MAX_STEPS as f64
             ));
         }
         Ok(steps as usize)

@@ -159,8 +159,17 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
     let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
         .recording_id(format!("{}", manifest.campaign.name))
         .with_blueprint(blueprint);
+    // A file is written to a temporary file beside it and renamed into place at the end
+    // (crate::output), so a killed export leaves the old .rrd or the new one.
+    let mut atomic = None;
     let rec = match &sink {
-        Sink::File(p) => builder.save(p).map_err(rr)?,
+        Sink::File(p) => {
+            let f = crate::output::AtomicFile::create(p, &[path.to_path_buf()], true)
+                .map_err(|e| ExportError::Input(e.to_string()))?;
+            let rec = builder.save(f.temp_path()).map_err(rr)?;
+            atomic = Some(f);
+            rec
+        }
         Sink::Connect(url) => {
             probe(url)?;
             builder.connect_grpc_opts(url.clone()).map_err(rr)?
@@ -553,6 +562,10 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         .map_err(|e| {
             ExportError::Rerun(format!("could not deliver the recording within 30 s: {e}"))
         })?;
+    drop(rec);
+    if let Some(f) = atomic {
+        f.commit().map_err(|e| ExportError::Input(e.to_string()))?;
+    }
     Ok(summary)
 }
 

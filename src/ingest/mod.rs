@@ -111,7 +111,7 @@ fn media_type(name: &str, format: Option<RawFormat>) -> &'static str {
 
 fn read_file(c: &Campaign, rel: &str) -> Result<(PathBuf, Vec<u8>), IngestError> {
     let p = c.resolve(rel);
-    let data = std::fs::read(&p).map_err(|source| IngestError::Io {
+    let data = crate::input::read_file(&p, crate::input::MAX_DATA_BYTES).map_err(|source| IngestError::Io {
         path: rel.to_string(),
         source,
     })?;

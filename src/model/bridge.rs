@@ -269,7 +269,7 @@ impl Bridge {
 
     /// Loads a bridge file (TOML).
     pub fn from_file(path: &Path) -> Result<Bridge, BridgeError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BridgeError::Io {
+        let text = crate::input::read_text(path).map_err(|source| BridgeError::Io {
             file: path.to_path_buf(),
             source,
         })?;
@@ -750,7 +750,7 @@ fn explicit_bridge(
         message,
     };
     let fe_path = path.parent().unwrap_or(Path::new(".")).join(&ex.fe_model);
-    let text = std::fs::read_to_string(&fe_path).map_err(|source| BridgeError::Io {
+    let text = crate::input::read_text(&fe_path).map_err(|source| BridgeError::Io {
         file: fe_path.clone(),
         source,
     })?;

@@ -196,7 +196,7 @@ impl Vehicle {
             return Vehicle::from_toml(text, Path::new(&format!("<preset {name}>")));
         }
         let path = Path::new(name_or_path);
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
+        let text = crate::input::read_text(path).map_err(|source| VehicleError::Io {
             file: path.to_path_buf(),
             source,
         })?;

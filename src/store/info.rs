@@ -54,7 +54,7 @@ impl FileInfo {
     /// (unfinished or truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
         let shown = path.display().to_string();
-        let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
             path: shown.clone(),
             action: "read",
             source,

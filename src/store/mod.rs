@@ -136,6 +136,9 @@ pub enum StoreError {
         "refusing to write {output}: it is an input file ({input}); choose another output path"
     )]
     OverwriteInput { output: String, input: String },
+    /// The output rule refused the destination (see `crate::output`).
+    #[error(transparent)]
+    Output(crate::output::OutputError),
     /// The manifest stored in the file does not parse.
     #[error(transparent)]
     Manifest(#[from] crate::campaign::CampaignError),

@@ -82,7 +82,7 @@ impl CampaignReader {
     /// [`super::CampaignWriter`]), reading its summary, metadata, manifest and runs.
     pub fn open(path: &Path) -> Result<CampaignReader, StoreError> {
         let shown = path.display().to_string();
-        let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
             path: shown.clone(),
             action: "read",
             source,

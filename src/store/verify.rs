@@ -28,7 +28,7 @@ pub struct VerifyReport {
 /// Reads and verifies a file. See [`verify_bytes`].
 pub fn verify_file(path: &Path) -> Result<VerifyReport, StoreError> {
     let shown = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+    let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
         path: shown.clone(),
         action: "read",
         source,

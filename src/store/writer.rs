@@ -58,7 +58,7 @@ struct PendingAttachment {
 /// ```
 pub struct CampaignWriter {
     dest: PathBuf,
-    tmp: PathBuf,
+    atomic: Option<crate::output::AtomicFile>,
     shown: String,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     schema_ids: HashMap<MessageSchema, u16>,
@@ -69,71 +69,24 @@ pub struct CampaignWriter {
     messages: u64,
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
-            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
-        }
-    }
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
-
 impl CampaignWriter {
     /// Starts writing `dest` (through a temporary file next to it). Fails if `dest` is one of
     /// `inputs` (or the same file under another name).
     pub fn create(dest: &Path, inputs: &[PathBuf]) -> Result<CampaignWriter, StoreError> {
         let shown = dest.display().to_string();
-        if dest.is_dir() {
-            return Err(StoreError::Io {
-                path: shown,
-                action: "create output",
-                source: std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a directory"),
-            });
-        }
-        if dest.exists() {
-            for i in inputs {
-                if same_file(dest, i) {
-                    return Err(StoreError::OverwriteInput {
-                        output: shown,
-                        input: i.display().to_string(),
-                    });
-                }
+        // The output rule (crate::output): never an input, never a non-regular file; the
+        // --force decision belongs to the caller, so an existing regular file is replaced.
+        let mut atomic = crate::output::AtomicFile::create(dest, inputs, true).map_err(|e| match e {
+            crate::output::OutputError::SameAsInput { output, input } => {
+                StoreError::OverwriteInput { output, input }
             }
-        }
-        let dir = match dest.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out.mcap".into());
-        let (tmp, file) = {
-            let mut k = 0u32;
-            loop {
-                let tmp = dir.join(format!(".{name}.tmp-{}-{k}", std::process::id()));
-                match std::fs::OpenOptions::new()
-                    .write(true)
-                    .create_new(true)
-                    .open(&tmp)
-                {
-                    Ok(f) => break (tmp, f),
-                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
-                    Err(source) => {
-                        return Err(StoreError::Io {
-                            path: tmp.display().to_string(),
-                            action: "create temporary output",
-                            source,
-                        })
-                    }
-                }
-            }
-        };
+            other => StoreError::Output(other),
+        })?;
+        let file = atomic.file().try_clone().map_err(|source| StoreError::Io {
+            path: shown.clone(),
+            action: "create temporary output",
+            source,
+        })?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("")
@@ -147,16 +100,10 @@ impl CampaignWriter {
         let writer = opts
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(mcap_err(&shown));
-        let writer = match writer {
-            Ok(w) => w,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e);
-            }
-        };
+        let writer = writer?;
         Ok(CampaignWriter {
             dest: dest.to_path_buf(),
-            tmp,
+            atomic: Some(atomic),
             shown,
             writer: Some(writer),
             schema_ids: HashMap::new(),
@@ -505,22 +452,17 @@ impl CampaignWriter {
         let channels = summary.channels.len();
         let buffered = w.into_inner();
         let file = buffered.into_inner().map_err(|e| StoreError::Io {
-            path: self.tmp.display().to_string(),
+            path: shown.clone(),
             action: "write",
             source: e.into_error(),
         })?;
-        file.sync_all().map_err(|source| StoreError::Io {
-            path: self.tmp.display().to_string(),
-            action: "sync",
-            source,
-        })?;
         let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
         drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "rename temporary output into place",
-            source,
-        })?;
+        let atomic = self
+            .atomic
+            .take()
+            .ok_or_else(|| StoreError::Usage("writer already finished".into()))?;
+        atomic.commit().map_err(StoreError::Output)?;
         Ok(WriteSummary {
             path: self.dest.clone(),
             messages: self.messages,
@@ -536,11 +478,11 @@ impl Drop for CampaignWriter {
     fn drop(&mut self) {
         if let Some(w) = self.writer.take() {
             // Not finished: abandon the temporary file. Dropping the mcap writer would try to
-            // finish it, so leak-proofly take its file out first.
+            // finish it, so take its file out first; dropping `atomic` removes the file.
             let buffered = w.into_inner();
             drop(buffered);
-            let _ = std::fs::remove_file(&self.tmp);
         }
+        self.atomic = None;
     }
 }
 

@@ -1,0 +1,522 @@
+//! The one output rule of every command: how bridgebounds writes a file or a directory.
+//!
+//! * **Refused always**: an output that is the same file as one of the command's inputs
+//!   (compared by device and inode, so `./x`, `../d/x` and hard links are caught, not by
+//!   string), and an output path that exists but is not a regular file (a directory, a
+//!   device node such as `/dev/null`, a FIFO, a socket, a symbolic link): renaming over it
+//!   would replace the node itself.
+//! * **Refused without `force`**: an existing regular file.
+//! * **Atomic**: the bytes go to a temporary file `.NAME.tmp-PID-K` in the output's own
+//!   directory (so the rename cannot cross file systems), are fsynced, and the file is renamed
+//!   into place; the directory is fsynced after. A crash or `kill -9` leaves the old output
+//!   or the new one, never a half-written file (at worst a stale hidden temporary file).
+//! * **Clean on signals**: every temporary file or directory is registered while it exists;
+//!   [`install_signal_cleanup`] (called first thing by the binary) removes them on SIGINT,
+//!   SIGTERM or SIGHUP before the process exits with 128 + the signal number, and an
+//!   [`AtomicFile`] dropped before [`AtomicFile::commit`] removes its own.
+//! * **Directories** ([`AtomicDir`], used by `run`): the outputs are written into a fresh
+//!   hidden directory beside the destination, which is then swapped into place in one step
+//!   (`renameat2(RENAME_EXCHANGE)` on Linux) so a killed run leaves the old outputs or the
+//!   new ones. Replacing a directory needs `force` and is refused when the old directory
+//!   holds files other than the ones the command writes, or contains an input.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+/// Why an output cannot be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("refusing to write {output}: it is the input file {input}; choose another output path")]
+    SameAsInput { output: String, input: String },
+    #[error("refusing to write {path}: it exists and is {what}, not a regular file")]
+    NotRegular { path: String, what: &'static str },
+    #[error("{path} exists; pass --force to overwrite it")]
+    Exists { path: String },
+    #[error("cannot write {path}: the directory {dir} does not exist")]
+    NoDirectory { path: String, dir: String },
+    #[error("refusing to replace the directory {path}: {why}")]
+    DirNotReplaceable { path: String, why: String },
+    #[error("{path}: {action}: {source}")]
+    Io {
+        path: String,
+        action: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn io_err(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> OutputError {
+    let path = path.display().to_string();
+    move |source| OutputError::Io { path, action, source }
+}
+
+/// What kind of node a path is, for messages (`None`: a regular file).
+fn non_regular_kind(ft: &std::fs::FileType) -> Option<&'static str> {
+    if ft.is_file() {
+        return None;
+    }
+    if ft.is_dir() {
+        return Some("a directory");
+    }
+    if ft.is_symlink() {
+        return Some("a symbolic link");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_char_device() || ft.is_block_device() {
+            return Some("a device");
+        }
+        if ft.is_fifo() {
+            return Some("a FIFO");
+        }
+        if ft.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a regular file")
+}
+
+/// True when `a` and `b` name the same file (device and inode on Unix, canonical paths
+/// elsewhere). Paths that do not exist are never the same file.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
+        }
+        false
+    }
+    #[cfg(not(unix))]
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// The directory an output goes into (`.` for a bare file name).
+pub fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Applies the output rule (see the module docs) to `dest` without writing anything.
+pub fn check_output(dest: &Path, inputs: &[PathBuf], force: bool) -> Result<(), OutputError> {
+    let shown = dest.display().to_string();
+    for i in inputs {
+        if same_file(dest, i) {
+            return Err(OutputError::SameAsInput {
+                output: shown,
+                input: i.display().to_string(),
+            });
+        }
+    }
+    match std::fs::symlink_metadata(dest) {
+        Ok(m) => {
+            if let Some(what) = non_regular_kind(&m.file_type()) {
+                return Err(OutputError::NotRegular { path: shown, what });
+            }
+            if !force {
+                return Err(OutputError::Exists { path: shown });
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let dir = parent_dir(dest);
+            if !dir.is_dir() {
+                return Err(OutputError::NoDirectory {
+                    path: shown,
+                    dir: dir.display().to_string(),
+                });
+            }
+        }
+        Err(e) => return Err(io_err(dest, "inspect output")(e)),
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// Registry of temporary outputs, for the signal handler.
+
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+static TEMPS: Mutex<Vec<(u64, PathBuf, bool)>> = Mutex::new(Vec::new());
+
+fn register(path: &Path, is_dir: bool) -> u64 {
+    let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+    if let Ok(mut t) = TEMPS.lock() {
+        t.push((id, path.to_path_buf(), is_dir));
+    }
+    id
+}
+
+fn unregister(id: u64) {
+    if let Ok(mut t) = TEMPS.lock() {
+        t.retain(|(i, _, _)| *i != id);
+    }
+}
+
+/// Removes every registered temporary file and directory (the signal handler calls this;
+/// `main` calls it on the way out too).
+pub fn remove_registered_temps() {
+    let items = match TEMPS.lock() {
+        Ok(mut t) => std::mem::take(&mut *t),
+        Err(_) => return,
+    };
+    for (_, p, is_dir) in items {
+        let _ = if is_dir {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+    }
+}
+
+/// Blocks SIGINT, SIGTERM and SIGHUP in the calling thread (and so in every thread it
+/// starts later) and starts one thread that waits for them, removes the registered
+/// temporary outputs and exits with 128 + the signal. Call it first in `main`, before any
+/// other thread exists. Child processes start with the default signal mask (the standard
+/// library resets it). Does nothing off Unix.
+pub fn install_signal_cleanup() {
+    #[cfg(unix)]
+    unsafe {
+        // SAFETY: plain libc calls on a local, zero-initialised signal set.
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for s in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            libc::sigaddset(&mut set, s);
+        }
+        if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
+            return;
+        }
+        let spawned = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || loop {
+                let mut sig: libc::c_int = 0;
+                // SAFETY: `set` is a valid signal set owned by this closure.
+                if libc::sigwait(&set, &mut sig) == 0 {
+                    remove_registered_temps();
+                    std::process::exit(128 + sig);
+                }
+            });
+        if spawned.is_err() {
+            libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Files.
+
+fn temp_name(dir: &Path, dest: &Path, k: u32) -> PathBuf {
+    let name = dest
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    let name: String = name.chars().take(180).collect();
+    dir.join(format!(".{name}.tmp-{}-{k}", std::process::id()))
+}
+
+/// An output file being written: a registered temporary file beside `dest`, renamed into
+/// place by [`commit`](Self::commit) and removed if dropped before.
+pub struct AtomicFile {
+    dest: PathBuf,
+    tmp: PathBuf,
+    inputs: Vec<PathBuf>,
+    file: Option<File>,
+    id: u64,
+}
+
+impl AtomicFile {
+    /// Checks the output rule for `dest` and creates its temporary file.
+    pub fn create(dest: &Path, inputs: &[PathBuf], force: bool) -> Result<AtomicFile, OutputError> {
+        check_output(dest, inputs, force)?;
+        let dir = parent_dir(dest);
+        let mut k = 0u32;
+        loop {
+            let tmp = temp_name(&dir, dest, k);
+            match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+                Ok(f) => {
+                    let id = register(&tmp, false);
+                    return Ok(AtomicFile {
+                        dest: dest.to_path_buf(),
+                        tmp,
+                        inputs: inputs.to_vec(),
+                        file: Some(f),
+                        id,
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
+                Err(e) => return Err(io_err(dest, "create a temporary file beside the output")(e)),
+            }
+        }
+    }
+
+    /// The open temporary file.
+    pub fn file(&mut self) -> &mut File {
+        self.file.as_mut().expect("file open until commit")
+    }
+
+    /// The temporary file's path (for libraries that open the file by name themselves).
+    pub fn temp_path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// The destination.
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Flushes and fsyncs the temporary file, checks the destination once more (it may have
+    /// appeared or changed meanwhile) and renames the file into place.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        let mut f = match self.file.take() {
+            Some(f) => f,
+            None => File::open(&self.tmp).map_err(io_err(&self.dest, "reopen the output"))?,
+        };
+        f.flush().map_err(io_err(&self.dest, "write"))?;
+        // The file may have been written through another handle (by name): sync its inode.
+        let synced = File::open(&self.tmp).and_then(|g| g.sync_all());
+        synced.map_err(io_err(&self.dest, "sync"))?;
+        drop(f);
+        check_output(&self.dest, &self.inputs, true)?;
+        std::fs::rename(&self.tmp, &self.dest)
+            .map_err(io_err(&self.dest, "move the output into place"))?;
+        unregister(self.id);
+        if let Ok(d) = File::open(parent_dir(&self.dest)) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        // Removing an already renamed temporary file fails harmlessly.
+        let _ = std::fs::remove_file(&self.tmp);
+        unregister(self.id);
+    }
+}
+
+/// Writes `bytes` to `dest` under the output rule.
+pub fn write_file(dest: &Path, bytes: &[u8], inputs: &[PathBuf], force: bool) -> Result<(), OutputError> {
+    let mut f = AtomicFile::create(dest, inputs, force)?;
+    f.file().write_all(bytes).map_err(io_err(dest, "write"))?;
+    f.commit()
+}
+
+// ---------------------------------------------------------------------------------------
+// Directories.
+
+/// An output directory being written: a fresh registered directory beside `dest`, swapped
+/// into place by [`commit`](Self::commit) and removed if dropped before.
+pub struct AtomicDir {
+    dest: PathBuf,
+    tmp: PathBuf,
+    id: u64,
+    done: bool,
+}
+
+impl AtomicDir {
+    /// Checks that `dest` may be written and creates the fresh directory. An existing `dest`
+    /// needs `force`, must be a real directory, must hold only files named in `owned` (what
+    /// the command writes) and must not contain any of `inputs`.
+    pub fn create(
+        dest: &Path,
+        inputs: &[PathBuf],
+        owned: &[&str],
+        force: bool,
+    ) -> Result<AtomicDir, OutputError> {
+        let shown = dest.display().to_string();
+        if let Ok(m) = std::fs::symlink_metadata(dest) {
+            if !m.is_dir() {
+                let what = non_regular_kind(&m.file_type()).unwrap_or("a file");
+                return Err(OutputError::NotRegular { path: shown, what });
+            }
+            if !force {
+                return Err(OutputError::Exists { path: shown });
+            }
+            check_replaceable(dest, inputs, owned)?;
+        } else if !parent_dir(dest).is_dir() {
+            std::fs::create_dir_all(parent_dir(dest))
+                .map_err(io_err(dest, "create the parent directory"))?;
+        }
+        let dir = parent_dir(dest);
+        let mut k = 0u32;
+        loop {
+            let tmp = temp_name(&dir, dest, k);
+            match std::fs::create_dir(&tmp) {
+                Ok(()) => {
+                    let id = register(&tmp, true);
+                    return Ok(AtomicDir { dest: dest.to_path_buf(), tmp, id, done: false });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
+                Err(e) => return Err(io_err(dest, "create a temporary directory")(e)),
+            }
+        }
+    }
+
+    /// Where to write the outputs now.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Puts the new directory in place of `dest` in one step; the old one is removed.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        if let Ok(d) = File::open(&self.tmp) {
+            let _ = d.sync_all();
+        }
+        if self.dest.exists() {
+            exchange(&self.tmp, &self.dest).map_err(io_err(&self.dest, "swap the new outputs into place"))?;
+            // self.tmp now holds the old outputs; Drop removes them.
+        } else {
+            std::fs::rename(&self.tmp, &self.dest)
+                .map_err(io_err(&self.dest, "move the outputs into place"))?;
+            self.done = true;
+        }
+        if let Ok(d) = File::open(parent_dir(&self.dest)) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for AtomicDir {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+        unregister(self.id);
+    }
+}
+
+fn check_replaceable(dest: &Path, inputs: &[PathBuf], owned: &[&str]) -> Result<(), OutputError> {
+    let refuse = |why: String| OutputError::DirNotReplaceable {
+        path: dest.display().to_string(),
+        why,
+    };
+    let canon = dest.canonicalize().map_err(io_err(dest, "resolve"))?;
+    for i in inputs {
+        if let Ok(ci) = i.canonicalize() {
+            if ci.starts_with(&canon) {
+                return Err(refuse(format!("it contains the input {}", i.display())));
+            }
+        }
+    }
+    let entries = std::fs::read_dir(dest).map_err(io_err(dest, "list"))?;
+    for e in entries {
+        let e = e.map_err(io_err(dest, "list"))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let ft = e.file_type().map_err(io_err(dest, "list"))?;
+        if !ft.is_file() || !owned.contains(&name.as_str()) {
+            return Err(refuse(format!(
+                "it holds `{name}`, which this command did not write (it writes only {}); remove it or choose another --out",
+                owned.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Swaps two directory entries atomically (Linux `renameat2(RENAME_EXCHANGE)`); elsewhere,
+/// or where the file system does not support it, moves `b` aside and `a` into place.
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let ca = std::ffi::CString::new(a.as_os_str().as_bytes())?;
+        let cb = std::ffi::CString::new(b.as_os_str().as_bytes())?;
+        // SAFETY: two valid NUL-terminated paths relative to the current directory.
+        let r = unsafe {
+            libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), libc::RENAME_EXCHANGE)
+        };
+        if r == 0 {
+            return Ok(());
+        }
+        let e = std::io::Error::last_os_error();
+        if !matches!(e.raw_os_error(), Some(libc::EINVAL) | Some(libc::ENOSYS)) {
+            return Err(e);
+        }
+    }
+    let aside = temp_name(&parent_dir(b), &PathBuf::from("old"), 0);
+    std::fs::rename(b, &aside)?;
+    std::fs::rename(a, b)?;
+    std::fs::rename(&aside, a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmpdir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("bb-output-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn rule_refuses_inputs_nodes_and_existing_files() {
+        let d = tmpdir("rule");
+        let input = d.join("in.txt");
+        std::fs::write(&input, b"input").unwrap();
+        let other_name = d.join("sub/../in.txt");
+        std::fs::create_dir_all(d.join("sub")).unwrap();
+        let e = write_file(&other_name, b"x", &[input.clone()], true).unwrap_err();
+        assert!(matches!(e, OutputError::SameAsInput { .. }), "{e}");
+        assert_eq!(std::fs::read(&input).unwrap(), b"input");
+        let e = write_file(&d.join("sub"), b"x", &[], true).unwrap_err();
+        assert!(matches!(e, OutputError::NotRegular { .. }), "{e}");
+        #[cfg(unix)]
+        {
+            let e = check_output(Path::new("/dev/null"), &[], true).unwrap_err();
+            assert!(e.to_string().contains("a device"), "{e}");
+        }
+        let out = d.join("out.txt");
+        write_file(&out, b"1", &[], false).unwrap();
+        let e = write_file(&out, b"2", &[], false).unwrap_err();
+        assert!(e.to_string().contains("--force"), "{e}");
+        write_file(&out, b"2", &[], true).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"2");
+        let e = write_file(&d.join("nodir/x"), b"2", &[], true).unwrap_err();
+        assert!(matches!(e, OutputError::NoDirectory { .. }), "{e}");
+        let left: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert!(left.iter().all(|n| !n.to_string_lossy().contains(".tmp-")), "{left:?}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn dropped_file_leaves_nothing() {
+        let d = tmpdir("drop");
+        let f = AtomicFile::create(&d.join("x"), &[], false).unwrap();
+        let tmp = f.temp_path().to_path_buf();
+        assert!(tmp.exists());
+        drop(f);
+        assert!(!tmp.exists() && !d.join("x").exists());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn directory_is_swapped_and_foreign_files_protect_it() {
+        let d = tmpdir("dir");
+        let out = d.join("out");
+        let a = AtomicDir::create(&out, &[], &["a.txt"], false).unwrap();
+        std::fs::write(a.path().join("a.txt"), b"old").unwrap();
+        a.commit().unwrap();
+        assert!(AtomicDir::create(&out, &[], &["a.txt"], false).is_err());
+        let b = AtomicDir::create(&out, &[], &["a.txt"], true).unwrap();
+        std::fs::write(b.path().join("a.txt"), b"new").unwrap();
+        b.commit().unwrap();
+        assert_eq!(std::fs::read(out.join("a.txt")).unwrap(), b"new");
+        std::fs::write(out.join("mine.txt"), b"keep").unwrap();
+        let e = AtomicDir::create(&out, &[], &["a.txt"], true).err().unwrap();
+        assert!(e.to_string().contains("mine.txt"), "{e}");
+        let names: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -427,7 +427,7 @@ fn info_on_bad_mcap_files() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("truncated.mcap") && stderr.contains("invalid or truncated MCAP"),
+        stderr.contains("truncated.mcap") && stderr.contains("truncated"),
         "{stderr}"
     );
 
@@ -436,7 +436,8 @@ fn info_on_bad_mcap_files() {
     let o = bridgebounds(&["info", text.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
 
-    // A flipped byte in an attachment: info still reads the summary, --verify fails.
+    // A flipped byte in an attachment: nothing is decoded from a file whose CRCs fail, so
+    // info and info --verify both refuse it as corrupted, naming the CRC.
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let a = summary
         .attachment_indexes
@@ -447,12 +448,10 @@ fn info_on_bad_mcap_files() {
     bad[(a.offset + a.length / 2) as usize] ^= 1;
     let flipped = tmp.join("flipped.mcap");
     std::fs::write(&flipped, &bad).unwrap();
-    assert_eq!(
-        bridgebounds(&["info", flipped.to_str().unwrap()])
-            .status
-            .code(),
-        Some(0)
-    );
+    let o = bridgebounds(&["info", flipped.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("data section CRC failed"), "{stderr}");
     let o = bridgebounds(&["info", "--verify", flipped.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");

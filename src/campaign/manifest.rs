@@ -14,6 +14,39 @@ use super::CampaignError;
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
 
+/// Latest entry time after a run's start accepted (one hour).
+pub const MAX_ENTRY_AFTER_START_NS: i64 = 3_600_000_000_000;
+
+/// Most sub-boxes a subinterval request may make (each is a full IAM analysis; the paper's
+/// auto:3:2 makes 8).
+pub const MAX_SUBINTERVAL_BOXES: u64 = 4096;
+
+/// Checks the number of sub-boxes of a subinterval request (`L`, `auto:K:L`, `NAME:L,…`)
+/// against [`MAX_SUBINTERVAL_BOXES`]; `n_params` is the number of interval parameters. A
+/// request that does not parse is left to the analysis, which names what it expected.
+pub fn check_subinterval_boxes(spec: &str, n_params: usize) -> Result<(), String> {
+    let spec = spec.trim();
+    let parse = |t: &str| t.trim().parse::<u64>().ok();
+    let boxes: Option<f64> = if let Some(l) = parse(spec) {
+        Some((l as f64).powi(n_params.min(i32::MAX as usize) as i32))
+    } else if let Some(rest) = spec.strip_prefix("auto:") {
+        rest.split_once(':').and_then(|(k, l)| {
+            let k = parse(k)?.min(n_params.max(1) as u64);
+            Some((parse(l)? as f64).powi(k.min(i32::MAX as u64) as i32))
+        })
+    } else {
+        spec.split(',')
+            .map(|p| p.rsplit_once(':').and_then(|(_, l)| parse(l)).map(|l| l as f64))
+            .try_fold(1.0, |acc, l| l.map(|l| acc * l))
+    };
+    match boxes {
+        Some(b) if b > MAX_SUBINTERVAL_BOXES as f64 => Err(format!(
+            "`{spec}` makes {b:.0} sub-boxes (the product of the subinterval counts), each a full analysis; at most {MAX_SUBINTERVAL_BOXES} are accepted"
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// A whole campaign manifest.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -598,6 +631,17 @@ impl Manifest {
             field,
             message,
         };
+        if let Some(sub) = self.predict.as_ref().and_then(|t| t.get("subintervals")) {
+            let text = match sub {
+                toml::Value::String(s) => Some(s.clone()),
+                toml::Value::Integer(i) => Some(i.to_string()),
+                _ => None,
+            };
+            if let Some(text) = text {
+                check_subinterval_boxes(&text, self.intervals.len())
+                    .map_err(|m| bad("predict.subintervals".into(), m))?;
+            }
+        }
         if self.campaign.name.trim().is_empty() {
             return Err(bad(
                 "campaign.name".into(),
@@ -751,7 +795,30 @@ impl Manifest {
                     ));
                 }
             }
+            if let Some(RunTime::At(t)) = &r.entry_time {
+                let d = t.unix_ns() as i128 - r.start.unix_ns() as i128;
+                if !(0..=MAX_ENTRY_AFTER_START_NS as i128).contains(&d) {
+                    return Err(bad(
+                        f("entry_time"),
+                        format!(
+                            "expected an instant within {} s after the run start; found {} s after it",
+                            MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
+                            d as f64 / 1e9
+                        ),
+                    ));
+                }
+            }
             if let Some(RunTime::AfterStart(ns)) = r.entry_time {
+                if ns > MAX_ENTRY_AFTER_START_NS {
+                    return Err(bad(
+                        f("entry_time"),
+                        format!(
+                            "expected the vehicle to enter within {} s of the run start; found {} s",
+                            MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
+                            ns as f64 / 1e9
+                        ),
+                    ));
+                }
                 if ns < 0 {
                     return Err(bad(
                         f("entry_time"),

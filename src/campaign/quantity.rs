@@ -119,6 +119,9 @@ impl<'de> Visitor<'de> for LengthVisitor {
         f.write_str("a length: a number of metres or a string like \"8.382 m\" or \"27.5 ft\"")
     }
     fn visit_f64<E: de::Error>(self, v: f64) -> Result<Length, E> {
+        if !v.is_finite() {
+            return Err(E::custom(format!("expected a finite length; found {v}")));
+        }
         Ok(Length(v))
     }
     fn visit_i64<E: de::Error>(self, v: i64) -> Result<Length, E> {
@@ -170,9 +173,9 @@ impl<'de> Visitor<'de> for SpeedVisitor {
             true,
         )?;
         let s = x * u.expect("unit required").to_si();
-        if s <= 0.0 {
+        if s <= 0.0 || s > 100.0 {
             return Err(E::custom(format!(
-                "expected a positive speed; found \"{v}\""
+                "expected a positive speed of at most 100 m/s (360 km/h); found \"{v}\""
             )));
         }
         Ok(Speed(s))

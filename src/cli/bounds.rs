@@ -222,6 +222,10 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             );
         }
     }
+    if let Some(s) = &a.subintervals {
+        bridgebounds::campaign::manifest::check_subinterval_boxes(s, an.model.params.len())
+            .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?;
+    }
     let split = match &a.subintervals {
         Some(s) => Some(
             bridgebounds::interval::reference::parse_subintervals(s, &an.model, &iam)

@@ -62,12 +62,27 @@ pub enum IngestError {
     },
 }
 
+/// Longest message a format error carries.
+pub const MAX_MESSAGE_CHARS: usize = 400;
+
+fn shorten_message(m: String) -> String {
+    let n = m.chars().count();
+    if n <= MAX_MESSAGE_CHARS {
+        return m;
+    }
+    let head: String = m.chars().take(MAX_MESSAGE_CHARS - 100).collect();
+    let tail: String = m.chars().skip(n - 60).collect();
+    format!("{head} … [{} characters cut] … {tail}", n - (MAX_MESSAGE_CHARS - 100) - 60)
+}
+
 impl IngestError {
+    /// A format error. Messages quote the offending text; a quote of a huge line (a 10 MB
+    /// line without separators) is cut to [`MAX_MESSAGE_CHARS`] characters.
     pub(crate) fn format(path: &str, line: Option<u64>, message: String) -> Self {
         IngestError::Format {
             path: path.to_string(),
             line,
-            message,
+            message: shorten_message(message),
         }
     }
 }

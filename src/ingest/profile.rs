@@ -12,6 +12,14 @@ use crate::campaign::{flags, Direction, ProfileFormat, ProfileTrack, RoadProfile
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// Most channels an ERD file may declare.
+pub const MAX_ERD_CHANNELS: usize = 256;
+/// Accepted sample interval of a road profile (m): 1 µm to 10 m.
+pub const MIN_PROFILE_DX_M: f64 = 1e-6;
+pub const MAX_PROFILE_DX_M: f64 = 10.0;
+/// Longest road profile accepted (m).
+pub const MAX_PROFILE_LENGTH_M: f64 = 1e5;
+
 /// Tracks read from one profile file, with facts for the metadata.
 pub struct ProfileData {
     pub tracks: Vec<ProfileTrack>,
@@ -192,13 +200,21 @@ fn read_erd(
         || nchan.fract() != 0.0
         || nsamp < 1.0
         || nsamp.fract() != 0.0
-        || dx.is_nan()
+        || !dx.is_finite()
         || dx <= 0.0
     {
         return Err(IngestError::format(
             shown,
             Some(2),
             format!("storage description: expected positive integer channel and sample counts and a positive interval; found \"{}\"", desc.trim()),
+        ));
+    }
+    // Sizes come from the file: hold them to what the file can hold before allocating.
+    if nchan > MAX_ERD_CHANNELS as f64 {
+        return Err(IngestError::format(
+            shown,
+            Some(2),
+            format!("storage description: {nchan} channels; at most {MAX_ERD_CHANNELS} are accepted"),
         ));
     }
     let (nchan, nsamp) = (nchan as usize, nsamp as usize);
@@ -225,7 +241,8 @@ fn read_erd(
         IngestError::format(shown, None, "no END line after the ERD header".into())
     })?;
     // Data: NCHAN numbers per sample, in any line wrapping.
-    let mut values: Vec<f64> = Vec::with_capacity(nchan * nsamp);
+    // Each number takes at least two bytes: the capacity never exceeds what the file holds.
+    let mut values: Vec<f64> = Vec::with_capacity(nchan.saturating_mul(nsamp).min(bytes.len() / 2));
     for (i, l) in lines {
         for tok in l.split([',', ' ', '\t']).filter(|s| !s.is_empty()) {
             let v: f64 = tok.trim().parse().map_err(|_| {
@@ -254,13 +271,13 @@ fn read_erd(
             ));
         }
     }
-    if values.len() != nchan * nsamp {
+    if values.len() != nchan.saturating_mul(nsamp) {
         return Err(IngestError::format(
             shown,
             None,
             format!(
                 "expected {} numbers after END ({nchan} channels × {nsamp} samples); found {} (truncated or mis-described file)",
-                nchan * nsamp,
+                nchan as f64 * nsamp as f64,
                 values.len()
             ),
         ));
@@ -297,6 +314,17 @@ fn read_erd(
         },
     };
     let dx_m = dx * x_unit.to_si();
+    if !(MIN_PROFILE_DX_M..=MAX_PROFILE_DX_M).contains(&dx_m)
+        || dx_m * (nsamp as f64 - 1.0) > MAX_PROFILE_LENGTH_M
+    {
+        return Err(IngestError::format(
+            shown,
+            Some(2),
+            format!(
+                "storage description: a sample interval of {dx_m} m over {nsamp} samples; expected {MIN_PROFILE_DX_M} to {MAX_PROFILE_DX_M} m and at most {MAX_PROFILE_LENGTH_M} m of road"
+            ),
+        ));
+    }
     let offsets: Vec<f64> = (0..nsamp).map(|i| i as f64 * dx_m).collect();
     let mut tracks = Vec::new();
     let mut track_metadata = Vec::new();
@@ -483,6 +511,17 @@ fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<Profile
         ));
     }
     let offsets: Vec<f64> = xs.iter().map(|x| (x - xs[0]).abs() * xfac).collect();
+    let length = offsets.last().copied().unwrap_or(0.0);
+    let min_step = offsets.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    if !(length <= MAX_PROFILE_LENGTH_M) || !(min_step >= MIN_PROFILE_DX_M) {
+        return Err(IngestError::format(
+            shown,
+            None,
+            format!(
+                "column \"{x_name}\": the profile covers {length} m with steps down to {min_step} m; expected at most {MAX_PROFILE_LENGTH_M} m of road and steps of at least {MIN_PROFILE_DX_M} m"
+            ),
+        ));
+    }
     let mut tracks = Vec::new();
     let mut track_metadata = Vec::new();
     for (k, t) in spec.tracks.iter().enumerate() {

@@ -151,6 +151,37 @@ fn delimiter(ctx: &FileContext<'_>) -> Result<u8, IngestError> {
     Ok(d as u8)
 }
 
+/// A TOA5 file has four header lines: file type, field names, units, processing. A file with
+/// fewer would have its first data rows taken for units and processing, silently; so the
+/// units and processing lines must have one cell per field name and must not hold a
+/// timestamp in the time column (TOA5 writes `TS` and an empty cell there).
+fn check_toa5_header(
+    shown: &str,
+    header: &[String],
+    time_field: usize,
+    units: &[String],
+    processing: &[String],
+) -> Result<(), IngestError> {
+    for (line, what, cells) in [(3, "units", units), (4, "processing", processing)] {
+        let looks_like_data = cells
+            .get(time_field)
+            .is_some_and(|c| c.trim().trim_matches('"').starts_with(|ch: char| ch.is_ascii_digit()));
+        if cells.len() != header.len() || looks_like_data {
+            return Err(IngestError::format(
+                shown,
+                Some(line),
+                format!(
+                    "expected the TOA5 {what} line (a TOA5 header has 4 lines: file type, field names, units, processing) with {} cells; found {} cells{}",
+                    header.len(),
+                    cells.len(),
+                    if looks_like_data { ", starting with a timestamp (is the header shorter than 4 lines?)" } else { "" }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads one raw data file.
 pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     match ctx.spec.format {
@@ -274,6 +305,7 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
         .collect();
     let header_line = record_line(data, &rec, line_offset);
     let mut units: Vec<String> = Vec::new();
+    let mut processing: Vec<String> = Vec::new();
     if toa5 {
         if !next(&mut rdr, &mut rec)? {
             return Err(IngestError::format(
@@ -293,6 +325,10 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
                 "truncated TOA5 header: no processing line".into(),
             ));
         }
+        processing = rec
+            .iter()
+            .map(|c| String::from_utf8_lossy(c).into_owned())
+            .collect();
     }
     // Columns.
     let time_name = ctx.spec.time_column();
@@ -306,6 +342,9 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
             ),
         )
     })?;
+    if toa5 {
+        check_toa5_header(shown, &header, time_field, &units, &processing)?;
+    }
     let record_field = if toa5 {
         header.iter().position(|h| h == "RECORD")
     } else {

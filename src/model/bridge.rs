@@ -485,6 +485,60 @@ fn deck_strip(deck: &DeckSpec, width: f64) -> Section {
     }
 }
 
+/// Most spans, girders and elements per girder of a generated grillage, and most nodes in
+/// all: beyond them the model takes hours to assemble or exhausts memory (20 girders × 144
+/// elements, 8,620 DOFs, set up in 6 s).
+pub const MAX_SPANS: usize = 50;
+pub const MAX_GIRDERS: usize = 50;
+pub const MAX_ELEMENTS_PER_GIRDER: usize = 1000;
+pub const MAX_NODES: usize = 20_000;
+
+fn check_model_size(spec: &BridgeSpec, path: &Path) -> Result<(), BridgeError> {
+    let ferr = |field: &str, message: String| BridgeError::Field {
+        file: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let spans = spec.span_lengths.len();
+    if spans > MAX_SPANS {
+        return Err(ferr("span_lengths", format!("{spans} spans; at most {MAX_SPANS} are accepted")));
+    }
+    if spec.girders > MAX_GIRDERS {
+        return Err(ferr("girders", format!("expected at most {MAX_GIRDERS}, found {}", spec.girders)));
+    }
+    if spec.elements_per_girder > MAX_ELEMENTS_PER_GIRDER {
+        return Err(ferr(
+            "elements_per_girder",
+            format!("expected at most {MAX_ELEMENTS_PER_GIRDER}, found {}", spec.elements_per_girder),
+        ));
+    }
+    let nodes = spans * spec.girders * (spec.elements_per_girder + 1);
+    if nodes > MAX_NODES {
+        return Err(ferr(
+            "elements_per_girder",
+            format!(
+                "{spans} spans × {} girders × {} elements make {nodes} nodes; at most {MAX_NODES} are accepted",
+                spec.girders, spec.elements_per_girder
+            ),
+        ));
+    }
+    for (i, &l) in spec.span_lengths.iter().enumerate() {
+        if l > 1000.0 {
+            return Err(ferr(&format!("span_lengths[{i}]"), format!("expected at most 1000 m, found {l}")));
+        }
+    }
+    if !(spec.approach_length.is_finite() && (0.0..=10_000.0).contains(&spec.approach_length)) {
+        return Err(ferr(
+            "approach_length",
+            format!("expected 0 to 10000 m, found {}", spec.approach_length),
+        ));
+    }
+    if !(spec.deck_width.is_finite() && spec.deck_width > 0.0 && spec.deck_width <= 200.0) {
+        return Err(ferr("deck_width", format!("expected more than 0 and at most 200 m, found {}", spec.deck_width)));
+    }
+    Ok(())
+}
+
 fn generate_grillage(spec: &BridgeSpec, path: &Path) -> Result<Bridge, BridgeError> {
     let ferr = |field: &str, message: String| BridgeError::Field {
         file: path.to_path_buf(),
@@ -509,6 +563,7 @@ fn generate_grillage(spec: &BridgeSpec, path: &Path) -> Result<Bridge, BridgeErr
             format!("expected at least 2, found {}", spec.elements_per_girder),
         ));
     }
+    check_model_size(spec, path)?;
     if spec.girders > 1 {
         positive(path, "girder_spacing", spec.girder_spacing)?;
         let total = spec.girder_spacing * (spec.girders - 1) as f64;

@@ -63,6 +63,9 @@ impl FileInfo {
     }
 
     fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+        // Any MCAP file may be summarised, with or without CRCs, but never decoded before
+        // its lengths (and the CRCs it has) are checked.
+        super::structure::check_structure(buf, shown, super::structure::Crcs::IfPresent)?;
         let summary = mcap::Summary::read(buf)
             .map_err(mcap_err(shown))?
             .ok_or_else(|| StoreError::Corrupt {

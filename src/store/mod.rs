@@ -56,6 +56,7 @@ mod codec;
 mod info;
 mod reader;
 pub mod schemas;
+pub mod structure;
 mod verify;
 mod writer;
 

@@ -1,8 +1,11 @@
 //! Reading campaign MCAP files back into plain SI arrays.
 //!
 //! The whole file is read into memory (campaign files are tens of MB); the summary's chunk
-//! indexes select the chunks that hold a channel. Reading does not check CRCs: call
-//! [`CampaignReader::verify`] (or [`super::verify_file`]) first where data integrity matters.
+//! indexes select the chunks that hold a channel. Opening runs
+//! [`super::structure::check_structure`] first: the data-section and summary CRCs must be
+//! present and match and every length must fit in the file, so a damaged or CRC-less file is
+//! refused as invalid data before anything is decoded. [`CampaignReader::verify`] adds the
+//! chunk CRCs (over the decompressed records) and the attachment CRCs.
 
 use super::codec::{decode_bounds, decode_profile, decode_sensor};
 use super::verify::{verify_bytes, VerifyReport};
@@ -100,6 +103,8 @@ impl CampaignReader {
     /// Opens a file already in memory; `path` is used in messages and by [`path`](Self::path).
     pub fn from_bytes(path: &Path, buf: Vec<u8>) -> Result<CampaignReader, StoreError> {
         let shown = path.display().to_string();
+        // Lengths and CRCs first: nothing is decoded from an unchecked byte.
+        super::structure::check_structure(&buf, &shown, super::structure::Crcs::Required)?;
         let sh = shown.clone();
         let summary = guard(&shown, || mcap::Summary::read(&buf).map_err(mcap_err(&sh)))?
             .ok_or_else(|| StoreError::Corrupt {

@@ -45,6 +45,7 @@ pub fn verify_bytes(buf: &[u8], shown: &str) -> Result<VerifyReport, StoreError>
 }
 
 fn verify_inner(buf: &[u8], shown: &str) -> Result<VerifyReport, StoreError> {
+    super::structure::check_structure(buf, shown, super::structure::Crcs::Required)?;
     let corrupt = |detail: String| StoreError::Corrupt {
         path: shown.to_string(),
         detail,
@@ -84,7 +85,12 @@ fn verify_inner(buf: &[u8], shown: &str) -> Result<VerifyReport, StoreError> {
                         let (body, crc) = data.split_at(data.len() - 4);
                         let saved = u32::from_le_bytes(crc.try_into().expect("4 bytes"));
                         let calculated = crc32fast::hash(body);
-                        if saved != 0 && saved != calculated {
+                        if saved == 0 {
+                            return Err(corrupt(
+                                "an attachment has no CRC, so its integrity cannot be checked".into(),
+                            ));
+                        }
+                        if saved != calculated {
                             return Err(corrupt(format!(
                                 "Attachment CRC failed (expected {saved:08X}, got {calculated:08X})"
                             )));

@@ -1,0 +1,256 @@
+//! Bounded structural check of an MCAP file, run before anything is decoded from it.
+//!
+//! The MCAP library trusts the length fields it reads: a flipped bit in a chunk's
+//! `uncompressed_size` or a record length asks it to allocate 10¹⁸ bytes, which aborts the
+//! process (no panic to catch). So every reader of the store first calls [`check_structure`],
+//! which reads only fixed-size fields and slices of the buffer, never allocating from a length
+//! it read:
+//!
+//! 1. both magics, the footer, and `summary_start`/`summary_offset_start` inside the file;
+//! 2. the **data-section CRC** (the DataEnd record, over every byte before it) and the
+//!    **summary CRC** (the footer's, over the summary section and the footer's first fields):
+//!    with both matching, every byte of the file is the one the writer wrote, so no flipped
+//!    length can reach the decoder. With [`Crcs::Required`] a zero (absent) CRC is an error:
+//!    a file whose integrity cannot be checked is invalid data, never trusted;
+//! 3. a walk over every record of the data section and the summary: each length must fit in
+//!    what is left of its section; each chunk's header fields must fit in the chunk, its
+//!    `uncompressed_size` must be at most [`MAX_CHUNK_BYTES`] and at most
+//!    [`MAX_CHUNK_RATIO`] × its compressed size (equal to it when uncompressed), and (with
+//!    [`Crcs::Required`]) its CRC non-zero; each attachment's length fields must fit in it.
+//!
+//! A CRC match can be forged by someone who edits a file on purpose; step 3 still holds every
+//! size to the file's own size, so even such a file cannot make the reader allocate without
+//! bound.
+
+use super::StoreError;
+
+/// Magic bytes at both ends of an MCAP file.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// Largest decompressed chunk accepted (the writer's chunks are about 1 MiB).
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+/// Largest decompressed/compressed ratio accepted for a chunk (zstd on this layout's JSON
+/// reaches about 10).
+pub const MAX_CHUNK_RATIO: u64 = 1000;
+
+const OP_FOOTER: u8 = 0x02;
+const OP_CHUNK: u8 = 0x06;
+const OP_ATTACHMENT: u8 = 0x09;
+const OP_DATA_END: u8 = 0x0F;
+const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
+const DATA_END_RECORD: usize = 1 + 8 + 4;
+
+/// Whether absent (zero) CRCs are accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Crcs {
+    /// Every CRC must be present and match (campaign files: the pipeline's readers).
+    Required,
+    /// CRCs that are present must match; absent ones are accepted (`info` of any MCAP file).
+    IfPresent,
+}
+
+/// What the walk found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Structure {
+    pub summary_start: u64,
+    pub data_end_at: u64,
+    pub records: u64,
+    pub chunks: u64,
+}
+
+fn u64_at(buf: &[u8], at: usize) -> Option<u64> {
+    buf.get(at..at.checked_add(8)?)
+        .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+}
+
+fn u32_at(buf: &[u8], at: usize) -> Option<u32> {
+    buf.get(at..at.checked_add(4)?)
+        .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+}
+
+/// Checks `buf` as described in the module docs. `shown` names the file in errors.
+pub fn check_structure(buf: &[u8], shown: &str, crcs: Crcs) -> Result<Structure, StoreError> {
+    let corrupt = |detail: String| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail,
+    };
+    let n = buf.len();
+    if n < 2 * MAGIC.len() + FOOTER_RECORD + DATA_END_RECORD {
+        return Err(corrupt(format!("{n} bytes is too short for an MCAP file")));
+    }
+    if &buf[..8] != MAGIC {
+        return Err(corrupt("does not start with the MCAP magic".into()));
+    }
+    if &buf[n - 8..] != MAGIC {
+        return Err(corrupt("does not end with the MCAP magic (truncated or unfinished file)".into()));
+    }
+    let footer_at = n - 8 - FOOTER_RECORD;
+    if buf[footer_at] != OP_FOOTER || u64_at(buf, footer_at + 1) != Some(20) {
+        return Err(corrupt(format!("no footer record at byte {footer_at}")));
+    }
+    let summary_start = u64_at(buf, footer_at + 9).expect("in bounds");
+    let summary_offset_start = u64_at(buf, footer_at + 17).expect("in bounds");
+    let summary_crc = u32_at(buf, footer_at + 25).expect("in bounds");
+    if summary_start == 0 {
+        return Err(corrupt("no summary section (the file was not finished)".into()));
+    }
+    let lowest = (8 + DATA_END_RECORD) as u64;
+    if summary_start < lowest || summary_start > footer_at as u64 {
+        return Err(corrupt(format!(
+            "footer: summary_start {summary_start} is outside the file ({lowest}..{footer_at})"
+        )));
+    }
+    if summary_offset_start != 0
+        && (summary_offset_start < summary_start || summary_offset_start > footer_at as u64)
+    {
+        return Err(corrupt(format!(
+            "footer: summary_offset_start {summary_offset_start} is outside the summary section"
+        )));
+    }
+    let summary_start = summary_start as usize;
+    check_crc(
+        summary_crc,
+        crc32fast::hash(&buf[summary_start..footer_at + 25]),
+        "summary",
+        crcs,
+        shown,
+    )?;
+    let data_end_at = summary_start - DATA_END_RECORD;
+    if buf[data_end_at] != OP_DATA_END || u64_at(buf, data_end_at + 1) != Some(4) {
+        return Err(corrupt(format!(
+            "no DataEnd record just before the summary (byte {data_end_at})"
+        )));
+    }
+    let data_crc = u32_at(buf, data_end_at + 9).expect("in bounds");
+    check_crc(data_crc, crc32fast::hash(&buf[..data_end_at]), "data section", crcs, shown)?;
+    let mut s = Structure {
+        summary_start: summary_start as u64,
+        data_end_at: data_end_at as u64,
+        ..Default::default()
+    };
+    walk(buf, 8, data_end_at, shown, crcs, &mut s)?;
+    walk(buf, summary_start, footer_at, shown, crcs, &mut s)?;
+    Ok(s)
+}
+
+fn check_crc(saved: u32, calculated: u32, what: &str, crcs: Crcs, shown: &str) -> Result<(), StoreError> {
+    let corrupt = |detail: String| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail,
+    };
+    if saved == 0 {
+        return match crcs {
+            Crcs::Required => Err(corrupt(format!(
+                "the {what} has no CRC, so its integrity cannot be checked; a campaign file must carry every CRC"
+            ))),
+            Crcs::IfPresent => Ok(()),
+        };
+    }
+    if saved != calculated {
+        return Err(corrupt(format!(
+            "{what} CRC failed (expected {saved:08X}, got {calculated:08X})"
+        )));
+    }
+    Ok(())
+}
+
+/// Walks the records in `buf[from..to]`.
+fn walk(buf: &[u8], from: usize, to: usize, shown: &str, crcs: Crcs, s: &mut Structure) -> Result<(), StoreError> {
+    let corrupt = |detail: String| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail,
+    };
+    let mut at = from;
+    while at < to {
+        if to - at < 9 {
+            return Err(corrupt(format!("truncated record header at byte {at}")));
+        }
+        let op = buf[at];
+        let len = u64_at(buf, at + 1).expect("in bounds");
+        let left = (to - at - 9) as u64;
+        if len > left {
+            return Err(corrupt(format!(
+                "record 0x{op:02X} at byte {at} claims {len} bytes, but only {left} remain in its section"
+            )));
+        }
+        let body = &buf[at + 9..at + 9 + len as usize];
+        match op {
+            OP_CHUNK => {
+                check_chunk(body, at, shown, crcs)?;
+                s.chunks += 1;
+            }
+            OP_ATTACHMENT => check_attachment(body, at, shown)?,
+            _ => {}
+        }
+        s.records += 1;
+        at += 9 + len as usize;
+    }
+    Ok(())
+}
+
+/// A length-prefixed string at `at` in `body`: returns the offset after it.
+fn skip_string(body: &[u8], at: usize) -> Option<usize> {
+    let len = u32_at(body, at)? as usize;
+    let end = at.checked_add(4)?.checked_add(len)?;
+    (end <= body.len()).then_some(end)
+}
+
+fn check_chunk(body: &[u8], at: usize, shown: &str, crcs: Crcs) -> Result<(), StoreError> {
+    let corrupt = |detail: String| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail: format!("chunk at byte {at}: {detail}"),
+    };
+    let uncompressed = u64_at(body, 16).ok_or_else(|| corrupt("header too short".into()))?;
+    let crc = u32_at(body, 24).ok_or_else(|| corrupt("header too short".into()))?;
+    let after_compression = skip_string(body, 28).ok_or_else(|| corrupt("compression name does not fit".into()))?;
+    let compression = &body[32..after_compression];
+    let records_len = u64_at(body, after_compression).ok_or_else(|| corrupt("header too short".into()))?;
+    let left = (body.len() - after_compression - 8) as u64;
+    if records_len != left {
+        return Err(corrupt(format!("records length {records_len} does not match the {left} bytes of the chunk")));
+    }
+    if crc == 0 && crcs == Crcs::Required {
+        return Err(corrupt("no CRC, so its integrity cannot be checked".into()));
+    }
+    if compression.is_empty() && uncompressed != records_len {
+        return Err(corrupt(format!("uncompressed chunk of {records_len} bytes claims {uncompressed}")));
+    }
+    let limit = MAX_CHUNK_BYTES.min(records_len.saturating_mul(MAX_CHUNK_RATIO).max(1 << 20));
+    if uncompressed > limit {
+        return Err(corrupt(format!(
+            "claims {uncompressed} bytes decompressed from {records_len} (at most {limit} accepted)"
+        )));
+    }
+    Ok(())
+}
+
+fn check_attachment(body: &[u8], at: usize, shown: &str) -> Result<(), StoreError> {
+    let corrupt = |detail: String| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail: format!("attachment at byte {at}: {detail}"),
+    };
+    let fits = (|| {
+        let p = skip_string(body, 16)?; // log_time, create_time, name
+        let p = skip_string(body, p)?; // media type
+        let data_len = u64_at(body, p)?;
+        let end = (p as u64 + 8).checked_add(data_len)?.checked_add(4)?;
+        (end == body.len() as u64).then_some(())
+    })();
+    fits.ok_or_else(|| corrupt("its length fields do not match its size".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiny_and_garbage_inputs_are_errors() {
+        for buf in [&b""[..], b"\x89MCAP0\r\n", &[0u8; 100][..]] {
+            assert!(check_structure(buf, "x", Crcs::IfPresent).is_err());
+        }
+        let mut b = Vec::new();
+        b.extend_from_slice(MAGIC);
+        b.extend_from_slice(&[0xFF; 64]);
+        b.extend_from_slice(MAGIC);
+        assert!(check_structure(&b, "x", Crcs::IfPresent).is_err());
+    }
+}

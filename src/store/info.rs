@@ -62,7 +62,8 @@ impl FileInfo {
         guard(&shown, || Self::from_bytes(&buf, &shown))
     }
 
-    fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+    /// Summarises an MCAP file held in memory (`shown` names it in errors).
+    pub fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
         // Any MCAP file may be summarised, with or without CRCs, but never decoded before
         // its lengths (and the CRCs it has) are checked.
         super::structure::check_structure(buf, shown, super::structure::Crcs::IfPresent)?;

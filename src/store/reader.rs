@@ -334,28 +334,62 @@ impl CampaignReader {
             })
             .collect();
         chunks.sort_by_key(|c| c.chunk_start_offset);
-        let sh = self.shown.clone();
         guard(&self.shown, || {
             for ci in chunks {
-                for m in self
-                    .summary
-                    .stream_chunk(&self.buf, ci)
-                    .map_err(mcap_err(&sh))?
-                {
-                    let m = m.map_err(mcap_err(&sh))?;
-                    if channels.contains(&m.channel.id) {
-                        f(
-                            m.channel.id,
-                            m.log_time,
-                            m.publish_time,
-                            m.sequence,
-                            &m.data,
-                        )?;
-                    }
-                }
+                self.for_each_chunk_message(ci, channels, &mut f)?;
             }
             Ok(())
         })
+    }
+
+    /// Streams the messages of one chunk with the record length held to the chunk's own
+    /// decompressed size (the MCAP library's own chunk iterator has no limit: a corrupt
+    /// record length inside a chunk would make it allocate without bound) and the chunk's
+    /// CRC checked.
+    fn for_each_chunk_message(
+        &self,
+        ci: &mcap::records::ChunkIndex,
+        channels: &HashSet<u16>,
+        f: &mut impl FnMut(u16, u64, u64, u32, &[u8]) -> Result<(), StoreError>,
+    ) -> Result<(), StoreError> {
+        use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+        let sh = self.shown.as_str();
+        let start = ci.chunk_start_offset as usize;
+        let end = start.saturating_add(ci.chunk_length as usize);
+        let bytes = self.buf.get(start..end).ok_or_else(|| StoreError::Corrupt {
+            path: self.shown.clone(),
+            detail: format!("chunk index points beyond the file (byte {start}..{end})"),
+        })?;
+        let limit = (ci.uncompressed_size as usize).max(64);
+        let opts = LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_emit_chunks(false)
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(limit);
+        let mut reader = LinearReader::new_with_options(opts);
+        let mut pos = 0usize;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(mcap_err(sh))? {
+                LinearReadEvent::ReadRequest(n) => {
+                    let n = n.min(bytes.len() - pos);
+                    reader.insert(n).copy_from_slice(&bytes[pos..pos + n]);
+                    reader.notify_read(n);
+                    pos += n;
+                }
+                LinearReadEvent::Record { data, opcode } if opcode == mcap::records::op::MESSAGE => {
+                    if let mcap::records::Record::Message { header: h, data } =
+                        mcap::parse_record(opcode, data).map_err(mcap_err(sh))?
+                    {
+                        if channels.contains(&h.channel_id) {
+                            f(h.channel_id, h.log_time, h.publish_time, h.sequence, &data)?;
+                        }
+                    }
+                }
+                LinearReadEvent::Record { .. } => {}
+            }
+        }
+        Ok(())
     }
 
     fn channel_id(&self, topic: &str) -> Result<u16, StoreError> {

@@ -13,7 +13,10 @@
 //!    length can reach the decoder. With [`Crcs::Required`] a zero (absent) CRC is an error:
 //!    a file whose integrity cannot be checked is invalid data, never trusted;
 //! 3. a walk over every record of the data section and the summary: each length must fit in
-//!    what is left of its section; each chunk's header fields must fit in the chunk, its
+//!    what is left of its section; every chunk, attachment and metadata index of the summary
+//!    must point at the start of a record of its kind with that record's length (a chunk
+//!    index also with its sizes), since the readers jump there; each chunk's header fields
+//!    must fit in the chunk, its
 //!    `uncompressed_size` must be at most [`MAX_CHUNK_BYTES`] and at most
 //!    [`MAX_CHUNK_RATIO`] × its compressed size (equal to it when uncompressed), and (with
 //!    [`Crcs::Required`]) its CRC non-zero; each attachment's length fields must fit in it.
@@ -34,7 +37,11 @@ pub const MAX_CHUNK_RATIO: u64 = 1000;
 
 const OP_FOOTER: u8 = 0x02;
 const OP_CHUNK: u8 = 0x06;
+const OP_CHUNK_INDEX: u8 = 0x08;
 const OP_ATTACHMENT: u8 = 0x09;
+const OP_ATTACHMENT_INDEX: u8 = 0x0A;
+const OP_METADATA: u8 = 0x0C;
+const OP_METADATA_INDEX: u8 = 0x0D;
 const OP_DATA_END: u8 = 0x0F;
 const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
 const DATA_END_RECORD: usize = 1 + 8 + 4;
@@ -127,8 +134,9 @@ pub fn check_structure(buf: &[u8], shown: &str, crcs: Crcs) -> Result<Structure,
         data_end_at: data_end_at as u64,
         ..Default::default()
     };
-    walk(buf, 8, data_end_at, shown, crcs, &mut s)?;
-    walk(buf, summary_start, footer_at, shown, crcs, &mut s)?;
+    let mut targets = std::collections::HashMap::new();
+    walk(buf, 8, data_end_at, shown, crcs, &mut s, Section::Data(&mut targets))?;
+    walk(buf, summary_start, footer_at, shown, crcs, &mut s, Section::Summary(&targets))?;
     Ok(s)
 }
 
@@ -153,8 +161,27 @@ fn check_crc(saved: u32, calculated: u32, what: &str, crcs: Crcs, shown: &str) -
     Ok(())
 }
 
+/// What an index may point at: `offset → (opcode, record length with its header, chunk's
+/// (compressed, uncompressed) sizes)`.
+type Targets = std::collections::HashMap<u64, (u8, u64, (u64, u64))>;
+
+enum Section<'a> {
+    /// Collect the records that indexes may point at.
+    Data(&'a mut Targets),
+    /// Check the indexes against them.
+    Summary(&'a Targets),
+}
+
 /// Walks the records in `buf[from..to]`.
-fn walk(buf: &[u8], from: usize, to: usize, shown: &str, crcs: Crcs, s: &mut Structure) -> Result<(), StoreError> {
+fn walk(
+    buf: &[u8],
+    from: usize,
+    to: usize,
+    shown: &str,
+    crcs: Crcs,
+    s: &mut Structure,
+    mut section: Section<'_>,
+) -> Result<(), StoreError> {
     let corrupt = |detail: String| StoreError::Corrupt {
         path: shown.to_string(),
         detail,
@@ -173,12 +200,23 @@ fn walk(buf: &[u8], from: usize, to: usize, shown: &str, crcs: Crcs, s: &mut Str
             )));
         }
         let body = &buf[at + 9..at + 9 + len as usize];
-        match op {
-            OP_CHUNK => {
-                check_chunk(body, at, shown, crcs)?;
+        let total = 9 + len;
+        match (&mut section, op) {
+            (Section::Data(t), OP_CHUNK) => {
+                let sizes = check_chunk(body, at, shown, crcs)?;
+                t.insert(at as u64, (op, total, sizes));
                 s.chunks += 1;
             }
-            OP_ATTACHMENT => check_attachment(body, at, shown)?,
+            (Section::Data(t), OP_ATTACHMENT) => {
+                check_attachment(body, at, shown)?;
+                t.insert(at as u64, (op, total, (0, 0)));
+            }
+            (Section::Data(t), OP_METADATA) => {
+                t.insert(at as u64, (op, total, (0, 0)));
+            }
+            (Section::Summary(t), OP_CHUNK_INDEX | OP_ATTACHMENT_INDEX | OP_METADATA_INDEX) => {
+                check_index(body, op, at, t, shown)?;
+            }
             _ => {}
         }
         s.records += 1;
@@ -194,7 +232,43 @@ fn skip_string(body: &[u8], at: usize) -> Option<usize> {
     (end <= body.len()).then_some(end)
 }
 
-fn check_chunk(body: &[u8], at: usize, shown: &str, crcs: Crcs) -> Result<(), StoreError> {
+/// Checks that an index record points at a record of its kind, with its length and sizes.
+fn check_index(body: &[u8], op: u8, at: usize, targets: &Targets, shown: &str) -> Result<(), StoreError> {
+    let corrupt = |detail: &str| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail: format!("index record 0x{op:02X} at byte {at}: {detail}"),
+    };
+    let short = || corrupt("too short");
+    let (offset, length, kind) = match op {
+        OP_CHUNK_INDEX => (u64_at(body, 16), u64_at(body, 24), OP_CHUNK),
+        OP_ATTACHMENT_INDEX => (u64_at(body, 0), u64_at(body, 8), OP_ATTACHMENT),
+        _ => (u64_at(body, 0), u64_at(body, 8), OP_METADATA),
+    };
+    let (offset, length) = (offset.ok_or_else(short)?, length.ok_or_else(short)?);
+    let Some(&(found, total, sizes)) = targets.get(&offset) else {
+        return Err(corrupt(&format!("points at byte {offset}, where no record of its kind starts")));
+    };
+    if found != kind || total != length {
+        return Err(corrupt(&format!("points at byte {offset} with length {length}, which does not match the record there")));
+    }
+    if op == OP_CHUNK_INDEX {
+        let map_len = u32_at(body, 32).ok_or_else(short)? as usize;
+        let p = 36usize.checked_add(map_len).ok_or_else(short)?.checked_add(8).ok_or_else(short)?;
+        let p = skip_string(body, p).ok_or_else(short)?;
+        let compressed = u64_at(body, p).ok_or_else(short)?;
+        let uncompressed = u64_at(body, p + 8).ok_or_else(short)?;
+        if (compressed, uncompressed) != sizes {
+            return Err(corrupt(&format!(
+                "sizes {compressed}/{uncompressed} do not match the chunk's {}/{}",
+                sizes.0, sizes.1
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Checks a chunk record's header; returns its (compressed, uncompressed) sizes.
+fn check_chunk(body: &[u8], at: usize, shown: &str, crcs: Crcs) -> Result<(u64, u64), StoreError> {
     let corrupt = |detail: String| StoreError::Corrupt {
         path: shown.to_string(),
         detail: format!("chunk at byte {at}: {detail}"),
@@ -220,7 +294,7 @@ fn check_chunk(body: &[u8], at: usize, shown: &str, crcs: Crcs) -> Result<(), St
             "claims {uncompressed} bytes decompressed from {records_len} (at most {limit} accepted)"
         )));
     }
-    Ok(())
+    Ok((records_len, uncompressed))
 }
 
 fn check_attachment(body: &[u8], at: usize, shown: &str) -> Result<(), StoreError> {

@@ -10,6 +10,8 @@
 //!   directory (so the rename cannot cross file systems), are fsynced, and the file is renamed
 //!   into place; the directory is fsynced after. A crash or `kill -9` leaves the old output
 //!   or the new one, never a half-written file (at worst a stale hidden temporary file).
+//! * **Stale temporaries**: a writer killed with SIGKILL cannot clean up; the next writer of
+//!   the same output removes the temporaries whose process no longer exists.
 //! * **Clean on signals**: every temporary file or directory is registered while it exists;
 //!   [`install_signal_cleanup`] (called first thing by the binary) removes them on SIGINT,
 //!   SIGTERM or SIGHUP before the process exits with 128 + the signal number, and an
@@ -212,13 +214,54 @@ pub fn install_signal_cleanup() {
 // ---------------------------------------------------------------------------------------
 // Files.
 
-fn temp_name(dir: &Path, dest: &Path, k: u32) -> PathBuf {
+fn temp_prefix(dest: &Path) -> String {
     let name = dest
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".into());
     let name: String = name.chars().take(180).collect();
-    dir.join(format!(".{name}.tmp-{}-{k}", std::process::id()))
+    format!(".{name}.tmp-")
+}
+
+fn temp_name(dir: &Path, dest: &Path, k: u32) -> PathBuf {
+    dir.join(format!("{}{}-{k}", temp_prefix(dest), std::process::id()))
+}
+
+/// True unless the process `pid` is known to be gone.
+fn process_alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        // SAFETY: signal 0 only checks that the process exists.
+        let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes the temporary files or directories that a killed earlier writer of `dest`
+/// (`kill -9`, a power cut) left beside it: those whose process no longer exists.
+pub fn remove_stale_temps(dest: &Path) {
+    let prefix = temp_prefix(dest);
+    let Ok(entries) = std::fs::read_dir(parent_dir(dest)) else { return };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix(&prefix) else { continue };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid == std::process::id() || process_alive(pid) {
+            continue;
+        }
+        let p = e.path();
+        let _ = match e.file_type() {
+            Ok(t) if t.is_dir() => std::fs::remove_dir_all(&p),
+            _ => std::fs::remove_file(&p),
+        };
+    }
 }
 
 /// An output file being written: a registered temporary file beside `dest`, renamed into
@@ -235,6 +278,7 @@ impl AtomicFile {
     /// Checks the output rule for `dest` and creates its temporary file.
     pub fn create(dest: &Path, inputs: &[PathBuf], force: bool) -> Result<AtomicFile, OutputError> {
         check_output(dest, inputs, force)?;
+        remove_stale_temps(dest);
         let dir = parent_dir(dest);
         let mut k = 0u32;
         loop {
@@ -337,14 +381,16 @@ impl AtomicDir {
                 let what = non_regular_kind(&m.file_type()).unwrap_or("a file");
                 return Err(OutputError::NotRegular { path: shown, what });
             }
+            check_holds_no_input(dest, inputs)?;
             if !force {
                 return Err(OutputError::Exists { path: shown });
             }
-            check_replaceable(dest, inputs, owned)?;
+            check_only_owned(dest, owned)?;
         } else if !parent_dir(dest).is_dir() {
             std::fs::create_dir_all(parent_dir(dest))
                 .map_err(io_err(dest, "create the parent directory"))?;
         }
+        remove_stale_temps(dest);
         let dir = parent_dir(dest);
         let mut k = 0u32;
         loop {
@@ -394,19 +440,26 @@ impl Drop for AtomicDir {
     }
 }
 
-fn check_replaceable(dest: &Path, inputs: &[PathBuf], owned: &[&str]) -> Result<(), OutputError> {
-    let refuse = |why: String| OutputError::DirNotReplaceable {
-        path: dest.display().to_string(),
-        why,
-    };
+fn check_holds_no_input(dest: &Path, inputs: &[PathBuf]) -> Result<(), OutputError> {
     let canon = dest.canonicalize().map_err(io_err(dest, "resolve"))?;
     for i in inputs {
         if let Ok(ci) = i.canonicalize() {
             if ci.starts_with(&canon) {
-                return Err(refuse(format!("it contains the input {}", i.display())));
+                return Err(OutputError::DirNotReplaceable {
+                    path: dest.display().to_string(),
+                    why: format!("it contains the input {}; choose another output directory", i.display()),
+                });
             }
         }
     }
+    Ok(())
+}
+
+fn check_only_owned(dest: &Path, owned: &[&str]) -> Result<(), OutputError> {
+    let refuse = |why: String| OutputError::DirNotReplaceable {
+        path: dest.display().to_string(),
+        why,
+    };
     let entries = std::fs::read_dir(dest).map_err(io_err(dest, "list"))?;
     for e in entries {
         let e = e.map_err(io_err(dest, "list"))?;

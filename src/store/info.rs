@@ -54,7 +54,7 @@ impl FileInfo {
     /// (unfinished or truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
         let shown = path.display().to_string();
-        let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
             path: shown.clone(),
             action: "read",
             source,
@@ -62,7 +62,11 @@ impl FileInfo {
         guard(&shown, || Self::from_bytes(&buf, &shown))
     }
 
-    fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+    /// Summarises an MCAP file held in memory (`shown` names it in errors).
+    pub fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+        // Any MCAP file may be summarised, with or without CRCs, but never decoded before
+        // its lengths (and the CRCs it has) are checked.
+        super::structure::check_structure(buf, shown, super::structure::Crcs::IfPresent)?;
         let summary = mcap::Summary::read(buf)
             .map_err(mcap_err(shown))?
             .ok_or_else(|| StoreError::Corrupt {

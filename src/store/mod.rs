@@ -57,6 +57,7 @@ mod info;
 mod reader;
 pub mod records;
 pub mod schemas;
+pub mod structure;
 mod verify;
 mod writer;
 
@@ -143,6 +144,9 @@ pub enum StoreError {
         "refusing to write {output}: it is an input file ({input}); choose another output path"
     )]
     OverwriteInput { output: String, input: String },
+    /// The output rule refused the destination (see `crate::output`).
+    #[error(transparent)]
+    Output(crate::output::OutputError),
     /// The manifest stored in the file does not parse.
     #[error(transparent)]
     Manifest(#[from] crate::campaign::CampaignError),

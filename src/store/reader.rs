@@ -1,8 +1,11 @@
 //! Reading campaign MCAP files back into plain SI arrays.
 //!
 //! The whole file is read into memory (campaign files are tens of MB); the summary's chunk
-//! indexes select the chunks that hold a channel. Reading does not check CRCs: call
-//! [`CampaignReader::verify`] (or [`super::verify_file`]) first where data integrity matters.
+//! indexes select the chunks that hold a channel. Opening runs
+//! [`super::structure::check_structure`] first: the data-section and summary CRCs must be
+//! present and match and every length must fit in the file, so a damaged or CRC-less file is
+//! refused as invalid data before anything is decoded. [`CampaignReader::verify`] adds the
+//! chunk CRCs (over the decompressed records) and the attachment CRCs.
 
 use super::codec::{decode_bounds, decode_profile, decode_sensor};
 use super::verify::{verify_bytes, VerifyReport};
@@ -82,7 +85,7 @@ impl CampaignReader {
     /// [`super::CampaignWriter`]), reading its summary, metadata, manifest and runs.
     pub fn open(path: &Path) -> Result<CampaignReader, StoreError> {
         let shown = path.display().to_string();
-        let buf = std::fs::read(path).map_err(|source| StoreError::Io {
+        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
             path: shown.clone(),
             action: "read",
             source,
@@ -100,6 +103,8 @@ impl CampaignReader {
     /// Opens a file already in memory; `path` is used in messages and by [`path`](Self::path).
     pub fn from_bytes(path: &Path, buf: Vec<u8>) -> Result<CampaignReader, StoreError> {
         let shown = path.display().to_string();
+        // Lengths and CRCs first: nothing is decoded from an unchecked byte.
+        super::structure::check_structure(&buf, &shown, super::structure::Crcs::Required)?;
         let sh = shown.clone();
         let summary = guard(&shown, || mcap::Summary::read(&buf).map_err(mcap_err(&sh)))?
             .ok_or_else(|| StoreError::Corrupt {
@@ -329,28 +334,62 @@ impl CampaignReader {
             })
             .collect();
         chunks.sort_by_key(|c| c.chunk_start_offset);
-        let sh = self.shown.clone();
         guard(&self.shown, || {
             for ci in chunks {
-                for m in self
-                    .summary
-                    .stream_chunk(&self.buf, ci)
-                    .map_err(mcap_err(&sh))?
-                {
-                    let m = m.map_err(mcap_err(&sh))?;
-                    if channels.contains(&m.channel.id) {
-                        f(
-                            m.channel.id,
-                            m.log_time,
-                            m.publish_time,
-                            m.sequence,
-                            &m.data,
-                        )?;
-                    }
-                }
+                self.for_each_chunk_message(ci, channels, &mut f)?;
             }
             Ok(())
         })
+    }
+
+    /// Streams the messages of one chunk with the record length held to the chunk's own
+    /// decompressed size (the MCAP library's own chunk iterator has no limit: a corrupt
+    /// record length inside a chunk would make it allocate without bound) and the chunk's
+    /// CRC checked.
+    fn for_each_chunk_message(
+        &self,
+        ci: &mcap::records::ChunkIndex,
+        channels: &HashSet<u16>,
+        f: &mut impl FnMut(u16, u64, u64, u32, &[u8]) -> Result<(), StoreError>,
+    ) -> Result<(), StoreError> {
+        use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+        let sh = self.shown.as_str();
+        let start = ci.chunk_start_offset as usize;
+        let end = start.saturating_add(ci.chunk_length as usize);
+        let bytes = self.buf.get(start..end).ok_or_else(|| StoreError::Corrupt {
+            path: self.shown.clone(),
+            detail: format!("chunk index points beyond the file (byte {start}..{end})"),
+        })?;
+        let limit = (ci.uncompressed_size as usize).max(64);
+        let opts = LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_emit_chunks(false)
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(limit);
+        let mut reader = LinearReader::new_with_options(opts);
+        let mut pos = 0usize;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(mcap_err(sh))? {
+                LinearReadEvent::ReadRequest(n) => {
+                    let n = n.min(bytes.len() - pos);
+                    reader.insert(n).copy_from_slice(&bytes[pos..pos + n]);
+                    reader.notify_read(n);
+                    pos += n;
+                }
+                LinearReadEvent::Record { data, opcode } if opcode == mcap::records::op::MESSAGE => {
+                    if let mcap::records::Record::Message { header: h, data } =
+                        mcap::parse_record(opcode, data).map_err(mcap_err(sh))?
+                    {
+                        if channels.contains(&h.channel_id) {
+                            f(h.channel_id, h.log_time, h.publish_time, h.sequence, &data)?;
+                        }
+                    }
+                }
+                LinearReadEvent::Record { .. } => {}
+            }
+        }
+        Ok(())
     }
 
     fn channel_id(&self, topic: &str) -> Result<u16, StoreError> {

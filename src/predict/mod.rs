@@ -762,6 +762,15 @@ fn run_bounds(
         let solves = bounds.solves;
         return Ok((bounds, method, solves, "none".into(), false, outer));
     }
+    if let Some(s) = &opts.subintervals {
+        // Validated here too: with the refinement the split is adaptive, but a bad request
+        // in the manifest is still an error, not silently ignored.
+        crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| PredictError::Manifest {
+            file: ctx.manifest_file.to_string(),
+            field: "predict.subintervals".into(),
+            message: format!("{msg} (used with method = \"iam\"; the refinement splits adaptively)"),
+        })?;
+    }
     let r = refine::refine(an, sc, iam, &opts.pso, &opts.refine).map_err(ierr)?;
     notes.extend(r.notes.iter().cloned());
     let outer: Vec<(f64, f64, f64)> =

@@ -12,11 +12,11 @@
 //! This module knows parameters, boxes and optimisation; the physics lives in `dynamics`.
 
 pub mod bounds;
+pub mod fit;
 pub mod params;
 pub mod pso;
 pub mod reference;
 pub mod refine;
-pub mod fit;
 
 use crate::dynamics::sensitivity::{solve_with_sensitivities, ModelDerivative};
 use crate::dynamics::system::{
@@ -120,7 +120,10 @@ impl Analysis {
     }
 
     /// The model (bridge system in the midpoint basis, vehicle) at parameter values `a`.
-    pub fn system_at(&self, a: &[f64]) -> Result<(std::sync::Arc<BridgeSystem>, Vehicle), IntervalError> {
+    pub fn system_at(
+        &self,
+        a: &[f64],
+    ) -> Result<(std::sync::Arc<BridgeSystem>, Vehicle), IntervalError> {
         let key: Vec<u64> = (0..a.len())
             .filter(|&i| self.model.is_bridge_param(i))
             .map(|i| a[i].to_bits())
@@ -324,22 +327,15 @@ impl Analysis {
         Ok(out)
     }
 
-    /// The quasi-static responses (static wheel loads at the positions of a crossing) at
-    /// parameter values `a`: what the alignment matches, free of the dynamics that a damaged
-    /// or mis-modelled bridge changes.
-    pub fn static_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
-        let (sys, vehicle) = self.system_at(a)?;
-        let responses: Vec<ResponseSpec> = self
-            .locations
-            .iter()
-            .map(|(k, l)| sys.response(k.clone(), l.clone()))
-            .collect::<Result<_, _>>()?;
-        let crossing = scenario.crossing(&sys, &vehicle);
-        Ok(solve(&sys, &vehicle, &scenario.road, &crossing, &responses, &SolveOptions::default())?.static_responses)
-    }
-
-    /// One full solve at parameter values `a`, with the response functionals of that model.
-    pub fn solve_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
+    /// One full solve at parameter values `a`, with the response functionals of that model:
+    /// the whole solution, whose `static_responses` (static wheel loads at the positions of
+    /// the crossing) are what the alignment matches, free of the dynamics that a damaged or
+    /// mis-modelled bridge changes.
+    pub fn crossing_at(
+        &self,
+        scenario: &Scenario,
+        a: &[f64],
+    ) -> Result<crate::dynamics::vbi::Solution, IntervalError> {
         let (sys, vehicle) = self.system_at(a)?;
         let responses: Vec<ResponseSpec> = self
             .locations
@@ -354,8 +350,12 @@ impl Analysis {
             &crossing,
             &responses,
             &SolveOptions::default(),
-        )?
-        .responses)
+        )?)
+    }
+
+    /// The responses of one full solve at parameter values `a`.
+    pub fn solve_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
+        Ok(self.crossing_at(scenario, a)?.responses)
     }
 }
 

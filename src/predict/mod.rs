@@ -44,20 +44,20 @@
 mod evidence;
 
 use crate::campaign::{Manifest, Sensor, SensorKind, SensorSeries};
-use crate::interval::fit;
-use crate::interval::refine::{self, RefineOptions};
-use crate::store::records::{
-    prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
-    PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
-};
 use crate::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
+use crate::interval::fit;
 use crate::interval::params::{ParamError, ParamFile, ParamSpec, ParametricModel};
 use crate::interval::pso::PsoOptions;
 use crate::interval::reference::{iam_bounds, subinterval_bounds, BoundsSet};
+use crate::interval::refine::{self, RefineOptions};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec, Stations};
 use crate::model::road::{RoadProfile as ModelRoad, Track};
 use crate::model::vehicle::VehicleSpec;
+use crate::store::records::{
+    prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
+    PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
+};
 use crate::store::{BoundsSeries, CampaignReader, CampaignWriter, RunRecord, StoreError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -335,7 +335,6 @@ fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     y[i] + f * (y[i + 1] - y[i])
 }
 
-
 /// Builds the analysis road for a run: the tracks near the wheel paths, in the vehicle's
 /// frame, on one grid; checks that it covers `[need_from, need_to]` (vehicle frame).
 #[allow(clippy::too_many_arguments)]
@@ -512,7 +511,10 @@ pub fn predict(
     let m = reader.manifest().clone();
     let manifest_file = format!("{shown} (attachment campaign.toml)");
     let opts = PredictOptions::from_manifest(&m, &manifest_file)?;
-    let opts = PredictOptions { dt: opts.dt_set.unwrap_or_else(|| default_dt(&m)), ..opts };
+    let opts = PredictOptions {
+        dt: opts.dt_set.unwrap_or_else(|| default_dt(&m)),
+        ..opts
+    };
     // Models.
     let (bname, bbytes) = reader.bridge_model()?;
     let (vname, vbytes) = reader.vehicle_model()?;
@@ -630,31 +632,74 @@ pub fn predict(
         let decreasing = run_direction(&ctx, run)?;
         let slot = decreasing as usize;
         if analyses[slot].is_none() {
-            let spec = if decreasing { mirrored(&bspec) } else { bspec.clone() };
-            let model = ParametricModel::new(Path::new(&bname), Path::new(&vname), spec, vspec.clone(), &pfile)
-                .map_err(param_err)?;
+            let spec = if decreasing {
+                mirrored(&bspec)
+            } else {
+                bspec.clone()
+            };
+            let model = ParametricModel::new(
+                Path::new(&bname),
+                Path::new(&vname),
+                spec,
+                vspec.clone(),
+                &pfile,
+            )
+            .map_err(param_err)?;
             let locations = sensor_locations(&sensor_loc, decreasing, n_spans, n_girders);
-            let an = Analysis::new(model, locations, modal_options(&m))
-                .map_err(|e| PredictError::Interval { file: bname.clone(), source: e })?;
+            let an = Analysis::new(model, locations, modal_options(&m)).map_err(|e| {
+                PredictError::Interval {
+                    file: bname.clone(),
+                    source: e,
+                }
+            })?;
             analyses[slot] = Some(an);
         }
         let an = analyses[slot].as_ref().expect("built above");
         if parameters.is_empty() {
-            parameters = an.model.params.iter().map(|p| (p.name.clone(), p.midpoint, p.lower(), p.upper())).collect();
+            parameters = an
+                .model
+                .params
+                .iter()
+                .map(|p| (p.name.clone(), p.midpoint, p.lower(), p.upper()))
+                .collect();
         }
-        let run_series: Vec<SensorSeries> =
-            series.iter().map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1))).collect();
+        let run_series: Vec<SensorSeries> = series
+            .iter()
+            .map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1)))
+            .collect();
         let outcome = predict_run(&ctx, an, run, decreasing, &profile, run_series, progress)?;
         outcomes.push(outcome);
     }
-    let method = outcomes.first().map(|o| o.record.method.clone()).unwrap_or_else(|| "refined".into());
+    let method = outcomes
+        .first()
+        .map(|o| o.record.method.clone())
+        .unwrap_or_else(|| "refined".into());
     let campaign_fit = campaign_fit(&analyses, &outcomes, progress)?;
-    write_prediction(&reader, input, output, &m, &opts, &bname, &vname, &shown, &method, &parameters, &outcomes, campaign_fit.as_ref())?;
+    write_prediction(
+        &reader,
+        input,
+        output,
+        &m,
+        &opts,
+        &bname,
+        &vname,
+        &shown,
+        &method,
+        &parameters,
+        &outcomes,
+        campaign_fit.as_ref(),
+    )?;
     Ok(PredictReport {
         output: output.to_path_buf(),
         method,
         parameters,
-        runs: outcomes.into_iter().map(|o| RunPrediction { record: o.record, bounds: o.bounds }).collect(),
+        runs: outcomes
+            .into_iter()
+            .map(|o| RunPrediction {
+                record: o.record,
+                bounds: o.bounds,
+            })
+            .collect(),
         campaign_fit,
     })
 }
@@ -662,8 +707,15 @@ pub fn predict(
 /// The bridge modes a campaign's records can resolve: up to 0.4 × the highest sample rate
 /// (20–100 Hz); the mode-acceleration static correction carries the rest quasi-statically.
 fn modal_options(m: &Manifest) -> ModalOptions {
-    let fs = m.sensors.iter().map(|s| s.sample_rate_hz).fold(0.0f64, f64::max);
-    ModalOptions { max_frequency_hz: (0.4 * fs).clamp(20.0, 100.0), ..ModalOptions::default() }
+    let fs = m
+        .sensors
+        .iter()
+        .map(|s| s.sample_rate_hz)
+        .fold(0.0f64, f64::max);
+    ModalOptions {
+        max_frequency_hz: (0.4 * fs).clamp(20.0, 100.0),
+        ..ModalOptions::default()
+    }
 }
 
 /// The default time step for a campaign: 12 steps per period of the highest retained mode,
@@ -695,17 +747,28 @@ struct RunOutcome {
 }
 
 fn run_direction(ctx: &RunContext, run: &RunRecord) -> Result<bool, PredictError> {
-    let run_err = |message: String| PredictError::Run { file: ctx.shown.to_string(), run: run.id.clone(), message };
+    let run_err = |message: String| PredictError::Run {
+        file: ctx.shown.to_string(),
+        run: run.id.clone(),
+        message,
+    };
     if !(run.speed.is_finite() && run.speed > 0.0) {
-        return Err(run_err(format!("field `speed`: expected a positive speed, found {} m/s", run.speed)));
+        return Err(run_err(format!(
+            "field `speed`: expected a positive speed, found {} m/s",
+            run.speed
+        )));
     }
     if !run.lane_y.is_finite() {
-        return Err(run_err("field `lane`: the lane has no lateral position".into()));
+        return Err(run_err(
+            "field `lane`: the lane has no lateral position".into(),
+        ));
     }
     match run.direction.as_str() {
         "increasing-x" => Ok(false),
         "decreasing-x" => Ok(true),
-        other => Err(run_err(format!("field `direction`: unknown direction \"{other}\""))),
+        other => Err(run_err(format!(
+            "field `direction`: unknown direction \"{other}\""
+        ))),
     }
 }
 
@@ -720,9 +783,17 @@ fn sensor_locations(
         .iter()
         .map(|(k, span, girder, f)| {
             let loc = if decreasing {
-                ResponseLocation { span: n_spans + 1 - span, girder: n_girders + 1 - girder, x_fraction: 1.0 - f }
+                ResponseLocation {
+                    span: n_spans + 1 - span,
+                    girder: n_girders + 1 - girder,
+                    x_fraction: 1.0 - f,
+                }
             } else {
-                ResponseLocation { span: *span, girder: *girder, x_fraction: *f }
+                ResponseLocation {
+                    span: *span,
+                    girder: *girder,
+                    x_fraction: *f,
+                }
             };
             (k.clone(), loc)
         })
@@ -731,7 +802,9 @@ fn sensor_locations(
 
 /// Signed peak magnitude of every history (for the model-error scale).
 fn peak_magnitudes(h: &[Vec<f64>]) -> Vec<f64> {
-    h.iter().map(|v| v.iter().fold(0.0f64, |a, x| a.max(x.abs()))).collect()
+    h.iter()
+        .map(|v| v.iter().fold(0.0f64, |a, x| a.max(x.abs())))
+        .collect()
 }
 
 /// The bounds of one run: the expansion, refined with full solves unless the method is `iam`.
@@ -744,37 +817,57 @@ fn run_bounds(
     notes: &mut Vec<String>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(BoundsSet, String, usize, String, bool, Vec<(f64, f64, f64)>), PredictError> {
-    let ierr = |e: IntervalError| PredictError::Interval { file: ctx.shown.to_string(), source: e };
+    let ierr = |e: IntervalError| PredictError::Interval {
+        file: ctx.shown.to_string(),
+        source: e,
+    };
     let opts = ctx.opts;
     if opts.method == BoundsMethod::Iam {
         let mut bounds = iam_bounds(iam, &opts.pso);
         let mut method = String::from("iam");
         if let Some(s) = &opts.subintervals {
-            let split = crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| {
-                PredictError::Manifest { file: ctx.manifest_file.to_string(), field: "predict.subintervals".into(), message: msg }
-            })?;
+            let split = crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(
+                |msg| PredictError::Manifest {
+                    file: ctx.manifest_file.to_string(),
+                    field: "predict.subintervals".into(),
+                    message: msg,
+                },
+            )?;
             let names = refine::describe_split(an, &split);
             progress(&format!("predict: run {}: subintervals {names}", run.id));
             bounds = subinterval_bounds(an, sc, &split, &opts.pso).map_err(ierr)?;
             method = format!("iam+subintervals ({names})");
         }
-        let outer: Vec<(f64, f64, f64)> = bounds.peak.iter().map(|p| (p.lower, p.upper, 0.0)).collect();
+        let outer: Vec<(f64, f64, f64)> = bounds
+            .peak
+            .iter()
+            .map(|p| (p.lower, p.upper, 0.0))
+            .collect();
         let solves = bounds.solves;
         return Ok((bounds, method, solves, "none".into(), false, outer));
     }
     if let Some(s) = &opts.subintervals {
         // Validated here too: with the refinement the split is adaptive, but a bad request
         // in the manifest is still an error, not silently ignored.
-        crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| PredictError::Manifest {
-            file: ctx.manifest_file.to_string(),
-            field: "predict.subintervals".into(),
-            message: format!("{msg} (used with method = \"iam\"; the refinement splits adaptively)"),
+        crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| {
+            PredictError::Manifest {
+                file: ctx.manifest_file.to_string(),
+                field: "predict.subintervals".into(),
+                message: format!(
+                    "{msg} (used with method = \"iam\"; the refinement splits adaptively)"
+                ),
+            }
         })?;
     }
     let r = refine::refine(an, sc, iam, &opts.pso, &opts.refine).map_err(ierr)?;
     notes.extend(r.notes.iter().cloned());
-    let outer: Vec<(f64, f64, f64)> =
-        r.outer.peak.iter().zip(&r.gap).map(|(p, g)| (p.lower, p.upper, *g)).collect();
+    let outer: Vec<(f64, f64, f64)> = r
+        .outer
+        .peak
+        .iter()
+        .zip(&r.gap)
+        .map(|(p, g)| (p.lower, p.upper, *g))
+        .collect();
     let worst = r.gap.iter().cloned().fold(0.0f64, f64::max);
     progress(&format!(
         "predict: run {}: refined with {} full solves (outer over {}), largest gap {:.1} %{}",
@@ -782,9 +875,20 @@ fn run_bounds(
         r.solves,
         refine::describe_split(an, &r.split),
         100.0 * worst,
-        if r.exact { ", exact for a monotone response" } else { "" }
+        if r.exact {
+            ", exact for a monotone response"
+        } else {
+            ""
+        }
     ));
-    Ok((r.attained(), "refined".into(), r.solves, refine::describe_split(an, &r.split), r.exact, outer))
+    Ok((
+        r.attained(),
+        "refined".into(),
+        r.solves,
+        refine::describe_split(an, &r.split),
+        r.exact,
+        outer,
+    ))
 }
 
 /// Predicts, aligns and fits one run: align the midpoint on the record (entry time and
@@ -800,10 +904,18 @@ fn predict_run(
     run_series: Vec<SensorSeries>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<RunOutcome, PredictError> {
-    let ierr = |e: IntervalError| PredictError::Interval { file: ctx.shown.to_string(), source: e };
+    let ierr = |e: IntervalError| PredictError::Interval {
+        file: ctx.shown.to_string(),
+        source: e,
+    };
     let opts = ctx.opts;
-    let lane = if decreasing { ctx.deck_width - run.lane_y } else { run.lane_y };
-    let crossing0 = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
+    let lane = if decreasing {
+        ctx.deck_width - run.lane_y
+    } else {
+        run.lane_y
+    };
+    let crossing0 =
+        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
     let vlen = an.vehicle.length();
     let mut notes = Vec::new();
     // 1.5 s of free vibration after the last axle leaves (the road beyond is held flat).
@@ -821,24 +933,53 @@ fn predict_run(
         &mut notes,
     )?;
     let x_end = crossing0.x_end + free_x / 1.1;
-    let scenario = |speed: f64| Scenario { speed, lane_center: lane, dt: opts.dt, road: road.clone(), x_start: None, x_end: Some(x_end) };
-    let manifest_noise: Vec<f64> =
-        ctx.sensors.iter().map(|s| s.noise.map(|n| n.abs() * s.data_unit().to_si()).unwrap_or(0.0)).collect();
+    let scenario = |speed: f64| Scenario {
+        speed,
+        lane_center: lane,
+        dt: opts.dt,
+        road: road.clone(),
+        x_start: None,
+        x_end: Some(x_end),
+    };
+    let manifest_noise: Vec<f64> = ctx
+        .sensors
+        .iter()
+        .map(|s| {
+            s.noise
+                .map(|n| n.abs() * s.data_unit().to_si())
+                .unwrap_or(0.0)
+        })
+        .collect();
     // 1. Alignment at the recorded speed, from the midpoint prediction.
     let sc0 = scenario(run.speed);
-    let mid0 = an.solve_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
-    let static0 = an.static_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
+    // One solve gives both the dynamic midpoint (model-error scale) and the quasi-static
+    // histories the alignment matches.
+    let sol0 = an.crossing_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
+    let (mid0, static0) = (sol0.responses, sol0.static_responses);
     let peaks = peak_magnitudes(&mid0);
     let model_abs = model_errors(ctx, &peaks, opts.model_error);
-    let floor: Vec<f64> = peaks.iter().map(|p| opts.model_error.max(0.01) * p).collect();
+    let floor: Vec<f64> = peaks
+        .iter()
+        .map(|p| opts.model_error.max(0.01) * p)
+        .collect();
     let mut chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &floor);
     let t_e0 = -crossing0.x_start / run.speed;
     let crossing_s = (ctx.bridge_len + vlen) / run.speed;
     let mut setup = evidence::align_setup(&chans, run.speed, crossing_s, t_e0, vlen);
     setup.c_range = (0.95, 1.05);
-    let a = fit::align(&fit::Predicted { history: &static0, dt: opts.dt, t_e: t_e0 }, &chans, &setup);
+    let a = fit::align(
+        &fit::Predicted {
+            history: &static0,
+            dt: opts.dt,
+            t_e: t_e0,
+        },
+        &chans,
+        &setup,
+    );
     let sample_dt = median_interval(&chans);
-    let recorded_s = run.entry_time_ns.map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
+    let recorded_s = run
+        .entry_time_ns
+        .map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
     let (mut arec, t0a) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
     let ca = if a.problem.is_empty() { a.c } else { 1.0 };
     // Noise from the alignment's baseline windows (refined below with the fitted entry).
@@ -863,11 +1004,30 @@ fn predict_run(
     let fit_chans = evidence::windowed(&chans, t0a - t_e1 - 0.5, t0a + (t_end0 - t_e0) / ca + 0.5);
     let t0_range = (4.0 * a.sigma_t0).clamp(2.0 * sample_dt, 0.5);
     let c_range = (4.0 * a.sigma_c).clamp(0.005, 0.03);
-    let fr = fit::FitRun { analysis: an, scenario: sc1.clone(), t_e: t_e1, channels: fit_chans.clone(), t0: t0a, c: 1.0, t0_range, c_range };
+    let fr = fit::FitRun {
+        analysis: an,
+        scenario: sc1.clone(),
+        t_e: t_e1,
+        channels: fit_chans.clone(),
+        t0: t0a,
+        c: 1.0,
+        t0_range,
+        c_range,
+    };
     let smoothing_s = quasi_static_window(an);
     let fits = if cannot_judge.is_empty() {
-        progress(&format!("predict: run {}: fitting the parameters in the box and free", run.id));
-        Some(evidence::run_fits(std::slice::from_ref(&fr), vec![false; an.model.params.len()], smoothing_s).map_err(ierr)?)
+        progress(&format!(
+            "predict: run {}: fitting the parameters in the box and free",
+            run.id
+        ));
+        Some(
+            evidence::run_fits(
+                std::slice::from_ref(&fr),
+                vec![false; an.model.params.len()],
+                smoothing_s,
+            )
+            .map_err(ierr)?,
+        )
     } else {
         None
     };
@@ -882,7 +1042,9 @@ fn predict_run(
             arec.sigma_entry_s = se.max(a.sigma_t0.min(0.05));
             arec.time_tolerance_s = (3.0 * arec.sigma_entry_s).max(0.5 * sample_dt);
         }
-        arec.shift_s = recorded_s.map(|r| t0 - r).filter(|_| arec.source == AlignmentSource::RecordedVerified);
+        arec.shift_s = recorded_s
+            .map(|r| t0 - r)
+            .filter(|_| arec.source == AlignmentSource::RecordedVerified);
         arec.sigma_speed_factor = (ca * b.runs[0].se_c).max(a.sigma_c);
     }
     arec.speed_factor = ca * c_fit;
@@ -900,11 +1062,17 @@ fn predict_run(
         if decreasing { " (decreasing x, mirrored)" } else { "" }
     ));
     let iam = an.iam(&sc).map_err(ierr)?;
-    let (bounds, method, solves, split, exact, outer) = run_bounds(ctx, an, &sc, &iam, run, &mut notes, progress)?;
+    let (bounds, method, solves, split, exact, outer) =
+        run_bounds(ctx, an, &sc, &iam, run, &mut notes, progress)?;
     // 4. Baselines from the windows the fitted entry places before and after the crossing.
     let t_e = -crossing0.x_start / speed;
     let exit_s = t0 + (ctx.bridge_len + vlen) / speed;
-    let margin = 0.25 + if arec.sigma_entry_s.is_finite() { 3.0 * arec.sigma_entry_s } else { 0.5 };
+    let margin = 0.25
+        + if arec.sigma_entry_s.is_finite() {
+            3.0 * arec.sigma_entry_s
+        } else {
+            0.5
+        };
     let bl = evidence::baselines(&chans, t0, exit_s, margin);
     let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
     let t_end = *iam.time.last().unwrap_or(&0.0);
@@ -923,7 +1091,12 @@ fn predict_run(
             let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
             let t = t_e + (tau - t0);
             let z = bl[k].at(tau);
-            b.push(s.log_time[i], interp(&iam.midpoint[k], opts.dt, t) + z, interp(&bounds.lower[k], opts.dt, t) + z, interp(&bounds.upper[k], opts.dt, t) + z);
+            b.push(
+                s.log_time[i],
+                interp(&iam.midpoint[k], opts.dt, t) + z,
+                interp(&bounds.lower[k], opts.dt, t) + z,
+                interp(&bounds.upper[k], opts.dt, t) + z,
+            );
         }
         let pk = &bounds.peak[k];
         let z = bl[k].at(t0 + pk.midpoint_step as f64 * opts.dt - t_e);
@@ -956,17 +1129,51 @@ fn predict_run(
                 .times
                 .iter()
                 .zip(&boxed.runs[0].fitted)
-                .map(|(ts, f)| (ts.iter().map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64).collect(), f.clone()))
+                .map(|(ts, f)| {
+                    (
+                        ts.iter()
+                            .map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64)
+                            .collect(),
+                        f.clone(),
+                    )
+                })
                 .collect();
             (
-                Some(evidence::fit_record(an, boxed, 0, true, t0a, &[], smoothing_s)),
-                Some(evidence::fit_record(an, free, 0, false, t0a, &boxed.not_identifiable, smoothing_s)),
+                Some(evidence::fit_record(
+                    an,
+                    boxed,
+                    0,
+                    true,
+                    t0a,
+                    &[],
+                    smoothing_s,
+                )),
+                Some(evidence::fit_record(
+                    an,
+                    free,
+                    0,
+                    false,
+                    t0a,
+                    &boxed.not_identifiable,
+                    smoothing_s,
+                )),
                 fitted,
             )
         }
         None => (None, None, vec![(vec![], vec![]); ctx.sensors.len()]),
     };
-    let fit_input = cannot_judge.is_empty().then(|| (decreasing as usize, sc1.clone(), t_e1, fit_chans, t0, c_fit, t0_range, c_range));
+    let fit_input = cannot_judge.is_empty().then(|| {
+        (
+            decreasing as usize,
+            sc1.clone(),
+            t_e1,
+            fit_chans,
+            t0,
+            c_fit,
+            t0_range,
+            c_range,
+        )
+    });
     let record = PredictionRecord {
         run_id: run.id.clone(),
         method,
@@ -985,10 +1192,20 @@ fn predict_run(
         cannot_judge,
         notes,
     };
-    Ok(RunOutcome { record, bounds: series_out, fitted, fit_input })
+    Ok(RunOutcome {
+        record,
+        bounds: series_out,
+        fitted,
+        fit_input,
+    })
 }
 
-fn describe_fits(an: &Analysis, boxed: &fit::FitResult, free: &fit::FitResult, notes: &mut Vec<String>) {
+fn describe_fits(
+    an: &Analysis,
+    boxed: &fit::FitResult,
+    free: &fit::FitResult,
+    notes: &mut Vec<String>,
+) {
     if !boxed.not_identifiable.is_empty() {
         notes.push(format!(
             "not identifiable from this run (standard error beyond the interval's half-width; held at the in-box value in the free fit): {}",
@@ -997,7 +1214,10 @@ fn describe_fits(an: &Analysis, boxed: &fit::FitResult, free: &fit::FitResult, n
     }
     for (f, what) in [(boxed, "in-box"), (free, "free")] {
         if !f.converged {
-            notes.push(format!("the {what} fit did not converge within {} iterations", f.iterations));
+            notes.push(format!(
+                "the {what} fit did not converge within {} iterations",
+                f.iterations
+            ));
         }
     }
 }
@@ -1034,17 +1254,38 @@ fn quasi_static_window(an: &Analysis) -> f64 {
             let li = li.lower_triangle();
             let a = &li * &v.stiffness * li.transpose();
             let e = nalgebra::SymmetricEigen::new(a);
-            e.eigenvalues.iter().cloned().filter(|x| *x > 0.0).reduce(f64::min)
+            e.eigenvalues
+                .iter()
+                .cloned()
+                .filter(|x| *x > 0.0)
+                .reduce(f64::min)
         })
         .map(|l| l.sqrt() / std::f64::consts::TAU);
-    let bridge = an.base.modes.eigenvalues.first().map(|l| l.max(0.0).sqrt() / std::f64::consts::TAU);
-    let f = [lowest_vehicle, bridge].into_iter().flatten().filter(|f| *f > 0.0).fold(f64::INFINITY, f64::min);
-    if f.is_finite() { (1.0 / f).clamp(0.2, 1.0) } else { 0.5 }
+    let bridge = an
+        .base
+        .modes
+        .eigenvalues
+        .first()
+        .map(|l| l.max(0.0).sqrt() / std::f64::consts::TAU);
+    let f = [lowest_vehicle, bridge]
+        .into_iter()
+        .flatten()
+        .filter(|f| *f > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if f.is_finite() {
+        (1.0 / f).clamp(0.2, 1.0)
+    } else {
+        0.5
+    }
 }
 
 /// Median sample interval over the channels (s).
 fn median_interval(chans: &[fit::Channel]) -> f64 {
-    let mut d: Vec<f64> = chans.iter().flat_map(|c| c.t.windows(2).map(|w| w[1] - w[0])).filter(|d| *d > 0.0).collect();
+    let mut d: Vec<f64> = chans
+        .iter()
+        .flat_map(|c| c.t.windows(2).map(|w| w[1] - w[0]))
+        .filter(|d| *d > 0.0)
+        .collect();
     if d.is_empty() {
         return 0.01;
     }
@@ -1104,7 +1345,9 @@ fn describe_alignment(
             ));
         }
     }
-    if (arec.speed_factor - 1.0).abs() > (3.0 * arec.sigma_speed_factor).max(0.005) && arec.source != AlignmentSource::None {
+    if (arec.speed_factor - 1.0).abs() > (3.0 * arec.sigma_speed_factor).max(0.005)
+        && arec.source != AlignmentSource::None
+    {
         notes.push(format!(
             "the data's speed is {:.2} m/s, {:+.1} % from the recorded {:.2} m/s; bounds computed at the data's speed",
             run.speed * arec.speed_factor,
@@ -1122,7 +1365,12 @@ fn describe_alignment(
     ));
 }
 
-fn describe_baseline(id: &str, bl: &evidence::Baseline, ch: &fit::Channel, notes: &mut Vec<String>) {
+fn describe_baseline(
+    id: &str,
+    bl: &evidence::Baseline,
+    ch: &fit::Channel,
+    notes: &mut Vec<String>,
+) {
     if ch.t.is_empty() {
         return;
     }
@@ -1147,13 +1395,23 @@ fn campaign_fit(
     outcomes: &[RunOutcome],
     progress: &mut dyn FnMut(&str),
 ) -> Result<Option<CampaignFitRecord>, PredictError> {
-    let inputs: Vec<(&str, &(usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64))> =
-        outcomes.iter().filter_map(|o| o.fit_input.as_ref().map(|f| (o.record.run_id.as_str(), f))).collect();
+    let inputs: Vec<(
+        &str,
+        &(usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64),
+    )> = outcomes
+        .iter()
+        .filter_map(|o| o.fit_input.as_ref().map(|f| (o.record.run_id.as_str(), f)))
+        .collect();
     if inputs.len() < 2 {
         return Ok(None);
     }
-    let Some(an0) = analyses.iter().flatten().next() else { return Ok(None) };
-    progress(&format!("predict: campaign fit of the bridge parameters to {} runs", inputs.len()));
+    let Some(an0) = analyses.iter().flatten().next() else {
+        return Ok(None);
+    };
+    progress(&format!(
+        "predict: campaign fit of the bridge parameters to {} runs",
+        inputs.len()
+    ));
     let runs: Vec<fit::FitRun> = inputs
         .iter()
         .filter_map(|(_, (slot, sc, t_e, ch, t0, c, tr, cr))| {
@@ -1169,17 +1427,34 @@ fn campaign_fit(
             })
         })
         .collect();
-    let shared: Vec<bool> = (0..an0.model.params.len()).map(|i| an0.model.is_bridge_param(i)).collect();
+    let shared: Vec<bool> = (0..an0.model.params.len())
+        .map(|i| an0.model.is_bridge_param(i))
+        .collect();
     let np = shared.len();
     let start: Vec<Vec<f64>> = outcomes
         .iter()
         .filter(|o| o.fit_input.is_some())
         .map(|o| {
-            o.record.fit_in_box.as_ref().map(|f| f.parameters.iter().map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0)).collect()).unwrap_or(vec![0.0; np])
+            o.record
+                .fit_in_box
+                .as_ref()
+                .map(|f| {
+                    f.parameters
+                        .iter()
+                        .map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0))
+                        .collect()
+                })
+                .unwrap_or(vec![0.0; np])
         })
         .collect();
     let smoothing_s = quasi_static_window(an0);
-    let opts = fit::FitOptions { in_box: false, max_iterations: 15, shared, fixed: vec![false; np], smoothing_s };
+    let opts = fit::FitOptions {
+        in_box: false,
+        max_iterations: 15,
+        shared,
+        fixed: vec![false; np],
+        smoothing_s,
+    };
     let free = match fit::fit(&runs, &start, &opts) {
         Ok(f) => f,
         Err(e) => {
@@ -1211,12 +1486,22 @@ fn write_prediction(
     campaign: Option<&CampaignFitRecord>,
 ) -> Result<(), PredictError> {
     let mut w = CampaignWriter::create(output, &[input.to_path_buf()])?;
-    w.copy_from_filtered(reader, |t| !t.starts_with("/bounds/") && !t.starts_with("/fit/"))?;
+    w.copy_from_filtered(reader, |t| {
+        !t.starts_with("/bounds/") && !t.starts_with("/fit/")
+    })?;
     for (k, sensor) in m.sensors.iter().enumerate() {
         let mut md = BTreeMap::new();
         md.insert("method".into(), method.to_string());
-        md.insert("baseline".into(), "pre- and post-crossing means of the run added to the bounds".into());
-        let ch = w.add_bounds_channel(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit(), md)?;
+        md.insert(
+            "baseline".into(),
+            "pre- and post-crossing means of the run added to the bounds".into(),
+        );
+        let ch = w.add_bounds_channel(
+            &sensor.id,
+            sensor.kind.quantity(),
+            sensor.kind.si_unit(),
+            md,
+        )?;
         let mut all = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
         for o in outcomes {
             let b = &o.bounds[k];
@@ -1229,8 +1514,15 @@ fn write_prediction(
         let mut md = BTreeMap::new();
         md.insert("sensor_id".into(), sensor.id.clone());
         md.insert("unit".into(), sensor.kind.si_unit().into());
-        md.insert("what".into(), "in-box best fit (model + fitted zero offset and drift)".into());
-        let fch = w.add_channel(&crate::store::fit_topic(&sensor.id, sensor.kind.quantity()), crate::store::schemas::MessageSchema::SensorSample, md)?;
+        md.insert(
+            "what".into(),
+            "in-box best fit (model + fitted zero offset and drift)".into(),
+        );
+        let fch = w.add_channel(
+            &crate::store::fit_topic(&sensor.id, sensor.kind.quantity()),
+            crate::store::schemas::MessageSchema::SensorSample,
+            md,
+        )?;
         let mut seq = 0u32;
         for o in outcomes {
             let (ts, vs) = &o.fitted[k];
@@ -1242,20 +1534,39 @@ fn write_prediction(
     }
     let mut md = BTreeMap::new();
     md.insert("method".into(), method.to_string());
-    md.insert("program".into(), format!("bridgebounds {}", env!("CARGO_PKG_VERSION")));
+    md.insert(
+        "program".into(),
+        format!("bridgebounds {}", env!("CARGO_PKG_VERSION")),
+    );
     md.insert("input".into(), shown.to_string());
     md.insert("dt_s".into(), format!("{}", opts.dt));
-    md.insert("subintervals".into(), opts.subintervals.clone().unwrap_or_else(|| "none".into()));
+    md.insert(
+        "subintervals".into(),
+        opts.subintervals.clone().unwrap_or_else(|| "none".into()),
+    );
     md.insert("model_error".into(), format!("{}", opts.model_error));
     md.insert("bridge_model".into(), bname.to_string());
     md.insert("vehicle_model".into(), vname.to_string());
-    md.insert("runs".into(), outcomes.iter().map(|r| r.record.run_id.as_str()).collect::<Vec<_>>().join(","));
+    md.insert(
+        "runs".into(),
+        outcomes
+            .iter()
+            .map(|r| r.record.run_id.as_str())
+            .collect::<Vec<_>>()
+            .join(","),
+    );
     for (name, mid, lo, hi) in parameters {
-        md.insert(format!("parameter.{name}"), format!("midpoint={mid:e} lower={lo:e} upper={hi:e}"));
+        md.insert(
+            format!("parameter.{name}"),
+            format!("midpoint={mid:e} lower={lo:e} upper={hi:e}"),
+        );
     }
     w.set_metadata("predict", md);
     for o in outcomes {
-        w.set_metadata(&prediction_record_name(&o.record.run_id), to_metadata(&o.record));
+        w.set_metadata(
+            &prediction_record_name(&o.record.run_id),
+            to_metadata(&o.record),
+        );
     }
     if let Some(c) = campaign {
         w.set_metadata(CAMPAIGN_RECORD, to_metadata(c));
@@ -1263,7 +1574,6 @@ fn write_prediction(
     w.finish()?;
     Ok(())
 }
-
 
 #[cfg(test)]
 mod tests {

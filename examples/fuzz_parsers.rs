@@ -20,7 +20,10 @@ fn main() {
     let _ = std::fs::remove_dir_all(&scratch);
     print!("{}", fuzz_support::report(&outcomes));
     let total: u64 = outcomes.iter().map(|o| o.cases).sum();
-    let bad: usize = outcomes.iter().map(|o| o.panics.len() + o.violations.len()).sum();
+    let bad: usize = outcomes
+        .iter()
+        .map(|o| o.panics.len() + o.violations.len())
+        .sum();
     println!(
         "total: {total} cases in {:.1} s, {bad} panics or violations (seed {seed})",
         t0.elapsed().as_secs_f64()

@@ -198,7 +198,8 @@ fn print_runs(scores: &[Score]) {
         "alignment",
         "entry err"
     );
-    let opt = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    let opt =
+        |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
     for s in scores {
         let e_ratio = s
             .truth

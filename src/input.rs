@@ -19,7 +19,10 @@ pub fn read_file(path: &Path, max: u64) -> std::io::Result<Vec<u8>> {
     let meta = std::fs::metadata(path)?;
     let ft = meta.file_type();
     if ft.is_dir() {
-        return Err(Error::new(ErrorKind::InvalidInput, "is a directory, expected a file"));
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            "is a directory, expected a file",
+        ));
     }
     if !ft.is_file() {
         return Err(Error::new(
@@ -30,7 +33,10 @@ pub fn read_file(path: &Path, max: u64) -> std::io::Result<Vec<u8>> {
     if meta.len() > max {
         return Err(Error::new(
             ErrorKind::InvalidInput,
-            format!("is {} bytes, more than the {max} this program reads", meta.len()),
+            format!(
+                "is {} bytes, more than the {max} this program reads",
+                meta.len()
+            ),
         ));
     }
     let f = std::fs::File::open(path)?;
@@ -38,7 +44,10 @@ pub fn read_file(path: &Path, max: u64) -> std::io::Result<Vec<u8>> {
     // `take` guards against a file that grows while it is read.
     f.take(max + 1).read_to_end(&mut buf)?;
     if buf.len() as u64 > max {
-        return Err(Error::new(ErrorKind::InvalidInput, format!("grew beyond {max} bytes while being read")));
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("grew beyond {max} bytes while being read"),
+        ));
     }
     Ok(buf)
 }
@@ -49,7 +58,10 @@ pub fn read_text(path: &Path) -> std::io::Result<String> {
     String::from_utf8(buf).map_err(|e| {
         Error::new(
             ErrorKind::InvalidData,
-            format!("is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+            format!(
+                "is not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
         )
     })
 }

@@ -31,7 +31,9 @@ use std::sync::Mutex;
 /// Why an output cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    #[error("refusing to write {output}: it is the input file {input}; choose another output path")]
+    #[error(
+        "refusing to write {output}: it is the input file {input}; choose another output path"
+    )]
     SameAsInput { output: String, input: String },
     #[error("refusing to write {path}: it exists and is {what}, not a regular file")]
     NotRegular { path: String, what: &'static str },
@@ -52,7 +54,11 @@ pub enum OutputError {
 
 fn io_err(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> OutputError {
     let path = path.display().to_string();
-    move |source| OutputError::Io { path, action, source }
+    move |source| OutputError::Io {
+        path,
+        action,
+        source,
+    }
 }
 
 /// What kind of node a path is, for messages (`None`: a regular file).
@@ -246,10 +252,14 @@ fn process_alive(pid: u32) -> bool {
 /// (`kill -9`, a power cut) left beside it: those whose process no longer exists.
 pub fn remove_stale_temps(dest: &Path) {
     let prefix = temp_prefix(dest);
-    let Ok(entries) = std::fs::read_dir(parent_dir(dest)) else { return };
+    let Ok(entries) = std::fs::read_dir(parent_dir(dest)) else {
+        return;
+    };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let Some(rest) = name.strip_prefix(&prefix) else { continue };
+        let Some(rest) = name.strip_prefix(&prefix) else {
+            continue;
+        };
         let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
             continue;
         };
@@ -283,7 +293,11 @@ impl AtomicFile {
         let mut k = 0u32;
         loop {
             let tmp = temp_name(&dir, dest, k);
-            match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&tmp)
+            {
                 Ok(f) => {
                     let id = register(&tmp, false);
                     return Ok(AtomicFile {
@@ -347,7 +361,12 @@ impl Drop for AtomicFile {
 }
 
 /// Writes `bytes` to `dest` under the output rule.
-pub fn write_file(dest: &Path, bytes: &[u8], inputs: &[PathBuf], force: bool) -> Result<(), OutputError> {
+pub fn write_file(
+    dest: &Path,
+    bytes: &[u8],
+    inputs: &[PathBuf],
+    force: bool,
+) -> Result<(), OutputError> {
     let mut f = AtomicFile::create(dest, inputs, force)?;
     f.file().write_all(bytes).map_err(io_err(dest, "write"))?;
     f.commit()
@@ -398,7 +417,12 @@ impl AtomicDir {
             match std::fs::create_dir(&tmp) {
                 Ok(()) => {
                     let id = register(&tmp, true);
-                    return Ok(AtomicDir { dest: dest.to_path_buf(), tmp, id, done: false });
+                    return Ok(AtomicDir {
+                        dest: dest.to_path_buf(),
+                        tmp,
+                        id,
+                        done: false,
+                    });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
                 Err(e) => return Err(io_err(dest, "create a temporary directory")(e)),
@@ -417,7 +441,8 @@ impl AtomicDir {
             let _ = d.sync_all();
         }
         if self.dest.exists() {
-            exchange(&self.tmp, &self.dest).map_err(io_err(&self.dest, "swap the new outputs into place"))?;
+            exchange(&self.tmp, &self.dest)
+                .map_err(io_err(&self.dest, "swap the new outputs into place"))?;
             // self.tmp now holds the old outputs; Drop removes them.
         } else {
             std::fs::rename(&self.tmp, &self.dest)
@@ -447,7 +472,10 @@ fn check_holds_no_input(dest: &Path, inputs: &[PathBuf]) -> Result<(), OutputErr
             if ci.starts_with(&canon) {
                 return Err(OutputError::DirNotReplaceable {
                     path: dest.display().to_string(),
-                    why: format!("it contains the input {}; choose another output directory", i.display()),
+                    why: format!(
+                        "it contains the input {}; choose another output directory",
+                        i.display()
+                    ),
                 });
             }
         }
@@ -485,7 +513,13 @@ fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
         let cb = std::ffi::CString::new(b.as_os_str().as_bytes())?;
         // SAFETY: two valid NUL-terminated paths relative to the current directory.
         let r = unsafe {
-            libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), libc::RENAME_EXCHANGE)
+            libc::renameat2(
+                libc::AT_FDCWD,
+                ca.as_ptr(),
+                libc::AT_FDCWD,
+                cb.as_ptr(),
+                libc::RENAME_EXCHANGE,
+            )
         };
         if r == 0 {
             return Ok(());
@@ -537,8 +571,14 @@ mod tests {
         assert_eq!(std::fs::read(&out).unwrap(), b"2");
         let e = write_file(&d.join("nodir/x"), b"2", &[], true).unwrap_err();
         assert!(matches!(e, OutputError::NoDirectory { .. }), "{e}");
-        let left: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
-        assert!(left.iter().all(|n| !n.to_string_lossy().contains(".tmp-")), "{left:?}");
+        let left: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(
+            left.iter().all(|n| !n.to_string_lossy().contains(".tmp-")),
+            "{left:?}"
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -566,9 +606,14 @@ mod tests {
         b.commit().unwrap();
         assert_eq!(std::fs::read(out.join("a.txt")).unwrap(), b"new");
         std::fs::write(out.join("mine.txt"), b"keep").unwrap();
-        let e = AtomicDir::create(&out, &[], &["a.txt"], true).err().unwrap();
+        let e = AtomicDir::create(&out, &[], &["a.txt"], true)
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("mine.txt"), "{e}");
-        let names: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), 1, "{names:?}");
         std::fs::remove_dir_all(&d).unwrap();
     }

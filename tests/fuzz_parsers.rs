@@ -20,7 +20,11 @@ fn every_parser_survives_mutated_inputs() {
     eprintln!("{report}");
     for o in &outcomes {
         assert!(o.panics.is_empty() && o.violations.is_empty(), "{report}");
-        assert!(o.refused > 0, "{}: no mutation was refused — is the target wired?\n{report}", o.target);
+        assert!(
+            o.refused > 0,
+            "{}: no mutation was refused — is the target wired?\n{report}",
+            o.target
+        );
     }
 }
 

@@ -110,12 +110,7 @@ fn run_passes_run1_fails_run2_exit_1() {
         assert!(r.out.join(f).is_file(), "{f} written");
     }
     // Progress on stderr: the three stages and the alignment of run 2.
-    for n in [
-        "[1/3] ingest",
-        "[2/3] predict",
-        "[3/3] check",
-        "entry at",
-    ] {
+    for n in ["[1/3] ingest", "[2/3] predict", "[3/3] check", "entry at"] {
         assert!(r.stderr.contains(n), "stderr lacks {n:?}:\n{}", r.stderr);
     }
 }
@@ -135,8 +130,16 @@ fn json_report_has_the_figures() {
     assert_eq!(runs[1]["alignment"], "estimated");
     // run 2 (girder E far below the interval): the free fit says so
     let diag = runs[1]["diagnosis"].as_array().unwrap();
-    assert!(diag.iter().any(|d| d.as_str().unwrap().starts_with("girder.E")), "{diag:?}");
-    assert!(runs[0]["diagnosis"].as_array().unwrap().iter().all(|d| !d.as_str().unwrap().starts_with("girder.E")));
+    assert!(
+        diag.iter()
+            .any(|d| d.as_str().unwrap().starts_with("girder.E")),
+        "{diag:?}"
+    );
+    assert!(runs[0]["diagnosis"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|d| !d.as_str().unwrap().starts_with("girder.E")));
     for run in runs {
         let sensors = run["sensors"].as_array().unwrap();
         assert_eq!(sensors.len(), 14);

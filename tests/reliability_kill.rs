@@ -37,7 +37,13 @@ fn temps_in(dir: &Path) -> Vec<String> {
 
 /// Kills `args` `rounds` times at random points with `signal`; `read` returns the output's
 /// bytes. Returns how many kills landed before the child finished.
-fn kill_rounds(dir: &Path, args: &[&str], signal: i32, rounds: usize, read: &dyn Fn() -> Vec<u8>) -> usize {
+fn kill_rounds(
+    dir: &Path,
+    args: &[&str],
+    signal: i32,
+    rounds: usize,
+    read: &dyn Fn() -> Vec<u8>,
+) -> usize {
     let t0 = Instant::now();
     let st = spawn(args).wait().unwrap();
     assert!(st.code().is_some_and(|c| c <= 1), "{args:?}: {st:?}");
@@ -54,9 +60,16 @@ fn kill_rounds(dir: &Path, args: &[&str], signal: i32, rounds: usize, read: &dyn
         let now = read();
         if st.signal() == Some(signal) || st.code() == Some(128 + signal) {
             killed += 1;
-            assert!(now == previous, "{args:?}: the output changed under a killed writer");
+            assert!(
+                now == previous,
+                "{args:?}: the output changed under a killed writer"
+            );
             if signal != libc::SIGKILL {
-                assert!(temps_in(dir).is_empty(), "{args:?}: {:?} left after signal {signal}", temps_in(dir));
+                assert!(
+                    temps_in(dir).is_empty(),
+                    "{args:?}: {:?} left after signal {signal}",
+                    temps_in(dir)
+                );
             }
         } else {
             assert!(st.code().is_some_and(|c| c <= 1), "{args:?}: {st:?}");
@@ -66,7 +79,11 @@ fn kill_rounds(dir: &Path, args: &[&str], signal: i32, rounds: usize, read: &dyn
     // The next writer removes whatever the killed ones left.
     let st = spawn(args).wait().unwrap();
     assert!(st.code().is_some_and(|c| c <= 1), "{st:?}");
-    assert!(temps_in(dir).is_empty(), "{args:?}: {:?} left", temps_in(dir));
+    assert!(
+        temps_in(dir).is_empty(),
+        "{args:?}: {:?} left",
+        temps_in(dir)
+    );
     killed
 }
 
@@ -75,7 +92,14 @@ fn killed_ingest_leaves_the_old_output() {
     let tmp = TempDir::new("kill-ingest");
     let out = tmp.join("campaign.mcap");
     let c = campaign();
-    let args = ["ingest", c.to_str().unwrap(), "-o", out.to_str().unwrap(), "--force", "-q"];
+    let args = [
+        "ingest",
+        c.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--force",
+        "-q",
+    ];
     let read = || std::fs::read(&out).unwrap();
     let k9 = kill_rounds(tmp.path(), &args, libc::SIGKILL, 6, &read);
     let k15 = kill_rounds(tmp.path(), &args, libc::SIGTERM, 6, &read);
@@ -87,7 +111,13 @@ fn killed_run_leaves_the_old_directory() {
     let tmp = TempDir::new("kill-run");
     let out = tmp.join("out");
     let c = campaign();
-    let args = ["run", c.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"];
+    let args = [
+        "run",
+        c.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+    ];
     let read = || {
         // The report is deterministic; the directory must hold the complete set.
         let mut v = std::fs::read(out.join("check.json")).unwrap();
@@ -106,11 +136,19 @@ fn killed_export_leaves_the_old_rrd() {
     let tmp = TempDir::new("kill-export");
     let out = tmp.join("run");
     let c = campaign();
-    let st = spawn(&["run", c.to_str().unwrap(), "--out", out.to_str().unwrap()]).wait().unwrap();
+    let st = spawn(&["run", c.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .wait()
+        .unwrap();
     assert_eq!(st.code(), Some(1));
     let bounds = out.join("campaign.bounds.mcap");
     let rrd = tmp.join("x.rrd");
-    let args = ["export", bounds.to_str().unwrap(), "--rrd", rrd.to_str().unwrap(), "--force"];
+    let args = [
+        "export",
+        bounds.to_str().unwrap(),
+        "--rrd",
+        rrd.to_str().unwrap(),
+        "--force",
+    ];
     let read = || std::fs::read(&rrd).unwrap();
     let killed = kill_rounds(tmp.path(), &args, libc::SIGKILL, 4, &read)
         + kill_rounds(tmp.path(), &args, libc::SIGTERM, 4, &read);

@@ -20,7 +20,10 @@ fn stderr(o: &Output) -> String {
 fn refused(o: &Output, needles: &[&str]) {
     let e = stderr(o);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(!e.contains("panicked") && !e.contains("internal error"), "{e}");
+    assert!(
+        !e.contains("panicked") && !e.contains("internal error"),
+        "{e}"
+    );
     for n in needles {
         assert!(e.contains(n), "`{n}` not in: {e}");
     }
@@ -29,7 +32,11 @@ fn refused(o: &Output, needles: &[&str]) {
 fn no_temp_files(dir: &Path) {
     for e in std::fs::read_dir(dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp-"), "temporary file left in {}: {name}", dir.display());
+        assert!(
+            !name.contains(".tmp-"),
+            "temporary file left in {}: {name}",
+            dir.display()
+        );
     }
 }
 
@@ -42,7 +49,12 @@ fn campaign_run() -> &'static (PathBuf, PathBuf) {
         std::fs::create_dir_all(&tmp).unwrap();
         let out = tmp.join("out");
         let campaign = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/cypress-bayou");
-        let o = bridgebounds(&["run", campaign.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let o = bridgebounds(&[
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
         (tmp, out)
     })
@@ -76,29 +88,70 @@ fn numeric_arguments_are_validated() {
     let out = dir.join("x.csv");
     let o = out.to_str().unwrap();
     let sim = |extra: &[&str]| {
-        let mut args = vec!["simulate", "--bridge", b, "--vehicle", "paper-5-axle", "-o", o];
+        let mut args = vec![
+            "simulate",
+            "--bridge",
+            b,
+            "--vehicle",
+            "paper-5-axle",
+            "-o",
+            o,
+        ];
         args.extend_from_slice(extra);
         bridgebounds(&args)
     };
-    refused(&sim(&["--speed", "20", "--lane", "y=nan"]), &["--lane", "finite"]);
-    refused(&sim(&["--speed", "20", "--lane", "y=inf"]), &["--lane", "finite"]);
-    refused(&sim(&["--speed", "nan", "--lane", "right"]), &["--speed", "number"]);
-    refused(&sim(&["--speed", "1e9", "--lane", "right"]), &["--speed", "100"]);
+    refused(
+        &sim(&["--speed", "20", "--lane", "y=nan"]),
+        &["--lane", "finite"],
+    );
+    refused(
+        &sim(&["--speed", "20", "--lane", "y=inf"]),
+        &["--lane", "finite"],
+    );
+    refused(
+        &sim(&["--speed", "nan", "--lane", "right"]),
+        &["--speed", "number"],
+    );
+    refused(
+        &sim(&["--speed", "1e9", "--lane", "right"]),
+        &["--speed", "100"],
+    );
     refused(&sim(&["--speed", "-3", "--lane", "right"]), &["--speed"]);
-    refused(&sim(&["--speed", "20", "--lane", "right", "--dt", "1e-7"]), &["steps", "dt"]);
-    refused(&sim(&["--speed", "20", "--lane", "right", "--max-mode-hz", "inf"]), &["--max-mode-hz"]);
+    refused(
+        &sim(&["--speed", "20", "--lane", "right", "--dt", "1e-7"]),
+        &["steps", "dt"],
+    );
+    refused(
+        &sim(&["--speed", "20", "--lane", "right", "--max-mode-hz", "inf"]),
+        &["--max-mode-hz"],
+    );
     let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper/parameters.toml");
     let bounds = |extra: &[&str]| {
         let mut args = vec![
-            "bounds", "--bridge", b, "--vehicle", "paper-5-axle", "--params",
-            params.to_str().unwrap(), "--speed", "20", "--lane", "right",
+            "bounds",
+            "--bridge",
+            b,
+            "--vehicle",
+            "paper-5-axle",
+            "--params",
+            params.to_str().unwrap(),
+            "--speed",
+            "20",
+            "--lane",
+            "right",
         ];
         args.extend_from_slice(extra);
         bridgebounds(&args)
     };
     refused(&bounds(&["--pso-particles", "0"]), &["--pso-particles"]);
-    refused(&bounds(&["--pso-iterations", "100000000"]), &["--pso-iterations"]);
-    refused(&bounds(&["--pso-particles", "10000", "--pso-iterations", "100000"]), &["evaluations"]);
+    refused(
+        &bounds(&["--pso-iterations", "100000000"]),
+        &["--pso-iterations"],
+    );
+    refused(
+        &bounds(&["--pso-particles", "10000", "--pso-iterations", "100000"]),
+        &["evaluations"],
+    );
     refused(&bounds(&["--mc", "100000000"]), &["--mc", "--allow-large"]);
     refused(&bounds(&["--eta", "nan"]), &["--eta"]);
     refused(&bounds(&["--eta", "1.5"]), &["--eta"]);
@@ -118,23 +171,52 @@ fn outputs_never_replace_inputs_or_nodes() {
         &["refusing to write", "input"],
     );
     refused(
-        &bridgebounds(&["predict", mcap.to_str().unwrap(), "-o", mcap.to_str().unwrap(), "--force"]),
+        &bridgebounds(&[
+            "predict",
+            mcap.to_str().unwrap(),
+            "-o",
+            mcap.to_str().unwrap(),
+            "--force",
+        ]),
         &["refusing to write", "input"],
     );
     refused(
-        &bridgebounds(&["predict", mcap.to_str().unwrap(), "-o", "/dev/null", "--force"]),
+        &bridgebounds(&[
+            "predict",
+            mcap.to_str().unwrap(),
+            "-o",
+            "/dev/null",
+            "--force",
+        ]),
         &["/dev/null", "not a regular file"],
     );
     refused(
-        &bridgebounds(&["predict", mcap.to_str().unwrap(), "-o", out.to_str().unwrap(), "--force"]),
+        &bridgebounds(&[
+            "predict",
+            mcap.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--force",
+        ]),
         &["a directory"],
     );
     // An existing output needs --force, in every writing command.
     let junit = out.join("check.junit.xml");
-    refused(&bridgebounds(&["check", b, "--junit", junit.to_str().unwrap()]), &["--force"]);
-    refused(&bridgebounds(&["predict", mcap.to_str().unwrap(), "-o", b]), &["--force"]);
     refused(
-        &bridgebounds(&["ingest", fixture_dir().to_str().unwrap(), "-o", mcap.to_str().unwrap()]),
+        &bridgebounds(&["check", b, "--junit", junit.to_str().unwrap()]),
+        &["--force"],
+    );
+    refused(
+        &bridgebounds(&["predict", mcap.to_str().unwrap(), "-o", b]),
+        &["--force"],
+    );
+    refused(
+        &bridgebounds(&[
+            "ingest",
+            fixture_dir().to_str().unwrap(),
+            "-o",
+            mcap.to_str().unwrap(),
+        ]),
         &["--force"],
     );
     assert_eq!(snapshot(out), before, "an output replaced an existing file");
@@ -153,8 +235,18 @@ fn simulate_never_replaces_its_model() {
     let before = std::fs::read(&bridge).unwrap();
     let alias = dir.join("./bridge.toml");
     let o = bridgebounds(&[
-        "simulate", "--bridge", bridge.to_str().unwrap(), "--vehicle", "paper-5-axle", "--speed",
-        "20", "--lane", "right", "-o", alias.to_str().unwrap(), "--force",
+        "simulate",
+        "--bridge",
+        bridge.to_str().unwrap(),
+        "--vehicle",
+        "paper-5-axle",
+        "--speed",
+        "20",
+        "--lane",
+        "right",
+        "-o",
+        alias.to_str().unwrap(),
+        "--force",
     ]);
     refused(&o, &["refusing to write", "bridge.toml"]);
     assert_eq!(std::fs::read(&bridge).unwrap(), before);
@@ -167,10 +259,16 @@ fn run_replaces_its_directory_only_with_force() {
     let c = campaign.to_str().unwrap();
     let o = out.to_str().unwrap();
     let before = snapshot(out);
-    refused(&bridgebounds(&["run", c, "--out", o]), &["exists", "--force"]);
+    refused(
+        &bridgebounds(&["run", c, "--out", o]),
+        &["exists", "--force"],
+    );
     assert_eq!(snapshot(out), before);
     // The campaign directory itself is never an output directory.
-    refused(&bridgebounds(&["run", c, "--out", c, "--force"]), &["input"]);
+    refused(
+        &bridgebounds(&["run", c, "--out", c, "--force"]),
+        &["input"],
+    );
     // A directory holding files that run did not write is never replaced.
     let other = tmp.join("other");
     std::fs::create_dir_all(&other).unwrap();
@@ -194,12 +292,23 @@ fn manifest_paths_stay_inside_the_campaign() {
     let out = tmp.join("x.mcap");
     let ingest = || bridgebounds(&["ingest", dir.to_str().unwrap(), "-o", out.to_str().unwrap()]);
     edit(&manifest, model_line, "model = \"/etc/passwd\"");
-    refused(&ingest(), &["bridge.model", "leaves the campaign directory", "allow_outside"]);
+    refused(
+        &ingest(),
+        &[
+            "bridge.model",
+            "leaves the campaign directory",
+            "allow_outside",
+        ],
+    );
     std::fs::write(&manifest, &text).unwrap();
     std::fs::copy(dir.join("bridge.toml"), tmp.join("bridge.toml")).unwrap();
     edit(&manifest, model_line, "model = \"../bridge.toml\"");
     refused(&ingest(), &["leaves the campaign directory"]);
-    edit(&manifest, "synthetic = true", "synthetic = true\nallow_outside = true");
+    edit(
+        &manifest,
+        "synthetic = true",
+        "synthetic = true\nallow_outside = true",
+    );
     let o = ingest();
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     std::fs::remove_file(&out).unwrap();

@@ -36,7 +36,11 @@ pub fn check_subinterval_boxes(spec: &str, n_params: usize) -> Result<(), String
         })
     } else {
         spec.split(',')
-            .map(|p| p.rsplit_once(':').and_then(|(_, l)| parse(l)).map(|l| l as f64))
+            .map(|p| {
+                p.rsplit_once(':')
+                    .and_then(|(_, l)| parse(l))
+                    .map(|l| l as f64)
+            })
             .try_fold(1.0, |acc, l| l.map(|l| acc * l))
     };
     match boxes {

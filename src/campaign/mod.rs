@@ -213,14 +213,17 @@ impl Campaign {
             return Err(bad("is a directory, expected a file".into()));
         }
         if !meta.is_file() {
-            return Err(bad("is not a regular file (a device, FIFO or socket); expected a file".into()));
+            return Err(bad(
+                "is not a regular file (a device, FIFO or socket); expected a file".into(),
+            ));
         }
         if self.manifest.campaign.allow_outside {
             return Ok(());
         }
         let p = Path::new(file);
         let escapes = p.is_absolute()
-            || p.components().any(|c| matches!(c, std::path::Component::ParentDir));
+            || p.components()
+                .any(|c| matches!(c, std::path::Component::ParentDir));
         let inside = match (resolved.canonicalize(), self.dir.canonicalize()) {
             (Ok(f), Ok(d)) => f.starts_with(d),
             _ => false,

@@ -64,7 +64,10 @@ pub struct CheckOptions {
 
 impl Default for CheckOptions {
     fn default() -> Self {
-        CheckOptions { noise_sigmas: None, min_inside: 0.99 }
+        CheckOptions {
+            noise_sigmas: None,
+            min_inside: 0.99,
+        }
     }
 }
 
@@ -193,19 +196,46 @@ fn fmt_si(v: f64, unit: &str) -> String {
 
 /// Standard normal quantile (Acklam's rational approximation, |error| < 1.2e-9).
 pub fn normal_quantile(p: f64) -> f64 {
-    let a = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    let b = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    let c = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
-    let d = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let a = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    let b = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    let c = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    let d = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
     let p = p.clamp(1e-300, 1.0 - 1e-16);
     let pl = 0.02425;
     if p < pl {
         let q = (-2.0 * p.ln()).sqrt();
-        (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
+        (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5])
+            / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
     } else if p <= 1.0 - pl {
         let q = p - 0.5;
         let r = q * q;
-        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q
+            / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
     } else {
         -normal_quantile(1.0 - p)
     }
@@ -222,11 +252,16 @@ pub fn sidak_z(n: usize) -> f64 {
 fn validate(opts: &CheckOptions) -> Result<(), CheckError> {
     if let Some(z) = opts.noise_sigmas {
         if !(z >= 0.0 && z.is_finite()) {
-            return Err(CheckError::Options(format!("--noise-sigmas must be a non-negative number, found {z}")));
+            return Err(CheckError::Options(format!(
+                "--noise-sigmas must be a non-negative number, found {z}"
+            )));
         }
     }
     if !(0.0..=1.0).contains(&opts.min_inside) {
-        return Err(CheckError::Options(format!("--min-inside must lie in [0, 1], found {}", opts.min_inside)));
+        return Err(CheckError::Options(format!(
+            "--min-inside must lie in [0, 1], found {}",
+            opts.min_inside
+        )));
     }
     Ok(())
 }
@@ -263,7 +298,9 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
         model_error = Some(rec.model_error_fraction);
         runs.push(judge_run(m, run, &rec, &bounds, &series, opts));
     }
-    let campaign_fit = reader.metadata(CAMPAIGN_RECORD).and_then(|md| from_metadata(md).ok());
+    let campaign_fit = reader
+        .metadata(CAMPAIGN_RECORD)
+        .and_then(|md| from_metadata(md).ok());
     let verdict = if runs.iter().any(|r| r.verdict == "fail") {
         Verdict::Fail
     } else if runs.iter().any(|r| r.verdict != "pass") {
@@ -284,15 +321,25 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
 }
 
 /// The envelope widened in time: extremes of lower and upper over ±`half` samples' times.
-fn time_tolerant(b: &crate::store::BoundsSeries, r: std::ops::Range<usize>, dt_ns: f64) -> (Vec<f64>, Vec<f64>) {
+fn time_tolerant(
+    b: &crate::store::BoundsSeries,
+    r: std::ops::Range<usize>,
+    dt_ns: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let (lo, hi): (Vec<f64>, Vec<f64>) = r
         .clone()
         .map(|i| {
             let t = b.log_time[i] as f64;
             let a = b.log_time[r.clone()].partition_point(|&x| (x as f64) < t - dt_ns) + r.start;
             let z = b.log_time[r.clone()].partition_point(|&x| (x as f64) <= t + dt_ns) + r.start;
-            let lo = b.lower[a..z.max(a + 1)].iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = b.upper[a..z.max(a + 1)].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let lo = b.lower[a..z.max(a + 1)]
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min);
+            let hi = b.upper[a..z.max(a + 1)]
+                .iter()
+                .cloned()
+                .fold(f64::NEG_INFINITY, f64::max);
             (lo, hi)
         })
         .unzip();
@@ -340,10 +387,16 @@ fn judge_run(
                         .filter(|v| v.is_finite())
                         .fold(f64::NAN, f64::max);
                     let scale = if scale.is_finite() { scale } else { 1.0 };
-                    let n = f.window_samples.get(k).copied().filter(|v| v.is_finite()).unwrap_or(1.0);
+                    let n = f
+                        .window_samples
+                        .get(k)
+                        .copied()
+                        .filter(|v| v.is_finite())
+                        .unwrap_or(1.0);
                     c.fit_residual = Some(r);
                     c.fit_quasi_static_residual = Some(q);
-                    c.fit_tolerance = Some(c.model_error * scale + z * c.noise_sigma / n.max(1.0).sqrt());
+                    c.fit_tolerance =
+                        Some(c.model_error * scale + z * c.noise_sigma / n.max(1.0).sqrt());
                     c.fit_explains = c.fit_tolerance.map(|t| q <= t);
                 }
             }
@@ -357,7 +410,12 @@ fn judge_run(
         verdict: verdict.as_str().into(),
         reasons,
         entry_time: Some(format_ns(entry_ns, offset)),
-        alignment: Some(serde_json::to_value(rec.alignment.source).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()),
+        alignment: Some(
+            serde_json::to_value(rec.alignment.source)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+        ),
         alignment_sigma_s: Some(rec.alignment.sigma_entry_s).filter(|v| v.is_finite()),
         alignment_explained: Some(rec.alignment.explained),
         entry_shift_from_recorded_s: rec.alignment.shift_s,
@@ -372,8 +430,14 @@ fn judge_run(
     }
 }
 
-fn new_sensor_check(sensor: &crate::campaign::Sensor, sp: Option<&crate::store::records::SensorPredictionRecord>, z: f64) -> SensorCheck {
-    let (sigma, source, me) = sp.map(|s| (s.noise_sigma, s.noise_source.clone(), s.model_error)).unwrap_or((0.0, "none".into(), 0.0));
+fn new_sensor_check(
+    sensor: &crate::campaign::Sensor,
+    sp: Option<&crate::store::records::SensorPredictionRecord>,
+    z: f64,
+) -> SensorCheck {
+    let (sigma, source, me) = sp
+        .map(|s| (s.noise_sigma, s.noise_source.clone(), s.model_error))
+        .unwrap_or((0.0, "none".into(), 0.0));
     let sigma = if sigma.is_finite() { sigma } else { 0.0 };
     SensorCheck {
         sensor: sensor.id.clone(),
@@ -490,7 +554,11 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
         ));
     }
     if !c.peak_inside && !why.is_empty() {
-        if let (Some(p), Some(lo), Some(hi)) = (c.measured_peak_change, c.peak_lower_change, c.peak_upper_change) {
+        if let (Some(p), Some(lo), Some(hi)) = (
+            c.measured_peak_change,
+            c.peak_lower_change,
+            c.peak_upper_change,
+        ) {
             why.push(format!(
                 "peak change {} outside the peak bounds [{}, {}] ± {}",
                 fmt_si(p, &unit),
@@ -527,25 +595,51 @@ fn run_verdict(rec: &PredictionRecord, sensors: &[SensorCheck]) -> (Verdict, Vec
         return (Verdict::CannotJudge, vec![rec.cannot_judge.clone()]);
     }
     if rec.alignment.source == AlignmentSource::None {
-        return (Verdict::CannotJudge, vec![format!("alignment not identifiable: {}", rec.alignment.problem)]);
+        return (
+            Verdict::CannotJudge,
+            vec![format!(
+                "alignment not identifiable: {}",
+                rec.alignment.problem
+            )],
+        );
     }
     let mut reasons = Vec::new();
-    let outside: Vec<&str> =
-        sensors.iter().filter(|s| s.inside_envelope == Some(false)).map(|s| s.sensor.as_str()).collect();
+    let outside: Vec<&str> = sensors
+        .iter()
+        .filter(|s| s.inside_envelope == Some(false))
+        .map(|s| s.sensor.as_str())
+        .collect();
     if !outside.is_empty() {
         reasons.push(format!("outside the envelope: {}", outside.join(", ")));
     }
-    let unexplained: Vec<&str> = sensors.iter().filter(|s| s.fit_explains == Some(false)).map(|s| s.sensor.as_str()).collect();
+    let unexplained: Vec<&str> = sensors
+        .iter()
+        .filter(|s| s.fit_explains == Some(false))
+        .map(|s| s.sensor.as_str())
+        .collect();
     if !unexplained.is_empty() {
-        reasons.push(format!("not explainable by any parameter set inside the intervals: {}", unexplained.join(", ")));
+        reasons.push(format!(
+            "not explainable by any parameter set inside the intervals: {}",
+            unexplained.join(", ")
+        ));
     }
     if rec.fit_in_box.is_none() {
         reasons.push("no in-box fit: the run cannot be falsified".into());
         return (Verdict::CannotJudge, reasons);
     }
-    let undetermined: Vec<&str> = sensors.iter().filter(|s| s.verdict == Verdict::CannotJudge.as_str()).map(|s| s.sensor.as_str()).collect();
+    let undetermined: Vec<&str> = sensors
+        .iter()
+        .filter(|s| s.verdict == Verdict::CannotJudge.as_str())
+        .map(|s| s.sensor.as_str())
+        .collect();
     if reasons.is_empty() && !undetermined.is_empty() && undetermined.len() == sensors.len() {
-        return (Verdict::CannotJudge, vec![format!("no sensor could be judged ({})", undetermined.join(", "))]);
+        return (
+            Verdict::CannotJudge,
+            vec![format!(
+                "no sensor could be judged ({})",
+                undetermined.join(", ")
+            )],
+        );
     }
     if reasons.is_empty() {
         (Verdict::Pass, reasons)
@@ -559,7 +653,11 @@ fn diagnosis(free: Option<&FitRecord>) -> Vec<String> {
     let Some(f) = free else { return vec![] };
     f.parameters
         .iter()
-        .filter(|p| !p.fixed && p.identifiable && (p.ratio < p.ratio_lower - 1e-9 || p.ratio > p.ratio_upper + 1e-9))
+        .filter(|p| {
+            !p.fixed
+                && p.identifiable
+                && (p.ratio < p.ratio_lower - 1e-9 || p.ratio > p.ratio_upper + 1e-9)
+        })
         .map(|p| {
             format!(
                 "{} = {:.3} × midpoint ± {:.3}, outside [{:.3}, {:.3}]",
@@ -577,9 +675,15 @@ fn run_table(o: &mut String, r: &RunCheck) {
         r.verdict.to_uppercase(),
         r.entry_time.as_deref().unwrap_or("?"),
         r.alignment.as_deref().unwrap_or("?"),
-        r.alignment_sigma_s.map(|v| format!("{v:.3}")).unwrap_or_else(|| "?".into()),
-        r.alignment_explained.map(|v| format!("{:.1} %", 100.0 * v)).unwrap_or_else(|| "?".into()),
-        r.speed_factor.map(|v| format!("{v:.4}")).unwrap_or_else(|| "?".into()),
+        r.alignment_sigma_s
+            .map(|v| format!("{v:.3}"))
+            .unwrap_or_else(|| "?".into()),
+        r.alignment_explained
+            .map(|v| format!("{:.1} %", 100.0 * v))
+            .unwrap_or_else(|| "?".into()),
+        r.speed_factor
+            .map(|v| format!("{v:.4}"))
+            .unwrap_or_else(|| "?".into()),
     );
     for why in &r.reasons {
         let _ = writeln!(o, "  why: {why}");
@@ -593,10 +697,21 @@ fn run_table(o: &mut String, r: &RunCheck) {
     let _ = writeln!(
         o,
         "  {:<10} {:<10} {:>8} {:>11} {:>12} {:>25} {:>6} {:>11} {:>12}  verdict",
-        "sensor", "quantity", "inside", "tolerance", "peak Δ", "peak bounds Δ", "in", "fit q-s", "worst exc."
+        "sensor",
+        "quantity",
+        "inside",
+        "tolerance",
+        "peak Δ",
+        "peak bounds Δ",
+        "in",
+        "fit q-s",
+        "worst exc."
     );
     for s in &r.sensors {
-        let peak = s.measured_peak_change.map(|p| fmt_si(p, &s.unit)).unwrap_or_else(|| "-".into());
+        let peak = s
+            .measured_peak_change
+            .map(|p| fmt_si(p, &s.unit))
+            .unwrap_or_else(|| "-".into());
         let pb = match (s.peak_lower_change, s.peak_upper_change) {
             (Some(a), Some(b)) => format!("[{}, {}]", fmt_si(a, &s.unit), fmt_si(b, &s.unit)),
             _ => "-".into(),
@@ -611,7 +726,9 @@ fn run_table(o: &mut String, r: &RunCheck) {
             peak,
             pb,
             if s.peak_inside { "yes" } else { "NO" },
-            s.fit_quasi_static_residual.map(|v| fmt_si(v, &s.unit)).unwrap_or_else(|| "-".into()),
+            s.fit_quasi_static_residual
+                .map(|v| fmt_si(v, &s.unit))
+                .unwrap_or_else(|| "-".into()),
             fmt_si(s.worst_exceedance, &s.unit),
             s.verdict.to_uppercase()
         );
@@ -663,14 +780,37 @@ impl CheckReport {
             run_table(&mut o, r);
         }
         if let Some(c) = &self.campaign_fit {
-            let _ = writeln!(o, "\ncampaign fit of the bridge parameters to runs {}:", c.runs.join(", "));
-            for p in c.fit.parameters.iter().filter(|p| p.identifiable && !p.name.starts_with("vehicle.")) {
-                let _ = writeln!(o, "  {} = {:.3} × midpoint ± {:.3} (interval [{:.3}, {:.3}])", p.name, p.ratio, p.ratio_se, p.ratio_lower, p.ratio_upper);
+            let _ = writeln!(
+                o,
+                "\ncampaign fit of the bridge parameters to runs {}:",
+                c.runs.join(", ")
+            );
+            for p in c
+                .fit
+                .parameters
+                .iter()
+                .filter(|p| p.identifiable && !p.name.starts_with("vehicle."))
+            {
+                let _ = writeln!(
+                    o,
+                    "  {} = {:.3} × midpoint ± {:.3} (interval [{:.3}, {:.3}])",
+                    p.name, p.ratio, p.ratio_se, p.ratio_lower, p.ratio_upper
+                );
             }
         }
         let n: usize = self.runs.iter().map(|r| r.sensors.len()).sum();
-        let failed: usize = self.runs.iter().map(|r| r.sensors.iter().filter(|s| !s.passed()).count()).sum();
-        let _ = writeln!(o, "\noverall: {} ({} of {} sensor checks did not pass)", self.verdict.to_uppercase(), failed, n);
+        let failed: usize = self
+            .runs
+            .iter()
+            .map(|r| r.sensors.iter().filter(|s| !s.passed()).count())
+            .sum();
+        let _ = writeln!(
+            o,
+            "\noverall: {} ({} of {} sensor checks did not pass)",
+            self.verdict.to_uppercase(),
+            failed,
+            n
+        );
         o
     }
 

@@ -31,7 +31,11 @@ pub fn shorten(s: &str) -> String {
     if s.chars().count() <= 40 {
         s.to_string()
     } else {
-        format!("{}… ({} characters)", s.chars().take(40).collect::<String>(), s.len())
+        format!(
+            "{}… ({} characters)",
+            s.chars().take(40).collect::<String>(),
+            s.len()
+        )
     }
 }
 
@@ -92,7 +96,10 @@ pub fn speed(s: &str) -> Result<f64, String> {
 fn count_of(s: &str, what: &str, min: usize, max: usize) -> Result<usize, String> {
     let t = s.trim();
     let v: u128 = t.parse().map_err(|_| {
-        format!("expected {what} (a whole number from {min} to {max}), found `{}`", shorten(s))
+        format!(
+            "expected {what} (a whole number from {min} to {max}), found `{}`",
+            shorten(s)
+        )
     })?;
     if v < min as u128 || v > max as u128 {
         return Err(format!("expected {what} from {min} to {max}, found {v}"));

@@ -83,8 +83,8 @@ pub struct BoundsArgs {
 }
 
 fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text =
-        bridgebounds::input::read_text(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = bridgebounds::input::read_text(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))
 }
@@ -109,7 +109,11 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     inputs.push(a.params.clone());
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        super::precheck(&[dir.join("bounds.csv"), dir.join("summary.json")], &inputs, a.force)?;
+        super::precheck(
+            &[dir.join("bounds.csv"), dir.join("summary.json")],
+            &inputs,
+            a.force,
+        )?;
     }
     let bspec: BridgeSpec = read_toml(&a.bridge)?;
     let (vspec, vpath) = vehicle_spec(&a.vehicle)?;

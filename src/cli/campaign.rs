@@ -39,7 +39,11 @@ pub struct InfoArgs {
 
 /// Runs `bridgebounds ingest`.
 pub fn run_ingest(args: IngestArgs) -> Result<ExitCode> {
-    super::precheck(std::slice::from_ref(&args.output), std::slice::from_ref(&args.campaign), args.force)?;
+    super::precheck(
+        std::slice::from_ref(&args.output),
+        std::slice::from_ref(&args.campaign),
+        args.force,
+    )?;
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut last_pct = u64::MAX;
     let mut progress = |stage: &str, done: u64, total: u64| {

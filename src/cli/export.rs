@@ -30,7 +30,11 @@ pub struct ExportArgs {
 pub fn run(a: ExportArgs) -> Result<ExitCode> {
     let sink = match (&a.rrd, &a.connect, a.spawn) {
         (Some(p), _, _) => {
-            super::precheck(std::slice::from_ref(p), std::slice::from_ref(&a.input), a.force)?;
+            super::precheck(
+                std::slice::from_ref(p),
+                std::slice::from_ref(&a.input),
+                a.force,
+            )?;
             Sink::File(p.clone())
         }
         (None, Some(url), _) => Sink::Connect(url.clone()),

@@ -78,7 +78,10 @@ pub fn report_panic(payload: &(dyn std::any::Any + Send), internal: u8) -> ExitC
         if msg.contains("Broken pipe") || msg.contains("os error 32") {
             return ExitCode::SUCCESS;
         }
-        eprintln!("error: cannot write to standard output: {}", msg.trim_start_matches("failed printing to stdout: "));
+        eprintln!(
+            "error: cannot write to standard output: {}",
+            msg.trim_start_matches("failed printing to stdout: ")
+        );
         return ExitCode::from(2);
     }
     let detail = LAST_PANIC
@@ -101,8 +104,12 @@ mod tests {
 
     #[test]
     fn chain_is_not_repeated() {
-        let io = std::io::Error::new(ErrorKind::NotFound, "No such file or directory (os error 2)");
-        let e = anyhow::Error::new(io).context("x.toml: read: No such file or directory (os error 2)");
+        let io = std::io::Error::new(
+            ErrorKind::NotFound,
+            "No such file or directory (os error 2)",
+        );
+        let e =
+            anyhow::Error::new(io).context("x.toml: read: No such file or directory (os error 2)");
         let s = render_chain(&e);
         assert_eq!(s.matches("os error 2").count(), 1, "{s}");
     }

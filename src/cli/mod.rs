@@ -2,11 +2,11 @@
 //! returning the process exit code; errors bubble up as `anyhow::Error` (exit code 2).
 
 pub mod args;
-pub mod guard;
 pub mod bounds;
 pub mod campaign;
 #[cfg(feature = "viz")]
 pub mod export;
+pub mod guard;
 pub mod model;
 pub mod pipeline;
 pub mod reproduce;

@@ -151,7 +151,11 @@ fn exit_of(report: &CheckReport) -> ExitCode {
 
 /// Runs `bridgebounds predict`.
 pub fn run_predict(a: PredictArgs) -> Result<ExitCode> {
-    super::precheck(std::slice::from_ref(&a.output), std::slice::from_ref(&a.input), a.force)?;
+    super::precheck(
+        std::slice::from_ref(&a.output),
+        std::slice::from_ref(&a.input),
+        a.force,
+    )?;
     do_predict(&a.input, &a.output, &a.output, a.quiet)?;
     Ok(ExitCode::SUCCESS)
 }
@@ -225,7 +229,11 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     let mcap = work.join("campaign.mcap");
     let bounds = work.join("campaign.bounds.mcap");
     let shown = |name: &str| out.join(name).display().to_string();
-    eprintln!("[1/3] ingest {} → {}", a.campaign.display(), shown("campaign.mcap"));
+    eprintln!(
+        "[1/3] ingest {} → {}",
+        a.campaign.display(),
+        shown("campaign.mcap")
+    );
     let mut nop = |_: &str, _: u64, _: u64| {};
     let ing = bridgebounds::ingest::ingest(&a.campaign, &mcap, &mut nop)?;
     eprintln!(
@@ -240,7 +248,11 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     do_predict(&mcap, &bounds, &out.join("campaign.bounds.mcap"), false)?;
     let json = work.join("check.json");
     let junit = work.join("check.junit.xml");
-    eprintln!("[3/3] check → {}, {}", shown("check.json"), shown("check.junit.xml"));
+    eprintln!(
+        "[3/3] check → {}, {}",
+        shown("check.json"),
+        shown("check.junit.xml")
+    );
     let opts = CheckOptions {
         noise_sigmas: a.noise_sigmas,
         min_inside: a.min_inside,

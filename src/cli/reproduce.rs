@@ -50,7 +50,10 @@ struct Published {
 /// The files a reproduction writes into --out.
 fn outputs_of(a: &ReproduceArgs) -> Vec<std::path::PathBuf> {
     let t = a.table;
-    let mut v = vec![a.out.join(format!("table{t}.csv")), a.out.join(format!("table{t}.md"))];
+    let mut v = vec![
+        a.out.join(format!("table{t}.csv")),
+        a.out.join(format!("table{t}.md")),
+    ];
     match t {
         2 => v.push(a.out.join("fig8_deflection_bounds.png")),
         3 => v.push(a.out.join("fig11_moment_bounds.png")),
@@ -362,8 +365,18 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         bridgebounds::plot::render_png(&panels, 2, 640, 420, &fig)?;
         eprintln!("wrote {}", fig.display());
     }
-    super::write_output(&a.out.join(format!("{name}.csv")), csv.as_bytes(), &[], a.force)?;
-    super::write_output(&a.out.join(format!("{name}.md")), md.as_bytes(), &[], a.force)?;
+    super::write_output(
+        &a.out.join(format!("{name}.csv")),
+        csv.as_bytes(),
+        &[],
+        a.force,
+    )?;
+    super::write_output(
+        &a.out.join(format!("{name}.md")),
+        md.as_bytes(),
+        &[],
+        a.force,
+    )?;
     println!("{md}");
     eprintln!(
         "wrote {} and {}",

@@ -99,8 +99,8 @@ pub fn parse_response(s: &str, sys: &BridgeSystem) -> Result<ResponseSpec> {
 
 /// Reads a measured profile CSV (see `--profile`).
 pub fn read_profile_csv(path: &Path) -> Result<RoadProfile> {
-    let text =
-        bridgebounds::input::read_text(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = bridgebounds::input::read_text(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text
         .lines()
         .enumerate()
@@ -336,7 +336,10 @@ pub fn simulate_inputs(bridge: &Path, vehicle: &str, profile: Option<&Path>) -> 
 pub fn resolve_lane(bridge: &Bridge, lane: &str, bridge_path: &Path) -> Result<f64> {
     if let Some(y) = lane.strip_prefix("y=") {
         return super::args::finite(y).map_err(|m| {
-            anyhow::anyhow!("--lane `{}`: {m} (metres from the deck's y = 0 edge)", super::args::shorten(lane))
+            anyhow::anyhow!(
+                "--lane `{}`: {m} (metres from the deck's y = 0 edge)",
+                super::args::shorten(lane)
+            )
         });
     }
     match bridge.lane(lane) {

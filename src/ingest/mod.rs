@@ -72,7 +72,10 @@ fn shorten_message(m: String) -> String {
     }
     let head: String = m.chars().take(MAX_MESSAGE_CHARS - 100).collect();
     let tail: String = m.chars().skip(n - 60).collect();
-    format!("{head} … [{} characters cut] … {tail}", n - (MAX_MESSAGE_CHARS - 100) - 60)
+    format!(
+        "{head} … [{} characters cut] … {tail}",
+        n - (MAX_MESSAGE_CHARS - 100) - 60
+    )
 }
 
 impl IngestError {
@@ -126,9 +129,11 @@ fn media_type(name: &str, format: Option<RawFormat>) -> &'static str {
 
 fn read_file(c: &Campaign, rel: &str) -> Result<(PathBuf, Vec<u8>), IngestError> {
     let p = c.resolve(rel);
-    let data = crate::input::read_file(&p, crate::input::MAX_DATA_BYTES).map_err(|source| IngestError::Io {
-        path: rel.to_string(),
-        source,
+    let data = crate::input::read_file(&p, crate::input::MAX_DATA_BYTES).map_err(|source| {
+        IngestError::Io {
+            path: rel.to_string(),
+            source,
+        }
     })?;
     Ok((p, data))
 }

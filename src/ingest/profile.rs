@@ -214,7 +214,9 @@ fn read_erd(
         return Err(IngestError::format(
             shown,
             Some(2),
-            format!("storage description: {nchan} channels; at most {MAX_ERD_CHANNELS} are accepted"),
+            format!(
+                "storage description: {nchan} channels; at most {MAX_ERD_CHANNELS} are accepted"
+            ),
         ));
     }
     let (nchan, nsamp) = (nchan as usize, nsamp as usize);
@@ -512,7 +514,10 @@ fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<Profile
     }
     let offsets: Vec<f64> = xs.iter().map(|x| (x - xs[0]).abs() * xfac).collect();
     let length = offsets.last().copied().unwrap_or(0.0);
-    let min_step = offsets.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    let min_step = offsets
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
     if !(length <= MAX_PROFILE_LENGTH_M) || !(min_step >= MIN_PROFILE_DX_M) {
         return Err(IngestError::format(
             shown,

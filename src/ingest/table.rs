@@ -163,9 +163,11 @@ fn check_toa5_header(
     processing: &[String],
 ) -> Result<(), IngestError> {
     for (line, what, cells) in [(3, "units", units), (4, "processing", processing)] {
-        let looks_like_data = cells
-            .get(time_field)
-            .is_some_and(|c| c.trim().trim_matches('"').starts_with(|ch: char| ch.is_ascii_digit()));
+        let looks_like_data = cells.get(time_field).is_some_and(|c| {
+            c.trim()
+                .trim_matches('"')
+                .starts_with(|ch: char| ch.is_ascii_digit())
+        });
         if cells.len() != header.len() || looks_like_data {
             return Err(IngestError::format(
                 shown,

@@ -229,8 +229,12 @@ pub fn peak_bounds(x: &Expansion, opts: &PsoOptions) -> PeakBounds {
 pub fn inner_peak_lambda(x: &Expansion, s: f64, opts: &PsoOptions) -> Option<Vec<f64>> {
     let (lo, hi) = x.time_bounds();
     let nt = x.midpoint.len();
-    let a: Vec<f64> = (0..nt).map(|t| if s > 0.0 { lo[t] } else { -hi[t] }).collect();
-    let b: Vec<f64> = (0..nt).map(|t| if s > 0.0 { hi[t] } else { -lo[t] }).collect();
+    let a: Vec<f64> = (0..nt)
+        .map(|t| if s > 0.0 { lo[t] } else { -hi[t] })
+        .collect();
+    let b: Vec<f64> = (0..nt)
+        .map(|t| if s > 0.0 { hi[t] } else { -lo[t] })
+        .collect();
     let floor = a.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let cand: Vec<usize> = (0..nt).filter(|&t| b[t] >= floor).collect();
     if x.ei.is_empty() {

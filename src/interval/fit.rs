@@ -83,7 +83,8 @@ impl Predicted<'_> {
 
     /// True when prediction time t lies inside the solved crossing (one step of margin).
     pub fn covers(&self, t: f64) -> bool {
-        t >= self.dt && t <= (self.history.first().map(|h| h.len()).unwrap_or(0) as f64 - 2.0) * self.dt
+        t >= self.dt
+            && t <= (self.history.first().map(|h| h.len()).unwrap_or(0) as f64 - 2.0) * self.dt
     }
 
     /// Prediction time of record time τ.
@@ -128,9 +129,20 @@ impl Proj {
         let u_mean = ch.t.iter().sum::<f64>() / n.max(1.0);
         let suu = ch.t.iter().map(|t| (t - u_mean).powi(2)).sum::<f64>();
         let sy = ch.y.iter().sum::<f64>();
-        let suy = ch.t.iter().zip(&ch.y).map(|(t, y)| (t - u_mean) * y).sum::<f64>();
+        let suy =
+            ch.t.iter()
+                .zip(&ch.y)
+                .map(|(t, y)| (t - u_mean) * y)
+                .sum::<f64>();
         let syy = ch.y.iter().map(|y| y * y).sum::<f64>();
-        Proj { n, u_mean, suu, sy, suy, syy }
+        Proj {
+            n,
+            u_mean,
+            suu,
+            sy,
+            suy,
+            syy,
+        }
     }
 
     /// ⟨Pa, Pb⟩ from the raw sums.
@@ -148,7 +160,14 @@ impl Proj {
 }
 
 /// Sums of the projection problem at one (T0, c), decimated by `step`.
-fn vp_terms(pred: &Predicted, chans: &[Channel], projs: &[Proj], t0: f64, c: f64, step: usize) -> (f64, f64, f64) {
+fn vp_terms(
+    pred: &Predicted,
+    chans: &[Channel],
+    projs: &[Proj],
+    t0: f64,
+    c: f64,
+    step: usize,
+) -> (f64, f64, f64) {
     // returns (Σ w⟨Py,Pp⟩, Σ w⟨Pp,Pp⟩, Σ w⟨Py,Py⟩)
     let (mut yp, mut pp, mut yy) = (0.0, 0.0, 0.0);
     for (k, ch) in chans.iter().enumerate() {
@@ -172,7 +191,14 @@ fn vp_terms(pred: &Predicted, chans: &[Channel], projs: &[Proj], t0: f64, c: f64
             n += 1.0;
             i += step;
         }
-        let sub = Proj { n, u_mean: pj.u_mean, suu: pj.suu * n / pj.n.max(1.0), sy, suy, syy };
+        let sub = Proj {
+            n,
+            u_mean: pj.u_mean,
+            suu: pj.suu * n / pj.n.max(1.0),
+            sy,
+            suy,
+            syy,
+        };
         yp += w * sub.inner(sy, suy, sp, sup, syp);
         pp += w * sub.inner(sp, sup, sp, sup, spp);
         yy += w * sub.yy();
@@ -181,7 +207,14 @@ fn vp_terms(pred: &Predicted, chans: &[Channel], projs: &[Proj], t0: f64, c: f64
 }
 
 /// Explained fraction of the variance at (T0, c) with the optimal gain (≥ 0).
-fn explained_at(pred: &Predicted, chans: &[Channel], projs: &[Proj], t0: f64, c: f64, step: usize) -> (f64, f64) {
+fn explained_at(
+    pred: &Predicted,
+    chans: &[Channel],
+    projs: &[Proj],
+    t0: f64,
+    c: f64,
+    step: usize,
+) -> (f64, f64) {
     let (yp, pp, yy) = vp_terms(pred, chans, projs, t0, c, step);
     if pp <= 0.0 || yy <= 0.0 || yp <= 0.0 {
         return (0.0, 0.0);
@@ -220,7 +253,9 @@ pub fn align(pred: &Predicted, chans: &[Channel], setup: &AlignSetup) -> Alignme
     let hi = r1 - 0.2 * setup.crossing_s;
     let step_t = (0.25 / setup.speed).clamp(0.005, 0.25);
     let cs: Vec<f64> = {
-        let n = ((setup.c_range.1 - setup.c_range.0) / 0.02).round().max(0.0) as usize;
+        let n = ((setup.c_range.1 - setup.c_range.0) / 0.02)
+            .round()
+            .max(0.0) as usize;
         (0..=n).map(|i| setup.c_range.0 + 0.02 * i as f64).collect()
     };
     let mut profile: Vec<(f64, f64, f64)> = Vec::new(); // (t0, best c, explained)
@@ -269,7 +304,8 @@ fn not_identifiable(why: &str) -> Alignment {
 
 fn alignment_problem(a: &Alignment, setup: &AlignSetup) -> String {
     if !(a.t0.is_finite() && a.gain > 0.0) {
-        return "no alignment of the prediction matches the measurement with a positive gain".into();
+        return "no alignment of the prediction matches the measurement with a positive gain"
+            .into();
     }
     if a.explained < setup.min_explained {
         return format!(
@@ -319,12 +355,18 @@ fn gauss_newton_alignment(
     let mut cov = DMatrix::<f64>::identity(3, 3) * f64::INFINITY;
     for _ in 0..20 {
         let (jtj, jtr, ssr, nobs, rho) = alignment_normal_equations(pred, chans, projs, t0, c, g);
-        let Some(inv) = jtj.clone().try_inverse() else { break };
+        let Some(inv) = jtj.clone().try_inverse() else {
+            break;
+        };
         let d = &inv * &jtr;
         let dof = (nobs - 3.0 - 2.0 * chans.len() as f64).max(1.0);
         let inflation = ((1.0 + rho) / (1.0 - rho).max(1e-3)).max(1.0);
         cov = inv * (ssr / dof * inflation);
-        let (nt, nc, ng) = (t0 + d[0], (c + d[1]).clamp(setup.c_range.0, setup.c_range.1), g + d[2]);
+        let (nt, nc, ng) = (
+            t0 + d[0],
+            (c + d[1]).clamp(setup.c_range.0, setup.c_range.1),
+            g + d[2],
+        );
         let done = d[0].abs() < 1e-6 && d[1].abs() < 1e-7;
         t0 = nt;
         c = nc;
@@ -402,7 +444,11 @@ fn alignment_normal_equations(
         }
         r00 += dot(&cols[0], &cols[0]);
     }
-    let rho = if r00 > 0.0 { (r01 / r00).clamp(-0.99, 0.99) } else { 0.0 };
+    let rho = if r00 > 0.0 {
+        (r01 / r00).clamp(-0.99, 0.99)
+    } else {
+        0.0
+    };
     (jtj, jtr, ssr, nobs, rho)
 }
 
@@ -418,7 +464,11 @@ fn project(v: &mut [f64], t: &[f64], pj: &Proj) {
     }
     let mean = v.iter().sum::<f64>() / n;
     let slope = if pj.suu > 0.0 {
-        t.iter().zip(v.iter()).map(|(t, x)| (t - pj.u_mean) * x).sum::<f64>() / pj.suu
+        t.iter()
+            .zip(v.iter())
+            .map(|(t, x)| (t - pj.u_mean) * x)
+            .sum::<f64>()
+            / pj.suu
     } else {
         0.0
     };
@@ -551,10 +601,25 @@ struct RunSystem {
     rho_den: f64,
 }
 
-fn run_system(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], with_jacobian: bool) -> RunSystem {
+fn run_system(
+    run: &FitRun,
+    res: &IamResult,
+    lay: &Layout,
+    r: usize,
+    x: &[f64],
+    with_jacobian: bool,
+) -> RunSystem {
     let m = lay.len();
-    let sens = if with_jacobian { full_sensitivities(res) } else { Vec::new() };
-    let pred = Predicted { history: &res.midpoint, dt: run.scenario.dt, t_e: run.t_e };
+    let sens = if with_jacobian {
+        full_sensitivities(res)
+    } else {
+        Vec::new()
+    };
+    let pred = Predicted {
+        history: &res.midpoint,
+        dt: run.scenario.dt,
+        t_e: run.t_e,
+    };
     let (t0, c) = (x[lay.t0(r)], x[lay.c(r)]);
     let mut out = RunSystem {
         jtj: DMatrix::zeros(m, m),
@@ -656,7 +721,12 @@ fn limits(runs: &[FitRun], lay: &Layout, opts: &FitOptions, start: &[f64]) -> Ve
 }
 
 /// The model at each run's λ: a solve with sensitivities (for the Jacobian) or without.
-fn solve_runs(runs: &[FitRun], lay: &Layout, x: &[f64], with_jacobian: bool) -> Result<Vec<IamResult>, IntervalError> {
+fn solve_runs(
+    runs: &[FitRun],
+    lay: &Layout,
+    x: &[f64],
+    with_jacobian: bool,
+) -> Result<Vec<IamResult>, IntervalError> {
     use rayon::prelude::*;
     runs.par_iter()
         .enumerate()
@@ -684,22 +754,38 @@ fn solve_runs(runs: &[FitRun], lay: &Layout, x: &[f64], with_jacobian: bool) -> 
 
 /// Levenberg–Marquardt fit of λ (and each run's T0, c) to the runs' channels, from `start`
 /// (λ per run; T0 and c from each run).
-pub fn fit(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<FitResult, IntervalError> {
+pub fn fit(
+    runs: &[FitRun],
+    start: &[Vec<f64>],
+    opts: &FitOptions,
+) -> Result<FitResult, IntervalError> {
     let (x, lim, lay) = initial(runs, start, opts);
     fit_from(runs, x, lim, lay, opts)
 }
 
 /// The cost (weighted sum of squared residuals, offsets and drifts projected out) at λ per
 /// run, with each run's own T0 and c: one solve per run.
-pub fn cost_at(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> Result<f64, IntervalError> {
+pub fn cost_at(
+    runs: &[FitRun],
+    start: &[Vec<f64>],
+    opts: &FitOptions,
+) -> Result<f64, IntervalError> {
     let (x, _, lay) = initial(runs, start, opts);
     let res = solve_runs(runs, &lay, &x, false)?;
     Ok(assemble(runs, &res, &lay, &x, false).2)
 }
 
-fn initial(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> (Vec<f64>, Vec<(f64, f64)>, Layout) {
+fn initial(
+    runs: &[FitRun],
+    start: &[Vec<f64>],
+    opts: &FitOptions,
+) -> (Vec<f64>, Vec<(f64, f64)>, Layout) {
     let np = runs[0].analysis.model.params.len();
-    let lay = Layout { np, shared: opts.shared.clone(), nruns: runs.len() };
+    let lay = Layout {
+        np,
+        shared: opts.shared.clone(),
+        nruns: runs.len(),
+    };
     let mut x = vec![0.0; lay.len()];
     for (r, run) in runs.iter().enumerate() {
         for i in 0..np {
@@ -715,7 +801,13 @@ fn initial(runs: &[FitRun], start: &[Vec<f64>], opts: &FitOptions) -> (Vec<f64>,
     (x, lim, lay)
 }
 
-fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout, opts: &FitOptions) -> Result<FitResult, IntervalError> {
+fn fit_from(
+    runs: &[FitRun],
+    mut x: Vec<f64>,
+    lim: Vec<(f64, f64)>,
+    lay: Layout,
+    opts: &FitOptions,
+) -> Result<FitResult, IntervalError> {
     let mut solves = 0usize;
     let mut res = solve_runs(runs, &lay, &x, true)?;
     solves += res.iter().map(|r| r.solves).sum::<usize>();
@@ -725,8 +817,15 @@ fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout,
     let mut converged = false;
     while iterations < opts.max_iterations {
         iterations += 1;
-        let Some(step) = damped_step(&sys.0, &sys.1, mu, &x, &lim) else { break };
-        let trial: Vec<f64> = x.iter().zip(&step).zip(&lim).map(|((v, d), l)| (v + d).clamp(l.0, l.1)).collect();
+        let Some(step) = damped_step(&sys.0, &sys.1, mu, &x, &lim) else {
+            break;
+        };
+        let trial: Vec<f64> = x
+            .iter()
+            .zip(&step)
+            .zip(&lim)
+            .map(|((v, d), l)| (v + d).clamp(l.0, l.1))
+            .collect();
         // A trial costs one solve; the sensitivities only when it is accepted.
         // A model the solver refuses (e.g. a vehicle mode beyond the time step) is a
         // rejected step, not an error.
@@ -766,11 +865,28 @@ fn fit_from(runs: &[FitRun], mut x: Vec<f64>, lim: Vec<(f64, f64)>, lay: Layout,
             }
         }
     }
-    Ok(finish(runs, &res, &lay, &x, &sys, &lim, iterations, converged, solves, opts.smoothing_s))
+    Ok(finish(
+        runs,
+        &res,
+        &lay,
+        &x,
+        &sys,
+        &lim,
+        iterations,
+        converged,
+        solves,
+        opts.smoothing_s,
+    ))
 }
 
 /// Sums every run's normal equations: (JᵀWJ, JᵀWr, cost, samples, lag-1 correlation).
-fn assemble(runs: &[FitRun], res: &[IamResult], lay: &Layout, x: &[f64], jac: bool) -> (DMatrix<f64>, DVector<f64>, f64, f64, f64) {
+fn assemble(
+    runs: &[FitRun],
+    res: &[IamResult],
+    lay: &Layout,
+    x: &[f64],
+    jac: bool,
+) -> (DMatrix<f64>, DVector<f64>, f64, f64, f64) {
     let m = lay.len();
     let mut jtj = DMatrix::zeros(m, m);
     let mut jtr = DVector::zeros(m);
@@ -784,15 +900,27 @@ fn assemble(runs: &[FitRun], res: &[IamResult], lay: &Layout, x: &[f64], jac: bo
         num += s.rho_num;
         den += s.rho_den;
     }
-    let rho = if den > 0.0 { (num / den).clamp(-0.99, 0.99) } else { 0.0 };
+    let rho = if den > 0.0 {
+        (num / den).clamp(-0.99, 0.99)
+    } else {
+        0.0
+    };
     (jtj, jtr, cost, nobs, rho)
 }
 
 /// The LM step (JᵀJ + μ·diag) δ = Jᵀr with unknowns at an active bound (step pointing out)
 /// or fixed removed.
-fn damped_step(jtj: &DMatrix<f64>, jtr: &DVector<f64>, mu: f64, x: &[f64], lim: &[(f64, f64)]) -> Option<Vec<f64>> {
+fn damped_step(
+    jtj: &DMatrix<f64>,
+    jtr: &DVector<f64>,
+    mu: f64,
+    x: &[f64],
+    lim: &[(f64, f64)],
+) -> Option<Vec<f64>> {
     let m = x.len();
-    let mut free: Vec<usize> = (0..m).filter(|&i| lim[i].0 < lim[i].1 && jtj[(i, i)] > 0.0).collect();
+    let mut free: Vec<usize> = (0..m)
+        .filter(|&i| lim[i].0 < lim[i].1 && jtj[(i, i)] > 0.0)
+        .collect();
     for _ in 0..3 {
         let n = free.len();
         if n == 0 {
@@ -811,7 +939,9 @@ fn damped_step(jtj: &DMatrix<f64>, jtr: &DVector<f64>, mu: f64, x: &[f64], lim: 
         let blocked: Vec<usize> = free
             .iter()
             .enumerate()
-            .filter(|(p, &i)| (x[i] <= lim[i].0 && d[*p] < 0.0) || (x[i] >= lim[i].1 && d[*p] > 0.0))
+            .filter(|(p, &i)| {
+                (x[i] <= lim[i].0 && d[*p] < 0.0) || (x[i] >= lim[i].1 && d[*p] > 0.0)
+            })
             .map(|(_, &i)| i)
             .collect();
         if blocked.is_empty() {
@@ -842,7 +972,9 @@ fn finish(
 ) -> FitResult {
     let (jtj, _, cost, nobs, rho) = sys;
     let m = lay.len();
-    let free: Vec<usize> = (0..m).filter(|&i| lim[i].0 < lim[i].1 && jtj[(i, i)] > 0.0).collect();
+    let free: Vec<usize> = (0..m)
+        .filter(|&i| lim[i].0 < lim[i].1 && jtj[(i, i)] > 0.0)
+        .collect();
     let mut a = DMatrix::<f64>::zeros(free.len(), free.len());
     for (p, &i) in free.iter().enumerate() {
         for (q, &j) in free.iter().enumerate() {
@@ -862,7 +994,8 @@ fn finish(
     for i in 0..lay.np {
         let g = lay.param(0, i);
         let free_i = lim[g].0 < lim[g].1;
-        if free_i && !(var[g].is_finite() && var[g].sqrt() <= 1.0) && !not_identifiable.contains(&i) {
+        if free_i && !(var[g].is_finite() && var[g].sqrt() <= 1.0) && !not_identifiable.contains(&i)
+        {
             not_identifiable.push(i);
         }
     }
@@ -871,12 +1004,24 @@ fn finish(
         .enumerate()
         .map(|(r, run)| run_fit(run, &res[r], lay, r, x, &var, smoothing_s))
         .collect();
-    FitResult { runs: runs_out, cost: *cost, iterations, converged, solves, not_identifiable }
+    FitResult {
+        runs: runs_out,
+        cost: *cost,
+        iterations,
+        converged,
+        solves,
+        not_identifiable,
+    }
 }
 
 /// The samples of a channel that the prediction covers at (T0, c).
 fn covered(ch: &Channel, pred: &Predicted, t0: f64, c: f64) -> Channel {
-    let mut out = Channel { t: vec![], y: vec![], sigma: ch.sigma, model_error: ch.model_error };
+    let mut out = Channel {
+        t: vec![],
+        y: vec![],
+        sigma: ch.sigma,
+        model_error: ch.model_error,
+    };
     for (t, y) in ch.t.iter().zip(&ch.y) {
         if pred.covers(pred.time(*t, t0, c)) {
             out.t.push(*t);
@@ -907,8 +1052,20 @@ pub fn smoothed_max(t: &[f64], e: &[f64], width: f64) -> f64 {
     best
 }
 
-fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var: &[f64], smoothing_s: f64) -> RunFit {
-    let pred = Predicted { history: &res.midpoint, dt: run.scenario.dt, t_e: run.t_e };
+fn run_fit(
+    run: &FitRun,
+    res: &IamResult,
+    lay: &Layout,
+    r: usize,
+    x: &[f64],
+    var: &[f64],
+    smoothing_s: f64,
+) -> RunFit {
+    let pred = Predicted {
+        history: &res.midpoint,
+        dt: run.scenario.dt,
+        t_e: run.t_e,
+    };
     let (t0, c) = (x[lay.t0(r)], x[lay.c(r)]);
     let mut residuals = Vec::new();
     let mut fitted = Vec::new();
@@ -917,7 +1074,10 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
         let ch = &covered(full, &pred, t0, c);
         times.push(ch.t.clone());
         let pj = Proj::new(ch);
-        let p: Vec<f64> = ch.t.iter().map(|&tau| pred.value(k, pred.time(tau, t0, c))).collect();
+        let p: Vec<f64> =
+            ch.t.iter()
+                .map(|&tau| pred.value(k, pred.time(tau, t0, c)))
+                .collect();
         let mut e: Vec<f64> = ch.y.iter().zip(&p).map(|(y, p)| y - p).collect();
         let raw = e.clone();
         project(&mut e, &ch.t, &pj);
@@ -926,7 +1086,11 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
         let line: Vec<f64> = raw.iter().zip(&e).map(|(a, b)| a - b).collect();
         let offset = line.iter().sum::<f64>() / n;
         let drift = if pj.suu > 0.0 {
-            ch.t.iter().zip(&line).map(|(t, l)| (t - pj.u_mean) * l).sum::<f64>() / pj.suu
+            ch.t.iter()
+                .zip(&line)
+                .map(|(t, l)| (t - pj.u_mean) * l)
+                .sum::<f64>()
+                / pj.suu
         } else {
             0.0
         };
@@ -935,10 +1099,15 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
             max_abs_quasi_static: smoothed_max(&ch.t, &e, smoothing_s),
             quasi_static_scale: {
                 let raw = p.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                if raw > 0.0 { (smoothed_max(&ch.t, &p, smoothing_s) / raw).min(1.0) } else { 1.0 }
+                if raw > 0.0 {
+                    (smoothed_max(&ch.t, &p, smoothing_s) / raw).min(1.0)
+                } else {
+                    1.0
+                }
             },
             window_samples: if ch.t.len() > 1 {
-                (smoothing_s / ((ch.t[ch.t.len() - 1] - ch.t[0]) / (ch.t.len() - 1) as f64)).max(1.0)
+                (smoothing_s / ((ch.t[ch.t.len() - 1] - ch.t[0]) / (ch.t.len() - 1) as f64))
+                    .max(1.0)
             } else {
                 1.0
             },
@@ -950,7 +1119,9 @@ fn run_fit(run: &FitRun, res: &IamResult, lay: &Layout, r: usize, x: &[f64], var
     }
     RunFit {
         lambda: lay.lambda(x, r),
-        se_lambda: (0..lay.np).map(|i| var[lay.param(r, i)].max(0.0).sqrt()).collect(),
+        se_lambda: (0..lay.np)
+            .map(|i| var[lay.param(r, i)].max(0.0).sqrt())
+            .collect(),
         t0,
         c,
         se_t0: var[lay.t0(r)].max(0.0).sqrt(),

@@ -26,7 +26,9 @@
 
 use crate::interval::bounds::contributions;
 use crate::interval::pso::PsoOptions;
-use crate::interval::reference::{expansion, iam_bounds, signed_peak, subinterval_bounds, BoundsSet};
+use crate::interval::reference::{
+    expansion, iam_bounds, signed_peak, subinterval_bounds, BoundsSet,
+};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use rayon::prelude::*;
 use std::collections::BTreeSet;
@@ -140,7 +142,11 @@ impl Union {
                 .collect(),
             solved: std::collections::BTreeMap::from([(
                 key(&vec![0.0; n]),
-                iam.midpoint.iter().zip(&signs).map(|(h, &s)| signed_peak(h, s)).collect(),
+                iam.midpoint
+                    .iter()
+                    .zip(&signs)
+                    .map(|(h, &s)| signed_peak(h, s))
+                    .collect(),
             )]),
             signs,
             solves: 0,
@@ -148,7 +154,12 @@ impl Union {
     }
 
     /// Solves the not yet solved vectors among `cands` (in parallel) and folds them in.
-    fn add(&mut self, an: &Analysis, sc: &Scenario, cands: Vec<Vec<f64>>) -> Result<(), IntervalError> {
+    fn add(
+        &mut self,
+        an: &Analysis,
+        sc: &Scenario,
+        cands: Vec<Vec<f64>>,
+    ) -> Result<(), IntervalError> {
         let mut fresh: Vec<Vec<f64>> = cands
             .into_iter()
             .filter(|l| !self.solved.contains_key(&key(l)))
@@ -168,7 +179,11 @@ impl Union {
     }
 
     fn fold(&mut self, l: &[f64], s: &[Vec<f64>]) {
-        let peaks: Vec<f64> = s.iter().zip(&self.signs).map(|(h, &sg)| signed_peak(h, sg)).collect();
+        let peaks: Vec<f64> = s
+            .iter()
+            .zip(&self.signs)
+            .map(|(h, &sg)| signed_peak(h, sg))
+            .collect();
         self.solved.insert(key(l), peaks);
         for k in 0..s.len() {
             let m = self.lower[k].len().min(s[k].len());
@@ -190,7 +205,13 @@ impl Union {
     }
 
     /// Peak value of response `k` at λ (a fresh solve), counted.
-    fn peak_at(&mut self, an: &Analysis, sc: &Scenario, k: usize, l: &[f64]) -> Result<f64, IntervalError> {
+    fn peak_at(
+        &mut self,
+        an: &Analysis,
+        sc: &Scenario,
+        k: usize,
+        l: &[f64],
+    ) -> Result<f64, IntervalError> {
         if let Some(p) = self.solved.get(&key(l)) {
             return Ok(p[k]);
         }
@@ -248,8 +269,12 @@ pub fn refine(
     loop {
         let gap = gaps(&outer, &u);
         let worst = (0..gap.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]));
-        let Some(k) = worst.filter(|&k| gap[k] > opts.tolerance) else { break };
-        let Some(i) = next_split(iam, k, &active, &split) else { break };
+        let Some(k) = worst.filter(|&k| gap[k] > opts.tolerance) else {
+            break;
+        };
+        let Some(i) = next_split(iam, k, &active, &split) else {
+            break;
+        };
         let mut trial = split.clone();
         match trial.iter_mut().find(|s| s.0 == i) {
             Some(s) => s.1 *= 2,
@@ -348,7 +373,11 @@ fn sign_patterns(iam: &IamResult, active: &[usize], max: usize) -> Vec<Vec<f64>>
     let order: Vec<Vec<usize>> = (0..nr)
         .map(|k| {
             let mut idx: Vec<usize> = (0..iam.midpoint[k].len()).collect();
-            idx.sort_by(|&a, &b| iam.midpoint[k][b].abs().total_cmp(&iam.midpoint[k][a].abs()));
+            idx.sort_by(|&a, &b| {
+                iam.midpoint[k][b]
+                    .abs()
+                    .total_cmp(&iam.midpoint[k][a].abs())
+            });
             idx
         })
         .collect();
@@ -521,7 +550,12 @@ fn gaps(outer: &BoundsSet, u: &Union) -> Vec<f64> {
 
 /// The parameter to split next for response k: the largest contribution at its peak step,
 /// divided by how often it has been split already.
-fn next_split(iam: &IamResult, k: usize, active: &[usize], split: &[(usize, usize)]) -> Option<usize> {
+fn next_split(
+    iam: &IamResult,
+    k: usize,
+    active: &[usize],
+    split: &[(usize, usize)],
+) -> Option<usize> {
     let x = expansion(iam, k);
     let t = x
         .midpoint

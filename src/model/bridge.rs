@@ -501,15 +501,24 @@ fn check_model_size(spec: &BridgeSpec, path: &Path) -> Result<(), BridgeError> {
     };
     let spans = spec.span_lengths.len();
     if spans > MAX_SPANS {
-        return Err(ferr("span_lengths", format!("{spans} spans; at most {MAX_SPANS} are accepted")));
+        return Err(ferr(
+            "span_lengths",
+            format!("{spans} spans; at most {MAX_SPANS} are accepted"),
+        ));
     }
     if spec.girders > MAX_GIRDERS {
-        return Err(ferr("girders", format!("expected at most {MAX_GIRDERS}, found {}", spec.girders)));
+        return Err(ferr(
+            "girders",
+            format!("expected at most {MAX_GIRDERS}, found {}", spec.girders),
+        ));
     }
     if spec.elements_per_girder > MAX_ELEMENTS_PER_GIRDER {
         return Err(ferr(
             "elements_per_girder",
-            format!("expected at most {MAX_ELEMENTS_PER_GIRDER}, found {}", spec.elements_per_girder),
+            format!(
+                "expected at most {MAX_ELEMENTS_PER_GIRDER}, found {}",
+                spec.elements_per_girder
+            ),
         ));
     }
     let nodes = spans * spec.girders * (spec.elements_per_girder + 1);
@@ -524,7 +533,10 @@ fn check_model_size(spec: &BridgeSpec, path: &Path) -> Result<(), BridgeError> {
     }
     for (i, &l) in spec.span_lengths.iter().enumerate() {
         if l > 1000.0 {
-            return Err(ferr(&format!("span_lengths[{i}]"), format!("expected at most 1000 m, found {l}")));
+            return Err(ferr(
+                &format!("span_lengths[{i}]"),
+                format!("expected at most 1000 m, found {l}"),
+            ));
         }
     }
     if !(spec.approach_length.is_finite() && (0.0..=10_000.0).contains(&spec.approach_length)) {
@@ -534,7 +546,13 @@ fn check_model_size(spec: &BridgeSpec, path: &Path) -> Result<(), BridgeError> {
         ));
     }
     if !(spec.deck_width.is_finite() && spec.deck_width > 0.0 && spec.deck_width <= 200.0) {
-        return Err(ferr("deck_width", format!("expected more than 0 and at most 200 m, found {}", spec.deck_width)));
+        return Err(ferr(
+            "deck_width",
+            format!(
+                "expected more than 0 and at most 200 m, found {}",
+                spec.deck_width
+            ),
+        ));
     }
     Ok(())
 }

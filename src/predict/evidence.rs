@@ -9,18 +9,28 @@
 //! numerics live in `interval::fit`.
 
 use crate::campaign::{flags, SensorSeries};
-use crate::interval::fit::{self, Alignment, AlignSetup, Channel, FitOptions, FitResult, FitRun};
+use crate::interval::fit::{self, AlignSetup, Alignment, Channel, FitOptions, FitResult, FitRun};
 use crate::interval::{Analysis, IntervalError};
 use crate::store::records::{AlignmentRecord, AlignmentSource, FitRecord, FittedParameter};
 
 /// Valid samples of every sensor of a run as fit channels (time in s since `start_ns`).
 /// `model_error[k]` is the model uncertainty of channel k (SI).
-pub fn measured_channels(series: &[SensorSeries], start_ns: u64, noise: &[f64], model_error: &[f64]) -> Vec<Channel> {
+pub fn measured_channels(
+    series: &[SensorSeries],
+    start_ns: u64,
+    noise: &[f64],
+    model_error: &[f64],
+) -> Vec<Channel> {
     series
         .iter()
         .enumerate()
         .map(|(k, s)| {
-            let mut ch = Channel { t: vec![], y: vec![], sigma: noise[k], model_error: model_error[k] };
+            let mut ch = Channel {
+                t: vec![],
+                y: vec![],
+                sigma: noise[k],
+                model_error: model_error[k],
+            };
             for i in 0..s.len() {
                 if s.flags[i] & flags::INVALID == 0 && s.value[i].is_finite() {
                     ch.t.push((s.log_time[i] as f64 - start_ns as f64) * 1e-9);
@@ -34,8 +44,16 @@ pub fn measured_channels(series: &[SensorSeries], start_ns: u64, noise: &[f64], 
 
 /// The record span (s since start) covered by any channel.
 pub fn record_span(chans: &[Channel]) -> (f64, f64) {
-    let lo = chans.iter().filter_map(|c| c.t.first()).cloned().fold(f64::INFINITY, f64::min);
-    let hi = chans.iter().filter_map(|c| c.t.last()).cloned().fold(f64::NEG_INFINITY, f64::max);
+    let lo = chans
+        .iter()
+        .filter_map(|c| c.t.first())
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    let hi = chans
+        .iter()
+        .filter_map(|c| c.t.last())
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
     (lo, hi)
 }
 
@@ -43,17 +61,29 @@ pub fn record_span(chans: &[Channel]) -> (f64, f64) {
 /// A recorded entry that the data confirm is "recorded-verified" and corrected by the data;
 /// one that the data cannot check is used as recorded; without either, the run cannot be
 /// aligned.
-pub fn alignment_record(a: &Alignment, recorded_s: Option<f64>, start_ns: u64, sample_dt: f64) -> (AlignmentRecord, f64) {
+pub fn alignment_record(
+    a: &Alignment,
+    recorded_s: Option<f64>,
+    start_ns: u64,
+    sample_dt: f64,
+) -> (AlignmentRecord, f64) {
     let identifiable = a.problem.is_empty();
     let (source, t0) = match (identifiable, recorded_s) {
         (true, Some(_)) => (AlignmentSource::RecordedVerified, a.t0),
         (true, None) => (AlignmentSource::Estimated, a.t0),
         (false, Some(r)) => (AlignmentSource::Recorded, r),
-        (false, None) => (AlignmentSource::None, if a.t0.is_finite() { a.t0 } else { 0.0 }),
+        (false, None) => (
+            AlignmentSource::None,
+            if a.t0.is_finite() { a.t0 } else { 0.0 },
+        ),
     };
     let sigma = if identifiable { a.sigma_t0 } else { f64::NAN };
     // The envelope's time tolerance: 3 σ of the entry, at least half a sample interval.
-    let tol = if identifiable { (3.0 * a.sigma_t0).max(0.5 * sample_dt) } else { 0.5 * sample_dt };
+    let tol = if identifiable {
+        (3.0 * a.sigma_t0).max(0.5 * sample_dt)
+    } else {
+        0.5 * sample_dt
+    };
     let entry_ns = (start_ns as f64 + t0 * 1e9).max(0.0) as u64;
     (
         AlignmentRecord {
@@ -73,7 +103,13 @@ pub fn alignment_record(a: &Alignment, recorded_s: Option<f64>, start_ns: u64, s
 }
 
 /// Alignment set-up of a run.
-pub fn align_setup(chans: &[Channel], speed: f64, crossing_s: f64, lead_s: f64, vehicle_length: f64) -> AlignSetup {
+pub fn align_setup(
+    chans: &[Channel],
+    speed: f64,
+    crossing_s: f64,
+    lead_s: f64,
+    vehicle_length: f64,
+) -> AlignSetup {
     AlignSetup {
         record: record_span(chans),
         speed,
@@ -100,7 +136,9 @@ impl Baseline {
     /// mean between the windows' centres.
     pub fn at(&self, tau: f64) -> f64 {
         match (self.pre, self.post) {
-            (Some((a, _, ta)), Some((b, _, tb))) if tb > ta => a + (b - a) * ((tau - ta) / (tb - ta)).clamp(0.0, 1.0),
+            (Some((a, _, ta)), Some((b, _, tb))) if tb > ta => {
+                a + (b - a) * ((tau - ta) / (tb - ta)).clamp(0.0, 1.0)
+            }
             (Some((a, _, _)), _) => a,
             (None, Some((b, _, _))) => b,
             (None, None) => 0.0,
@@ -113,7 +151,12 @@ impl Baseline {
 }
 
 fn window_stats(ch: &Channel, from: f64, to: f64) -> Option<(f64, usize, f64, f64)> {
-    let v: Vec<(f64, f64)> = ch.t.iter().zip(&ch.y).filter(|(t, _)| **t >= from && **t <= to).map(|(t, y)| (*t, *y)).collect();
+    let v: Vec<(f64, f64)> =
+        ch.t.iter()
+            .zip(&ch.y)
+            .filter(|(t, _)| **t >= from && **t <= to)
+            .map(|(t, y)| (*t, *y))
+            .collect();
     if v.len() < 5 {
         return None;
     }
@@ -135,7 +178,9 @@ pub fn baselines(chans: &[Channel], entry_s: f64, exit_s: f64, margin_s: f64) ->
             Baseline {
                 pre: pre.map(|p| (p.0, p.1, p.2)),
                 post: post.map(|p| (p.0, p.1, p.2)),
-                sigma: pre.map(|p| (p.3, "pre-crossing")).or(post.map(|p| (p.3, "post-crossing"))),
+                sigma: pre
+                    .map(|p| (p.3, "pre-crossing"))
+                    .or(post.map(|p| (p.3, "post-crossing"))),
             }
         })
         .collect()
@@ -146,7 +191,12 @@ pub fn windowed(chans: &[Channel], from: f64, to: f64) -> Vec<Channel> {
     chans
         .iter()
         .map(|c| {
-            let mut w = Channel { t: vec![], y: vec![], sigma: c.sigma, model_error: c.model_error };
+            let mut w = Channel {
+                t: vec![],
+                y: vec![],
+                sigma: c.sigma,
+                model_error: c.model_error,
+            };
             for (t, y) in c.t.iter().zip(&c.y) {
                 if *t >= from && *t <= to {
                     w.t.push(*t);
@@ -160,26 +210,56 @@ pub fn windowed(chans: &[Channel], from: f64, to: f64) -> Vec<Channel> {
 
 /// The in-box fit (falsification), then the free fit (calibration) from its result with the
 /// parameters the in-box fit could not identify held at their in-box values.
-pub fn run_fits(runs: &[FitRun], shared: Vec<bool>, smoothing_s: f64) -> Result<(FitResult, FitResult), IntervalError> {
+pub fn run_fits(
+    runs: &[FitRun],
+    shared: Vec<bool>,
+    smoothing_s: f64,
+) -> Result<(FitResult, FitResult), IntervalError> {
     let np = runs[0].analysis.model.params.len();
     let boxed = fit::fit(
         runs,
         &vec![vec![0.0; np]; runs.len()],
-        &FitOptions { in_box: true, max_iterations: 8, shared: shared.clone(), fixed: vec![false; np], smoothing_s },
+        &FitOptions {
+            in_box: true,
+            max_iterations: 8,
+            shared: shared.clone(),
+            fixed: vec![false; np],
+            smoothing_s,
+        },
     )?;
-    let fixed: Vec<bool> = (0..np).map(|i| boxed.not_identifiable.contains(&i)).collect();
+    let fixed: Vec<bool> = (0..np)
+        .map(|i| boxed.not_identifiable.contains(&i))
+        .collect();
     // The free fit from the in-box optimum and from the midpoint; the better one is kept (a
     // bridge far outside the box can leave the in-box optimum in another basin).
-    let opts = FitOptions { in_box: false, max_iterations: 10, shared, fixed, smoothing_s };
+    let opts = FitOptions {
+        in_box: false,
+        max_iterations: 10,
+        shared,
+        fixed,
+        smoothing_s,
+    };
     let from_box: Vec<Vec<f64>> = boxed.runs.iter().map(|r| r.lambda.clone()).collect();
     let from_mid = vec![vec![0.0; np]; runs.len()];
-    let start = if fit::cost_at(runs, &from_mid, &opts)? < boxed.cost { from_mid } else { from_box };
+    let start = if fit::cost_at(runs, &from_mid, &opts)? < boxed.cost {
+        from_mid
+    } else {
+        from_box
+    };
     let free = fit::fit(runs, &start, &opts)?;
     Ok((boxed, free))
 }
 
 /// The store's record of run `r` of a fit.
-pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0: f64, fixed: &[usize], smoothing_s: f64) -> FitRecord {
+pub fn fit_record(
+    an: &Analysis,
+    f: &FitResult,
+    r: usize,
+    in_box: bool,
+    align_t0: f64,
+    fixed: &[usize],
+    smoothing_s: f64,
+) -> FitRecord {
     let rf = &f.runs[r];
     let parameters = an
         .model
@@ -215,7 +295,11 @@ pub fn fit_record(an: &Analysis, f: &FitResult, r: usize, in_box: bool, align_t0
         speed_factor: rf.c,
         max_residual: rf.residuals.iter().map(|c| c.max_abs).collect(),
         rms_residual: rf.residuals.iter().map(|c| c.rms).collect(),
-        quasi_static_residual: rf.residuals.iter().map(|c| c.max_abs_quasi_static).collect(),
+        quasi_static_residual: rf
+            .residuals
+            .iter()
+            .map(|c| c.max_abs_quasi_static)
+            .collect(),
         quasi_static_scale: rf.residuals.iter().map(|c| c.quasi_static_scale).collect(),
         window_samples: rf.residuals.iter().map(|c| c.window_samples).collect(),
         smoothing_s,

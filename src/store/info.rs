@@ -54,11 +54,14 @@ impl FileInfo {
     /// (unfinished or truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
         let shown = path.display().to_string();
-        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "read",
-            source,
-        })?;
+        let buf =
+            crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
+                StoreError::Io {
+                    path: shown.clone(),
+                    action: "read",
+                    source,
+                }
+            })?;
         guard(&shown, || Self::from_bytes(&buf, &shown))
     }
 

@@ -85,11 +85,14 @@ impl CampaignReader {
     /// [`super::CampaignWriter`]), reading its summary, metadata, manifest and runs.
     pub fn open(path: &Path) -> Result<CampaignReader, StoreError> {
         let shown = path.display().to_string();
-        let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "read",
-            source,
-        })?;
+        let buf =
+            crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
+                StoreError::Io {
+                    path: shown.clone(),
+                    action: "read",
+                    source,
+                }
+            })?;
         Self::from_bytes(path, buf)
     }
 
@@ -356,10 +359,13 @@ impl CampaignReader {
         let sh = self.shown.as_str();
         let start = ci.chunk_start_offset as usize;
         let end = start.saturating_add(ci.chunk_length as usize);
-        let bytes = self.buf.get(start..end).ok_or_else(|| StoreError::Corrupt {
-            path: self.shown.clone(),
-            detail: format!("chunk index points beyond the file (byte {start}..{end})"),
-        })?;
+        let bytes = self
+            .buf
+            .get(start..end)
+            .ok_or_else(|| StoreError::Corrupt {
+                path: self.shown.clone(),
+                detail: format!("chunk index points beyond the file (byte {start}..{end})"),
+            })?;
         let limit = (ci.uncompressed_size as usize).max(64);
         let opts = LinearReaderOptions::default()
             .with_skip_start_magic(true)
@@ -377,7 +383,9 @@ impl CampaignReader {
                     reader.notify_read(n);
                     pos += n;
                 }
-                LinearReadEvent::Record { data, opcode } if opcode == mcap::records::op::MESSAGE => {
+                LinearReadEvent::Record { data, opcode }
+                    if opcode == mcap::records::op::MESSAGE =>
+                {
                     if let mcap::records::Record::Message { header: h, data } =
                         mcap::parse_record(opcode, data).map_err(mcap_err(sh))?
                     {

@@ -88,7 +88,9 @@ pub fn check_structure(buf: &[u8], shown: &str, crcs: Crcs) -> Result<Structure,
         return Err(corrupt("does not start with the MCAP magic".into()));
     }
     if &buf[n - 8..] != MAGIC {
-        return Err(corrupt("does not end with the MCAP magic (truncated or unfinished file)".into()));
+        return Err(corrupt(
+            "does not end with the MCAP magic (truncated or unfinished file)".into(),
+        ));
     }
     let footer_at = n - 8 - FOOTER_RECORD;
     if buf[footer_at] != OP_FOOTER || u64_at(buf, footer_at + 1) != Some(20) {
@@ -98,7 +100,9 @@ pub fn check_structure(buf: &[u8], shown: &str, crcs: Crcs) -> Result<Structure,
     let summary_offset_start = u64_at(buf, footer_at + 17).expect("in bounds");
     let summary_crc = u32_at(buf, footer_at + 25).expect("in bounds");
     if summary_start == 0 {
-        return Err(corrupt("no summary section (the file was not finished)".into()));
+        return Err(corrupt(
+            "no summary section (the file was not finished)".into(),
+        ));
     }
     let lowest = (8 + DATA_END_RECORD) as u64;
     if summary_start < lowest || summary_start > footer_at as u64 {
@@ -128,19 +132,47 @@ pub fn check_structure(buf: &[u8], shown: &str, crcs: Crcs) -> Result<Structure,
         )));
     }
     let data_crc = u32_at(buf, data_end_at + 9).expect("in bounds");
-    check_crc(data_crc, crc32fast::hash(&buf[..data_end_at]), "data section", crcs, shown)?;
+    check_crc(
+        data_crc,
+        crc32fast::hash(&buf[..data_end_at]),
+        "data section",
+        crcs,
+        shown,
+    )?;
     let mut s = Structure {
         summary_start: summary_start as u64,
         data_end_at: data_end_at as u64,
         ..Default::default()
     };
     let mut targets = std::collections::HashMap::new();
-    walk(buf, 8, data_end_at, shown, crcs, &mut s, Section::Data(&mut targets))?;
-    walk(buf, summary_start, footer_at, shown, crcs, &mut s, Section::Summary(&targets))?;
+    walk(
+        buf,
+        8,
+        data_end_at,
+        shown,
+        crcs,
+        &mut s,
+        Section::Data(&mut targets),
+    )?;
+    walk(
+        buf,
+        summary_start,
+        footer_at,
+        shown,
+        crcs,
+        &mut s,
+        Section::Summary(&targets),
+    )?;
     Ok(s)
 }
 
-fn check_crc(saved: u32, calculated: u32, what: &str, crcs: Crcs, shown: &str) -> Result<(), StoreError> {
+fn check_crc(
+    saved: u32,
+    calculated: u32,
+    what: &str,
+    crcs: Crcs,
+    shown: &str,
+) -> Result<(), StoreError> {
     let corrupt = |detail: String| StoreError::Corrupt {
         path: shown.to_string(),
         detail,
@@ -233,7 +265,13 @@ fn skip_string(body: &[u8], at: usize) -> Option<usize> {
 }
 
 /// Checks that an index record points at a record of its kind, with its length and sizes.
-fn check_index(body: &[u8], op: u8, at: usize, targets: &Targets, shown: &str) -> Result<(), StoreError> {
+fn check_index(
+    body: &[u8],
+    op: u8,
+    at: usize,
+    targets: &Targets,
+    shown: &str,
+) -> Result<(), StoreError> {
     let corrupt = |detail: &str| StoreError::Corrupt {
         path: shown.to_string(),
         detail: format!("index record 0x{op:02X} at byte {at}: {detail}"),
@@ -246,14 +284,22 @@ fn check_index(body: &[u8], op: u8, at: usize, targets: &Targets, shown: &str) -
     };
     let (offset, length) = (offset.ok_or_else(short)?, length.ok_or_else(short)?);
     let Some(&(found, total, sizes)) = targets.get(&offset) else {
-        return Err(corrupt(&format!("points at byte {offset}, where no record of its kind starts")));
+        return Err(corrupt(&format!(
+            "points at byte {offset}, where no record of its kind starts"
+        )));
     };
     if found != kind || total != length {
-        return Err(corrupt(&format!("points at byte {offset} with length {length}, which does not match the record there")));
+        return Err(corrupt(&format!(
+            "points at byte {offset} with length {length}, which does not match the record there"
+        )));
     }
     if op == OP_CHUNK_INDEX {
         let map_len = u32_at(body, 32).ok_or_else(short)? as usize;
-        let p = 36usize.checked_add(map_len).ok_or_else(short)?.checked_add(8).ok_or_else(short)?;
+        let p = 36usize
+            .checked_add(map_len)
+            .ok_or_else(short)?
+            .checked_add(8)
+            .ok_or_else(short)?;
         let p = skip_string(body, p).ok_or_else(short)?;
         let compressed = u64_at(body, p).ok_or_else(short)?;
         let uncompressed = u64_at(body, p + 8).ok_or_else(short)?;
@@ -275,18 +321,24 @@ fn check_chunk(body: &[u8], at: usize, shown: &str, crcs: Crcs) -> Result<(u64, 
     };
     let uncompressed = u64_at(body, 16).ok_or_else(|| corrupt("header too short".into()))?;
     let crc = u32_at(body, 24).ok_or_else(|| corrupt("header too short".into()))?;
-    let after_compression = skip_string(body, 28).ok_or_else(|| corrupt("compression name does not fit".into()))?;
+    let after_compression =
+        skip_string(body, 28).ok_or_else(|| corrupt("compression name does not fit".into()))?;
     let compression = &body[32..after_compression];
-    let records_len = u64_at(body, after_compression).ok_or_else(|| corrupt("header too short".into()))?;
+    let records_len =
+        u64_at(body, after_compression).ok_or_else(|| corrupt("header too short".into()))?;
     let left = (body.len() - after_compression - 8) as u64;
     if records_len != left {
-        return Err(corrupt(format!("records length {records_len} does not match the {left} bytes of the chunk")));
+        return Err(corrupt(format!(
+            "records length {records_len} does not match the {left} bytes of the chunk"
+        )));
     }
     if crc == 0 && crcs == Crcs::Required {
         return Err(corrupt("no CRC, so its integrity cannot be checked".into()));
     }
     if compression.is_empty() && uncompressed != records_len {
-        return Err(corrupt(format!("uncompressed chunk of {records_len} bytes claims {uncompressed}")));
+        return Err(corrupt(format!(
+            "uncompressed chunk of {records_len} bytes claims {uncompressed}"
+        )));
     }
     let limit = MAX_CHUNK_BYTES.min(records_len.saturating_mul(MAX_CHUNK_RATIO).max(1 << 20));
     if uncompressed > limit {

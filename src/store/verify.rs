@@ -28,10 +28,12 @@ pub struct VerifyReport {
 /// Reads and verifies a file. See [`verify_bytes`].
 pub fn verify_file(path: &Path) -> Result<VerifyReport, StoreError> {
     let shown = path.display().to_string();
-    let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| StoreError::Io {
-        path: shown.clone(),
-        action: "read",
-        source,
+    let buf = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
+        StoreError::Io {
+            path: shown.clone(),
+            action: "read",
+            source,
+        }
     })?;
     verify_bytes(&buf, &shown)
 }
@@ -87,7 +89,8 @@ fn verify_inner(buf: &[u8], shown: &str) -> Result<VerifyReport, StoreError> {
                         let calculated = crc32fast::hash(body);
                         if saved == 0 {
                             return Err(corrupt(
-                                "an attachment has no CRC, so its integrity cannot be checked".into(),
+                                "an attachment has no CRC, so its integrity cannot be checked"
+                                    .into(),
                             ));
                         }
                         if saved != calculated {

@@ -76,12 +76,13 @@ impl CampaignWriter {
         let shown = dest.display().to_string();
         // The output rule (crate::output): never an input, never a non-regular file; the
         // --force decision belongs to the caller, so an existing regular file is replaced.
-        let mut atomic = crate::output::AtomicFile::create(dest, inputs, true).map_err(|e| match e {
-            crate::output::OutputError::SameAsInput { output, input } => {
-                StoreError::OverwriteInput { output, input }
-            }
-            other => StoreError::Output(other),
-        })?;
+        let mut atomic =
+            crate::output::AtomicFile::create(dest, inputs, true).map_err(|e| match e {
+                crate::output::OutputError::SameAsInput { output, input } => {
+                    StoreError::OverwriteInput { output, input }
+                }
+                other => StoreError::Output(other),
+            })?;
         let file = atomic.file().try_clone().map_err(|source| StoreError::Io {
             path: shown.clone(),
             action: "create temporary output",

@@ -40,7 +40,15 @@ pub struct Outcome {
 }
 
 const TOKENS: [&[u8]; 9] = [
-    b"nan", b"inf", b"-1", b"0", b"1e308", b"999999999999", b"-0", b"\"", b"",
+    b"nan",
+    b"inf",
+    b"-1",
+    b"0",
+    b"1e308",
+    b"999999999999",
+    b"-0",
+    b"\"",
+    b"",
 ];
 const BYTES: [u8; 10] = [b'\n', b'\r', b',', b'"', b' ', b'9', b'-', b'.', 0, 0xFF];
 
@@ -93,7 +101,9 @@ fn replace_number(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
         return;
     }
     let start = rng.random_range(0..data.len());
-    let Some(a) = (start..data.len()).find(|&i| data[i].is_ascii_digit()) else { return };
+    let Some(a) = (start..data.len()).find(|&i| data[i].is_ascii_digit()) else {
+        return;
+    };
     let b = (a..data.len())
         .find(|&i| !(data[i].is_ascii_digit() || data[i] == b'.'))
         .unwrap_or(data.len());
@@ -111,7 +121,10 @@ pub fn run_target(
     mut parse: impl FnMut(&[u8]) -> Result<bool, String>,
 ) -> Outcome {
     let t0 = std::time::Instant::now();
-    let mut out = Outcome { target, ..Default::default() };
+    let mut out = Outcome {
+        target,
+        ..Default::default()
+    };
     let mut data = Vec::with_capacity(base.len() * 2);
     for k in 0..cases {
         let case_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k;
@@ -155,7 +168,11 @@ impl Fixture {
         let _ = std::fs::remove_file(&out);
         bridgebounds::ingest::ingest(&dir, &out, &mut |_, _, _| {}).expect("ingest fixture");
         let mcap = std::fs::read(&out).unwrap();
-        Fixture { manifest_text, manifest, mcap }
+        Fixture {
+            manifest_text,
+            manifest,
+            mcap,
+        }
     }
 
     fn raw_file(&self, path: &str) -> (&RawFile, u64) {
@@ -168,7 +185,11 @@ impl Fixture {
     }
 
     fn profile_spec(&self, path: &str) -> &RoadProfileFile {
-        self.manifest.road_profiles.iter().find(|p| p.path == path).unwrap()
+        self.manifest
+            .road_profiles
+            .iter()
+            .find(|p| p.path == path)
+            .unwrap()
     }
 }
 
@@ -180,17 +201,28 @@ fn table_target(fx: &Fixture, name: &'static str, path: &str, seed: u64, cases: 
         shown: path,
         spec,
         run_start_ns: start,
-        utc_offset: spec.utc_offset.map(|o| o.0).unwrap_or_else(|| fx.manifest.utc_offset()),
+        utc_offset: spec
+            .utc_offset
+            .map(|o| o.0)
+            .unwrap_or_else(|| fx.manifest.utc_offset()),
     };
-    assert!(table::read_table(&ctx, &base).is_ok(), "{path}: the unmutated file must parse");
-    run_target(name, seed, cases, &base, |d| Ok(table::read_table(&ctx, d).is_ok()))
+    assert!(
+        table::read_table(&ctx, &base).is_ok(),
+        "{path}: the unmutated file must parse"
+    );
+    run_target(name, seed, cases, &base, |d| {
+        Ok(table::read_table(&ctx, d).is_ok())
+    })
 }
 
 fn profile_target(fx: &Fixture, name: &'static str, path: &str, seed: u64, cases: u64) -> Outcome {
     let full = fixture_dir().join(path);
     let base = std::fs::read(&full).unwrap();
     let spec = fx.profile_spec(path);
-    assert!(profile::read_profile(spec, path, &full, &base).is_ok(), "{path} must parse");
+    assert!(
+        profile::read_profile(spec, path, &full, &base).is_ok(),
+        "{path} must parse"
+    );
     run_target(name, seed, cases, &base, |d| {
         Ok(profile::read_profile(spec, path, &full, d).is_ok())
     })
@@ -209,10 +241,17 @@ fn bridge_target(seed: u64, cases: u64) -> Outcome {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/cypress-bayou/bridge.toml");
     let base = std::fs::read(&path).unwrap();
     let spec: BridgeSpec = toml::from_str(std::str::from_utf8(&base).unwrap()).unwrap();
-    assert!(Bridge::from_spec(spec, &path).is_ok(), "the unmutated bridge must build");
+    assert!(
+        Bridge::from_spec(spec, &path).is_ok(),
+        "the unmutated bridge must build"
+    );
     run_target("bridge model", seed, cases, &base, |d| {
-        let Ok(text) = std::str::from_utf8(d) else { return Ok(false) };
-        let Ok(spec) = toml::from_str::<BridgeSpec>(text) else { return Ok(false) };
+        let Ok(text) = std::str::from_utf8(d) else {
+            return Ok(false);
+        };
+        let Ok(spec) = toml::from_str::<BridgeSpec>(text) else {
+            return Ok(false);
+        };
         Ok(Bridge::from_spec(spec, Path::new("bridge.toml")).is_ok())
     })
 }
@@ -231,7 +270,9 @@ fn mcap_target(fx: &Fixture, seed: u64, cases: u64) -> Outcome {
             return Ok(true);
         }
         if opened || verified {
-            return Err(format!("a mutated file was accepted (open {opened}, verify {verified})"));
+            return Err(format!(
+                "a mutated file was accepted (open {opened}, verify {verified})"
+            ));
         }
         Ok(false)
     })
@@ -305,8 +346,18 @@ fn args_target(seed: u64, cases: u64) -> Outcome {
         let counts: [(&str, Result<usize, String>, usize, usize); 4] = [
             ("count_1", args::count_1(s), 1, 1_000_000_000),
             ("mc_samples", args::mc_samples(s), 1, 1_000_000_000),
-            ("pso_particles", args::pso_particles(s), 2, args::MAX_PSO_PARTICLES),
-            ("pso_iterations", args::pso_iterations(s), 1, args::MAX_PSO_ITERATIONS),
+            (
+                "pso_particles",
+                args::pso_particles(s),
+                2,
+                args::MAX_PSO_PARTICLES,
+            ),
+            (
+                "pso_iterations",
+                args::pso_iterations(s),
+                1,
+                args::MAX_PSO_ITERATIONS,
+            ),
         ];
         for (name, r, lo, hi) in counts {
             if let Ok(v) = r {

@@ -354,4 +354,15 @@ fn free_fit_finds_a_soft_girder_that_the_box_cannot_explain() {
         free.runs[0].residuals[1]
     );
     assert!(free.runs[0].se_lambda[0].is_finite() && free.runs[0].se_lambda[0] * 0.147 < 0.01);
+    // The girder modulus is determined: no weak combination leans on it; the ones that are
+    // weak have a standard error beyond the interval's half-width.
+    let id = &free.identifiability;
+    assert!(id.rank >= 1 && id.rank + id.weak.len() == id.free, "{id:?}");
+    for w in &id.weak {
+        assert!(w.se > 1.0, "{w:?}");
+        assert!(
+            w.weights.iter().all(|&(i, x)| i != 0 || x.abs() < 0.3),
+            "{w:?}"
+        );
+    }
 }

@@ -61,6 +61,8 @@ const MEASURED: [u8; 4] = [235, 235, 235, 255];
 const BOUND: [u8; 4] = [214, 39, 40, 255];
 const MIDPOINT: [u8; 4] = [31, 119, 180, 255];
 const PASS: [u8; 4] = [44, 160, 44, 255];
+/// The in-box best fit (orange): the model inside the intervals closest to the record.
+const BEST_FIT: [u8; 4] = [255, 127, 14, 255];
 const FAIL: [u8; 4] = [214, 39, 40, 255];
 
 fn unit_label(unit: &str, quantity: &str) -> (&'static str, f64) {
@@ -89,7 +91,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
     let sensor_ids: Vec<String> = manifest.sensors.iter().map(|s| s.id.clone()).collect();
     let mut summary = ExportSummary::default();
 
-    // Entity paths: runs/<run>/<quantity>/<sensor id>/{measured,lower,midpoint,upper,outside},
+    // Entity paths: runs/<run>/<quantity>/<sensor id>/{measured,lower,midpoint,upper,best_fit,outside},
     // so that each run is replayed on its own (its time since entry starts at 0).
     let entity =
         |run: &str, id: &str, quantity: &str| -> String { format!("runs/{run}/{quantity}/{id}") };
@@ -224,6 +226,7 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         let s = &reader.sensor_series(id)?;
         let (unit, scale) = unit_label(&s.unit, &s.quantity);
         let bounds = reader.bounds_series(&s.sensor_id)?;
+        let best_fit = reader.fit_series(&s.sensor_id)?;
         summary.sensors += 1;
         summary.samples += s.value.len();
         if bounds.is_some() {
@@ -278,6 +281,9 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             log_line("lower", BOUND, 1.0, &b.lower, &b.log_time)?;
             log_line("midpoint", MIDPOINT, 1.0, &b.midpoint, &b.log_time)?;
             log_line("upper", BOUND, 1.0, &b.upper, &b.log_time)?;
+            if let Some((times, values)) = &best_fit {
+                log_line("best_fit", BEST_FIT, 1.0, values, times)?;
+            }
             // Samples outside [lower − tol, upper + tol] (the check's tolerance for this run).
             let tol = check_runs
                 .iter()

@@ -553,6 +553,85 @@ pub struct FitResult {
     pub solves: usize,
     /// Parameters the data cannot pin down (standard error beyond the interval's radius).
     pub not_identifiable: Vec<usize>,
+    /// What the data determine of the parameters, from the eigen-decomposition of their
+    /// information matrix (the first run's parameters and the shared ones).
+    pub identifiability: Identifiability,
+}
+
+/// A combination of parameters (λ units: interval half-widths) that the data determine no
+/// better than the intervals do.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct WeakDirection {
+    /// Standard error along the direction in half-widths; infinite when the sensitivities
+    /// give no information along it at all (they are linearly dependent).
+    pub se: f64,
+    /// Unit vector over the parameters (index, weight), largest |weight| first; weights
+    /// below 0.1 in magnitude are left out.
+    pub weights: Vec<(usize, f64)>,
+}
+
+/// The rank of the parameters' information (entry time and speed marginalised): how many
+/// independent combinations the data determine better than the intervals (a standard error
+/// below one half-width), out of the parameters that were free in the fit.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Identifiability {
+    pub rank: usize,
+    pub free: usize,
+    pub weak: Vec<WeakDirection>,
+}
+
+/// Eigen-decomposition of the parameters' information `fisher` (λ units, nuisances already
+/// marginalised): the weak directions and every parameter's marginal variance (infinite
+/// where a direction without information touches it).
+fn weak_directions(fisher: &DMatrix<f64>) -> (Vec<f64>, Vec<(f64, Vec<f64>)>) {
+    let n = fisher.nrows();
+    if n == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let eig = nalgebra::SymmetricEigen::new(fisher.clone());
+    let top = eig.eigenvalues.iter().fold(0.0f64, |m, &e| m.max(e));
+    let mut var = vec![0.0; n];
+    let mut weak = Vec::new();
+    for j in 0..n {
+        let e = eig.eigenvalues[j];
+        let v: Vec<f64> = eig.eigenvectors.column(j).iter().copied().collect();
+        // Below 1e-10 of the largest, an eigenvalue is round-off of a dependent set.
+        let se = if e > 1e-10 * top && e > 0.0 {
+            1.0 / e.sqrt()
+        } else {
+            f64::INFINITY
+        };
+        for (vi, w) in var.iter_mut().zip(&v) {
+            if w.abs() > 1e-6 {
+                *vi += w * w * se * se;
+            }
+        }
+        if se > 1.0 {
+            weak.push((se, v));
+        }
+    }
+    weak.sort_by(|a, b| b.0.total_cmp(&a.0));
+    (var, weak)
+}
+
+/// The parameters' information with the other unknowns of the fit (entry times, speeds,
+/// other runs' own parameters) marginalised: the Schur complement of `a`'s `keep` block,
+/// divided by the residual variance.
+fn marginal_information(a: &DMatrix<f64>, keep: &[usize], s2: f64) -> DMatrix<f64> {
+    let m = a.nrows();
+    let rest: Vec<usize> = (0..m).filter(|i| !keep.contains(i)).collect();
+    let block =
+        |r: &[usize], c: &[usize]| DMatrix::from_fn(r.len(), c.len(), |i, j| a[(r[i], c[j])]);
+    let app = block(keep, keep);
+    let mut info = app;
+    if !rest.is_empty() {
+        let apn = block(keep, &rest);
+        let ann = block(&rest, &rest);
+        if let Ok(inv) = ann.pseudo_inverse(1e-12) {
+            info -= &apn * inv * apn.transpose();
+        }
+    }
+    info / s2.max(1e-300)
 }
 
 /// Layout of the global unknowns: shared λ, then per run (own λ, T0, c).
@@ -985,11 +1064,60 @@ fn finish(
     let inflation = ((1.0 + rho) / (1.0 - rho).max(1e-3)).max(1.0);
     let s2 = cost / dof * inflation;
     let mut var = vec![f64::NAN; m];
-    if let Some(inv) = a.pseudo_inverse(1e-12).ok() {
+    if let Some(inv) = a.clone().pseudo_inverse(1e-12).ok() {
         for (p, &i) in free.iter().enumerate() {
             var[i] = inv[(p, p)] * s2;
         }
     }
+    // The parameters' variances from the eigen-decomposition of their information: a
+    // pseudo-inverse would give a dependent set a small, finite variance.
+    let params: Vec<usize> = (0..lay.np)
+        .filter(|&i| free.contains(&lay.param(0, i)))
+        .collect();
+    let keep: Vec<usize> = params
+        .iter()
+        .map(|&i| {
+            free.iter()
+                .position(|&g| g == lay.param(0, i))
+                .expect("free")
+        })
+        .collect();
+    let (pvar, weak) = weak_directions(&marginal_information(&a, &keep, s2));
+    for (p, &i) in params.iter().enumerate() {
+        var[lay.param(0, i)] = pvar[p];
+    }
+    // Parameters free in the fit that no channel is sensitive to: no information at all.
+    let inert: Vec<usize> = (0..lay.np)
+        .filter(|&i| {
+            let g = lay.param(0, i);
+            lim[g].0 < lim[g].1 && !free.contains(&g)
+        })
+        .collect();
+    let identifiability = Identifiability {
+        rank: params.len() - weak.len(),
+        free: params.len() + inert.len(),
+        weak: inert
+            .iter()
+            .map(|&i| WeakDirection {
+                se: f64::INFINITY,
+                weights: vec![(i, 1.0)],
+            })
+            .chain(weak.into_iter().map(|(se, v)| {
+                let mut weights: Vec<(usize, f64)> = params
+                    .iter()
+                    .zip(&v)
+                    .filter(|(_, w)| w.abs() >= 0.1)
+                    .map(|(&i, &w)| (i, w))
+                    .collect();
+                weights.sort_by(|x, y| y.1.abs().total_cmp(&x.1.abs()));
+                // A direction is a line: show its largest weight positive.
+                if weights.first().is_some_and(|w| w.1 < 0.0) {
+                    weights.iter_mut().for_each(|w| w.1 = -w.1);
+                }
+                WeakDirection { se, weights }
+            }))
+            .collect(),
+    };
     let mut not_identifiable = Vec::new();
     for i in 0..lay.np {
         let g = lay.param(0, i);
@@ -1011,6 +1139,7 @@ fn finish(
         converged,
         solves,
         not_identifiable,
+        identifiability,
     }
 }
 
@@ -1129,5 +1258,46 @@ fn run_fit(
         residuals,
         fitted,
         times,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dependent_parameters_are_one_weak_direction_without_information() {
+        // Two parameters with identical sensitivities (information 1e4 along their sum,
+        // none along their difference) and a third one determined to 0.05 half-widths.
+        let f = DMatrix::from_row_slice(3, 3, &[1e4, 1e4, 0.0, 1e4, 1e4, 0.0, 0.0, 0.0, 400.0]);
+        let (var, weak) = weak_directions(&f);
+        assert_eq!(weak.len(), 1);
+        assert!(weak[0].0.is_infinite());
+        let v = &weak[0].1;
+        assert!((v[0].abs() - 0.5f64.sqrt()).abs() < 1e-9 && (v[0] + v[1]).abs() < 1e-9);
+        assert!(v[2].abs() < 1e-9);
+        assert!(var[0].is_infinite() && var[1].is_infinite());
+        assert!((var[2] - 1.0 / 400.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn weakly_determined_direction_has_its_standard_error() {
+        // Information 200 along (1, 1)/√2 and 0.25 along (1, −1)/√2: a standard error of
+        // 2 half-widths along the difference.
+        let f = DMatrix::from_row_slice(2, 2, &[100.125, 99.875, 99.875, 100.125]);
+        let (var, weak) = weak_directions(&f);
+        assert_eq!(weak.len(), 1);
+        assert!((weak[0].0 - 2.0).abs() < 1e-9, "{}", weak[0].0);
+        assert!((weak[0].1[0] + weak[0].1[1]).abs() < 1e-9);
+        // marginal variance: (2² + 1/200) / 2 per parameter
+        assert!((var[0] - (4.0 + 0.005) / 2.0).abs() < 1e-9, "{}", var[0]);
+    }
+
+    #[test]
+    fn nuisances_are_marginalised_by_the_schur_complement() {
+        // [[a, b], [b, d]] keeping the first: a − b²/d, over s².
+        let a = DMatrix::from_row_slice(2, 2, &[5.0, 2.0, 2.0, 4.0]);
+        let info = marginal_information(&a, &[0], 2.0);
+        assert!((info[(0, 0)] - (5.0 - 1.0) / 2.0).abs() < 1e-12);
     }
 }

@@ -46,6 +46,10 @@ pub struct RefineOptions {
     pub grid_limit: usize,
     /// Distinct sign patterns solved for a box too large to enumerate.
     pub max_patterns: usize,
+    /// Least relative reduction of the largest gap that a split must give for the next one
+    /// to be tried. Where the expansion fails for a reason that splitting does not cure (the
+    /// phase growth of a long crossing), more sub-boxes only spend the budget.
+    pub min_gain: f64,
 }
 
 impl Default for RefineOptions {
@@ -56,6 +60,7 @@ impl Default for RefineOptions {
             vertex_limit: 6,
             grid_limit: 0,
             max_patterns: 48,
+            min_gain: 0.2,
         }
     }
 }
@@ -295,6 +300,17 @@ pub fn refine(
         expansion_solves += sub.solves;
         outer = sub;
         split = trial;
+        let after = gaps(&outer, &u).into_iter().fold(0.0f64, f64::max);
+        if after > (1.0 - opts.min_gain) * gap[k] {
+            notes.push(format!(
+                "splitting narrowed the largest gap only from {:.1} % to {:.1} % (tolerance {:.1} %): the expansion is not cured by sub-boxes here; the outer bound stays the expansion over {}",
+                100.0 * gap[k],
+                100.0 * after,
+                100.0 * opts.tolerance,
+                describe_split(an, &split)
+            ));
+            break;
+        }
     }
     expansion_failures(an, &mut outer, &u, &mut notes);
     let gap = gaps(&outer, &u);

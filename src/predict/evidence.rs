@@ -11,7 +11,10 @@
 use crate::campaign::{flags, SensorSeries};
 use crate::interval::fit::{self, AlignSetup, Alignment, Channel, FitOptions, FitResult, FitRun};
 use crate::interval::{Analysis, IntervalError};
-use crate::store::records::{AlignmentRecord, AlignmentSource, FitRecord, FittedParameter};
+use crate::store::records::{
+    AlignmentRecord, AlignmentSource, FitRecord, FittedParameter, IdentifiabilityRecord,
+    WeakDirectionRecord,
+};
 
 /// Valid samples of every sensor of a run as fit channels (time in s since `start_ns`).
 /// `model_error[k]` is the model uncertainty of channel k (SI).
@@ -303,5 +306,26 @@ pub fn fit_record(
         quasi_static_scale: rf.residuals.iter().map(|c| c.quasi_static_scale).collect(),
         window_samples: rf.residuals.iter().map(|c| c.window_samples).collect(),
         smoothing_s,
+        identifiability: identifiability_record(an, &f.identifiability),
+    }
+}
+
+/// The fit's identifiability with the parameters named.
+pub fn identifiability_record(an: &Analysis, id: &fit::Identifiability) -> IdentifiabilityRecord {
+    IdentifiabilityRecord {
+        rank: id.rank,
+        free: id.free,
+        weak: id
+            .weak
+            .iter()
+            .map(|w| WeakDirectionRecord {
+                se: w.se,
+                parameters: w
+                    .weights
+                    .iter()
+                    .map(|&(i, x)| (an.model.params[i].name.clone(), x))
+                    .collect(),
+            })
+            .collect(),
     }
 }

@@ -56,9 +56,10 @@ use crate::model::road::{RoadProfile as ModelRoad, Track};
 use crate::model::vehicle::VehicleSpec;
 use crate::store::records::{
     prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
-    PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
+    FitRecord, PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
 };
 use crate::store::{BoundsSeries, CampaignReader, CampaignWriter, RunRecord, StoreError};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -501,7 +502,7 @@ fn run_road(
 pub fn predict(
     input: &Path,
     output: &Path,
-    progress: &mut dyn FnMut(&str),
+    progress: &mut (dyn FnMut(&str) + Send),
 ) -> Result<PredictReport, PredictError> {
     let shown = input.display().to_string();
     // Refuse early, before any work, to overwrite the input.
@@ -625,11 +626,12 @@ pub fn predict(
         deck_width,
         utc_offset: m.utc_offset(),
     };
+    // The model of each direction of travel present, set up once (assembly, modes).
     let mut analyses: [Option<Analysis>; 2] = [None, None];
-    let mut outcomes: Vec<RunOutcome> = Vec::new();
-    let mut parameters = Vec::new();
+    let mut directions = Vec::new();
     for run in reader.runs() {
         let decreasing = run_direction(&ctx, run)?;
+        directions.push(decreasing);
         let slot = decreasing as usize;
         if analyses[slot].is_none() {
             let spec = if decreasing {
@@ -654,22 +656,43 @@ pub fn predict(
             })?;
             analyses[slot] = Some(an);
         }
-        let an = analyses[slot].as_ref().expect("built above");
-        if parameters.is_empty() {
-            parameters = an
-                .model
+    }
+    let parameters: Vec<(String, f64, f64, f64)> = analyses
+        .iter()
+        .flatten()
+        .next()
+        .map(|an| {
+            an.model
                 .params
                 .iter()
                 .map(|p| (p.name.clone(), p.midpoint, p.lower(), p.upper()))
+                .collect()
+        })
+        .unwrap_or_default();
+    // Runs are independent: two at a time keep both cores busy through the serial parts of
+    // a run (the fits' trial solves), the refinement's parallel solves share the pool.
+    let shared_progress = std::sync::Mutex::new(&mut *progress);
+    let outcomes: Vec<RunOutcome> = reader
+        .runs()
+        .par_iter()
+        .zip(directions.par_iter())
+        .map(|(run, &decreasing)| {
+            let an = analyses[decreasing as usize].as_ref().expect("built above");
+            let run_series: Vec<SensorSeries> = series
+                .iter()
+                .map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1)))
                 .collect();
-        }
-        let run_series: Vec<SensorSeries> = series
-            .iter()
-            .map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1)))
-            .collect();
-        let outcome = predict_run(&ctx, an, run, decreasing, &profile, run_series, progress)?;
-        outcomes.push(outcome);
-    }
+            let mut say = |line: &str| {
+                if let Ok(mut p) = shared_progress.lock() {
+                    (*p)(line)
+                }
+            };
+            predict_run(&ctx, an, run, decreasing, &profile, run_series, &mut say)
+        })
+        .collect::<Result<_, _>>()?;
+    let progress = shared_progress
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner());
     let method = outcomes
         .first()
         .map(|o| o.record.method.clone())
@@ -1212,6 +1235,20 @@ fn describe_fits(
             boxed.not_identifiable.iter().map(|&i| an.model.params[i].name.as_str()).collect::<Vec<_>>().join(", ")
         ));
     }
+    let id = &boxed.identifiability;
+    if !id.weak.is_empty() {
+        let weak: Vec<String> = evidence::identifiability_record(an, id)
+            .weak
+            .iter()
+            .map(|w| w.describe())
+            .collect();
+        notes.push(format!(
+            "the run determines {} of {} parameter combinations better than the intervals; not determined: {}",
+            id.rank,
+            id.free,
+            weak.join("; ")
+        ));
+    }
     for (f, what) in [(boxed, "in-box"), (free, "free")] {
         if !f.converged {
             notes.push(format!(
@@ -1431,26 +1468,37 @@ fn campaign_fit(
         .map(|i| an0.model.is_bridge_param(i))
         .collect();
     let np = shared.len();
-    let start: Vec<Vec<f64>> = outcomes
+    // Start from the runs' own free fits, the shared parameters at their median: close to
+    // the campaign's optimum, so that a few iterations suffice.
+    let lambda_of = |f: &FitRecord| -> Vec<f64> {
+        f.parameters
+            .iter()
+            .map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0))
+            .map(|l| if l.is_finite() { l } else { 0.0 })
+            .collect()
+    };
+    let mut start: Vec<Vec<f64>> = outcomes
         .iter()
         .filter(|o| o.fit_input.is_some())
         .map(|o| {
             o.record
-                .fit_in_box
+                .fit_free
                 .as_ref()
-                .map(|f| {
-                    f.parameters
-                        .iter()
-                        .map(|p| (p.ratio - 1.0) / ((p.ratio_upper - p.ratio_lower) / 2.0))
-                        .collect()
-                })
+                .or(o.record.fit_in_box.as_ref())
+                .map(lambda_of)
                 .unwrap_or(vec![0.0; np])
         })
         .collect();
+    for i in (0..np).filter(|&i| shared[i]) {
+        let mut v: Vec<f64> = start.iter().map(|l| l[i]).collect();
+        v.sort_by(f64::total_cmp);
+        let median = v[v.len() / 2];
+        start.iter_mut().for_each(|l| l[i] = median);
+    }
     let smoothing_s = quasi_static_window(an0);
     let opts = fit::FitOptions {
         in_box: false,
-        max_iterations: 15,
+        max_iterations: 8,
         shared,
         fixed: vec![false; np],
         smoothing_s,

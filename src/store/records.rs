@@ -118,6 +118,51 @@ pub struct FitRecord {
     pub window_samples: Vec<f64>,
     #[serde(deserialize_with = "nan_if_null")]
     pub smoothing_s: f64,
+    /// What the data determine of the parameters (rank of their information).
+    #[serde(default)]
+    pub identifiability: IdentifiabilityRecord,
+}
+
+/// How many independent combinations of the free parameters the data determine better than
+/// the intervals (a standard error below one half-width), and the combinations they do not.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct IdentifiabilityRecord {
+    pub rank: usize,
+    pub free: usize,
+    pub weak: Vec<WeakDirectionRecord>,
+}
+
+/// A combination of parameters the data do not determine.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WeakDirectionRecord {
+    /// Standard error along the combination, in interval half-widths (null: the
+    /// sensitivities are linearly dependent, no information at all).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub se: f64,
+    /// (parameter, weight) of the unit direction, largest first.
+    pub parameters: Vec<(String, f64)>,
+}
+
+impl WeakDirectionRecord {
+    /// `0.71·girder.E + 0.70·tyres (± 2.3 half-widths)`.
+    pub fn describe(&self) -> String {
+        let terms: Vec<String> = self
+            .parameters
+            .iter()
+            .enumerate()
+            .map(|(k, (n, w))| match (k, *w < 0.0) {
+                (0, _) => format!("{w:.2}·{n}"),
+                (_, true) => format!("− {:.2}·{n}", -w),
+                (_, false) => format!("+ {w:.2}·{n}"),
+            })
+            .collect();
+        let se = if self.se.is_finite() {
+            format!("± {:.1} half-widths", self.se)
+        } else {
+            "no information".to_string()
+        };
+        format!("{} ({se})", terms.join(" "))
+    }
 }
 
 /// What predict found for one sensor in one run.

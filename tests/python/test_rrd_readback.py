@@ -5,7 +5,7 @@ against the bounds MCAP it came from.
     python3 tests/python/test_rrd_readback.py OUT.rrd campaign.bounds.mcap
 
 Checks: one recording; for every run and sensor the entities
-/runs/<run>/<quantity>/<id>/{measured,lower,midpoint,upper} exist and, summed over the runs,
+/runs/<run>/<quantity>/<id>/{measured,lower,midpoint,upper,best_fit} exist and, summed over the runs,
 hold as many samples as the MCAP has messages on /sensor/<id>/<quantity> and
 /bounds/<id>/<quantity>; measured values equal the MCAP's (converted to mm or µε); the
 verdict log, the 3D scene per run and the road profile exist. Exits 1 on any failure.
@@ -37,7 +37,7 @@ def main(rrd_path, mcap_path):
     df = store.reader(index="time").to_pandas()
 
     # The MCAP side: measured samples and bounds per sensor.
-    measured, bounds = {}, {}
+    measured, bounds, fits = {}, {}, {}
     with open(mcap_path, "rb") as f:
         r = make_reader(f, validate_crcs=True)
         for _schema, channel, message in r.iter_messages():
@@ -46,6 +46,8 @@ def main(rrd_path, mcap_path):
                 measured.setdefault(topic, []).append((message.log_time, json.loads(message.data)))
             elif topic.startswith("/bounds/"):
                 bounds.setdefault(topic, []).append(message.log_time)
+            elif topic.startswith("/fit/"):
+                fits.setdefault(topic, []).append(message.log_time)
     check(len(measured) > 0, f"{len(measured)} sensor channels in the MCAP")
 
     runs = sorted({e.split("/")[2] for e in entities if e.startswith("/runs/")})
@@ -77,6 +79,13 @@ def main(rrd_path, mcap_path):
                 c = f"{root}/{part}:Scalars:scalars"
                 n += len(df[c].dropna()) if c in df.columns else 0
             check(n == len(bounds.get(btopic, [])), f"{sid}: {n} {part} samples, {len(bounds.get(btopic, []))} bounds messages")
+        # The best fit: every /fit/ message of the sensor as a best_fit sample of some run.
+        ftopic = f"/fit/{sid}/{quantity}"
+        n = 0
+        for root in roots:
+            c = f"{root}/best_fit:Scalars:scalars"
+            n += len(df[c].dropna()) if c in df.columns else 0
+        check(n == len(fits.get(ftopic, [])), f"{sid}: {n} best-fit samples, {len(fits.get(ftopic, []))} fit messages")
     check("/world/bridge/undeformed" in entities, "3D entity /world/bridge/undeformed")
     for run in runs:
         for e in (f"/world/{run}/bridge_deflected", f"/world/{run}/truck/body", f"/world/{run}/truck/wheels", f"/world/{run}/sensors"):

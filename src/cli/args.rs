@@ -132,6 +132,38 @@ pub fn pso_iterations(s: &str) -> Result<usize, String> {
     count_of(s, "an iteration count", 1, MAX_PSO_ITERATIONS)
 }
 
+/// Largest solve budget of the refinement (each solve is a full VBI solve).
+pub const MAX_REFINE_SOLVES: usize = 100_000;
+
+/// A refinement tolerance: the largest acceptable gap between the outer and the attained
+/// peak bound, as a fraction of the peak, 0 < tol ≤ 1 (`[predict] refine_tolerance`).
+pub fn refine_tolerance(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if !(v > 0.0 && v <= 1.0) {
+        return Err(format!(
+            "expected a tolerance as a fraction of the peak, greater than 0 and at most 1 (0.02 is 2 %), found {v}"
+        ));
+    }
+    Ok(v)
+}
+
+/// A solve budget of the refinement: 10 ..= [`MAX_REFINE_SOLVES`] (`[predict] max_solves`).
+pub fn max_solves(s: &str) -> Result<usize, String> {
+    count_of(s, "a solve budget", 10, MAX_REFINE_SOLVES)
+}
+
+/// The bounds method: `refined` (the expansion refined with full solves) or `iam` (the
+/// expansion alone), as `[predict] method`.
+pub fn bounds_method(s: &str) -> Result<String, String> {
+    match s.trim() {
+        "refined" | "iam" => Ok(s.trim().to_string()),
+        _ => Err(format!(
+            "expected `refined` or `iam`, found `{}`",
+            shorten(s)
+        )),
+    }
+}
+
 /// Refuses more than [`MAX_MC_SAMPLES`] Monte Carlo samples unless `allow_large`.
 pub fn check_mc(n: usize, allow_large: bool) -> anyhow::Result<()> {
     if n > MAX_MC_SAMPLES && !allow_large {
@@ -179,5 +211,14 @@ mod tests {
         assert!(check_pso(10_000, 100_000).is_err());
         assert!(check_pso(30, 150).is_ok());
         assert!(shorten(&"x".repeat(10_000)).len() < 80);
+        for bad in ["0", "-0.1", "1.5", "nan", "2%"] {
+            assert!(refine_tolerance(bad).is_err(), "{bad}");
+        }
+        assert_eq!(refine_tolerance("0.02"), Ok(0.02));
+        assert!(max_solves("9").is_err());
+        assert!(max_solves("100001").is_err());
+        assert_eq!(max_solves("160"), Ok(160));
+        assert!(bounds_method("exact").is_err());
+        assert_eq!(bounds_method("iam").as_deref(), Ok("iam"));
     }
 }

@@ -1,5 +1,6 @@
-//! `bridgebounds bounds`: interval bounds of bridge responses for one crossing (IAM, with
-//! optional subintervals, Monte Carlo and direct global optimisation as references).
+//! `bridgebounds bounds`: interval bounds of bridge responses for one crossing — the IAM
+//! (with optional subintervals), the IAM refined with full solves (by default; `--method
+//! iam` skips it), and Monte Carlo and direct global optimisation as references, side by side.
 
 use anyhow::{bail, Context, Result};
 use bridgebounds::dynamics::system::{BridgeSystem, ModalOptions, ResponseKind, ResponseLocation};
@@ -7,9 +8,11 @@ use bridgebounds::interval::bounds::contributions;
 use bridgebounds::interval::params::{ParamFile, ParametricModel};
 use bridgebounds::interval::pso::PsoOptions;
 use bridgebounds::interval::reference::{
-    expansion, global_peak_bounds, iam_bounds, monte_carlo, subinterval_bounds, McOptions,
+    expansion, global_peak_bounds, iam_bounds, monte_carlo, subinterval_bounds, BoundsSet,
+    McOptions, McResult,
 };
-use bridgebounds::interval::{Analysis, Scenario};
+use bridgebounds::interval::refine::{describe_split, refine, RefineOptions, RefinedBounds};
+use bridgebounds::interval::{Analysis, IamResult, Scenario};
 use bridgebounds::model::bridge::{describe_toml_error, Bridge, BridgeSpec};
 use bridgebounds::model::vehicle::{VehicleSpec, PRESETS};
 use clap::Args;
@@ -74,6 +77,17 @@ pub struct BoundsArgs {
     /// PSO iterations (1–100,000; particles × iterations at most 10⁶).
     #[arg(long, default_value_t = 150, value_parser = super::args::pso_iterations)]
     pub pso_iterations: usize,
+    /// `refined` (default): the expansion refined with full solves where its bounds are
+    /// attained (inner and outer bounds, gap); `iam`: the expansion alone (as `[predict] method`).
+    #[arg(long, default_value = "refined", value_parser = super::args::bounds_method)]
+    pub method: String,
+    /// Largest gap between the refinement's outer and attained peak bounds, as a fraction of
+    /// the peak (0 < tol ≤ 1; default 0.02).
+    #[arg(long, value_parser = super::args::refine_tolerance)]
+    pub refine_tolerance: Option<f64>,
+    /// Solve budget of the refinement (10–100,000; default 160).
+    #[arg(long, value_parser = super::args::max_solves)]
+    pub max_solves: Option<usize>,
     /// Write bounds.csv and summary.json here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -105,6 +119,14 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         super::args::check_mc(n, a.allow_large)?;
     }
     super::args::check_pso(a.pso_particles, a.pso_iterations)?;
+    if a.method == "iam" {
+        if a.refine_tolerance.is_some() {
+            bail!("--refine-tolerance applies to --method refined only (found --method iam)");
+        }
+        if a.max_solves.is_some() {
+            bail!("--max-solves applies to --method refined only (found --method iam)");
+        }
+    }
     let mut inputs = super::simulate::simulate_inputs(&a.bridge, &a.vehicle, a.profile.as_deref());
     inputs.push(a.params.clone());
     if let Some(dir) = &a.out {
@@ -242,6 +264,20 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         None => None,
     };
     let signs: Vec<f64> = bounds.peak.iter().map(|p| p.sign).collect();
+    let refined = if a.method == "refined" {
+        let opts = RefineOptions {
+            tolerance: a
+                .refine_tolerance
+                .unwrap_or(RefineOptions::default().tolerance),
+            max_solves: a.max_solves.unwrap_or(RefineOptions::default().max_solves),
+            ..RefineOptions::default()
+        };
+        let t = std::time::Instant::now();
+        let r = refine(&an, &sc, &iam, &pso, &opts)?;
+        Some((r, t.elapsed().as_secs_f64()))
+    } else {
+        None
+    };
     let mc = if let Some(samples) = a.mc {
         Some(monte_carlo(
             &an,
@@ -272,7 +308,15 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     } else {
         None
     };
-    // Report.
+    let res = Results {
+        names,
+        iam: &iam,
+        bounds,
+        sub,
+        refined,
+        mc,
+        global,
+    };
     println!(
         "{} parameters; IAM: {} solves in {:.2} s; bridge {} modes; {} steps of {} s",
         an.model.params.len(),
@@ -282,117 +326,283 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         iam.time.len() - 1,
         dt
     );
+    print_peaks(&res);
+    print_refinement(&an, &res);
+    print_mc_check(&res);
+    print_convergence(&res);
+    print_contributions(&an, &res);
+    if let Some(dir) = &a.out {
+        write_outputs(&an, &res, iam_time, dir, &inputs, a.force)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Everything `bounds` computed, for the report and the files.
+struct Results<'a> {
+    names: Vec<String>,
+    iam: &'a IamResult,
+    bounds: BoundsSet,
+    sub: Option<BoundsSet>,
+    /// The refinement and its wall time (s), unless `--method iam`.
+    refined: Option<(RefinedBounds, f64)>,
+    mc: Option<McResult>,
+    global: Option<Vec<(f64, f64, usize)>>,
+}
+
+/// `[lower, upper]` or `-`.
+fn cell(v: Option<(f64, f64)>) -> String {
+    v.map(|(l, u)| format!("[{l:.4e}, {u:.4e}]"))
+        .unwrap_or_else(|| "-".into())
+}
+
+/// The peak bounds of every method side by side.
+fn print_peaks(r: &Results) {
     println!("\npeak bounds (SI units: m, N·m, m/m)");
     println!(
-        "{:<36} {:>12} {:>12} {:>12} {:>26} {:>26} {:>26}",
+        "{:<36} {:>12} {:>26} {:>26} {:>26} {:>26} {:>7} {:>26} {:>26}",
         "response",
         "midpoint",
-        "IAM lower",
-        "IAM upper",
+        "IAM [lower, upper]",
         "IAM+sub [lower, upper]",
+        "refined [lower, upper]",
+        "refined outer",
+        "gap %",
         "MCM [lower, upper]",
         "global PSO [lower, upper]"
     );
-    for k in 0..names.len() {
-        let pb = &bounds.peak[k];
-        let cell = |v: Option<(f64, f64)>| {
-            v.map(|(l, u)| format!("[{l:.4e}, {u:.4e}]"))
-                .unwrap_or_else(|| "-".into())
-        };
+    for k in 0..r.names.len() {
+        let pb = &r.bounds.peak[k];
+        let rf = r.refined.as_ref().map(|(x, _)| x);
         println!(
-            "{:<36} {:>12.4e} {:>12.4e} {:>12.4e} {:>26} {:>26} {:>26}",
-            names[k],
+            "{:<36} {:>12.4e} {:>26} {:>26} {:>26} {:>26} {:>7} {:>26} {:>26}",
+            r.names[k],
             pb.midpoint,
-            pb.lower,
-            pb.upper,
-            cell(sub.as_ref().map(|s| (s.peak[k].lower, s.peak[k].upper))),
-            cell(mc.as_ref().map(|m| m.peak_bounds[k])),
-            cell(global.as_ref().map(|g| (g[k].0, g[k].1)))
+            cell(Some((pb.lower, pb.upper))),
+            cell(r.sub.as_ref().map(|s| (s.peak[k].lower, s.peak[k].upper))),
+            cell(rf.map(|x| (x.inner_peak[k].lower, x.inner_peak[k].upper))),
+            cell(rf.map(|x| (x.outer.peak[k].lower, x.outer.peak[k].upper))),
+            rf.map(|x| format!("{:.2}", 100.0 * x.gap[k]))
+                .unwrap_or_else(|| "-".into()),
+            cell(r.mc.as_ref().map(|m| m.peak_bounds[k])),
+            cell(r.global.as_ref().map(|g| (g[k].0, g[k].1)))
         );
     }
-    // Convergence of the Monte Carlo peak bounds with the number of samples (Fig. 7).
-    if let Some(m) = &mc {
-        let counts: Vec<usize> = [50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000]
-            .into_iter()
-            .filter(|&n| n < m.peaks.len())
-            .chain(std::iter::once(m.peaks.len()))
-            .collect();
-        for k in 0..names.len() {
+}
+
+/// Solves, split, exactness and notes of the refinement.
+fn print_refinement(an: &Analysis, r: &Results) {
+    let Some((x, secs)) = &r.refined else {
+        println!("\nrefinement: skipped (--method iam)");
+        return;
+    };
+    println!(
+        "\nrefinement: {} full solves in {:.2} s (the expansions' included); outer bound over {}; exact: {}",
+        x.solves,
+        secs,
+        describe_split(an, &x.split),
+        if x.exact {
+            "yes (every vertex solved, every peak monotone through its optimum)"
+        } else {
+            "no (the attained bounds are an inner estimate)"
+        }
+    );
+    for n in &x.notes {
+        println!("  note: {n}");
+    }
+}
+
+/// Per response, how far the Monte Carlo peaks reach beyond the refined bounds (relative to
+/// the midpoint peak; 0 when inside), attained and outer.
+fn mc_beyond(r: &Results) -> Option<Vec<(f64, f64)>> {
+    let (x, _) = r.refined.as_ref()?;
+    let m = r.mc.as_ref()?;
+    Some(
+        (0..r.names.len())
+            .map(|k| {
+                let (lo, hi) = m.peak_bounds[k];
+                let s = r.bounds.peak[k].midpoint.abs().max(1e-300);
+                let beyond = |l: f64, u: f64| (l - lo).max(hi - u).max(0.0) / s;
+                let ip = &x.inner_peak[k];
+                let op = &x.outer.peak[k];
+                (beyond(ip.lower, ip.upper), beyond(op.lower, op.upper))
+            })
+            .collect(),
+    )
+}
+
+/// Whether every Monte Carlo peak lies inside the refined bounds.
+fn print_mc_check(r: &Results) {
+    let (Some(b), Some(m)) = (mc_beyond(r), &r.mc) else {
+        return;
+    };
+    let n = m.peaks.len();
+    if b.iter().all(|(i, _)| *i == 0.0) {
+        println!("\nevery Monte Carlo peak ({n} samples) lies inside the refined (attained) bounds of every response");
+        return;
+    }
+    println!("\nMonte Carlo peaks ({n} samples) outside the refined (attained) bounds:");
+    for (k, (i, o)) in b.iter().enumerate() {
+        if *i > 0.0 {
             println!(
-                "\nMonte Carlo convergence of the peak of {} (samples, lower, upper):",
-                names[k]
+                "  {}: {:.3} % of the peak beyond the attained bound ({}), {}",
+                r.names[k],
+                100.0 * i,
+                "an inner estimate",
+                if *o > 0.0 {
+                    format!("{:.3} % beyond the outer bound", 100.0 * o)
+                } else {
+                    "inside the outer bound".into()
+                }
             );
-            for (n, lo, hi) in m.convergence(k, &counts) {
-                println!("  {n:6}  {lo:.5e}  {hi:.5e}");
-            }
         }
     }
-    // Contribution ranking for each response at its midpoint peak (Fig. 9).
-    for k in 0..names.len() {
-        let x = expansion(&iam, k);
-        let t = bounds.peak[k].midpoint_step;
+}
+
+/// Convergence of the Monte Carlo peak bounds with the number of samples (Fig. 7).
+fn print_convergence(r: &Results) {
+    let Some(m) = &r.mc else { return };
+    let counts: Vec<usize> = [50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000]
+        .into_iter()
+        .filter(|&n| n < m.peaks.len())
+        .chain(std::iter::once(m.peaks.len()))
+        .collect();
+    for k in 0..r.names.len() {
+        println!(
+            "\nMonte Carlo convergence of the peak of {} (samples, lower, upper):",
+            r.names[k]
+        );
+        for (n, lo, hi) in m.convergence(k, &counts) {
+            println!("  {n:6}  {lo:.5e}  {hi:.5e}");
+        }
+    }
+}
+
+/// Contribution ranking for each response at its midpoint peak (Fig. 9).
+fn print_contributions(an: &Analysis, r: &Results) {
+    for k in 0..r.names.len() {
+        let x = expansion(r.iam, k);
+        let t = r.bounds.peak[k].midpoint_step;
         println!(
             "\ncontributions to the width of {} at its midpoint peak (|∂r/∂a_i|·Δa_i):",
-            names[k]
+            r.names[k]
         );
         for (rank, (i, c)) in contributions(&x, t).into_iter().take(10).enumerate() {
             let p = &an.model.params[i];
             println!("  {:2}. {:<5} {:<40} {:.4e}", rank + 1, p.label, p.name, c);
         }
     }
-    if let Some(dir) = &a.out {
-        let mut csv = String::from("time [s],front_axle_x [m]");
-        for n in &names {
-            let _ = write!(csv, ",{n} midpoint,{n} iam_lower,{n} iam_upper");
-            if sub.is_some() {
-                let _ = write!(csv, ",{n} iam_sub_lower,{n} iam_sub_upper");
+}
+
+/// bounds.csv: per step the midpoint and the bounds of every method that ran.
+fn bounds_csv(r: &Results) -> String {
+    let mut csv = String::from("time [s],front_axle_x [m]");
+    let rf = r.refined.as_ref().map(|(x, _)| x);
+    for n in &r.names {
+        let _ = write!(csv, ",{n} midpoint,{n} iam_lower,{n} iam_upper");
+        if r.sub.is_some() {
+            let _ = write!(csv, ",{n} iam_sub_lower,{n} iam_sub_upper");
+        }
+        if rf.is_some() {
+            let _ = write!(
+                csv,
+                ",{n} refined_lower,{n} refined_upper,{n} refined_outer_lower,{n} refined_outer_upper"
+            );
+        }
+        if r.mc.is_some() {
+            let _ = write!(csv, ",{n} mcm_lower,{n} mcm_upper");
+        }
+    }
+    csv.push('\n');
+    let (iam, b) = (r.iam, &r.bounds);
+    for t in 0..iam.time.len() {
+        let _ = write!(csv, "{:.6},{:.6}", iam.time[t], iam.front_axle_x[t]);
+        for k in 0..r.names.len() {
+            let _ = write!(
+                csv,
+                ",{:.9e},{:.9e},{:.9e}",
+                iam.midpoint[k][t], b.lower[k][t], b.upper[k][t]
+            );
+            if let Some(s) = &r.sub {
+                let _ = write!(csv, ",{:.9e},{:.9e}", s.lower[k][t], s.upper[k][t]);
             }
-            if mc.is_some() {
-                let _ = write!(csv, ",{n} mcm_lower,{n} mcm_upper");
+            if let Some(x) = rf {
+                let _ = write!(
+                    csv,
+                    ",{:.9e},{:.9e},{:.9e},{:.9e}",
+                    x.inner_lower[k][t],
+                    x.inner_upper[k][t],
+                    x.outer.lower[k][t],
+                    x.outer.upper[k][t]
+                );
+            }
+            if let Some(m) = &r.mc {
+                let _ = write!(csv, ",{:.9e},{:.9e}", m.lower[k][t], m.upper[k][t]);
             }
         }
         csv.push('\n');
-        for t in 0..iam.time.len() {
-            let _ = write!(csv, "{:.6},{:.6}", iam.time[t], iam.front_axle_x[t]);
-            for k in 0..names.len() {
-                let _ = write!(
-                    csv,
-                    ",{:.9e},{:.9e},{:.9e}",
-                    iam.midpoint[k][t], bounds.lower[k][t], bounds.upper[k][t]
-                );
-                if let Some(s) = &sub {
-                    let _ = write!(csv, ",{:.9e},{:.9e}", s.lower[k][t], s.upper[k][t]);
-                }
-                if let Some(m) = &mc {
-                    let _ = write!(csv, ",{:.9e},{:.9e}", m.lower[k][t], m.upper[k][t]);
-                }
-            }
-            csv.push('\n');
-        }
-        super::write_output(&dir.join("bounds.csv"), csv.as_bytes(), &inputs, a.force)?;
-        let summary = serde_json::json!({
-            "parameters": an.model.params.iter().map(|p| serde_json::json!({"label": p.label, "name": p.name, "midpoint": p.midpoint, "lower": p.lower(), "upper": p.upper()})).collect::<Vec<_>>(),
-            "responses": names.iter().enumerate().map(|(k, n)| serde_json::json!({
-                "name": n,
-                "iam": bounds.peak[k],
-                "iam_subintervals": sub.as_ref().map(|s| &s.peak[k]),
-                "mcm": mc.as_ref().map(|m| m.peak_bounds[k]),
-                "global": global.as_ref().map(|g| (g[k].0, g[k].1)),
-            })).collect::<Vec<_>>(),
-            "iam_solves": iam.solves,
-            "iam_seconds": iam_time,
-        });
-        super::write_output(
-            &dir.join("summary.json"),
-            serde_json::to_string_pretty(&summary)?.as_bytes(),
-            &inputs,
-            a.force,
-        )?;
-        eprintln!(
-            "wrote {} and {}",
-            dir.join("bounds.csv").display(),
-            dir.join("summary.json").display()
-        );
     }
-    Ok(ExitCode::SUCCESS)
+    csv
+}
+
+/// summary.json: parameters, the peak bounds of every method, the refinement's record.
+fn summary_json(an: &Analysis, r: &Results, iam_time: f64) -> serde_json::Value {
+    let beyond = mc_beyond(r);
+    let rf = r.refined.as_ref();
+    serde_json::json!({
+        "parameters": an.model.params.iter().map(|p| serde_json::json!({"label": p.label, "name": p.name, "midpoint": p.midpoint, "lower": p.lower(), "upper": p.upper()})).collect::<Vec<_>>(),
+        "responses": r.names.iter().enumerate().map(|(k, n)| serde_json::json!({
+            "name": n,
+            "iam": r.bounds.peak[k],
+            "iam_subintervals": r.sub.as_ref().map(|s| &s.peak[k]),
+            "refined": rf.map(|(x, _)| serde_json::json!({
+                "lower": x.inner_peak[k].lower,
+                "upper": x.inner_peak[k].upper,
+                "lambda_lower": x.inner_peak[k].lambda_lower,
+                "lambda_upper": x.inner_peak[k].lambda_upper,
+                "outer_lower": x.outer.peak[k].lower,
+                "outer_upper": x.outer.peak[k].upper,
+                "gap": x.gap[k],
+            })),
+            "mcm": r.mc.as_ref().map(|m| m.peak_bounds[k]),
+            "mcm_beyond_refined": beyond.as_ref().map(|b| b[k].0),
+            "mcm_inside_refined": beyond.as_ref().map(|b| b[k].0 == 0.0),
+            "global": r.global.as_ref().map(|g| (g[k].0, g[k].1)),
+        })).collect::<Vec<_>>(),
+        "method": if rf.is_some() { "refined" } else { "iam" },
+        "refinement": rf.map(|(x, secs)| serde_json::json!({
+            "solves": x.solves,
+            "seconds": secs,
+            "exact": x.exact,
+            "outer_split": describe_split(an, &x.split),
+            "notes": x.notes,
+        })),
+        "iam_solves": r.iam.solves,
+        "iam_seconds": iam_time,
+    })
+}
+
+/// Writes bounds.csv and summary.json into `dir`.
+fn write_outputs(
+    an: &Analysis,
+    r: &Results,
+    iam_time: f64,
+    dir: &Path,
+    inputs: &[PathBuf],
+    force: bool,
+) -> Result<()> {
+    let csv = bounds_csv(r);
+    super::write_output(&dir.join("bounds.csv"), csv.as_bytes(), inputs, force)?;
+    let summary = summary_json(an, r, iam_time);
+    super::write_output(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+        inputs,
+        force,
+    )?;
+    eprintln!(
+        "wrote {} and {}",
+        dir.join("bounds.csv").display(),
+        dir.join("summary.json").display()
+    );
+    Ok(())
 }

@@ -1,11 +1,13 @@
 //! `bridgebounds reproduce --table 2|3|4`: the paper's Tables 2–4 with our implementation,
-//! beside the published values (examples/paper/published.csv).
+//! beside the published values (examples/paper/published.csv), and beside them the bounds
+//! refined with full solves (`interval::refine`: attained and outer).
 
 use anyhow::{bail, Context, Result};
 use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use bridgebounds::interval::params::{ParamFile, ParametricModel};
 use bridgebounds::interval::pso::PsoOptions;
 use bridgebounds::interval::reference::{iam_bounds, monte_carlo, subinterval_bounds, McOptions};
+use bridgebounds::interval::refine::{refine, RefineOptions};
 use bridgebounds::interval::{Analysis, Scenario};
 use bridgebounds::model::bridge::BridgeSpec;
 use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
@@ -102,6 +104,13 @@ struct CaseResult {
     iam: (f64, f64),
     sub: (f64, f64),
     mcm: (f64, f64),
+    /// Refined with full solves: attained (inner) and outer peak bounds.
+    refined: (f64, f64),
+    refined_outer: (f64, f64),
+    /// Largest gap of any profile, fraction of the peak.
+    refined_gap: f64,
+    refined_s: f64,
+    refined_solves: usize,
     iam_s: f64,
     sub_s: f64,
     mcm_s: f64,
@@ -211,6 +220,15 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
                 acc.iam_s += t.elapsed().as_secs_f64();
                 acc.iam_solves = iam.solves;
                 let t = Instant::now();
+                let rf = refine(&an, &sc, &iam, &pso, &RefineOptions::default())?;
+                acc.refined_s += t.elapsed().as_secs_f64();
+                acc.refined_solves = acc.refined_solves.max(rf.solves);
+                acc.refined_gap = acc.refined_gap.max(rf.gap[0]);
+                acc.refined.0 += rf.inner_peak[0].lower;
+                acc.refined.1 += rf.inner_peak[0].upper;
+                acc.refined_outer.0 += rf.outer.peak[0].lower;
+                acc.refined_outer.1 += rf.outer.peak[0].upper;
+                let t = Instant::now();
                 let sb = subinterval_bounds(&an, &sc, &split, &pso)?;
                 acc.sub_s += t.elapsed().as_secs_f64();
                 acc.sub_solves = sb.solves;
@@ -263,13 +281,19 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
                 acc.mcm.1 += mc.peak_bounds[0].1;
             }
             let n = profiles as f64;
-            for v in [&mut acc.iam, &mut acc.sub, &mut acc.mcm] {
+            for v in [
+                &mut acc.iam,
+                &mut acc.sub,
+                &mut acc.mcm,
+                &mut acc.refined,
+                &mut acc.refined_outer,
+            ] {
                 v.0 /= n;
                 v.1 /= n;
             }
             eprintln!(
-                "v = {speed} m/s, eta = {eta}: IAM [{:.4e}, {:.4e}], IAM+sub [{:.4e}, {:.4e}], MCM [{:.4e}, {:.4e}] ({profiles} profiles, {samples} samples)",
-                acc.iam.0, acc.iam.1, acc.sub.0, acc.sub.1, acc.mcm.0, acc.mcm.1
+                "v = {speed} m/s, eta = {eta}: IAM [{:.4e}, {:.4e}], IAM+sub [{:.4e}, {:.4e}], MCM [{:.4e}, {:.4e}], refined [{:.4e}, {:.4e}] ({profiles} profiles, {samples} samples)",
+                acc.iam.0, acc.iam.1, acc.sub.0, acc.sub.1, acc.mcm.0, acc.mcm.1, acc.refined.0, acc.refined.1
             );
             rows.push((speed, eta, acc));
         }
@@ -303,15 +327,23 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         );
         let _ = writeln!(
             md,
+            "| IAM refined with full solves (after the IAM) | {} (largest) | {:.3} | - |",
+            r.refined_solves,
+            r.refined_s / n
+        );
+        let _ = writeln!(
+            md,
             "| MCM ({samples}) | {samples} | {:.3} | 110,000 |",
             r.mcm_s / n
         );
         let csv = format!(
-            "method,solves,seconds,paper_seconds\niam,{},{:.4},1500\niam_sub,{},{:.4},12000\nmcm,{samples},{:.4},110000\n",
+            "method,solves,seconds,paper_seconds\niam,{},{:.4},1500\niam_sub,{},{:.4},12000\nrefined,{},{:.4},\nmcm,{samples},{:.4},110000\n",
             r.iam_solves,
             r.iam_s / n,
             r.sub_solves,
             r.sub_s / n,
+            r.refined_solves,
+            r.refined_s / n,
             r.mcm_s / n
         );
         super::write_output(&a.out.join("table4.csv"), csv.as_bytes(), &[], a.force)?;
@@ -319,9 +351,9 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         println!("{md}");
         return Ok(ExitCode::SUCCESS);
     }
-    let mut csv = String::from("speed_m_s,eta,iam_upper,iam_sub_upper,mcm_upper,paper_iam_upper,paper_mcm_upper,iam_lower,iam_sub_lower,mcm_lower,paper_iam_lower,paper_mcm_lower\n");
+    let mut csv = String::from("speed_m_s,eta,iam_upper,iam_sub_upper,mcm_upper,paper_iam_upper,paper_mcm_upper,iam_lower,iam_sub_lower,mcm_lower,paper_iam_lower,paper_mcm_lower,refined_upper,refined_outer_upper,refined_lower,refined_outer_lower,refined_gap_max,refined_solves_max,refined_seconds_mean\n");
     let mut md = format!(
-        "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {profiles} good-road profiles, MCM with {samples} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {profiles} good-road profiles, MCM with {samples} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|; refined: attained by full solves [outer bound], largest gap of any profile.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % | refined upper [outer] | refined lower [outer] | gap % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         a.table,
         if a.table == 3 { "bending moment" } else { "deflection" }
     );
@@ -331,7 +363,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         let pv = |i: usize| p.and_then(|p| p.v[i]);
         let _ = writeln!(
             csv,
-            "{speed},{eta},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{},{}",
+            "{speed},{eta},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{:.4}",
             r.iam.1,
             r.sub.1,
             r.mcm.1,
@@ -341,7 +373,14 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
             r.sub.0,
             r.mcm.0,
             opt(pv(3), scale),
-            opt(pv(5), scale)
+            opt(pv(5), scale),
+            r.refined.1,
+            r.refined_outer.1,
+            r.refined.0,
+            r.refined_outer.0,
+            r.refined_gap,
+            r.refined_solves,
+            r.refined_s / profiles as f64
         );
         let pp = |i: usize| pv(i).map(|v| format!(" ({v:.2})")).unwrap_or_default();
         let prel = |a: usize, b: usize| match (pv(a), pv(b)) {
@@ -350,9 +389,10 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         };
         let _ = writeln!(
             md,
-            "| {speed} | {eta} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} |",
+            "| {speed} | {eta} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} | {:.3}{} | {:.3}{} | {:.3}{} | {:.2}{} | {:.3} [{:.3}] | {:.3} [{:.3}] | {:.1} |",
             r.iam.1 / scale, pp(0), r.sub.1 / scale, pp(1), r.mcm.1 / scale, pp(2), rel(r.iam.1, r.mcm.1), prel(0, 2),
-            r.iam.0 / scale, pp(3), r.sub.0 / scale, pp(4), r.mcm.0 / scale, pp(5), rel(r.iam.0, r.mcm.0), prel(3, 5)
+            r.iam.0 / scale, pp(3), r.sub.0 / scale, pp(4), r.mcm.0 / scale, pp(5), rel(r.iam.0, r.mcm.0), prel(3, 5),
+            r.refined.1 / scale, r.refined_outer.1 / scale, r.refined.0 / scale, r.refined_outer.0 / scale, 100.0 * r.refined_gap
         );
     }
     let name = format!("table{}", a.table);

@@ -1,0 +1,314 @@
+//! Benchmark of issue 9's targets for the refined bounds: on the paper's Tables 2 and 3 (the
+//! `reproduce` set-up, every crossing on its own) and on a crawl, a 10 m/s and a 20 m/s
+//! crossing of a second bridge (the test bench's held-out 21 m span with the Table 5 dump
+//! truck and its four intervals), the refined (attained) peak bounds are compared with
+//!
+//! - the global PSO's range over the full model (target: within 2 % of the peak), and
+//! - the Monte Carlo peaks of full solves (target: every one inside, to 0.5 % of the peak),
+//!
+//! and the refinement's cost is timed on one core (a one-thread rayon pool: 4 parameters
+//! ≤ 1 s per run, 27 parameters ≤ 10 s per crossing). Monte Carlo and PSO use every core.
+//!
+//!     cargo run --release --no-default-features --example bench_bounds_targets [-- --full]
+//!
+//! `--full` runs the paper's full protocol (3 speeds, 10 profiles, 2,000 samples) instead of
+//! the quick one (20 m/s, 2 profiles, 100 samples); `--paper-only` / `--bridge-only` run one
+//! half. Everything is seeded; the table goes to stdout.
+
+use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
+use bridgebounds::interval::params::{ParamFile, ParametricModel};
+use bridgebounds::interval::pso::PsoOptions;
+use bridgebounds::interval::reference::{global_peak_bounds, iam_bounds, monte_carlo, McOptions};
+use bridgebounds::interval::refine::{refine, RefineOptions};
+use bridgebounds::interval::{Analysis, IntervalError, Scenario};
+use bridgebounds::model::bridge::BridgeSpec;
+use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
+use bridgebounds::model::vehicle::VehicleSpec;
+use bridgebounds::testbench::models::{nominal_specs, parametric};
+use bridgebounds::testbench::{BridgeCase, TruckCase};
+use std::path::PathBuf;
+use std::time::Instant;
+
+type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+/// One crossing's peak bounds by every method.
+struct Row {
+    case: String,
+    params: usize,
+    midpoint: f64,
+    iam: (f64, f64),
+    inner: (f64, f64),
+    outer: (f64, f64),
+    global: (f64, f64),
+    mc: (f64, f64),
+    mc_n: usize,
+    refine_s: f64,
+    solves: usize,
+    exact: bool,
+}
+
+impl Row {
+    /// Largest distance of the refined bound from the global PSO's, % of the peak.
+    fn vs_global(&self) -> f64 {
+        let s = self.midpoint.abs();
+        100.0
+            * (self.inner.0 - self.global.0)
+                .abs()
+                .max((self.inner.1 - self.global.1).abs())
+            / s
+    }
+    /// How far the Monte Carlo range reaches beyond the refined bounds, % of the peak.
+    fn mc_excess(&self) -> f64 {
+        let s = self.midpoint.abs();
+        100.0
+            * (self.inner.0 - self.mc.0)
+                .max(self.mc.1 - self.inner.1)
+                .max(0.0)
+            / s
+    }
+}
+
+/// Refines the crossing on one core and compares with Monte Carlo and the global PSO.
+fn measure(an: &Analysis, sc: &Scenario, case: String, mc_n: usize, gp: usize) -> Res<Vec<Row>> {
+    let pso = PsoOptions {
+        seed: 1,
+        ..PsoOptions::default()
+    };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let t = Instant::now();
+    let (iam, r) = one.install(|| -> Result<_, IntervalError> {
+        let iam = an.iam(sc)?;
+        let r = refine(an, sc, &iam, &pso, &RefineOptions::default())?;
+        Ok((iam, r))
+    })?;
+    let refine_s = t.elapsed().as_secs_f64();
+    let b = iam_bounds(&iam, &pso);
+    let signs: Vec<f64> = b.peak.iter().map(|p| p.sign).collect();
+    let mc = monte_carlo(
+        an,
+        sc,
+        &McOptions {
+            samples: mc_n,
+            seed: 7,
+            latin_hypercube: false,
+            progress: false,
+        },
+        &signs,
+    )?;
+    let gopts = PsoOptions {
+        particles: gp,
+        iterations: gp,
+        seed: 3,
+        ..PsoOptions::default()
+    };
+    let mut rows = Vec::new();
+    for k in 0..signs.len() {
+        let g = global_peak_bounds(an, sc, k, signs[k], &gopts, &[])?;
+        rows.push(Row {
+            case: case.clone(),
+            params: an.model.params.len(),
+            midpoint: b.peak[k].midpoint,
+            iam: (b.peak[k].lower, b.peak[k].upper),
+            inner: (r.inner_peak[k].lower, r.inner_peak[k].upper),
+            outer: (r.outer.peak[k].lower, r.outer.peak[k].upper),
+            global: (g.0, g.1),
+            mc: mc.peak_bounds[k],
+            mc_n,
+            refine_s,
+            solves: r.solves,
+            exact: r.exact,
+        });
+    }
+    for n in &r.notes {
+        eprintln!("  note: {n}");
+    }
+    Ok(rows)
+}
+
+/// The paper's Table 2 (deflection) or 3 (moment) set-up, every crossing on its own.
+fn paper(table: u8, full: bool, rows: &mut Vec<Row>) -> Res<()> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/paper");
+    let bspec: BridgeSpec = toml::from_str(&std::fs::read_to_string(dir.join("bridge.toml"))?)?;
+    let vspec: VehicleSpec = toml::from_str(&std::fs::read_to_string(dir.join("truck.toml"))?)?;
+    let base: ParamFile = toml::from_str(&std::fs::read_to_string(dir.join("parameters.toml"))?)?;
+    let (speeds, profiles, samples) = if full {
+        (vec![10.0, 20.0, 30.0], 10, 2000)
+    } else {
+        (vec![20.0], 2, 100)
+    };
+    let kind = if table == 3 {
+        ResponseKind::Moment
+    } else {
+        ResponseKind::Deflection
+    };
+    let loc = ResponseLocation {
+        span: 1,
+        girder: 4,
+        x_fraction: 0.5,
+    };
+    let psd = RoughnessPsd::from_name("good")?;
+    for eta in [0.01, 0.05, 0.10, 0.15] {
+        let mut file = base.clone();
+        file.eta = Some(eta);
+        let model = ParametricModel::new(
+            &dir.join("bridge.toml"),
+            &dir.join("truck.toml"),
+            bspec.clone(),
+            vspec.clone(),
+            &file,
+        )?;
+        let an = Analysis::new(
+            model,
+            vec![(kind.clone(), loc.clone())],
+            ModalOptions::default(),
+        )?;
+        let lane = an
+            .base
+            .bridge
+            .lane("right")
+            .ok_or("no lane `right`")?
+            .center;
+        for &speed in &speeds {
+            for prof in 0..profiles {
+                let seed = 1000 + prof as u64;
+                let road = synthesize(
+                    &psd,
+                    Band::default(),
+                    -70.0,
+                    110.0,
+                    0.02,
+                    &[-0.9, 0.9],
+                    seed,
+                )?;
+                let sc = Scenario {
+                    speed,
+                    lane_center: lane,
+                    dt: 1e-3,
+                    road,
+                    x_start: None,
+                    x_end: None,
+                };
+                let case = format!("T{table} {speed} m/s eta {eta} profile {prof}");
+                eprintln!("{case}");
+                rows.extend(measure(&an, &sc, case, samples, 24)?);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The held-out 21 m span with the Table 5 dump truck and intervals: girder 2 and 3
+/// midspan deflection at a crawl, 10 and 20 m/s (modes to 40 Hz, dt 2 ms, as `predict`).
+fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
+    let (b, t) = (BridgeCase::Span21G6, TruckCase::DumpTruck2Axle);
+    let (bspec, vspec) = nominal_specs(b, t)?;
+    let model = parametric(&bspec, &vspec, &t.intervals())?;
+    let locations = [2, 3]
+        .into_iter()
+        .map(|g| {
+            (
+                ResponseKind::Deflection,
+                ResponseLocation {
+                    span: 1,
+                    girder: g,
+                    x_fraction: 0.5,
+                },
+            )
+        })
+        .collect();
+    let modal = ModalOptions {
+        max_frequency_hz: 40.0,
+        ..ModalOptions::default()
+    };
+    let an = Analysis::new(model, locations, modal)?;
+    let lane = b.lane().1;
+    let psd = RoughnessPsd::from_name("A")?;
+    let mut offsets: Vec<f64> = an.vehicle.contacts.iter().map(|c| c.y).collect();
+    offsets.sort_by(f64::total_cmp);
+    offsets.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    for (speed, mc_n) in [(2.94, 200), (10.0, 500), (20.0, 500)] {
+        let c =
+            bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, speed, lane, 2e-3);
+        let x0 = c.x_start - an.vehicle.length() - 1.0;
+        let road = synthesize(
+            &psd,
+            Band::default(),
+            x0,
+            c.x_end - x0 + 1.0,
+            0.02,
+            &offsets,
+            5,
+        )?;
+        let sc = Scenario {
+            speed,
+            lane_center: lane,
+            dt: 2e-3,
+            road,
+            x_start: None,
+            x_end: None,
+        };
+        let case = format!("span21-g6 dump truck {speed} m/s");
+        eprintln!("{case}");
+        rows.extend(measure(&an, &sc, case, mc_n, 16)?);
+    }
+    Ok(())
+}
+
+fn print(rows: &[Row]) {
+    let mm = |v: (f64, f64), s: f64| format!("[{:.3}, {:.3}]", v.0 * s, v.1 * s);
+    println!("| case | n | IAM | refined outer | refined (attained) | global PSO | Monte Carlo | refined vs PSO % | MC beyond refined % | refine s (1 core) | solves | exact |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        // deflection in mm, moment in 1e5 N·m
+        let s = if r.midpoint.abs() > 1.0 { 1e-5 } else { 1e3 };
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {:.2} | {} | {} |",
+            r.case,
+            r.params,
+            mm(r.iam, s),
+            mm(r.outer, s),
+            mm(r.inner, s),
+            mm(r.global, s),
+            mm(r.mc, s),
+            r.mc_n,
+            r.vs_global(),
+            r.mc_excess(),
+            r.refine_s,
+            r.solves,
+            r.exact
+        );
+    }
+    let worst = |f: &dyn Fn(&Row) -> f64, p: &dyn Fn(&Row) -> bool| {
+        rows.iter().filter(|r| p(r)).map(f).fold(0.0f64, f64::max)
+    };
+    let small = |r: &Row| r.params <= 6;
+    let large = |r: &Row| r.params > 6;
+    println!();
+    println!(
+        "worst refined vs global PSO: {:.2} % (target ≤ 2 %); worst Monte Carlo beyond refined: {:.2} % (target ≤ 0.5 %)",
+        worst(&Row::vs_global, &|_| true),
+        worst(&Row::mc_excess, &|_| true)
+    );
+    println!(
+        "slowest refinement, one core: {:.2} s with ≤ 6 parameters (target ≤ 1 s), {:.2} s with 27 (target ≤ 10 s)",
+        worst(&|r| r.refine_s, &small),
+        worst(&|r| r.refine_s, &large)
+    );
+}
+
+fn main() -> Res<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let full = args.iter().any(|a| a == "--full");
+    let mut rows = Vec::new();
+    let t = Instant::now();
+    if !args.iter().any(|a| a == "--bridge-only") {
+        paper(2, full, &mut rows)?;
+        paper(3, full, &mut rows)?;
+    }
+    if !args.iter().any(|a| a == "--paper-only") {
+        second_bridge(&mut rows)?;
+    }
+    print(&rows);
+    println!("total {:.1} s", t.elapsed().as_secs_f64());
+    Ok(())
+}

@@ -1,5 +1,6 @@
-//! `bridgebounds bounds` and `reproduce` as a user meets them: a full run with subintervals
-//! and Monte Carlo, and the bad inputs of the interval method (exit code 2 or a warning).
+//! `bridgebounds bounds` and `reproduce` as a user meets them: a full run with subintervals,
+//! the refinement and Monte Carlo, `--method iam` without the refinement, and the bad inputs
+//! of the interval method (exit code 2 or a warning).
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -93,6 +94,99 @@ fn bounds_with_subintervals_and_monte_carlo() {
     assert_eq!(v["iam_solves"], 28);
     let csv = std::fs::read_to_string(out.join("bounds.csv")).unwrap();
     assert!(csv.lines().next().unwrap().contains("iam_sub_lower"));
+    // the refinement runs by default: printed beside the others, in both files
+    for col in [
+        "refined [lower, upper]",
+        "refined outer",
+        "gap %",
+        "refinement: ",
+    ] {
+        assert!(stdout.contains(col), "`{col}` not in: {stdout}");
+    }
+    assert!(
+        stdout.contains("Monte Carlo peak"),
+        "no statement about Monte Carlo inside the refined bounds: {stdout}"
+    );
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "refined_lower",
+        "refined_upper",
+        "refined_outer_lower",
+        "refined_outer_upper",
+    ] {
+        assert!(header.contains(col), "`{col}` not in {header}");
+    }
+    assert_eq!(v["method"], "refined");
+    let rf = &r["refined"];
+    let f = |k: &str| {
+        rf[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("refined.{k} in {rf}"))
+    };
+    // attained ⊂ outer, the midpoint inside, the IAM's own bound within the outer one
+    assert!(f("outer_lower") <= f("lower") && f("lower") <= mid, "{rf}");
+    assert!(mid <= f("upper") && f("upper") <= f("outer_upper"), "{rf}");
+    assert!(f("gap") >= 0.0, "{rf}");
+    // a full solve at the recorded λ of the lower bound is in the box
+    for l in rf["lambda_lower"].as_array().unwrap() {
+        assert!(l.as_f64().unwrap().abs() <= 1.0, "{rf}");
+    }
+    assert!(r["mcm_inside_refined"].is_boolean(), "{r}");
+    let solves = v["refinement"]["solves"].as_u64().unwrap();
+    assert!((30..=160).contains(&solves), "{solves} solves");
+}
+
+#[test]
+fn bounds_method_iam_skips_the_refinement() {
+    let dir = tmpdir("iam");
+    let out = dir.join("out");
+    let o = bounds(
+        &root().join("examples/paper/parameters.toml"),
+        &["--method", "iam", "--out", out.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("refinement: skipped"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("bounds.csv")).unwrap();
+    assert!(
+        !csv.lines().next().unwrap().contains("refined"),
+        "{}",
+        csv.lines().next().unwrap()
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["method"], "iam");
+    assert!(
+        v["refinement"].is_null() && v["responses"][0]["refined"].is_null(),
+        "{v}"
+    );
+}
+
+#[test]
+fn bad_refinement_options_are_refused() {
+    let dir = tmpdir("badref");
+    let ok = params_file(
+        &dir,
+        "p.toml",
+        "[[parameter]]\nname = \"girder.E\"\neta = 0.1\n",
+    );
+    fails_with(
+        bounds(&ok, &["--method", "exact"]),
+        &["--method", "refined", "iam"],
+    );
+    fails_with(
+        bounds(&ok, &["--refine-tolerance", "0"]),
+        &["--refine-tolerance", "greater than 0"],
+    );
+    fails_with(
+        bounds(&ok, &["--refine-tolerance", "nan"]),
+        &["--refine-tolerance"],
+    );
+    fails_with(bounds(&ok, &["--max-solves", "5"]), &["--max-solves", "10"]);
+    fails_with(
+        bounds(&ok, &["--method", "iam", "--max-solves", "100"]),
+        &["--max-solves", "--method refined"],
+    );
 }
 
 #[test]

@@ -1,0 +1,122 @@
+//! The refinement's bounds against full solves: on a short crossing of the test bench's 21 m
+//! span with the Table 5 dump truck and its four intervals, the refined (attained) peak
+//! bounds contain a seeded Monte Carlo sample of full solves, they are attained (a full solve
+//! at the recorded λ gives the bound back), and they lie inside the outer bound.
+
+use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
+use bridgebounds::dynamics::vbi::Crossing;
+use bridgebounds::interval::pso::PsoOptions;
+use bridgebounds::interval::reference::{monte_carlo, signed_peak, McOptions};
+use bridgebounds::interval::refine::{refine, RefineOptions};
+use bridgebounds::interval::{Analysis, Scenario};
+use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
+use bridgebounds::testbench::models::{nominal_specs, parametric};
+use bridgebounds::testbench::{BridgeCase, TruckCase};
+
+fn setup(speed: f64) -> (Analysis, Scenario) {
+    let (b, t) = (BridgeCase::Span21G6, TruckCase::DumpTruck2Axle);
+    let (bspec, vspec) = nominal_specs(b, t).unwrap();
+    let model = parametric(&bspec, &vspec, &t.intervals()).unwrap();
+    let loc = |g| ResponseLocation {
+        span: 1,
+        girder: g,
+        x_fraction: 0.5,
+    };
+    let locations = vec![
+        (ResponseKind::Deflection, loc(2)),
+        (ResponseKind::Strain, loc(3)),
+    ];
+    let modal = ModalOptions {
+        max_frequency_hz: 40.0,
+        ..ModalOptions::default()
+    };
+    let an = Analysis::new(model, locations, modal).unwrap();
+    let lane = b.lane().1;
+    let c = Crossing::over(&an.base, &an.vehicle, speed, lane, 2e-3);
+    let x0 = c.x_start - an.vehicle.length() - 1.0;
+    let mut offsets: Vec<f64> = an.vehicle.contacts.iter().map(|c| c.y).collect();
+    offsets.sort_by(f64::total_cmp);
+    offsets.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    let psd = RoughnessPsd::from_name("A").unwrap();
+    let road = synthesize(
+        &psd,
+        Band::default(),
+        x0,
+        c.x_end - x0 + 1.0,
+        0.02,
+        &offsets,
+        3,
+    )
+    .unwrap();
+    let sc = Scenario {
+        speed,
+        lane_center: lane,
+        dt: 2e-3,
+        road,
+        x_start: None,
+        x_end: None,
+    };
+    (an, sc)
+}
+
+#[test]
+fn refined_bounds_contain_monte_carlo_of_full_solves() {
+    let (an, sc) = setup(15.0);
+    let pso = PsoOptions::default();
+    let iam = an.iam(&sc).unwrap();
+    let r = refine(&an, &sc, &iam, &pso, &RefineOptions::default()).unwrap();
+    let signs: Vec<f64> = r.outer.peak.iter().map(|p| p.sign).collect();
+    let mc = monte_carlo(
+        &an,
+        &sc,
+        &McOptions {
+            samples: 60,
+            seed: 11,
+            latin_hypercube: true,
+            progress: false,
+        },
+        &signs,
+    )
+    .unwrap();
+    for k in 0..signs.len() {
+        let ip = &r.inner_peak[k];
+        let op = &r.outer.peak[k];
+        let scale = op.midpoint.abs();
+        assert!(ip.lower < op.midpoint && op.midpoint < ip.upper, "{ip:?}");
+        // the sample's spread is a real part of the box's range (catches a collapsed bound)
+        let (lo, hi) = mc.peak_bounds[k];
+        assert!(
+            hi - lo > 0.3 * (ip.upper - ip.lower),
+            "MC [{lo}, {hi}] vs {ip:?}"
+        );
+        // every sampled peak inside the attained bounds, to 0.5 % of the peak
+        assert!(
+            lo >= ip.lower - 5e-3 * scale && hi <= ip.upper + 5e-3 * scale,
+            "response {k}: MC [{lo:.6e}, {hi:.6e}] outside refined [{:.6e}, {:.6e}]",
+            ip.lower,
+            ip.upper
+        );
+        // attained ⊂ outer
+        assert!(
+            op.lower <= ip.lower && ip.upper <= op.upper,
+            "{op:?} {ip:?}"
+        );
+        // attained: a full solve at the recorded λ gives the bound back
+        for (l, want) in [(&ip.lambda_lower, ip.lower), (&ip.lambda_upper, ip.upper)] {
+            assert!(l.iter().all(|v| v.abs() <= 1.0), "{l:?}");
+            let s = an.solve_at(&sc, &an.model.at_lambda(l)).unwrap();
+            let got = signed_peak(&s[k], signs[k]);
+            assert!(
+                (got - want).abs() <= 1e-9 * scale,
+                "{got} vs {want} at {l:?}"
+            );
+        }
+        // the per-step inner histories bracket the midpoint history
+        for t in 0..iam.midpoint[k].len() {
+            let m = iam.midpoint[k][t];
+            assert!(r.inner_lower[k][t] <= m && m <= r.inner_upper[k][t]);
+        }
+    }
+    // four parameters: every vertex solved, so within the 160-solve budget
+    assert!(r.solves <= 160, "{} solves", r.solves);
+}

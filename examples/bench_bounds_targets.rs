@@ -43,7 +43,11 @@ struct Row {
     mc: (f64, f64),
     mc_n: usize,
     refine_s: f64,
+    /// One full solve at the midpoint, one core (ms).
+    solve_ms: f64,
     solves: usize,
+    /// Of `solves`, those of the expansions (the IAM's and the sub-boxes').
+    expansion_solves: usize,
     exact: bool,
 }
 
@@ -82,6 +86,9 @@ fn measure(an: &Analysis, sc: &Scenario, case: String, mc_n: usize, gp: usize) -
         Ok((iam, r))
     })?;
     let refine_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    one.install(|| an.solve_at(sc, &an.model.midpoint()))?;
+    let solve_ms = 1e3 * t.elapsed().as_secs_f64();
     let b = iam_bounds(&iam, &pso);
     let signs: Vec<f64> = b.peak.iter().map(|p| p.sign).collect();
     let mc = monte_carlo(
@@ -115,7 +122,9 @@ fn measure(an: &Analysis, sc: &Scenario, case: String, mc_n: usize, gp: usize) -
             mc: mc.peak_bounds[k],
             mc_n,
             refine_s,
+            solve_ms,
             solves: r.solves,
+            expansion_solves: r.outer.solves,
             exact: r.exact,
         });
     }
@@ -256,13 +265,13 @@ fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
 
 fn print(rows: &[Row]) {
     let mm = |v: (f64, f64), s: f64| format!("[{:.3}, {:.3}]", v.0 * s, v.1 * s);
-    println!("| case | n | IAM | refined outer | refined (attained) | global PSO | Monte Carlo | refined vs PSO % | MC beyond refined % | refine s (1 core) | solves | exact |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| case | n | IAM | refined outer | refined (attained) | global PSO | Monte Carlo | refined vs PSO % | MC beyond refined % | IAM + refine s (1 core) | solves (of them expansions) | one solve ms | exact |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         // deflection in mm, moment in 1e5 N·m
         let s = if r.midpoint.abs() > 1.0 { 1e-5 } else { 1e3 };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {:.2} | {} ({}) | {:.1} | {} |",
             r.case,
             r.params,
             mm(r.iam, s),
@@ -275,6 +284,8 @@ fn print(rows: &[Row]) {
             r.mc_excess(),
             r.refine_s,
             r.solves,
+            r.expansion_solves,
+            r.solve_ms,
             r.exact
         );
     }

@@ -20,7 +20,8 @@
 //! sign patterns that each step's linearisation selects (the most significant steps first),
 //! and the LP and vertex optima of the expansion's peak bounds. When every vertex was solved
 //! and each peak is monotone along every parameter through its optimum, the inner peak bound
-//! is exact for a monotone response, and [`RefinedBounds::exact`] says so.
+//! is exact for a monotone response, and [`RefinedBounds::exact`] says so; the adaptive split
+//! of the outer estimate is then skipped (it could only tighten an estimate no longer needed).
 //!
 //! This module knows boxes and solves; it does not know campaigns, files or sensors.
 
@@ -264,9 +265,18 @@ pub fn refine(
     } else {
         false
     };
+    let exact = small && monotone;
     let mut split: Vec<(usize, usize)> = Vec::new();
     let mut expansion_solves = outer.solves;
-    loop {
+    if exact && gaps(&outer, &u).iter().any(|g| *g > opts.tolerance) {
+        // Every vertex solved and every peak monotone through its optimum: the attained
+        // bound is the range of a monotone response, and splitting the expansion could only
+        // tighten an estimate that is no longer needed.
+        notes.push(
+            "the attained bounds are exact for a monotone response: the outer bound is the expansion over the whole box, not split further".into(),
+        );
+    }
+    while !exact {
         let gap = gaps(&outer, &u);
         let worst = (0..gap.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]));
         let Some(k) = worst.filter(|&k| gap[k] > opts.tolerance) else {
@@ -307,7 +317,7 @@ pub fn refine(
         gap,
         split,
         solves: u.solves + expansion_solves,
-        exact: small && monotone,
+        exact,
         notes,
     })
 }

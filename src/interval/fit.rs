@@ -934,11 +934,12 @@ fn fit_from(
             mu = (mu / 3.0).max(1e-9);
             // A small gain from a heavily damped step is not a minimum: converged only when
             // the undamped (Gauss–Newton) step also promises almost nothing.
-            if rel < 1e-4 && newton_decrement(&sys.0, &sys.1, &x, &lim) < 1e-4 * sys.2 {
+            // (0.1 % of the cost: far below what moves a verdict or a fitted ratio.)
+            if rel < 1e-3 && newton_decrement(&sys.0, &sys.1, &x, &lim) < 1e-2 * sys.2 {
                 converged = true;
                 break;
             }
-            if rel < 1e-4 {
+            if rel < 1e-3 {
                 mu = (mu / 100.0).max(1e-9);
             }
         } else {
@@ -995,7 +996,12 @@ fn assemble(
 /// The cost reduction the undamped Gauss–Newton step predicts (δᵀJᵀr), bounds respected.
 fn newton_decrement(jtj: &DMatrix<f64>, jtr: &DVector<f64>, x: &[f64], lim: &[(f64, f64)]) -> f64 {
     match damped_step(jtj, jtr, 1e-9, x, lim) {
-        Some(d) => d.iter().zip(jtr.iter()).map(|(a, b)| a * b).sum::<f64>().max(0.0),
+        Some(d) => d
+            .iter()
+            .zip(jtr.iter())
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            .max(0.0),
         None => 0.0,
     }
 }

@@ -308,13 +308,20 @@ pub fn refine(
         }
         let sub = subinterval_bounds(an, sc, &trial, pso)?;
         expansion_solves += sub.solves;
-        outer = sub;
-        split = trial;
-        let after = gaps(&outer, &u).into_iter().fold(0.0f64, f64::max);
-        if after > (1.0 - opts.min_gain) * gap[k] {
+        let before = gap[k];
+        let after = gaps(&sub, &u).into_iter().fold(0.0f64, f64::max);
+        if after <= before {
+            outer = sub;
+            split = trial.clone();
+        }
+        if after > (1.0 - opts.min_gain) * before {
+            // Over a long crossing the sub-boxes' expansions can be looser than the whole
+            // box's (the phase growth is not a matter of the box's size): the better one
+            // is kept, and splitting ends.
             notes.push(format!(
-                "splitting narrowed the largest gap only from {:.1} % to {:.1} % (tolerance {:.1} %): the expansion is not cured by sub-boxes here; the outer bound stays the expansion over {}",
-                100.0 * gap[k],
+                "splitting to {} changed the largest gap from {:.1} % to {:.1} % (tolerance {:.1} %): sub-boxes do not cure the expansion here; the outer bound stays the expansion over {}",
+                describe_split(an, &trial),
+                100.0 * before,
                 100.0 * after,
                 100.0 * opts.tolerance,
                 describe_split(an, &split)

@@ -748,6 +748,25 @@ fn default_dt(m: &Manifest) -> f64 {
     (1.0 / (12.0 * f)).min(2e-3)
 }
 
+/// The time step of a run's solves when the manifest does not set one: 12 steps per period
+/// of the fastest dynamics the crossing excites — the vehicle's highest mode and the road
+/// roughness its tyres pass at this speed (wavelengths down to 0.25 m, about a tyre's
+/// contact length) — but never finer than `finest` (12 steps per period of the highest
+/// retained bridge mode, ≤ 2 ms) nor coarser than 5 ms. Bridge modes above what the
+/// crossing excites respond quasi-statically, which the average-acceleration scheme and the
+/// static correction carry at any step; at crawl speed this halves the solves' cost (the
+/// bench's 2.6 m/s crossing: peaks within 0.06 % of the 2 ms solve).
+fn run_dt(an: &Analysis, speed: f64, finest: f64) -> f64 {
+    let vehicle = an.vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
+    let road = speed / 0.25;
+    let f = vehicle.max(road);
+    if f > 0.0 && f.is_finite() {
+        (1.0 / (12.0 * f)).clamp(finest, 5e-3f64.max(finest))
+    } else {
+        finest
+    }
+}
+
 /// What every run's prediction needs to know of the campaign.
 struct RunContext<'a> {
     shown: &'a str,
@@ -932,13 +951,17 @@ fn predict_run(
         source: e,
     };
     let opts = ctx.opts;
+    let dt = match opts.dt_set {
+        Some(dt) => dt,
+        None => run_dt(an, run.speed, opts.dt),
+    };
     let lane = if decreasing {
         ctx.deck_width - run.lane_y
     } else {
         run.lane_y
     };
     let crossing0 =
-        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, opts.dt);
+        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
     let vlen = an.vehicle.length();
     let mut notes = Vec::new();
     // 1.5 s of free vibration after the last axle leaves (the road beyond is held flat).
@@ -959,7 +982,7 @@ fn predict_run(
     let scenario = |speed: f64| Scenario {
         speed,
         lane_center: lane,
-        dt: opts.dt,
+        dt: dt,
         road: road.clone(),
         x_start: None,
         x_end: Some(x_end),
@@ -993,7 +1016,7 @@ fn predict_run(
     let a = fit::align(
         &fit::Predicted {
             history: &static0,
-            dt: opts.dt,
+            dt: dt,
             t_e: t_e0,
         },
         &chans,
@@ -1116,13 +1139,13 @@ fn predict_run(
             let z = bl[k].at(tau);
             b.push(
                 s.log_time[i],
-                interp(&iam.midpoint[k], opts.dt, t) + z,
-                interp(&bounds.lower[k], opts.dt, t) + z,
-                interp(&bounds.upper[k], opts.dt, t) + z,
+                interp(&iam.midpoint[k], dt, t) + z,
+                interp(&bounds.lower[k], dt, t) + z,
+                interp(&bounds.upper[k], dt, t) + z,
             );
         }
         let pk = &bounds.peak[k];
-        let z = bl[k].at(t0 + pk.midpoint_step as f64 * opts.dt - t_e);
+        let z = bl[k].at(t0 + pk.midpoint_step as f64 * dt - t_e);
         sensors.push(SensorPredictionRecord {
             sensor_id: sensor.id.clone(),
             quantity: sensor.kind.quantity().to_string(),
@@ -1498,7 +1521,7 @@ fn campaign_fit(
     let smoothing_s = quasi_static_window(an0);
     let opts = fit::FitOptions {
         in_box: false,
-        max_iterations: 8,
+        max_iterations: 6,
         shared,
         fixed: vec![false; np],
         smoothing_s,

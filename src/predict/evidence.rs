@@ -233,6 +233,22 @@ pub fn run_fits(
     let fixed: Vec<bool> = (0..np)
         .map(|i| boxed.not_identifiable.contains(&i))
         .collect();
+    // A converged in-box optimum strictly inside the box is a minimum of the same cost
+    // without the box: the free fit would return it (it holds the same parameters fixed at
+    // the same values), so it is taken as is — no solves, 0 iterations in its record.
+    let interior = boxed.converged
+        && boxed.runs.iter().all(|r| {
+            r.lambda
+                .iter()
+                .enumerate()
+                .all(|(i, l)| fixed[i] || l.abs() < 1.0 - 1e-6)
+        });
+    if interior {
+        let mut free = boxed.clone();
+        free.iterations = 0;
+        free.solves = 0;
+        return Ok((boxed, free));
+    }
     // The free fit from the in-box optimum and from the midpoint; the better one is kept (a
     // bridge far outside the box can leave the in-box optimum in another basin).
     let opts = FitOptions {

@@ -1077,13 +1077,24 @@ fn predict_run(
     } else {
         None
     };
-    let (t0, c_fit) = match &fits {
-        Some((b, _)) if b.runs[0].t0.is_finite() => (b.runs[0].t0, b.runs[0].c),
+    // The run's entry and speed from the fit that explains it best: the free one (at least
+    // as good as the box by construction). For a bridge outside the box the in-box fit
+    // stretches the crossing in time to mimic the softer shape (up to 30 ms and 8 % in
+    // speed on the bench's damaged fast runs); inside the box the two coincide.
+    let timing = fits.as_ref().map(|(boxed, free)| {
+        if free.runs[0].t0.is_finite() && free.cost <= boxed.cost {
+            &free.runs[0]
+        } else {
+            &boxed.runs[0]
+        }
+    });
+    let (t0, c_fit) = match timing {
+        Some(f) if f.t0.is_finite() => (f.t0, f.c),
         _ => (t0a, 1.0),
     };
-    if let Some((b, _)) = &fits {
+    if let Some(b) = timing {
         arec.entry_ns = (run.start_ns as f64 + t0 * 1e9).max(0.0) as u64;
-        let se = b.runs[0].se_t0;
+        let se = b.se_t0;
         if se.is_finite() && arec.source != AlignmentSource::Recorded {
             arec.sigma_entry_s = se.max(a.sigma_t0.min(0.05));
             arec.time_tolerance_s = (3.0 * arec.sigma_entry_s).max(0.5 * sample_dt);
@@ -1091,7 +1102,7 @@ fn predict_run(
         arec.shift_s = recorded_s
             .map(|r| t0 - r)
             .filter(|_| arec.source == AlignmentSource::RecordedVerified);
-        arec.sigma_speed_factor = (ca * b.runs[0].se_c).max(a.sigma_c);
+        arec.sigma_speed_factor = (ca * b.se_c).max(a.sigma_c);
     }
     arec.speed_factor = ca * c_fit;
     describe_alignment(ctx, run, &arec, &a, &mut notes, progress);

@@ -17,6 +17,7 @@ pub mod model;
 pub mod output;
 pub mod plot;
 pub mod predict;
+pub mod report;
 pub mod store;
 /// The independent test bench: synthetic campaigns from a model path that is not predict's.
 pub mod testbench;

@@ -138,6 +138,9 @@ pub struct SensorCheck {
     pub inside_envelope: Option<bool>,
     pub baseline_offset: Option<f64>,
     pub drift: Option<f64>,
+    /// Times (ns) of the samples counted outside the envelope, for the report's markers.
+    #[serde(skip)]
+    pub outside_ns: Vec<u64>,
 }
 
 impl SensorCheck {
@@ -470,6 +473,7 @@ fn new_sensor_check(
         inside_envelope: None,
         baseline_offset: sp.map(|s| s.baseline_offset),
         drift: sp.and_then(|s| s.drift),
+        outside_ns: Vec::new(),
     }
 }
 
@@ -508,6 +512,8 @@ fn envelope(
         let (lo, hi) = (lo_t[n], hi_t[n]);
         if v >= lo - tol && v <= hi + tol {
             c.inside += 1;
+        } else {
+            c.outside_ns.push(t);
         }
         let out = (lo - tol - v).max(v - hi - tol).max(0.0);
         if out > worst.0 {

@@ -2,8 +2,9 @@
 //! pipeline after ingest (see `bridgebounds::predict` and `bridgebounds::check`).
 //!
 //! `run CAMPAIGN_DIR [--out DIR]` chains ingest → predict → check and writes
-//! `DIR/campaign.mcap`, `DIR/campaign.bounds.mcap`, `DIR/check.json`, `DIR/check.junit.xml` and,
-//! with the `viz` feature, `DIR/campaign.rrd` for the Rerun viewer.
+//! `DIR/campaign.mcap`, `DIR/campaign.bounds.mcap`, `DIR/check.json`, `DIR/check.junit.xml`,
+//! `DIR/report.html` (see `bridgebounds::report`) and, with the `viz` feature,
+//! `DIR/campaign.rrd` for the Rerun viewer.
 //! The default DIR is `./<campaign directory name>-out` in the current directory (never
 //! inside the campaign directory, so the shipped recordings stay untouched). Progress lines
 //! go to stderr; the check table to stdout; the exit code is the check's.
@@ -42,7 +43,14 @@ pub struct CheckArgs {
     /// Also write a JUnit XML report (one test case per sensor and run).
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
-    /// Overwrite an existing --junit file.
+    /// Also write the report as one self-contained HTML file (a plot per sensor and run).
+    #[arg(long, value_name = "FILE")]
+    pub html: Option<PathBuf>,
+    /// Also write every plot of the report as a PNG file into DIR (created if missing):
+    /// DIR/<run>_<sensor>.png.
+    #[arg(long, value_name = "DIR")]
+    pub png: Option<PathBuf>,
+    /// Overwrite existing --junit, --html or --png files.
     #[arg(long)]
     pub force: bool,
     /// Noise part of the tolerance, in noise standard deviations (default: the
@@ -167,26 +175,105 @@ pub fn run_check(a: CheckArgs) -> Result<ExitCode> {
         min_inside: a.min_inside,
     };
     let inputs = [a.input.clone()];
-    if let Some(j) = &a.junit {
-        super::precheck(std::slice::from_ref(j), &inputs, a.force)?;
+    let outputs: Vec<PathBuf> = [&a.junit, &a.html].into_iter().flatten().cloned().collect();
+    super::precheck(&outputs, &inputs, a.force)?;
+    if let Some(d) = &a.png {
+        if d.exists() && !d.is_dir() {
+            bail!("--png {}: exists and is not a directory", d.display());
+        }
     }
-    let report = check(&a.input, &opts).map_err(|e| check_err(&a.input, e))?;
+    let visual = Visual {
+        html: a.html.as_deref(),
+        html_shown: a.html.as_deref(),
+        png: a.png.as_deref(),
+        inputs: &inputs,
+        force: a.force,
+    };
+    let report = match check(&a.input, &opts) {
+        Ok(r) => r,
+        Err(e @ CheckError::NotPredicted { .. }) if visual.wanted() => {
+            // A file without bounds: the report shows the measured channels and says why
+            // there is no verdict; the command still fails as `check` does.
+            visual.write(&a.input, None, Some(e.to_string()))?;
+            return Err(check_err(&a.input, e));
+        }
+        Err(e) => return Err(check_err(&a.input, e)),
+    };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {
         print!("{}", report.table());
     }
     write_reports(&report, None, a.junit.as_deref(), &inputs, a.force)?;
+    visual.write(&a.input, Some(&report), None)?;
     Ok(exit_of(&report))
+}
+
+/// The HTML report and PNG plots a command writes, if any.
+struct Visual<'a> {
+    html: Option<&'a Path>,
+    /// How `html` is named in messages.
+    html_shown: Option<&'a Path>,
+    png: Option<&'a Path>,
+    inputs: &'a [PathBuf],
+    force: bool,
+}
+
+impl Visual<'_> {
+    fn wanted(&self) -> bool {
+        self.html.is_some() || self.png.is_some()
+    }
+
+    /// Reads the series of `input` and writes the report; `shown` names in messages.
+    fn write(
+        &self,
+        input: &Path,
+        report: Option<&CheckReport>,
+        no_check: Option<String>,
+    ) -> Result<()> {
+        if !self.wanted() {
+            return Ok(());
+        }
+        let t0 = std::time::Instant::now();
+        let reader = bridgebounds::store::CampaignReader::open(input)?;
+        let data = bridgebounds::report::ReportData::from_reader(&reader, report, no_check)?;
+        if let Some(p) = self.html {
+            let html = bridgebounds::report::render_html(&data);
+            super::write_output(p, html.as_bytes(), self.inputs, self.force)?;
+            eprintln!(
+                "report: wrote {} ({:.1} MiB, {:.2} s)",
+                self.html_shown.unwrap_or(p).display(),
+                html.len() as f64 / (1024.0 * 1024.0),
+                t0.elapsed().as_secs_f64()
+            );
+        }
+        if let Some(d) = self.png {
+            let files = bridgebounds::report::png_files(&data);
+            let paths: Vec<PathBuf> = files.iter().map(|(n, _)| d.join(n)).collect();
+            std::fs::create_dir_all(d)
+                .map_err(|e| anyhow::anyhow!("--png {}: cannot create it: {e}", d.display()))?;
+            super::precheck(&paths, self.inputs, self.force)?;
+            for (p, (_, bytes)) in paths.iter().zip(&files) {
+                super::write_output(p, bytes, self.inputs, self.force)?;
+            }
+            eprintln!(
+                "report: wrote {} PNG plots into {}",
+                files.len(),
+                d.display()
+            );
+        }
+        Ok(())
+    }
 }
 
 /// What `run` writes into its output directory (an existing directory holding anything else
 /// is never replaced).
-const RUN_OUTPUTS: [&str; 5] = [
+const RUN_OUTPUTS: [&str; 6] = [
     "campaign.mcap",
     "campaign.bounds.mcap",
     "check.json",
     "check.junit.xml",
+    "report.html",
     "campaign.rrd",
 ];
 
@@ -249,9 +336,10 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     let json = work.join("check.json");
     let junit = work.join("check.junit.xml");
     eprintln!(
-        "[3/3] check → {}, {}",
+        "[3/3] check → {}, {}, {}",
         shown("check.json"),
-        shown("check.junit.xml")
+        shown("check.junit.xml"),
+        shown("report.html")
     );
     let opts = CheckOptions {
         noise_sigmas: a.noise_sigmas,
@@ -260,6 +348,15 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     let report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
     print!("{}", report.table());
     write_reports(&report, Some(&json), Some(&junit), &[bounds.clone()], false)?;
+    let html = work.join("report.html");
+    Visual {
+        html: Some(&html),
+        html_shown: Some(&out.join("report.html")),
+        png: None,
+        inputs: &[bounds.clone()],
+        force: false,
+    }
+    .write(&bounds, Some(&report), None)?;
     #[cfg(feature = "viz")]
     {
         let rrd = work.join("campaign.rrd");

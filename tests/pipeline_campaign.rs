@@ -106,6 +106,7 @@ fn run_passes_run1_fails_run2_exit_1() {
         "campaign.bounds.mcap",
         "check.json",
         "check.junit.xml",
+        "report.html",
     ] {
         assert!(r.out.join(f).is_file(), "{f} written");
     }
@@ -113,6 +114,34 @@ fn run_passes_run1_fails_run2_exit_1() {
     for n in ["[1/3] ingest", "[2/3] predict", "[3/3] check", "entry at"] {
         assert!(r.stderr.contains(n), "stderr lacks {n:?}:\n{}", r.stderr);
     }
+}
+
+#[test]
+fn html_report_shows_the_verdicts_and_a_plot_per_sensor_and_run() {
+    let r = full_run();
+    let text = std::fs::read_to_string(r.out.join("report.html")).unwrap();
+    assert!(text.len() < 5_000_000, "{} bytes", text.len());
+    assert!(!text.contains("<script") && !text.contains("<link"));
+    assert_eq!(text.matches("<svg class=\"plot\"").count(), 2 * 14);
+    // The matrix: run1 passes, run2 fails; the failing plots mark samples outside and
+    // annotate the worst exceedance.
+    let matrix = &text[text.find("id=\"summary\"").unwrap()..text.find("<h2>Campaign").unwrap()];
+    assert!(
+        matrix.contains("<td class=\"pass\"><b>pass</b>"),
+        "{matrix}"
+    );
+    assert!(
+        matrix.contains("<td class=\"fail\"><b>fail</b>"),
+        "{matrix}"
+    );
+    let run2 = &text[text.find("id=\"run-run2\"").unwrap()..];
+    assert!(run2.contains("class=\"out\"") && run2.contains("worst exceedance"));
+    assert!(text.contains("girder.E"), "the fitted parameters");
+    assert_eq!(
+        text.matches("class=\"hash\"").count(),
+        1 + 8,
+        "the MCAP and its 8 attachments"
+    );
 }
 
 #[test]

@@ -271,9 +271,10 @@ impl Figure {
     /// the samples outside and the worst exceedance, against seconds since entry.
     pub fn channel(ch: &Channel, check: Option<&SensorCheck>, title: &str) -> Figure {
         let (k, unit) = display_unit(&ch.unit);
+        // Half-pixel edges: the 1 px frame falls on whole pixels (crisp in a browser).
         let area = Rect {
-            x: 64.0,
-            y: 30.0,
+            x: 64.5,
+            y: 30.5,
             w: WIDTH - 64.0 - 14.0,
             h: HEIGHT - 30.0 - 44.0,
         };
@@ -427,19 +428,17 @@ impl Figure {
             return;
         };
         let p = (s.0.px(t), s.1.px(v * u.0));
-        let text = format!(
-            "worst exceedance {} {} at {:+.2} s",
-            fmt_value(c.worst_exceedance * u.0),
-            u.1,
-            t
-        );
-        let right = p.0 > self.area.x + self.area.w * 0.6;
-        let below = p.1 < self.area.y + 24.0;
+        // Below the plot on the left, clear of the data; the circle marks the sample.
         let label = Label {
-            x: if right { p.0 - 10.0 } else { p.0 + 10.0 },
-            y: if below { p.1 + 18.0 } else { p.1 - 10.0 },
-            text,
-            anchor: if right { "end" } else { "start" },
+            x: self.area.x,
+            y: self.area.y + self.area.h + 32.0,
+            text: format!(
+                "worst exceedance {} {} at {:+.2} s (circled)",
+                fmt_value(c.worst_exceedance * u.0),
+                u.1,
+                t
+            ),
+            anchor: "start",
         };
         self.worst = Some((p, label));
     }

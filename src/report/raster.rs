@@ -6,6 +6,8 @@
 use super::figure::{Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR};
 use super::font;
 
+const WORST_TEXT: [u8; 3] = [0xb0, 0, 0];
+
 /// Pixels per SVG pixel.
 const SCALE: f64 = 2.0;
 
@@ -76,7 +78,8 @@ impl Canvas {
         for s in pts.windows(2) {
             let (a, b) = (s[0], s[1]);
             let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
-            let steps = (len / 0.5).ceil().max(1.0) as usize;
+            let step = if r >= 1.0 { 1.0 } else { 0.5 };
+            let steps = (len / step).ceil().max(1.0) as usize;
             for k in 0..=steps {
                 let f = k as f64 / steps as f64;
                 let on = dash.is_none_or(|(d, g)| (along + f * len) % (d + g) < d);
@@ -120,6 +123,14 @@ impl Canvas {
 
     /// Text with its baseline at `y`; `anchor` as in SVG; `vertical` reads bottom to top.
     fn text(&mut self, x: f64, y: f64, s: &str, anchor: &str, vertical: bool) {
+        self.glyphs(x, y, s, anchor, vertical, [0x22; 3]);
+    }
+
+    fn text_in(&mut self, x: f64, y: f64, s: &str, anchor: &str, color: [u8; 3]) {
+        self.glyphs(x, y, s, anchor, false, color);
+    }
+
+    fn glyphs(&mut self, x: f64, y: f64, s: &str, anchor: &str, vertical: bool, color: [u8; 3]) {
         let width: f64 = s.chars().map(|ch| glyph(ch).1 as f64).sum();
         let start = match anchor {
             "middle" => -width / 2.0,
@@ -138,7 +149,7 @@ impl Canvas {
                 } else {
                     (x + dx, y + dy)
                 };
-                self.blend(px as i64, py as i64, [0x22; 3], a);
+                self.blend(px as i64, py as i64, color, a);
             }
             pen += adv as f64;
         }
@@ -219,13 +230,13 @@ pub fn render_png(f: &Figure) -> Vec<u8> {
             })
             .collect();
         c.polyline(&ring, 3.0, out.color, None);
-        c.text(l.x * SCALE, l.y * SCALE, &l.text, l.anchor, false);
+        c.text_in(l.x * SCALE, l.y * SCALE, &l.text, l.anchor, WORST_TEXT);
     }
     if let Some(n) = &f.note {
         c.text((x0 + x1) / 2.0, (y0 + y1) / 2.0, n, "middle", false);
     }
     c.rect(x0, y0, x1 - x0, y1 - y0, FRAME_COLOR);
-    c.text((x0 + x1) / 2.0, y1 + 60.0, &f.x_label, "middle", false);
+    c.text(x1, y1 + 64.0, &f.x_label, "end", false);
     c.text(26.0, (y0 + y1) / 2.0, &f.y_label, "middle", true);
     c.text(x0, 34.0, &f.title, "start", false);
     legend(&mut c, f);

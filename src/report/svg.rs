@@ -17,7 +17,7 @@ pub fn css() -> String {
         "svg.plot{{font:11px sans-serif;background:#fff}} svg.plot text{{fill:#222}} \
          .fr{{fill:none;stroke:{}}} .gr{{stroke:{};stroke-width:1}} \
          .band{{fill:{};fill-opacity:{BAND_ALPHA};stroke:none}} .ttl{{font-weight:bold;font-size:12px}} \
-         .note{{font-size:14px;fill:#777}} .wst{{fill:none;stroke:#d50000;stroke-width:1.5}}",
+         .note{{font-size:14px;fill:#777}} .wst{{fill:none;stroke:#d50000;stroke-width:1.5}} svg.plot text.wtx{{fill:#b00000}}",
         hex(FRAME_COLOR),
         hex(GRID_COLOR),
         hex(BAND_COLOR)
@@ -113,7 +113,7 @@ pub fn render(f: &Figure) -> String {
     if let Some((p, l)) = &f.worst {
         let _ = write!(
             o,
-            "<circle class=\"wst\" cx=\"{}\" cy=\"{}\" r=\"6\"/><text x=\"{}\" y=\"{}\" text-anchor=\"{}\">{}</text>",
+            "<circle class=\"wst\" cx=\"{}\" cy=\"{}\" r=\"6\"/><text class=\"wtx\" x=\"{}\" y=\"{}\" text-anchor=\"{}\">{}</text>",
             n(p.0),
             n(p.1),
             n(l.x),
@@ -174,8 +174,8 @@ fn axes(o: &mut String, f: &Figure) {
     }
     let _ = write!(
         o,
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
-        n(x0 + a.w / 2.0),
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>",
+        n(x1),
         n(y1 + 32.0),
         escape(&f.x_label)
     );

@@ -23,7 +23,7 @@ table.matrix td{text-align:center;font-size:11px;min-width:64px} table.matrix a{
 figure{margin:10px 0 18px;break-inside:avoid;page-break-inside:avoid}
 figcaption{font-size:12px;color:#333;margin-top:2px}
 svg.plot{max-width:100%;height:auto;display:block}
-ul{margin:4px 0;padding-left:20px}
+ul{margin:4px 0;padding-left:20px} .notes{font-size:12px;color:#444}
 @page{size:A4;margin:12mm}
 @media print{body{max-width:none;padding:0;font-size:11px}
  section.run{break-before:page;page-break-before:always}
@@ -371,6 +371,13 @@ fn run_section(o: &mut String, data: &ReportData, run: &RunData, figs: &[&Figure
         caption(o, ch, c);
         o.push_str("</figcaption></figure>\n");
     }
+    if let Some(r) = rc.filter(|r| !r.notes.is_empty()) {
+        o.push_str("<div class=\"notes\"><p><b>Notes of the prediction and the fits</b></p><ul>");
+        for n in &r.notes {
+            let _ = write!(o, "<li>{}</li>", esc(n));
+        }
+        o.push_str("</ul></div>");
+    }
     o.push_str("</section>\n");
 }
 
@@ -389,7 +396,6 @@ fn run_facts(o: &mut String, r: &RunCheck) {
     }
     list(o, "Why", &r.reasons);
     list(o, "Diagnosis (free fit)", &r.diagnosis);
-    list(o, "Notes", &r.notes);
     let _ = write!(
         o,
         "<p><b>Alignment</b>: entry {} ({}), σ {} s, the alignment explains {} of the signal, {}speed × {}, time tolerance ± {} s.</p>",
@@ -397,7 +403,9 @@ fn run_facts(o: &mut String, r: &RunCheck) {
         esc(r.alignment.as_deref().unwrap_or("?")),
         opt(r.alignment_sigma_s, |v| format!("{v:.3}")),
         opt(r.alignment_explained, |v| format!("{:.1} %", 100.0 * v)),
-        opt(r.entry_shift_from_recorded_s, |v| format!("shifted {v:+.3} s from the recorded entry, ")),
+        r.entry_shift_from_recorded_s
+            .map(|v| format!("shifted {v:+.3} s from the recorded entry, "))
+            .unwrap_or_default(),
         opt(r.speed_factor, |v| format!("{v:.4}")),
         opt(r.time_tolerance_s, |v| format!("{v:.3}"))
     );

@@ -76,6 +76,13 @@ pub fn render_html(data: &ReportData) -> String {
     matrix(&mut o, data);
     campaign(&mut o, data);
     method(&mut o, data);
+    if let Some(c) = data.check.as_ref().and_then(|c| c.campaign_fit.as_ref()) {
+        let title = format!(
+            "Campaign fit of the bridge parameters to runs {}",
+            c.runs.join(", ")
+        );
+        fit_table(&mut o, &esc(&title), Some(&c.fit));
+    }
     inputs(&mut o, data);
     let figures = super::figures(data);
     for run in &data.runs {

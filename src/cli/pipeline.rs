@@ -224,7 +224,8 @@ impl Visual<'_> {
         self.html.is_some() || self.png.is_some()
     }
 
-    /// Reads the series of `input` and writes the report; `shown` names in messages.
+    /// Reads the series of `input` and writes the HTML report and the PNG plots asked for;
+    /// `report` is the check of `input`, `None` with `no_check` saying why there is none.
     fn write(
         &self,
         input: &Path,

@@ -63,8 +63,12 @@ fn main() -> anyhow::Result<()> {
         t_png
     );
     let _ = std::fs::remove_file(&out);
-    if html.len() > 5_000_000 || t_write > 1.0 {
-        anyhow::bail!("over the target");
+    // Size is deterministic and gates (CI runs this); time depends on the machine's load.
+    if html.len() > 5_000_000 {
+        anyhow::bail!("report.html over the 5 MB target");
+    }
+    if t_write > 1.0 {
+        eprintln!("warning: writing took over the 1 s target (a loaded machine?)");
     }
     Ok(())
 }

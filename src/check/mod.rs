@@ -141,6 +141,17 @@ pub struct SensorCheck {
     /// Times (ns) of the samples counted outside the envelope, for the report's markers.
     #[serde(skip)]
     pub outside_ns: Vec<u64>,
+    /// The envelope the samples were judged against, for the report's plots.
+    #[serde(skip)]
+    pub envelope: Option<JudgedEnvelope>,
+}
+
+/// The time-tolerant bounds widened by the tolerance, at the bounds' times (SI).
+#[derive(Clone, Debug, Default)]
+pub struct JudgedEnvelope {
+    pub log_time: Vec<u64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
 }
 
 impl SensorCheck {
@@ -474,6 +485,7 @@ fn new_sensor_check(
         baseline_offset: sp.map(|s| s.baseline_offset),
         drift: sp.and_then(|s| s.drift),
         outside_ns: Vec::new(),
+        envelope: None,
     }
 }
 
@@ -492,6 +504,11 @@ fn envelope(
     let tol = c.tolerance;
     let br = b.log_time.partition_point(|&t| t < w0)..b.log_time.partition_point(|&t| t <= w1);
     let (lo_t, hi_t) = time_tolerant(b, br.clone(), dt_ns);
+    c.envelope = Some(JudgedEnvelope {
+        log_time: b.log_time[br.clone()].to_vec(),
+        lower: lo_t.iter().map(|v| v - tol).collect(),
+        upper: hi_t.iter().map(|v| v + tol).collect(),
+    });
     let sign = sp.peak_sign;
     let mut peak: Option<(f64, u64, f64)> = None;
     let mut worst: (f64, u64) = (0.0, 0);

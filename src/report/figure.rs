@@ -7,7 +7,10 @@ use crate::check::SensorCheck;
 
 /// Size of every channel plot, px (fits an A4 page width at 96 dpi with 12 mm margins).
 pub const WIDTH: f64 = 720.0;
-pub const HEIGHT: f64 = 270.0;
+pub const HEIGHT: f64 = 286.0;
+/// Baselines of the title and of the legend row above the plot area.
+pub const TITLE_Y: f64 = 15.0;
+pub const LEGEND_Y: f64 = 32.0;
 
 /// A rectangle in pixels (top-left origin).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,6 +29,8 @@ pub enum Role {
     Midpoint,
     Upper,
     Fit,
+    /// The envelope the check judged against (bounds widened in time and by the tolerance).
+    Envelope,
     Outside,
 }
 
@@ -64,6 +69,13 @@ impl Role {
             Role::Upper => s([0xc2, 0x18, 0x5b], 2.0, None, "upper", "up"),
             Role::Midpoint => s([0x6a, 0x7f, 0x9a], 1.2, Some((6.0, 4.0)), "midpoint", "mid"),
             Role::Fit => s([0xef, 0x6c, 0x00], 1.5, None, "best fit", "fit"),
+            Role::Envelope => s(
+                [0x90, 0x90, 0x90],
+                1.0,
+                Some((2.0, 2.0)),
+                "judged envelope",
+                "env",
+            ),
             Role::Outside => s([0xd5, 0x00, 0x00], 4.0, None, "outside", "out"),
         }
     }
@@ -257,12 +269,13 @@ fn extent<'a>(vs: impl Iterator<Item = &'a [f64]>) -> (f64, f64) {
 }
 
 const DECIMATE_EPS: f64 = 0.3;
-const LEGEND_ORDER: [Role; 6] = [
+const LEGEND_ORDER: [Role; 7] = [
     Role::Measured,
     Role::Lower,
     Role::Midpoint,
     Role::Upper,
     Role::Fit,
+    Role::Envelope,
     Role::Outside,
 ];
 
@@ -274,17 +287,18 @@ impl Figure {
         // Half-pixel edges: the 1 px frame falls on whole pixels (crisp in a browser).
         let area = Rect {
             x: 64.5,
-            y: 30.5,
+            y: 42.5,
             w: WIDTH - 64.0 - 14.0,
-            h: HEIGHT - 30.0 - 44.0,
+            h: HEIGHT - 42.0 - 44.0,
         };
         let (x0, x1) = ch.window_s;
         let b = ch.bounds.as_ref();
+        let e = ch.envelope.as_ref();
         let (lo, hi) = extent(
             [ch.measured.as_slice(), ch.fit_value.as_slice()]
                 .into_iter()
-                .chain(b.map(|b| b.lower.as_slice()))
-                .chain(b.map(|b| b.upper.as_slice())),
+                .chain(b.iter().chain(e.iter()).map(|b| b.lower.as_slice()))
+                .chain(b.iter().chain(e.iter()).map(|b| b.upper.as_slice())),
         );
         let mut fig = Figure::frame(
             area,
@@ -301,6 +315,11 @@ impl Figure {
         let sy = fig.y_scale.expect("data range");
         let px = |t: &[f64]| t.iter().map(|&t| sx.px(t)).collect::<Vec<_>>();
         let py = |v: &[f64]| v.iter().map(|&v| sy.px(v * k)).collect::<Vec<_>>();
+        if let Some(e) = e {
+            let ex = px(&e.t);
+            fig.add_line(Role::Envelope, &ex, &py(&e.upper));
+            fig.add_line(Role::Envelope, &ex, &py(&e.lower));
+        }
         if let Some(b) = b {
             fig.add_bounds(b, &px(&b.t), &py);
         }
@@ -315,6 +334,7 @@ impl Figure {
         }
         fig.legend
             .sort_by_key(|r| LEGEND_ORDER.iter().position(|o| o == r));
+        fig.legend.dedup();
         fig
     }
 

@@ -51,6 +51,9 @@ pub struct Channel {
     pub fit_value: Vec<f64>,
     /// Times of the samples the check counted outside the envelope.
     pub outside_s: Vec<f64>,
+    /// The envelope the check judged against (bounds widened in time and by the
+    /// tolerance), when there is a check: `t`, `lower` and `upper` used, `midpoint` empty.
+    pub envelope: Option<ChannelBounds>,
     /// Declared missing in this run by the manifest.
     pub declared_missing: bool,
 }
@@ -252,6 +255,12 @@ fn channel(src: ChannelSource, entry: u64, (w0, w1): (u64, u64)) -> Channel {
     }
     if let Some(c) = src.check {
         ch.outside_s = c.outside_ns.iter().map(|&t| secs(t, entry)).collect();
+        ch.envelope = c.envelope.as_ref().map(|e| ChannelBounds {
+            t: e.log_time.iter().map(|&t| secs(t, entry)).collect(),
+            lower: e.lower.clone(),
+            midpoint: vec![],
+            upper: e.upper.clone(),
+        });
     }
     ch
 }

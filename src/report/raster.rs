@@ -3,7 +3,9 @@
 //! Sans bitmaps generated at 2 × 11 px into [`super::font`]. Nothing here knows about
 //! sensors or units.
 
-use super::figure::{Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR};
+use super::figure::{
+    Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
+};
 use super::font;
 
 const WORST_TEXT: [u8; 3] = [0xb0, 0, 0];
@@ -238,30 +240,25 @@ pub fn render_png(f: &Figure) -> Vec<u8> {
     c.rect(x0, y0, x1 - x0, y1 - y0, FRAME_COLOR);
     c.text(x1, y1 + 64.0, &f.x_label, "end", false);
     c.text(26.0, (y0 + y1) / 2.0, &f.y_label, "middle", true);
-    c.text(x0, 34.0, &f.title, "start", false);
+    c.text(x0, TITLE_Y * SCALE, &f.title, "start", false);
     legend(&mut c, f);
     c.png()
 }
 
 fn legend(c: &mut Canvas, f: &Figure) {
-    let mut x = (f.area.x + f.area.w) * SCALE;
-    for r in f.legend.iter().rev() {
+    let mut x = f.area.x * SCALE;
+    let y = LEGEND_Y * SCALE;
+    for r in &f.legend {
         let st = r.style();
-        let w: f64 = st.label.chars().map(|ch| glyph(ch).1 as f64).sum();
-        x -= w;
-        c.text(x, 34.0, st.label, "start", false);
-        x -= 40.0;
         let pts = if *r == Role::Outside {
-            vec![(x + 18.0, 29.0)]
+            vec![(x + 18.0, y - 8.0)]
         } else {
-            vec![(x, 29.0), (x + 34.0, 29.0)]
+            vec![(x, y - 8.0), (x + 36.0, y - 8.0)]
         };
-        c.polyline(
-            &pts,
-            st.width * SCALE,
-            st.color,
-            st.dash.map(|(d, g)| (d * SCALE, g * SCALE)),
-        );
-        x -= 16.0;
+        let dash = st.dash.map(|(d, g)| (d * SCALE, g * SCALE));
+        c.polyline(&pts, st.width * SCALE, st.color, dash);
+        c.text(x + 44.0, y, st.label, "start", false);
+        let w: f64 = st.label.chars().map(|ch| glyph(ch).1 as f64).sum();
+        x += 44.0 + w + 32.0;
     }
 }

@@ -2,7 +2,9 @@
 //! `<style>`) so that each plot carries only its coordinates; text uses the reader's
 //! sans-serif font (no font is embedded or fetched).
 
-use super::figure::{Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR};
+use super::figure::{
+    Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
+};
 use std::fmt::Write as _;
 
 fn hex(c: [u8; 3]) -> String {
@@ -28,6 +30,7 @@ pub fn css() -> String {
         Role::Midpoint,
         Role::Upper,
         Role::Fit,
+        Role::Envelope,
         Role::Outside,
     ] {
         let s = r.style();
@@ -187,27 +190,32 @@ fn axes(o: &mut String, f: &Figure) {
     );
     let _ = write!(
         o,
-        "<text class=\"ttl\" x=\"{}\" y=\"18\">{}</text>",
+        "<text class=\"ttl\" x=\"{}\" y=\"{}\">{}</text>",
         n(x0),
+        n(TITLE_Y),
         escape(&f.title)
     );
 }
 
-/// Legend entries right-aligned above the plot area.
+/// Legend entries in a row above the plot area, from its left edge.
 fn legend(o: &mut String, f: &Figure) {
-    let mut x = f.area.x + f.area.w;
-    for r in f.legend.iter().rev() {
+    let mut x = f.area.x;
+    let y = LEGEND_Y;
+    for r in &f.legend {
         let s = r.style();
-        let w = 7.0 * s.label.chars().count() as f64;
-        x -= w;
-        let _ = write!(o, "<text x=\"{}\" y=\"18\">{}</text>", n(x), s.label);
-        x -= 22.0;
         let d = if *r == Role::Outside {
-            format!("M{} 14h0", n(x + 9.0))
+            format!("M{} {}h0", n(x + 9.0), n(y - 4.0))
         } else {
-            format!("M{} 14h18", n(x))
+            format!("M{} {}h18", n(x), n(y - 4.0))
         };
         let _ = write!(o, "<path class=\"{}\" d=\"{d}\"/>", s.class);
-        x -= 10.0;
+        let _ = write!(
+            o,
+            "<text x=\"{}\" y=\"{}\">{}</text>",
+            n(x + 22.0),
+            n(y),
+            s.label
+        );
+        x += 22.0 + 5.8 * s.label.chars().count() as f64 + 16.0;
     }
 }

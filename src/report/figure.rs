@@ -307,6 +307,9 @@ impl Figure {
             (x0, x1),
             (lo * k, hi * k),
         );
+        if ch.from_start {
+            fig.x_label = "time since the run's start (s)".into();
+        }
         if ch.measured.iter().all(|v| !v.is_finite()) {
             fig.note = Some(ch.no_data_note());
             return fig;

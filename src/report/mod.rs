@@ -56,6 +56,8 @@ pub struct Channel {
     pub envelope: Option<ChannelBounds>,
     /// Declared missing in this run by the manifest.
     pub declared_missing: bool,
+    /// True when time 0 is the run's start, not the entry (no prediction, no recorded entry).
+    pub from_start: bool,
 }
 
 impl Channel {
@@ -167,6 +169,7 @@ impl ReportData {
                 };
                 let mut ch = channel(src, entry, window);
                 ch.declared_missing = run.missing_sensors.contains(&s.id);
+                ch.from_start = rec.is_none() && run.entry_time_ns.is_none();
                 channels.push(ch);
             }
             runs.push(RunData {

@@ -492,8 +492,13 @@ mod tests {
             nice_ticks(0.0, 10.0, 5),
             vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]
         );
+        // 4.1 / 5 = 0.82 per tick rounds up to a step of 1
         let t = nice_ticks(-3.7, 0.4, 5);
-        assert_eq!(t.first().copied(), Some(-3.5));
+        assert_eq!(t, vec![-3.0, -2.0, -1.0, 0.0]);
+        assert_eq!(tick_label(-1.0, &t), "−1");
+        // 2.1 / 5 = 0.42 rounds up to 0.5: one decimal
+        let t = nice_ticks(-1.7, 0.4, 5);
+        assert_eq!(t, vec![-1.5, -1.0, -0.5, 0.0]);
         assert_eq!(tick_label(-1.5, &t), "−1.5");
     }
 

@@ -45,6 +45,23 @@ pub struct Channel {
 }
 
 impl Channel {
+    /// The samples whose time satisfies `keep`, with the same noise and model error.
+    pub fn samples_where(&self, keep: impl Fn(f64) -> bool) -> Channel {
+        let (t, y) = self
+            .t
+            .iter()
+            .zip(&self.y)
+            .filter(|(t, _)| keep(**t))
+            .map(|(t, y)| (*t, *y))
+            .unzip();
+        Channel {
+            t,
+            y,
+            sigma: self.sigma,
+            model_error: self.model_error,
+        }
+    }
+
     fn weight(&self) -> f64 {
         let u2 = self.sigma * self.sigma + self.model_error * self.model_error;
         if u2 > 0.0 {
@@ -1164,19 +1181,7 @@ fn finish(
 
 /// The samples of a channel that the prediction covers at (T0, c).
 fn covered(ch: &Channel, pred: &Predicted, t0: f64, c: f64) -> Channel {
-    let mut out = Channel {
-        t: vec![],
-        y: vec![],
-        sigma: ch.sigma,
-        model_error: ch.model_error,
-    };
-    for (t, y) in ch.t.iter().zip(&ch.y) {
-        if pred.covers(pred.time(*t, t0, c)) {
-            out.t.push(*t);
-            out.y.push(*y);
-        }
-    }
-    out
+    ch.samples_where(|t| pred.covers(pred.time(t, t0, c)))
 }
 
 /// Largest |moving average of e over a centred window of `width` s|.

@@ -193,21 +193,7 @@ pub fn baselines(chans: &[Channel], entry_s: f64, exit_s: f64, margin_s: f64) ->
 pub fn windowed(chans: &[Channel], from: f64, to: f64) -> Vec<Channel> {
     chans
         .iter()
-        .map(|c| {
-            let mut w = Channel {
-                t: vec![],
-                y: vec![],
-                sigma: c.sigma,
-                model_error: c.model_error,
-            };
-            for (t, y) in c.t.iter().zip(&c.y) {
-                if *t >= from && *t <= to {
-                    w.t.push(*t);
-                    w.y.push(*y);
-                }
-            }
-            w
-        })
+        .map(|c| c.samples_where(|t| t >= from && t <= to))
         .collect()
 }
 

@@ -13,7 +13,8 @@
 //!
 //! `--full` runs the paper's full protocol (3 speeds, 10 profiles, 2,000 samples) instead of
 //! the quick one (20 m/s, 2 profiles, 100 samples); `--paper-only` / `--bridge-only` run one
-//! half. Everything is seeded; the table goes to stdout.
+//! half; `--case SUBSTRING` only the cases whose name contains it (e.g. `"T3 20 m/s eta 0.1 "`).
+//! Everything is seeded; the table goes to stdout.
 
 use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use bridgebounds::interval::params::{ParamFile, ParametricModel};
@@ -52,13 +53,24 @@ struct Row {
 }
 
 impl Row {
-    /// Largest distance of the refined bound from the global PSO's, % of the peak.
+    /// How far the global PSO reaches beyond the refined (attained) bounds, % of the peak:
+    /// the range the refinement misses. Both are attained by full solves, so where the
+    /// refinement reaches beyond the PSO ([`Row::beyond_global`]) the PSO missed it.
     fn vs_global(&self) -> f64 {
         let s = self.midpoint.abs();
         100.0
             * (self.inner.0 - self.global.0)
-                .abs()
-                .max((self.inner.1 - self.global.1).abs())
+                .max(self.global.1 - self.inner.1)
+                .max(0.0)
+            / s
+    }
+    /// How far the refined bounds reach beyond the global PSO's, % of the peak.
+    fn beyond_global(&self) -> f64 {
+        let s = self.midpoint.abs();
+        100.0
+            * (self.global.0 - self.inner.0)
+                .max(self.inner.1 - self.global.1)
+                .max(0.0)
             / s
     }
     /// How far the Monte Carlo range reaches beyond the refined bounds, % of the peak.
@@ -198,6 +210,9 @@ fn paper(table: u8, full: bool, rows: &mut Vec<Row>) -> Res<()> {
                     x_end: None,
                 };
                 let case = format!("T{table} {speed} m/s eta {eta} profile {prof}");
+                if !selected(&case) {
+                    continue;
+                }
                 eprintln!("{case}");
                 rows.extend(measure(&an, &sc, case, samples, 24)?);
             }
@@ -207,7 +222,8 @@ fn paper(table: u8, full: bool, rows: &mut Vec<Row>) -> Res<()> {
 }
 
 /// The held-out 21 m span with the Table 5 dump truck and intervals: girder 2 and 3
-/// midspan deflection at a crawl, 10 and 20 m/s (modes to 40 Hz, dt 2 ms, as `predict`).
+/// midspan deflection at a crawl, 10 and 20 m/s (modes to 40 Hz, the time step `predict`
+/// would take).
 fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
     let (b, t) = (BridgeCase::Span21G6, TruckCase::DumpTruck2Axle);
     let (bspec, vspec) = nominal_specs(b, t)?;
@@ -229,15 +245,22 @@ fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
         max_frequency_hz: 40.0,
         ..ModalOptions::default()
     };
+    // `predict`'s time steps: the finest 12 steps per period of the highest retained mode
+    // (≤ 2 ms), a crossing's own step from the dynamics it excites.
+    let finest = (1.0 / (12.0 * modal.max_frequency_hz)).min(2e-3);
     let an = Analysis::new(model, locations, modal)?;
     let lane = b.lane().1;
     let psd = RoughnessPsd::from_name("A")?;
     let mut offsets: Vec<f64> = an.vehicle.contacts.iter().map(|c| c.y).collect();
     offsets.sort_by(f64::total_cmp);
     offsets.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-    for (speed, mc_n) in [(2.94, 200), (10.0, 500), (20.0, 500)] {
-        let c =
-            bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, speed, lane, 2e-3);
+    for (speed, mc_n) in [(2.94, 200), (10.0, 500), (18.1, 500), (20.0, 500)] {
+        let case = format!("span21-g6 dump truck {speed} m/s");
+        if !selected(&case) {
+            continue;
+        }
+        let dt = an.crossing_dt(speed, finest);
+        let c = bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, speed, lane, dt);
         let x0 = c.x_start - an.vehicle.length() - 1.0;
         let road = synthesize(
             &psd,
@@ -251,12 +274,12 @@ fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
         let sc = Scenario {
             speed,
             lane_center: lane,
-            dt: 2e-3,
+            dt,
             road,
             x_start: None,
             x_end: None,
         };
-        let case = format!("span21-g6 dump truck {speed} m/s");
+        let case = format!("{case} (dt {:.1} ms)", 1e3 * dt);
         eprintln!("{case}");
         rows.extend(measure(&an, &sc, case, mc_n, 16)?);
     }
@@ -265,13 +288,13 @@ fn second_bridge(rows: &mut Vec<Row>) -> Res<()> {
 
 fn print(rows: &[Row]) {
     let mm = |v: (f64, f64), s: f64| format!("[{:.3}, {:.3}]", v.0 * s, v.1 * s);
-    println!("| case | n | IAM | refined outer | refined (attained) | global PSO | Monte Carlo | refined vs PSO % | MC beyond refined % | IAM + refine s (1 core) | solves (of them expansions) | one solve ms | exact |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| case | n | IAM | refined outer | refined (attained) | global PSO | Monte Carlo | PSO beyond refined % | refined beyond PSO % | MC beyond refined % | IAM + refine s (1 core) | solves (of them expansions) | one solve ms | exact |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         // deflection in mm, moment in 1e5 N·m
         let s = if r.midpoint.abs() > 1.0 { 1e-5 } else { 1e3 };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {:.2} | {} ({}) | {:.1} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {:.2} | {:.2} | {} ({}) | {:.1} | {} |",
             r.case,
             r.params,
             mm(r.iam, s),
@@ -281,6 +304,7 @@ fn print(rows: &[Row]) {
             mm(r.mc, s),
             r.mc_n,
             r.vs_global(),
+            r.beyond_global(),
             r.mc_excess(),
             r.refine_s,
             r.solves,
@@ -296,7 +320,7 @@ fn print(rows: &[Row]) {
     let large = |r: &Row| r.params > 6;
     println!();
     println!(
-        "worst refined vs global PSO: {:.2} % (target ≤ 2 %); worst Monte Carlo beyond refined: {:.2} % (target ≤ 0.5 %)",
+        "worst global PSO beyond refined: {:.2} % (target ≤ 2 %); worst Monte Carlo beyond refined: {:.2} % (target ≤ 0.5 %)",
         worst(&Row::vs_global, &|_| true),
         worst(&Row::mc_excess, &|_| true)
     );
@@ -305,6 +329,15 @@ fn print(rows: &[Row]) {
         worst(&|r| r.refine_s, &small),
         worst(&|r| r.refine_s, &large)
     );
+}
+
+/// Whether a case is selected by `--case SUBSTRING` (every case when none is given).
+fn selected(case: &str) -> bool {
+    let args: Vec<String> = std::env::args().collect();
+    match args.iter().position(|a| a == "--case") {
+        Some(i) => args.get(i + 1).is_some_and(|s| case.contains(s.as_str())),
+        None => true,
+    }
 }
 
 fn main() -> Res<()> {

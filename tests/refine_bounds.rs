@@ -120,3 +120,43 @@ fn refined_bounds_contain_monte_carlo_of_full_solves() {
     // four parameters: every vertex solved, so within the 160-solve budget
     assert!(r.solves <= 160, "{} solves", r.solves);
 }
+
+/// The large-box path (sign patterns and the vertex-flip search), forced on the four
+/// parameters with two sign patterns only, reaches the extremes that the enumeration of every
+/// vertex finds: where the enumeration proves the response monotone, the extremes lie at
+/// vertices, and a flip search that stopped short of them would show here.
+#[test]
+fn vertex_flip_search_reaches_the_enumerated_extremes() {
+    let (an, sc) = setup(15.0);
+    let pso = PsoOptions::default();
+    let iam = an.iam(&sc).unwrap();
+    let exact = refine(&an, &sc, &iam, &pso, &RefineOptions::default()).unwrap();
+    assert!(exact.exact, "the reference must be the exact vertex enumeration");
+    let searched = refine(
+        &an,
+        &sc,
+        &iam,
+        &pso,
+        &RefineOptions {
+            vertex_limit: 0,
+            max_patterns: 2,
+            ..RefineOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(!searched.exact);
+    for k in 0..exact.inner_peak.len() {
+        let (e, s) = (&exact.inner_peak[k], &searched.inner_peak[k]);
+        let scale = exact.outer.peak[k].midpoint.abs();
+        for (got, want) in [(s.lower, e.lower), (s.upper, e.upper)] {
+            assert!(
+                (got - want).abs() <= 1e-9 * scale,
+                "response {k}: searched {got:.6e}, enumerated {want:.6e}"
+            );
+        }
+    }
+    // fewer solves than the 16 vertices plus the monotonicity lines would need is not the
+    // point; the search must stay within its own budget beside the enumeration's
+    let opts = RefineOptions::default();
+    assert!(searched.solves <= opts.max_solves + opts.search_solves);
+}

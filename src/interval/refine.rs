@@ -51,6 +51,9 @@ pub struct RefineOptions {
     /// to be tried. Where the expansion fails for a reason that splitting does not cure (the
     /// phase growth of a long crossing), more sub-boxes only spend the budget.
     pub min_gain: f64,
+    /// Full solves the vertex-flip search may spend on a box too large to enumerate (beyond
+    /// `max_solves`, which bounds the enumeration and the outer split).
+    pub search_solves: usize,
 }
 
 impl Default for RefineOptions {
@@ -62,6 +65,7 @@ impl Default for RefineOptions {
             grid_limit: 0,
             max_patterns: 48,
             min_gain: 0.2,
+            search_solves: 240,
         }
     }
 }
@@ -265,11 +269,22 @@ pub fn refine(
         u.add(an, sc, sign_patterns(iam, &active, opts.max_patterns))?;
     }
     u.add(an, sc, peak_optima(iam, &outer, pso))?;
+    let before_search = u.solves;
     let monotone = if small {
         interior_search(an, sc, &mut u, &active, opts)?
     } else {
+        let budget = u.solves + opts.search_solves;
+        if !flip_search(an, sc, &mut u, &active, budget)? {
+            notes.push(format!(
+                "the vertex-flip search of the peaks' optima spent its {} solves before every flip stopped improving: the attained bounds may lie inside the model's range",
+                opts.search_solves
+            ));
+        }
         false
     };
+    // The vertex-flip search has a budget of its own; the enumeration and the split share
+    // `max_solves`.
+    let search_spent = if small { 0 } else { u.solves - before_search };
     let exact = small && monotone;
     let mut split: Vec<(usize, usize)> = Vec::new();
     let mut expansion_solves = outer.solves;
@@ -296,7 +311,7 @@ pub fn refine(
             None => trial.push((i, 2)),
         }
         let cost = trial.iter().map(|s| s.1).product::<usize>() * (n + 1);
-        if u.solves + expansion_solves + cost > opts.max_solves {
+        if u.solves - search_spent + expansion_solves + cost > opts.max_solves {
             notes.push(format!(
                 "solve budget {} reached with a gap of {:.1} % (tolerance {:.1} %); the outer bound stays the expansion over {}",
                 opts.max_solves,
@@ -464,6 +479,96 @@ fn peak_optima(iam: &IamResult, outer: &BoundsSet, pso: &PsoOptions) -> Vec<Vec<
         }
     }
     out
+}
+
+/// Vertex-flip ascent for the peaks of a box too large to enumerate. From the best vertex
+/// found so far for each peak and direction, every active parameter is flipped to its other
+/// bound (the flips of a sweep solved together); the sweep moves to the combination of all
+/// improving flips when that is better still, else to the best single flip, and repeats until
+/// no flip improves. The linearisation's sign patterns miss optima where the response is not
+/// linear in the parameters (an E·I product, a phase shift over a long crossing); a response
+/// monotone in each parameter has its extremes at vertices, which this search reaches one
+/// coordinate at a time. Returns false when `budget` (total solves) ran out first.
+fn flip_search(
+    an: &Analysis,
+    sc: &Scenario,
+    u: &mut Union,
+    active: &[usize],
+    budget: usize,
+) -> Result<bool, IntervalError> {
+    let mut converged = true;
+    for k in 0..u.peak.len() {
+        for dir in [-1.0, 1.0] {
+            converged &= flip_ascent(an, sc, u, k, dir, active, budget)?;
+        }
+    }
+    Ok(converged)
+}
+
+/// One peak's and direction's ascent of [`flip_search`].
+fn flip_ascent(
+    an: &Analysis,
+    sc: &Scenario,
+    u: &mut Union,
+    k: usize,
+    dir: f64,
+    active: &[usize],
+    budget: usize,
+) -> Result<bool, IntervalError> {
+    let best_of = |u: &Union| {
+        if dir < 0.0 {
+            u.peak[k].lambda_lower.clone()
+        } else {
+            u.peak[k].lambda_upper.clone()
+        }
+    };
+    // Start at the vertex nearest the best point found so far (a zero goes to +1).
+    let mut at: Vec<f64> = best_of(u)
+        .iter()
+        .map(|v| if *v < 0.0 { -1.0 } else { 1.0 })
+        .collect();
+    for (i, v) in at.iter_mut().enumerate() {
+        if !active.contains(&i) {
+            *v = 0.0;
+        }
+    }
+    let mut value = dir * u.peak_at(an, sc, k, &at)?;
+    loop {
+        if u.solves + active.len() + 1 > budget {
+            return Ok(false);
+        }
+        let flips: Vec<Vec<f64>> = active
+            .iter()
+            .map(|&i| {
+                let mut l = at.clone();
+                l[i] = -l[i];
+                l
+            })
+            .collect();
+        u.add(an, sc, flips.clone())?;
+        let gain = |u: &Union, l: &[f64]| dir * u.solved[&key(l)][k] - value;
+        let improving: Vec<usize> = (0..flips.len())
+            .filter(|&j| gain(u, &flips[j]) > 1e-12 * value.abs())
+            .collect();
+        let Some(&best) = improving
+            .iter()
+            .max_by(|&&a, &&b| gain(u, &flips[a]).total_cmp(&gain(u, &flips[b])))
+        else {
+            return Ok(true);
+        };
+        let mut next = flips[best].clone();
+        if improving.len() > 1 {
+            let mut all = at.clone();
+            for &j in &improving {
+                all[active[j]] = -all[active[j]];
+            }
+            if dir * u.peak_at(an, sc, k, &all)? > dir * u.solved[&key(&next)][k] {
+                next = all;
+            }
+        }
+        value = dir * u.solved[&key(&next)][k];
+        at = next;
+    }
 }
 
 /// Checks monotonicity of every peak along each active parameter through its optimum on

@@ -748,25 +748,6 @@ fn default_dt(m: &Manifest) -> f64 {
     (1.0 / (12.0 * f)).min(2e-3)
 }
 
-/// The time step of a run's solves when the manifest does not set one: 12 steps per period
-/// of the fastest dynamics the crossing excites — the vehicle's highest mode and the road
-/// roughness its tyres pass at this speed (wavelengths down to 0.25 m, about a tyre's
-/// contact length) — but never finer than `finest` (12 steps per period of the highest
-/// retained bridge mode, ≤ 2 ms) nor coarser than 5 ms. Bridge modes above what the
-/// crossing excites respond quasi-statically, which the average-acceleration scheme and the
-/// static correction carry at any step; at crawl speed this halves the solves' cost (the
-/// bench's 2.6 m/s crossing: peaks within 0.06 % of the 2 ms solve).
-fn run_dt(an: &Analysis, speed: f64, finest: f64) -> f64 {
-    let vehicle = an.vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
-    let road = speed / 0.25;
-    let f = vehicle.max(road);
-    if f > 0.0 && f.is_finite() {
-        (1.0 / (12.0 * f)).clamp(finest, 5e-3f64.max(finest))
-    } else {
-        finest
-    }
-}
-
 /// What every run's prediction needs to know of the campaign.
 struct RunContext<'a> {
     shown: &'a str,
@@ -953,7 +934,7 @@ fn predict_run(
     let opts = ctx.opts;
     let dt = match opts.dt_set {
         Some(dt) => dt,
-        None => run_dt(an, run.speed, opts.dt),
+        None => an.crossing_dt(run.speed, opts.dt),
     };
     let lane = if decreasing {
         ctx.deck_width - run.lane_y

@@ -18,7 +18,10 @@
 //! search for responses that are not monotone), followed by a compass search from the best
 //! grid point of every peak that is not attained at a vertex; for a larger box the distinct
 //! sign patterns that each step's linearisation selects (the most significant steps first),
-//! and the LP and vertex optima of the expansion's peak bounds. When every vertex was solved
+//! the LP and vertex optima of the expansion's peak bounds, and then a vertex-flip ascent
+//! from the best of them for every peak (a budget of its own, `search_solves`): the sign
+//! patterns miss extremes where the response is not linear in the parameters (on the paper's
+//! Table 3 at η ≥ 0.10 by 3–5 % of the peak). When every vertex was solved
 //! and each peak is monotone along every parameter through its optimum, the inner peak bound
 //! is exact for a monotone response, and [`RefinedBounds::exact`] says so; the adaptive split
 //! of the outer estimate is then skipped (it could only tighten an estimate no longer needed).
@@ -261,7 +264,6 @@ pub fn refine(
     let small = active.len() <= opts.vertex_limit;
     if small {
         u.add(an, sc, vertices(n, &active))?;
-        u.add(an, sc, face_centres(n, &active))?;
         if active.len() <= opts.grid_limit {
             u.add(an, sc, grid3(n, &active))?;
         }
@@ -383,19 +385,6 @@ fn vertices(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
             l
         })
         .collect()
-}
-
-/// The centres of the box's faces (one active parameter at ±1, the others at 0).
-fn face_centres(n: usize, active: &[usize]) -> Vec<Vec<f64>> {
-    let mut out = Vec::new();
-    for &i in active {
-        for v in [-1.0, 1.0] {
-            let mut l = vec![0.0; n];
-            l[i] = v;
-            out.push(l);
-        }
-    }
-    out
 }
 
 /// The 3ⁿ grid {−1, 0, 1}ⁿ of the active parameters.

@@ -8,7 +8,8 @@
 //! data types of measured data ([`series`]).
 //!
 //! It must not know about raw file formats (that is `ingest`), MCAP (that is `store`) or
-//! physics (the model files are carried as paths and bytes, never parsed here).
+//! physics (the model files are carried as paths and bytes; only the bridge model's deck
+//! geometry is read, by [`deck`], to check the manifest's positions against it).
 //!
 //! # Example manifest
 //!
@@ -73,6 +74,7 @@
 //! eta = 0.147                              # or lower = …, upper = …
 //! ```
 
+pub mod deck;
 pub mod manifest;
 pub mod quantity;
 pub mod series;
@@ -181,7 +183,25 @@ impl Campaign {
         for (field, file) in campaign.manifest.referenced_files() {
             campaign.check_file(&field, file)?;
         }
+        campaign.check_deck_positions()?;
         Ok(campaign)
+    }
+
+    /// Checks the positions of sensors, lanes and profile tracks against the deck of the
+    /// bridge model ([`deck`]). A model that does not load as a bridge model is not judged
+    /// here: ingest carries it verbatim and `predict` reports what is wrong with it.
+    fn check_deck_positions(&self) -> Result<(), CampaignError> {
+        let rel = &self.manifest.bridge.model;
+        let Ok(bridge) = crate::model::bridge::Bridge::from_file(&self.resolve(rel)) else {
+            return Ok(());
+        };
+        let geometry = deck::DeckGeometry::of_bridge(&bridge, rel);
+        deck::check_positions(
+            &self.manifest,
+            &geometry,
+            &self.manifest_display(),
+            &self.manifest_text,
+        )
     }
 
     /// Checks that a manifest path names a regular file inside the campaign directory (or

@@ -296,9 +296,7 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
             message: "no /bounds/… channels: run `bridgebounds predict` on it first".into(),
         });
     }
-    let series = reader.all_sensor_series()?;
-    let mut runs = Vec::new();
-    let mut model_error = None;
+    let mut records = Vec::new();
     for run in reader.runs() {
         let name = prediction_record_name(&run.id);
         let rec: PredictionRecord = reader
@@ -309,8 +307,20 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
                 path: shown.clone(),
                 message: format!("run \"{}\": {e} (predicted by an older bridgebounds? run `bridgebounds predict` again)", run.id),
             })?;
+        records.push(rec);
+    }
+    // Only the crossing windows are judged (envelope reads samples in [w0, w1]): read just
+    // those, in one pass, instead of every sample of the recording.
+    let windows: Vec<(u64, u64)> = records
+        .iter()
+        .map(|r| (r.window_ns.0, r.window_ns.1.saturating_add(1)))
+        .collect();
+    let series = reader.sensor_windows(&windows)?;
+    let mut runs = Vec::new();
+    let mut model_error = None;
+    for ((run, rec), series) in reader.runs().iter().zip(&records).zip(&series) {
         model_error = Some(rec.model_error_fraction);
-        runs.push(judge_run(m, run, &rec, &bounds, &series, opts));
+        runs.push(judge_run(m, run, rec, &bounds, series, opts));
     }
     let campaign_fit = reader
         .metadata(CAMPAIGN_RECORD)

@@ -615,7 +615,14 @@ pub fn predict(
         };
         sensor_loc.push((kind, s.span as usize, s.girder as usize, f));
     }
-    let series = reader.all_sensor_series()?;
+    // Each run's window of every sensor, read in one pass (samples outside every run are
+    // never held; the same samples as windows of all_sensor_series).
+    let run_windows: Vec<(u64, u64)> = reader
+        .runs()
+        .iter()
+        .map(|r| (r.start_ns, r.end_ns.saturating_add(1)))
+        .collect();
+    let run_series_all = reader.sensor_windows(&run_windows)?;
     let profile = reader.road_profile()?;
     let ctx = RunContext {
         shown: &shown,
@@ -676,12 +683,9 @@ pub fn predict(
         .runs()
         .par_iter()
         .zip(directions.par_iter())
-        .map(|(run, &decreasing)| {
+        .zip(run_series_all.into_par_iter())
+        .map(|((run, &decreasing), run_series)| {
             let an = analyses[decreasing as usize].as_ref().expect("built above");
-            let run_series: Vec<SensorSeries> = series
-                .iter()
-                .map(|s| s.window(run.start_ns, run.end_ns.saturating_add(1)))
-                .collect();
             let mut say = |line: &str| {
                 if let Ok(mut p) = shared_progress.lock() {
                     (*p)(line)

@@ -17,6 +17,14 @@ use std::path::{Path, PathBuf};
 
 /// `(name, media type, log_time, data)` of an attachment.
 pub(crate) type RawAttachment = (String, String, u64, Vec<u8>);
+/// An attachment as a byte range of the reader's shared buffer.
+pub(crate) type SharedAttachment = (
+    String,
+    String,
+    u64,
+    std::sync::Arc<Vec<u8>>,
+    std::ops::Range<usize>,
+);
 
 /// Predicted bounds of one sensor (`/bounds/<id>/<quantity>`), SI.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -63,7 +71,8 @@ pub struct RawChannelMessage {
 pub struct CampaignReader {
     path: PathBuf,
     shown: String,
-    buf: Vec<u8>,
+    /// The whole file, shared with writers that copy its attachments (no second copy).
+    buf: std::sync::Arc<Vec<u8>>,
     summary: mcap::Summary,
     metadata: Vec<(String, BTreeMap<String, String>)>,
     manifest: Manifest,
@@ -168,7 +177,7 @@ impl CampaignReader {
         let mut r = CampaignReader {
             path: path.to_path_buf(),
             shown,
-            buf,
+            buf: std::sync::Arc::new(buf),
             summary,
             metadata,
             manifest,
@@ -265,6 +274,31 @@ impl CampaignReader {
             mcap::read::attachment(&self.buf, idx).map_err(mcap_err(&sh))
         })?;
         Ok(Some(a.data.into_owned()))
+    }
+
+    /// Every attachment as `(name, media type, log time, the file's buffer, byte range of the
+    /// data in it)`: for copying attachments without a copy of their bytes in memory.
+    pub(crate) fn attachments_shared(&self) -> Result<Vec<SharedAttachment>, StoreError> {
+        let mut v = Vec::new();
+        for idx in &self.summary.attachment_indexes {
+            let range = attachment_data_range(&self.buf, idx).ok_or_else(|| {
+                StoreError::Corrupt {
+                    path: self.shown.clone(),
+                    detail: format!(
+                        "attachment index of {} does not match its record at byte {}",
+                        idx.name, idx.offset
+                    ),
+                }
+            })?;
+            v.push((
+                idx.name.clone(),
+                idx.media_type.clone(),
+                idx.log_time,
+                self.buf.clone(),
+                range,
+            ));
+        }
+        Ok(v)
     }
 
     pub(crate) fn attachments_raw(&self) -> Result<Vec<RawAttachment>, StoreError> {
@@ -466,6 +500,59 @@ impl CampaignReader {
         Ok(out)
     }
 
+    /// The measured samples of every sensor within each time window `[t0, t1)`, in one pass
+    /// over the file: `result[w][k]` is sensor `k` (manifest order) in window `w`, equal to
+    /// `all_sensor_series()[k].window(t0, t1)` (a stable sort by time commutes with keeping a
+    /// time interval) without holding the samples outside every window in memory.
+    pub fn sensor_windows(
+        &self,
+        windows: &[(u64, u64)],
+    ) -> Result<Vec<Vec<SensorSeries>>, StoreError> {
+        let mut chans = Vec::new();
+        for s in &self.manifest.sensors {
+            let topic = s.topic();
+            chans.push((self.channel_id(&topic)?, topic));
+        }
+        let slot: HashMap<u16, usize> = chans
+            .iter()
+            .enumerate()
+            .map(|(i, (id, _))| (*id, i))
+            .collect();
+        let set: HashSet<u16> = chans.iter().map(|(id, _)| *id).collect();
+        let mut out: Vec<Vec<SensorSeries>> = windows
+            .iter()
+            .map(|_| {
+                self.manifest
+                    .sensors
+                    .iter()
+                    .map(|s| SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit()))
+                    .collect()
+            })
+            .collect();
+        self.for_each_message(&set, |ch, t, _, seq, data| {
+            let i = slot[&ch];
+            if !windows.iter().any(|&(t0, t1)| t0 <= t && t < t1) {
+                return Ok(());
+            }
+            let (v, f) = decode_sensor(data).map_err(|detail| StoreError::BadMessage {
+                path: self.shown.clone(),
+                topic: chans[i].1.clone(),
+                sequence: seq,
+                detail,
+            })?;
+            for (w, &(t0, t1)) in windows.iter().enumerate() {
+                if t0 <= t && t < t1 {
+                    out[w][i].push(t, v, f, seq);
+                }
+            }
+            Ok(())
+        })?;
+        for s in out.iter_mut().flatten() {
+            sort_series(s);
+        }
+        Ok(out)
+    }
+
     fn read_sensors(
         &self,
         chans: &[(u16, String)],
@@ -611,6 +698,41 @@ impl CampaignReader {
         pts.sort_by_key(|p| p.0);
         Ok(Some(pts.into_iter().unzip()))
     }
+}
+
+/// The byte range of an attachment's data in the file, read from its record (MCAP
+/// Attachment: opcode, length, log_time, create_time, name, media_type, data length, data,
+/// crc), when the record is the one the index describes (same times, name, media type and
+/// data size). The structure check has already bounded every index to its record.
+fn attachment_data_range(
+    buf: &[u8],
+    idx: &mcap::records::AttachmentIndex,
+) -> Option<std::ops::Range<usize>> {
+    let u32_at = |p: usize| Some(u32::from_le_bytes(buf.get(p..p + 4)?.try_into().ok()?));
+    let u64_at = |p: usize| Some(u64::from_le_bytes(buf.get(p..p + 8)?.try_into().ok()?));
+    let mut p = usize::try_from(idx.offset).ok()?;
+    if *buf.get(p)? != 0x09 {
+        return None;
+    }
+    p += 9;
+    if u64_at(p)? != idx.log_time || u64_at(p + 8)? != idx.create_time {
+        return None;
+    }
+    p += 16;
+    for text in [&idx.name, &idx.media_type] {
+        let n = u32_at(p)? as usize;
+        if buf.get(p + 4..(p + 4).checked_add(n)?)? != text.as_bytes() {
+            return None;
+        }
+        p += 4 + n;
+    }
+    let n = u64_at(p)?;
+    if n != idx.data_size {
+        return None;
+    }
+    let start = p + 8;
+    let end = start.checked_add(usize::try_from(n).ok()?)?;
+    (end <= buf.len()).then_some(start..end)
 }
 
 fn sort_series(s: &mut SensorSeries) {

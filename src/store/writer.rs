@@ -39,7 +39,23 @@ struct PendingAttachment {
     name: String,
     media_type: String,
     log_time: u64,
-    data: Vec<u8>,
+    data: AttachmentBytes,
+}
+
+/// The bytes of a queued attachment: owned, or a range of an input file's buffer (copied
+/// from a [`CampaignReader`] without a second copy in memory).
+enum AttachmentBytes {
+    Owned(Vec<u8>),
+    Shared(std::sync::Arc<Vec<u8>>, std::ops::Range<usize>),
+}
+
+impl AttachmentBytes {
+    fn as_slice(&self) -> &[u8] {
+        match self {
+            AttachmentBytes::Owned(v) => v,
+            AttachmentBytes::Shared(b, r) => &b[r.clone()],
+        }
+    }
 }
 
 /// Writes one MCAP file of the store layout.
@@ -326,6 +342,44 @@ impl CampaignWriter {
 
     /// Queues an attachment (written at `finish`); replaces a queued attachment of the same name.
     pub fn attach(&mut self, name: &str, media_type: &str, log_time: u64, data: Vec<u8>) {
+        self.queue_attachment(name, media_type, log_time, AttachmentBytes::Owned(data));
+    }
+
+    /// Writes an attachment now, from borrowed bytes (no copy kept). Only when nothing is
+    /// queued and no message follows: the file then holds the same records in the same
+    /// order as if it had been queued with [`attach`](Self::attach).
+    pub fn attach_now(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<(), StoreError> {
+        if !self.attachments.is_empty() {
+            return Err(StoreError::Usage(format!(
+                "{}: attach_now after queued attachments would change their order",
+                self.shown
+            )));
+        }
+        let shown = self.shown.clone();
+        self.w()?
+            .attach(&mcap::Attachment {
+                log_time,
+                create_time: log_time,
+                name: name.to_string(),
+                media_type: media_type.to_string(),
+                data: Cow::Borrowed(data),
+            })
+            .map_err(mcap_err(&shown))
+    }
+
+    fn queue_attachment(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        data: AttachmentBytes,
+    ) {
         let a = PendingAttachment {
             name: name.into(),
             media_type: media_type.into(),
@@ -413,8 +467,13 @@ impl CampaignWriter {
             }
             Ok(())
         })?;
-        for (name, media_type, log_time, data) in input.attachments_raw()? {
-            self.attach(&name, &media_type, log_time, data);
+        for (name, media_type, log_time, buf, range) in input.attachments_shared()? {
+            self.queue_attachment(
+                &name,
+                &media_type,
+                log_time,
+                AttachmentBytes::Shared(buf, range),
+            );
         }
         for (name, map) in input.metadata_records() {
             self.set_metadata(name, map.clone());
@@ -438,7 +497,7 @@ impl CampaignWriter {
                 create_time: a.log_time,
                 name: a.name.clone(),
                 media_type: a.media_type.clone(),
-                data: Cow::Borrowed(&a.data),
+                data: Cow::Borrowed(a.data.as_slice()),
             })
             .map_err(mcap_err(&shown))?;
         }
@@ -811,14 +870,15 @@ pub fn write_ingested(
     progress(total, total);
 
     // Attachments: the manifest, then every referenced file.
-    w.attach(
+    // Written now from the ingested bytes (queuing them would copy every raw file).
+    w.attach_now(
         MANIFEST_ATTACHMENT,
         "application/toml",
         campaign_start,
-        c.manifest_text.as_bytes().to_vec(),
-    );
+        c.manifest_text.as_bytes(),
+    )?;
     for f in &c.files {
-        w.attach(&f.name, &f.media_type, campaign_start, f.data.clone());
+        w.attach_now(&f.name, &f.media_type, campaign_start, &f.data)?;
     }
 
     // Metadata.

@@ -4,7 +4,9 @@
 //! Output goes to a temporary file in the destination's directory and is renamed into place
 //! by [`CampaignWriter::finish`]; a writer dropped before `finish` removes its temporary
 //! file. Attachments and metadata are queued and written after the last message, so they
-//! never split chunks.
+//! never split chunks; queued attachments copied from a reader are ranges of its buffer, not
+//! copies, and [`CampaignWriter::attach_now`] writes borrowed bytes at once when no message
+//! follows (ingest's raw files: the same records in the same order, without a copy).
 
 use super::codec::{encode_bounds, encode_profile, encode_sensor, BoundsSample};
 use super::reader::{BoundsSeries, CampaignReader};

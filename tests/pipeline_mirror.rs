@@ -42,7 +42,7 @@ fn predict(dir: &Path, out: &Path) {
 }
 
 /// The manifest turned by 180°: runs in −x in the lane at W − y, profile laid in −x from
-/// the far end, sensors at span 1 and girder 8 − g.
+/// the far end, sensors at span 1, girder 8 − g and y = W − y.
 fn rotated(text: &str) -> String {
     let mut parts: Vec<String> = text.split("[[sensor]]").map(str::to_string).collect();
     for p in parts.iter_mut().skip(1) {
@@ -58,6 +58,10 @@ fn rotated(text: &str) -> String {
             &format!("girder = {}\nspan = 1", 8 - g),
             1,
         );
+        // The sensor moves across the deck with its girder: y → W − y (W = 12.8 m).
+        let y_line = p.lines().find(|l| l.starts_with("y = \"")).unwrap().to_string();
+        let y: f64 = y_line[5..].trim_end_matches(" m\"").parse().unwrap();
+        *p = p.replacen(&y_line, &format!("y = \"{:.2} m\"", 12.8 - y), 1);
     }
     parts
         .join("[[sensor]]")

@@ -38,7 +38,9 @@ enum Command {
     Bounds(cli::bounds::BoundsArgs),
     /// Reproduce the paper's Tables 2 (deflection), 3 (bending moment) or 4 (computing cost).
     Reproduce(cli::reproduce::ReproduceArgs),
-    /// Ingest a campaign's raw files (CSV, TOA5, ERD) into one MCAP file.
+    /// Sniff a directory of raw logger files and write a commented campaign.toml skeleton.
+    Init(cli::init::InitArgs),
+    /// Ingest a campaign's raw files (delimited text, TOA5, TOB1, LVM, catman, ERD) into one MCAP file.
     Ingest(cli::campaign::IngestArgs),
     /// Summarise an MCAP file: channels, counts, time range, attachments, metadata.
     Info(cli::campaign::InfoArgs),
@@ -59,6 +61,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bounds(args) => cli::bounds::run(args),
         Command::Reproduce(args) => cli::reproduce::run(args),
+        Command::Init(args) => cli::init::run(args),
         Command::Ingest(args) => cli::campaign::run_ingest(args),
         Command::Info(args) => cli::campaign::run_info(args),
         Command::Predict(args) => cli::pipeline::run_predict(args),

@@ -70,6 +70,10 @@ pub struct Manifest {
     /// Vehicle crossings (`[[run]]`).
     #[serde(rename = "run")]
     pub runs: Vec<Run>,
+    /// Continuous recordings (`[[record]]`): files holding many crossings, cut into runs by
+    /// each run's `window`.
+    #[serde(default, rename = "record")]
+    pub records: Vec<Record>,
     /// Road profile files (`[[road_profile]]`).
     #[serde(default, rename = "road_profile")]
     pub road_profiles: Vec<RoadProfileFile>,
@@ -350,8 +354,27 @@ pub struct Run {
     pub lane: LaneRef,
     pub direction: Direction,
     pub speed: Speed,
-    /// Start of the recording; relative file times count from here.
+    /// Start of the recording; relative file times count from here. A run cut from a
+    /// `[[record]]` may leave it out: it is then the start of its window.
+    #[serde(rename = "start", default)]
+    start_field: Option<Timestamp>,
+    /// The run's start (as written, or resolved from its record window).
+    #[serde(skip, default = "Timestamp::epoch")]
     pub start: Timestamp,
+    /// The `[[record]]` this run is cut from (its files are the record's).
+    #[serde(default)]
+    pub record: Option<String>,
+    /// `[from, to]` of the run in its record: instants, or durations after the record's
+    /// start (`"125 s"`). Required with `record`.
+    #[serde(default)]
+    pub window: Option<[RunTime; 2]>,
+    /// Resolved window in ns since the Unix epoch (runs cut from a record).
+    #[serde(skip)]
+    pub window_ns: Option<(u64, u64)>,
+    /// Where relative file times count from: the record's start for a run cut from one,
+    /// else the run's start.
+    #[serde(skip)]
+    pub time_origin_ns: u64,
     /// Recorded time at which the front axle entered the bridge, if known.
     #[serde(default)]
     pub entry_time: Option<RunTime>,
@@ -360,9 +383,53 @@ pub struct Run {
     /// Sensors that recorded nothing in this run (declared, so their absence is not an error).
     #[serde(default)]
     pub missing_sensors: Vec<String>,
-    /// Raw data files (`[[run.file]]`).
+    /// Raw data files (`[[run.file]]`); a run cut from a record has the record's.
+    #[serde(rename = "file", default)]
+    pub files: Vec<RawFile>,
+}
+
+/// `[[record]]`: a continuous recording (a day of logging) in one or more files, from which
+/// runs are cut by their `window`. Runs can be found in it with `bridgebounds init`
+/// (threshold detection), which lists them for the engineer to name.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Record {
+    /// Identifier runs refer to (`record = "day1"`).
+    pub id: String,
+    /// Start of the recording; relative file times count from here.
+    pub start: Timestamp,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// The record's files (`[[record.file]]`), read like a run's.
     #[serde(rename = "file")]
     pub files: Vec<RawFile>,
+}
+
+/// A column of a raw file: by name (a header cell) or by 1-based position.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(untagged)]
+pub enum ColumnRef {
+    Index(u64),
+    Name(String),
+}
+
+impl ColumnRef {
+    /// The name, when the column is given by name.
+    pub fn as_name(&self) -> Option<&str> {
+        match self {
+            ColumnRef::Name(n) => Some(n),
+            ColumnRef::Index(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for ColumnRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ColumnRef::Name(n) => write!(f, "\"{n}\""),
+            ColumnRef::Index(i) => write!(f, "column {i}"),
+        }
+    }
 }
 
 /// Raw data file layouts.
@@ -375,6 +442,12 @@ pub enum RawFormat {
     CsvLong,
     /// Campbell Scientific TOA5 data-logger table.
     Toa5,
+    /// NI LabVIEW Measurement file (`.lvm`, text).
+    Lvm,
+    /// HBM catman ASCII export.
+    Catman,
+    /// Campbell Scientific TOB1 (binary table).
+    Tob1,
 }
 
 impl RawFormat {
@@ -383,6 +456,9 @@ impl RawFormat {
             Self::CsvWide => "csv-wide",
             Self::CsvLong => "csv-long",
             Self::Toa5 => "toa5",
+            Self::Lvm => "lvm",
+            Self::Catman => "catman",
+            Self::Tob1 => "tob1",
         }
     }
 }
@@ -412,9 +488,10 @@ pub struct RawFile {
     /// Path relative to the campaign directory.
     pub path: String,
     pub format: RawFormat,
-    /// Time column name. Default: `TIMESTAMP` (toa5) or `time` (csv).
+    /// Time column: a name or a 1-based position. Default: `TIMESTAMP` (toa5), `X_Value`
+    /// (lvm), column 1 (catman) or `time` (csv).
     #[serde(default)]
-    pub time_column: Option<String>,
+    pub time_column: Option<ColumnRef>,
     /// Default: `datetime` (toa5) or `relative-s` (csv).
     #[serde(default)]
     pub time_format: Option<TimeFormat>,
@@ -427,6 +504,19 @@ pub struct RawFile {
     /// Lines to skip before the CSV header line.
     #[serde(default)]
     pub skip_lines: usize,
+    /// Whether the file has a header row of column names (default true). Without one,
+    /// columns are given by 1-based position (`time_column = 1`, `S1 = 2`).
+    #[serde(default)]
+    pub header: Option<bool>,
+    /// Lines starting with this text (after leading blanks) are comments, skipped anywhere.
+    #[serde(default)]
+    pub comment_prefix: Option<String>,
+    /// Decimal separator of the numbers: `.` (default) or `,`.
+    #[serde(default)]
+    pub decimal: Option<char>,
+    /// A row of units follows the header row (recorded, not parsed as data).
+    #[serde(default)]
+    pub units_row: bool,
     /// csv-long: the sensor-name column (default `sensor`).
     #[serde(default)]
     pub sensor_column: Option<String>,
@@ -436,19 +526,49 @@ pub struct RawFile {
     /// Columns present in the file that are not sensors (battery voltage, panel temperature…).
     #[serde(default)]
     pub ignore_columns: Vec<String>,
-    /// Sensor id → column name (wide, toa5) or name in the sensor column (long).
-    /// Without it, the names in the file are the sensor ids.
+    /// Sensor id → column name or 1-based position (wide, toa5, lvm, catman) or name in
+    /// the sensor column (long). Without it, the names in the file are the sensor ids.
     #[serde(default)]
-    pub columns: BTreeMap<String, String>,
+    pub columns: BTreeMap<String, ColumnRef>,
 }
 
 impl RawFile {
-    /// The time column name with its default.
-    pub fn time_column(&self) -> &str {
-        self.time_column.as_deref().unwrap_or(match self.format {
-            RawFormat::Toa5 => "TIMESTAMP",
-            _ => "time",
+    /// The time column with its default.
+    pub fn time_column_ref(&self) -> ColumnRef {
+        self.time_column.clone().unwrap_or_else(|| match self.format {
+            RawFormat::Toa5 => ColumnRef::Name("TIMESTAMP".into()),
+            RawFormat::Lvm => ColumnRef::Name("X_Value".into()),
+            RawFormat::Catman => ColumnRef::Index(1),
+            RawFormat::Tob1 => ColumnRef::Name("SECONDS".into()),
+            _ => ColumnRef::Name("time".into()),
         })
+    }
+
+    /// The time column name with its default (`""` for a column given by position).
+    pub fn time_column(&self) -> &str {
+        match &self.time_column {
+            Some(ColumnRef::Name(n)) => n,
+            Some(ColumnRef::Index(_)) => "",
+            None => match self.format {
+                RawFormat::Toa5 => "TIMESTAMP",
+                RawFormat::Lvm => "X_Value",
+                RawFormat::Tob1 => "SECONDS",
+                RawFormat::Catman => "",
+                _ => "time",
+            },
+        }
+    }
+
+    /// True when a csv-wide file needs the any-logger text reader (no header, comments,
+    /// whitespace runs, decimal comma, a units row, columns by position).
+    pub fn uses_text_options(&self) -> bool {
+        self.header == Some(false)
+            || self.comment_prefix.is_some()
+            || self.decimal == Some(',')
+            || self.units_row
+            || matches!(self.delimiter, Some(' ' | '\t'))
+            || matches!(self.time_column, Some(ColumnRef::Index(_)))
+            || self.columns.values().any(|c| matches!(c, ColumnRef::Index(_)))
     }
 
     /// The time format with its default.
@@ -463,7 +583,7 @@ impl RawFile {
     pub fn file_name_of<'a>(&'a self, sensor_id: &'a str) -> &'a str {
         self.columns
             .get(sensor_id)
-            .map(String::as_str)
+            .and_then(ColumnRef::as_name)
             .unwrap_or(sensor_id)
     }
 }
@@ -574,6 +694,7 @@ impl Manifest {
             message: e.to_string().trim_end().to_string(),
         })?;
         m.source = Some(text.to_string());
+        m.resolve_records();
         m.validate(origin)?;
         m.source = None;
         Ok(m)
@@ -626,6 +747,165 @@ impl Manifest {
             v.push((format!("road_profile[{i}].path"), p.path.as_str()));
         }
         v
+    }
+
+    /// Gives every run its start, time origin and files: a run cut from a `[[record]]` takes
+    /// the record's files, counts relative times from the record's start and starts at its
+    /// window's start unless it states `start`. Unknown records are left to `validate`.
+    fn resolve_records(&mut self) {
+        for r in &mut self.runs {
+            let rec = r
+                .record
+                .as_ref()
+                .and_then(|id| self.records.iter().find(|x| &x.id == id));
+            match (rec, r.window) {
+                (Some(rec), Some([a, b])) => {
+                    let origin = rec.start.unix_ns();
+                    let (a, b) = (a.unix_ns(origin), b.unix_ns(origin));
+                    if let (Some(a), Some(b)) = (a, b) {
+                        r.window_ns = Some((a, b));
+                        r.start = r
+                            .start_field
+                            .unwrap_or_else(|| Timestamp::from_unix_ns(a, rec.start.offset()));
+                    }
+                    r.time_origin_ns = origin;
+                    if r.files.is_empty() {
+                        r.files = rec.files.clone();
+                    }
+                }
+                _ => {
+                    if let Some(s) = r.start_field {
+                        r.start = s;
+                        r.time_origin_ns = s.unix_ns();
+                    }
+                }
+            }
+        }
+    }
+
+    /// Checks records and the record fields of runs.
+    fn validate_records(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        let mut ids = BTreeSet::new();
+        for (i, rec) in self.records.iter().enumerate() {
+            if !is_topic_safe(&rec.id) {
+                return Err(bad(
+                    format!("record[{i}].id"),
+                    format!("expected letters, digits, '_', '-' or '.'; found \"{}\"", rec.id),
+                ));
+            }
+            if !ids.insert(rec.id.as_str()) {
+                return Err(bad(format!("record[{i}].id"), format!("duplicate record id \"{}\"", rec.id)));
+            }
+            if rec.files.is_empty() {
+                return Err(bad(format!("record[{i}].file"), "expected at least one [[record.file]]".into()));
+            }
+        }
+        for (i, r) in self.runs.iter().enumerate() {
+            let f = |name: &str| format!("run[{i}] (\"{}\").{name}", r.id);
+            match (&r.record, &r.window) {
+                (None, None) if r.start_field.is_none() => {
+                    return Err(bad(f("start"), "expected the run's start (a date-time with offset), or record = \"<id>\" and window = [from, to]".into()))
+                }
+                (None, None) => {}
+                (None, Some(_)) => {
+                    return Err(bad(f("window"), "a window cuts a run from a record; expected record = \"<id of a [[record]]>\" too".into()))
+                }
+                (Some(id), _) if !ids.contains(id.as_str()) => {
+                    let known: Vec<_> = ids.iter().copied().collect();
+                    return Err(bad(f("record"), format!(
+                        "expected the id of a [[record]] ({}); found \"{id}\"",
+                        if known.is_empty() { "none defined".to_string() } else { known.join(", ") }
+                    )));
+                }
+                (Some(_), None) => {
+                    return Err(bad(f("window"), "a run cut from a record needs window = [from, to] (e.g. [\"125 s\", \"190 s\"] after the record's start)".into()))
+                }
+                (Some(id), Some(_)) => {
+                    let Some((a, b)) = r.window_ns else {
+                        return Err(bad(f("window"), "the window lies before 1970".into()));
+                    };
+                    if b <= a {
+                        return Err(bad(f("window"), format!(
+                            "expected [from, to] with from before to; found a window of {} s",
+                            (b as f64 - a as f64) / 1e9
+                        )));
+                    }
+                    let rec = self.records.iter().find(|x| &x.id == id).expect("checked");
+                    if r.files.len() != rec.files.len() || r.files.iter().zip(&rec.files).any(|(x, y)| x.path != y.path) {
+                        return Err(bad(f("file"), "a run cut from a record reads the record's files; expected no [[run.file]] of its own".into()));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the reading options of one raw file (`field` names it in messages).
+    fn validate_file_options(
+        file: &RawFile,
+        ff: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        let fmt = file.format;
+        let indexed = matches!(file.time_column, Some(ColumnRef::Index(_)))
+            || file.columns.values().any(|c| matches!(c, ColumnRef::Index(_)));
+        if let Some(ColumnRef::Index(0)) = file.time_column {
+            return Err(bad(ff("time_column"), "columns are numbered from 1".into()));
+        }
+        if let Some((sid, _)) = file.columns.iter().find(|(_, c)| **c == ColumnRef::Index(0)) {
+            return Err(bad(ff("columns"), format!("\"{sid}\" = 0: columns are numbered from 1")));
+        }
+        if indexed && !matches!(fmt, RawFormat::CsvWide | RawFormat::Lvm | RawFormat::Catman) {
+            return Err(bad(ff("columns"), format!(
+                "columns by position are for csv-wide, lvm and catman files; this file is {}: give names",
+                fmt.as_str()
+            )));
+        }
+        let text_only = file.header.is_some() || file.comment_prefix.is_some() || file.units_row;
+        if text_only && fmt != RawFormat::CsvWide {
+            return Err(bad(ff("header"), format!(
+                "header, comment_prefix and units_row are options of csv-wide files; a {} file has its own header",
+                fmt.as_str()
+            )));
+        }
+        if matches!(fmt, RawFormat::Lvm | RawFormat::Catman | RawFormat::Tob1)
+            && (file.delimiter.is_some() || file.skip_lines > 0)
+        {
+            return Err(bad(ff("delimiter"), format!(
+                "a {} file declares its own layout; expected no delimiter or skip_lines",
+                fmt.as_str()
+            )));
+        }
+        if fmt == RawFormat::Tob1 && (file.time_column.is_some() || file.time_format.is_some()) {
+            return Err(bad(ff("time_column"), "TOB1 time is always its SECONDS and NANOSECONDS fields; expected no time_column or time_format".into()));
+        }
+        if file.header == Some(false) {
+            let time_ok = matches!(file.time_column, Some(ColumnRef::Index(_)));
+            let names: Vec<_> = file.columns.iter().filter(|(_, c)| c.as_name().is_some()).map(|(k, _)| k.as_str()).collect();
+            if !time_ok || file.columns.is_empty() || !names.is_empty() {
+                return Err(bad(ff("columns"), format!(
+                    "a file without a header row has no column names: give time_column = <position> and every sensor as [run.file.columns] \"<sensor>\" = <position> (1-based){}",
+                    if names.is_empty() { String::new() } else { format!("; given by name: {}", names.join(", ")) }
+                )));
+            }
+        }
+        match file.decimal {
+            None | Some('.') => {}
+            Some(',') if file.delimiter.unwrap_or(',') == ',' => {
+                return Err(bad(ff("decimal"), "a decimal comma needs another delimiter: expected delimiter = \";\" (or a tab or space) with decimal = \",\"".into()))
+            }
+            Some(',') => {}
+            Some(c) => return Err(bad(ff("decimal"), format!("expected \".\" or \",\"; found '{c}'"))),
+        }
+        if let Some(p) = &file.comment_prefix {
+            if p.trim().is_empty() {
+                return Err(bad(ff("comment_prefix"), "expected a non-blank prefix like \"#\"".into()));
+            }
+        }
+        Ok(())
     }
 
     fn validate(&self, origin: &str) -> Result<(), CampaignError> {
@@ -769,6 +1049,13 @@ impl Manifest {
         if self.runs.is_empty() {
             return Err(bad("run".into(), "expected at least one [[run]]".into()));
         }
+        self.validate_records(&bad)?;
+        for (i, rec) in self.records.iter().enumerate() {
+            for (j, file) in rec.files.iter().enumerate() {
+                let ff = |name: &str| format!("record[{i}] (\"{}\").file[{j}].{name}", rec.id);
+                Self::validate_file_options(file, &ff, &bad)?;
+            }
+        }
         let mut run_ids = BTreeSet::new();
         for (i, r) in self.runs.iter().enumerate() {
             let f = |name: &str| format!("run[{i}] (\"{}\").{name}", r.id);
@@ -846,6 +1133,7 @@ impl Manifest {
             }
             for (j, file) in r.files.iter().enumerate() {
                 let ff = |name: &str| format!("run[{i}] (\"{}\").file[{j}].{name}", r.id);
+                Self::validate_file_options(file, &ff, &bad)?;
                 for sid in file.columns.keys() {
                     if !ids.contains(sid.as_str()) {
                         return Err(bad(

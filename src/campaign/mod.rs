@@ -80,6 +80,7 @@ pub mod time;
 pub mod units;
 
 pub use manifest::{
+    ColumnRef, Record,
     BridgeInfo, CampaignInfo, Direction, Fibre, IntervalSpec, Lane, Manifest, ProfileFormat,
     ProfileTrackSpec, RawFile, RawFormat, RoadProfileFile, Run, Sensor, SensorKind, TimeFormat,
     VehicleInfo,
@@ -365,6 +366,28 @@ value_column = "v"
 ignore_columns = ["x"]
 [run.file.columns]
 "G1-S" = "S1"
+[[run]]
+id = "run2"
+lane = "lane1"
+direction = "increasing-x"
+speed = "40 mph"
+record = "day"
+window = ["10 s", "70 s"]
+[[record]]
+id = "day"
+start = "2026-05-03T11:00:00-05:00"
+description = "a day of logging"
+[[record.file]]
+path = "raw/day.txt"
+format = "csv-wide"
+time_column = 1
+delimiter = " "
+header = false
+comment_prefix = "%"
+decimal = "."
+units_row = false
+[record.file.columns]
+"G1-S" = 2
 [[road_profile]]
 path = "p.csv"
 format = "csv"

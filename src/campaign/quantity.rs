@@ -27,6 +27,18 @@ pub struct Force(pub f64);
 pub struct Timestamp(pub DateTime<FixedOffset>);
 
 impl Timestamp {
+    /// The Unix epoch (a placeholder until a run's start is resolved).
+    pub fn epoch() -> Self {
+        Timestamp(DateTime::from_timestamp_nanos(0).fixed_offset())
+    }
+
+    /// The instant `ns` after the Unix epoch, written in `offset`.
+    pub fn from_unix_ns(ns: u64, offset: UtcOffset) -> Self {
+        let utc = DateTime::from_timestamp_nanos(ns.min(i64::MAX as u64) as i64);
+        let tz = FixedOffset::east_opt(offset.0).unwrap_or(FixedOffset::east_opt(0).expect("UTC"));
+        Timestamp(utc.with_timezone(&tz))
+    }
+
     /// Nanoseconds since the Unix epoch.
     pub fn unix_ns(&self) -> u64 {
         to_unix_ns(&self.0).expect("validated at parse time")

@@ -7,6 +7,7 @@ pub mod campaign;
 #[cfg(feature = "viz")]
 pub mod export;
 pub mod guard;
+pub mod init;
 pub mod model;
 pub mod pipeline;
 pub mod reproduce;

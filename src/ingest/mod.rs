@@ -18,8 +18,14 @@
 //! 0.5 s, and the whole ingest, MCAP writing included, about 1.7 M samples/s
 //! (`cargo run --release --example bench_ingest`).
 
+pub mod catman;
+pub mod delimited;
+pub mod lvm;
 pub mod profile;
+pub mod runs;
+pub mod sniff;
 pub mod table;
+pub mod tob1;
 
 use crate::campaign::{
     flags, Campaign, CampaignError, ProfileTrack, QualityCounts, RawFormat, RoadProfile,
@@ -111,7 +117,8 @@ fn media_type(name: &str, format: Option<RawFormat>) -> &'static str {
     let lower = name.to_ascii_lowercase();
     match format {
         Some(RawFormat::CsvWide | RawFormat::CsvLong) => return "text/csv",
-        Some(RawFormat::Toa5) => return "text/plain",
+        Some(RawFormat::Toa5 | RawFormat::Lvm | RawFormat::Catman) => return "text/plain",
+        Some(RawFormat::Tob1) => return "application/octet-stream",
         None => {}
     }
     if lower.ends_with(".toml") {
@@ -176,13 +183,22 @@ pub fn read_campaign<'a>(
         }
     }
     // Raw data files (read once; kept for the attachments).
+    // A file shared by runs (a continuous record) is read once; a run's later copies
+    // stay empty and its parse reads the first copy.
     let mut raw: Vec<Vec<Vec<u8>>> = Vec::new();
     let mut raw_paths: Vec<Vec<PathBuf>> = Vec::new();
-    for r in &m.runs {
+    let mut first_of: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for (ri, r) in m.runs.iter().enumerate() {
         let mut v = Vec::new();
         let mut p = Vec::new();
-        for f in &r.files {
+        for (fi, f) in r.files.iter().enumerate() {
+            if let Some(&(r0, f0)) = first_of.get(f.path.as_str()) {
+                v.push(Vec::new());
+                p.push(raw_paths[r0][f0].clone());
+                continue;
+            }
             let (path, data) = read_file(c, &f.path)?;
+            first_of.insert(f.path.as_str(), (ri, fi));
             v.push(data);
             p.push(path);
         }
@@ -195,11 +211,15 @@ pub fn read_campaign<'a>(
         .enumerate()
         .flat_map(|(ri, r)| {
             let raw = &raw;
-            r.files.iter().enumerate().map(move |(fi, f)| Task {
-                run: ri,
-                file: fi,
-                shown: f.path.as_str(),
-                bytes: &raw[ri][fi],
+            let first_of = &first_of;
+            r.files.iter().enumerate().map(move |(fi, f)| {
+                let (r0, f0) = first_of[f.path.as_str()];
+                Task {
+                    run: ri,
+                    file: fi,
+                    shown: f.path.as_str(),
+                    bytes: &raw[r0][f0],
+                }
             })
         })
         .collect();
@@ -240,8 +260,20 @@ pub fn read_campaign<'a>(
                 .expect("each result used once")?;
             let mut facts = data.facts;
             facts.insert("run".into(), run.id.clone());
-            extra_metadata.push((format!("file:{}", f.path), facts));
+            let key = format!("file:{}", f.path);
+            match extra_metadata.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, md)) => {
+                    let runs = md.entry("run".into()).or_default();
+                    runs.push(',');
+                    runs.push_str(&run.id);
+                }
+                None => extra_metadata.push((key, facts)),
+            }
             for (slot, s) in data.series {
+                let s = match run.window_ns {
+                    Some((a, b)) => s.window(a, b.saturating_add(1)),
+                    None => s,
+                };
                 if let Some((_, other)) = &per[slot] {
                     return Err(coverage(format!(
                         "sensor \"{}\" appears in two files: {other} and {}",
@@ -282,6 +314,7 @@ pub fn read_campaign<'a>(
                             sensor.id
                         )));
                     }
+                    runs::check_rate(sensor, &s, file).map_err(&coverage)?;
                     flag_gaps(&mut s, sensor.nominal_dt_ns());
                     let q = s.quality();
                     let (first, last) = (s.log_time[0], *s.log_time.last().expect("non-empty"));
@@ -351,7 +384,7 @@ pub fn read_campaign<'a>(
     let runs: Vec<RunRecord> = run_records.into_iter().map(|(_, r)| r).collect();
     for (ri, r) in m.runs.iter().enumerate() {
         for (fi, f) in r.files.iter().enumerate() {
-            if !files.iter().any(|x| x.name == f.path) {
+            if !files.iter().any(|x| x.name == f.path) && first_of[f.path.as_str()] == (ri, fi) {
                 files.push(InputFile {
                     name: f.path.clone(),
                     media_type: media_type(&f.path, Some(f.format)).into(),
@@ -441,7 +474,7 @@ fn parse_parallel(
             manifest: m,
             shown: t.shown,
             spec,
-            run_start_ns: run.start.unix_ns(),
+            run_start_ns: run.time_origin_ns,
             utc_offset: spec
                 .utc_offset
                 .map(|o| o.0)

@@ -32,17 +32,17 @@ pub struct FileData {
     pub facts: BTreeMap<String, String>,
 }
 
-struct Col {
-    field: usize,
-    slot: usize,
-    scale: f64,
-    offset: f64,
-    to_si: f64,
-    range: Option<(f64, f64)>,
+pub(crate) struct Col {
+    pub(crate) field: usize,
+    pub(crate) slot: usize,
+    pub(crate) scale: f64,
+    pub(crate) offset: f64,
+    pub(crate) to_si: f64,
+    pub(crate) range: Option<(f64, f64)>,
 }
 
 #[inline]
-fn parse_value(cell: &[u8]) -> Result<(f64, u8), ()> {
+pub(crate) fn parse_value(cell: &[u8]) -> Result<(f64, u8), ()> {
     let t = crate::campaign::time::trim_ascii(cell);
     if t.is_empty() {
         return Ok((f64::NAN, flags::NAN));
@@ -57,11 +57,31 @@ fn parse_value(cell: &[u8]) -> Result<(f64, u8), ()> {
 }
 
 impl Col {
+    /// The converter of sensor `slot` of the manifest for field `field`.
+    pub(crate) fn for_sensor(m: &Manifest, slot: usize, field: usize) -> Col {
+        let s = &m.sensors[slot];
+        Col {
+            field,
+            slot,
+            scale: s.scale,
+            offset: s.offset,
+            to_si: s.data_unit().to_si(),
+            range: s.valid_range.map(|[a, b]| (a, b)),
+        }
+    }
+
     #[inline]
     fn convert(&self, cell: &[u8]) -> Result<(f64, u8), ()> {
-        let (raw, mut f) = parse_value(cell)?;
-        if f != 0 {
-            return Ok((f64::NAN, f));
+        let (raw, f) = parse_value(cell)?;
+        Ok(self.calibrate(raw, f))
+    }
+
+    /// Calibrates a raw reading (`f`: its NAN/INF flag) into SI, flagging out-of-range.
+    #[inline]
+    pub(crate) fn calibrate(&self, raw: f64, mut f: u8) -> (f64, u8) {
+        if f != 0 || !raw.is_finite() {
+            let f = if f != 0 { f } else if raw.is_nan() { flags::NAN } else { flags::INF };
+            return (f64::NAN, f);
         }
         let cal = self.scale * raw + self.offset;
         if let Some((lo, hi)) = self.range {
@@ -69,19 +89,19 @@ impl Col {
                 f |= flags::OUT_OF_RANGE;
             }
         }
-        Ok((cal * self.to_si, f))
+        (cal * self.to_si, f)
     }
 }
 
-struct TimeParser {
-    format: TimeFormat,
-    run_start_ns: i128,
-    offset: UtcOffset,
+pub(crate) struct TimeParser {
+    pub(crate) format: TimeFormat,
+    pub(crate) run_start_ns: i128,
+    pub(crate) offset: UtcOffset,
 }
 
 impl TimeParser {
     #[inline]
-    fn parse(&self, cell: &[u8]) -> Option<i128> {
+    pub(crate) fn parse(&self, cell: &[u8]) -> Option<i128> {
         let v = match self.format {
             TimeFormat::RelativeS => self.run_start_ns + parse_decimal_time(cell, 0)? as i128,
             TimeFormat::RelativeMs => self.run_start_ns + parse_decimal_time(cell, 3)? as i128,
@@ -93,7 +113,7 @@ impl TimeParser {
         Some(v)
     }
 
-    fn expected(&self) -> &'static str {
+    pub(crate) fn expected(&self) -> &'static str {
         match self.format {
             TimeFormat::RelativeS => "seconds after the run start (time_format = \"relative-s\")",
             TimeFormat::RelativeMs => {
@@ -109,7 +129,7 @@ impl TimeParser {
     }
 }
 
-fn show(cell: &[u8]) -> String {
+pub(crate) fn show(cell: &[u8]) -> String {
     let s = String::from_utf8_lossy(cell);
     if s.chars().count() > 40 {
         format!("{}…", s.chars().take(40).collect::<String>())
@@ -187,9 +207,13 @@ fn check_toa5_header(
 /// Reads one raw data file.
 pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     match ctx.spec.format {
+        RawFormat::CsvWide if ctx.spec.uses_text_options() => super::delimited::read_text(ctx, bytes),
         RawFormat::CsvWide => read_wide(ctx, bytes, false),
         RawFormat::Toa5 => read_wide(ctx, bytes, true),
         RawFormat::CsvLong => read_long(ctx, bytes),
+        RawFormat::Lvm => super::lvm::read_lvm(ctx, bytes),
+        RawFormat::Catman => super::catman::read_catman(ctx, bytes),
+        RawFormat::Tob1 => super::tob1::read_tob1(ctx, bytes),
     }
 }
 
@@ -228,8 +252,8 @@ fn name_map<'a>(ctx: &'a FileContext<'_>) -> HashMap<&'a str, usize> {
         }
     } else {
         for (sid, name) in &ctx.spec.columns {
-            if let Some(i) = m.sensors.iter().position(|s| &s.id == sid) {
-                map.insert(name.as_str(), i);
+            if let (Some(i), Some(name)) = (m.sensors.iter().position(|s| &s.id == sid), name.as_name()) {
+                map.insert(name, i);
             }
         }
     }
@@ -301,10 +325,15 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
             "no header line".into(),
         ));
     }
-    let header: Vec<String> = rec
+    let mut header: Vec<String> = rec
         .iter()
         .map(|c| String::from_utf8_lossy(crate::campaign::time::trim_ascii(c)).into_owned())
         .collect();
+    // A trailing delimiter (`a,b,c,`) leaves an empty last name; rows then end with one too.
+    let trailing = !toa5 && header.len() > 1 && header.last().is_some_and(|h| h.is_empty());
+    if trailing {
+        header.pop();
+    }
     let header_line = record_line(data, &rec, line_offset);
     let mut units: Vec<String> = Vec::new();
     let mut processing: Vec<String> = Vec::new();
@@ -335,12 +364,15 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
     // Columns.
     let time_name = ctx.spec.time_column();
     let time_field = header.iter().position(|h| h == time_name).ok_or_else(|| {
+        let line = &data[(record_byte(&rec) as usize).min(data.len())..];
+        let line = &line[..line.iter().position(|&b| b == b'\n').unwrap_or(line.len())];
         IngestError::format(
             shown,
             Some(header_line),
             format!(
-                "missing time column \"{time_name}\"; found columns: {}",
-                header.join(", ")
+                "missing time column \"{time_name}\"; found columns: {}{}",
+                header.join(", "),
+                if toa5 { String::new() } else { super::delimited::delimiter_hint(line, delim, header.len()) }
             ),
         )
     })?;
@@ -354,6 +386,7 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
     };
     // Missing columns first: a renamed column is then reported as missing, not as extra.
     for (sid, name) in &ctx.spec.columns {
+        let name = name.as_name().unwrap_or_default();
         if !header.iter().any(|h| h == name) {
             return Err(IngestError::format(
                 shown,
@@ -456,13 +489,17 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
         {
             continue; // blank line
         }
-        if rec.len() != nfields {
+        let trailing_ok = rec.len() == nfields + 1 && rec[nfields].iter().all(u8::is_ascii_whitespace);
+        if rec.len() != nfields && !trailing_ok {
+            let at = &data[(record_byte(&rec) as usize).min(data.len())..];
+            let raw_line = &at[..at.iter().position(|&b| b == b'\n').unwrap_or(at.len())];
             return Err(IngestError::format(
                 shown,
                 Some(line()),
                 format!(
-                    "expected {nfields} fields as in the header (line {header_line}); found {}",
-                    rec.len()
+                    "expected {nfields} fields as in the header (line {header_line}); found {}{}",
+                    rec.len(),
+                    super::delimited::ragged_hint(raw_line, delim, nfields, rec.len())
                 ),
             ));
         }
@@ -723,7 +760,7 @@ fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestErro
                 shown,
                 None,
                 format!(
-                    "no rows for sensor \"{sid}\" (named \"{name}\" in the {sensor_name} column)"
+                    "no rows for sensor \"{sid}\" (named {name} in the {sensor_name} column)"
                 ),
             ));
         }

@@ -1,0 +1,560 @@
+//! `bridgebounds init`: sniffs the raw files of a directory — format, delimiter, decimal
+//! separator, comment prefix, header and units rows, columns, sample rate, span of time —
+//! and writes a commented `campaign.toml` skeleton with every sensor and run it could find
+//! and a `TODO` for what only the engineer knows (positions, lanes, speeds, models). Long
+//! records are searched for crossings ([`super::runs::detect`]) on request; each found
+//! crossing becomes a `[[run]]` cut from a `[[record]]` by its window, listed for the
+//! engineer to name.
+//!
+//! Files are read with the ingest readers themselves, through a probe manifest that maps
+//! every column as a generic channel (raw values, no calibration), so what `init` reports is
+//! what `ingest` will read. This module knows file layouts and the manifest's text; it must
+//! not know the MCAP layout or any physics.
+
+use super::runs::{detect, median_interval_ns, show_rate, DetectSpec, Detection};
+use super::table::{read_table, FileContext};
+use super::IngestError;
+use crate::campaign::{time::format_ns, Manifest, RawFormat, SensorSeries};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Most files looked at.
+pub const MAX_FILES: usize = 200;
+
+/// How the columns of a text file are laid out (what the manifest must say).
+#[derive(Debug, Clone, Default)]
+pub struct TextLayout {
+    pub delimiter: Option<char>,
+    pub decimal_comma: bool,
+    pub comment_prefix: Option<String>,
+    pub header: bool,
+    pub units_row: bool,
+}
+
+/// One sniffed raw file.
+#[derive(Debug, Clone)]
+pub struct Sniffed {
+    /// Path relative to the directory.
+    pub rel: String,
+    pub format: RawFormat,
+    pub layout: TextLayout,
+    pub time_format: &'static str,
+    /// Columns other than time (and RECORD): (name in the manifest's column map, unit if known).
+    pub channels: Vec<(String, Option<String>)>,
+    /// True when the channels are mapped by 1-based position.
+    pub by_position: bool,
+    /// 1-based time column for files mapped by position.
+    pub time_position: usize,
+    pub rate_hz: Option<f64>,
+    pub first_ns: u64,
+    pub last_ns: u64,
+    pub rows: u64,
+    /// True when times are relative (they count from a start the engineer gives).
+    pub relative: bool,
+    pub detections: Vec<Detection>,
+}
+
+/// What to detect runs on: `None` channel = the summed response.
+#[derive(Debug, Clone)]
+pub struct DetectRequest {
+    pub channel: Option<String>,
+    pub threshold: f64,
+    pub pre_s: f64,
+    pub post_s: f64,
+}
+
+fn is_num(c: &str, comma: bool) -> bool {
+    let c = c.trim().trim_matches('"');
+    let c = if comma { c.replace(',', ".") } else { c.to_string() };
+    c.parse::<f64>().is_ok()
+}
+
+fn split_with(line: &str, d: char) -> Vec<String> {
+    if d == ' ' {
+        line.split_whitespace().map(str::to_string).collect()
+    } else {
+        line.split(d).map(|c| c.trim().trim_matches('"').to_string()).collect()
+    }
+}
+
+/// Detects the layout of a delimited text file from its first lines.
+pub fn text_layout(head: &str) -> TextLayout {
+    let lines: Vec<&str> = head.lines().take(60).map(|l| l.trim_end_matches('\r')).collect();
+    let comment_prefix = ["#", "%", "//"]
+        .into_iter()
+        .find(|p| lines.iter().any(|l| l.trim_start().starts_with(p)))
+        .map(str::to_string);
+    let content: Vec<&str> = lines
+        .iter()
+        .copied()
+        .filter(|l| !l.trim().is_empty() && !comment_prefix.as_deref().is_some_and(|p| l.trim_start().starts_with(p)))
+        .collect();
+    let tail = &content[content.len().saturating_sub(20).min(content.len().saturating_sub(1))..];
+    let delimiter = ['\t', ';', ',', ' '].into_iter().find(|&d| {
+        let counts: Vec<usize> = tail.iter().map(|l| split_with(l.trim_end_matches(d), d).len()).collect();
+        counts.first().is_some_and(|&n| n >= 2) && counts.iter().all(|&n| n == counts[0])
+    });
+    let d = delimiter.unwrap_or(',');
+    let decimal_comma = d != ',' && tail.iter().any(|l| l.contains(','));
+    let row_numeric = |l: &str| split_with(l.trim_end_matches(d), d).iter().filter(|c| !c.is_empty()).all(|c| is_num(c, decimal_comma));
+    let header = content.first().is_some_and(|l| !row_numeric(l));
+    let units_row = header && content.get(1).is_some_and(|l| !row_numeric(l));
+    TextLayout {
+        delimiter: Some(d),
+        decimal_comma,
+        comment_prefix,
+        header,
+        units_row,
+    }
+}
+
+fn first_data_cells(head: &str, l: &TextLayout) -> (Vec<String>, Option<Vec<String>>, Vec<String>) {
+    let d = l.delimiter.unwrap_or(',');
+    let mut content = head
+        .lines()
+        .map(|x| x.trim_end_matches('\r'))
+        .filter(|x| !x.trim().is_empty() && !l.comment_prefix.as_deref().is_some_and(|p| x.trim_start().starts_with(p)))
+        .map(|x| {
+            let mut c = split_with(x, d);
+            if c.len() > 1 && c.last().is_some_and(|s| s.is_empty()) {
+                c.pop();
+            }
+            c
+        });
+    let header = if l.header { content.next().unwrap_or_default() } else { Vec::new() };
+    let units = if l.units_row { content.next() } else { None };
+    (header, units, content.next().unwrap_or_default())
+}
+
+fn time_format_of(cell: &str, comma: bool) -> (&'static str, bool) {
+    let c = cell.trim().trim_matches('"');
+    if is_num(c, comma) {
+        let v: f64 = c.replace(',', ".").parse().unwrap_or(0.0);
+        if v > 1e17 {
+            ("unix-ns", false)
+        } else if v > 1e11 {
+            ("unix-ms", false)
+        } else if v > 9e8 {
+            ("unix-s", false)
+        } else {
+            ("relative-s", true)
+        }
+    } else {
+        ("datetime", false)
+    }
+}
+
+/// A TOML string literal.
+pub fn q(s: &str) -> String {
+    let mut o = String::from("\"");
+    for ch in s.chars() {
+        match ch {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\t' => o.push_str("\\t"),
+            c if c.is_control() => {
+                let _ = write!(o, "\\u{:04X}", c as u32);
+            }
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+/// A sensor id made from a column name (letters, digits, `_`, `-`, `.`).
+pub fn sensor_id(name: &str, fallback: &str) -> String {
+    let id: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') { c } else { '_' })
+        .collect();
+    let id = id.trim_matches('_').to_string();
+    if id.is_empty() || id == "." || id == ".." { fallback.to_string() } else { id }
+}
+
+/// The `[[run.file]]` lines (path, format, layout, time) of a sniffed file.
+fn file_spec(f: &Sniffed, table: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "[[{table}]]\npath = {}\nformat = \"{}\"", q(&f.rel), f.format.as_str());
+    if f.format == RawFormat::CsvWide {
+        let l = &f.layout;
+        if let Some(d) = l.delimiter.filter(|&d| d != ',') {
+            let _ = writeln!(s, "delimiter = {}{}", q(&d.to_string()), if d == ' ' { "   # runs of blanks count as one" } else { "" });
+        }
+        if l.decimal_comma {
+            let _ = writeln!(s, "decimal = \",\"");
+        }
+        if let Some(p) = &l.comment_prefix {
+            let _ = writeln!(s, "comment_prefix = {}", q(p));
+        }
+        if !l.header {
+            let _ = writeln!(s, "header = false   # no header row: columns by 1-based position");
+        }
+        if l.units_row {
+            let _ = writeln!(s, "units_row = true");
+        }
+    }
+    if f.by_position && f.format != RawFormat::Catman {
+        let _ = writeln!(s, "time_column = {}", f.time_position);
+    }
+    if f.format == RawFormat::CsvWide {
+        let _ = writeln!(s, "time_format = \"{}\"{}", f.time_format, if f.relative { "   # seconds after the start" } else { "" });
+    }
+    s
+}
+
+/// The probe manifest: every channel of `f` a generic sensor read raw (unit m, no
+/// calibration), one run, so the ingest reader reads the file as `init` describes it.
+fn probe_manifest(f: &Sniffed) -> String {
+    let mut m = String::from(
+        "[campaign]\nname = \"probe\"\nstart = \"2000-01-01T00:00:00Z\"\n[bridge]\nname = \"b\"\nmodel = \"b.toml\"\n[vehicle]\nmodel = \"v.toml\"\n",
+    );
+    for k in 0..f.channels.len() {
+        let _ = writeln!(m, "[[sensor]]\nid = \"c{k}\"\nkind = \"deflection\"\ngirder = 1\nspan = 1\nx = 0\ny = 0\nunit = \"m\"\nsample_rate_hz = 1");
+    }
+    let _ = writeln!(m, "[[run]]\nid = \"probe\"\nlane = \"0 m\"\ndirection = \"increasing-x\"\nspeed = \"1 m/s\"\nstart = \"2000-01-01T00:00:00Z\"");
+    m.push_str(&file_spec(f, "run.file"));
+    m.push_str("[run.file.columns]\n");
+    for (k, (name, _)) in f.channels.iter().enumerate() {
+        let _ = writeln!(m, "c{k} = {name}");
+    }
+    m
+}
+
+/// Reads `bytes` through the probe manifest; fills rate, span and rows; returns the series.
+fn probe(f: &mut Sniffed, bytes: &[u8]) -> Result<Vec<SensorSeries>, IngestError> {
+    let text = probe_manifest(f);
+    let m = Manifest::from_toml_str(&text, &format!("{} (probe manifest of init)", f.rel))?;
+    let ctx = FileContext {
+        manifest: &m,
+        shown: &f.rel,
+        spec: &m.runs[0].files[0],
+        run_start_ns: 0,
+        utc_offset: crate::campaign::time::UtcOffset(0),
+    };
+    let data = read_table(&ctx, bytes)?;
+    let series: Vec<SensorSeries> = data.series.into_iter().map(|(_, s)| s).collect();
+    if let Some(s) = series.first() {
+        // The mean rate over the file where it agrees with the median interval (times
+        // written with few decimals jitter by one digit), else the median's.
+        let median = median_interval_ns(&s.log_time).map(|dt| 1e9 / dt);
+        let mean = match (s.log_time.first(), s.log_time.last()) {
+            (Some(&a), Some(&b)) if b > a => Some((s.len() - 1) as f64 * 1e9 / (b - a) as f64),
+            _ => None,
+        };
+        f.rate_hz = match (median, mean) {
+            (Some(md), Some(mn)) if (mn / md - 1.0).abs() < 0.01 => Some(mn),
+            (md, _) => md,
+        };
+        f.first_ns = s.log_time.first().copied().unwrap_or(0);
+        f.last_ns = s.log_time.last().copied().unwrap_or(0);
+    }
+    f.rows = data.rows;
+    Ok(series)
+}
+
+/// Sniffs one file; `Ok(None)` for files that are not raw data (models, notes).
+pub fn sniff_file(dir: &Path, path: &Path, req: Option<&DetectRequest>) -> Result<Option<Sniffed>, IngestError> {
+    let rel = path.strip_prefix(dir).unwrap_or(path).to_string_lossy().replace('\\', "/");
+    let bytes = crate::input::read_file(path, crate::input::MAX_DATA_BYTES)
+        .map_err(|source| IngestError::Io { path: rel.clone(), source })?;
+    let head_bytes = &bytes[..bytes.len().min(64 << 10)];
+    let mut f = Sniffed {
+        rel,
+        format: RawFormat::CsvWide,
+        layout: TextLayout::default(),
+        time_format: "relative-s",
+        channels: Vec::new(),
+        by_position: false,
+        time_position: 1,
+        rate_hz: None,
+        first_ns: 0,
+        last_ns: 0,
+        rows: 0,
+        relative: true,
+        detections: Vec::new(),
+    };
+    if bytes.starts_with(b"\"TOB1\"") {
+        let (h, _) = super::tob1::header(&f.rel, &bytes)?;
+        f.format = RawFormat::Tob1;
+        f.relative = false;
+        f.channels = named(&h[1], &["SECONDS", "NANOSECONDS", "RECORD"], Some(&h[2]));
+    } else if bytes.starts_with(b"\"TOA5\"") {
+        let head = String::from_utf8_lossy(head_bytes);
+        let ls: Vec<Vec<String>> = head.lines().take(3).map(|l| split_with(l, ',')).collect();
+        f.format = RawFormat::Toa5;
+        f.relative = false;
+        f.time_format = "datetime";
+        f.channels = named(ls.get(1).map(Vec::as_slice).unwrap_or(&[]), &["TIMESTAMP", "RECORD"], ls.get(2).map(Vec::as_slice));
+    } else if bytes.starts_with(b"LabVIEW Measurement") || std::str::from_utf8(head_bytes).is_ok_and(|h| h.to_ascii_lowercase().contains("catman")) {
+        let lvm = bytes.starts_with(b"LabVIEW Measurement");
+        f.format = if lvm { RawFormat::Lvm } else { RawFormat::Catman };
+        f.by_position = true;
+        let n = if lvm { lvm_width(head_bytes) } else { catman_width(head_bytes) };
+        f.channels = (2..=n).map(|k| (k.to_string(), None)).collect();
+    } else {
+        let Ok(head) = std::str::from_utf8(&head_bytes[..head_bytes.len() - utf8_tail(head_bytes)]) else { return Ok(None) };
+        if !looks_like_data(head) {
+            return Ok(None);
+        }
+        f.layout = text_layout(head);
+        let (header, units, data) = first_data_cells(head, &f.layout);
+        let (tf, rel) = time_format_of(data.first().map(String::as_str).unwrap_or(""), f.layout.decimal_comma);
+        f.time_format = tf;
+        f.relative = rel;
+        f.by_position = !f.layout.header || header.iter().collect::<std::collections::BTreeSet<_>>().len() != header.len();
+        f.channels = (2..=data.len())
+            .map(|k| {
+                let unit = units.as_ref().and_then(|u| u.get(k - 1)).cloned();
+                match header.get(k - 1) {
+                    Some(h) if !f.by_position => (q(h), unit),
+                    _ => (k.to_string(), unit),
+                }
+            })
+            .collect();
+    }
+    if f.channels.is_empty() {
+        return Ok(None);
+    }
+    let series = probe(&mut f, &bytes)?;
+    if let Some(r) = req {
+        f.detections = detect_in(&f, &series, r)?;
+    }
+    Ok(Some(f))
+}
+
+fn utf8_tail(b: &[u8]) -> usize {
+    // Bytes of a multi-byte character cut at the end of the 64 KB head.
+    (0..b.len().min(4)).find(|&k| std::str::from_utf8(&b[..b.len() - k]).is_ok()).unwrap_or(0)
+}
+
+fn looks_like_data(head: &str) -> bool {
+    let digits = head.bytes().filter(u8::is_ascii_digit).count();
+    digits * 3 > head.len() && !head.trim_start().starts_with('[') && !head.trim_start().starts_with('{')
+}
+
+fn named(names: &[String], skip: &[&str], units: Option<&[String]>) -> Vec<(String, Option<String>)> {
+    names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| !skip.contains(&n.as_str()))
+        .map(|(j, n)| (q(n), units.and_then(|u| u.get(j)).cloned().filter(|u| !u.is_empty())))
+        .collect()
+}
+
+fn lvm_width(head: &[u8]) -> usize {
+    let text = String::from_utf8_lossy(head);
+    let mut ends = 0;
+    for l in text.lines() {
+        if l.trim().starts_with("***End_of_Header***") {
+            ends += 1;
+        } else if ends == 2 && !l.trim().is_empty() {
+            let cells: Vec<&str> = l.trim_end_matches('\r').split('\t').collect();
+            return cells.iter().filter(|c| !c.trim().is_empty() && c.trim() != "Comment").count();
+        }
+    }
+    0
+}
+
+fn catman_width(head: &[u8]) -> usize {
+    let text = String::from_utf8_lossy(head);
+    let sep = if text.contains('\t') { '\t' } else { ';' };
+    text.lines()
+        .map(|l| split_with(l.trim_end_matches('\r'), sep))
+        .find(|c| c.len() >= 2 && c.iter().filter(|x| !x.is_empty()).all(|x| is_num(x, x.contains(','))))
+        .map(|c| c.iter().filter(|x| !x.is_empty()).count())
+        .unwrap_or(0)
+}
+
+fn detect_in(f: &Sniffed, series: &[SensorSeries], r: &DetectRequest) -> Result<Vec<Detection>, IngestError> {
+    let channel = match &r.channel {
+        None => None,
+        Some(c) => {
+            let k = f.channels.iter().position(|(name, _)| {
+                let bare = name.trim_matches('"');
+                bare == c || sensor_id(bare, "") == *c || *name == *c
+            });
+            match k {
+                Some(k) => Some(k),
+                None => return Ok(Vec::new()),
+            }
+        }
+    };
+    let spec = DetectSpec { channel, threshold: r.threshold, pre_s: r.pre_s, post_s: r.post_s, min_gap_s: 0.0, baseline_s: 60.0 };
+    let refs: Vec<&SensorSeries> = series.iter().collect();
+    Ok(detect(&refs, &spec))
+}
+
+/// The raw files of a directory and its subdirectories (one level), sorted.
+pub fn candidate_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut dirs = vec![(dir.to_path_buf(), 0)];
+    while let Some((d, depth)) = dirs.pop() {
+        for e in std::fs::read_dir(&d)? {
+            let e = e?;
+            let p = e.path();
+            let ft = e.file_type()?;
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.starts_with('.') {
+                continue;
+            }
+            if ft.is_dir() && depth < 2 {
+                dirs.push((p, depth + 1));
+            } else if ft.is_file() && !name.ends_with(".toml") && !name.ends_with(".json") && !name.ends_with(".mcap") && !name.ends_with(".md") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out.truncate(MAX_FILES);
+    Ok(out)
+}
+
+/// Sniffs every raw file of `dir`.
+pub fn sniff_dir(dir: &Path, req: Option<&DetectRequest>) -> Result<Vec<Sniffed>, IngestError> {
+    let files = candidate_files(dir).map_err(|source| IngestError::Io { path: dir.display().to_string(), source })?;
+    let mut out = Vec::new();
+    for p in files {
+        if let Some(s) = sniff_file(dir, &p, req)? {
+            out.push(s);
+        }
+    }
+    Ok(out)
+}
+
+fn kind_of(unit: Option<&str>) -> (&'static str, String) {
+    match unit.map(|u| u.trim()) {
+        Some(u) if crate::campaign::units::StrainUnit::parse(u).is_some() => ("\"strain\"", q(u)),
+        Some(u) if crate::campaign::units::LengthUnit::parse(u).is_some() => ("\"deflection\"", q(u)),
+        _ => ("\"TODO: strain or deflection\"", "\"TODO: unit after calibration, e.g. µε or mm\"".into()),
+    }
+}
+
+/// Seconds after `origin` for a window bound.
+fn secs(ns: u64, origin: u64) -> String {
+    format!("{:.3} s", (ns as f64 - origin as f64) / 1e9)
+}
+
+/// A file's name (with its extension, so `t.lvm` and `t.dat` differ) as an id.
+fn stem(rel: &str) -> String {
+    sensor_id(rel.rsplit('/').next().unwrap_or(rel), "file")
+}
+
+/// Sensor ids of a file's channels, in order (unique over the campaign).
+fn channel_ids(f: &Sniffed) -> Vec<String> {
+    f.channels
+        .iter()
+        .map(|(name, _)| {
+            let bare = name.trim_matches('"');
+            if f.by_position { format!("{}-c{bare}", stem(&f.rel)) } else { sensor_id(bare, &format!("{}-{bare}", stem(&f.rel))) }
+        })
+        .collect()
+}
+
+fn columns_block(f: &Sniffed, table: &str) -> String {
+    let mut s = format!("[{table}.columns]   # sensor id = its column in the file\n");
+    for (id, (name, _)) in channel_ids(f).iter().zip(&f.channels) {
+        let _ = writeln!(s, "{} = {name}", q(id));
+    }
+    s
+}
+
+fn describe(f: &Sniffed) -> String {
+    let rate = f.rate_hz.map(|r| format!("{} Hz", show_rate(r))).unwrap_or_else(|| "rate unknown".into());
+    let span = (f.last_ns.saturating_sub(f.first_ns)) as f64 / 1e9;
+    let when = if f.relative { format!("{:.3}–{:.3} s", f.first_ns as f64 / 1e9, f.last_ns as f64 / 1e9) } else { format!("{} to {}", format_ns(f.first_ns, crate::campaign::time::UtcOffset(0)), format_ns(f.last_ns, crate::campaign::time::UtcOffset(0))) };
+    format!("{}: {}, {} channels, {} rows at {rate}, {when} ({span:.1} s)", f.rel, f.format.as_str(), f.channels.len(), f.rows)
+}
+
+fn sensors_block(files: &[Sniffed]) -> String {
+    let mut s = String::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for f in files {
+        for (id, (name, unit)) in channel_ids(f).iter().zip(&f.channels) {
+            if !seen.insert(id.clone()) {
+                continue;
+            }
+            let (kind, unit) = kind_of(unit.as_deref());
+            let rate = f.rate_hz.map(|r| show_rate(r)).unwrap_or_else(|| "\"TODO: Hz\"".into());
+            let _ = writeln!(
+                s,
+                "[[sensor]]   # {} column {name}\nid = {}\nkind = {kind}\ngirder = \"TODO: girder number (1 = first from the deck's y = 0 edge)\"\nspan = \"TODO: span number (1 = first from x = 0)\"\nx = \"TODO: position along the span from its entry support, e.g. 8.38 m\"\ny = \"TODO: position across the deck, e.g. 2.13 m\"\nunit = {unit}\n# scale = 1.0     # TODO: calibration, value = scale · raw + offset\nsample_rate_hz = {rate}   # measured from the time column\n",
+                f.rel,
+                q(id)
+            );
+        }
+    }
+    s
+}
+
+const RUN_TODO: &str = "lane = \"TODO: a [[lane]] name or the lane centre's y, e.g. 1.83 m\"\ndirection = \"TODO: increasing-x or decreasing-x\"\nspeed = \"TODO: e.g. 40 km/h\"\n";
+
+fn runs_block(files: &[Sniffed]) -> String {
+    let mut s = String::new();
+    for f in files {
+        let st = stem(&f.rel);
+        let start = if f.relative { "\"TODO: the instant the file's time 0 is, e.g. 2026-05-03T10:15:00+02:00\"".to_string() } else { q(&format_ns(f.first_ns, crate::campaign::time::UtcOffset(0))) };
+        if f.detections.is_empty() {
+            let _ = writeln!(s, "[[run]]   # {}\nid = {}\n{RUN_TODO}start = {start}", describe(f), q(&st));
+            s.push_str(&file_spec(f, "run.file"));
+            s.push_str(&columns_block(f, "run.file"));
+            s.push('\n');
+            continue;
+        }
+        let origin = if f.relative { 0 } else { f.first_ns };
+        let _ = writeln!(s, "[[record]]   # {}\nid = {}\nstart = {start}", describe(f), q(&st));
+        s.push_str(&file_spec(f, "record.file"));
+        s.push_str(&columns_block(f, "record.file"));
+        s.push('\n');
+        for (k, d) in f.detections.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "[[run]]   # crossing {} of {}: above the threshold {}–{} (peak {:.4}); TODO: name it\nid = {}\nrecord = {}\nwindow = [{}, {}]\n{RUN_TODO}",
+                k + 1,
+                f.detections.len(),
+                secs(d.first_above_ns, origin),
+                secs(d.last_above_ns, origin),
+                d.peak,
+                q(&format!("{st}-run{}", k + 1)),
+                q(&st),
+                q(&secs(d.from_ns, origin)),
+                q(&secs(d.to_ns, origin)),
+            );
+        }
+    }
+    s
+}
+
+/// The commented `campaign.toml` skeleton for the sniffed files of directory `name`.
+pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# campaign.toml written by `bridgebounds init` from {} raw file(s):", files.len());
+    for f in files {
+        let _ = writeln!(s, "#   {}", describe(f));
+    }
+    if let Some(r) = req {
+        let n: usize = files.iter().map(|f| f.detections.len()).sum();
+        let _ = writeln!(
+            s,
+            "# Runs detected: {n}, by a threshold of {} on {} ({} s before, {} s after).",
+            r.threshold,
+            r.channel.as_deref().map(|c| format!("channel {c}'s departure from its 60 s moving mean")).unwrap_or_else(|| "the summed response (each channel in units of its noise)".into()),
+            r.pre_s,
+            r.post_s
+        );
+    }
+    s.push_str("# Every TODO is something only the engineer knows; ingest refuses the file until each is\n# replaced (the error names its line). Layout, columns and rates were read from the files.\n\n");
+    let start = files.iter().filter(|f| !f.relative).map(|f| f.first_ns).min();
+    let _ = writeln!(
+        s,
+        "[campaign]\nname = {}\nstart = {}\n# utc_offset = \"+01:00\"   # TODO if the loggers write local time without a zone\ndescription = \"TODO: what was tested, by whom\"\n",
+        q(name),
+        start.map(|t| q(&format_ns(t, crate::campaign::time::UtcOffset(0)))).unwrap_or_else(|| "\"TODO: test date and time with offset, e.g. 2026-05-03T10:00:00+02:00\"".into())
+    );
+    s.push_str("[bridge]\nname = \"TODO: bridge name\"\nmodel = \"TODO-bridge.toml\"   # TODO: the bridge model (see examples/paper/bridge.toml)\n\n");
+    s.push_str("[vehicle]\nmodel = \"TODO-truck.toml\"   # TODO: the vehicle model, or a preset file from examples/vehicles/\n# axle_weights = [\"TODO kN\"]   # measured, front to rear\n\n");
+    s.push_str("# [[lane]]\n# name = \"lane1\"\n# y = \"TODO m\"   # deck y of the lane centre line\n\n");
+    s.push_str(&sensors_block(files));
+    s.push_str(&runs_block(files));
+    s
+}

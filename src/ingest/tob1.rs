@@ -1,0 +1,345 @@
+//! Campbell Scientific TOB1 (table-oriented binary, as LoggerNet writes it): five ASCII
+//! header lines — file type (`"TOB1"`, station, logger, serial, OS, program, signature,
+//! table), field names, units, processing, data types — each a line of quoted,
+//! comma-separated cells ended by CR LF, then fixed-size binary records, one per row, with
+//! no separators. Types: `ULONG`, `LONG` (4-byte integers), `IEEE4`/`IEEE4L` (4-byte IEEE
+//! float, least significant byte first), `IEEE4B` (most significant first), `IEEE8`/`IEEE8L`/
+//! `IEEE8B`, `FP2` (Campbell's 2-byte float, most significant byte first: sign, a 2-bit
+//! negative decimal exponent, a 13-bit mantissa; 0x1FFF +INF, 0x9FFF −INF, 0x9FFE NAN),
+//! `UINT2`/`INT2`, `BOOL` (1 byte), `BOOL2`, `BOOL4`, `SecNano`/`NSec` (4-byte seconds and
+//! 4-byte nanoseconds) and `ASCII(n)`. Integers are least significant byte first.
+//!
+//! Time is the `SECONDS` and `NANOSECONDS` fields (or one `SecNano`/`NSec` field), seconds
+//! since 1990-01-01 00:00:00 in the logger's clock, which is local time: `utc_offset` turns
+//! it into UTC. `RECORD` becomes the sample sequence. A wrong magic, a header cell count
+//! that differs between lines, an unknown type, or a file whose data are not a whole number
+//! of records is an error naming the byte offset. This module knows the TOB1 layout; it
+//! must not know the MCAP layout or any physics.
+
+use super::table::{Col, FileContext, FileData};
+use super::IngestError;
+use crate::campaign::{flags, SensorSeries};
+use std::collections::BTreeMap;
+
+/// Seconds from 1990-01-01T00:00:00 to the Unix epoch.
+pub const CAMPBELL_EPOCH_S: i64 = 631_152_000;
+
+/// Longest header accepted (the five lines), bytes.
+const MAX_HEADER_BYTES: usize = 1 << 20;
+
+/// A field type and its size in bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ty {
+    ULong,
+    Long,
+    Ieee4L,
+    Ieee4B,
+    Ieee8L,
+    Ieee8B,
+    Fp2,
+    UInt2,
+    Int2,
+    Bool1,
+    Bool2,
+    Bool4,
+    SecNano,
+    Ascii(usize),
+}
+
+impl Ty {
+    pub fn parse(s: &str) -> Option<Ty> {
+        Some(match s {
+            "ULONG" | "UINT4" => Ty::ULong,
+            "LONG" | "INT4" => Ty::Long,
+            "IEEE4" | "IEEE4L" => Ty::Ieee4L,
+            "IEEE4B" => Ty::Ieee4B,
+            "IEEE8" | "IEEE8L" => Ty::Ieee8L,
+            "IEEE8B" => Ty::Ieee8B,
+            "FP2" => Ty::Fp2,
+            "UINT2" => Ty::UInt2,
+            "INT2" => Ty::Int2,
+            "BOOL" => Ty::Bool1,
+            "BOOL2" => Ty::Bool2,
+            "BOOL4" => Ty::Bool4,
+            "SecNano" | "NSec" => Ty::SecNano,
+            _ => {
+                let n = s.strip_prefix("ASCII(")?.strip_suffix(')')?.parse().ok()?;
+                if n == 0 || n > 65_536 {
+                    return None;
+                }
+                Ty::Ascii(n)
+            }
+        })
+    }
+
+    pub fn size(self) -> usize {
+        match self {
+            Ty::ULong | Ty::Long | Ty::Ieee4L | Ty::Ieee4B | Ty::Bool4 => 4,
+            Ty::Ieee8L | Ty::Ieee8B | Ty::SecNano => 8,
+            Ty::Fp2 | Ty::UInt2 | Ty::Int2 | Ty::Bool2 => 2,
+            Ty::Bool1 => 1,
+            Ty::Ascii(n) => n,
+        }
+    }
+
+    /// The field's numeric value (`None` for text).
+    #[inline]
+    pub fn value(self, b: &[u8]) -> Option<f64> {
+        let a4 = |b: &[u8]| [b[0], b[1], b[2], b[3]];
+        let a8 = |b: &[u8]| [b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]];
+        Some(match self {
+            Ty::ULong => u32::from_le_bytes(a4(b)) as f64,
+            Ty::Long => i32::from_le_bytes(a4(b)) as f64,
+            Ty::Ieee4L => f32::from_le_bytes(a4(b)) as f64,
+            Ty::Ieee4B => f32::from_be_bytes(a4(b)) as f64,
+            Ty::Ieee8L => f64::from_le_bytes(a8(b)),
+            Ty::Ieee8B => f64::from_be_bytes(a8(b)),
+            Ty::Fp2 => fp2(u16::from_be_bytes([b[0], b[1]])),
+            Ty::UInt2 => u16::from_le_bytes([b[0], b[1]]) as f64,
+            Ty::Int2 => i16::from_le_bytes([b[0], b[1]]) as f64,
+            Ty::Bool1 => (b[0] != 0) as u8 as f64,
+            Ty::Bool2 => (b[0] | b[1] != 0) as u8 as f64,
+            Ty::Bool4 => (b.iter().take(4).any(|&x| x != 0)) as u8 as f64,
+            Ty::SecNano | Ty::Ascii(_) => return None,
+        })
+    }
+}
+
+/// Decodes Campbell's FP2.
+pub fn fp2(w: u16) -> f64 {
+    match w {
+        0x1FFF => return f64::INFINITY,
+        0x9FFF => return f64::NEG_INFINITY,
+        0x9FFE => return f64::NAN,
+        _ => {}
+    }
+    let sign = if w & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = ((w >> 13) & 0x3) as i32;
+    let mant = (w & 0x1FFF) as f64;
+    sign * mant / 10f64.powi(exp)
+}
+
+/// Encodes a value as FP2 (the nearest representable; for fixtures and tests).
+pub fn to_fp2(v: f64) -> u16 {
+    if v.is_nan() {
+        return 0x9FFE;
+    }
+    let sign: u16 = if v < 0.0 { 0x8000 } else { 0 };
+    let a = v.abs();
+    for exp in (0..4u16).rev() {
+        let m = (a * 10f64.powi(exp as i32)).round();
+        if m <= 8191.0 {
+            return sign | (exp << 13) | m as u16;
+        }
+    }
+    sign | 0x1FFE
+}
+
+/// The five header lines: cells of each, and the byte offset where the data begin.
+pub fn header(shown: &str, bytes: &[u8]) -> Result<(Vec<Vec<String>>, usize), IngestError> {
+    let at = |off: usize, m: String| IngestError::format(shown, None, format!("byte offset {off}: {m}"));
+    if !bytes.starts_with(b"\"TOB1\"") {
+        let seen = String::from_utf8_lossy(&bytes[..bytes.len().min(8)]).escape_debug().to_string();
+        return Err(at(0, format!("expected a TOB1 file (it starts with \"TOB1\" in quotes); found \"{seen}\"")));
+    }
+    let mut lines = Vec::new();
+    let mut pos = 0;
+    for k in 0..5 {
+        let rest = &bytes[pos..bytes.len().min(MAX_HEADER_BYTES)];
+        let Some(nl) = rest.iter().position(|&b| b == b'\n') else {
+            return Err(at(bytes.len(), format!("truncated TOB1 header: {k} of its 5 lines (file type, names, units, processing, data types)")));
+        };
+        let mut l = &rest[..nl];
+        if l.last() == Some(&b'\r') {
+            l = &l[..l.len() - 1];
+        }
+        let cells = String::from_utf8_lossy(l)
+            .split(',')
+            .map(|c| c.trim().trim_matches('"').to_string())
+            .collect::<Vec<_>>();
+        lines.push((pos, cells));
+        pos += nl + 1;
+    }
+    let n = lines[1].1.len();
+    for (k, (off, cells)) in lines.iter().enumerate().skip(2) {
+        if cells.len() != n {
+            return Err(at(*off, format!(
+                "TOB1 header line {} has {} cells; the field-name line has {n}",
+                k + 1,
+                cells.len()
+            )));
+        }
+    }
+    Ok((lines.into_iter().map(|(_, c)| c).collect(), pos))
+}
+
+/// Where the time of a record is.
+enum TimeAt {
+    SecondsNanos(usize, Option<usize>),
+    SecNano(usize),
+}
+
+fn u32_at(r: &[u8], o: usize) -> u32 {
+    u32::from_le_bytes([r[o], r[o + 1], r[o + 2], r[o + 3]])
+}
+
+/// Reads a TOB1 file.
+pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+    let shown = ctx.shown;
+    let m = ctx.manifest;
+    let (h, data_at) = header(shown, bytes)?;
+    let at = |off: usize, msg: String| IngestError::format(shown, None, format!("byte offset {off}: {msg}"));
+    let names = &h[1];
+    let mut types = Vec::with_capacity(names.len());
+    let mut offsets = Vec::with_capacity(names.len());
+    let mut size = 0usize;
+    for (j, t) in h[4].iter().enumerate() {
+        let ty = Ty::parse(t).ok_or_else(|| at(0, format!(
+            "field \"{}\" has the unknown TOB1 type \"{t}\" (header line 5)", names[j]
+        )))?;
+        types.push(ty);
+        offsets.push(size);
+        size += ty.size();
+    }
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "tob1".to_string());
+    for (i, key) in ["station", "logger", "serial", "os", "program", "signature", "table"].iter().enumerate() {
+        if let Some(v) = h[0].get(i + 1) {
+            facts.insert(format!("tob1.{key}"), v.clone());
+        }
+    }
+    facts.insert("columns".into(), names.join(","));
+    facts.insert("tob1.types".into(), h[4].join(","));
+    facts.insert("tob1.record_bytes".into(), size.to_string());
+    let pos = |n: &str| names.iter().position(|x| x == n);
+    let time = match (pos("SECONDS"), pos("NANOSECONDS")) {
+        (Some(s), ns) => TimeAt::SecondsNanos(s, ns),
+        (None, _) => match types.iter().position(|&t| t == Ty::SecNano) {
+            Some(f) => TimeAt::SecNano(f),
+            None => return Err(at(0, format!(
+                "no time: expected SECONDS and NANOSECONDS fields or a SecNano field; found fields: {}",
+                names.join(", ")
+            ))),
+        },
+    };
+    let record = pos("RECORD");
+    let mut cols: Vec<Col> = Vec::new();
+    let is_time = |j: usize| match time {
+        TimeAt::SecondsNanos(s, ns) => j == s || Some(j) == ns,
+        TimeAt::SecNano(f) => j == f,
+    };
+    for (j, name) in names.iter().enumerate() {
+        if is_time(j) || Some(j) == record || ctx.spec.ignore_columns.iter().any(|c| c == name) {
+            continue;
+        }
+        let slot = if ctx.spec.columns.is_empty() {
+            m.sensors.iter().position(|s| &s.id == name)
+        } else {
+            ctx.spec.columns.iter().find(|(_, c)| c.as_name() == Some(name)).and_then(|(sid, _)| m.sensors.iter().position(|s| &s.id == sid))
+        };
+        let Some(slot) = slot else {
+            return Err(at(0, format!(
+                "field \"{name}\" is not a sensor in the manifest (map it in [run.file.columns] or list it in ignore_columns)"
+            )));
+        };
+        if matches!(types[j], Ty::Ascii(_) | Ty::SecNano) {
+            return Err(at(0, format!("field \"{name}\" of sensor \"{}\" holds {} , not numbers", m.sensors[slot].id, h[4][j])));
+        }
+        cols.push(Col::for_sensor(m, slot, j));
+    }
+    for (sid, c) in &ctx.spec.columns {
+        let name = c.as_name().unwrap_or_default();
+        if !names.iter().any(|n| n == name) {
+            return Err(at(0, format!("missing field \"{name}\" for sensor \"{sid}\"; found fields: {}", names.join(", "))));
+        }
+    }
+    if cols.is_empty() {
+        return Err(at(0, "no sensor fields in this file".into()));
+    }
+    let body = &bytes[data_at..];
+    if size == 0 {
+        return Err(at(data_at, "records of zero bytes".into()));
+    }
+    if body.len() % size != 0 {
+        let whole = body.len() / size;
+        return Err(at(data_at + whole * size, format!(
+            "truncated TOB1 file: record {} has {} of its {size} bytes",
+            whole + 1,
+            body.len() % size
+        )));
+    }
+    let nrec = body.len() / size;
+    let mut out: Vec<SensorSeries> = cols
+        .iter()
+        .map(|c| {
+            let s = &m.sensors[c.slot];
+            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
+            ss.log_time.reserve(nrec);
+            ss.value.reserve(nrec);
+            ss.flags.reserve(nrec);
+            ss.sequence.reserve(nrec);
+            ss
+        })
+        .collect();
+    let local_to_utc = ctx.utc_offset.0 as i128 * 1_000_000_000;
+    let mut prev: Option<i128> = None;
+    for (i, r) in body.chunks_exact(size).enumerate() {
+        let off = data_at + i * size;
+        let (s, ns) = match time {
+            TimeAt::SecondsNanos(s, ns) => (u32_at(r, offsets[s]), ns.map(|f| u32_at(r, offsets[f])).unwrap_or(0)),
+            TimeAt::SecNano(f) => (u32_at(r, offsets[f]), u32_at(r, offsets[f] + 4)),
+        };
+        if ns >= 1_000_000_000 {
+            return Err(at(off, format!("record {}: nanoseconds {ns} ≥ 10⁹", i + 1)));
+        }
+        let t = (s as i128 + CAMPBELL_EPOCH_S as i128) * 1_000_000_000 + ns as i128 - local_to_utc;
+        if let Some(p) = prev {
+            if t <= p {
+                return Err(at(off, format!("record {}: time is not increasing ({} the previous record)", i + 1, if t == p { "equal to" } else { "before" })));
+            }
+        }
+        prev = Some(t);
+        let seq = match record {
+            Some(f) => types[f].value(&r[offsets[f]..]).map(|v| v as u32).unwrap_or(i as u32),
+            None => i as u32,
+        };
+        for (k, c) in cols.iter().enumerate() {
+            let raw = types[c.field].value(&r[offsets[c.field]..]).unwrap_or(f64::NAN);
+            let f = if raw.is_nan() { flags::NAN } else if raw.is_infinite() { flags::INF } else { 0 };
+            let (v, f) = c.calibrate(raw, f);
+            out[k].push(t.max(0) as u64, v, f, seq);
+        }
+    }
+    facts.insert("rows".into(), nrec.to_string());
+    Ok(FileData {
+        series: cols.iter().map(|c| c.slot).zip(out).collect(),
+        rows: nrec as u64,
+        facts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fp2_round_trips_and_decodes_specials() {
+        for v in [0.0, 1.5, -2.25, 812.3, -7999.0, 0.001] {
+            let w = to_fp2(v);
+            assert!((fp2(w) - v).abs() <= v.abs() * 5e-4 + 1e-3, "{v} -> {w:#x} -> {}", fp2(w));
+        }
+        assert!(fp2(0x9FFE).is_nan());
+        assert_eq!(fp2(0x1FFF), f64::INFINITY);
+        // 0x4123: exponent 2, mantissa 0x0123 = 291 → 2.91.
+        assert!((fp2(0x4123) - 2.91).abs() < 1e-12);
+    }
+
+    #[test]
+    fn types_have_their_documented_sizes() {
+        assert_eq!(Ty::parse("IEEE4").unwrap().size(), 4);
+        assert_eq!(Ty::parse("FP2").unwrap().size(), 2);
+        assert_eq!(Ty::parse("ASCII(16)").unwrap().size(), 16);
+        assert_eq!(Ty::parse("SecNano").unwrap().size(), 8);
+        assert!(Ty::parse("FLOAT").is_none());
+    }
+}

@@ -489,13 +489,33 @@ fn sensors_block(files: &[Sniffed]) -> String {
 
 const RUN_TODO: &str = "lane = \"TODO: a [[lane]] name or the lane centre's y, e.g. 1.83 m\"\ndirection = \"TODO: increasing-x or decreasing-x\"\nspeed = \"TODO: e.g. 40 km/h\"\n";
 
+/// `missing_sensors = [...]` for a run of `f`: the sensors found only in other files.
+fn missing_line(f: &Sniffed, all: &[String]) -> String {
+    let own = channel_ids(f);
+    let other: Vec<String> = all.iter().filter(|id| !own.contains(id)).map(|id| q(id)).collect();
+    if other.is_empty() {
+        String::new()
+    } else {
+        format!("missing_sensors = [{}]   # sensors of the other files\n", other.join(", "))
+    }
+}
+
 fn runs_block(files: &[Sniffed]) -> String {
+    let mut all: Vec<String> = Vec::new();
+    for f in files {
+        for id in channel_ids(f) {
+            if !all.contains(&id) {
+                all.push(id);
+            }
+        }
+    }
     let mut s = String::new();
     for f in files {
         let st = stem(&f.rel);
+        let missing = missing_line(f, &all);
         let start = if f.relative { "\"TODO: the instant the file's time 0 is, e.g. 2026-05-03T10:15:00+02:00\"".to_string() } else { q(&format_ns(f.first_ns, crate::campaign::time::UtcOffset(0))) };
         if f.detections.is_empty() {
-            let _ = writeln!(s, "[[run]]   # {}\nid = {}\n{RUN_TODO}start = {start}", describe(f), q(&st));
+            let _ = writeln!(s, "[[run]]   # {}\nid = {}\n{RUN_TODO}start = {start}\n{missing}", describe(f), q(&st));
             s.push_str(&file_spec(f, "run.file"));
             s.push_str(&columns_block(f, "run.file"));
             s.push('\n');
@@ -509,7 +529,7 @@ fn runs_block(files: &[Sniffed]) -> String {
         for (k, d) in f.detections.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "[[run]]   # crossing {} of {}: above the threshold {}–{} (peak {:.4}); TODO: name it\nid = {}\nrecord = {}\nwindow = [{}, {}]\n{RUN_TODO}",
+                "[[run]]   # crossing {} of {}: above the threshold {}–{} (peak {:.4}); TODO: name it\nid = {}\nrecord = {}\nwindow = [{}, {}]\n{RUN_TODO}{missing}",
                 k + 1,
                 f.detections.len(),
                 secs(d.first_above_ns, origin),

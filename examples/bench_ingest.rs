@@ -9,6 +9,12 @@
 //! cargo run --release --example bench_ingest            # ends with ingest_samples_per_s=<n>
 //! cargo run --release --example bench_ingest -- 60      # shorter runs (seconds per run)
 //! ```
+//!
+//! Then each reader of issue 10 alone — cDAQ-style text (no header, `#` comments, blank
+//! runs), semicolon text with decimal commas and a units row, LabVIEW LVM, HBM catman ASCII
+//! and Campbell TOB1 — on one run of 6 channels at 1024 Hz (`run_s` seconds, 1.8 M samples
+//! at the default 300 s), timed the same way; each ends with `reader=<name>
+//! samples_per_s=<n>`.
 
 use bridgebounds::ingest;
 use bridgebounds::store::CampaignReader;
@@ -212,4 +218,127 @@ fn main() {
         println!("kept {}", dir.display());
     }
     println!("ingest_samples_per_s={rate:.0}");
+    for (name, format, spec) in READERS {
+        let rdir = dir.join(format!("reader-{name}"));
+        std::fs::create_dir_all(rdir.join("raw")).expect("create reader dir");
+        let rate = bench_reader(&rdir, name, format, spec, run_s).expect("reader bench");
+        println!("reader={name} samples_per_s={rate:.0}");
+    }
+    if std::env::var_os("BENCH_KEEP").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+const READER_RATE: usize = 1024;
+const READER_CHANNELS: usize = 6;
+
+/// (name, format, extra lines of the `[[run.file]]` table).
+const READERS: [(&str, &str, &str); 5] = [
+    ("cdaq-text", "csv-wide", "header = false\ncomment_prefix = \"#\"\ndelimiter = \" \"\ntime_column = 1\n[run.file.columns]\nS1 = 2\nS2 = 3\nS3 = 4\nS4 = 5\nS5 = 6\nS6 = 7\n"),
+    ("semicolon-decimal-comma", "csv-wide", "delimiter = \";\"\ndecimal = \",\"\nunits_row = true\n"),
+    ("lvm", "lvm", ""),
+    ("catman", "catman", "[run.file.columns]\nS1 = 2\nS2 = 3\nS3 = 4\nS4 = 5\nS5 = 6\nS6 = 7\n"),
+    ("tob1", "tob1", ""),
+];
+
+fn value(i: usize, c: usize) -> f64 {
+    55.0 * (std::f64::consts::PI * (i % 4000) as f64 / 4000.0).sin() * (1.0 - 0.1 * c as f64)
+        + 0.1 * ((i * 3 + c * 5) % 11) as f64
+}
+
+/// Writes the raw file of one reader's campaign.
+fn write_reader_file(path: &Path, name: &str, n: usize) -> std::io::Result<()> {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let names: Vec<String> = (1..=READER_CHANNELS).map(|c| format!("S{c}")).collect();
+    let mut line = String::with_capacity(256);
+    let (sep, comma) = match name {
+        "cdaq-text" => {
+            writeln!(f, "# NI cDAQ export\n# Time S1..S6")?;
+            ("  ", false)
+        }
+        "semicolon-decimal-comma" => {
+            writeln!(
+                f,
+                "time;{}\ns;{}",
+                names.join(";"),
+                vec!["µε"; READER_CHANNELS].join(";")
+            )?;
+            (";", true)
+        }
+        "lvm" => {
+            writeln!(f, "LabVIEW Measurement\t\nWriter_Version\t2\nSeparator\tTab\nDecimal_Separator\t.\nX_Columns\tOne\nTime_Pref\tRelative\n***End_of_Header***\t\n\nChannels\t{READER_CHANNELS}\nX0\t0\nDelta_X\t{}\n***End_of_Header***\t\nX_Value\t{}\tComment", 1.0 / READER_RATE as f64, names.join("\t"))?;
+            ("\t", false)
+        }
+        "catman" => {
+            writeln!(
+                f,
+                "catman AP export\nTime  1 - default sample rate\t{}\ns\t{}",
+                names.join("\t"),
+                vec!["µm/m"; READER_CHANNELS].join("\t")
+            )?;
+            ("\t", true)
+        }
+        _ => return write_tob1(&mut f, &names, n),
+    };
+    for i in 0..n {
+        line.clear();
+        write!(line, "{:.7}", i as f64 / READER_RATE as f64).unwrap();
+        for c in 0..READER_CHANNELS {
+            write!(line, "{sep}{:.3}", value(i, c)).unwrap();
+        }
+        if comma {
+            line = line.replace('.', ",");
+        }
+        line.push('\n');
+        f.write_all(line.as_bytes())?;
+    }
+    f.flush()
+}
+
+/// TOB1 by the LoggerNet layout: five ASCII header lines, then ULONG SECONDS, NANOSECONDS,
+/// RECORD and one IEEE4 per channel, least significant byte first.
+fn write_tob1(f: &mut impl std::io::Write, names: &[String], n: usize) -> std::io::Result<()> {
+    write!(f, "\"TOB1\",\"bench\",\"CR1000X\",\"1\",\"os\",\"prog\",\"1\",\"Fast\"\r\n\"SECONDS\",\"NANOSECONDS\",\"RECORD\"")?;
+    for c in names {
+        write!(f, ",\"{c}\"")?;
+    }
+    write!(f, "\r\n\"SECONDS\",\"NANOSECONDS\",\"RN\"{}\r\n\"\",\"\",\"\"{}\r\n\"ULONG\",\"ULONG\",\"ULONG\"{}\r\n",
+        ",\"ue\"".repeat(names.len()), ",\"Smp\"".repeat(names.len()), ",\"IEEE4\"".repeat(names.len()))?;
+    let t0 = 1_146_000_000u32; // 2026 in seconds since 1990
+    let mut rec = Vec::with_capacity(12 + 4 * names.len());
+    for i in 0..n {
+        rec.clear();
+        let ns = ((i % READER_RATE) as u64 * 1_000_000_000 / READER_RATE as u64) as u32;
+        rec.extend_from_slice(&(t0 + (i / READER_RATE) as u32).to_le_bytes());
+        rec.extend_from_slice(&ns.to_le_bytes());
+        rec.extend_from_slice(&(i as u32).to_le_bytes());
+        for c in 0..names.len() {
+            rec.extend_from_slice(&(value(i, c) as f32).to_le_bytes());
+        }
+        f.write_all(&rec)?;
+    }
+    f.flush()
+}
+
+/// Generates and ingests one reader's campaign; returns samples per second.
+fn bench_reader(
+    dir: &Path,
+    name: &str,
+    format: &str,
+    spec: &str,
+    run_s: usize,
+) -> std::io::Result<f64> {
+    let mut m = String::from("[campaign]\nname = \"bench reader\"\nstart = \"2026-05-03T08:00:00+00:00\"\nsynthetic = true\ndescription = \"Generated by examples/bench_ingest.rs.\"\n[bridge]\nname = \"b\"\nmodel = \"bridge.toml\"\n[vehicle]\nmodel = \"truck.toml\"\n");
+    for c in 1..=READER_CHANNELS {
+        writeln!(m, "[[sensor]]\nid = \"S{c}\"\nkind = \"strain\"\ngirder = 1\nspan = 1\nx = 1\ny = 0\nunit = \"µε\"\nsample_rate_hz = {READER_RATE}").unwrap();
+    }
+    writeln!(m, "[[run]]\nid = \"r\"\nlane = \"1 m\"\ndirection = \"increasing-x\"\nspeed = \"10 m/s\"\nstart = \"2026-05-03T08:00:00+00:00\"\n[[run.file]]\npath = \"raw/data\"\nformat = \"{format}\"\n{spec}").unwrap();
+    std::fs::write(dir.join("campaign.toml"), m)?;
+    std::fs::write(dir.join("bridge.toml"), "# bench placeholder\n")?;
+    std::fs::write(dir.join("truck.toml"), "# bench placeholder\n")?;
+    write_reader_file(&dir.join("raw/data"), name, run_s * READER_RATE)?;
+    let out = dir.join("campaign.mcap");
+    let t = Instant::now();
+    let report = ingest::ingest(dir, &out, &mut |_, _, _| {}).expect("ingest reader campaign");
+    Ok(report.sensor_samples as f64 / t.elapsed().as_secs_f64())
 }

@@ -535,13 +535,15 @@ pub struct RawFile {
 impl RawFile {
     /// The time column with its default.
     pub fn time_column_ref(&self) -> ColumnRef {
-        self.time_column.clone().unwrap_or_else(|| match self.format {
-            RawFormat::Toa5 => ColumnRef::Name("TIMESTAMP".into()),
-            RawFormat::Lvm => ColumnRef::Name("X_Value".into()),
-            RawFormat::Catman => ColumnRef::Index(1),
-            RawFormat::Tob1 => ColumnRef::Name("SECONDS".into()),
-            _ => ColumnRef::Name("time".into()),
-        })
+        self.time_column
+            .clone()
+            .unwrap_or_else(|| match self.format {
+                RawFormat::Toa5 => ColumnRef::Name("TIMESTAMP".into()),
+                RawFormat::Lvm => ColumnRef::Name("X_Value".into()),
+                RawFormat::Catman => ColumnRef::Index(1),
+                RawFormat::Tob1 => ColumnRef::Name("SECONDS".into()),
+                _ => ColumnRef::Name("time".into()),
+            })
     }
 
     /// The time column name with its default (`""` for a column given by position).
@@ -568,7 +570,10 @@ impl RawFile {
             || self.units_row
             || matches!(self.delimiter, Some(' ' | '\t'))
             || matches!(self.time_column, Some(ColumnRef::Index(_)))
-            || self.columns.values().any(|c| matches!(c, ColumnRef::Index(_)))
+            || self
+                .columns
+                .values()
+                .any(|c| matches!(c, ColumnRef::Index(_)))
     }
 
     /// The time format with its default.
@@ -793,14 +798,23 @@ impl Manifest {
             if !is_topic_safe(&rec.id) {
                 return Err(bad(
                     format!("record[{i}].id"),
-                    format!("expected letters, digits, '_', '-' or '.'; found \"{}\"", rec.id),
+                    format!(
+                        "expected letters, digits, '_', '-' or '.'; found \"{}\"",
+                        rec.id
+                    ),
                 ));
             }
             if !ids.insert(rec.id.as_str()) {
-                return Err(bad(format!("record[{i}].id"), format!("duplicate record id \"{}\"", rec.id)));
+                return Err(bad(
+                    format!("record[{i}].id"),
+                    format!("duplicate record id \"{}\"", rec.id),
+                ));
             }
             if rec.files.is_empty() {
-                return Err(bad(format!("record[{i}].file"), "expected at least one [[record.file]]".into()));
+                return Err(bad(
+                    format!("record[{i}].file"),
+                    "expected at least one [[record.file]]".into(),
+                ));
             }
         }
         for (i, r) in self.runs.iter().enumerate() {
@@ -851,12 +865,22 @@ impl Manifest {
     ) -> Result<(), CampaignError> {
         let fmt = file.format;
         let indexed = matches!(file.time_column, Some(ColumnRef::Index(_)))
-            || file.columns.values().any(|c| matches!(c, ColumnRef::Index(_)));
+            || file
+                .columns
+                .values()
+                .any(|c| matches!(c, ColumnRef::Index(_)));
         if let Some(ColumnRef::Index(0)) = file.time_column {
             return Err(bad(ff("time_column"), "columns are numbered from 1".into()));
         }
-        if let Some((sid, _)) = file.columns.iter().find(|(_, c)| **c == ColumnRef::Index(0)) {
-            return Err(bad(ff("columns"), format!("\"{sid}\" = 0: columns are numbered from 1")));
+        if let Some((sid, _)) = file
+            .columns
+            .iter()
+            .find(|(_, c)| **c == ColumnRef::Index(0))
+        {
+            return Err(bad(
+                ff("columns"),
+                format!("\"{sid}\" = 0: columns are numbered from 1"),
+            ));
         }
         if indexed && !matches!(fmt, RawFormat::CsvWide | RawFormat::Lvm | RawFormat::Catman) {
             return Err(bad(ff("columns"), format!(
@@ -874,17 +898,25 @@ impl Manifest {
         if matches!(fmt, RawFormat::Lvm | RawFormat::Catman | RawFormat::Tob1)
             && (file.delimiter.is_some() || file.skip_lines > 0)
         {
-            return Err(bad(ff("delimiter"), format!(
-                "a {} file declares its own layout; expected no delimiter or skip_lines",
-                fmt.as_str()
-            )));
+            return Err(bad(
+                ff("delimiter"),
+                format!(
+                    "a {} file declares its own layout; expected no delimiter or skip_lines",
+                    fmt.as_str()
+                ),
+            ));
         }
         if fmt == RawFormat::Tob1 && (file.time_column.is_some() || file.time_format.is_some()) {
             return Err(bad(ff("time_column"), "TOB1 time is always its SECONDS and NANOSECONDS fields; expected no time_column or time_format".into()));
         }
         if file.header == Some(false) {
             let time_ok = matches!(file.time_column, Some(ColumnRef::Index(_)));
-            let names: Vec<_> = file.columns.iter().filter(|(_, c)| c.as_name().is_some()).map(|(k, _)| k.as_str()).collect();
+            let names: Vec<_> = file
+                .columns
+                .iter()
+                .filter(|(_, c)| c.as_name().is_some())
+                .map(|(k, _)| k.as_str())
+                .collect();
             if !time_ok || file.columns.is_empty() || !names.is_empty() {
                 return Err(bad(ff("columns"), format!(
                     "a file without a header row has no column names: give time_column = <position> and every sensor as [run.file.columns] \"<sensor>\" = <position> (1-based){}",
@@ -902,7 +934,10 @@ impl Manifest {
         }
         if let Some(p) = &file.comment_prefix {
             if p.trim().is_empty() {
-                return Err(bad(ff("comment_prefix"), "expected a non-blank prefix like \"#\"".into()));
+                return Err(bad(
+                    ff("comment_prefix"),
+                    "expected a non-blank prefix like \"#\"".into(),
+                ));
             }
         }
         Ok(())

@@ -80,10 +80,9 @@ pub mod time;
 pub mod units;
 
 pub use manifest::{
-    ColumnRef, Record,
-    BridgeInfo, CampaignInfo, Direction, Fibre, IntervalSpec, Lane, Manifest, ProfileFormat,
-    ProfileTrackSpec, RawFile, RawFormat, RoadProfileFile, Run, Sensor, SensorKind, TimeFormat,
-    VehicleInfo,
+    BridgeInfo, CampaignInfo, ColumnRef, Direction, Fibre, IntervalSpec, Lane, Manifest,
+    ProfileFormat, ProfileTrackSpec, RawFile, RawFormat, Record, RoadProfileFile, Run, Sensor,
+    SensorKind, TimeFormat, VehicleInfo,
 };
 pub use series::{flags, ProfileTrack, QualityCounts, RoadProfile, SensorSeries};
 

@@ -38,7 +38,10 @@ pub fn run(args: InitArgs) -> Result<ExitCode> {
     if !args.dir.is_dir() {
         bail!("{}: expected a directory of raw files", args.dir.display());
     }
-    let out = args.output.clone().unwrap_or_else(|| args.dir.join("campaign.toml"));
+    let out = args
+        .output
+        .clone()
+        .unwrap_or_else(|| args.dir.join("campaign.toml"));
     let req = match (&args.detect, args.threshold) {
         (None, None) => None,
         (None, Some(_)) => bail!("--threshold needs --detect CHANNEL or --detect sum"),
@@ -50,17 +53,38 @@ pub fn run(args: InitArgs) -> Result<ExitCode> {
     super::precheck(std::slice::from_ref(&out), &inputs, args.force)?;
     let files = sniff::sniff_dir(&args.dir, req.as_ref())?;
     if files.is_empty() {
-        bail!("{}: no raw data files found (delimited text, TOA5, TOB1, LVM or catman)", args.dir.display());
+        bail!(
+            "{}: no raw data files found (delimited text, TOA5, TOB1, LVM or catman)",
+            args.dir.display()
+        );
     }
     if let Some(r) = &req {
         if let Some(c) = &r.channel {
-            if !files.iter().any(|f| f.channels.iter().any(|(n, _)| n.trim_matches('"') == c || sniff::sensor_id(n.trim_matches('"'), "") == *c)) {
-                bail!("--detect {c}: no file has a column of that name; columns found: {}",
-                    files.iter().flat_map(|f| f.channels.iter().map(|(n, _)| n.trim_matches('"').to_string())).collect::<Vec<_>>().join(", "));
+            if !files.iter().any(|f| {
+                f.channels.iter().any(|(n, _)| {
+                    n.trim_matches('"') == c || sniff::sensor_id(n.trim_matches('"'), "") == *c
+                })
+            }) {
+                bail!(
+                    "--detect {c}: no file has a column of that name; columns found: {}",
+                    files
+                        .iter()
+                        .flat_map(|f| f
+                            .channels
+                            .iter()
+                            .map(|(n, _)| n.trim_matches('"').to_string()))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
             }
         }
     }
-    let name = args.dir.canonicalize().ok().and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| "campaign".into());
+    let name = args
+        .dir
+        .canonicalize()
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "campaign".into());
     let text = sniff::skeleton(&name, &files, req.as_ref());
     super::write_output(&out, text.as_bytes(), &inputs, args.force)?;
     for f in &files {
@@ -81,7 +105,11 @@ pub fn run(args: InitArgs) -> Result<ExitCode> {
         "wrote {} ({} file(s){}); replace every TODO, then: bridgebounds ingest {}",
         out.display(),
         files.len(),
-        if req.is_some() { format!(", {runs} run(s) detected") } else { String::new() },
+        if req.is_some() {
+            format!(", {runs} run(s) detected")
+        } else {
+            String::new()
+        },
         args.dir.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -20,7 +20,11 @@ const MAX_HEADER_LINES: usize = 200;
 
 fn is_number(c: &[u8], comma: bool) -> bool {
     let s = String::from_utf8_lossy(c);
-    let s = if comma { s.replace(',', ".") } else { s.into_owned() };
+    let s = if comma {
+        s.replace(',', ".")
+    } else {
+        s.into_owned()
+    };
     s.trim().parse::<f64>().is_ok()
 }
 
@@ -42,7 +46,11 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
     };
     let tabs = head.iter().any(|(_, l, _)| l.contains(&b'\t'));
     let sep = if tabs { b'\t' } else { b';' };
-    let mut layout = Layout { delim: Delim::Byte(sep), decimal_comma: ctx.spec.decimal == Some(','), comment: None };
+    let mut layout = Layout {
+        delim: Delim::Byte(sep),
+        decimal_comma: ctx.spec.decimal == Some(','),
+        comment: None,
+    };
     let mut f = Vec::new();
     let mut data_at = None;
     for (k, (_, l, _)) in head.iter().enumerate() {
@@ -50,8 +58,16 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
             continue;
         }
         layout.split(l, &mut f);
-        let comma = ctx.spec.decimal.map(|d| d == ',').unwrap_or_else(|| l.contains(&b','));
-        let cells: Vec<&[u8]> = f.iter().map(|&r| cell(l, r)).filter(|c| !c.is_empty()).collect();
+        let comma = ctx
+            .spec
+            .decimal
+            .map(|d| d == ',')
+            .unwrap_or_else(|| l.contains(&b','));
+        let cells: Vec<&[u8]> = f
+            .iter()
+            .map(|&r| cell(l, r))
+            .filter(|c| !c.is_empty())
+            .collect();
         if cells.len() >= 2 && cells.iter().all(|c| is_number(c, comma)) {
             layout.decimal_comma = comma;
             data_at = Some(k);
@@ -64,15 +80,27 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
             (sep as char).escape_default(), head.len().min(MAX_HEADER_LINES)
         )));
     };
-    let prev: Vec<usize> = (0..d).rev().filter(|&k| !crate::campaign::time::trim_ascii(head[k].1).is_empty()).take(2).collect();
+    let prev: Vec<usize> = (0..d)
+        .rev()
+        .filter(|&k| !crate::campaign::time::trim_ascii(head[k].1).is_empty())
+        .take(2)
+        .collect();
     let row = |k: usize, f: &mut Vec<(usize, usize)>| -> Vec<String> {
         layout.split(head[k].1, f);
-        f.iter().map(|&r| String::from_utf8_lossy(cell(head[k].1, r)).into_owned()).collect()
+        f.iter()
+            .map(|&r| String::from_utf8_lossy(cell(head[k].1, r)).into_owned())
+            .collect()
     };
     let (names_k, units) = match prev.as_slice() {
         [u, n, ..] => (*n, Some(row(*u, &mut f))),
         [n] => (*n, None),
-        [] => return Err(IngestError::format(ctx.shown, Some(head[d].0), "no channel-name row before the first data row".into())),
+        [] => {
+            return Err(IngestError::format(
+                ctx.shown,
+                Some(head[d].0),
+                "no channel-name row before the first data row".into(),
+            ))
+        }
     };
     let mut header = row(names_k, &mut f);
     while header.len() > 1 && header.last().is_some_and(|h| h.is_empty()) {

@@ -53,7 +53,11 @@ impl Layout {
                 Delim::Byte(d as u8)
             },
             decimal_comma: ctx.spec.decimal == Some(','),
-            comment: ctx.spec.comment_prefix.as_ref().map(|p| p.trim().as_bytes().to_vec()),
+            comment: ctx
+                .spec
+                .comment_prefix
+                .as_ref()
+                .map(|p| p.trim().as_bytes().to_vec()),
         })
     }
 
@@ -173,14 +177,21 @@ fn decimal_comma_hint(layout: &Layout, line: &[u8], expected: usize, found: usiz
 /// What to add to a "wrong number of fields" error about `line` (comma-separated CSV read
 /// by the csv crate): a decimal comma, a comment line, or another delimiter.
 pub fn ragged_hint(line: &[u8], delim: u8, expected: usize, found: usize) -> String {
-    let layout = Layout { delim: Delim::Byte(delim), decimal_comma: false, comment: None };
+    let layout = Layout {
+        delim: Delim::Byte(delim),
+        decimal_comma: false,
+        comment: None,
+    };
     let h = decimal_comma_hint(&layout, line, expected, found);
     if !h.is_empty() {
         return h.to_string();
     }
     let t = crate::campaign::time::trim_ascii(line);
     if t.first().is_some_and(|b| matches!(b, b'#' | b'%' | b'/')) {
-        return format!(" (a comment line? declare comment_prefix = \"{}\")", show(&t[..1]));
+        return format!(
+            " (a comment line? declare comment_prefix = \"{}\")",
+            show(&t[..1])
+        );
     }
     delimiter_hint(line, delim, found)
 }
@@ -281,7 +292,10 @@ pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         if layout.is_comment(l) {
             comments += 1;
             if comments <= 8 {
-                facts.insert(format!("comment.{n}"), String::from_utf8_lossy(l).into_owned());
+                facts.insert(
+                    format!("comment.{n}"),
+                    String::from_utf8_lossy(l).into_owned(),
+                );
             }
             continue;
         }
@@ -311,26 +325,11 @@ pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         let start = first_l.as_ptr() as usize - bytes.as_ptr() as usize;
         (None, first_n, start, first_n)
     };
-    let mut units = None;
-    let (mut data_start, mut data_line) = (data_start, data_line);
-    if ctx.spec.units_row {
-        let mut rest = Lines::new(bytes, data_start, data_line);
-        for (n, l) in rest.by_ref() {
-            if layout.is_comment(l) || crate::campaign::time::trim_ascii(l).is_empty() {
-                continue;
-            }
-            layout.split(l, &mut fields);
-            units = Some(
-                fields
-                    .iter()
-                    .map(|&r| String::from_utf8_lossy(cell(l, r)).into_owned())
-                    .collect::<Vec<_>>(),
-            );
-            data_line = n + 1;
-            break;
-        }
-        data_start = rest.offset();
-    }
+    let (units, data_start, data_line) = if ctx.spec.units_row {
+        units_row(&layout, bytes, data_start, data_line)
+    } else {
+        (None, data_start, data_line)
+    };
     let nfields = match &header {
         Some(h) if h.len() > 1 && h.last().is_some_and(|x| x.is_empty()) => h.len() - 1,
         _ => nfields,
@@ -355,6 +354,29 @@ pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         facts,
     };
     read_table_rows(ctx, bytes, table)
+}
+
+/// The units row after the header: its cells, and where the data then begin.
+fn units_row(
+    layout: &Layout,
+    bytes: &[u8],
+    start: usize,
+    line: u64,
+) -> (Option<Vec<String>>, usize, u64) {
+    let mut fields = Vec::new();
+    let mut rest = Lines::new(bytes, start, line);
+    for (n, l) in rest.by_ref() {
+        if layout.is_comment(l) || crate::campaign::time::trim_ascii(l).is_empty() {
+            continue;
+        }
+        layout.split(l, &mut fields);
+        let cells = fields
+            .iter()
+            .map(|&r| String::from_utf8_lossy(cell(l, r)).into_owned())
+            .collect();
+        return (Some(cells), rest.offset(), n + 1);
+    }
+    (None, rest.offset(), line)
 }
 
 /// The field of a column reference, or an error naming the file, line and columns found.
@@ -442,8 +464,18 @@ fn sensor_columns(
         }
     } else {
         for (sid, c) in &ctx.spec.columns {
-            let slot = m.sensors.iter().position(|s| &s.id == sid).expect("validated");
-            let field = field_of(ctx, t, &format!("the column of sensor \"{sid}\""), c, first_data)?;
+            let slot = m
+                .sensors
+                .iter()
+                .position(|s| &s.id == sid)
+                .expect("validated");
+            let field = field_of(
+                ctx,
+                t,
+                &format!("the column of sensor \"{sid}\""),
+                c,
+                first_data,
+            )?;
             if Some(field) == time_field {
                 return Err(IngestError::format(
                     ctx.shown,
@@ -466,9 +498,11 @@ fn sensor_columns(
         }
         for j in 0..t.nfields {
             let name = t.header.as_ref().and_then(|h| h.get(j)).cloned();
-            let ignored = ctx.spec.ignore_columns.iter().any(|c| {
-                Some(c) == name.as_ref() || c.parse::<usize>().ok() == Some(j + 1)
-            });
+            let ignored = ctx
+                .spec
+                .ignore_columns
+                .iter()
+                .any(|c| Some(c) == name.as_ref() || c.parse::<usize>().ok() == Some(j + 1));
             if Some(j) != time_field && !ignored && !cols.iter().any(|c| c.field == j) {
                 return Err(IngestError::format(
                     ctx.shown,
@@ -484,7 +518,11 @@ fn sensor_columns(
         }
     }
     if cols.is_empty() {
-        return Err(IngestError::format(ctx.shown, None, "no sensor columns in this file".into()));
+        return Err(IngestError::format(
+            ctx.shown,
+            None,
+            "no sensor columns in this file".into(),
+        ));
     }
     cols.sort_by_key(|c| c.field);
     Ok(cols)
@@ -517,8 +555,15 @@ pub fn read_table_rows(
         (Some(f), None) => TimeSource::Field(f),
         (None, _) => TimeSource::Step {
             origin_ns: ctx.run_start_ns as i128
-                + t.facts.get("lvm.x0_ns").and_then(|v| v.parse::<i128>().ok()).unwrap_or(0),
-            step_ns: t.facts.get("lvm.delta_x_ns").and_then(|v| v.parse().ok()).unwrap_or(0.0),
+                + t.facts
+                    .get("lvm.x0_ns")
+                    .and_then(|v| v.parse::<i128>().ok())
+                    .unwrap_or(0),
+            step_ns: t
+                .facts
+                .get("lvm.delta_x_ns")
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0.0),
         },
     };
     let cols = sensor_columns(ctx, &t, time_field, first)?;
@@ -531,7 +576,8 @@ pub fn read_table_rows(
     } else if let Some(u) = &t.units {
         for c in &cols {
             if let Some(unit) = u.get(c.field) {
-                t.facts.insert(format!("units.column{}", c.field + 1), unit.clone());
+                t.facts
+                    .insert(format!("units.column{}", c.field + 1), unit.clone());
             }
         }
     }
@@ -589,26 +635,94 @@ fn row_time(
 ) -> Result<i128, IngestError> {
     let mut buf = [0u8; 64];
     let parse_err = |c: &[u8]| {
-        let comment = if !c.is_empty() && !c[0].is_ascii_digit() && !matches!(c[0], b'-' | b'+' | b'.') && t.layout.comment.is_none() {
-            format!(" (a comment line? declare comment_prefix = \"{}\")", show(&c[..1]))
+        let comment = if !c.is_empty()
+            && !c[0].is_ascii_digit()
+            && !matches!(c[0], b'-' | b'+' | b'.')
+            && t.layout.comment.is_none()
+        {
+            format!(
+                " (a comment line? declare comment_prefix = \"{}\")",
+                show(&c[..1])
+            )
         } else {
             String::new()
         };
-        row_error(ctx, n, format!("time column: expected {}; found \"{}\"{comment}", tp.expected(), show(c)))
+        row_error(
+            ctx,
+            n,
+            format!(
+                "time column: expected {}; found \"{}\"{comment}",
+                tp.expected(),
+                show(c)
+            ),
+        )
     };
     match *source {
         TimeSource::Field(f) => {
             let c = cell(l, fields[f]);
-            tp.parse(number_cell(c, t.layout.decimal_comma, &mut buf)).ok_or_else(|| parse_err(c))
+            tp.parse(number_cell(c, t.layout.decimal_comma, &mut buf))
+                .ok_or_else(|| parse_err(c))
         }
         TimeSource::Seconds { field, origin_ns } => {
             let c = cell(l, fields[field]);
-            let s = crate::campaign::time::parse_decimal_time(number_cell(c, t.layout.decimal_comma, &mut buf), 9)
-                .ok_or_else(|| parse_err(c))?;
+            let s = crate::campaign::time::parse_decimal_time(
+                number_cell(c, t.layout.decimal_comma, &mut buf),
+                9,
+            )
+            .ok_or_else(|| parse_err(c))?;
             Ok(origin_ns + s as i128)
         }
-        TimeSource::Step { origin_ns, step_ns } => Ok(origin_ns + (row as f64 * step_ns).round() as i128),
+        TimeSource::Step { origin_ns, step_ns } => {
+            Ok(origin_ns + (row as f64 * step_ns).round() as i128)
+        }
     }
+}
+
+/// The error for a row of `found` fields where the table has `t.nfields`, with a hint at the
+/// likely cause (a decimal comma, another delimiter, a comment line).
+fn ragged(ctx: &FileContext<'_>, t: &TextTable, l: &[u8], n: u64, found: usize) -> IngestError {
+    let hint = match t.layout.delim {
+        Delim::Byte(d) => {
+            let h = decimal_comma_hint(&t.layout, l, t.nfields, found);
+            if h.is_empty() {
+                delimiter_hint(l, d, found)
+            } else {
+                h.to_string()
+            }
+        }
+        Delim::Blanks => String::new(),
+    };
+    let comment = if t.layout.comment.is_none()
+        && crate::campaign::time::trim_ascii(l)
+            .first()
+            .is_some_and(|b| matches!(b, b'#' | b'%' | b';' | b'/'))
+    {
+        format!(
+            " (a comment line? declare comment_prefix = \"{}\")",
+            show(&crate::campaign::time::trim_ascii(l)[..1])
+        )
+    } else {
+        String::new()
+    };
+    row_error(
+        ctx,
+        n,
+        format!(
+            "expected {} fields as in {} {}; found {}{hint}{comment}",
+            t.nfields,
+            if t.header.is_some() {
+                "the header, line"
+            } else {
+                "the first data row, line"
+            },
+            if t.header.is_some() {
+                t.header_line
+            } else {
+                t.data_line
+            },
+            found
+        ),
+    )
 }
 
 fn row_loop(
@@ -632,33 +746,13 @@ fn row_loop(
             continue;
         }
         t.layout.split(l, &mut fields);
-        if fields.len() == t.nfields + 1 && (t.optional_last || cell(l, fields[t.nfields]).is_empty()) {
+        if fields.len() == t.nfields + 1
+            && (t.optional_last || cell(l, fields[t.nfields]).is_empty())
+        {
             fields.pop(); // trailing delimiter, or a comment cell
         }
         if fields.len() != t.nfields {
-            let hint = match t.layout.delim {
-                Delim::Byte(d) => {
-                    let h = decimal_comma_hint(&t.layout, l, t.nfields, fields.len());
-                    if h.is_empty() { delimiter_hint(l, d, fields.len()) } else { h.to_string() }
-                }
-                Delim::Blanks => String::new(),
-            };
-            let comment = if t.layout.comment.is_none() && crate::campaign::time::trim_ascii(l).first().is_some_and(|b| matches!(b, b'#' | b'%' | b';' | b'/')) {
-                format!(" (a comment line? declare comment_prefix = \"{}\")", show(&crate::campaign::time::trim_ascii(l)[..1]))
-            } else {
-                String::new()
-            };
-            return Err(row_error(
-                ctx,
-                n,
-                format!(
-                    "expected {} fields as in {} {}; found {}{hint}{comment}",
-                    t.nfields,
-                    if t.header.is_some() { "the header, line" } else { "the first data row, line" },
-                    if t.header.is_some() { t.header_line } else { t.data_line },
-                    fields.len()
-                ),
-            ));
+            return Err(ragged(ctx, t, l, n, fields.len()));
         }
         let time = row_time(ctx, t, source, tp, l, &fields, rows, n)?;
         if let Some((pt, pline)) = prev {
@@ -693,7 +787,14 @@ fn row_loop(
                 } else {
                     ""
                 };
-                row_error(ctx, n, format!("column {name}: expected a number, NAN or INF; found \"{}\"{comma}", show(raw)))
+                row_error(
+                    ctx,
+                    n,
+                    format!(
+                        "column {name}: expected a number, NAN or INF; found \"{}\"{comma}",
+                        show(raw)
+                    ),
+                )
             })?;
             let (x, f) = c.calibrate(x, f);
             out[k].push(time as u64, x, f, seq);
@@ -709,13 +810,21 @@ mod tests {
 
     #[test]
     fn blanks_collapse_and_bytes_do_not() {
-        let l = Layout { delim: Delim::Blanks, decimal_comma: false, comment: None };
+        let l = Layout {
+            delim: Delim::Blanks,
+            decimal_comma: false,
+            comment: None,
+        };
         let mut f = Vec::new();
         let line = b"  0.000  1.5\t 2.5  ";
         l.split(line, &mut f);
         let cells: Vec<&[u8]> = f.iter().map(|&r| cell(line, r)).collect();
         assert_eq!(cells, vec![&b"0.000"[..], b"1.5", b"2.5"]);
-        let l = Layout { delim: Delim::Byte(b';'), decimal_comma: true, comment: None };
+        let l = Layout {
+            delim: Delim::Byte(b';'),
+            decimal_comma: true,
+            comment: None,
+        };
         let line = b"0,5;;\"3,25\"";
         l.split(line, &mut f);
         assert_eq!(f.len(), 3);
@@ -729,7 +838,11 @@ mod tests {
         assert!(delimiter_hint(b"0.0\t1.0", b',', 1).contains("\\t"));
         assert!(delimiter_hint(b"0,0;1,0", b',', 1).contains("\";\""));
         assert_eq!(delimiter_hint(b"0.0,1.0", b',', 2), "");
-        let l = Layout { delim: Delim::Byte(b','), decimal_comma: false, comment: None };
+        let l = Layout {
+            delim: Delim::Byte(b','),
+            decimal_comma: false,
+            comment: None,
+        };
         assert!(decimal_comma_hint(&l, b"0,1,5,2,5", 3, 5).contains("decimal comma"));
     }
 }

@@ -30,7 +30,9 @@ struct Header {
 }
 
 fn key_value(l: &[u8], sep: u8) -> (String, Vec<String>) {
-    let mut it = l.split(|&b| b == sep).map(|c| String::from_utf8_lossy(c).trim().to_string());
+    let mut it = l
+        .split(|&b| b == sep)
+        .map(|c| String::from_utf8_lossy(c).trim().to_string());
     let k = it.next().unwrap_or_default();
     (k, it.filter(|v| !v.is_empty()).collect())
 }
@@ -49,12 +51,23 @@ fn headers<'a>(
     let mut lines = Lines::new(bytes, 0, 1);
     let first = lines.next().map(|(_, l)| l).unwrap_or(b"");
     if !first.starts_with(b"LabVIEW Measurement") {
-        return Err(err(ctx, 1, format!(
-            "expected an LVM file (first line \"LabVIEW Measurement\"); found \"{}\"",
-            super::table::show(first)
-        )));
+        return Err(err(
+            ctx,
+            1,
+            format!(
+                "expected an LVM file (first line \"LabVIEW Measurement\"); found \"{}\"",
+                super::table::show(first)
+            ),
+        ));
     }
-    let mut h = Header { sep: b'\t', decimal_comma: false, x_columns: "One".into(), absolute: false, x0: 0.0, delta_x: 0.0 };
+    let mut h = Header {
+        sep: b'\t',
+        decimal_comma: false,
+        x_columns: "One".into(),
+        absolute: false,
+        x0: 0.0,
+        delta_x: 0.0,
+    };
     let mut ends = 0;
     let mut last_line = 1;
     for (n, l) in lines.by_ref() {
@@ -80,8 +93,19 @@ fn headers<'a>(
             (0, "Decimal_Separator") => h.decimal_comma = v0 == ",",
             (0, "X_Columns") => h.x_columns = v0.clone(),
             (0, "Time_Pref") => h.absolute = v0.eq_ignore_ascii_case("absolute"),
-            (1, "X0") => h.x0 = parse_num(&v0, h.decimal_comma).ok_or_else(|| err(ctx, n, format!("X0: expected a number; found \"{v0}\"")))?,
-            (1, "Delta_X") => h.delta_x = parse_num(&v0, h.decimal_comma).ok_or_else(|| err(ctx, n, format!("Delta_X: expected a number; found \"{v0}\"")))?,
+            (1, "X0") => {
+                h.x0 = parse_num(&v0, h.decimal_comma)
+                    .ok_or_else(|| err(ctx, n, format!("X0: expected a number; found \"{v0}\"")))?
+            }
+            (1, "Delta_X") => {
+                h.delta_x = parse_num(&v0, h.decimal_comma).ok_or_else(|| {
+                    err(
+                        ctx,
+                        n,
+                        format!("Delta_X: expected a number; found \"{v0}\""),
+                    )
+                })?
+            }
             _ => {}
         }
         if !k.is_empty() && facts.len() < 40 {
@@ -99,7 +123,11 @@ fn headers<'a>(
 }
 
 fn parse_num(s: &str, comma: bool) -> Option<f64> {
-    let s = if comma { s.replace(',', ".") } else { s.to_string() };
+    let s = if comma {
+        s.replace(',', ".")
+    } else {
+        s.to_string()
+    };
     s.trim().parse().ok().filter(|v: &f64| v.is_finite())
 }
 
@@ -110,19 +138,32 @@ pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestE
     let (h, mut lines) = headers(ctx, bytes, &mut facts)?;
     let layout = Layout {
         delim: Delim::Byte(h.sep),
-        decimal_comma: ctx.spec.decimal.map(|d| d == ',').unwrap_or(h.decimal_comma),
+        decimal_comma: ctx
+            .spec
+            .decimal
+            .map(|d| d == ',')
+            .unwrap_or(h.decimal_comma),
         comment: None,
     };
     let (names_line, names) = loop {
         match lines.next() {
             Some((_, l)) if crate::campaign::time::trim_ascii(l).is_empty() => continue,
             Some((n, l)) => break (n, l),
-            None => return Err(IngestError::format(ctx.shown, None, "no column-name row after the LVM headers".into())),
+            None => {
+                return Err(IngestError::format(
+                    ctx.shown,
+                    None,
+                    "no column-name row after the LVM headers".into(),
+                ))
+            }
         }
     };
     let mut f = Vec::new();
     layout.split(names, &mut f);
-    let mut header: Vec<String> = f.iter().map(|&r| String::from_utf8_lossy(cell(names, r)).into_owned()).collect();
+    let mut header: Vec<String> = f
+        .iter()
+        .map(|&r| String::from_utf8_lossy(cell(names, r)).into_owned())
+        .collect();
     let optional_last = header.last().is_some_and(|x| x == "Comment");
     if optional_last || header.last().is_some_and(|x| x.is_empty()) {
         header.pop();
@@ -153,11 +194,16 @@ pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestE
     };
     // Absolute X values: seconds since 1904.
     if time.is_some() && h.absolute && h.x0 > 9.5e8 {
-        facts.insert("lvm.absolute_origin_ns".into(), (-LABVIEW_EPOCH_S * 1_000_000_000).to_string());
+        facts.insert(
+            "lvm.absolute_origin_ns".into(),
+            (-LABVIEW_EPOCH_S * 1_000_000_000).to_string(),
+        );
     }
     let data_start = lines.offset();
     // A second segment would be read as data: refuse it here with its line.
-    if let Some((n, _)) = Lines::new(bytes, data_start, names_line + 1).find(|(_, l)| crate::campaign::time::trim_ascii(l).starts_with(END)) {
+    if let Some((n, _)) = Lines::new(bytes, data_start, names_line + 1)
+        .find(|(_, l)| crate::campaign::time::trim_ascii(l).starts_with(END))
+    {
         return Err(err(ctx, n, "a second LVM segment: files with one segment are read; export each segment to its own file".into()));
     }
     let nfields = header.len();

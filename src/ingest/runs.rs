@@ -20,7 +20,10 @@ pub fn median_interval_ns(t: &[u64]) -> Option<f64> {
     if n < 3 {
         return None;
     }
-    let mut d: Vec<u64> = t[..n].windows(2).map(|w| w[1].saturating_sub(w[0])).collect();
+    let mut d: Vec<u64> = t[..n]
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .collect();
     d.sort_unstable();
     Some(d[d.len() / 2] as f64)
 }
@@ -97,7 +100,11 @@ fn departure(x: &[f64], w: usize) -> Vec<f64> {
             let b = (i + h + 1).min(n);
             let c = (cnt[b] - cnt[a]).max(1) as f64;
             let base = (pre[b] - pre[a]) / c;
-            if x[i].is_finite() { x[i] - base } else { 0.0 }
+            if x[i].is_finite() {
+                x[i] - base
+            } else {
+                0.0
+            }
         })
         .collect()
 }
@@ -121,7 +128,9 @@ fn noise_mad(d: &[f64]) -> f64 {
 
 /// Finds crossings in channels sampled at the same instants (`series[0]`'s times).
 pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
-    let Some(first) = series.first() else { return Vec::new() };
+    let Some(first) = series.first() else {
+        return Vec::new();
+    };
     let t = &first.log_time;
     if t.len() < 3 {
         return Vec::new();
@@ -129,7 +138,10 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
     let dt = median_interval_ns(t).unwrap_or(1e9);
     let w = ((spec.baseline_s * 1e9 / dt) as usize).clamp(3, t.len());
     let signal: Vec<f64> = match spec.channel {
-        Some(c) => departure(&series[c].value, w).into_iter().map(f64::abs).collect(),
+        Some(c) => departure(&series[c].value, w)
+            .into_iter()
+            .map(f64::abs)
+            .collect(),
         None => {
             let mut sum = vec![0.0; t.len()];
             for s in series.iter().filter(|s| s.len() == t.len()) {
@@ -144,7 +156,11 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
             sum
         }
     };
-    let min_gap = if spec.min_gap_s > 0.0 { spec.min_gap_s } else { spec.pre_s + spec.post_s };
+    let min_gap = if spec.min_gap_s > 0.0 {
+        spec.min_gap_s
+    } else {
+        spec.pre_s + spec.post_s
+    };
     let gap_ns = (min_gap * 1e9) as u64;
     let mut groups: Vec<(usize, usize, f64)> = Vec::new();
     for (i, &v) in signal.iter().enumerate() {
@@ -188,15 +204,39 @@ mod tests {
 
     #[test]
     fn three_bumps_are_three_runs_and_a_spike_is_none() {
-        let bump = |t: f64, c: f64| if (t - c).abs() < 2.0 { 50.0 * (1.0 - ((t - c) / 2.0).powi(2)) } else { 0.0 };
+        let bump = |t: f64, c: f64| {
+            if (t - c).abs() < 2.0 {
+                50.0 * (1.0 - ((t - c) / 2.0).powi(2))
+            } else {
+                0.0
+            }
+        };
         let s = series(10_000, 100_000_000, |t| {
-            bump(t, 100.0) + bump(t, 400.0) + bump(t, 800.0) + if (t - 600.0).abs() < 0.05 { 90.0 } else { 0.0 }
+            bump(t, 100.0)
+                + bump(t, 400.0)
+                + bump(t, 800.0)
+                + if (t - 600.0).abs() < 0.05 { 90.0 } else { 0.0 }
         });
-        let spec = DetectSpec { channel: Some(0), threshold: 10.0, pre_s: 5.0, post_s: 5.0, min_gap_s: 0.0, baseline_s: 60.0 };
+        let spec = DetectSpec {
+            channel: Some(0),
+            threshold: 10.0,
+            pre_s: 5.0,
+            post_s: 5.0,
+            min_gap_s: 0.0,
+            baseline_s: 60.0,
+        };
         let d = detect(&[&s], &spec);
         assert_eq!(d.len(), 3, "{d:?}");
-        assert!((d[1].from_ns as f64 / 1e9 - 393.5).abs() < 1.0, "{:?}", d[1]);
-        let sum = DetectSpec { channel: None, threshold: 50.0, ..spec };
+        assert!(
+            (d[1].from_ns as f64 / 1e9 - 393.5).abs() < 1.0,
+            "{:?}",
+            d[1]
+        );
+        let sum = DetectSpec {
+            channel: None,
+            threshold: 50.0,
+            ..spec
+        };
         assert_eq!(detect(&[&s], &sum).len(), 3);
     }
 
@@ -208,7 +248,10 @@ mod tests {
         )
         .unwrap();
         let e = check_rate(&sensor, &s, "raw.txt").unwrap_err();
-        assert!(e.contains("1000") && e.contains("1024 Hz") && e.contains("raw.txt"), "{e}");
+        assert!(
+            e.contains("1000") && e.contains("1024 Hz") && e.contains("raw.txt"),
+            "{e}"
+        );
         sensor.sample_rate_hz = 1024.0;
         assert!(check_rate(&sensor, &s, "raw.txt").is_ok());
     }

@@ -65,7 +65,11 @@ pub struct DetectRequest {
 
 fn is_num(c: &str, comma: bool) -> bool {
     let c = c.trim().trim_matches('"');
-    let c = if comma { c.replace(',', ".") } else { c.to_string() };
+    let c = if comma {
+        c.replace(',', ".")
+    } else {
+        c.to_string()
+    };
     c.parse::<f64>().is_ok()
 }
 
@@ -73,13 +77,19 @@ fn split_with(line: &str, d: char) -> Vec<String> {
     if d == ' ' {
         line.split_whitespace().map(str::to_string).collect()
     } else {
-        line.split(d).map(|c| c.trim().trim_matches('"').to_string()).collect()
+        line.split(d)
+            .map(|c| c.trim().trim_matches('"').to_string())
+            .collect()
     }
 }
 
 /// Detects the layout of a delimited text file from its first lines.
 pub fn text_layout(head: &str) -> TextLayout {
-    let lines: Vec<&str> = head.lines().take(60).map(|l| l.trim_end_matches('\r')).collect();
+    let lines: Vec<&str> = head
+        .lines()
+        .take(60)
+        .map(|l| l.trim_end_matches('\r'))
+        .collect();
     let comment_prefix = ["#", "%", "//"]
         .into_iter()
         .find(|p| lines.iter().any(|l| l.trim_start().starts_with(p)))
@@ -87,16 +97,32 @@ pub fn text_layout(head: &str) -> TextLayout {
     let content: Vec<&str> = lines
         .iter()
         .copied()
-        .filter(|l| !l.trim().is_empty() && !comment_prefix.as_deref().is_some_and(|p| l.trim_start().starts_with(p)))
+        .filter(|l| {
+            !l.trim().is_empty()
+                && !comment_prefix
+                    .as_deref()
+                    .is_some_and(|p| l.trim_start().starts_with(p))
+        })
         .collect();
-    let tail = &content[content.len().saturating_sub(20).min(content.len().saturating_sub(1))..];
+    let tail = &content[content
+        .len()
+        .saturating_sub(20)
+        .min(content.len().saturating_sub(1))..];
     let delimiter = ['\t', ';', ',', ' '].into_iter().find(|&d| {
-        let counts: Vec<usize> = tail.iter().map(|l| split_with(l.trim_end_matches(d), d).len()).collect();
+        let counts: Vec<usize> = tail
+            .iter()
+            .map(|l| split_with(l.trim_end_matches(d), d).len())
+            .collect();
         counts.first().is_some_and(|&n| n >= 2) && counts.iter().all(|&n| n == counts[0])
     });
     let d = delimiter.unwrap_or(',');
     let decimal_comma = d != ',' && tail.iter().any(|l| l.contains(','));
-    let row_numeric = |l: &str| split_with(l.trim_end_matches(d), d).iter().filter(|c| !c.is_empty()).all(|c| is_num(c, decimal_comma));
+    let row_numeric = |l: &str| {
+        split_with(l.trim_end_matches(d), d)
+            .iter()
+            .filter(|c| !c.is_empty())
+            .all(|c| is_num(c, decimal_comma))
+    };
     let header = content.first().is_some_and(|l| !row_numeric(l));
     let units_row = header && content.get(1).is_some_and(|l| !row_numeric(l));
     TextLayout {
@@ -113,7 +139,13 @@ fn first_data_cells(head: &str, l: &TextLayout) -> (Vec<String>, Option<Vec<Stri
     let mut content = head
         .lines()
         .map(|x| x.trim_end_matches('\r'))
-        .filter(|x| !x.trim().is_empty() && !l.comment_prefix.as_deref().is_some_and(|p| x.trim_start().starts_with(p)))
+        .filter(|x| {
+            !x.trim().is_empty()
+                && !l
+                    .comment_prefix
+                    .as_deref()
+                    .is_some_and(|p| x.trim_start().starts_with(p))
+        })
         .map(|x| {
             let mut c = split_with(x, d);
             if c.len() > 1 && c.last().is_some_and(|s| s.is_empty()) {
@@ -121,7 +153,11 @@ fn first_data_cells(head: &str, l: &TextLayout) -> (Vec<String>, Option<Vec<Stri
             }
             c
         });
-    let header = if l.header { content.next().unwrap_or_default() } else { Vec::new() };
+    let header = if l.header {
+        content.next().unwrap_or_default()
+    } else {
+        Vec::new()
+    };
     let units = if l.units_row { content.next() } else { None };
     (header, units, content.next().unwrap_or_default())
 }
@@ -166,20 +202,44 @@ pub fn q(s: &str) -> String {
 pub fn sensor_id(name: &str, fallback: &str) -> String {
     let id: String = name
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     let id = id.trim_matches('_').to_string();
-    if id.is_empty() || id == "." || id == ".." { fallback.to_string() } else { id }
+    if id.is_empty() || id == "." || id == ".." {
+        fallback.to_string()
+    } else {
+        id
+    }
 }
 
 /// The `[[run.file]]` lines (path, format, layout, time) of a sniffed file.
 fn file_spec(f: &Sniffed, table: &str) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "[[{table}]]\npath = {}\nformat = \"{}\"", q(&f.rel), f.format.as_str());
+    let _ = writeln!(
+        s,
+        "[[{table}]]\npath = {}\nformat = \"{}\"",
+        q(&f.rel),
+        f.format.as_str()
+    );
     if f.format == RawFormat::CsvWide {
         let l = &f.layout;
         if let Some(d) = l.delimiter.filter(|&d| d != ',') {
-            let _ = writeln!(s, "delimiter = {}{}", q(&d.to_string()), if d == ' ' { "   # runs of blanks count as one" } else { "" });
+            let _ = writeln!(
+                s,
+                "delimiter = {}{}",
+                q(&d.to_string()),
+                if d == ' ' {
+                    "   # runs of blanks count as one"
+                } else {
+                    ""
+                }
+            );
         }
         if l.decimal_comma {
             let _ = writeln!(s, "decimal = \",\"");
@@ -188,7 +248,10 @@ fn file_spec(f: &Sniffed, table: &str) -> String {
             let _ = writeln!(s, "comment_prefix = {}", q(p));
         }
         if !l.header {
-            let _ = writeln!(s, "header = false   # no header row: columns by 1-based position");
+            let _ = writeln!(
+                s,
+                "header = false   # no header row: columns by 1-based position"
+            );
         }
         if l.units_row {
             let _ = writeln!(s, "units_row = true");
@@ -198,7 +261,16 @@ fn file_spec(f: &Sniffed, table: &str) -> String {
         let _ = writeln!(s, "time_column = {}", f.time_position);
     }
     if f.format == RawFormat::CsvWide {
-        let _ = writeln!(s, "time_format = \"{}\"{}", f.time_format, if f.relative { "   # seconds after the start" } else { "" });
+        let _ = writeln!(
+            s,
+            "time_format = \"{}\"{}",
+            f.time_format,
+            if f.relative {
+                "   # seconds after the start"
+            } else {
+                ""
+            }
+        );
     }
     s
 }
@@ -254,10 +326,22 @@ fn probe(f: &mut Sniffed, bytes: &[u8]) -> Result<Vec<SensorSeries>, IngestError
 }
 
 /// Sniffs one file; `Ok(None)` for files that are not raw data (models, notes).
-pub fn sniff_file(dir: &Path, path: &Path, req: Option<&DetectRequest>) -> Result<Option<Sniffed>, IngestError> {
-    let rel = path.strip_prefix(dir).unwrap_or(path).to_string_lossy().replace('\\', "/");
-    let bytes = crate::input::read_file(path, crate::input::MAX_DATA_BYTES)
-        .map_err(|source| IngestError::Io { path: rel.clone(), source })?;
+pub fn sniff_file(
+    dir: &Path,
+    path: &Path,
+    req: Option<&DetectRequest>,
+) -> Result<Option<Sniffed>, IngestError> {
+    let rel = path
+        .strip_prefix(dir)
+        .unwrap_or(path)
+        .to_string_lossy()
+        .replace('\\', "/");
+    let bytes = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
+        IngestError::Io {
+            path: rel.clone(),
+            source,
+        }
+    })?;
     let head_bytes = &bytes[..bytes.len().min(64 << 10)];
     let mut f = Sniffed {
         rel,
@@ -285,24 +369,49 @@ pub fn sniff_file(dir: &Path, path: &Path, req: Option<&DetectRequest>) -> Resul
         f.format = RawFormat::Toa5;
         f.relative = false;
         f.time_format = "datetime";
-        f.channels = named(ls.get(1).map(Vec::as_slice).unwrap_or(&[]), &["TIMESTAMP", "RECORD"], ls.get(2).map(Vec::as_slice));
-    } else if bytes.starts_with(b"LabVIEW Measurement") || std::str::from_utf8(head_bytes).is_ok_and(|h| h.to_ascii_lowercase().contains("catman")) {
+        f.channels = named(
+            ls.get(1).map(Vec::as_slice).unwrap_or(&[]),
+            &["TIMESTAMP", "RECORD"],
+            ls.get(2).map(Vec::as_slice),
+        );
+    } else if bytes.starts_with(b"LabVIEW Measurement")
+        || std::str::from_utf8(head_bytes).is_ok_and(|h| h.to_ascii_lowercase().contains("catman"))
+    {
         let lvm = bytes.starts_with(b"LabVIEW Measurement");
-        f.format = if lvm { RawFormat::Lvm } else { RawFormat::Catman };
+        f.format = if lvm {
+            RawFormat::Lvm
+        } else {
+            RawFormat::Catman
+        };
         f.by_position = true;
-        let n = if lvm { lvm_width(head_bytes) } else { catman_width(head_bytes) };
+        let n = if lvm {
+            lvm_width(head_bytes)
+        } else {
+            catman_width(head_bytes)
+        };
         f.channels = (2..=n).map(|k| (k.to_string(), None)).collect();
     } else {
-        let Ok(head) = std::str::from_utf8(&head_bytes[..head_bytes.len() - utf8_tail(head_bytes)]) else { return Ok(None) };
+        let Ok(head) = std::str::from_utf8(&head_bytes[..head_bytes.len() - utf8_tail(head_bytes)])
+        else {
+            return Ok(None);
+        };
         if !looks_like_data(head) {
             return Ok(None);
         }
         f.layout = text_layout(head);
         let (header, units, data) = first_data_cells(head, &f.layout);
-        let (tf, rel) = time_format_of(data.first().map(String::as_str).unwrap_or(""), f.layout.decimal_comma);
+        let (tf, rel) = time_format_of(
+            data.first().map(String::as_str).unwrap_or(""),
+            f.layout.decimal_comma,
+        );
         f.time_format = tf;
         f.relative = rel;
-        f.by_position = !f.layout.header || header.iter().collect::<std::collections::BTreeSet<_>>().len() != header.len();
+        f.by_position = !f.layout.header
+            || header
+                .iter()
+                .collect::<std::collections::BTreeSet<_>>()
+                .len()
+                != header.len();
         f.channels = (2..=data.len())
             .map(|k| {
                 let unit = units.as_ref().and_then(|u| u.get(k - 1)).cloned();
@@ -325,20 +434,36 @@ pub fn sniff_file(dir: &Path, path: &Path, req: Option<&DetectRequest>) -> Resul
 
 fn utf8_tail(b: &[u8]) -> usize {
     // Bytes of a multi-byte character cut at the end of the 64 KB head.
-    (0..b.len().min(4)).find(|&k| std::str::from_utf8(&b[..b.len() - k]).is_ok()).unwrap_or(0)
+    (0..b.len().min(4))
+        .find(|&k| std::str::from_utf8(&b[..b.len() - k]).is_ok())
+        .unwrap_or(0)
 }
 
 fn looks_like_data(head: &str) -> bool {
     let digits = head.bytes().filter(u8::is_ascii_digit).count();
-    digits * 3 > head.len() && !head.trim_start().starts_with('[') && !head.trim_start().starts_with('{')
+    digits * 3 > head.len()
+        && !head.trim_start().starts_with('[')
+        && !head.trim_start().starts_with('{')
 }
 
-fn named(names: &[String], skip: &[&str], units: Option<&[String]>) -> Vec<(String, Option<String>)> {
+fn named(
+    names: &[String],
+    skip: &[&str],
+    units: Option<&[String]>,
+) -> Vec<(String, Option<String>)> {
     names
         .iter()
         .enumerate()
         .filter(|(_, n)| !skip.contains(&n.as_str()))
-        .map(|(j, n)| (q(n), units.and_then(|u| u.get(j)).cloned().filter(|u| !u.is_empty())))
+        .map(|(j, n)| {
+            (
+                q(n),
+                units
+                    .and_then(|u| u.get(j))
+                    .cloned()
+                    .filter(|u| !u.is_empty()),
+            )
+        })
         .collect()
 }
 
@@ -350,7 +475,10 @@ fn lvm_width(head: &[u8]) -> usize {
             ends += 1;
         } else if ends == 2 && !l.trim().is_empty() {
             let cells: Vec<&str> = l.trim_end_matches('\r').split('\t').collect();
-            return cells.iter().filter(|c| !c.trim().is_empty() && c.trim() != "Comment").count();
+            return cells
+                .iter()
+                .filter(|c| !c.trim().is_empty() && c.trim() != "Comment")
+                .count();
         }
     }
     0
@@ -361,12 +489,21 @@ fn catman_width(head: &[u8]) -> usize {
     let sep = if text.contains('\t') { '\t' } else { ';' };
     text.lines()
         .map(|l| split_with(l.trim_end_matches('\r'), sep))
-        .find(|c| c.len() >= 2 && c.iter().filter(|x| !x.is_empty()).all(|x| is_num(x, x.contains(','))))
+        .find(|c| {
+            c.len() >= 2
+                && c.iter()
+                    .filter(|x| !x.is_empty())
+                    .all(|x| is_num(x, x.contains(',')))
+        })
         .map(|c| c.iter().filter(|x| !x.is_empty()).count())
         .unwrap_or(0)
 }
 
-fn detect_in(f: &Sniffed, series: &[SensorSeries], r: &DetectRequest) -> Result<Vec<Detection>, IngestError> {
+fn detect_in(
+    f: &Sniffed,
+    series: &[SensorSeries],
+    r: &DetectRequest,
+) -> Result<Vec<Detection>, IngestError> {
     let channel = match &r.channel {
         None => None,
         Some(c) => {
@@ -380,7 +517,14 @@ fn detect_in(f: &Sniffed, series: &[SensorSeries], r: &DetectRequest) -> Result<
             }
         }
     };
-    let spec = DetectSpec { channel, threshold: r.threshold, pre_s: r.pre_s, post_s: r.post_s, min_gap_s: 0.0, baseline_s: 60.0 };
+    let spec = DetectSpec {
+        channel,
+        threshold: r.threshold,
+        pre_s: r.pre_s,
+        post_s: r.post_s,
+        min_gap_s: 0.0,
+        baseline_s: 60.0,
+    };
     let refs: Vec<&SensorSeries> = series.iter().collect();
     Ok(detect(&refs, &spec))
 }
@@ -400,7 +544,12 @@ pub fn candidate_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
             }
             if ft.is_dir() && depth < 2 {
                 dirs.push((p, depth + 1));
-            } else if ft.is_file() && !name.ends_with(".toml") && !name.ends_with(".json") && !name.ends_with(".mcap") && !name.ends_with(".md") {
+            } else if ft.is_file()
+                && !name.ends_with(".toml")
+                && !name.ends_with(".json")
+                && !name.ends_with(".mcap")
+                && !name.ends_with(".md")
+            {
                 out.push(p);
             }
         }
@@ -412,7 +561,10 @@ pub fn candidate_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 
 /// Sniffs every raw file of `dir`.
 pub fn sniff_dir(dir: &Path, req: Option<&DetectRequest>) -> Result<Vec<Sniffed>, IngestError> {
-    let files = candidate_files(dir).map_err(|source| IngestError::Io { path: dir.display().to_string(), source })?;
+    let files = candidate_files(dir).map_err(|source| IngestError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
     let mut out = Vec::new();
     for p in files {
         if let Some(s) = sniff_file(dir, &p, req)? {
@@ -425,8 +577,13 @@ pub fn sniff_dir(dir: &Path, req: Option<&DetectRequest>) -> Result<Vec<Sniffed>
 fn kind_of(unit: Option<&str>) -> (&'static str, String) {
     match unit.map(|u| u.trim()) {
         Some(u) if crate::campaign::units::StrainUnit::parse(u).is_some() => ("\"strain\"", q(u)),
-        Some(u) if crate::campaign::units::LengthUnit::parse(u).is_some() => ("\"deflection\"", q(u)),
-        _ => ("\"TODO: strain or deflection\"", "\"TODO: unit after calibration, e.g. µε or mm\"".into()),
+        Some(u) if crate::campaign::units::LengthUnit::parse(u).is_some() => {
+            ("\"deflection\"", q(u))
+        }
+        _ => (
+            "\"TODO: strain or deflection\"",
+            "\"TODO: unit after calibration, e.g. µε or mm\"".into(),
+        ),
     }
 }
 
@@ -446,7 +603,11 @@ fn channel_ids(f: &Sniffed) -> Vec<String> {
         .iter()
         .map(|(name, _)| {
             let bare = name.trim_matches('"');
-            if f.by_position { format!("{}-c{bare}", stem(&f.rel)) } else { sensor_id(bare, &format!("{}-{bare}", stem(&f.rel))) }
+            if f.by_position {
+                format!("{}-c{bare}", stem(&f.rel))
+            } else {
+                sensor_id(bare, &format!("{}-{bare}", stem(&f.rel)))
+            }
         })
         .collect()
 }
@@ -460,10 +621,31 @@ fn columns_block(f: &Sniffed, table: &str) -> String {
 }
 
 fn describe(f: &Sniffed) -> String {
-    let rate = f.rate_hz.map(|r| format!("{} Hz", show_rate(r))).unwrap_or_else(|| "rate unknown".into());
+    let rate = f
+        .rate_hz
+        .map(|r| format!("{} Hz", show_rate(r)))
+        .unwrap_or_else(|| "rate unknown".into());
     let span = (f.last_ns.saturating_sub(f.first_ns)) as f64 / 1e9;
-    let when = if f.relative { format!("{:.3}–{:.3} s", f.first_ns as f64 / 1e9, f.last_ns as f64 / 1e9) } else { format!("{} to {}", format_ns(f.first_ns, crate::campaign::time::UtcOffset(0)), format_ns(f.last_ns, crate::campaign::time::UtcOffset(0))) };
-    format!("{}: {}, {} channels, {} rows at {rate}, {when} ({span:.1} s)", f.rel, f.format.as_str(), f.channels.len(), f.rows)
+    let when = if f.relative {
+        format!(
+            "{:.3}–{:.3} s",
+            f.first_ns as f64 / 1e9,
+            f.last_ns as f64 / 1e9
+        )
+    } else {
+        format!(
+            "{} to {}",
+            format_ns(f.first_ns, crate::campaign::time::UtcOffset(0)),
+            format_ns(f.last_ns, crate::campaign::time::UtcOffset(0))
+        )
+    };
+    format!(
+        "{}: {}, {} channels, {} rows at {rate}, {when} ({span:.1} s)",
+        f.rel,
+        f.format.as_str(),
+        f.channels.len(),
+        f.rows
+    )
 }
 
 fn sensors_block(files: &[Sniffed]) -> String {
@@ -475,7 +657,10 @@ fn sensors_block(files: &[Sniffed]) -> String {
                 continue;
             }
             let (kind, unit) = kind_of(unit.as_deref());
-            let rate = f.rate_hz.map(|r| show_rate(r)).unwrap_or_else(|| "\"TODO: Hz\"".into());
+            let rate = f
+                .rate_hz
+                .map(|r| show_rate(r))
+                .unwrap_or_else(|| "\"TODO: Hz\"".into());
             let _ = writeln!(
                 s,
                 "[[sensor]]   # {} column {name}\nid = {}\nkind = {kind}\ngirder = \"TODO: girder number (1 = first from the deck's y = 0 edge)\"\nspan = \"TODO: span number (1 = first from x = 0)\"\nx = \"TODO: position along the span from its entry support, e.g. 8.38 m\"\ny = \"TODO: position across the deck, e.g. 2.13 m\"\nunit = {unit}\n# scale = 1.0     # TODO: calibration, value = scale · raw + offset\nsample_rate_hz = {rate}   # measured from the time column\n",
@@ -492,11 +677,18 @@ const RUN_TODO: &str = "lane = \"TODO: a [[lane]] name or the lane centre's y, e
 /// `missing_sensors = [...]` for a run of `f`: the sensors found only in other files.
 fn missing_line(f: &Sniffed, all: &[String]) -> String {
     let own = channel_ids(f);
-    let other: Vec<String> = all.iter().filter(|id| !own.contains(id)).map(|id| q(id)).collect();
+    let other: Vec<String> = all
+        .iter()
+        .filter(|id| !own.contains(id))
+        .map(|id| q(id))
+        .collect();
     if other.is_empty() {
         String::new()
     } else {
-        format!("missing_sensors = [{}]   # sensors of the other files\n", other.join(", "))
+        format!(
+            "missing_sensors = [{}]   # sensors of the other files\n",
+            other.join(", ")
+        )
     }
 }
 
@@ -513,16 +705,30 @@ fn runs_block(files: &[Sniffed]) -> String {
     for f in files {
         let st = stem(&f.rel);
         let missing = missing_line(f, &all);
-        let start = if f.relative { "\"TODO: the instant the file's time 0 is, e.g. 2026-05-03T10:15:00+02:00\"".to_string() } else { q(&format_ns(f.first_ns, crate::campaign::time::UtcOffset(0))) };
+        let start = if f.relative {
+            "\"TODO: the instant the file's time 0 is, e.g. 2026-05-03T10:15:00+02:00\"".to_string()
+        } else {
+            q(&format_ns(f.first_ns, crate::campaign::time::UtcOffset(0)))
+        };
         if f.detections.is_empty() {
-            let _ = writeln!(s, "[[run]]   # {}\nid = {}\n{RUN_TODO}start = {start}\n{missing}", describe(f), q(&st));
+            let _ = writeln!(
+                s,
+                "[[run]]   # {}\nid = {}\n{RUN_TODO}start = {start}\n{missing}",
+                describe(f),
+                q(&st)
+            );
             s.push_str(&file_spec(f, "run.file"));
             s.push_str(&columns_block(f, "run.file"));
             s.push('\n');
             continue;
         }
         let origin = if f.relative { 0 } else { f.first_ns };
-        let _ = writeln!(s, "[[record]]   # {}\nid = {}\nstart = {start}", describe(f), q(&st));
+        let _ = writeln!(
+            s,
+            "[[record]]   # {}\nid = {}\nstart = {start}",
+            describe(f),
+            q(&st)
+        );
         s.push_str(&file_spec(f, "record.file"));
         s.push_str(&columns_block(f, "record.file"));
         s.push('\n');
@@ -548,7 +754,11 @@ fn runs_block(files: &[Sniffed]) -> String {
 /// The commented `campaign.toml` skeleton for the sniffed files of directory `name`.
 pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# campaign.toml written by `bridgebounds init` from {} raw file(s):", files.len());
+    let _ = writeln!(
+        s,
+        "# campaign.toml written by `bridgebounds init` from {} raw file(s):",
+        files.len()
+    );
     for f in files {
         let _ = writeln!(s, "#   {}", describe(f));
     }
@@ -558,13 +768,22 @@ pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> S
             s,
             "# Runs detected: {n}, by a threshold of {} on {} ({} s before, {} s after).",
             r.threshold,
-            r.channel.as_deref().map(|c| format!("channel {c}'s departure from its 60 s moving mean")).unwrap_or_else(|| "the summed response (each channel in units of its noise)".into()),
+            r.channel
+                .as_deref()
+                .map(|c| format!("channel {c}'s departure from its 60 s moving mean"))
+                .unwrap_or_else(
+                    || "the summed response (each channel in units of its noise)".into()
+                ),
             r.pre_s,
             r.post_s
         );
     }
     s.push_str("# Every TODO is something only the engineer knows; ingest refuses the file until each is\n# replaced (the error names its line). Layout, columns and rates were read from the files.\n\n");
-    let start = files.iter().filter(|f| !f.relative).map(|f| f.first_ns).min();
+    let start = files
+        .iter()
+        .filter(|f| !f.relative)
+        .map(|f| f.first_ns)
+        .min();
     let _ = writeln!(
         s,
         "[campaign]\nname = {}\nstart = {}\n# utc_offset = \"+01:00\"   # TODO if the loggers write local time without a zone\ndescription = \"TODO: what was tested, by whom\"\n",
@@ -573,7 +792,9 @@ pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> S
     );
     s.push_str("[bridge]\nname = \"TODO: bridge name\"\nmodel = \"TODO-bridge.toml\"   # TODO: the bridge model (see examples/paper/bridge.toml)\n\n");
     s.push_str("[vehicle]\nmodel = \"TODO-truck.toml\"   # TODO: the vehicle model, or a preset file from examples/vehicles/\n# axle_weights = [\"TODO kN\"]   # measured, front to rear\n\n");
-    s.push_str("# [[lane]]\n# name = \"lane1\"\n# y = \"TODO m\"   # deck y of the lane centre line\n\n");
+    s.push_str(
+        "# [[lane]]\n# name = \"lane1\"\n# y = \"TODO m\"   # deck y of the lane centre line\n\n",
+    );
     s.push_str(&sensors_block(files));
     s.push_str(&runs_block(files));
     s

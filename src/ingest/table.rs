@@ -80,7 +80,13 @@ impl Col {
     #[inline]
     pub(crate) fn calibrate(&self, raw: f64, mut f: u8) -> (f64, u8) {
         if f != 0 || !raw.is_finite() {
-            let f = if f != 0 { f } else if raw.is_nan() { flags::NAN } else { flags::INF };
+            let f = if f != 0 {
+                f
+            } else if raw.is_nan() {
+                flags::NAN
+            } else {
+                flags::INF
+            };
             return (f64::NAN, f);
         }
         let cal = self.scale * raw + self.offset;
@@ -207,7 +213,9 @@ fn check_toa5_header(
 /// Reads one raw data file.
 pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     match ctx.spec.format {
-        RawFormat::CsvWide if ctx.spec.uses_text_options() => super::delimited::read_text(ctx, bytes),
+        RawFormat::CsvWide if ctx.spec.uses_text_options() => {
+            super::delimited::read_text(ctx, bytes)
+        }
         RawFormat::CsvWide => read_wide(ctx, bytes, false),
         RawFormat::Toa5 => read_wide(ctx, bytes, true),
         RawFormat::CsvLong => read_long(ctx, bytes),
@@ -252,7 +260,9 @@ fn name_map<'a>(ctx: &'a FileContext<'_>) -> HashMap<&'a str, usize> {
         }
     } else {
         for (sid, name) in &ctx.spec.columns {
-            if let (Some(i), Some(name)) = (m.sensors.iter().position(|s| &s.id == sid), name.as_name()) {
+            if let (Some(i), Some(name)) =
+                (m.sensors.iter().position(|s| &s.id == sid), name.as_name())
+            {
                 map.insert(name, i);
             }
         }
@@ -372,7 +382,11 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
             format!(
                 "missing time column \"{time_name}\"; found columns: {}{}",
                 header.join(", "),
-                if toa5 { String::new() } else { super::delimited::delimiter_hint(line, delim, header.len()) }
+                if toa5 {
+                    String::new()
+                } else {
+                    super::delimited::delimiter_hint(line, delim, header.len())
+                }
             ),
         )
     })?;
@@ -489,7 +503,8 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
         {
             continue; // blank line
         }
-        let trailing_ok = rec.len() == nfields + 1 && rec[nfields].iter().all(u8::is_ascii_whitespace);
+        let trailing_ok =
+            rec.len() == nfields + 1 && rec[nfields].iter().all(u8::is_ascii_whitespace);
         if rec.len() != nfields && !trailing_ok {
             let at = &data[(record_byte(&rec) as usize).min(data.len())..];
             let raw_line = &at[..at.iter().position(|&b| b == b'\n').unwrap_or(at.len())];
@@ -759,9 +774,7 @@ fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestErro
             return Err(IngestError::format(
                 shown,
                 None,
-                format!(
-                    "no rows for sensor \"{sid}\" (named {name} in the {sensor_name} column)"
-                ),
+                format!("no rows for sensor \"{sid}\" (named {name} in the {sensor_name} column)"),
             ));
         }
     }

@@ -137,10 +137,16 @@ pub fn to_fp2(v: f64) -> u16 {
 
 /// The five header lines: cells of each, and the byte offset where the data begin.
 pub fn header(shown: &str, bytes: &[u8]) -> Result<(Vec<Vec<String>>, usize), IngestError> {
-    let at = |off: usize, m: String| IngestError::format(shown, None, format!("byte offset {off}: {m}"));
+    let at =
+        |off: usize, m: String| IngestError::format(shown, None, format!("byte offset {off}: {m}"));
     if !bytes.starts_with(b"\"TOB1\"") {
-        let seen = String::from_utf8_lossy(&bytes[..bytes.len().min(8)]).escape_debug().to_string();
-        return Err(at(0, format!("expected a TOB1 file (it starts with \"TOB1\" in quotes); found \"{seen}\"")));
+        let seen = String::from_utf8_lossy(&bytes[..bytes.len().min(8)])
+            .escape_debug()
+            .to_string();
+        return Err(at(
+            0,
+            format!("expected a TOB1 file (it starts with \"TOB1\" in quotes); found \"{seen}\""),
+        ));
     }
     let mut lines = Vec::new();
     let mut pos = 0;
@@ -163,11 +169,14 @@ pub fn header(shown: &str, bytes: &[u8]) -> Result<(Vec<Vec<String>>, usize), In
     let n = lines[1].1.len();
     for (k, (off, cells)) in lines.iter().enumerate().skip(2) {
         if cells.len() != n {
-            return Err(at(*off, format!(
-                "TOB1 header line {} has {} cells; the field-name line has {n}",
-                k + 1,
-                cells.len()
-            )));
+            return Err(at(
+                *off,
+                format!(
+                    "TOB1 header line {} has {} cells; the field-name line has {n}",
+                    k + 1,
+                    cells.len()
+                ),
+            ));
         }
     }
     Ok((lines.into_iter().map(|(_, c)| c).collect(), pos))
@@ -183,27 +192,186 @@ fn u32_at(r: &[u8], o: usize) -> u32 {
     u32::from_le_bytes([r[o], r[o + 1], r[o + 2], r[o + 3]])
 }
 
+/// The sensor fields of a TOB1 file: every field is the time, RECORD, a sensor or ignored.
+fn sensor_fields(
+    ctx: &FileContext<'_>,
+    h: &[Vec<String>],
+    types: &[Ty],
+    time: &TimeAt,
+    record: Option<usize>,
+) -> Result<Vec<Col>, IngestError> {
+    let m = ctx.manifest;
+    let names = &h[1];
+    let at = |off: usize, msg: String| {
+        IngestError::format(ctx.shown, None, format!("byte offset {off}: {msg}"))
+    };
+    let mut cols: Vec<Col> = Vec::new();
+    let is_time = |j: usize| match *time {
+        TimeAt::SecondsNanos(s, ns) => j == s || Some(j) == ns,
+        TimeAt::SecNano(f) => j == f,
+    };
+    for (j, name) in names.iter().enumerate() {
+        if is_time(j) || Some(j) == record || ctx.spec.ignore_columns.iter().any(|c| c == name) {
+            continue;
+        }
+        let slot = if ctx.spec.columns.is_empty() {
+            m.sensors.iter().position(|s| &s.id == name)
+        } else {
+            ctx.spec
+                .columns
+                .iter()
+                .find(|(_, c)| c.as_name() == Some(name))
+                .and_then(|(sid, _)| m.sensors.iter().position(|s| &s.id == sid))
+        };
+        let Some(slot) = slot else {
+            return Err(at(0, format!(
+                "field \"{name}\" is not a sensor in the manifest (map it in [run.file.columns] or list it in ignore_columns)"
+            )));
+        };
+        if matches!(types[j], Ty::Ascii(_) | Ty::SecNano) {
+            return Err(at(
+                0,
+                format!(
+                    "field \"{name}\" of sensor \"{}\" holds {}, not numbers",
+                    m.sensors[slot].id, h[4][j]
+                ),
+            ));
+        }
+        cols.push(Col::for_sensor(m, slot, j));
+    }
+    for (sid, c) in &ctx.spec.columns {
+        let name = c.as_name().unwrap_or_default();
+        if !names.iter().any(|n| n == name) {
+            return Err(at(
+                0,
+                format!(
+                    "missing field \"{name}\" for sensor \"{sid}\"; found fields: {}",
+                    names.join(", ")
+                ),
+            ));
+        }
+    }
+    if cols.is_empty() {
+        return Err(at(0, "no sensor fields in this file".into()));
+    }
+    Ok(cols)
+}
+
+/// The record layout of a TOB1 file.
+struct Layout<'a> {
+    size: usize,
+    offsets: &'a [usize],
+    types: &'a [Ty],
+    time: &'a TimeAt,
+    record: Option<usize>,
+}
+
+/// Decodes the records of `body` (starting at byte `data_at` of the file) into `out`.
+fn decode(
+    ctx: &FileContext<'_>,
+    body: &[u8],
+    data_at: usize,
+    l: &Layout<'_>,
+    cols: &[Col],
+    out: &mut [SensorSeries],
+) -> Result<(), IngestError> {
+    let at = |off: usize, msg: String| {
+        IngestError::format(ctx.shown, None, format!("byte offset {off}: {msg}"))
+    };
+    let (size, offsets, types, record) = (l.size, l.offsets, l.types, l.record);
+    let local_to_utc = ctx.utc_offset.0 as i128 * 1_000_000_000;
+    let mut prev: Option<i128> = None;
+    for (i, r) in body.chunks_exact(size).enumerate() {
+        let off = data_at + i * size;
+        let (s, ns) = match *l.time {
+            TimeAt::SecondsNanos(s, ns) => (
+                u32_at(r, offsets[s]),
+                ns.map(|f| u32_at(r, offsets[f])).unwrap_or(0),
+            ),
+            TimeAt::SecNano(f) => (u32_at(r, offsets[f]), u32_at(r, offsets[f] + 4)),
+        };
+        if ns >= 1_000_000_000 {
+            return Err(at(off, format!("record {}: nanoseconds {ns} ≥ 10⁹", i + 1)));
+        }
+        let t = (s as i128 + CAMPBELL_EPOCH_S as i128) * 1_000_000_000 + ns as i128 - local_to_utc;
+        if let Some(p) = prev {
+            if t <= p {
+                return Err(at(
+                    off,
+                    format!(
+                        "record {}: time is not increasing ({} the previous record)",
+                        i + 1,
+                        if t == p { "equal to" } else { "before" }
+                    ),
+                ));
+            }
+        }
+        prev = Some(t);
+        let seq = match record {
+            Some(f) => types[f]
+                .value(&r[offsets[f]..])
+                .map(|v| v as u32)
+                .unwrap_or(i as u32),
+            None => i as u32,
+        };
+        for (k, c) in cols.iter().enumerate() {
+            let raw = types[c.field]
+                .value(&r[offsets[c.field]..])
+                .unwrap_or(f64::NAN);
+            let f = if raw.is_nan() {
+                flags::NAN
+            } else if raw.is_infinite() {
+                flags::INF
+            } else {
+                0
+            };
+            let (v, f) = c.calibrate(raw, f);
+            out[k].push(t.max(0) as u64, v, f, seq);
+        }
+    }
+    Ok(())
+}
+
 /// Reads a TOB1 file.
 pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     let shown = ctx.shown;
     let m = ctx.manifest;
     let (h, data_at) = header(shown, bytes)?;
-    let at = |off: usize, msg: String| IngestError::format(shown, None, format!("byte offset {off}: {msg}"));
+    let at = |off: usize, msg: String| {
+        IngestError::format(shown, None, format!("byte offset {off}: {msg}"))
+    };
     let names = &h[1];
     let mut types = Vec::with_capacity(names.len());
     let mut offsets = Vec::with_capacity(names.len());
     let mut size = 0usize;
     for (j, t) in h[4].iter().enumerate() {
-        let ty = Ty::parse(t).ok_or_else(|| at(0, format!(
-            "field \"{}\" has the unknown TOB1 type \"{t}\" (header line 5)", names[j]
-        )))?;
+        let ty = Ty::parse(t).ok_or_else(|| {
+            at(
+                0,
+                format!(
+                    "field \"{}\" has the unknown TOB1 type \"{t}\" (header line 5)",
+                    names[j]
+                ),
+            )
+        })?;
         types.push(ty);
         offsets.push(size);
         size += ty.size();
     }
     let mut facts = BTreeMap::new();
     facts.insert("format".to_string(), "tob1".to_string());
-    for (i, key) in ["station", "logger", "serial", "os", "program", "signature", "table"].iter().enumerate() {
+    for (i, key) in [
+        "station",
+        "logger",
+        "serial",
+        "os",
+        "program",
+        "signature",
+        "table",
+    ]
+    .iter()
+    .enumerate()
+    {
         if let Some(v) = h[0].get(i + 1) {
             facts.insert(format!("tob1.{key}"), v.clone());
         }
@@ -223,50 +391,21 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         },
     };
     let record = pos("RECORD");
-    let mut cols: Vec<Col> = Vec::new();
-    let is_time = |j: usize| match time {
-        TimeAt::SecondsNanos(s, ns) => j == s || Some(j) == ns,
-        TimeAt::SecNano(f) => j == f,
-    };
-    for (j, name) in names.iter().enumerate() {
-        if is_time(j) || Some(j) == record || ctx.spec.ignore_columns.iter().any(|c| c == name) {
-            continue;
-        }
-        let slot = if ctx.spec.columns.is_empty() {
-            m.sensors.iter().position(|s| &s.id == name)
-        } else {
-            ctx.spec.columns.iter().find(|(_, c)| c.as_name() == Some(name)).and_then(|(sid, _)| m.sensors.iter().position(|s| &s.id == sid))
-        };
-        let Some(slot) = slot else {
-            return Err(at(0, format!(
-                "field \"{name}\" is not a sensor in the manifest (map it in [run.file.columns] or list it in ignore_columns)"
-            )));
-        };
-        if matches!(types[j], Ty::Ascii(_) | Ty::SecNano) {
-            return Err(at(0, format!("field \"{name}\" of sensor \"{}\" holds {} , not numbers", m.sensors[slot].id, h[4][j])));
-        }
-        cols.push(Col::for_sensor(m, slot, j));
-    }
-    for (sid, c) in &ctx.spec.columns {
-        let name = c.as_name().unwrap_or_default();
-        if !names.iter().any(|n| n == name) {
-            return Err(at(0, format!("missing field \"{name}\" for sensor \"{sid}\"; found fields: {}", names.join(", "))));
-        }
-    }
-    if cols.is_empty() {
-        return Err(at(0, "no sensor fields in this file".into()));
-    }
+    let cols = sensor_fields(ctx, &h, &types, &time, record)?;
     let body = &bytes[data_at..];
     if size == 0 {
         return Err(at(data_at, "records of zero bytes".into()));
     }
     if body.len() % size != 0 {
         let whole = body.len() / size;
-        return Err(at(data_at + whole * size, format!(
-            "truncated TOB1 file: record {} has {} of its {size} bytes",
-            whole + 1,
-            body.len() % size
-        )));
+        return Err(at(
+            data_at + whole * size,
+            format!(
+                "truncated TOB1 file: record {} has {} of its {size} bytes",
+                whole + 1,
+                body.len() % size
+            ),
+        ));
     }
     let nrec = body.len() / size;
     let mut out: Vec<SensorSeries> = cols
@@ -281,35 +420,14 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
             ss
         })
         .collect();
-    let local_to_utc = ctx.utc_offset.0 as i128 * 1_000_000_000;
-    let mut prev: Option<i128> = None;
-    for (i, r) in body.chunks_exact(size).enumerate() {
-        let off = data_at + i * size;
-        let (s, ns) = match time {
-            TimeAt::SecondsNanos(s, ns) => (u32_at(r, offsets[s]), ns.map(|f| u32_at(r, offsets[f])).unwrap_or(0)),
-            TimeAt::SecNano(f) => (u32_at(r, offsets[f]), u32_at(r, offsets[f] + 4)),
-        };
-        if ns >= 1_000_000_000 {
-            return Err(at(off, format!("record {}: nanoseconds {ns} ≥ 10⁹", i + 1)));
-        }
-        let t = (s as i128 + CAMPBELL_EPOCH_S as i128) * 1_000_000_000 + ns as i128 - local_to_utc;
-        if let Some(p) = prev {
-            if t <= p {
-                return Err(at(off, format!("record {}: time is not increasing ({} the previous record)", i + 1, if t == p { "equal to" } else { "before" })));
-            }
-        }
-        prev = Some(t);
-        let seq = match record {
-            Some(f) => types[f].value(&r[offsets[f]..]).map(|v| v as u32).unwrap_or(i as u32),
-            None => i as u32,
-        };
-        for (k, c) in cols.iter().enumerate() {
-            let raw = types[c.field].value(&r[offsets[c.field]..]).unwrap_or(f64::NAN);
-            let f = if raw.is_nan() { flags::NAN } else if raw.is_infinite() { flags::INF } else { 0 };
-            let (v, f) = c.calibrate(raw, f);
-            out[k].push(t.max(0) as u64, v, f, seq);
-        }
-    }
+    let layout = Layout {
+        size,
+        offsets: &offsets,
+        types: &types,
+        time: &time,
+        record,
+    };
+    decode(ctx, body, data_at, &layout, &cols, &mut out)?;
     facts.insert("rows".into(), nrec.to_string());
     Ok(FileData {
         series: cols.iter().map(|c| c.slot).zip(out).collect(),
@@ -326,7 +444,11 @@ mod tests {
     fn fp2_round_trips_and_decodes_specials() {
         for v in [0.0, 1.5, -2.25, 812.3, -7999.0, 0.001] {
             let w = to_fp2(v);
-            assert!((fp2(w) - v).abs() <= v.abs() * 5e-4 + 1e-3, "{v} -> {w:#x} -> {}", fp2(w));
+            assert!(
+                (fp2(w) - v).abs() <= v.abs() * 5e-4 + 1e-3,
+                "{v} -> {w:#x} -> {}",
+                fp2(w)
+            );
         }
         assert!(fp2(0x9FFE).is_nan());
         assert_eq!(fp2(0x1FFF), f64::INFINITY);

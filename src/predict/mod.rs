@@ -42,6 +42,9 @@
 //! records or raw file formats, and it computes no physics itself.
 
 mod evidence;
+mod motion;
+
+pub use motion::{midpoint_motions, DeckMotion};
 
 use crate::campaign::{Manifest, Sensor, SensorKind, SensorSeries};
 use crate::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};

@@ -1,0 +1,328 @@
+//! The deck's dynamic deflected shape from the midpoint solution, for the replay.
+//!
+//! [`midpoint_motions`] rebuilds, for every run that `predict` recorded, the crossing the
+//! bounds were computed for (the same models, road, time step and fitted speed, mirrored for
+//! a run in −x) and solves it once at the midpoint parameters, keeping the modal
+//! coordinates. At frames decimated in time (`fps`) it recovers the vertical displacement
+//! of the girder nodes the way the responses are recovered, d = Φq + (K⁻¹ − ΦΩ⁻²Φᵀ) f(t)
+//! with f the tyre contact forces, from half a second before the entry, and maps the frame times onto the record's clock with
+//! the run's fitted entry. Everything is returned in the bridge's own frame (x along, y
+//! across from the deck's left edge), so that a viewer draws it without knowing mirroring.
+//!
+//! It knows predict's scenario construction and the interval method's API; it knows no
+//! viewer and writes nothing.
+
+use super::{
+    default_dt, modal_options, param_file, run_direction, run_dt, run_road, PredictError,
+    PredictOptions, RunContext,
+};
+use crate::dynamics::system::BridgeSystem;
+use crate::dynamics::vbi::{solve, Crossing, SolveOptions};
+use crate::interval::params::ParametricModel;
+use crate::interval::{Analysis, Scenario};
+use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec};
+use crate::model::vehicle::VehicleSpec;
+use crate::store::records::{from_metadata, prediction_record_name, PredictionRecord};
+use crate::store::{CampaignReader, RunRecord};
+use std::path::Path;
+
+/// Most frames per second a motion is sampled at (and the fewest, 1).
+pub const MAX_FPS: f64 = 200.0;
+
+/// The deck's motion during one run, in the bridge's own frame.
+#[derive(Clone, Debug, Default)]
+pub struct DeckMotion {
+    pub run: String,
+    /// Girder nodes (x, y), m; `girder_lines` and `cross_lines` index into them.
+    pub nodes: Vec<[f64; 2]>,
+    /// One polyline per girder and span, ordered along x.
+    pub girder_lines: Vec<Vec<usize>>,
+    /// One polyline across the girders at every node station of a span.
+    pub cross_lines: Vec<Vec<usize>>,
+    /// Frame times on the record's clock (ns).
+    pub times_ns: Vec<u64>,
+    /// Front-axle position along the bridge at each frame (m, bridge frame; the axle moves
+    /// towards decreasing x in a run in −x).
+    pub front_x: Vec<f64>,
+    /// Tyre contact points (x, y) at each frame.
+    pub wheels: Vec<Vec<[f64; 2]>>,
+    /// Vertical displacement (m, up positive) of every node at every frame: `[frame][node]`.
+    pub uz: Vec<Vec<f32>>,
+}
+
+/// The midpoint dynamic deflected shape of every predicted run at `fps` frames per second.
+/// A run without a prediction record (predict was not run, or the file is a plain
+/// campaign) is left out.
+pub fn midpoint_motions(
+    reader: &CampaignReader,
+    fps: f64,
+) -> Result<Vec<DeckMotion>, PredictError> {
+    let fps = fps.clamp(1.0, MAX_FPS);
+    let shown = reader.path().display().to_string();
+    let m = reader.manifest().clone();
+    let manifest_file = format!("{shown} (attachment campaign.toml)");
+    let opts = PredictOptions::from_manifest(&m, &manifest_file)?;
+    let opts = PredictOptions {
+        dt: opts.dt_set.unwrap_or_else(|| default_dt(&m)),
+        ..opts
+    };
+    let records: Vec<(&RunRecord, PredictionRecord)> = reader
+        .runs()
+        .iter()
+        .filter_map(|r| {
+            let md = reader.metadata(&prediction_record_name(&r.id))?;
+            from_metadata::<PredictionRecord>(md).ok().map(|p| (r, p))
+        })
+        .collect();
+    if records.is_empty() || m.intervals.is_empty() {
+        return Ok(vec![]);
+    }
+    let (bname, bbytes) = reader.bridge_model()?;
+    let (vname, vbytes) = reader.vehicle_model()?;
+    let parse_err = |file: &str, text: &str, e: toml::de::Error| PredictError::Model {
+        file: file.to_string(),
+        message: describe_toml_error(text, &e),
+    };
+    let btext = String::from_utf8_lossy(&bbytes).into_owned();
+    let vtext = String::from_utf8_lossy(&vbytes).into_owned();
+    let bspec: BridgeSpec = toml::from_str(&btext).map_err(|e| parse_err(&bname, &btext, e))?;
+    let vspec: VehicleSpec = toml::from_str(&vtext).map_err(|e| parse_err(&vname, &vtext, e))?;
+    let bridge0 = Bridge::from_spec(bspec.clone(), Path::new(&bname)).map_err(|e| {
+        PredictError::Model {
+            file: bname.clone(),
+            message: e.to_string(),
+        }
+    })?;
+    let ctx = RunContext {
+        shown: &shown,
+        manifest_file: &manifest_file,
+        sensors: &m.sensors,
+        opts: &opts,
+        bridge_len: bridge0.length(),
+        deck_width: bridge0.deck_width,
+        utc_offset: m.utc_offset(),
+    };
+    let pfile = param_file(&m, &bspec, &vspec);
+    // The model of each direction of travel present, set up once (assembly, modes); the
+    // runs are then solved two at a time.
+    let mut analyses: [Option<Analysis>; 2] = [None, None];
+    let mut directions = Vec::new();
+    for (run, _) in &records {
+        let decreasing = run_direction(&ctx, run)?;
+        directions.push(decreasing);
+        let slot = decreasing as usize;
+        if analyses[slot].is_none() {
+            let spec = if decreasing {
+                super::mirrored(&bspec)
+            } else {
+                bspec.clone()
+            };
+            let model = ParametricModel::new(
+                Path::new(&bname),
+                Path::new(&vname),
+                spec,
+                vspec.clone(),
+                &pfile,
+            )
+            .map_err(|e| PredictError::Manifest {
+                file: manifest_file.clone(),
+                field: "interval".into(),
+                message: e.to_string(),
+            })?;
+            let an = Analysis::new(model, vec![], modal_options(&m)).map_err(|e| {
+                PredictError::Interval {
+                    file: bname.clone(),
+                    source: e,
+                }
+            })?;
+            analyses[slot] = Some(an);
+        }
+    }
+    let profile = reader.road_profile()?;
+    use rayon::prelude::*;
+    let out: Vec<DeckMotion> = records
+        .par_iter()
+        .zip(directions.par_iter())
+        .map(|((run, rec), &decreasing)| {
+            let an = analyses[decreasing as usize].as_ref().expect("built above");
+            run_motion(&ctx, an, run, rec, decreasing, &profile, fps)
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(out)
+}
+
+/// Solves one run's midpoint crossing and samples its deflected shape.
+fn run_motion(
+    ctx: &RunContext,
+    an: &Analysis,
+    run: &RunRecord,
+    rec: &PredictionRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    fps: f64,
+) -> Result<DeckMotion, PredictError> {
+    let run_err = |message: String| PredictError::Run {
+        file: ctx.shown.to_string(),
+        run: run.id.clone(),
+        message,
+    };
+    let speed = rec.speed_used;
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(run_err(format!(
+            "the prediction record's speed_used must be a positive speed, found {speed}"
+        )));
+    }
+    let dt = match ctx.opts.dt_set {
+        Some(dt) => dt,
+        None => run_dt(an, run.speed, ctx.opts.dt),
+    };
+    let lane = if decreasing {
+        ctx.deck_width - run.lane_y
+    } else {
+        run.lane_y
+    };
+    // The same crossing, road and extent as predict's (see `predict_run`).
+    let crossing0 = Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
+    let vlen = an.vehicle.length();
+    let free_x = 1.5 * run.speed * 1.1;
+    let road = run_road(
+        profile,
+        ctx.shown,
+        run,
+        decreasing,
+        ctx.bridge_len,
+        an.vehicle.half_width(),
+        (crossing0.x_start - vlen, crossing0.x_end),
+        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+        free_x,
+        &mut Vec::new(),
+    )?;
+    let sc = Scenario {
+        speed,
+        lane_center: lane,
+        dt,
+        road,
+        x_start: None,
+        x_end: Some(crossing0.x_end + free_x / 1.1),
+    };
+    // The midpoint model itself (what `crossing_at` at the midpoint solves, in the same
+    // modal basis).
+    let (sys, vehicle) = (&an.base, &an.vehicle);
+    let crossing = sc.crossing(sys, vehicle);
+    let sol = solve(
+        sys,
+        vehicle,
+        &sc.road,
+        &crossing,
+        &[],
+        &SolveOptions { keep_modal: true },
+    )
+    .map_err(|e| run_err(e.to_string()))?;
+    let modal = sol.modal.as_deref().unwrap_or(&[]);
+    // Record time of solution time t: entry + (t − t_e), t_e the entry in solution time.
+    let t_e = -crossing0.x_start / speed;
+    let entry_s = (rec.alignment.entry_ns as f64 - run.start_ns as f64) * 1e-9;
+    let to_ns = |t: f64| run.start_ns as f64 + (entry_s + t - t_e) * 1e9;
+    let mut motion = geometry(sys, decreasing, ctx.bridge_len, ctx.deck_width);
+    motion.run = run.id.clone();
+    let eqs: Vec<Option<usize>> = node_ids(sys)
+        .iter()
+        .map(|&n| sys.map.eq(n, 2))
+        .collect();
+    let stride = ((1.0 / fps) / dt).round().max(1.0) as usize;
+    let real = |x: f64, y: f64| -> [f64; 2] {
+        if decreasing {
+            [ctx.bridge_len - x, ctx.deck_width - y]
+        } else {
+            [x, y]
+        }
+    };
+    for k in (0..sol.time.len().min(modal.len())).step_by(stride) {
+        let ns = to_ns(sol.time[k]);
+        // From half a second before the entry (the bridge is at rest before it).
+        if sol.time[k] < t_e - 0.5 || ns < run.start_ns as f64 || ns > run.end_ns as f64 {
+            continue;
+        }
+        let xf = sol.front_axle_x[k];
+        let mut f = vec![0.0; sys.map.n_free];
+        let mut wheels = Vec::new();
+        for (i, c) in vehicle.contacts.iter().enumerate() {
+            let (x, y) = (xf - c.x, lane + c.y);
+            wheels.push(real(x, y));
+            if let Some(s) = sys.point_shape(x, y) {
+                let p = sol.contact_forces[i][k];
+                for (e, w) in s.iter() {
+                    f[e] -= p * w;
+                }
+            }
+        }
+        let d = displacement(sys, &modal[k], f);
+        motion.times_ns.push(ns as u64);
+        motion.front_x.push(real(xf, lane)[0]);
+        motion.wheels.push(wheels);
+        motion.uz.push(
+            eqs.iter()
+                .map(|e| e.map(|e| d[e] as f32).unwrap_or(0.0))
+                .collect(),
+        );
+    }
+    Ok(motion)
+}
+
+/// d = Φq + K⁻¹f − Φ Ω⁻² Φᵀ f: the modal part plus the static part of the modes left out.
+fn displacement(sys: &BridgeSystem, q: &[f64], f: Vec<f64>) -> Vec<f64> {
+    let phi = &sys.modes.shapes;
+    let nm = phi.ncols().min(q.len());
+    let mut coef: Vec<f64> = q[..nm].to_vec();
+    for (j, c) in coef.iter_mut().enumerate() {
+        let pf: f64 = (0..phi.nrows()).map(|r| phi[(r, j)] * f[r]).sum();
+        *c -= pf / sys.modes.eigenvalues[j];
+    }
+    let mut d = f;
+    sys.k_factor.solve_in_place(&mut d);
+    for (j, c) in coef.iter().enumerate() {
+        if *c != 0.0 {
+            for (r, v) in d.iter_mut().enumerate() {
+                *v += phi[(r, j)] * c;
+            }
+        }
+    }
+    d
+}
+
+/// The FE node of every motion node, in the order of [`geometry`].
+fn node_ids(sys: &BridgeSystem) -> Vec<usize> {
+    sys.bridge
+        .spans
+        .iter()
+        .flat_map(|sp| sp.girders.iter().flat_map(|g| g.nodes.iter().copied()))
+        .collect()
+}
+
+/// Nodes and polylines of the girder grid, in the real bridge frame.
+fn geometry(sys: &BridgeSystem, decreasing: bool, length: f64, width: f64) -> DeckMotion {
+    let mut m = DeckMotion::default();
+    for sp in &sys.bridge.spans {
+        let first = m.nodes.len();
+        for g in &sp.girders {
+            let start = m.nodes.len();
+            for &n in &g.nodes {
+                let p = sys.bridge.fe.nodes[n].xyz;
+                m.nodes.push(if decreasing {
+                    [length - p[0], width - p[1]]
+                } else {
+                    [p[0], p[1]]
+                });
+            }
+            m.girder_lines.push((start..m.nodes.len()).collect());
+        }
+        let per = sp.girders.first().map(|g| g.nodes.len()).unwrap_or(0);
+        if sp.girders.iter().all(|g| g.nodes.len() == per) {
+            for i in 0..per {
+                m.cross_lines
+                    .push((0..sp.girders.len()).map(|g| first + g * per + i).collect());
+            }
+        }
+    }
+    m
+}

@@ -1,6 +1,7 @@
 //! `bridgebounds export BOUNDS.mcap --rrd OUT.rrd | --connect [URL] | --spawn`.
 
 use anyhow::{bail, Result};
+use bridgebounds::check::{check, CheckOptions};
 use bridgebounds::export::{export, Sink};
 use clap::Args;
 use std::path::PathBuf;
@@ -42,7 +43,15 @@ pub fn run(a: ExportArgs) -> Result<ExitCode> {
         _ => bail!("give --rrd OUT.rrd, --connect [URL] or --spawn"),
     };
     let t = std::time::Instant::now();
-    let s = export(&a.input, sink, a.exaggeration)?;
+    // Verdicts need bounds: a campaign MCAP without them is exported with its measured
+    // channels only. Invalid data is always an error. The check runs once, here; the
+    // exporter takes its report.
+    let report = match check(&a.input, &CheckOptions::default()) {
+        Ok(r) => Some(r),
+        Err(e) if e.is_invalid_data() => return Err(e.into()),
+        Err(_) => None,
+    };
+    let s = export(&a.input, report.as_ref(), sink, a.exaggeration)?;
     eprintln!(
         "exported {} sensors ({} with bounds, {} samples, {} outside), {} 3D frames in {:.2} s",
         s.sensors,

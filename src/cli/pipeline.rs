@@ -364,6 +364,7 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
         eprintln!("[4/4] export → {}", shown("campaign.rrd"));
         let s = bridgebounds::export::export(
             &bounds,
+            Some(&report),
             bridgebounds::export::Sink::File(rrd.clone()),
             500.0,
         )?;

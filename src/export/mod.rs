@@ -1,27 +1,32 @@
 //! Rerun export: replay a checked campaign in the Rerun viewer.
 //!
-//! Reads a bounds MCAP (after `predict`) and the check's verdicts, and logs: per sensor the
-//! measured, lower, midpoint and upper series (one entity each, consistent colours, unit in
-//! the name) and the samples outside the bounds as points; the verdicts as text-log entries
-//! at the worst exceedance; a 3D scene with the grillage, its quasi-static deflected shape
-//! under the truck's wheel loads (exaggerated), the truck's wheels and body as boxes, and
-//! the sensors coloured by verdict; the road profile of each wheel track against distance;
-//! and a default layout. Timelines: `time` (the test's real time), `since_entry` and
-//! `position_mm` (the front axle's position along the bridge).
+//! Reads a bounds MCAP (after `predict`) with the check report of the same file (given by
+//! the caller; the check is not run here) and logs: per run and sensor the measured, lower,
+//! midpoint, upper and best-fit series (one entity each, the same colours everywhere) and
+//! the samples outside the bounds as crosses; per run an overview of the measured peaks
+//! against their peak bounds by girder; every verdict in the text log from the start of
+//! the timeline and again at the worst exceedance; a 3D scene with the girders and slab at
+//! their real depth, the sensors coloured by verdict, the deck's midpoint *dynamic*
+//! deflected shape (from `predict::midpoint_motions`, at [`FPS`] frames per second,
+//! exaggerated), the measured deflections at the sensors and the truck; the road profile of
+//! each wheel track; and a default layout ([`layout`]): one small time-series panel per
+//! sensor, the 3D view framed on the instrumented span. Timelines: `time` (the test's real
+//! time), `since_entry` and `position_mm` (the front axle's distance from the entry).
 //!
-//! It knows the store's reading API, the check report and Rerun; no physics beyond asking
-//! the bridge model for a static deflection.
+//! It knows the store's reading API, the check report and Rerun; no physics (the deflected
+//! shape is predict's).
 
-use crate::check::{CheckOptions, CheckReport};
-use crate::dynamics::system::{BridgeSystem, ModalOptions};
+mod layout;
+mod scene;
+
+use crate::check::{CheckReport, RunCheck, SensorCheck};
 use crate::model::bridge::{Bridge, BridgeSpec};
 use crate::model::vehicle::Vehicle;
+use crate::predict::DeckMotion;
 use crate::store::CampaignReader;
-use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
-};
+use layout::RunLayout;
 use rerun::TimeColumn;
+use scene::SensorMark;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -73,94 +78,200 @@ fn unit_label(unit: &str, quantity: &str) -> (&'static str, f64) {
     }
 }
 
-/// Exports `path` (a bounds MCAP) to `sink`; `exaggeration` scales the 3D deflected shape.
-pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummary, ExportError> {
-    // Verdicts need bounds; a campaign MCAP without them is exported with its measured
-    // channels only. Invalid data is always an error.
-    let report: Option<CheckReport> = match crate::check::check(path, &CheckOptions::default()) {
-        Ok(r) => Some(r),
-        Err(e) if e.is_invalid_data() => return Err(e.into()),
-        Err(_) => None,
-    };
-    let check_runs: &[crate::check::RunCheck] =
-        report.as_ref().map(|r| r.runs.as_slice()).unwrap_or(&[]);
-    let (reader, _) = CampaignReader::open_verified(path)?;
-    let manifest = reader.manifest().clone();
-    // Sensors are read and sent one at a time, so memory holds one sensor's samples (and
-    // Rerun's copy of them while it is sent), however long the recording.
-    let sensor_ids: Vec<String> = manifest.sensors.iter().map(|s| s.id.clone()).collect();
-    let mut summary = ExportSummary::default();
+/// Frames per second of the 3D deflected shape (decimated from the solver's steps).
+pub const FPS: f64 = 20.0;
 
-    // Entity paths: runs/<run>/<quantity>/<sensor id>/{measured,lower,midpoint,upper,best_fit,outside},
-    // so that each run is replayed on its own (its time since entry starts at 0).
-    let entity =
-        |run: &str, id: &str, quantity: &str| -> String { format!("runs/{run}/{quantity}/{id}") };
-    let verdict_of = |run: &str, id: &str| -> Option<&str> {
-        check_runs
+pub(crate) fn col(c: [u8; 4]) -> rerun::Color {
+    rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3])
+}
+
+/// The three timelines of the recording, per run: (start, end, entry ns, speed m/s).
+struct Clock {
+    runs: Vec<(u64, u64, i64, f64)>,
+    /// The earliest time since entry of any run (where the verdict log starts).
+    first_since: f64,
+}
+
+impl Clock {
+    fn new(reader: &CampaignReader, check_runs: &[RunCheck]) -> Clock {
+        let runs: Vec<(u64, u64, i64, f64)> = reader
+            .runs()
             .iter()
-            .find(|r| r.run == run)
-            .and_then(|r| r.sensors.iter().find(|s| s.sensor == id))
-            .map(|s| s.verdict.as_str())
-    };
-    // Layout: time series per quantity, the 3D view, the road, the verdict log.
-    let quantities: Vec<String> = {
-        let mut q: Vec<String> = manifest
-            .sensors
-            .iter()
-            .map(|s| s.kind.quantity().to_string())
-            .collect();
-        q.sort();
-        q.dedup();
-        q
-    };
-    // One tab per run: a time-series panel per quantity, the 3D view and the verdict log.
-    let mut tabs: Vec<ContainerLike> = Vec::new();
-    for run in reader.runs() {
-        let plots: Vec<ContainerLike> = quantities
-            .iter()
-            .map(|q| {
-                let (u, _) = unit_label("", q);
-                TimeSeriesView::new(format!("{} {q} [{u}]", run.id))
-                    .with_origin(format!("/runs/{}/{q}", run.id))
-                    .into()
+            .map(|r| {
+                let entry = check_runs
+                    .iter()
+                    .find(|c| c.run == r.id)
+                    .and_then(|c| c.entry_time.as_deref())
+                    .and_then(parse_ns)
+                    .or(r.entry_time_ns.map(|n| n as i64))
+                    .unwrap_or(r.start_ns as i64);
+                (r.start_ns, r.end_ns, entry, r.speed)
             })
             .collect();
-        tabs.push(
-            Horizontal::new([
-                Vertical::new(plots).into(),
-                Vertical::new([
-                    Spatial3DView::new(format!(
-                        "{} bridge (deflection ×{exaggeration:.0})",
-                        run.id
-                    ))
-                    .with_origin("/world")
-                    .with_contents([
-                        "+ /world/bridge/**".to_string(),
-                        format!("+ /world/{}/**", run.id),
-                    ])
-                    .into(),
-                    TextLogView::new(format!("{} verdicts", run.id))
-                        .with_origin(format!("/verdicts/{}", run.id))
-                        .into(),
-                ])
-                .into(),
-            ])
-            .with_name(run.id.clone())
-            .into(),
-        );
+        let first_since = runs
+            .iter()
+            .map(|e| (e.0 as i64 - e.2) as f64 * 1e-9)
+            .fold(0.0f64, f64::min);
+        Clock { runs, first_since }
     }
-    tabs.push(
-        TimeSeriesView::new("road profile [mm] against distance (timeline position_mm)")
-            .with_origin("/road")
-            .into(),
-    );
-    // Open on the time since the truck entered the bridge; the real time and the position
-    // along the bridge are the other timelines.
-    let blueprint = Blueprint::new(Tabs::new(tabs))
-        .with_time_panel(TimePanel::new().with_timeline("since_entry"));
+
+    fn run_of(&self, t: u64) -> Option<(u64, u64, i64, f64)> {
+        self.runs.iter().find(|e| t >= e.0 && t <= e.1).copied()
+    }
+
+    fn since(&self, t: u64) -> f64 {
+        self.run_of(t)
+            .map(|e| (t as i64 - e.2) as f64 * 1e-9)
+            .unwrap_or(f64::NAN)
+    }
+
+    fn position_mm(&self, t: u64, since: f64) -> i64 {
+        self.run_of(t)
+            .map(|e| (since * e.3 * 1000.0).round() as i64)
+            .unwrap_or(0)
+    }
+
+    fn columns(&self, times: &[u64]) -> Vec<TimeColumn> {
+        let since: Vec<f64> = times.iter().map(|&t| self.since(t)).collect();
+        let pos: Vec<i64> = times
+            .iter()
+            .zip(&since)
+            .map(|(&t, &s)| self.position_mm(t, s))
+            .collect();
+        vec![
+            TimeColumn::new_timestamp_nanos_since_epoch("time", times.iter().map(|&t| t as i64)),
+            TimeColumn::new_duration_secs("since_entry", since),
+            TimeColumn::new_sequence("position_mm", pos),
+        ]
+    }
+
+    /// Sets the stream's time to `t` (with `since` overriding the time since entry).
+    fn set(&self, rec: &rerun::RecordingStream, t: u64, since: Option<f64>) {
+        let s = since.unwrap_or_else(|| self.since(t));
+        rec.set_timestamp_nanos_since_epoch("time", t as i64);
+        // (`set_duration_secs` drops negative durations: the time before the entry.)
+        rec.set_time(
+            "since_entry",
+            rerun::TimeCell::from_duration_nanos((s * 1e9).round() as i64),
+        );
+        rec.set_time_sequence("position_mm", self.position_mm(t, s));
+    }
+}
+
+fn parse_ns(s: &str) -> Option<i64> {
+    chrono::DateTime::parse_from_rfc3339(s)
+        .ok()
+        .and_then(|t| t.timestamp_nanos_opt())
+}
+
+/// The check of one sensor in one run.
+fn check_of<'a>(runs: &'a [RunCheck], run: &str, id: &str) -> Option<&'a SensorCheck> {
+    runs.iter()
+        .find(|r| r.run == run)
+        .and_then(|r| r.sensors.iter().find(|s| s.sensor == id))
+}
+
+/// A panel's title: the sensor, its verdict and (on a fail) its worst exceedance.
+fn panel_title(id: &str, c: Option<&SensorCheck>, unit: &str, scale: f64) -> String {
+    match c {
+        None => format!("{id} [{unit}]"),
+        Some(c) if c.verdict == "fail" => {
+            format!("{id} FAIL {:.2} {unit}", c.worst_exceedance * scale)
+        }
+        Some(c) => format!("{id} {} [{unit}]", c.verdict),
+    }
+}
+
+/// The bridge and vehicle attached to the MCAP.
+fn models(reader: &CampaignReader) -> Result<(Bridge, Vehicle), ExportError> {
+    let (_, btext) = reader.bridge_model()?;
+    let (_, vtext) = reader.vehicle_model()?;
+    let bspec: BridgeSpec = toml::from_str(&String::from_utf8_lossy(&btext))
+        .map_err(|e| ExportError::Input(format!("attached bridge model: {e}")))?;
+    let bridge = Bridge::from_spec(bspec, Path::new("<attached bridge model>"))
+        .map_err(|e| ExportError::Input(e.to_string()))?;
+    let vehicle = Vehicle::from_toml(
+        &String::from_utf8_lossy(&vtext),
+        Path::new("<attached vehicle model>"),
+    )
+    .map_err(|e| ExportError::Input(e.to_string()))?;
+    Ok((bridge, vehicle))
+}
+
+/// Every sensor placed on the deck (deflection at the deck, strain at the girder soffit).
+fn sensor_marks(manifest: &crate::campaign::Manifest, bridge: &Bridge) -> Vec<SensorMark> {
+    let (depth, _) = scene::depths(bridge);
+    let mut out = Vec::new();
+    for s in &manifest.sensors {
+        let Some(span) = bridge.spans.iter().find(|sp| sp.number == s.span as usize) else {
+            continue;
+        };
+        let Some(g) = span.girders.iter().find(|g| g.number == s.girder as usize) else {
+            continue;
+        };
+        let z = if s.kind.quantity() == "strain" { -depth } else { 0.0 };
+        out.push(SensorMark {
+            id: s.id.clone(),
+            xyz: [(span.x_start + s.x.0) as f32, g.y as f32, z as f32],
+        });
+    }
+    out
+}
+
+/// The quantities (sorted) and, per quantity, the sensor ids ordered by girder.
+fn sensor_groups(manifest: &crate::campaign::Manifest) -> Vec<(String, Vec<String>)> {
+    let mut q: Vec<String> = manifest
+        .sensors
+        .iter()
+        .map(|s| s.kind.quantity().to_string())
+        .collect();
+    q.sort();
+    q.dedup();
+    q.into_iter()
+        .map(|q| {
+            let mut v: Vec<(u32, u32, f64, String)> = manifest
+                .sensors
+                .iter()
+                .filter(|s| s.kind.quantity() == q)
+                .map(|s| (s.girder, s.span, s.x.0, s.id.clone()))
+                .collect();
+            scene::by_girder(&mut v);
+            (q, v.into_iter().map(|t| t.3).collect())
+        })
+        .collect()
+}
+
+/// Exports `path` (a bounds MCAP) to `sink` with the verdicts of `report` (the check of
+/// the same file, or None for a campaign without bounds); `exaggeration` scales the 3D
+/// deflected shape.
+pub fn export(
+    path: &Path,
+    report: Option<&CheckReport>,
+    sink: Sink,
+    exaggeration: f64,
+) -> Result<ExportSummary, ExportError> {
+    let check_runs: &[RunCheck] = report.map(|r| r.runs.as_slice()).unwrap_or(&[]);
+    let (reader, _) = CampaignReader::open_verified(path)?;
+    let manifest = reader.manifest().clone();
+    let (bridge, vehicle) = models(&reader)?;
+    let marks = sensor_marks(&manifest, &bridge);
+    let groups = sensor_groups(&manifest);
+    // The midpoint dynamic solution of every predicted run, decimated to FPS.
+    let motions = crate::predict::midpoint_motions(&reader, FPS)
+        .map_err(|e| ExportError::Input(e.to_string()))?;
+    let clock = Clock::new(&reader, check_runs);
+    let run_ids: Vec<String> = reader.runs().iter().map(|r| r.id.clone()).collect();
+    let mut layouts = Vec::new();
+    for run in &run_ids {
+        layouts.push(run_layout(run, &groups, check_runs, &bridge, &marks, exaggeration));
+    }
+    // The viewer opens on the first failing run (else the first run).
+    let active = run_ids
+        .iter()
+        .position(|id| check_runs.iter().any(|c| &c.run == id && c.verdict == "fail"));
+    let (bp, props) = layout::build(&layouts, active);
     let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
-        .recording_id(format!("{}", manifest.campaign.name))
-        .with_blueprint(blueprint);
+        .recording_id(manifest.campaign.name.to_string());
     // A file is written to a temporary file beside it and renamed into place at the end
     // (crate::output), so a killed export leaves the old .rrd or the new one.
     let mut atomic = None;
@@ -178,53 +289,108 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
         }
         Sink::Spawn => builder.spawn().map_err(rr)?,
     };
+    layout::send(&rec, bp, props)?;
+    rec.log_static(
+        "legend",
+        &rerun::TextDocument::new(layout::legend_markdown())
+            .with_media_type(rerun::MediaType::markdown()),
+    )
+    .map_err(rr)?;
+    // The small things first (verdicts, scene, overviews), so that a viewer still loading
+    // the file already shows them; then the series and the frames.
+    log_verdicts(&rec, &reader, &clock, check_runs)?;
+    log_scene(&rec, &reader, &bridge, &marks, check_runs)?;
+    let mut summary = ExportSummary::default();
+    let measured = log_series(&rec, &reader, &clock, check_runs, &motions, &mut summary)?;
+    if summary.with_bounds == 0 {
+        eprintln!("note: {} has no /bounds channels (run `bridgebounds predict` first); exported the measured channels only", path.display());
+    }
+    log_road(&rec, &reader)?;
+    let (depth, _) = scene::depths(&bridge);
+    let truck = (vehicle.length(), vehicle.half_width());
+    for (m, meas) in motions.iter().zip(&measured) {
+        for k in 0..m.times_ns.len() {
+            clock.set(&rec, m.times_ns[k], None);
+            scene::log_frame(&rec, &m.run, m, k, exaggeration, depth, &meas[k], truck)?;
+            summary.frames += 1;
+        }
+    }
+    // A viewer that stops answering must not hang the export.
+    rec.flush_with_timeout(std::time::Duration::from_secs(30))
+        .map_err(|e| {
+            ExportError::Rerun(format!("could not deliver the recording within 30 s: {e}"))
+        })?;
+    drop(rec);
+    if let Some(f) = atomic {
+        f.commit().map_err(|e| ExportError::Input(e.to_string()))?;
+    }
+    Ok(summary)
+}
 
-    // Per-run entry times (ns) for the since-entry and position timelines.
-    let entries: Vec<(u64, u64, i64, f64)> = reader
-        .runs()
-        .iter()
-        .map(|r| {
-            let entry = check_runs
-                .iter()
-                .find(|c| c.run == r.id)
-                .and_then(|c| c.entry_time.as_deref())
-                .and_then(|s| chrono::DateTime::parse_from_rfc3339(s).ok())
-                .and_then(|t| t.timestamp_nanos_opt())
-                .map(|n| n as i64)
-                .or(r.entry_time_ns.map(|n| n as i64))
-                .unwrap_or(r.start_ns as i64);
-            (r.start_ns, r.end_ns, entry, r.speed)
-        })
-        .collect();
-    let run_of = |t: u64| entries.iter().find(|e| t >= e.0 && t <= e.1).copied();
-    let timelines = |times: &[u64]| -> Vec<TimeColumn> {
-        let since: Vec<f64> = times
-            .iter()
-            .map(|&t| {
-                run_of(t)
-                    .map(|e| (t as i64 - e.2) as f64 * 1e-9)
-                    .unwrap_or(f64::NAN)
-            })
-            .collect();
-        let pos: Vec<i64> = times
-            .iter()
-            .zip(&since)
-            .map(|(&t, s)| {
-                run_of(t)
-                    .map(|e| (s * e.3 * 1000.0).round() as i64)
-                    .unwrap_or(0)
-            })
-            .collect();
-        vec![
-            TimeColumn::new_timestamp_nanos_since_epoch("time", times.iter().map(|&t| t as i64)),
-            TimeColumn::new_duration_secs("since_entry", since),
-            TimeColumn::new_sequence("position_mm", pos),
-        ]
+/// One run's tab: panels by quantity and girder, overview ranges, the 3D eye.
+fn run_layout(
+    run: &str,
+    groups: &[(String, Vec<String>)],
+    check_runs: &[RunCheck],
+    bridge: &Bridge,
+    marks: &[SensorMark],
+    exaggeration: f64,
+) -> RunLayout {
+    let mut out = RunLayout {
+        run: run.to_string(),
+        groups: vec![],
+        overviews: vec![],
+        eye: scene::eye(bridge, marks),
+        exaggeration,
     };
+    for (q, ids) in groups {
+        let (unit, scale) = unit_label("", q);
+        let panels = ids
+            .iter()
+            .map(|id| layout::Panel {
+                origin: format!("/runs/{run}/{q}/{id}"),
+                title: panel_title(id, check_of(check_runs, run, id), unit, scale),
+            })
+            .collect();
+        out.groups.push((q.clone(), panels));
+        let checks: Vec<&SensorCheck> = ids
+            .iter()
+            .filter_map(|id| check_of(check_runs, run, id))
+            .collect();
+        if !checks.is_empty() {
+            out.overviews.push((
+                format!("/overview/{run}/{q}"),
+                format!("{run} peak {q} [{unit}]: bounds (whisker), measured (dot)"),
+                scene::overview(&checks, scale, unit).range,
+            ));
+        }
+    }
+    out
+}
 
-    for id in &sensor_ids {
-        let s = &reader.sensor_series(id)?;
-        let (unit, scale) = unit_label(&s.unit, &s.quantity);
+/// Measured deflections at the frames of each motion: `[motion][frame]` → (x, y, value m).
+type FrameMeasurements = Vec<Vec<Vec<(f32, f32, f32)>>>;
+
+/// Per sensor and run the measured, lower, midpoint, upper and best-fit series and the
+/// samples outside the bounds; returns the measured deflections at the motions' frames.
+/// Sensors are read and sent one at a time, so memory holds one sensor's samples (and
+/// Rerun's copy of them while it is sent), however long the recording.
+fn log_series(
+    rec: &rerun::RecordingStream,
+    reader: &CampaignReader,
+    clock: &Clock,
+    check_runs: &[RunCheck],
+    motions: &[DeckMotion],
+    summary: &mut ExportSummary,
+) -> Result<FrameMeasurements, ExportError> {
+    let manifest = reader.manifest();
+    let bridge_marks = models(reader).map(|(b, _)| sensor_marks(manifest, &b))?;
+    let mut at_frames: FrameMeasurements = motions
+        .iter()
+        .map(|m| vec![Vec::new(); m.times_ns.len()])
+        .collect();
+    for sensor in &manifest.sensors {
+        let s = &reader.sensor_series(&sensor.id)?;
         let bounds = reader.bounds_series(&s.sensor_id)?;
         let best_fit = reader.fit_series(&s.sensor_id)?;
         summary.sensors += 1;
@@ -238,341 +404,254 @@ pub fn export(path: &Path, sink: Sink, exaggeration: f64) -> Result<ExportSummar
             );
         }
         for run in reader.runs() {
-            let base = entity(&run.id, &s.sensor_id, &s.quantity);
-            let window = |times: &[u64]| -> Vec<usize> {
-                (0..times.len())
-                    .filter(|&k| times[k] >= run.start_ns && times[k] <= run.end_ns)
-                    .collect()
-            };
-            let log_line = |name: &str,
-                            color: [u8; 4],
-                            width: f32,
-                            values: &[f64],
-                            times: &[u64]|
-             -> Result<(), ExportError> {
-                let idx = window(times);
-                if idx.is_empty() {
-                    return Ok(());
-                }
-                let path = format!("{base}/{name}");
-                rec.log_static(
-                    path.as_str(),
-                    &rerun::SeriesLines::new()
-                        .with_colors([rerun::Color::from_unmultiplied_rgba(
-                            color[0], color[1], color[2], color[3],
-                        )])
-                        .with_names([format!("{} {name} [{unit}]", s.sensor_id)])
-                        .with_widths([width]),
-                )
-                .map_err(rr)?;
-                let t: Vec<u64> = idx.iter().map(|&k| times[k]).collect();
-                rec.send_columns(
-                    path.as_str(),
-                    timelines(&t),
-                    rerun::Scalars::new(idx.iter().map(|&k| values[k] * scale))
-                        .columns_of_unit_batches()
-                        .map_err(rr)?,
-                )
-                .map_err(rr)?;
-                Ok(())
-            };
-            log_line("measured", MEASURED, 1.5, &s.value, &s.log_time)?;
-            let Some(b) = &bounds else { continue };
-            log_line("lower", BOUND, 1.0, &b.lower, &b.log_time)?;
-            log_line("midpoint", MIDPOINT, 1.0, &b.midpoint, &b.log_time)?;
-            log_line("upper", BOUND, 1.0, &b.upper, &b.log_time)?;
-            if let Some((times, values)) = &best_fit {
-                log_line("best_fit", BEST_FIT, 1.0, values, times)?;
-            }
-            // Samples outside [lower − tol, upper + tol] (the check's tolerance for this run).
-            let tol = check_runs
-                .iter()
-                .find(|r| r.run == run.id)
-                .and_then(|r| r.sensors.iter().find(|c| c.sensor == s.sensor_id))
-                .map(|c| c.tolerance)
+            let c = check_of(check_runs, &run.id, &s.sensor_id);
+            summary.violations +=
+                log_sensor_run(rec, clock, run, s, bounds.as_ref(), best_fit.as_ref(), c)?;
+        }
+        // The measured deflection (baseline removed) at every frame of every motion.
+        let mark = bridge_marks.iter().find(|m| m.id == s.sensor_id);
+        let (Some(mark), "deflection") = (mark, s.quantity.as_str()) else {
+            continue;
+        };
+        for (m, frames) in motions.iter().zip(at_frames.iter_mut()) {
+            let base = check_of(check_runs, &m.run, &s.sensor_id)
+                .and_then(|c| c.baseline_offset)
                 .unwrap_or(0.0);
-            let mut vt = Vec::new();
-            let mut vv = Vec::new();
-            for k in window(&s.log_time) {
-                let t = s.log_time[k];
-                if let Ok(j) = b.log_time.binary_search(&t) {
-                    let v = s.value[k];
-                    if v.is_finite() && (v < b.lower[j] - tol || v > b.upper[j] + tol) {
-                        vt.push(t);
-                        vv.push(v);
-                    }
+            for (k, &t) in m.times_ns.iter().enumerate() {
+                let i = s.log_time.partition_point(|&x| x <= t);
+                if i == 0 || t - s.log_time[i - 1] > 1_000_000_000 {
+                    continue;
+                }
+                let v = s.value[i - 1];
+                if v.is_finite() {
+                    frames[k].push((mark.xyz[0], mark.xyz[1], (v - base) as f32));
                 }
             }
-            summary.violations += vt.len();
-            let path = format!("{base}/outside");
-            rec.log_static(
-                path.as_str(),
-                &rerun::SeriesPoints::new()
-                    .with_colors([rerun::Color::from_unmultiplied_rgba(
-                        FAIL[0], FAIL[1], FAIL[2], FAIL[3],
-                    )])
-                    .with_names([format!("{} outside bounds [{unit}]", s.sensor_id)])
-                    .with_markers([rerun::components::MarkerShape::Cross])
-                    .with_marker_sizes([4.0]),
-            )
-            .map_err(rr)?;
-            if !vt.is_empty() {
-                rec.send_columns(
-                    path.as_str(),
-                    timelines(&vt),
-                    rerun::Scalars::new(vv.iter().map(|v| v * scale))
-                        .columns_of_unit_batches()
-                        .map_err(rr)?,
-                )
-                .map_err(rr)?;
-            }
         }
     }
-    if summary.with_bounds == 0 {
-        eprintln!("note: {} has no /bounds channels (run `bridgebounds predict` first); exported the measured channels only", path.display());
-    }
+    Ok(at_frames)
+}
 
-    // Verdicts as text-log entries at the worst exceedance (or the measured peak).
-    for run in check_runs {
-        for c in &run.sensors {
-            let at = c
-                .worst_exceedance_time
-                .as_deref()
-                .or(c.measured_peak_time.as_deref());
-            if let Some(ns) = at
-                .and_then(|s| chrono::DateTime::parse_from_rfc3339(s).ok())
-                .and_then(|t| t.timestamp_nanos_opt())
-            {
-                rec.set_timestamp_nanos_since_epoch("time", ns);
-            }
-            let level = if c.verdict == "pass" {
-                rerun::TextLogLevel::INFO
-            } else {
-                rerun::TextLogLevel::ERROR
-            };
-            rec.log(
-                format!("verdicts/{}/{}", run.run, c.sensor).as_str(),
-                &rerun::TextLog::new(format!(
-                    "{} {}: {} — {}",
-                    run.run,
-                    c.sensor,
-                    c.verdict.to_uppercase(),
-                    c.message
-                ))
-                .with_level(level),
-            )
-            .map_err(rr)?;
+/// One sensor in one run; returns the number of samples outside the bounds.
+fn log_sensor_run(
+    rec: &rerun::RecordingStream,
+    clock: &Clock,
+    run: &crate::store::RunRecord,
+    s: &crate::campaign::SensorSeries,
+    bounds: Option<&crate::store::BoundsSeries>,
+    best_fit: Option<&(Vec<u64>, Vec<f64>)>,
+    check: Option<&SensorCheck>,
+) -> Result<usize, ExportError> {
+    let (unit, scale) = unit_label(&s.unit, &s.quantity);
+    let base = format!("runs/{}/{}/{}", run.id, s.quantity, s.sensor_id);
+    let window = |times: &[u64]| -> Vec<usize> {
+        (0..times.len())
+            .filter(|&k| times[k] >= run.start_ns && times[k] <= run.end_ns)
+            .collect()
+    };
+    let log_line = |name: &str, color: [u8; 4], width: f32, values: &[f64], times: &[u64]| {
+        let idx = window(times);
+        if idx.is_empty() {
+            return Ok::<(), ExportError>(());
         }
-        let level = if run.verdict == "pass" {
+        let path = format!("{base}/{name}");
+        rec.log_static(
+            path.as_str(),
+            &rerun::SeriesLines::new()
+                .with_colors([col(color)])
+                .with_names([format!("{} {name} [{unit}]", s.sensor_id)])
+                .with_widths([width]),
+        )
+        .map_err(rr)?;
+        let t: Vec<u64> = idx.iter().map(|&k| times[k]).collect();
+        rec.send_columns(
+            path.as_str(),
+            clock.columns(&t),
+            rerun::Scalars::new(idx.iter().map(|&k| values[k] * scale))
+                .columns_of_unit_batches()
+                .map_err(rr)?,
+        )
+        .map_err(rr)?;
+        Ok(())
+    };
+    log_line("measured", MEASURED, 1.5, &s.value, &s.log_time)?;
+    let Some(b) = bounds else { return Ok(0) };
+    log_line("lower", BOUND, 1.0, &b.lower, &b.log_time)?;
+    log_line("midpoint", MIDPOINT, 1.0, &b.midpoint, &b.log_time)?;
+    log_line("upper", BOUND, 1.0, &b.upper, &b.log_time)?;
+    if let Some((times, values)) = best_fit {
+        log_line("best_fit", BEST_FIT, 1.0, values, times)?;
+    }
+    // Samples outside [lower − tol, upper + tol] (the check's tolerance for this run).
+    let tol = check.map(|c| c.tolerance).unwrap_or(0.0);
+    let mut vt = Vec::new();
+    let mut vv = Vec::new();
+    for k in window(&s.log_time) {
+        let t = s.log_time[k];
+        if let Ok(j) = b.log_time.binary_search(&t) {
+            let v = s.value[k];
+            if v.is_finite() && (v < b.lower[j] - tol || v > b.upper[j] + tol) {
+                vt.push(t);
+                vv.push(v);
+            }
+        }
+    }
+    let path = format!("{base}/outside");
+    rec.log_static(
+        path.as_str(),
+        &rerun::SeriesPoints::new()
+            .with_colors([col(FAIL)])
+            .with_names([format!("{} outside bounds [{unit}]", s.sensor_id)])
+            .with_markers([rerun::components::MarkerShape::Cross])
+            .with_marker_sizes([4.0]),
+    )
+    .map_err(rr)?;
+    if !vt.is_empty() {
+        rec.send_columns(
+            path.as_str(),
+            clock.columns(&vt),
+            rerun::Scalars::new(vv.iter().map(|v| v * scale))
+                .columns_of_unit_batches()
+                .map_err(rr)?,
+        )
+        .map_err(rr)?;
+    }
+    Ok(vt.len())
+}
+
+/// The verdicts as text-log entries: every verdict at the start of the timeline (the
+/// earliest time since entry of any run, at the run's first sample), and each sensor's
+/// again at its worst exceedance (or its measured peak).
+fn log_verdicts(
+    rec: &rerun::RecordingStream,
+    reader: &CampaignReader,
+    clock: &Clock,
+    check_runs: &[RunCheck],
+) -> Result<(), ExportError> {
+    let level = |v: &str| {
+        if v == "pass" {
             rerun::TextLogLevel::INFO
         } else {
             rerun::TextLogLevel::ERROR
-        };
+        }
+    };
+    let text = |path: String, body: String, lvl: &str| {
         rec.log(
-            format!("verdicts/{}", run.run).as_str(),
-            &rerun::TextLog::new(format!("run {}: {}", run.run, run.verdict.to_uppercase()))
-                .with_level(level),
+            path.as_str(),
+            &rerun::TextLog::new(body).with_level(level(lvl)),
         )
-        .map_err(rr)?;
+        .map_err(rr)
+    };
+    for run in check_runs {
+        let Some(r) = reader.runs().iter().find(|r| r.id == run.run) else {
+            continue;
+        };
+        clock.set(rec, r.start_ns, Some(clock.first_since));
+        let why = if run.reasons.is_empty() {
+            String::new()
+        } else {
+            format!(" — {}", run.reasons.join("; "))
+        };
+        text(
+            format!("verdicts/{}", run.run),
+            format!("run {}: {}{why}", run.run, run.verdict.to_uppercase()),
+            &run.verdict,
+        )?;
+        for c in &run.sensors {
+            clock.set(rec, r.start_ns, Some(clock.first_since));
+            let (unit, scale) = unit_label(&c.unit, &c.quantity);
+            let path = format!("verdicts/{}/{}", run.run, c.sensor);
+            let msg = if c.message.is_empty() {
+                String::new()
+            } else {
+                format!(" — {}", c.message)
+            };
+            text(
+                path.clone(),
+                format!("{} {}: {}{msg}", run.run, c.sensor, c.verdict.to_uppercase()),
+                &c.verdict,
+            )?;
+            let at = c
+                .worst_exceedance_time
+                .as_deref()
+                .or(c.measured_peak_time.as_deref())
+                .and_then(parse_ns);
+            let Some(ns) = at.filter(|&n| n >= 0) else {
+                continue;
+            };
+            clock.set(rec, ns as u64, None);
+            let what = if c.worst_exceedance > 0.0 {
+                format!(
+                    "worst exceedance {:.3} {unit} outside the bounds",
+                    c.worst_exceedance * scale
+                )
+            } else {
+                "measured peak (inside the bounds)".to_string()
+            };
+            text(
+                path,
+                format!("{} {}: {}, {what}", run.run, c.sensor, c.verdict.to_uppercase()),
+                &c.verdict,
+            )?;
+        }
     }
     rec.reset_time();
+    Ok(())
+}
 
-    // Road profile under each wheel track against distance.
-    if let Ok(profile) = reader.road_profile() {
-        for t in &profile.tracks {
-            let path = format!("road/{}", t.name);
-            rec.log_static(
-                path.as_str(),
-                &rerun::SeriesLines::new().with_names([format!("{} [mm]", t.name)]),
-            )
-            .map_err(rr)?;
-            let pos: Vec<i64> = t.x.iter().map(|x| (x * 1000.0).round() as i64).collect();
-            rec.send_columns(
-                path.as_str(),
-                [TimeColumn::new_sequence("position_mm", pos)],
-                rerun::Scalars::new(t.elevation.iter().map(|v| v * 1e3))
-                    .columns_of_unit_batches()
-                    .map_err(rr)?,
-            )
-            .map_err(rr)?;
-        }
-    }
-
-    // 3D scene.
-    let (_, btext) = reader.bridge_model()?;
-    let (_, vtext) = reader.vehicle_model()?;
-    let bspec: BridgeSpec = toml::from_str(&String::from_utf8_lossy(&btext))
-        .map_err(|e| ExportError::Input(format!("attached bridge model: {e}")))?;
-    let bridge = Bridge::from_spec(bspec, Path::new("<attached bridge model>"))
-        .map_err(|e| ExportError::Input(e.to_string()))?;
-    let vehicle = Vehicle::from_toml(
-        &String::from_utf8_lossy(&vtext),
-        Path::new("<attached vehicle model>"),
-    )
-    .map_err(|e| ExportError::Input(e.to_string()))?;
-    let sys = BridgeSystem::new(
-        bridge,
-        ModalOptions {
-            max_modes: 1,
-            ..ModalOptions::default()
-        },
-    )
-    .map_err(|e| ExportError::Input(e.to_string()))?;
-    rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
-        .map_err(rr)?;
-    let strips = |uz: &dyn Fn(usize) -> f64| -> Vec<Vec<[f32; 3]>> {
-        let mut out = Vec::new();
-        for span in &sys.bridge.spans {
-            for g in &span.girders {
-                out.push(
-                    g.nodes
-                        .iter()
-                        .map(|&n| {
-                            let p = sys.bridge.fe.nodes[n].xyz;
-                            [p[0] as f32, p[1] as f32, (uz(n) * exaggeration) as f32]
-                        })
-                        .collect(),
-                );
-            }
-            let nl = span.girders[0].nodes.len();
-            for i in 0..nl {
-                out.push(
-                    span.girders
-                        .iter()
-                        .map(|g| {
-                            let n = g.nodes[i];
-                            let p = sys.bridge.fe.nodes[n].xyz;
-                            [p[0] as f32, p[1] as f32, (uz(n) * exaggeration) as f32]
-                        })
-                        .collect(),
-                );
-            }
-        }
-        out
+/// Road profile under each wheel track against distance.
+fn log_road(rec: &rerun::RecordingStream, reader: &CampaignReader) -> Result<(), ExportError> {
+    let Ok(profile) = reader.road_profile() else {
+        return Ok(());
     };
-    rec.log_static(
-        "world/bridge/undeformed",
-        &rerun::LineStrips3D::new(strips(&|_| 0.0))
-            .with_radii([0.01])
-            .with_colors([rerun::Color::from_unmultiplied_rgba(170, 170, 170, 255)]),
-    )
-    .map_err(rr)?;
-    // Sensors coloured by each run's verdict.
-    for run in reader.runs() {
-        let mut pts = Vec::new();
-        let mut cols = Vec::new();
-        let mut labels = Vec::new();
-        for s in &manifest.sensors {
-            let Some(span) = sys
-                .bridge
-                .spans
-                .iter()
-                .find(|sp| sp.number == s.span as usize)
-            else {
-                continue;
-            };
-            let Some(g) = span.girders.iter().find(|g| g.number == s.girder as usize) else {
-                continue;
-            };
-            // deflection and strain sensors of a girder share a location: offset strain a little
-            let dz = if s.kind.quantity() == "strain" {
-                -0.3f32
-            } else {
-                0.0
-            };
-            pts.push([(span.x_start + s.x.0) as f32, g.y as f32, dz]);
-            let c = if verdict_of(&run.id, &s.id) == Some("fail") {
-                FAIL
-            } else {
-                PASS
-            };
-            cols.push(rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3]));
-            labels.push(s.id.clone());
-        }
+    for t in &profile.tracks {
+        let path = format!("road/{}", t.name);
         rec.log_static(
-            format!("world/{}/sensors", run.id).as_str(),
-            &rerun::Points3D::new(pts)
-                .with_colors(cols)
-                .with_labels(labels)
-                .with_radii([0.08]),
+            path.as_str(),
+            &rerun::SeriesLines::new().with_names([format!("{} [mm]", t.name)]),
+        )
+        .map_err(rr)?;
+        let pos: Vec<i64> = t.x.iter().map(|x| (x * 1000.0).round() as i64).collect();
+        rec.send_columns(
+            path.as_str(),
+            [TimeColumn::new_sequence("position_mm", pos)],
+            rerun::Scalars::new(t.elevation.iter().map(|v| v * 1e3))
+                .columns_of_unit_batches()
+                .map_err(rr)?,
         )
         .map_err(rr)?;
     }
-    // Frames: every 50 ms of each run, the quasi-static deflected shape under the static
-    // wheel loads at that position, and the truck.
-    for (run, &(start, end, entry, speed)) in reader.runs().iter().zip(&entries) {
-        let mut t = start.max(entry.max(0) as u64);
-        let t_end = end.min(
-            (entry as f64 + ((sys.bridge.length() + vehicle.length()) / speed.max(0.1)) * 1e9)
-                as u64,
-        );
-        while t <= t_end {
-            let x_front = (t as i64 - entry) as f64 * 1e-9 * speed;
-            let lane_y = run.lane_y;
-            let loads: Vec<(f64, f64, f64)> = vehicle
-                .contacts
+    Ok(())
+}
+
+/// The static scene: the deck, the sensors of each run by verdict and the peak overviews.
+fn log_scene(
+    rec: &rerun::RecordingStream,
+    reader: &CampaignReader,
+    bridge: &Bridge,
+    marks: &[SensorMark],
+    check_runs: &[RunCheck],
+) -> Result<(), ExportError> {
+    rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
+        .map_err(rr)?;
+    scene::log_bridge(rec, bridge)?;
+    let groups = sensor_groups(reader.manifest());
+    for run in reader.runs() {
+        let verdict =
+            |id: &str| check_of(check_runs, &run.id, id).map(|c| c.verdict.clone());
+        scene::log_sensors(rec, &run.id, marks, &verdict)?;
+        for (q, ids) in &groups {
+            let (unit, scale) = unit_label("", q);
+            let checks: Vec<&SensorCheck> = ids
                 .iter()
-                .map(|c| (x_front - c.x, lane_y + c.y, c.static_load))
-                .filter(|(x, _, _)| sys.bridge.span_at(*x).is_some())
+                .filter_map(|id| check_of(check_runs, &run.id, id))
                 .collect();
-            let d = sys
-                .static_displacement(&loads)
-                .map_err(|e| ExportError::Input(e.to_string()))?;
-            let uz = |n: usize| sys.map.eq(n, 2).map(|e| d[e]).unwrap_or(0.0);
-            rec.set_timestamp_nanos_since_epoch("time", t as i64);
-            rec.set_duration_secs("since_entry", (t as i64 - entry) as f64 * 1e-9);
-            rec.set_time_sequence("position_mm", (x_front * 1000.0).round() as i64);
-            rec.log(
-                format!("world/{}/bridge_deflected", run.id).as_str(),
-                &rerun::LineStrips3D::new(strips(&uz))
-                    .with_radii([0.02])
-                    .with_colors([rerun::Color::from_unmultiplied_rgba(31, 119, 180, 255)]),
-            )
-            .map_err(rr)?;
-            let centers: Vec<[f32; 3]> = vehicle
-                .contacts
-                .iter()
-                .map(|c| [(x_front - c.x) as f32, (lane_y + c.y) as f32, 0.5])
-                .collect();
-            let halves: Vec<[f32; 3]> = vehicle
-                .contacts
-                .iter()
-                .map(|_| [0.5f32, 0.15, 0.5])
-                .collect();
-            rec.log(
-                format!("world/{}/truck/wheels", run.id).as_str(),
-                &rerun::Boxes3D::from_centers_and_half_sizes(centers, halves)
-                    .with_colors([rerun::Color::from_unmultiplied_rgba(60, 60, 60, 255)]),
-            )
-            .map_err(rr)?;
-            let len = vehicle.length().max(2.0);
-            rec.log(
-                format!("world/{}/truck/body", run.id).as_str(),
-                &rerun::Boxes3D::from_centers_and_half_sizes(
-                    [[(x_front - len / 2.0) as f32, lane_y as f32, 2.0]],
-                    [[
-                        (len / 2.0 + 0.5) as f32,
-                        (vehicle.half_width() + 0.3) as f32,
-                        1.0,
-                    ]],
-                )
-                .with_colors([rerun::Color::from_unmultiplied_rgba(255, 165, 0, 255)]),
-            )
-            .map_err(rr)?;
-            summary.frames += 1;
-            t += 50_000_000;
+            if !checks.is_empty() {
+                scene::overview(&checks, scale, unit).log(rec, &format!("overview/{}/{q}", run.id))?;
+            }
         }
     }
-    // A viewer that stops answering must not hang the export.
-    rec.flush_with_timeout(std::time::Duration::from_secs(30))
-        .map_err(|e| {
-            ExportError::Rerun(format!("could not deliver the recording within 30 s: {e}"))
-        })?;
-    drop(rec);
-    if let Some(f) = atomic {
-        f.commit().map_err(|e| ExportError::Input(e.to_string()))?;
-    }
-    Ok(summary)
+    Ok(())
 }
 
 /// Checks that something listens at the viewer URL (TCP connect, 3 s timeout), so that a

@@ -6,7 +6,8 @@
 # the R32Float render targets the viewer needs) and lets the viewer write the screenshot.
 #
 # Installs what it needs when missing (idempotent): xvfb, xdotool, mesa-vulkan-drivers (apt-get, as
-# root or through sudo) and rerun-sdk==0.36.3 in $HOME/.cache/bridgebounds-venv (pip).
+# root or through sudo) and rerun-sdk==0.36.3 in $HOME/.cache/bridgebounds-venv (pip), and
+# Pillow to scale the picture when the system's python3 lacks it.
 #
 #   scripts/rerun_screenshot.sh [OUT.png]     (default: the README's picture)
 #
@@ -64,5 +65,21 @@ DISPLAY=":$DISPLAY_NUM" WGPU_BACKEND=vulkan RERUN_ANALYTICS=0 WINIT_X11_SCALE_FA
   timeout 180 "$VENV/bin/rerun" "$RRD" --window-size "$SIZE" --screenshot-to "$WORK/shot.png" \
   >/dev/null 2>&1 || true
 [ -s "$WORK/shot.png" ] || { echo "the viewer wrote no screenshot" >&2; exit 1; }
-cp "$WORK/shot.png" "$OUT"
+# The viewer may render at a scale factor of 2 under Xvfb: bring the picture to SIZE pixels
+# (Pillow: the system's python3 if it has it, else pip in the venv).
+PY=python3
+python3 -c "import PIL" 2>/dev/null || {
+  "$VENV/bin/pip" install --quiet --disable-pip-version-check "pillow==13.0.0"
+  PY="$VENV/bin/python3"
+}
+"$PY" - "$WORK/shot.png" "$OUT" "$SIZE" <<'PYEOF'
+import sys
+from PIL import Image
+src, dst, size = sys.argv[1], sys.argv[2], sys.argv[3]
+w, h = (int(v) for v in size.split("x"))
+img = Image.open(src)
+if img.size != (w, h):
+    img = img.resize((w, h), Image.LANCZOS)
+img.save(dst, optimize=True)
+PYEOF
 echo "wrote $OUT"

@@ -72,7 +72,8 @@ pub fn legend_markdown() -> String {
     format!(
         "**Every panel**: measured **white** {} · lower/upper bound **red** {} · midpoint \
          **blue** {} · in-box best fit **orange** {} · outside the bounds: red crosses. \
-         Title: sensor, verdict, worst exceedance. **Verdict** colours: green {} pass, red {} fail.",
+         Title: sensor, verdict, worst exceedance outside the bounds, or (fit): inside them but \
+         explained by no parameter set in the box. **Verdict**: green {} pass, red {} fail.",
         hex(MEASURED),
         hex(BOUND),
         hex(MIDPOINT),

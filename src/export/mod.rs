@@ -175,9 +175,11 @@ fn check_of<'a>(runs: &'a [RunCheck], run: &str, id: &str) -> Option<&'a SensorC
 fn panel_title(id: &str, c: Option<&SensorCheck>, unit: &str, scale: f64) -> String {
     match c {
         None => format!("{id} [{unit}]"),
-        Some(c) if c.verdict == "fail" => {
+        Some(c) if c.verdict == "fail" && c.worst_exceedance > 0.0 => {
             format!("{id} FAIL {:.2} {unit}", c.worst_exceedance * scale)
         }
+        // Inside the envelope, but no parameter set in the box explains the record.
+        Some(c) if c.verdict == "fail" => format!("{id} FAIL (fit) [{unit}]"),
         Some(c) => format!("{id} {} [{unit}]", c.verdict),
     }
 }

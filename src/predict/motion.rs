@@ -29,6 +29,9 @@ use std::path::Path;
 /// Most frames per second a motion is sampled at (and the fewest, 1).
 pub const MAX_FPS: f64 = 200.0;
 
+/// Most modes of the replay's solve (predict keeps up to 80 below 0.4 × the sample rate).
+pub const MAX_MODES: usize = 30;
+
 /// The deck's motion during one run, in the bridge's own frame.
 #[derive(Clone, Debug, Default)]
 pub struct DeckMotion {
@@ -129,7 +132,11 @@ pub fn midpoint_motions(
                 field: "interval".into(),
                 message: e.to_string(),
             })?;
-            let an = Analysis::new(model, vec![], modal_options(&m)).map_err(|e| {
+            // The modes predict keeps, but at most MAX_MODES: the eigenproblem is most of
+            // the cost, and the static correction carries the rest quasi-statically.
+            let mut modal = modal_options(&m);
+            modal.max_modes = modal.max_modes.min(MAX_MODES);
+            let an = Analysis::new(model, vec![], modal).map_err(|e| {
                 PredictError::Interval {
                     file: bname.clone(),
                     source: e,

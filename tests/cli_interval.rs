@@ -133,7 +133,9 @@ fn bounds_with_subintervals_and_monte_carlo() {
     }
     assert!(r["mcm_inside_refined"].is_boolean(), "{r}");
     let solves = v["refinement"]["solves"].as_u64().unwrap();
-    assert!((30..=160).contains(&solves), "{solves} solves");
+    // the enumeration and the split within `max_solves` (160), the vertex-flip search of a
+    // large box within its own 240
+    assert!((30..=400).contains(&solves), "{solves} solves");
 }
 
 #[test]

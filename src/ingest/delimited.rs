@@ -597,18 +597,7 @@ pub fn read_table_rows(
         offset: ctx.utc_offset,
     };
     let est_rows = (bytes.len() / (t.nfields * 8).max(16)).min(1 << 26);
-    let mut out: Vec<SensorSeries> = cols
-        .iter()
-        .map(|c| {
-            let s = &m.sensors[c.slot];
-            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
-            ss.log_time.reserve(est_rows);
-            ss.value.reserve(est_rows);
-            ss.flags.reserve(est_rows);
-            ss.sequence.reserve(est_rows);
-            ss
-        })
-        .collect();
+    let mut out = super::table::empty_series(m, &cols, est_rows);
     let rows = row_loop(ctx, bytes, &t, &source, &tp, &cols, &mut out)?;
     t.facts.insert("rows".into(), rows.to_string());
     Ok(FileData {

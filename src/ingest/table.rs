@@ -56,6 +56,21 @@ pub(crate) fn parse_value(cell: &[u8]) -> Result<(f64, u8), ()> {
     }
 }
 
+/// One empty series per sensor column, with room for `rows` samples (an estimate).
+pub(crate) fn empty_series(m: &Manifest, cols: &[Col], rows: usize) -> Vec<SensorSeries> {
+    cols.iter()
+        .map(|c| {
+            let s = &m.sensors[c.slot];
+            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
+            ss.log_time.reserve(rows);
+            ss.value.reserve(rows);
+            ss.flags.reserve(rows);
+            ss.sequence.reserve(rows);
+            ss
+        })
+        .collect()
+}
+
 impl Col {
     /// The converter of sensor `slot` of the manifest for field `field`.
     pub(crate) fn for_sensor(m: &Manifest, slot: usize, field: usize) -> Col {
@@ -478,18 +493,7 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
         offset: ctx.utc_offset,
     };
     let est_rows = bytes.len() / (header.len() * 8).max(16);
-    let mut out: Vec<SensorSeries> = cols
-        .iter()
-        .map(|c| {
-            let s = &m.sensors[c.slot];
-            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
-            ss.log_time.reserve(est_rows);
-            ss.value.reserve(est_rows);
-            ss.flags.reserve(est_rows);
-            ss.sequence.reserve(est_rows);
-            ss
-        })
-        .collect();
+    let mut out = empty_series(m, &cols, est_rows);
     let nfields = header.len();
     let mut prev_t: Option<(i128, u64)> = None;
     let mut rows = 0u64;

@@ -408,18 +408,7 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         ));
     }
     let nrec = body.len() / size;
-    let mut out: Vec<SensorSeries> = cols
-        .iter()
-        .map(|c| {
-            let s = &m.sensors[c.slot];
-            let mut ss = SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit());
-            ss.log_time.reserve(nrec);
-            ss.value.reserve(nrec);
-            ss.flags.reserve(nrec);
-            ss.sequence.reserve(nrec);
-            ss
-        })
-        .collect();
+    let mut out = super::table::empty_series(m, &cols, nrec);
     let layout = Layout {
         size,
         offsets: &offsets,

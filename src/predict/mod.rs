@@ -755,6 +755,61 @@ fn default_dt(m: &Manifest) -> f64 {
     (1.0 / (12.0 * f)).min(2e-3)
 }
 
+/// A run's crossing as the solves see it: time step, lane, extent and the road beneath.
+struct RunCrossing {
+    dt: f64,
+    lane: f64,
+    crossing: crate::dynamics::vbi::Crossing,
+    road: ModelRoad,
+    /// Distance driven after the last axle leaves the bridge, plus 10 % (the road held flat).
+    free_x: f64,
+}
+
+/// The crossing of `run` (mirrored when `decreasing`): the manifest's time step or the one
+/// the crossing's dynamics need, and the measured road over its extent with 1.5 s of free
+/// vibration after the last axle leaves. `predict_run` and the replay's motion share it, so
+/// the replay shows the crossing the bounds were computed for.
+fn run_crossing(
+    ctx: &RunContext,
+    an: &Analysis,
+    run: &RunRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    notes: &mut Vec<String>,
+) -> Result<RunCrossing, PredictError> {
+    let dt = match ctx.opts.dt_set {
+        Some(dt) => dt,
+        None => an.crossing_dt(run.speed, ctx.opts.dt),
+    };
+    let lane = if decreasing {
+        ctx.deck_width - run.lane_y
+    } else {
+        run.lane_y
+    };
+    let crossing = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
+    let vlen = an.vehicle.length();
+    let free_x = 1.5 * run.speed * 1.1;
+    let road = run_road(
+        profile,
+        ctx.shown,
+        run,
+        decreasing,
+        ctx.bridge_len,
+        an.vehicle.half_width(),
+        (crossing.x_start - vlen, crossing.x_end),
+        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+        free_x,
+        notes,
+    )?;
+    Ok(RunCrossing {
+        dt,
+        lane,
+        crossing,
+        road,
+        free_x,
+    })
+}
+
 /// What every run's prediction needs to know of the campaign.
 struct RunContext<'a> {
     shown: &'a str,
@@ -939,33 +994,15 @@ fn predict_run(
         source: e,
     };
     let opts = ctx.opts;
-    let dt = match opts.dt_set {
-        Some(dt) => dt,
-        None => an.crossing_dt(run.speed, opts.dt),
-    };
-    let lane = if decreasing {
-        ctx.deck_width - run.lane_y
-    } else {
-        run.lane_y
-    };
-    let crossing0 =
-        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
-    let vlen = an.vehicle.length();
     let mut notes = Vec::new();
-    // 1.5 s of free vibration after the last axle leaves (the road beyond is held flat).
-    let free_x = 1.5 * run.speed * 1.1;
-    let road = run_road(
-        profile,
-        ctx.shown,
-        run,
-        decreasing,
-        ctx.bridge_len,
-        an.vehicle.half_width(),
-        (crossing0.x_start - vlen, crossing0.x_end),
-        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+    let RunCrossing {
+        dt,
+        lane,
+        crossing: crossing0,
+        road,
         free_x,
-        &mut notes,
-    )?;
+    } = run_crossing(ctx, an, run, decreasing, profile, &mut notes)?;
+    let vlen = an.vehicle.length();
     let x_end = crossing0.x_end + free_x / 1.1;
     let scenario = |speed: f64| Scenario {
         speed,

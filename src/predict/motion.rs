@@ -13,11 +13,11 @@
 //! viewer and writes nothing.
 
 use super::{
-    default_dt, modal_options, param_file, run_direction, run_road, PredictError,
-    PredictOptions, RunContext,
+    default_dt, modal_options, param_file, run_crossing, run_direction, PredictError,
+    PredictOptions, RunContext, RunCrossing,
 };
 use crate::dynamics::system::BridgeSystem;
-use crate::dynamics::vbi::{solve, Crossing, SolveOptions};
+use crate::dynamics::vbi::{solve, SolveOptions};
 use crate::interval::params::ParametricModel;
 use crate::interval::{Analysis, Scenario};
 use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec};
@@ -90,12 +90,11 @@ pub fn midpoint_motions(
     let vtext = String::from_utf8_lossy(&vbytes).into_owned();
     let bspec: BridgeSpec = toml::from_str(&btext).map_err(|e| parse_err(&bname, &btext, e))?;
     let vspec: VehicleSpec = toml::from_str(&vtext).map_err(|e| parse_err(&vname, &vtext, e))?;
-    let bridge0 = Bridge::from_spec(bspec.clone(), Path::new(&bname)).map_err(|e| {
-        PredictError::Model {
+    let bridge0 =
+        Bridge::from_spec(bspec.clone(), Path::new(&bname)).map_err(|e| PredictError::Model {
             file: bname.clone(),
             message: e.to_string(),
-        }
-    })?;
+        })?;
     let ctx = RunContext {
         shown: &shown,
         manifest_file: &manifest_file,
@@ -136,11 +135,9 @@ pub fn midpoint_motions(
             // the cost, and the static correction carries the rest quasi-statically.
             let mut modal = modal_options(&m);
             modal.max_modes = modal.max_modes.min(MAX_MODES);
-            let an = Analysis::new(model, vec![], modal).map_err(|e| {
-                PredictError::Interval {
-                    file: bname.clone(),
-                    source: e,
-                }
+            let an = Analysis::new(model, vec![], modal).map_err(|e| PredictError::Interval {
+                file: bname.clone(),
+                source: e,
             })?;
             analyses[slot] = Some(an);
         }
@@ -179,31 +176,14 @@ fn run_motion(
             "the prediction record's speed_used must be a positive speed, found {speed}"
         )));
     }
-    let dt = match ctx.opts.dt_set {
-        Some(dt) => dt,
-        None => an.crossing_dt(run.speed, ctx.opts.dt),
-    };
-    let lane = if decreasing {
-        ctx.deck_width - run.lane_y
-    } else {
-        run.lane_y
-    };
-    // The same crossing, road and extent as predict's (see `predict_run`).
-    let crossing0 = Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
-    let vlen = an.vehicle.length();
-    let free_x = 1.5 * run.speed * 1.1;
-    let road = run_road(
-        profile,
-        ctx.shown,
-        run,
-        decreasing,
-        ctx.bridge_len,
-        an.vehicle.half_width(),
-        (crossing0.x_start - vlen, crossing0.x_end),
-        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
+    // The same crossing, road and extent as predict's.
+    let RunCrossing {
+        dt,
+        lane,
+        crossing: crossing0,
+        road,
         free_x,
-        &mut Vec::new(),
-    )?;
+    } = run_crossing(ctx, an, run, decreasing, profile, &mut Vec::new())?;
     let sc = Scenario {
         speed,
         lane_center: lane,
@@ -232,10 +212,7 @@ fn run_motion(
     let to_ns = |t: f64| run.start_ns as f64 + (entry_s + t - t_e) * 1e9;
     let mut motion = geometry(sys, decreasing, ctx.bridge_len, ctx.deck_width);
     motion.run = run.id.clone();
-    let eqs: Vec<Option<usize>> = node_ids(sys)
-        .iter()
-        .map(|&n| sys.map.eq(n, 2))
-        .collect();
+    let eqs: Vec<Option<usize>> = node_ids(sys).iter().map(|&n| sys.map.eq(n, 2)).collect();
     let stride = ((1.0 / fps) / dt).round().max(1.0) as usize;
     let real = |x: f64, y: f64| -> [f64; 2] {
         if decreasing {

@@ -55,7 +55,10 @@ fn extend_run1(path: &Path, target_bytes: u64) -> std::io::Result<u64> {
     let n = target_bytes.saturating_sub(text.len() as u64) / row_bytes;
     // The bundled run starts at 10:15:00.00; rows at 100 Hz end 10 ms before it.
     let cs_end: u64 = (10 * 3600 + 15 * 60) * 100;
-    assert!(n < cs_end, "the recording would start before midnight; ask for a smaller size");
+    assert!(
+        n < cs_end,
+        "the recording would start before midnight; ask for a smaller size"
+    );
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     for l in &lines {
         writeln!(f, "{l}")?;
@@ -90,7 +93,10 @@ fn shift_run2(dir: &Path) -> std::io::Result<()> {
     let text = std::fs::read_to_string(&m)?;
     let from = "start = \"2026-05-03T10:30:00-05:00\"";
     assert!(text.contains(from), "bundled run 2 starts at 10:30");
-    std::fs::write(&m, text.replace(from, "start = \"2026-05-04T10:30:00-05:00\""))?;
+    std::fs::write(
+        &m,
+        text.replace(from, "start = \"2026-05-04T10:30:00-05:00\""),
+    )?;
     let d = dir.join("raw/run2_deflection.dat");
     let t = std::fs::read_to_string(&d)?;
     std::fs::write(&d, t.replace("\"2026-05-03 ", "\"2026-05-04 "))
@@ -135,22 +141,39 @@ fn main() {
         .map(PathBuf::from)
         .unwrap_or_else(|| {
             let exe = std::env::current_exe().expect("current exe");
-            exe.parent().and_then(Path::parent).expect("target dir").join("bridgebounds")
+            exe.parent()
+                .and_then(Path::parent)
+                .expect("target dir")
+                .join("bridgebounds")
         });
-    assert!(bin.is_file(), "{} not found: cargo build --release first", bin.display());
-    let tmp = std::env::temp_dir().join(format!("bridgebounds-bench-memory-{}", std::process::id()));
+    assert!(
+        bin.is_file(),
+        "{} not found: cargo build --release first",
+        bin.display()
+    );
+    let tmp =
+        std::env::temp_dir().join(format!("bridgebounds-bench-memory-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     let dir = tmp.join("campaign");
     copy_dir(&root.join("recordings/cypress-bayou"), &dir).expect("copy the bundled campaign");
     shift_run2(&dir).expect("move run 2");
-    let bytes = extend_run1(&dir.join("raw/run1_deflection.dat"), (mb * 1e6) as u64)
-        .expect("extend run 1");
-    println!("recording: run1_deflection.dat {:.1} MB (TOA5, 7 channels at 100 Hz)", bytes as f64 / 1e6);
+    let bytes =
+        extend_run1(&dir.join("raw/run1_deflection.dat"), (mb * 1e6) as u64).expect("extend run 1");
+    println!(
+        "recording: run1_deflection.dat {:.1} MB (TOA5, 7 channels at 100 Hz)",
+        bytes as f64 / 1e6
+    );
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let (mcap, bounds) = (tmp.join("campaign.mcap"), tmp.join("campaign.bounds.mcap"));
     let steps: [(&str, Vec<String>); 3] = [
-        ("ingest", vec!["ingest".into(), s(&dir), "-o".into(), s(&mcap)]),
-        ("predict", vec!["predict".into(), s(&mcap), "-o".into(), s(&bounds)]),
+        (
+            "ingest",
+            vec!["ingest".into(), s(&dir), "-o".into(), s(&mcap)],
+        ),
+        (
+            "predict",
+            vec!["predict".into(), s(&mcap), "-o".into(), s(&bounds)],
+        ),
         ("check", vec!["check".into(), s(&bounds), "--json".into()]),
     ];
     let mut over = false;

@@ -36,7 +36,11 @@ fn motion_follows_the_midpoint(bounds_mcap: &std::path::Path) {
     use bridgebounds::model::bridge::{Bridge, BridgeSpec};
     let reader = bridgebounds::store::CampaignReader::open(bounds_mcap).unwrap();
     let motions = bridgebounds::predict::midpoint_motions(&reader, 20.0).unwrap();
-    assert_eq!(motions.len(), reader.runs().len(), "a motion per predicted run");
+    assert_eq!(
+        motions.len(),
+        reader.runs().len(),
+        "a motion per predicted run"
+    );
     let (_, btext) = reader.bridge_model().unwrap();
     let spec: BridgeSpec = toml::from_str(&String::from_utf8_lossy(&btext)).unwrap();
     let bridge = Bridge::from_spec(spec, std::path::Path::new("bridge.toml")).unwrap();
@@ -45,15 +49,32 @@ fn motion_follows_the_midpoint(bounds_mcap: &std::path::Path) {
         let frames = m.times_ns.len();
         assert!(frames >= 40, "{}: {frames} frames at 20 fps", m.run);
         assert!(m.uz.iter().all(|f| f.len() == m.nodes.len()));
-        for s in reader.manifest().sensors.iter().filter(|s| s.kind.quantity() == "deflection") {
-            let span = bridge.spans.iter().find(|sp| sp.number == s.span as usize).unwrap();
-            let g = span.girders.iter().find(|g| g.number == s.girder as usize).unwrap();
+        for s in reader
+            .manifest()
+            .sensors
+            .iter()
+            .filter(|s| s.kind.quantity() == "deflection")
+        {
+            let span = bridge
+                .spans
+                .iter()
+                .find(|sp| sp.number == s.span as usize)
+                .unwrap();
+            let g = span
+                .girders
+                .iter()
+                .find(|g| g.number == s.girder as usize)
+                .unwrap();
             let (x, y) = (span.x_start + s.x.0, g.y);
             let (node, dist) = (0..m.nodes.len())
                 .map(|n| (n, (m.nodes[n][0] - x).hypot(m.nodes[n][1] - y)))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap();
-            assert!(dist < 0.05, "{}: no node at the sensor ({dist} m away)", s.id);
+            assert!(
+                dist < 0.05,
+                "{}: no node at the sensor ({dist} m away)",
+                s.id
+            );
             let b = reader.bounds_series(&s.id).unwrap().unwrap();
             let mid_at = |t: u64| -> Option<f64> {
                 let i = b.log_time.partition_point(|&u| u <= t);
@@ -67,7 +88,13 @@ fn motion_follows_the_midpoint(bounds_mcap: &std::path::Path) {
             let pairs: Vec<(f64, f64)> = (0..frames)
                 .filter_map(|k| mid_at(m.times_ns[k]).map(|v| (v, m.uz[k][node] as f64)))
                 .collect();
-            assert!(pairs.len() >= 20, "{} {}: {} frames inside the bounds window", m.run, s.id, pairs.len());
+            assert!(
+                pairs.len() >= 20,
+                "{} {}: {} frames inside the bounds window",
+                m.run,
+                s.id,
+                pairs.len()
+            );
             let (m0, u0) = pairs[0];
             let peak = pairs.iter().fold(0.0f64, |a, p| a.max((p.0 - m0).abs()));
             let worst = pairs

@@ -54,7 +54,11 @@ fn refused(tag: &str, from: &str, to: &str, needles: &[&str]) {
         assert!(stderr.contains(n), "stderr lacks {n:?}:\n{stderr}");
     }
     assert!(!out.exists(), "no output on failure");
-    assert_eq!(tmp.entries(), vec!["campaign".to_string()], "no temporary file");
+    assert_eq!(
+        tmp.entries(),
+        vec!["campaign".to_string()],
+        "no temporary file"
+    );
 }
 
 #[test]

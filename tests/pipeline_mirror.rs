@@ -59,7 +59,11 @@ fn rotated(text: &str) -> String {
             1,
         );
         // The sensor moves across the deck with its girder: y → W − y (W = 12.8 m).
-        let y_line = p.lines().find(|l| l.starts_with("y = \"")).unwrap().to_string();
+        let y_line = p
+            .lines()
+            .find(|l| l.starts_with("y = \""))
+            .unwrap()
+            .to_string();
         let y: f64 = y_line[5..].trim_end_matches(" m\"").parse().unwrap();
         *p = p.replacen(&y_line, &format!("y = \"{:.2} m\"", 12.8 - y), 1);
     }

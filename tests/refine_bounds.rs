@@ -131,7 +131,10 @@ fn vertex_flip_search_reaches_the_enumerated_extremes() {
     let pso = PsoOptions::default();
     let iam = an.iam(&sc).unwrap();
     let exact = refine(&an, &sc, &iam, &pso, &RefineOptions::default()).unwrap();
-    assert!(exact.exact, "the reference must be the exact vertex enumeration");
+    assert!(
+        exact.exact,
+        "the reference must be the exact vertex enumeration"
+    );
     let searched = refine(
         &an,
         &sc,

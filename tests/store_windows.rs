@@ -13,8 +13,18 @@ fn windows_equal_windows_of_all_series() {
     let input = ingest_fixture(&tmp);
     let r = CampaignReader::open(&input).unwrap();
     let all = r.all_sensor_series().unwrap();
-    let t_min = all.iter().filter_map(|s| s.log_time.first()).min().copied().unwrap();
-    let t_max = all.iter().filter_map(|s| s.log_time.last()).max().copied().unwrap();
+    let t_min = all
+        .iter()
+        .filter_map(|s| s.log_time.first())
+        .min()
+        .copied()
+        .unwrap();
+    let t_max = all
+        .iter()
+        .filter_map(|s| s.log_time.last())
+        .max()
+        .copied()
+        .unwrap();
     let span = t_max - t_min;
     let mut windows: Vec<(u64, u64)> = r
         .runs()
@@ -22,11 +32,11 @@ fn windows_equal_windows_of_all_series() {
         .map(|run| (run.start_ns, run.end_ns.saturating_add(1)))
         .collect();
     windows.extend([
-        (0, u64::MAX),                                    // everything
-        (t_min + span / 3, t_min + span / 3),             // empty
-        (t_min + span / 4, t_min + span / 2),             // overlaps the next
+        (0, u64::MAX),                        // everything
+        (t_min + span / 3, t_min + span / 3), // empty
+        (t_min + span / 4, t_min + span / 2), // overlaps the next
         (t_min + span / 3, t_min + 2 * span / 3 + 1),
-        (t_max, t_max + 1),                               // the last sample only
+        (t_max, t_max + 1), // the last sample only
     ]);
     let got = r.sensor_windows(&windows).unwrap();
     assert_eq!(got.len(), windows.len());

@@ -142,7 +142,10 @@ pub fn check_positions(
             ));
         }
         let k = s.girder as usize - 1;
-        let (gy, reach) = (span.girder_y[k], girder_reach(&span.girder_y, k, deck.width));
+        let (gy, reach) = (
+            span.girder_y[k],
+            girder_reach(&span.girder_y, k, deck.width),
+        );
         if (y - gy).abs() > reach + 1e-9 {
             return Err(bad(
                 f("y"),

@@ -11,8 +11,8 @@
 use super::{rr, ExportError, BEST_FIT, BOUND, FAIL, MEASURED, MIDPOINT, PASS};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
-    SelectionPanel, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TextLogView,
-    TimePanel, TimeSeriesView, Vertical,
+    SelectionPanel, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
 };
 use rerun::external::re_sdk_types::blueprint::archetypes as bpa;
 use rerun::external::re_sdk_types::blueprint::components::{Eye3DKind, PanelState};
@@ -195,11 +195,7 @@ pub fn build(runs: &[RunLayout], active: Option<usize>) -> (Blueprint, Props) {
 }
 
 /// Sends the blueprint and its view properties to `rec` as one blueprint store.
-pub fn send(
-    rec: &rerun::RecordingStream,
-    bp: Blueprint,
-    props: Props,
-) -> Result<(), ExportError> {
+pub fn send(rec: &rerun::RecordingStream, bp: Blueprint, props: Props) -> Result<(), ExportError> {
     let (tmp, storage) = rerun::RecordingStreamBuilder::new("bridgebounds")
         .blueprint()
         .memory()

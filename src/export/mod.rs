@@ -211,7 +211,11 @@ fn sensor_marks(manifest: &crate::campaign::Manifest, bridge: &Bridge) -> Vec<Se
         let Some(g) = span.girders.iter().find(|g| g.number == s.girder as usize) else {
             continue;
         };
-        let z = if s.kind.quantity() == "strain" { -depth } else { 0.0 };
+        let z = if s.kind.quantity() == "strain" {
+            -depth
+        } else {
+            0.0
+        };
         out.push(SensorMark {
             id: s.id.clone(),
             xyz: [(span.x_start + s.x.0) as f32, g.y as f32, z as f32],
@@ -265,12 +269,21 @@ pub fn export(
     let run_ids: Vec<String> = reader.runs().iter().map(|r| r.id.clone()).collect();
     let mut layouts = Vec::new();
     for run in &run_ids {
-        layouts.push(run_layout(run, &groups, check_runs, &bridge, &marks, exaggeration));
+        layouts.push(run_layout(
+            run,
+            &groups,
+            check_runs,
+            &bridge,
+            &marks,
+            exaggeration,
+        ));
     }
     // The viewer opens on the first failing run (else the first run).
-    let active = run_ids
-        .iter()
-        .position(|id| check_runs.iter().any(|c| &c.run == id && c.verdict == "fail"));
+    let active = run_ids.iter().position(|id| {
+        check_runs
+            .iter()
+            .any(|c| &c.run == id && c.verdict == "fail")
+    });
     let (bp, props) = layout::build(&layouts, active);
     let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
         .recording_id(manifest.campaign.name.to_string());
@@ -570,7 +583,12 @@ fn log_verdicts(
             };
             text(
                 path.clone(),
-                format!("{} {}: {}{msg}", run.run, c.sensor, c.verdict.to_uppercase()),
+                format!(
+                    "{} {}: {}{msg}",
+                    run.run,
+                    c.sensor,
+                    c.verdict.to_uppercase()
+                ),
                 &c.verdict,
             )?;
             let at = c
@@ -592,7 +610,12 @@ fn log_verdicts(
             };
             text(
                 path,
-                format!("{} {}: {}, {what}", run.run, c.sensor, c.verdict.to_uppercase()),
+                format!(
+                    "{} {}: {}, {what}",
+                    run.run,
+                    c.sensor,
+                    c.verdict.to_uppercase()
+                ),
                 &c.verdict,
             )?;
         }
@@ -639,8 +662,7 @@ fn log_scene(
     scene::log_bridge(rec, bridge)?;
     let groups = sensor_groups(reader.manifest());
     for run in reader.runs() {
-        let verdict =
-            |id: &str| check_of(check_runs, &run.id, id).map(|c| c.verdict.clone());
+        let verdict = |id: &str| check_of(check_runs, &run.id, id).map(|c| c.verdict.clone());
         scene::log_sensors(rec, &run.id, marks, &verdict)?;
         for (q, ids) in &groups {
             let (unit, scale) = unit_label("", q);
@@ -649,7 +671,8 @@ fn log_scene(
                 .filter_map(|id| check_of(check_runs, &run.id, id))
                 .collect();
             if !checks.is_empty() {
-                scene::overview(&checks, scale, unit).log(rec, &format!("overview/{}/{q}", run.id))?;
+                scene::overview(&checks, scale, unit)
+                    .log(rec, &format!("overview/{}/{q}", run.id))?;
             }
         }
     }

@@ -47,7 +47,11 @@ pub fn log_bridge(rec: &rerun::RecordingStream, bridge: &Bridge) -> Result<(), E
     for sp in &bridge.spans {
         let xm = (sp.x_start + sp.length / 2.0) as f32;
         centers.push([xm, (w / 2.0) as f32, (-slab / 2.0) as f32]);
-        halves.push([(sp.length / 2.0) as f32, (w / 2.0) as f32, (slab / 2.0) as f32]);
+        halves.push([
+            (sp.length / 2.0) as f32,
+            (w / 2.0) as f32,
+            (slab / 2.0) as f32,
+        ]);
     }
     rec.log_static(
         "world/bridge/slab",
@@ -248,12 +252,7 @@ fn deck_strips(m: &DeckMotion, uz: &[f32], ex: f32, depth: f32) -> Vec<Vec<[f32;
         out.push(keep.iter().map(|&n| p(n, 0.0)).collect());
         out.push(keep.iter().map(|&n| p(n, -depth)).collect());
     }
-    let per_span = m
-        .girder_lines
-        .first()
-        .map(|l| l.len())
-        .unwrap_or(1)
-        .max(1);
+    let per_span = m.girder_lines.first().map(|l| l.len()).unwrap_or(1).max(1);
     for (i, line) in m.cross_lines.iter().enumerate() {
         let station = i % per_span;
         if station % 5 == 0 || station + 1 == per_span {
@@ -302,11 +301,15 @@ pub fn log_frame(
     )
     .map_err(rr)?;
     let (len, half_width) = truck;
-    let (x0, x1) = wheels.iter().fold((f64::MAX, f64::MIN), |(a, b), w| {
-        (a.min(w[0]), b.max(w[0]))
-    });
+    let (x0, x1) = wheels
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), w| (a.min(w[0]), b.max(w[0])));
     let yc = wheels.iter().map(|w| w[1]).sum::<f64>() / wheels.len().max(1) as f64;
-    let xc = if wheels.is_empty() { m.front_x[k] } else { (x0 + x1) / 2.0 };
+    let xc = if wheels.is_empty() {
+        m.front_x[k]
+    } else {
+        (x0 + x1) / 2.0
+    };
     let half_len = ((x1 - x0).max(len) / 2.0 + 0.5) as f32;
     rec.log(
         format!("world/{run}/truck/body").as_str(),

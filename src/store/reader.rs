@@ -281,15 +281,14 @@ impl CampaignReader {
     pub(crate) fn attachments_shared(&self) -> Result<Vec<SharedAttachment>, StoreError> {
         let mut v = Vec::new();
         for idx in &self.summary.attachment_indexes {
-            let range = attachment_data_range(&self.buf, idx).ok_or_else(|| {
-                StoreError::Corrupt {
+            let range =
+                attachment_data_range(&self.buf, idx).ok_or_else(|| StoreError::Corrupt {
                     path: self.shown.clone(),
                     detail: format!(
                         "attachment index of {} does not match its record at byte {}",
                         idx.name, idx.offset
                     ),
-                }
-            })?;
+                })?;
             v.push((
                 idx.name.clone(),
                 idx.media_type.clone(),

@@ -1,25 +1,15 @@
 //! bridgebounds: interval bounds of vehicle-induced bridge responses for load-test campaigns.
 //!
-//! The library is organised as the pipeline of `DESIGN.md`: `model` (bridge, vehicle and
-//! road descriptions and their finite-element / rigid-body matrices), `dynamics` (the coupled
-//! vehicle–bridge interaction solver), and the campaign stages built on them. The binary in
-//! `main.rs` is a thin clap shell over these modules.
+//! A facade over the workspace's layers, so that the integration tests, the examples and the
+//! binary name one crate: `model`, `dynamics`, `interval` come from `bridgebounds-physics`
+//! (no files, no MCAP, no Rerun); `campaign`, `ingest`, `store`, `predict`, `check`,
+//! `report`, `watch`, `testbench` from `bridgebounds-pipeline`; `export` from
+//! `bridgebounds-viz` (the only crate that builds the Rerun SDK, behind the `viz` feature).
+//! The binary in `main.rs` is a thin clap shell over these modules.
 
-pub mod campaign;
-pub mod check;
-pub mod dynamics;
+pub use bridgebounds_physics::{dynamics, input, interval, model};
+pub use bridgebounds_pipeline::{
+    campaign, check, ingest, output, plot, predict, report, store, testbench, watch,
+};
 #[cfg(feature = "viz")]
-pub mod export;
-pub mod ingest;
-pub mod input;
-pub mod interval;
-pub mod model;
-pub mod output;
-pub mod plot;
-pub mod predict;
-pub mod report;
-pub mod store;
-/// The independent test bench: synthetic campaigns from a model path that is not predict's.
-pub mod testbench;
-/// On site: judge each run as soon as its files are complete (`bridgebounds watch`).
-pub mod watch;
+pub use bridgebounds_viz::export;

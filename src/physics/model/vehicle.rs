@@ -169,23 +169,23 @@ pub struct Vehicle {
 pub const PRESETS: &[(&str, &str)] = &[
     (
         "paper-5-axle",
-        include_str!("../../examples/vehicles/paper-5-axle.toml"),
+        include_str!("../../../examples/vehicles/paper-5-axle.toml"),
     ),
     (
         "dump-truck-2-axle",
-        include_str!("../../examples/vehicles/dump-truck-2-axle.toml"),
+        include_str!("../../../examples/vehicles/dump-truck-2-axle.toml"),
     ),
     (
         "quarter-car",
-        include_str!("../../examples/vehicles/quarter-car.toml"),
+        include_str!("../../../examples/vehicles/quarter-car.toml"),
     ),
     (
         "sprung-mass",
-        include_str!("../../examples/vehicles/sprung-mass.toml"),
+        include_str!("../../../examples/vehicles/sprung-mass.toml"),
     ),
     (
         "moving-force",
-        include_str!("../../examples/vehicles/moving-force.toml"),
+        include_str!("../../../examples/vehicles/moving-force.toml"),
     ),
 ];
 
@@ -725,7 +725,7 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_field() {
-        let text = include_str!("../../examples/vehicles/quarter-car.toml")
+        let text = include_str!("../../../examples/vehicles/quarter-car.toml")
             .replace("k = 1.6e5", "k = -1.0");
         let err = Vehicle::from_toml(&text, Path::new("q.toml"))
             .unwrap_err()

@@ -482,9 +482,9 @@ mod tests {
     #[test]
     fn a_wildcard_keeps_the_ratio_of_the_quantities_it_matches() {
         let b: BridgeSpec =
-            toml::from_str(include_str!("../../examples/paper/bridge.toml")).unwrap();
+            toml::from_str(include_str!("../../../examples/paper/bridge.toml")).unwrap();
         let v: VehicleSpec = toml::from_str(include_str!(
-            "../../examples/vehicles/dump-truck-2-axle.toml"
+            "../../../examples/vehicles/dump-truck-2-axle.toml"
         ))
         .unwrap();
         let file: ParamFile = toml::from_str("[[parameter]]\nname = \"vehicle.*.tyre.k\"\neta = 0.137\n[[parameter]]\nname = \"girder.E\"\neta = 0.147\n").unwrap();

@@ -82,7 +82,7 @@ impl TruckCase {
     pub fn toml(self) -> &'static str {
         match self {
             TruckCase::DumpTruck2Axle => {
-                include_str!("../../examples/vehicles/dump-truck-2-axle.toml")
+                include_str!("../../../examples/vehicles/dump-truck-2-axle.toml")
             }
             TruckCase::Truck3Axle => TRUCK_3_AXLE,
         }

@@ -14,9 +14,9 @@ use crate::model::road::{synthesize, Band, RoadProfile, RoughnessPsd};
 use crate::model::vehicle::VehicleSpec;
 use std::path::Path;
 
-const BRIDGE: &str = include_str!("../../examples/paper/bridge.toml");
-const TRUCK: &str = include_str!("../../examples/paper/truck.toml");
-const PARAMETERS: &str = include_str!("../../examples/paper/parameters.toml");
+const BRIDGE: &str = include_str!("../../../examples/paper/bridge.toml");
+const TRUCK: &str = include_str!("../../../examples/paper/truck.toml");
+const PARAMETERS: &str = include_str!("../../../examples/paper/parameters.toml");
 
 /// Names the files in messages (they are compiled in, not read).
 const BRIDGE_FILE: &str = "examples/paper/bridge.toml";

@@ -15,15 +15,15 @@ pub enum MessageSchema {
 }
 
 /// Schema text of `schemas/sensor_sample.json`.
-pub const SENSOR_SAMPLE: &str = include_str!("../../schemas/sensor_sample.json");
+pub const SENSOR_SAMPLE: &str = include_str!("../../../schemas/sensor_sample.json");
 /// Schema text of `schemas/road_profile_sample.json`.
-pub const ROAD_PROFILE_SAMPLE: &str = include_str!("../../schemas/road_profile_sample.json");
+pub const ROAD_PROFILE_SAMPLE: &str = include_str!("../../../schemas/road_profile_sample.json");
 /// Schema text of `schemas/run.json`.
-pub const RUN: &str = include_str!("../../schemas/run.json");
+pub const RUN: &str = include_str!("../../../schemas/run.json");
 /// Schema text of `schemas/bounds_sample.json`.
-pub const BOUNDS_SAMPLE: &str = include_str!("../../schemas/bounds_sample.json");
+pub const BOUNDS_SAMPLE: &str = include_str!("../../../schemas/bounds_sample.json");
 /// Schema text of `schemas/campaign.schema.json` (the manifest; not an MCAP message).
-pub const CAMPAIGN_MANIFEST: &str = include_str!("../../schemas/campaign.schema.json");
+pub const CAMPAIGN_MANIFEST: &str = include_str!("../../../schemas/campaign.schema.json");
 
 impl MessageSchema {
     /// All message schemas.

@@ -1950,7 +1950,7 @@ stations = [0.0, 0.3, 1.0]
 
     #[test]
     fn predict_options_are_validated() {
-        let base = include_str!("../../recordings/cypress-bayou/campaign.toml");
+        let base = include_str!("../../../recordings/cypress-bayou/campaign.toml");
         let m = Manifest::from_toml_str(base, "campaign.toml").unwrap();
         let o = PredictOptions::from_manifest(&m, "campaign.toml").unwrap();
         assert_eq!(o.subintervals.as_deref(), Some("auto:2:2"));

@@ -4,8 +4,12 @@
 //! with a tenth — re-signed MCAP, bridge model —, 1.07 M cases in all). Prints one line per target and
 //! exits with 1 if any case panicked or a mutated MCAP file was accepted.
 
-#[path = "../tests/fuzz_support/mod.rs"]
-mod fuzz_support;
+mod support {
+    #![allow(dead_code)]
+    include!("../tests/support/common.rs");
+}
+#[path = "../tests/support/fuzz/mod.rs"]
+mod fuzz;
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -16,9 +20,9 @@ fn main() {
     let scratch = std::env::temp_dir().join(format!("bb-fuzz-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).expect("scratch directory");
     let t0 = std::time::Instant::now();
-    let outcomes = fuzz_support::run_all(&scratch, seed, cases);
+    let outcomes = fuzz::run_all(&scratch, seed, cases);
     let _ = std::fs::remove_dir_all(&scratch);
-    print!("{}", fuzz_support::report(&outcomes));
+    print!("{}", fuzz::report(&outcomes));
     let total: u64 = outcomes.iter().map(|o| o.cases).sum();
     let bad: usize = outcomes
         .iter()

@@ -500,8 +500,10 @@ subintervals = 2
             serde_json::from_str(include_str!("../../../schemas/campaign.schema.json")).unwrap();
         let v: toml::Value = toml::from_str(FULL).unwrap();
         check_keys(&v, &schema, &schema, "");
-        let fixture: toml::Value =
-            toml::from_str(include_str!("../../../tests/fixtures/campaign/campaign.toml")).unwrap();
+        let fixture: toml::Value = toml::from_str(include_str!(
+            "../../../tests/fixtures/campaign/campaign.toml"
+        ))
+        .unwrap();
         check_keys(&fixture, &schema, &schema, "");
         // And the other way round: every schema property of a sensor is accepted by serde.
         let props = schema["properties"]["sensor"]["items"]["properties"]

@@ -56,7 +56,7 @@ enum AttachmentBytes {
 /// Writes one MCAP file of the store layout.
 ///
 /// ```no_run
-/// # use bridgebounds::store::*;
+/// # use bridgebounds_pipeline::store::*;
 /// # fn f() -> Result<(), StoreError> {
 /// let input = CampaignReader::open("campaign.mcap".as_ref())?;
 /// let mut w = CampaignWriter::create("campaign.bounds.mcap".as_ref(), &[input.path().to_path_buf()])?;

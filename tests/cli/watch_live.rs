@@ -1,0 +1,595 @@
+//! `bridgebounds watch` on a folder being written: the bundled campaign's runs are written
+//! chunk by chunk (and, as a continuous record, appended to two files all day) while the
+//! watch runs; every run must be judged once, in order, with the verdict `run` gives on the
+//! finished folder. Bad input: a file that stops half-way through the crossing (never
+//! judged, reported after the timeout), a manifest edited into an invalid state (reported,
+//! watching goes on), Ctrl-C (clean end, consistent outputs, no temporary files) and, with
+//! the viewer, the streamed .rrd holding every run and a viewer that goes away.
+//!
+//! Nothing here depends on timing luck: the writer appends a chunk every 10 ms while a file
+//! counts as complete only after 1.5 s without change (`--settle-ms`), and every wait for
+//! the watch's output has a timeout of minutes.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use crate::support::TempDir;
+
+const SETTLE_MS: &str = "1500";
+const LONG: Duration = Duration::from_secs(300);
+
+fn bundled() -> PathBuf {
+    crate::support::root().join("recordings/cypress-bayou")
+}
+
+/// A campaign directory with the bundled manifest, models and profile, and an empty raw/.
+fn empty_campaign(dir: &Path, manifest: &str) {
+    std::fs::create_dir_all(dir.join("raw")).unwrap();
+    std::fs::create_dir_all(dir.join("profile")).unwrap();
+    for f in ["bridge.toml", "truck.toml", "profile/lane1.erd"] {
+        std::fs::copy(bundled().join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(dir.join("campaign.toml"), manifest).unwrap();
+}
+
+/// Lines of the watch's stdout and stderr as they come.
+struct Watcher {
+    child: Child,
+    lines: Receiver<(bool, String)>,
+    stdout: Vec<String>,
+    stderr: Vec<String>,
+}
+
+impl Watcher {
+    fn start(campaign: &Path, out: &Path, extra: &[&str]) -> Watcher {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+            .arg("watch")
+            .arg(campaign)
+            .arg("--out")
+            .arg(out)
+            .args(["--settle-ms", SETTLE_MS, "--timeout-s", "3"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start bridgebounds watch");
+        let (tx, rx) = std::sync::mpsc::channel();
+        let out = child.stdout.take().unwrap();
+        let err = child.stderr.take().unwrap();
+        let tx2 = tx.clone();
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send((true, l));
+            }
+        });
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx2.send((false, l));
+            }
+        });
+        let mut w = Watcher {
+            child,
+            lines: rx,
+            stdout: vec![],
+            stderr: vec![],
+        };
+        w.wait_for(false, "watching with", LONG);
+        w
+    }
+
+    /// Waits for a line of stdout (`out`) or stderr containing `what`; panics with the log
+    /// after `timeout`.
+    fn wait_for(&mut self, out: bool, what: &str, timeout: Duration) -> String {
+        let t0 = Instant::now();
+        let seen = |v: &Vec<String>| v.iter().find(|l| l.contains(what)).cloned();
+        loop {
+            if let Some(l) = seen(if out { &self.stdout } else { &self.stderr }) {
+                return l;
+            }
+            let left = timeout.saturating_sub(t0.elapsed());
+            match self.lines.recv_timeout(left.max(Duration::from_millis(1))) {
+                Ok((true, l)) => self.stdout.push(l),
+                Ok((false, l)) => self.stderr.push(l),
+                Err(RecvTimeoutError::Timeout) if t0.elapsed() < timeout => {}
+                Err(_) => panic!(
+                    "no line with `{what}` within {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                    self.stdout.join("\n"),
+                    self.stderr.join("\n")
+                ),
+            }
+        }
+    }
+
+    /// Everything printed so far (non-blocking).
+    fn drain(&mut self) {
+        while let Ok((o, l)) = self.lines.try_recv() {
+            if o {
+                self.stdout.push(l)
+            } else {
+                self.stderr.push(l)
+            }
+        }
+    }
+
+    fn verdict_lines(&mut self) -> Vec<String> {
+        self.drain();
+        self.stdout
+            .iter()
+            .filter(|l| l.starts_with("run "))
+            .cloned()
+            .collect()
+    }
+
+    /// Waits for the process to end (it ends by itself with --until-complete).
+    fn finish(mut self) -> (i32, Vec<String>, Vec<String>) {
+        let t0 = Instant::now();
+        let code = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s.code().unwrap_or(-1);
+            }
+            assert!(t0.elapsed() < LONG, "watch did not end");
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        std::thread::sleep(Duration::from_millis(200));
+        self.drain();
+        (
+            code,
+            std::mem::take(&mut self.stdout),
+            std::mem::take(&mut self.stderr),
+        )
+    }
+}
+
+impl Drop for Watcher {
+    /// A test that fails leaves no watch running.
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Appends the files' bytes (whole lines) in about `chunks` pieces each, interleaved, one
+/// piece every 10 ms; `upto` gives the range of each file's lines written (from, to).
+fn write_chunked(files: &[(PathBuf, Vec<u8>)], chunks: usize, upto: &[(usize, usize)]) {
+    let pieces: Vec<Vec<&[u8]>> = files
+        .iter()
+        .zip(upto)
+        .map(|((_, bytes), &(from, to))| {
+            let lines: Vec<&[u8]> = bytes.split_inclusive(|&b| b == b'\n').collect();
+            let part = &lines[from..to.min(lines.len())];
+            let per = part.len().div_ceil(chunks).max(1);
+            part.chunks(per)
+                .map(|c| {
+                    let start = c[0].as_ptr() as usize - bytes.as_ptr() as usize;
+                    let len: usize = c.iter().map(|l| l.len()).sum();
+                    &bytes[start..start + len]
+                })
+                .collect()
+        })
+        .collect();
+    let most = pieces.iter().map(Vec::len).max().unwrap_or(0);
+    for k in 0..most {
+        for ((path, _), p) in files.iter().zip(&pieces) {
+            if let Some(chunk) = p.get(k) {
+                let mut f = std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(path)
+                    .unwrap();
+                f.write_all(chunk).unwrap();
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn lines_of(bytes: &[u8]) -> usize {
+    bytes.split_inclusive(|&b| b == b'\n').count()
+}
+
+/// (run, verdict) of a check.json.
+fn verdicts(check_json: &Path) -> Vec<(String, String)> {
+    let text = std::fs::read_to_string(check_json).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["run"].as_str().unwrap().to_string(),
+                r["verdict"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// `bridgebounds run` on a finished campaign folder: its verdicts.
+fn run_verdicts(campaign: &Path, out: &Path) -> Vec<(String, String)> {
+    let o = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+        .arg("run")
+        .arg(campaign)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    verdicts(&out.join("check.json"))
+}
+
+/// No hidden temporary file or directory (`.NAME.tmp-…`) left in `dir`.
+fn no_temporaries(dir: &Path) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "temporary left behind: {name}");
+    }
+}
+
+fn raw(name: &str) -> Vec<u8> {
+    std::fs::read(bundled().join("raw").join(name)).unwrap()
+}
+
+/// The verdict in a line `run ID: VERDICT…`.
+fn verdict_of(line: &str) -> (String, String) {
+    let rest = line.strip_prefix("run ").unwrap();
+    let (id, tail) = rest.split_once(": ").unwrap();
+    let v = tail
+        .split(|c| c == ':' || c == '(')
+        .next()
+        .unwrap()
+        .trim()
+        .to_lowercase();
+    (id.to_string(), v)
+}
+
+#[test]
+fn runs_written_chunk_by_chunk_are_judged_once_in_order_as_run_judges_them() {
+    let t = TempDir::new("chunks");
+    let c = t.join("campaign");
+    let manifest = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    empty_campaign(&c, &manifest);
+    let reference = run_verdicts(&bundled(), &t.join("ref"));
+    assert_eq!(reference.len(), 2);
+    #[allow(unused_mut)]
+    let mut extra: Vec<String> = vec!["--until-complete".into()];
+    #[cfg(feature = "viz")]
+    extra.extend([
+        "--rrd".to_string(),
+        t.join("live.rrd").display().to_string(),
+    ]);
+    let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &extra);
+
+    // Run 1, both files chunk by chunk.
+    let run1 = [
+        (
+            c.join("raw/run1_deflection.dat"),
+            raw("run1_deflection.dat"),
+        ),
+        (c.join("raw/run1_strain.csv"), raw("run1_strain.csv")),
+    ];
+    let all1: Vec<(usize, usize)> = run1.iter().map(|(_, b)| (0, lines_of(b))).collect();
+    write_chunked(&run1, 25, &all1);
+    w.wait_for(true, "run run1:", LONG);
+
+    // Run 2: the strain file whole, the deflection file stopped a third of the way, before
+    // the truck has left the bridge: never judged, reported after the timeout.
+    let run2 = [
+        (
+            c.join("raw/run2_deflection.dat"),
+            raw("run2_deflection.dat"),
+        ),
+        (c.join("raw/run2_strain.csv"), raw("run2_strain.csv")),
+    ];
+    let n_defl = lines_of(&run2[0].1);
+    let third = 4 + (n_defl - 4) / 3;
+    write_chunked(&run2, 20, &[(0, third), (0, lines_of(&run2[1].1))]);
+    let stalled = w.wait_for(false, "run run2 not judged yet", LONG);
+    assert!(stalled.contains("before the crossing"), "{stalled}");
+    assert!(stalled.contains("run2_deflection.dat"), "{stalled}");
+    assert_eq!(w.verdict_lines().len(), 1, "half a run was judged");
+
+    // A manifest edited into an invalid state: reported, the watch goes on.
+    std::fs::write(c.join("campaign.toml"), "[campaign\nname = \n").unwrap();
+    let bad = w.wait_for(false, "watch: manifest:", LONG);
+    assert!(bad.contains("campaign.toml"), "{bad}");
+    std::fs::write(c.join("campaign.toml"), &manifest).unwrap();
+
+    // The rest of run 2's deflection file.
+    write_chunked(&run2[..1], 20, &[(third, n_defl)]);
+    let (code, stdout, stderr) = {
+        w.wait_for(true, "run run2:", LONG);
+        w.finish()
+    };
+    let lines: Vec<&String> = stdout.iter().filter(|l| l.starts_with("run ")).collect();
+    assert_eq!(
+        lines.len(),
+        2,
+        "each run judged once:\n{}",
+        stdout.join("\n")
+    );
+    let got: Vec<(String, String)> = lines.iter().map(|l| verdict_of(l)).collect();
+    assert_eq!(
+        got, reference,
+        "verdict lines as `run` judges the finished folder"
+    );
+    assert_eq!(
+        verdicts(&out.join("check.json")),
+        reference,
+        "check.json as `run`'s"
+    );
+    assert_eq!(code, 1, "run2 fails by design\n{}", stderr.join("\n"));
+    assert!(out.join("report.html").is_file() && out.join("check.junit.xml").is_file());
+    no_temporaries(&t.0);
+    no_temporaries(&out);
+    #[cfg(feature = "viz")]
+    rrd_holds_every_run(&t.join("live.rrd"), &["run1", "run2"]);
+}
+
+/// The .rrd read back with Rerun's own reader (skipped without rerun-sdk, like the export's
+/// read-back test).
+#[cfg(feature = "viz")]
+fn rrd_holds_every_run(rrd: &Path, runs: &[&str]) {
+    assert!(rrd.is_file(), "the streamed .rrd is written");
+    let py = std::env::var("BRIDGEBOUNDS_RERUN_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = Command::new(&py)
+        .args(["-c", "import rerun.experimental"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !has {
+        let msg = "SKIP watch .rrd read-back: no Python with rerun-sdk[datafusion]==0.36.3 (set BRIDGEBOUNDS_RERUN_PYTHON)";
+        if std::env::var("BRIDGEBOUNDS_REQUIRE_RERUN").is_ok_and(|v| v == "1") {
+            panic!("{msg}");
+        }
+        eprintln!("{msg}");
+        return;
+    }
+    let o = Command::new(&py)
+        .arg(crate::support::root().join("tests/python/test_watch_rrd.py"))
+        .arg(rrd)
+        .args(runs)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        o.status.success() && text.contains("all checks passed"),
+        "{text}"
+    );
+}
+
+/// The bundled campaign as one continuous record: both loggers append to one file each
+/// all day (run 1's rows, then run 2's 900 s later), the runs cut by windows.
+fn record_campaign(dir: &Path) -> (String, Vec<(PathBuf, Vec<u8>)>, [usize; 2]) {
+    let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    let head = &text[..text.find("[[run]]").unwrap()];
+    let tail = &text[text.find("[[road_profile]]").unwrap()..];
+    // Deflection (TOA5, absolute times): run 1's header and rows, then run 2's rows.
+    let d1 = raw("run1_deflection.dat");
+    let d2 = raw("run2_deflection.dat");
+    let d2_rows: Vec<&[u8]> = d2.split_inclusive(|&b| b == b'\n').skip(4).collect();
+    let mut defl = d1.clone();
+    let d1_lines = lines_of(&d1);
+    d2_rows.iter().for_each(|l| defl.extend_from_slice(l));
+    // Strain (CSV, seconds after the record's start): run 2's rows shifted by 900 s.
+    let s1 = raw("run1_strain.csv");
+    let s2 = String::from_utf8(raw("run2_strain.csv")).unwrap();
+    let mut strain = s1.clone();
+    let s1_lines = lines_of(&s1);
+    let mut last2 = 0.0f64;
+    for l in s2.lines().skip(1) {
+        let (t, rest) = l.split_once(',').unwrap();
+        let t: f64 = t.parse::<f64>().unwrap() + 900.0;
+        last2 = t;
+        strain.extend_from_slice(format!("{t:.2},{rest}\n").as_bytes());
+    }
+    let last1 = String::from_utf8_lossy(&s1)
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap();
+    // The deflection logger's last rows: 10:15:09.77 and 10:30:10.37.
+    let end1 = last1.min(9.77);
+    let end2 = last2.min(910.37);
+    let cols = (1..=7)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect::<String>();
+    let record = format!(
+        r#"[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV"]
+[record.file.columns]
+{cols}[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-wide"
+time_format = "relative-s"
+ignore_columns = ["temp_C"]
+
+[[run]]
+id = "run1"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["0 s", "{end1} s"]
+entry_time = "3.678 s"
+
+[[run]]
+id = "run2"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["900 s", "{end2} s"]
+
+"#
+    );
+    let manifest = format!("{head}{record}{tail}");
+    empty_campaign(dir, &manifest);
+    (
+        manifest,
+        vec![
+            (dir.join("raw/day_deflection.dat"), defl),
+            (dir.join("raw/day_strain.csv"), strain),
+        ],
+        [d1_lines, s1_lines],
+    )
+}
+
+#[test]
+fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
+    let t = TempDir::new("record");
+    let c = t.join("campaign");
+    let (_, files, run1_lines) = record_campaign(&c);
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &["--until-complete"]);
+    // Run 1's rows: judged while the record goes on (run 2 not written yet).
+    write_chunked(&files, 25, &[(0, run1_lines[0]), (0, run1_lines[1])]);
+    w.wait_for(true, "run run1:", LONG);
+    assert_eq!(w.verdict_lines().len(), 1);
+    // Run 2's rows appended to the same files.
+    let n: Vec<usize> = files.iter().map(|(_, b)| lines_of(b)).collect();
+    write_chunked(&files, 25, &[(run1_lines[0], n[0]), (run1_lines[1], n[1])]);
+    w.wait_for(true, "run run2:", LONG);
+    let (code, stdout, stderr) = w.finish();
+    let got: Vec<(String, String)> = stdout
+        .iter()
+        .filter(|l| l.starts_with("run "))
+        .map(|l| verdict_of(l))
+        .collect();
+    // `run` on the finished folder.
+    let reference = run_verdicts(&c, &t.join("ref"));
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(
+        reference,
+        vec![
+            ("run1".into(), "pass".into()),
+            ("run2".into(), "fail".into())
+        ]
+    );
+    assert_eq!(code, 1);
+    no_temporaries(&t.0);
+}
+
+#[test]
+fn ctrl_c_ends_the_watch_with_consistent_outputs_and_no_temporaries() {
+    let t = TempDir::new("sigint");
+    let c = t.join("campaign");
+    let manifest = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    empty_campaign(&c, &manifest);
+    for f in ["run1_deflection.dat", "run1_strain.csv"] {
+        std::fs::write(c.join("raw").join(f), raw(f)).unwrap();
+    }
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &[]);
+    w.wait_for(true, "run run1: PASS", LONG);
+    w.wait_for(false, "holds 1 run(s)", LONG);
+    let pid = w.child.id().to_string();
+    let k = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    assert!(k.success());
+    let (code, _, stderr) = w.finish();
+    assert_eq!(code, 0, "run1 passes: {}", stderr.join("\n"));
+    assert!(
+        stderr.iter().any(|l| l.contains("watch: stopped")),
+        "{}",
+        stderr.join("\n")
+    );
+    // The outputs hold run 1 consistently: the check and the bounds file agree.
+    assert_eq!(
+        verdicts(&out.join("check.json")),
+        vec![("run1".to_string(), "pass".to_string())]
+    );
+    let r = bridgebounds::store::CampaignReader::open(&out.join("campaign.bounds.mcap")).unwrap();
+    let ids: Vec<&str> = r.runs().iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(ids, ["run1"]);
+    no_temporaries(&t.0);
+    no_temporaries(&out);
+    // An existing output directory needs --force.
+    let o = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+        .arg("watch")
+        .arg(&c)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--force")
+            || String::from_utf8_lossy(&o.stderr).contains("exists")
+    );
+}
+
+/// A viewer that goes away: the watch says the stream was lost and goes on judging and
+/// writing. The "viewer" is a TCP listener that takes whatever is sent.
+#[cfg(feature = "viz")]
+#[test]
+fn a_viewer_that_goes_away_does_not_stop_the_judging() {
+    use std::io::Read;
+    let t = TempDir::new("viewer");
+    let c = t.join("campaign");
+    let manifest = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    empty_campaign(&c, &manifest);
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop2 = stop.clone();
+    listener.set_nonblocking(true).unwrap();
+    let viewer = std::thread::spawn(move || {
+        let mut conns = Vec::new();
+        while !stop2.load(std::sync::atomic::Ordering::SeqCst) {
+            if let Ok((s, _)) = listener.accept() {
+                s.set_nonblocking(true).unwrap();
+                conns.push(s);
+            }
+            let mut buf = [0u8; 65536];
+            for s in conns.iter_mut() {
+                let _ = s.read(&mut buf);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // Dropping the listener and the connections: the viewer is gone.
+    });
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &["--until-complete", "--connect", &url]);
+    for f in ["run1_deflection.dat", "run1_strain.csv"] {
+        std::fs::write(c.join("raw").join(f), raw(f)).unwrap();
+    }
+    w.wait_for(true, "run run1:", LONG);
+    w.wait_for(false, "holds 1 run(s)", LONG);
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    viewer.join().unwrap();
+    for f in ["run2_deflection.dat", "run2_strain.csv"] {
+        std::fs::write(c.join("raw").join(f), raw(f)).unwrap();
+    }
+    w.wait_for(true, "run run2:", LONG);
+    let lost = w.wait_for(false, "was lost", LONG);
+    assert!(lost.contains(&url), "{lost}");
+    let (code, _, stderr) = w.finish();
+    assert_eq!(code, 1, "{}", stderr.join("\n"));
+    assert_eq!(
+        verdicts(&out.join("check.json")).len(),
+        2,
+        "outputs still written"
+    );
+}

@@ -1099,14 +1099,49 @@ fn finish(
     let dof = (nobs - m as f64).max(1.0);
     let inflation = ((1.0 + rho) / (1.0 - rho).max(1e-3)).max(1.0);
     let s2 = cost / dof * inflation;
-    let mut var = vec![f64::NAN; m];
+    let (var, identifiability) = variances(&a, &free, lay, lim, s2);
+    let mut not_identifiable = Vec::new();
+    for i in 0..lay.np {
+        let g = lay.param(0, i);
+        let free_i = lim[g].0 < lim[g].1;
+        if free_i && !(var[g].is_finite() && var[g].sqrt() <= 1.0) && !not_identifiable.contains(&i)
+        {
+            not_identifiable.push(i);
+        }
+    }
+    let runs_out = runs
+        .iter()
+        .enumerate()
+        .map(|(r, run)| run_fit(run, &res[r], lay, r, x, &var, smoothing_s))
+        .collect();
+    FitResult {
+        runs: runs_out,
+        cost: *cost,
+        iterations,
+        converged,
+        solves,
+        not_identifiable,
+        identifiability,
+    }
+}
+
+/// The variance of every unknown (`s2` times the inverse information over the free ones) and
+/// the parameters' identifiability: their variances come from the eigen-decomposition of
+/// their marginal information, since a pseudo-inverse would give a dependent set a small,
+/// finite variance.
+fn variances(
+    a: &DMatrix<f64>,
+    free: &[usize],
+    lay: &Layout,
+    lim: &[(f64, f64)],
+    s2: f64,
+) -> (Vec<f64>, Identifiability) {
+    let mut var = vec![f64::NAN; lay.len()];
     if let Some(inv) = a.clone().pseudo_inverse(1e-12).ok() {
         for (p, &i) in free.iter().enumerate() {
             var[i] = inv[(p, p)] * s2;
         }
     }
-    // The parameters' variances from the eigen-decomposition of their information: a
-    // pseudo-inverse would give a dependent set a small, finite variance.
     let params: Vec<usize> = (0..lay.np)
         .filter(|&i| free.contains(&lay.param(0, i)))
         .collect();
@@ -1118,7 +1153,7 @@ fn finish(
                 .expect("free")
         })
         .collect();
-    let (pvar, weak) = weak_directions(&marginal_information(&a, &keep, s2));
+    let (pvar, weak) = weak_directions(&marginal_information(a, &keep, s2));
     for (p, &i) in params.iter().enumerate() {
         var[lay.param(0, i)] = pvar[p];
     }
@@ -1129,7 +1164,17 @@ fn finish(
             lim[g].0 < lim[g].1 && !free.contains(&g)
         })
         .collect();
-    let identifiability = Identifiability {
+    (var, identifiability_of(&params, &inert, weak))
+}
+
+/// The rank of the parameters' information and its weak directions (inert parameters first,
+/// each a direction of infinite standard error), weights below 0.1 left out.
+fn identifiability_of(
+    params: &[usize],
+    inert: &[usize],
+    weak: Vec<(f64, Vec<f64>)>,
+) -> Identifiability {
+    Identifiability {
         rank: params.len() - weak.len(),
         free: params.len() + inert.len(),
         weak: inert
@@ -1153,29 +1198,6 @@ fn finish(
                 WeakDirection { se, weights }
             }))
             .collect(),
-    };
-    let mut not_identifiable = Vec::new();
-    for i in 0..lay.np {
-        let g = lay.param(0, i);
-        let free_i = lim[g].0 < lim[g].1;
-        if free_i && !(var[g].is_finite() && var[g].sqrt() <= 1.0) && !not_identifiable.contains(&i)
-        {
-            not_identifiable.push(i);
-        }
-    }
-    let runs_out = runs
-        .iter()
-        .enumerate()
-        .map(|(r, run)| run_fit(run, &res[r], lay, r, x, &var, smoothing_s))
-        .collect();
-    FitResult {
-        runs: runs_out,
-        cost: *cost,
-        iterations,
-        converged,
-        solves,
-        not_identifiable,
-        identifiability,
     }
 }
 

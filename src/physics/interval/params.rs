@@ -337,65 +337,8 @@ impl ParametricModel {
             } else {
                 p.targets.clone()
             };
-            let mut nominal = Vec::new();
-            for t in &targets {
-                match Self::nominal_value(&bridge_spec, &vehicle_spec, t) {
-                    Some(v) => nominal.push(v),
-                    None => {
-                        return Err(ParamError::Param {
-                            name: t.clone(),
-                            message: format!(
-                                "no such model quantity; the valid names are: {}",
-                                valid.join(", ")
-                            ),
-                        })
-                    }
-                }
-            }
-            let bad = |m: String| ParamError::Param {
-                name: p.name.clone(),
-                message: m,
-            };
-            let eta = p.eta.or(file.eta);
-            let (mid, radius) = match (p.lower, p.upper, eta) {
-                (Some(lo), Some(hi), None) => {
-                    if !(lo.is_finite() && hi.is_finite()) || lo > hi {
-                        return Err(bad(format!(
-                            "bounds must satisfy lower <= upper, found [{lo}, {hi}]"
-                        )));
-                    }
-                    if p.midpoint.is_some() {
-                        return Err(bad(
-                            "give either lower/upper or midpoint with eta, not both".into(),
-                        ));
-                    }
-                    ((lo + hi) / 2.0, (hi - lo) / 2.0)
-                }
-                (None, None, Some(eta)) => {
-                    if !(0.0..1.0).contains(&eta) {
-                        return Err(bad(format!(
-                            "the uncertainty level eta must lie in [0, 1), found {eta}"
-                        )));
-                    }
-                    let mid = p.midpoint.unwrap_or(nominal[0]);
-                    if mid == 0.0 && eta > 0.0 {
-                        return Err(bad("a midpoint of zero cannot carry a relative uncertainty level eta; give lower and upper".into()));
-                    }
-                    (mid, eta * mid.abs())
-                }
-                (Some(_), Some(_), Some(_)) => {
-                    return Err(bad("give either lower/upper or eta, not both".into()));
-                }
-                _ => {
-                    return Err(bad(
-                        "expected either `eta` (here or file-wide) or both `lower` and `upper`"
-                            .into(),
-                    ));
-                }
-            };
-            if !mid.is_finite() {
-                return Err(bad(format!("midpoint must be finite, found {mid}")));
-            }
+            let nominal = Self::nominal_values(&bridge_spec, &vehicle_spec, &targets, &valid)?;
+            let (mid, radius) = interval_of(p, file.eta, nominal[0])?;
             params.push(IntervalParam {
                 name: p.name.clone(),
                 label: p.label.clone().unwrap_or_else(|| format!("p{}", idx + 1)),
@@ -412,18 +355,44 @@ impl ParametricModel {
             vehicle_path: vehicle_path.to_path_buf(),
             params,
         };
-        // The box must give valid models at its corners of each single parameter.
-        for i in 0..model.params.len() {
+        model.check_single_parameter_ends()?;
+        Ok(model)
+    }
+
+    /// The nominal model's value of every target; an unknown name lists the valid ones.
+    fn nominal_values(
+        bridge: &BridgeSpec,
+        vehicle: &VehicleSpec,
+        targets: &[String],
+        valid: &[String],
+    ) -> Result<Vec<f64>, ParamError> {
+        targets
+            .iter()
+            .map(|t| {
+                Self::nominal_value(bridge, vehicle, t).ok_or_else(|| ParamError::Param {
+                    name: t.clone(),
+                    message: format!(
+                        "no such model quantity; the valid names are: {}",
+                        valid.join(", ")
+                    ),
+                })
+            })
+            .collect()
+    }
+
+    /// The box must give valid models at the two ends of each single parameter.
+    fn check_single_parameter_ends(&self) -> Result<(), ParamError> {
+        for i in 0..self.params.len() {
             for lam in [-1.0, 1.0] {
-                let mut v = model.midpoint();
-                v[i] = model.params[i].at(lam);
-                model.build(&v).map_err(|e| ParamError::Param {
-                    name: model.params[i].name.clone(),
+                let mut v = self.midpoint();
+                v[i] = self.params[i].at(lam);
+                self.build(&v).map_err(|e| ParamError::Param {
+                    name: self.params[i].name.clone(),
                     message: format!("the model is invalid at the interval end {}: {e}", v[i]),
                 })?;
             }
         }
-        Ok(model)
+        Ok(())
     }
 
     pub fn midpoint(&self) -> Vec<f64> {
@@ -473,6 +442,59 @@ impl ParametricModel {
     pub fn is_bridge_param(&self, i: usize) -> bool {
         !self.params[i].targets[0].starts_with("vehicle.")
     }
+}
+
+/// Midpoint and radius of one parameter: explicit bounds, or a midpoint (the model's value by
+/// default) with an uncertainty level η (the parameter's or the file's, Eq. 6).
+fn interval_of(
+    p: &ParamSpec,
+    file_eta: Option<f64>,
+    nominal: f64,
+) -> Result<(f64, f64), ParamError> {
+    let bad = |m: String| ParamError::Param {
+        name: p.name.clone(),
+        message: m,
+    };
+    let eta = p.eta.or(file_eta);
+    let (mid, radius) = match (p.lower, p.upper, eta) {
+        (Some(lo), Some(hi), None) => {
+            if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+                return Err(bad(format!(
+                    "bounds must satisfy lower <= upper, found [{lo}, {hi}]"
+                )));
+            }
+            if p.midpoint.is_some() {
+                return Err(bad(
+                    "give either lower/upper or midpoint with eta, not both".into(),
+                ));
+            }
+            ((lo + hi) / 2.0, (hi - lo) / 2.0)
+        }
+        (None, None, Some(eta)) => {
+            if !(0.0..1.0).contains(&eta) {
+                return Err(bad(format!(
+                    "the uncertainty level eta must lie in [0, 1), found {eta}"
+                )));
+            }
+            let mid = p.midpoint.unwrap_or(nominal);
+            if mid == 0.0 && eta > 0.0 {
+                return Err(bad("a midpoint of zero cannot carry a relative uncertainty level eta; give lower and upper".into()));
+            }
+            (mid, eta * mid.abs())
+        }
+        (Some(_), Some(_), Some(_)) => {
+            return Err(bad("give either lower/upper or eta, not both".into()));
+        }
+        _ => {
+            return Err(bad(
+                "expected either `eta` (here or file-wide) or both `lower` and `upper`".into(),
+            ));
+        }
+    };
+    if !mid.is_finite() {
+        return Err(bad(format!("midpoint must be finite, found {mid}")));
+    }
+    Ok((mid, radius))
 }
 
 #[cfg(test)]

@@ -108,22 +108,38 @@ pub fn opensees_script(
     let fe = &bridge.fe;
     let flat = fe.is_flat_grillage();
     let (rot_mass, skewed) = nodal_rotational_mass(bridge)?;
-    let mut used = vec![false; fe.nodes.len()];
-    for e in &fe.elements {
+    let used = nodes_in_use(bridge);
+    let mut out = String::new();
+    write_header(&mut out, bridge, flat);
+    write_nodes(&mut out, bridge, &used);
+    let n_free = write_fixes(&mut out, bridge, &used, flat);
+    write_members(&mut out, bridge);
+    write_rotational_mass(&mut out, &rot_mass, &used);
+    write_midspan_nodes(&mut out, bridge);
+    write_settings(&mut out, bridge, (rayleigh_alpha, rayleigh_beta), n_free);
+    out.push_str(SCRIPT_BODY);
+    Ok(OpenSeesScript {
+        text: out,
+        nodes: used.iter().filter(|u| **u).count(),
+        elements: fe.elements.len(),
+        supports: fe.supports.iter().filter(|s| used[s.node]).count(),
+        skewed_members: skewed,
+    })
+}
+
+/// Which nodes a member touches (the others are left out of the script).
+fn nodes_in_use(bridge: &Bridge) -> Vec<bool> {
+    let mut used = vec![false; bridge.fe.nodes.len()];
+    for e in &bridge.fe.elements {
         used[e.nodes[0]] = true;
         used[e.nodes[1]] = true;
     }
-    let mut fixed = vec![[false; 6]; fe.nodes.len()];
-    for s in fe.supports.iter().filter(|s| used[s.node]) {
-        for d in 0..6 {
-            fixed[s.node][d] |= s.fixed[d];
-        }
-    }
-    let mut out = String::new();
-    write_header(&mut out, bridge, flat);
-    let mut n_free = 0;
+    used
+}
+
+fn write_nodes(out: &mut String, bridge: &Bridge, used: &[bool]) {
     out.push_str("# (tag, x, y, z): tag = bridgebounds node id + 1; nodes no member touches are left out\nNODES = [\n");
-    for (i, n) in fe.nodes.iter().enumerate().filter(|(i, _)| used[*i]) {
+    for (i, n) in bridge.fe.nodes.iter().enumerate().filter(|(i, _)| used[*i]) {
         let _ = writeln!(
             out,
             "    ({}, {}, {}, {}),",
@@ -133,11 +149,23 @@ pub fn opensees_script(
             py(n.xyz[2])
         );
     }
+}
+
+/// The fixed degrees of freedom of every used node; returns the number of free ones.
+fn write_fixes(out: &mut String, bridge: &Bridge, used: &[bool], flat: bool) -> usize {
+    let fe = &bridge.fe;
+    let mut fixed = vec![[false; 6]; fe.nodes.len()];
+    for s in fe.supports.iter().filter(|s| used[s.node]) {
+        for d in 0..6 {
+            fixed[s.node][d] |= s.fixed[d];
+        }
+    }
     out.push_str("]\n\n# (tag, ux, uy, uz, rx, ry, rz): 1 = fixed");
     if flat {
         out.push_str(" (ux, uy, rz everywhere: the model is a flat grillage solved in uz, rx, ry)");
     }
     out.push_str("\nFIXES = [\n");
+    let mut n_free = 0;
     for i in (0..fe.nodes.len()).filter(|&i| used[i]) {
         let mut f = fixed[i];
         if flat {
@@ -151,9 +179,14 @@ pub fn opensees_script(
             let _ = writeln!(out, "    ({}, {}),", i + 1, flags.join(", "));
         }
     }
+    n_free
+}
+
+/// The geometric transformations (one per distinct vecxz) and the elastic beam-columns.
+fn write_members(out: &mut String, bridge: &Bridge) {
     let mut transforms: Vec<[f64; 3]> = Vec::new();
     let mut elements = String::new();
-    for e in &fe.elements {
+    for e in &bridge.fe.elements {
         let t = match transforms.iter().position(|v| *v == e.vecxz) {
             Some(k) => k,
             None => {
@@ -192,6 +225,9 @@ pub fn opensees_script(
     }
     out.push_str("]\n\n# elasticBeamColumn (tag, node i, node j, A, E, G, J, Iy, Iz, transf, mass per length)\nELEMENTS = [\n");
     out.push_str(&elements);
+}
+
+fn write_rotational_mass(out: &mut String, rot_mass: &[[f64; 3]], used: &[bool]) {
     out.push_str("]\n\n# Nodal rotational mass (tag, rx, ry, rz) in kg·m² that completes the element mass\n# to bridgebounds' (see the docstring)\nNODAL_ROTATIONAL_MASS = [\n");
     for (i, m) in rot_mass.iter().enumerate().filter(|(i, _)| used[*i]) {
         if m.iter().any(|v| *v != 0.0) {
@@ -205,6 +241,10 @@ pub fn opensees_script(
             );
         }
     }
+}
+
+fn write_midspan_nodes(out: &mut String, bridge: &Bridge) {
+    let fe = &bridge.fe;
     out.push_str("]\n\n# Girder midspan nodes per span (the node nearest x = span start + L/2)\nMIDSPAN_NODES = {\n");
     for span in &bridge.spans {
         let xm = span.x_start + 0.5 * span.length;
@@ -224,30 +264,26 @@ pub fn opensees_script(
             .collect();
         let _ = writeln!(out, "    {}: [{}],", span.number, tags.join(", "));
     }
+}
+
+/// Mass form, Rayleigh coefficients and the eigen solver suited to the model's size.
+fn write_settings(out: &mut String, bridge: &Bridge, (alpha, beta): (f64, f64), n_free: usize) {
     let _ = write!(
         out,
         "}}\n\nMASS_FLAGS = [{}]\nRAYLEIGH_ALPHA = {}\nRAYLEIGH_BETA = {}\nEIGEN_SOLVER = \"{}\"\n",
-        if fe.mass_form == MassForm::Consistent {
+        if bridge.fe.mass_form == MassForm::Consistent {
             "\"-cMass\""
         } else {
             ""
         },
-        py(rayleigh_alpha),
-        py(rayleigh_beta),
+        py(alpha),
+        py(beta),
         if n_free <= DENSE_EIGEN_DOFS {
             "-fullGenLapack"
         } else {
             "-genBandArpack"
         }
     );
-    out.push_str(SCRIPT_BODY);
-    Ok(OpenSeesScript {
-        text: out,
-        nodes: used.iter().filter(|u| **u).count(),
-        elements: fe.elements.len(),
-        supports: fe.supports.iter().filter(|s| used[s.node]).count(),
-        skewed_members: skewed,
-    })
 }
 
 fn write_header(out: &mut String, bridge: &Bridge, flat: bool) {

@@ -175,7 +175,16 @@ pub struct RunCheck {
     pub alignment_explained: Option<f64>,
     pub entry_shift_from_recorded_s: Option<f64>,
     pub speed_factor: Option<f64>,
+    /// Standard uncertainty of the speed factor.
+    pub speed_factor_sigma: Option<f64>,
     pub time_tolerance_s: Option<f64>,
+    /// Whether the alignment is identifiable (a run whose alignment is not cannot be
+    /// judged), and why not.
+    pub alignment_identifiable: bool,
+    pub alignment_problem: String,
+    /// The road the crossing was solved on and the time step (as predict recorded them).
+    pub road: String,
+    pub time_step: String,
     /// z of the noise part of the tolerance.
     pub noise_z: f64,
     pub fit_in_box: Option<FitRecord>,
@@ -444,7 +453,12 @@ fn judge_run(
         alignment_explained: Some(rec.alignment.explained),
         entry_shift_from_recorded_s: rec.alignment.shift_s,
         speed_factor: Some(rec.alignment.speed_factor),
+        speed_factor_sigma: Some(rec.alignment.sigma_speed_factor).filter(|v| v.is_finite()),
         time_tolerance_s: Some(rec.alignment.time_tolerance_s),
+        alignment_identifiable: rec.alignment.source != AlignmentSource::None,
+        alignment_problem: rec.alignment.problem.clone(),
+        road: rec.road.clone(),
+        time_step: rec.time_step.clone(),
         noise_z: z,
         fit_in_box: rec.fit_in_box.clone(),
         fit_free: rec.fit_free.clone(),
@@ -701,23 +715,39 @@ fn diagnosis(free: Option<&FitRecord>) -> Vec<String> {
 }
 
 fn run_table(o: &mut String, r: &RunCheck) {
+    let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| {
+        v.filter(|x| x.is_finite())
+            .map(f)
+            .unwrap_or_else(|| "?".into())
+    };
     let _ = writeln!(
         o,
-        "\nrun {}: {}   entry {} ({}, ± {} s, explains {}, speed × {})",
+        "\nrun {}: {}   entry {} ({})",
         r.run,
         r.verdict.to_uppercase(),
         r.entry_time.as_deref().unwrap_or("?"),
         r.alignment.as_deref().unwrap_or("?"),
-        r.alignment_sigma_s
-            .map(|v| format!("{v:.3}"))
-            .unwrap_or_else(|| "?".into()),
-        r.alignment_explained
-            .map(|v| format!("{:.1} %", 100.0 * v))
-            .unwrap_or_else(|| "?".into()),
-        r.speed_factor
-            .map(|v| format!("{v:.4}"))
-            .unwrap_or_else(|| "?".into()),
     );
+    let _ = writeln!(
+        o,
+        "  alignment: {}; entry ± {} s (judged over ± {} s), explains {} of the signal, speed × {} ± {}",
+        if r.alignment_identifiable {
+            "identifiable".to_string()
+        } else {
+            format!("NOT identifiable ({})", r.alignment_problem)
+        },
+        opt(r.alignment_sigma_s, &|v| format!("{v:.3}")),
+        opt(r.time_tolerance_s, &|v| format!("{v:.3}")),
+        opt(r.alignment_explained, &|v| format!("{:.1} %", 100.0 * v)),
+        opt(r.speed_factor, &|v| format!("{v:.4}")),
+        opt(r.speed_factor_sigma, &|v| format!("{v:.4}")),
+    );
+    if !r.road.is_empty() {
+        let _ = writeln!(o, "  road: {}", r.road);
+    }
+    if !r.time_step.is_empty() {
+        let _ = writeln!(o, "  time step: {}", r.time_step);
+    }
     for why in &r.reasons {
         let _ = writeln!(o, "  why: {why}");
     }
@@ -801,7 +831,7 @@ impl CheckReport {
         let mut o = String::new();
         let _ = writeln!(
             o,
-            "check of {} ({}{}): model error {}, noise z {}, pass when ≥ {:.0} % inside the envelope, the peak within its bounds and the in-box fit within the tolerance",
+            "check of {} ({}{}): model error {}, noise z {}, pass when ≥ {:.0} % inside the envelope, the peak within its bounds and the in-box fit within the tolerance\nvalues are changes from each run's baseline (its zero offset and drift removed; `peak Δ`, `peak bounds Δ`); --json gives the absolute values too",
             self.file.display(),
             self.campaign,
             if self.synthetic { ", SYNTHETIC data" } else { "" },

@@ -197,9 +197,14 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             .collect::<Result<_>>()?
     };
     let an = Analysis::new(model, locations, ModalOptions::default())?;
-    let dt = super::simulate::parse_dt(&a.dt, &an.base, &an.vehicle)?;
-    let mut crossing0 =
-        bridgebounds::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, a.speed, lane, dt);
+    let dt_flag = super::simulate::parse_dt(&a.dt)?;
+    let mut crossing0 = bridgebounds::dynamics::vbi::Crossing::over(
+        &an.base,
+        &an.vehicle,
+        a.speed,
+        lane,
+        dt_flag.unwrap_or(1e-3),
+    );
     let x_start = a.road_use.approach.map(|ap| -ap);
     if let Some(x) = x_start {
         crossing0.x_start = x;
@@ -210,6 +215,16 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         .map(|p| (p, &a.profile_file, &a.road_use));
     let road =
         super::simulate::build_road(measured, &a.road, a.seed, &an.vehicle, &crossing0, &an.base)?;
+    let rough = measured.is_some() || a.road != "smooth";
+    let dt = super::simulate::settle_dt(
+        dt_flag,
+        &an.base,
+        &an.vehicle,
+        a.speed,
+        &road,
+        rough,
+        measured.is_some(),
+    );
     let sc = Scenario {
         speed: a.speed,
         lane_center: lane,

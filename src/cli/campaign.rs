@@ -127,5 +127,12 @@ pub fn run_info(args: InfoArgs) -> Result<ExitCode> {
             r.attachments
         );
     }
+    // A campaign file: each run's rates (a rate over the whole file spans the gaps between
+    // runs). Any other MCAP file has no runs to show.
+    if let Ok(reader) = store::CampaignReader::open(&args.file) {
+        if !reader.runs().is_empty() {
+            print!("{}", store::render_run_rates(&store::run_rates(&reader)?));
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -12,15 +12,12 @@ use anyhow::{anyhow, bail, Context, Result};
 use bridgebounds::campaign::units::LengthUnit;
 use bridgebounds::campaign::{ProfileFormat, RoadProfileFile};
 use bridgebounds::ingest::profile::{read_profile, unit_in_name, ProfileData};
-use bridgebounds::model::road::{round_length, RoadProfile, Track};
+use bridgebounds::model::road::{
+    parse_flat, round_length, CrossingRoadOptions, RoadProfile, Track, TyreFilter, TYRE_BASE_M,
+};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-/// Default base of the tyre-enveloping moving average (m): the IRI's tyre footprint.
-pub const TYRE_BASE_M: f64 = 0.25;
-/// `--tyre-filter auto` filters profiles sampled at this spacing or finer (m): a 25th of the
-/// tyre's contact length, texture resolution rather than unevenness (`road synth` writes 25 mm).
-pub const TEXTURE_SPACING_M: f64 = 0.01;
 /// Steepest slope over one tyre base a road profile may show before its unit is suspect: a
 /// 50 mm pothole edge over 250 mm is 20 %; millimetres read as metres give hundreds of %.
 pub const MAX_PLAUSIBLE_SLOPE: f64 = 0.5;
@@ -504,44 +501,22 @@ fn check_plausible(road: &RoadProfile, shown: &str, unit: &str) -> Result<()> {
     Ok(())
 }
 
-/// The tyre filter's base length, if it applies to a profile sampled every `dx` m.
-fn tyre_base(spec: &str, dx: f64) -> Result<Option<f64>> {
-    let s = spec.trim();
-    if s == "off" {
-        return Ok(None);
-    }
-    if s == "auto" {
-        return Ok((dx <= TEXTURE_SPACING_M * (1.0 + 1e-9)).then_some(TYRE_BASE_M));
-    }
-    let (num, per_m) = match s.strip_suffix("mm") {
-        Some(v) => (v, 1000.0),
-        None => (s.strip_suffix('m').unwrap_or(s), 1.0),
-    };
-    let b = num
-        .trim()
-        .parse::<f64>()
-        .ok()
-        .map(|v| v / per_m)
-        .filter(|v| v.is_finite() && *v > 0.0 && *v <= 5.0)
-        .ok_or_else(|| {
-            anyhow!("--tyre-filter `{spec}`: expected auto, off or a base length of at most 5 m (e.g. 250mm or 0.25)")
-        })?;
-    Ok(Some(b))
+/// The tyre filter of `--tyre-filter`.
+fn tyre_filter(spec: &str) -> Result<TyreFilter> {
+    TyreFilter::parse(spec).ok_or_else(|| {
+        anyhow!("--tyre-filter `{spec}`: expected auto, off or a base length of at most 5 m (e.g. 250mm or 0.25)")
+    })
 }
 
 /// `flat` or `flat:LEN` → Some(None) or Some(Some(LEN)).
 fn flat_length(flag: &str, spec: &Option<String>) -> Result<Option<Option<f64>>> {
     let Some(s) = spec else { return Ok(None) };
-    let s = s.trim();
-    if s == "flat" {
-        return Ok(Some(None));
-    }
-    let len = s
-        .strip_prefix("flat:")
-        .and_then(|v| v.trim().trim_end_matches('m').trim().parse::<f64>().ok())
-        .filter(|v| v.is_finite() && *v >= 0.0 && *v <= 1e5)
-        .ok_or_else(|| anyhow!("{flag} `{s}`: expected `flat` or `flat:LEN` (LEN in m)"))?;
-    Ok(Some(Some(len)))
+    parse_flat(s).map(Some).ok_or_else(|| {
+        anyhow!(
+            "{flag} `{}`: expected `flat` or `flat:LEN` (LEN in m)",
+            s.trim()
+        )
+    })
 }
 
 /// What a crossing needs of its road: x from `need.0` to `need.1`, for an approach, a
@@ -564,58 +539,21 @@ pub fn crossing_road(
     need: &RoadNeed,
     notes: &mut Vec<String>,
 ) -> Result<RoadProfile> {
-    let mut road = loaded.road;
-    if let Some(b) = tyre_base(&u.tyre_filter, road.dx)? {
-        let dx0 = road.dx;
-        road = road.smoothed(b);
-        let coarse = b / 10.0;
-        if coarse > dx0 * (1.0 + 1e-9) {
-            road = road.resampled(coarse);
-        }
-        notes.push(format!(
-            "tyre-enveloping moving average over {} mm (the profile is sampled every {} mm, far finer than a tyre's contact length), then sampled every {} mm; --tyre-filter off feeds the raw profile",
-            round_length(b * 1000.0),
-            round_length(dx0 * 1000.0),
-            round_length(road.dx * 1000.0)
-        ));
-    }
-    if let Some(len) = flat_length("--lead-in", &u.lead_in)? {
-        let len = len.unwrap_or((road.x0 - need.from).max(0.0) + road.dx);
-        if len > 0.0 {
-            let x0 = road.x0;
-            road = road.with_lead_in(x0 - len);
-            notes.push(format!(
-                "flat lead-in: x = {} to {} m held at the profile's first elevation",
-                round_length(road.x0),
-                round_length(x0)
-            ));
-        }
-    }
-    if let Some(len) = flat_length("--lead-out", &u.lead_out)? {
-        let len = len.unwrap_or((need.to - road.x_end()).max(0.0) + road.dx);
-        let m = (len / road.dx - 1e-9).ceil().max(0.0) as usize;
-        if m > 0 {
-            let x1 = road.x_end();
-            for t in &mut road.tracks {
-                let last = *t.elevation.last().unwrap_or(&0.0);
-                t.elevation.resize(t.elevation.len() + m, last);
-            }
-            notes.push(format!(
-                "flat lead-out: x = {} to {} m held at the profile's last elevation",
-                round_length(x1),
-                round_length(road.x_end())
-            ));
-        }
-    }
+    let opts = CrossingRoadOptions {
+        tyre_filter: tyre_filter(&u.tyre_filter)?,
+        lead_in: flat_length("--lead-in", &u.lead_in)?,
+        lead_out: flat_length("--lead-out", &u.lead_out)?,
+    };
+    let road = loaded
+        .road
+        .for_crossing(&opts, need.from, need.to, "--tyre-filter off", notes);
     check_coverage(&road, shown, need)?;
     Ok(road)
 }
 
 /// Refuses a road that does not cover the crossing, saying which option fixes it.
 fn check_coverage(road: &RoadProfile, shown: &str, need: &RoadNeed) -> Result<()> {
-    let tol = 1e-6 + 1e-9 * need.to.abs().max(need.from.abs());
-    let short_start = road.x0 > need.from + tol;
-    let short_end = road.x_end() < need.to - tol;
+    let (short_start, short_end) = road.falls_short(need.from, need.to);
     if !(short_start || short_end) {
         return Ok(());
     }
@@ -649,12 +587,9 @@ fn check_coverage(road: &RoadProfile, shown: &str, need: &RoadNeed) -> Result<()
 /// Warns when the vehicle moves farther per time step than the road's sample spacing: the
 /// solver's contact points then skip profile detail.
 pub fn warn_time_step(road: &RoadProfile, speed: f64, dt: f64) {
-    let step = speed * dt;
-    if step > road.dx * (1.0 + 1e-9) {
+    if let Some(w) = bridgebounds::interval::time_step_skips_profile(road.dx, speed, dt) {
         eprintln!(
-            "warning: the vehicle moves {} mm per time step but the profile is sampled every {} mm (after filtering): the tyres skip profile detail; use --dt {:.2e} or less, or a longer --tyre-filter",
-            round_length(step * 1000.0),
-            round_length(road.dx * 1000.0),
+            "warning: {w}; use --dt {:.2e} or less, or a longer --tyre-filter",
             road.dx / speed
         );
     }
@@ -674,12 +609,13 @@ mod tests {
 
     #[test]
     fn flags_parse() {
-        assert_eq!(tyre_base("off", 0.001).unwrap(), None);
-        assert_eq!(tyre_base("auto", 0.001).unwrap(), Some(0.25));
-        assert_eq!(tyre_base("auto", 0.025).unwrap(), None);
-        assert_eq!(tyre_base("300mm", 0.1).unwrap(), Some(0.3));
-        assert_eq!(tyre_base("0.2", 0.1).unwrap(), Some(0.2));
-        assert!(tyre_base("-1", 0.1).is_err());
+        let base = |s: &str, dx: f64| tyre_filter(s).map(|f| f.base_for(dx));
+        assert_eq!(base("off", 0.001).unwrap(), None);
+        assert_eq!(base("auto", 0.001).unwrap(), Some(0.25));
+        assert_eq!(base("auto", 0.025).unwrap(), None);
+        assert_eq!(base("300mm", 0.1).unwrap(), Some(0.3));
+        assert_eq!(base("0.2", 0.1).unwrap(), Some(0.2));
+        assert!(base("-1", 0.1).is_err());
         let l = |s: &str| flat_length("--lead-in", &Some(s.to_string()));
         assert_eq!(l("flat").unwrap(), Some(None));
         assert_eq!(l("flat:40").unwrap(), Some(Some(40.0)));

@@ -5,6 +5,7 @@ use bridgebounds::dynamics::system::{
     BridgeSystem, ModalOptions, ResponseKind, ResponseLocation, ResponseSpec,
 };
 use bridgebounds::dynamics::vbi::{solve, Crossing, SolveOptions};
+use bridgebounds::interval::auto_time_step;
 use bridgebounds::model::bridge::Bridge;
 use bridgebounds::model::road::{synthesize, Band, RoadProfile, RoughnessPsd};
 use bridgebounds::model::vehicle::Vehicle;
@@ -44,8 +45,9 @@ pub struct SimulateArgs {
     /// Seed of the random road.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Time step (s), or `auto`: 10 steps per period of the highest retained bridge mode and
-    /// 20 per period of the vehicle's highest mode, whichever is shorter.
+    /// Time step (s), or `auto`: 12 steps per period of the vehicle's highest mode or of the
+    /// roughness passed (v / 0.25 m), whichever is faster, between 12 steps per period of the
+    /// highest retained bridge mode and 5 ms, and at most one profile sample per step.
     #[arg(long, default_value = "0.001")]
     pub dt: String,
     /// Keep bridge modes up to this frequency (Hz).
@@ -145,8 +147,14 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
             .map(|s| parse_response(s, &sys))
             .collect::<Result<_>>()?
     };
-    let dt = parse_dt(&a.dt, &sys, &vehicle)?;
-    let mut crossing = Crossing::over(&sys, &vehicle, a.speed, lane_center, dt);
+    let dt_flag = parse_dt(&a.dt)?;
+    let mut crossing = Crossing::over(
+        &sys,
+        &vehicle,
+        a.speed,
+        lane_center,
+        dt_flag.unwrap_or(1e-3),
+    );
     if let Some(ap) = a.road_use.approach {
         crossing.x_start = -ap;
     }
@@ -155,6 +163,17 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
         .as_deref()
         .map(|p| (p, &a.profile_file, &a.road_use));
     let road = build_road(measured, &a.road, a.seed, &vehicle, &crossing, &sys)?;
+    let rough = measured.is_some() || a.road != "smooth";
+    crossing.dt = settle_dt(
+        dt_flag,
+        &sys,
+        &vehicle,
+        a.speed,
+        &road,
+        rough,
+        measured.is_some(),
+    );
+    let dt = crossing.dt;
     let sol = solve(
         &sys,
         &vehicle,
@@ -326,7 +345,6 @@ pub fn build_road(
             for n in &notes {
                 eprintln!("note: {n}");
             }
-            super::profile::warn_time_step(&r, crossing.speed, crossing.dt);
             r
         }
         None if road == "smooth" => RoadProfile::flat(
@@ -356,19 +374,45 @@ pub fn build_road(
     })
 }
 
-/// `--dt`: a number of seconds, or `auto` (derived from the highest modes of interest).
-pub fn parse_dt(s: &str, sys: &BridgeSystem, vehicle: &Vehicle) -> Result<f64> {
-    if s == "auto" {
-        let fb = sys.modes.frequency_hz(sys.n_modes() - 1);
-        let fv = vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
-        let dt = (1.0 / (10.0 * fb)).min(if fv > 0.0 {
-            1.0 / (20.0 * fv)
-        } else {
-            f64::INFINITY
-        });
-        eprintln!("time step {dt:.6} s (auto: highest retained bridge mode {fb:.1} Hz, vehicle {fv:.1} Hz)");
-        return Ok(dt);
+/// `--dt`: a number of seconds, or `None` for `auto` (chosen by [`settle_dt`] once the road
+/// is known).
+pub fn parse_dt(s: &str) -> Result<Option<f64>> {
+    if s.trim() == "auto" {
+        return Ok(None);
     }
-    s.parse::<f64>()
+    s.trim()
+        .parse::<f64>()
+        .map(Some)
         .with_context(|| format!("--dt `{s}`: expected a time step in seconds or `auto`"))
+}
+
+/// The crossing's time step: `--dt` as given, or for `auto` the rule of predict's `dt =
+/// "auto"` ([`auto_time_step`]: the vehicle's highest mode, the roughness passed at this
+/// speed, 12 steps per period of the highest retained bridge mode at the finest, one step per
+/// sample of a `rough` road), printed. Warns when the tyres skip detail of a measured profile.
+pub fn settle_dt(
+    flag: Option<f64>,
+    sys: &BridgeSystem,
+    vehicle: &Vehicle,
+    speed: f64,
+    road: &RoadProfile,
+    rough: bool,
+    measured: bool,
+) -> f64 {
+    let dt = flag.unwrap_or_else(|| {
+        let fb = sys.modes.frequency_hz(sys.n_modes().saturating_sub(1));
+        let finest = (1.0 / (12.0 * fb)).min(2e-3);
+        let fv = vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
+        let step = auto_time_step(fv, speed, finest, rough.then_some(road.dx));
+        eprintln!(
+            "time step {:.3} ms (auto: {}; highest retained bridge mode {fb:.1} Hz, vehicle {fv:.1} Hz)",
+            step.dt * 1000.0,
+            step.reason
+        );
+        step.dt
+    });
+    if measured {
+        super::profile::warn_time_step(road, speed, dt);
+    }
+    dt
 }

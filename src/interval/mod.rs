@@ -364,19 +364,95 @@ impl Analysis {
     /// bench's 2.6 m/s crossing: peaks within 0.06 % of the 2 ms solve).
     pub fn crossing_dt(&self, speed: f64, finest: f64) -> f64 {
         let vehicle = self.vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
-        let road = speed / 0.25;
-        let f = vehicle.max(road);
-        if f > 0.0 && f.is_finite() {
-            (1.0 / (12.0 * f)).clamp(finest, 5e-3f64.max(finest))
-        } else {
-            finest
-        }
+        auto_time_step(vehicle, speed, finest, None).dt
     }
 
     /// The responses of one full solve at parameter values `a`.
     pub fn solve_at(&self, scenario: &Scenario, a: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
         Ok(self.crossing_at(scenario, a)?.responses)
     }
+}
+
+/// A time step chosen for a crossing (`dt = "auto"`), with why, for the output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AutoStep {
+    /// The step (s).
+    pub dt: f64,
+    /// What decided it, e.g. "12 steps per period of 71.5 Hz (the roughness the tyres pass
+    /// at 17.88 m/s, v / 0.25 m)".
+    pub reason: String,
+}
+
+/// Shortest step [`auto_time_step`] takes to follow a profile's samples (s): finer profiles
+/// are tyre-filtered first; a raw texture profile is not followed sample by sample.
+pub const MIN_PROFILE_STEP_S: f64 = 1e-4;
+
+/// The time step of a crossing at `speed` (m/s): 12 steps per period of the fastest
+/// dynamics the crossing excites — the vehicle's highest mode `vehicle_hz` and the road
+/// roughness its tyres pass (wavelengths down to 0.25 m, about a tyre's contact length) —
+/// but never finer than `finest` (12 steps per period of the highest retained bridge mode)
+/// nor coarser than 5 ms; and, on a profile sampled every `road_dx` m, at most one sample
+/// per step (not below [`MIN_PROFILE_STEP_S`]), so the tyres pass every sample.
+pub fn auto_time_step(vehicle_hz: f64, speed: f64, finest: f64, road_dx: Option<f64>) -> AutoStep {
+    let road_hz = speed / 0.25;
+    let f = vehicle_hz.max(road_hz);
+    let mut step = if f > 0.0 && f.is_finite() {
+        let dt = 1.0 / (12.0 * f);
+        let what = if vehicle_hz >= road_hz {
+            "the vehicle's highest mode".to_string()
+        } else {
+            format!("the roughness the tyres pass at {speed:.2} m/s, v / 0.25 m")
+        };
+        if dt < finest {
+            AutoStep {
+                dt: finest,
+                reason: format!(
+                    "the finest step, 12 per period of the highest retained bridge mode ({what}: {f:.1} Hz needs less)"
+                ),
+            }
+        } else if dt > 5e-3f64.max(finest) {
+            AutoStep {
+                dt: 5e-3f64.max(finest),
+                reason: "the coarsest step, 5 ms".into(),
+            }
+        } else {
+            AutoStep {
+                dt,
+                reason: format!("12 steps per period of {f:.1} Hz ({what})"),
+            }
+        }
+    } else {
+        AutoStep {
+            dt: finest,
+            reason: "12 steps per period of the highest retained bridge mode".into(),
+        }
+    };
+    if let Some(dx) = road_dx.filter(|d| d.is_finite() && *d > 0.0) {
+        let per_sample = (dx / speed).max(MIN_PROFILE_STEP_S);
+        if per_sample < step.dt && speed > 0.0 {
+            step = AutoStep {
+                dt: per_sample,
+                reason: format!(
+                    "one step per profile sample ({:.1} mm at {speed:.2} m/s)",
+                    dx * 1000.0
+                ),
+            };
+        }
+    }
+    step
+}
+
+/// A warning when a vehicle at `speed` moves farther per step `dt` than the road's sample
+/// spacing `road_dx`: the tyres then skip profile detail. `None` when they do not.
+pub fn time_step_skips_profile(road_dx: f64, speed: f64, dt: f64) -> Option<String> {
+    let step = speed * dt;
+    (step > road_dx * (1.0 + 1e-9)).then(|| {
+        format!(
+            "the vehicle moves {:.1} mm per time step but the profile is sampled every {:.1} mm (after filtering): the tyres skip profile detail",
+            step * 1000.0,
+            road_dx * 1000.0
+        )
+    })
 }
 
 /// The full derivative of each response w.r.t. each parameter (for a moment, including the

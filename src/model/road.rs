@@ -792,6 +792,151 @@ impl RoadProfile {
 }
 
 // ---------------------------------------------------------------------------------------
+// The road a crossing sees
+// ---------------------------------------------------------------------------------------
+
+/// Default base of the tyre-enveloping moving average (m): the IRI's tyre footprint.
+pub const TYRE_BASE_M: f64 = 0.25;
+/// [`TyreFilter::Auto`] filters profiles sampled at this spacing or finer (m): a 25th of the
+/// tyre's contact length, texture resolution rather than unevenness.
+pub const TEXTURE_SPACING_M: f64 = 0.01;
+/// Longest tyre-filter base accepted (m).
+pub const MAX_TYRE_BASE_M: f64 = 5.0;
+
+/// The tyre-enveloping moving average a measured profile gets before a crossing.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum TyreFilter {
+    /// [`TYRE_BASE_M`] on profiles sampled every [`TEXTURE_SPACING_M`] or finer.
+    #[default]
+    Auto,
+    /// The profile as sampled.
+    Off,
+    /// A moving average over this base (m).
+    Base(f64),
+}
+
+impl TyreFilter {
+    /// `auto`, `off`, or a base length of at most 5 m (`250mm`, or `0.3` in m); `None` for
+    /// anything else.
+    pub fn parse(spec: &str) -> Option<TyreFilter> {
+        let s = spec.trim();
+        match s {
+            "auto" => return Some(TyreFilter::Auto),
+            "off" => return Some(TyreFilter::Off),
+            _ => {}
+        }
+        let (num, per_m) = match s.strip_suffix("mm") {
+            Some(v) => (v, 1000.0),
+            None => (s.strip_suffix('m').unwrap_or(s), 1.0),
+        };
+        num.trim()
+            .parse::<f64>()
+            .ok()
+            .map(|v| v / per_m)
+            .filter(|v| v.is_finite() && *v > 0.0 && *v <= MAX_TYRE_BASE_M)
+            .map(TyreFilter::Base)
+    }
+
+    /// The base (m) applied to a profile sampled every `dx` m, if any.
+    pub fn base_for(self, dx: f64) -> Option<f64> {
+        match self {
+            TyreFilter::Off => None,
+            TyreFilter::Auto => (dx <= TEXTURE_SPACING_M * (1.0 + 1e-9)).then_some(TYRE_BASE_M),
+            TyreFilter::Base(b) => Some(b),
+        }
+    }
+}
+
+/// A flat extension of a profile: `flat` (as far as the crossing needs, `Some(None)`) or
+/// `flat:LEN` (LEN m, `Some(Some(LEN))`); `None` for anything else.
+pub fn parse_flat(spec: &str) -> Option<Option<f64>> {
+    let s = spec.trim();
+    if s == "flat" {
+        return Some(None);
+    }
+    s.strip_prefix("flat:")
+        .and_then(|v| v.trim().trim_end_matches('m').trim().parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v >= 0.0 && *v <= 1e5)
+        .map(Some)
+}
+
+/// How a measured profile is prepared for a crossing: the tyre filter, and flat roads
+/// before and after the samples on request (`Some(None)`: as far as needed).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CrossingRoadOptions {
+    pub tyre_filter: TyreFilter,
+    pub lead_in: Option<Option<f64>>,
+    pub lead_out: Option<Option<f64>>,
+}
+
+impl RoadProfile {
+    /// The profile as a crossing over x ∈ [`from`, `to`] sees it: tyre-filtered (then
+    /// resampled to a tenth of the base when that is coarser), extended flat before and
+    /// after on request. Pushes one note per step onto `notes`; `off_hint` says how the
+    /// caller turns the filter off (`--tyre-filter off`). Coverage is the caller's check
+    /// ([`RoadProfile::x0`], [`RoadProfile::x_end`]).
+    pub fn for_crossing(
+        self,
+        opts: &CrossingRoadOptions,
+        from: f64,
+        to: f64,
+        off_hint: &str,
+        notes: &mut Vec<String>,
+    ) -> RoadProfile {
+        let mut road = self;
+        if let Some(b) = opts.tyre_filter.base_for(road.dx) {
+            let dx0 = road.dx;
+            road = road.smoothed(b);
+            let coarse = b / 10.0;
+            if coarse > dx0 * (1.0 + 1e-9) {
+                road = road.resampled(coarse);
+            }
+            notes.push(format!(
+                "tyre-enveloping moving average over {} mm (the profile is sampled every {} mm, far finer than a tyre's contact length), then sampled every {} mm; {off_hint} feeds the raw profile",
+                round_length(b * 1000.0),
+                round_length(dx0 * 1000.0),
+                round_length(road.dx * 1000.0)
+            ));
+        }
+        if let Some(len) = opts.lead_in {
+            let len = len.unwrap_or((road.x0 - from).max(0.0) + road.dx);
+            if len > 0.0 {
+                let x0 = road.x0;
+                road = road.with_lead_in(x0 - len);
+                notes.push(format!(
+                    "flat lead-in: x = {} to {} m held at the profile's first elevation",
+                    round_length(road.x0),
+                    round_length(x0)
+                ));
+            }
+        }
+        if let Some(len) = opts.lead_out {
+            let len = len.unwrap_or((to - road.x_end()).max(0.0) + road.dx);
+            let m = (len / road.dx - 1e-9).ceil().max(0.0) as usize;
+            if m > 0 {
+                let x1 = road.x_end();
+                for t in &mut road.tracks {
+                    let last = *t.elevation.last().unwrap_or(&0.0);
+                    t.elevation.resize(t.elevation.len() + m, last);
+                }
+                notes.push(format!(
+                    "flat lead-out: x = {} to {} m held at the profile's last elevation",
+                    round_length(x1),
+                    round_length(road.x_end())
+                ));
+            }
+        }
+        road
+    }
+
+    /// Whether the samples fall short of [`from`, `to`] at the start and at the end.
+    pub fn falls_short(&self, from: f64, to: f64) -> (bool, bool) {
+        let tol = 1e-6 + 1e-9 * to.abs().max(from.abs());
+        (self.x0 > from + tol, self.x_end() < to - tol)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // Synthesis
 // ---------------------------------------------------------------------------------------
 

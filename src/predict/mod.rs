@@ -60,7 +60,10 @@ use crate::interval::reference::{iam_bounds, subinterval_bounds, BoundsSet};
 use crate::interval::refine::{self, RefineOptions};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec, Stations};
-use crate::model::road::{RoadProfile as ModelRoad, Track};
+use crate::model::road::{
+    parse_flat, synthesize, Band, CrossingRoadOptions, IsoClass, RoadProfile as ModelRoad,
+    RoughnessPsd, Track, TyreFilter,
+};
 use crate::model::vehicle::VehicleSpec;
 use crate::store::records::{
     prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
@@ -135,6 +138,48 @@ pub struct PredictOptions {
     /// Declared model error, a fraction of each channel's predicted peak (`[check]
     /// model_error`, default 5 %).
     pub model_error: f64,
+    /// The road of the crossings (`road`, `road_seed`).
+    pub road: RoadChoice,
+    /// How a measured profile is prepared (`tyre_filter`, `lead_in`, `lead_out`).
+    pub road_prep: CrossingRoadOptions,
+}
+
+/// The road of a campaign's crossings (`[predict] road`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RoadChoice {
+    /// The measured profile of `[[road_profile]]` (`road = "profile"`, the default when the
+    /// campaign has one).
+    Measured,
+    /// A smooth road (`road = "smooth"`).
+    Smooth,
+    /// An ISO 8608 class synthesised with a seed (`road = "iso:B"`, `road_seed`, default 1):
+    /// the bounds hold for that sample of roughness only.
+    Iso { class: IsoClass, seed: u64 },
+}
+
+impl RoadChoice {
+    /// `profile`, `smooth` or `iso:<class A–H>`.
+    fn parse(v: &str, seed: u64) -> Option<RoadChoice> {
+        match v.trim() {
+            "profile" => Some(RoadChoice::Measured),
+            "smooth" => Some(RoadChoice::Smooth),
+            other => other
+                .strip_prefix("iso:")
+                .and_then(|c| c.trim().parse::<IsoClass>().ok())
+                .map(|class| RoadChoice::Iso { class, seed }),
+        }
+    }
+
+    /// The road as the reports state it.
+    pub fn describe(&self) -> String {
+        match self {
+            RoadChoice::Measured => "the measured profile ([[road_profile]])".into(),
+            RoadChoice::Smooth => "smooth (no roughness; [predict] road = \"smooth\")".into(),
+            RoadChoice::Iso { class, seed } => format!(
+                "ISO 8608 class {class} synthesised with road_seed = {seed} ([predict] road = \"iso:{class}\"): the bounds hold for this sample of roughness only"
+            ),
+        }
+    }
 }
 
 impl Default for PredictOptions {
@@ -147,6 +192,8 @@ impl Default for PredictOptions {
             method: BoundsMethod::Refined,
             refine: RefineOptions::default(),
             model_error: 0.05,
+            road: RoadChoice::Measured,
+            road_prep: CrossingRoadOptions::default(),
         }
     }
 }
@@ -181,7 +228,10 @@ impl PredictOptions {
                 })?;
             }
         }
-        let Some(t) = &m.predict else { return Ok(o) };
+        let Some(t) = &m.predict else {
+            o.road = road_choice(m, &toml::Table::new(), file)?;
+            return Ok(o);
+        };
         let bad = |field: &str, message: String| PredictError::Manifest {
             file: file.to_string(),
             field: format!("predict.{field}"),
@@ -205,7 +255,24 @@ impl PredictOptions {
                     let dt = v.as_float().or(v.as_integer().map(|i| i as f64));
                     match dt {
                         Some(dt) if dt > 0.0 && dt <= 0.01 => o.dt_set = Some(dt),
-                        _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01], found {v:?}"))),
+                        None if v.as_str() == Some("auto") => o.dt_set = None,
+                        _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01] or \"auto\", found {v:?}"))),
+                    }
+                }
+                "road" | "road_seed" => {} // read below, together
+                "tyre_filter" => {
+                    o.road_prep.tyre_filter = v.as_str().and_then(TyreFilter::parse).ok_or_else(|| {
+                        bad(k, format!("expected \"auto\", \"off\" or a base length of at most 5 m such as \"250mm\", found {v:?}"))
+                    })?
+                }
+                "lead_in" | "lead_out" => {
+                    let flat = v.as_str().and_then(parse_flat).ok_or_else(|| {
+                        bad(k, format!("expected \"flat\" or \"flat:LEN\" (LEN in m), found {v:?}"))
+                    })?;
+                    if k == "lead_in" {
+                        o.road_prep.lead_in = Some(flat);
+                    } else {
+                        o.road_prep.lead_out = Some(flat);
                     }
                 }
                 "method" => {
@@ -230,11 +297,12 @@ impl PredictOptions {
                 other => {
                     return Err(bad(
                         other,
-                        "unknown option; expected method, subintervals, refine_tolerance, max_solves, dt or seed".into(),
+                        "unknown option; expected method, subintervals, refine_tolerance, max_solves, dt, seed, road, road_seed, tyre_filter, lead_in or lead_out".into(),
                     ))
                 }
             }
         }
+        o.road = road_choice(m, t, file)?;
         Ok(o)
     }
 }
@@ -326,6 +394,47 @@ fn mirrored(spec: &BridgeSpec) -> BridgeSpec {
     s
 }
 
+/// The road of `[predict]` (`t`): `road` and `road_seed`; without `road`, the measured
+/// profile, which the campaign must then have.
+fn road_choice(m: &Manifest, t: &toml::Table, file: &str) -> Result<RoadChoice, PredictError> {
+    let bad = |field: &str, message: String| PredictError::Manifest {
+        file: file.to_string(),
+        field: format!("predict.{field}"),
+        message,
+    };
+    let seed = match t.get("road_seed") {
+        None => 1,
+        Some(v) => match v.as_integer() {
+            Some(s) if s >= 0 => s as u64,
+            _ => {
+                return Err(bad(
+                    "road_seed",
+                    format!("expected a non-negative integer, found {v:?}"),
+                ))
+            }
+        },
+    };
+    let choice = match t.get("road") {
+        None => RoadChoice::Measured,
+        Some(v) => v.as_str().and_then(|s| RoadChoice::parse(s, seed)).ok_or_else(|| {
+            bad("road", format!("expected \"profile\", \"smooth\" or an ISO 8608 class \"iso:A\" … \"iso:H\", found {v:?}"))
+        })?,
+    };
+    if t.contains_key("road_seed") && !matches!(choice, RoadChoice::Iso { .. }) {
+        return Err(bad(
+            "road_seed",
+            "a seed is for a synthesised road (road = \"iso:<class>\")".into(),
+        ));
+    }
+    if choice == RoadChoice::Measured && m.road_profiles.is_empty() {
+        return Err(bad(
+            "road",
+            "the campaign has no [[road_profile]]: give road = \"smooth\", or an ISO 8608 class such as road = \"iso:B\" with road_seed = 1 (the bounds then hold for that sample of roughness only)".into(),
+        ));
+    }
+    Ok(choice)
+}
+
 /// Linear interpolation of `y` sampled at t0 + i·dt.
 fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     if y.is_empty() {
@@ -344,21 +453,98 @@ fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     y[i] + f * (y[i + 1] - y[i])
 }
 
-/// Builds the analysis road for a run: the tracks near the wheel paths, in the vehicle's
-/// frame, on one grid; checks that it covers `[need_from, need_to]` (vehicle frame).
-#[allow(clippy::too_many_arguments)]
+/// Sample spacing of a synthesised ISO 8608 road (m): what `road synth` writes, a tenth of
+/// the tyre base.
+const ISO_ROAD_DX_M: f64 = 0.025;
+/// Finest grid a measured profile is put on before the tyre filter (m).
+const FINEST_PROFILE_DX_M: f64 = 1e-3;
+
+/// What a run's crossing needs of its road, in the vehicle's frame (m): x from `from` to
+/// `to`, then `flat_after` of free vibration; for messages the lengths that make it up.
+struct RoadNeed {
+    from: f64,
+    to: f64,
+    flat_after: f64,
+    approach: f64,
+    bridge: f64,
+    vehicle: f64,
+}
+
+/// The road of a run's crossing in the vehicle's frame: the one `[predict] road` chooses
+/// (measured, smooth or a synthesised ISO class), stated in `notes`.
 fn run_road(
-    profile: &crate::campaign::RoadProfile,
-    file: &str,
+    ctx: &RunContext,
+    an: &Analysis,
     run: &RunRecord,
     decreasing: bool,
-    bridge_len: f64,
-    half_width: f64,
-    need: (f64, f64),
-    lengths: (f64, f64, f64),
-    flat_after: f64,
+    profile: &crate::campaign::RoadProfile,
+    need: &RoadNeed,
     notes: &mut Vec<String>,
 ) -> Result<ModelRoad, PredictError> {
+    let (x0, x1) = (need.from - 1.0, need.to + need.flat_after + 1.0);
+    let road_err = |e: crate::model::road::RoadError| PredictError::Profile {
+        file: ctx.shown.to_string(),
+        message: format!("run \"{}\": {e}", run.id),
+    };
+    match ctx.opts.road {
+        RoadChoice::Smooth => Ok(ModelRoad::flat(x0, x1 - x0, 0.05)),
+        RoadChoice::Iso { class, seed } => {
+            let mut offsets: Vec<f64> = an.vehicle.contacts.iter().map(|c| c.y).collect();
+            offsets.sort_by(f64::total_cmp);
+            offsets.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            if offsets.is_empty() {
+                offsets.push(0.0);
+            }
+            let psd = RoughnessPsd::Iso8608 { class };
+            synthesize(
+                &psd,
+                Band::default(),
+                x0,
+                x1 - x0,
+                ISO_ROAD_DX_M,
+                &offsets,
+                seed,
+            )
+            .map_err(road_err)
+        }
+        RoadChoice::Measured => {
+            let tracks = vehicle_frame_tracks(
+                ctx,
+                run,
+                decreasing,
+                profile,
+                an.vehicle.half_width(),
+                notes,
+            )?;
+            let road = grid_road(&tracks, need).map_err(road_err)?;
+            let road = road.for_crossing(
+                &ctx.opts.road_prep,
+                need.from,
+                need.to,
+                "[predict] tyre_filter = \"off\"",
+                notes,
+            );
+            check_road_covers(ctx, run, decreasing, &road, need)?;
+            Ok(road)
+        }
+    }
+}
+
+/// One measured track in the vehicle frame: (name, lateral offset relative to the lane, +y
+/// left; x along the travel; elevation).
+type VehicleFrameTrack = (String, f64, Vec<f64>, Vec<f64>);
+
+/// The measured tracks near the run's wheel paths (within the vehicle's half width + 1 m
+/// of the lane centre) in the vehicle frame (x' = x or L − x), missing samples filled by
+/// linear interpolation (said in `notes`).
+fn vehicle_frame_tracks(
+    ctx: &RunContext,
+    run: &RunRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    half_width: f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<VehicleFrameTrack>, PredictError> {
     let near: Vec<&crate::campaign::ProfileTrack> = profile
         .tracks
         .iter()
@@ -370,104 +556,97 @@ fn run_road(
             .map(|t| format!("the nearest track is \"{}\" at y = {:.2} m", t.name, t.y))
             .unwrap_or_else(|| "the file holds no road-profile track".into());
         return Err(PredictError::Profile {
-            file: file.to_string(),
+            file: ctx.shown.to_string(),
             message: format!(
-                "run \"{}\": no road-profile track within {:.2} m of the lane centre y = {:.2} m ({nearest})",
+                "run \"{}\": no road-profile track within {:.2} m of the lane centre y = {:.2} m ({nearest}); [predict] road = \"smooth\" or \"iso:<class>\" predicts without it",
                 run.id,
                 half_width + 1.0,
                 run.lane_y
             ),
         });
     }
-    // Tracks in the vehicle frame: x' = x or L − x, offset relative to the lane, +y left.
-    // (name, source file, lateral offset, x in the vehicle frame, elevation)
-    type VehicleFrameTrack = (String, String, f64, Vec<f64>, Vec<f64>);
-    let mut tracks: Vec<VehicleFrameTrack> = Vec::new();
+    let mut tracks = Vec::new();
     for t in &near {
         let (mut xs, mut es): (Vec<f64>, Vec<f64>) = (t.x.clone(), t.elevation.clone());
         let off = if decreasing {
-            xs = xs.iter().rev().map(|x| bridge_len - x).collect();
+            xs = xs.iter().rev().map(|x| ctx.bridge_len - x).collect();
             es.reverse();
             run.lane_y - t.y
         } else {
             t.y - run.lane_y
         };
-        // Fill NaN samples by linear interpolation between valid neighbours.
-        let valid: Vec<usize> = (0..es.len()).filter(|&i| es[i].is_finite()).collect();
-        if valid.len() < 2 {
-            return Err(PredictError::Profile {
-                file: t.source.clone(),
-                message: format!("track \"{}\" has fewer than two valid samples", t.name),
-            });
-        }
-        let filled = es.len() - valid.len();
+        let filled = fill_missing(&xs, &mut es).ok_or_else(|| PredictError::Profile {
+            file: t.source.clone(),
+            message: format!("track \"{}\" has fewer than two valid samples", t.name),
+        })?;
         if filled > 0 {
             notes.push(format!(
                 "{}: track \"{}\": {filled} missing elevation samples filled by linear interpolation",
                 t.source, t.name
             ));
-            let mut k = 0;
-            for i in 0..es.len() {
-                if es[i].is_finite() {
-                    continue;
-                }
-                while k + 1 < valid.len() && valid[k + 1] < i {
-                    k += 1;
-                }
-                let (a, b) = if valid[k] > i {
-                    (valid[k], valid[k])
-                } else if k + 1 < valid.len() {
-                    (valid[k], valid[k + 1])
-                } else {
-                    (valid[k], valid[k])
-                };
-                es[i] = if a == b {
-                    es[a]
-                } else {
-                    es[a] + (es[b] - es[a]) * (xs[i] - xs[a]) / (xs[b] - xs[a])
-                };
-            }
         }
-        tracks.push((t.name.clone(), t.source.clone(), off, xs, es));
+        tracks.push((t.name.clone(), off, xs, es));
     }
-    // Coverage of every track.
-    let (approach, bridge, vehicle) = lengths;
-    for (name, source, _, xs, _) in &tracks {
-        let (lo, hi) = (xs[0], xs[xs.len() - 1]);
-        if lo > need.0 + 1e-6 || hi < need.1 - 1e-6 {
-            let (blo, bhi) = if decreasing {
-                (bridge_len - hi, bridge_len - lo)
-            } else {
-                (lo, hi)
-            };
-            return Err(PredictError::Profile {
-                file: source.clone(),
-                message: format!(
-                    "track \"{name}\" covers bridge x = {blo:.2} to {bhi:.2} m ({:.2} m), but run \"{}\" needs {:.2} m: approach {approach:.2} m + bridge {bridge:.2} m + vehicle {vehicle:.2} m (x = {:.2} to {:.2} m along its travel)",
-                    bhi - blo,
-                    run.id,
-                    need.1 - need.0,
-                    need.0,
-                    need.1
-                ),
-            });
+    Ok(tracks)
+}
+
+/// Fills NaN elevations by linear interpolation between valid neighbours (held at the
+/// ends); the number filled, or `None` with fewer than two valid samples.
+fn fill_missing(xs: &[f64], es: &mut [f64]) -> Option<usize> {
+    let valid: Vec<usize> = (0..es.len()).filter(|&i| es[i].is_finite()).collect();
+    if valid.len() < 2 {
+        return None;
+    }
+    let mut k = 0;
+    for i in 0..es.len() {
+        if es[i].is_finite() {
+            continue;
         }
+        while k + 1 < valid.len() && valid[k + 1] < i {
+            k += 1;
+        }
+        let (a, b) = if valid[k] > i || k + 1 >= valid.len() {
+            (valid[k], valid[k])
+        } else {
+            (valid[k], valid[k + 1])
+        };
+        es[i] = if a == b {
+            es[a]
+        } else {
+            es[a] + (es[b] - es[a]) * (xs[i] - xs[a]) / (xs[b] - xs[a])
+        };
     }
+    Some(es.len() - valid.len())
+}
+
+/// The tracks on one grid (the first track's, at its finest spacing but not below 1 mm),
+/// over what the tracks hold in common of the crossing's extent, less their common mean (a
+/// profile's datum is arbitrary).
+fn grid_road(
+    tracks: &[VehicleFrameTrack],
+    need: &RoadNeed,
+) -> Result<ModelRoad, crate::model::road::RoadError> {
     let dx = tracks
         .iter()
-        .map(|t| (t.3[t.3.len() - 1] - t.3[0]) / (t.3.len() - 1) as f64)
+        .map(|t| (t.2[t.2.len() - 1] - t.2[0]) / (t.2.len() - 1) as f64)
         .fold(f64::INFINITY, f64::min)
-        .max(0.005);
+        .max(FINEST_PROFILE_DX_M);
+    let lo = tracks
+        .iter()
+        .map(|t| t.2[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let hi = tracks
+        .iter()
+        .map(|t| t.2[t.2.len() - 1])
+        .fold(f64::INFINITY, f64::min);
     // On the first track's grid, so its samples are used as they are.
-    let g0 = tracks[0].3[0];
-    let x0 = g0 + ((need.0 - dx - g0) / dx).floor() * dx;
-    // Beyond what the profile must cover, the road is held at its last elevation (the
-    // vehicle has left the bridge; only the bridge's free vibration is being followed).
-    let x1 = need.1 + dx + flat_after;
-    let n = ((x1 - x0) / dx).ceil() as usize + 1;
-    // Remove the common mean level (the profile's datum is arbitrary).
+    let g0 = tracks[0].2[0];
+    let from = (need.from - dx).max(lo);
+    let to = (need.to + dx + need.flat_after).min(hi).max(from + dx);
+    let x0 = g0 + ((from - g0) / dx - 1e-9).ceil() * dx;
+    let n = (((to - x0) / dx + 1e-9).floor() as usize + 1).max(2);
     let mut out: Vec<Track> = Vec::new();
-    for (name, _, off, xs, es) in &tracks {
+    for (name, off, xs, es) in tracks {
         if out.iter().any(|t| (t.lateral_offset - off).abs() < 1e-6) {
             continue;
         }
@@ -491,16 +670,56 @@ fn run_road(
             elevation,
         });
     }
-    let mean = out.iter().flat_map(|t| t.elevation.iter()).sum::<f64>()
-        / out.iter().map(|t| t.elevation.len()).sum::<usize>() as f64;
+    let count = out.iter().map(|t| t.elevation.len()).sum::<usize>().max(1);
+    let mean = out.iter().flat_map(|t| t.elevation.iter()).sum::<f64>() / count as f64;
     for t in &mut out {
         for e in &mut t.elevation {
             *e -= mean;
         }
     }
-    ModelRoad::new(x0, dx, out).map_err(|e| PredictError::Profile {
-        file: file.to_string(),
-        message: format!("run \"{}\": {e}", run.id),
+    ModelRoad::new(x0, dx, out)
+}
+
+/// Refuses a measured road that does not cover the crossing, naming the `[predict]` keys
+/// that fix it.
+fn check_road_covers(
+    ctx: &RunContext,
+    run: &RunRecord,
+    decreasing: bool,
+    road: &ModelRoad,
+    need: &RoadNeed,
+) -> Result<(), PredictError> {
+    let (short_start, short_end) = road.falls_short(need.from, need.to);
+    if !(short_start || short_end) {
+        return Ok(());
+    }
+    let (lo, hi) = (road.x0, road.x_end());
+    let (blo, bhi) = if decreasing {
+        (ctx.bridge_len - hi, ctx.bridge_len - lo)
+    } else {
+        (lo, hi)
+    };
+    let mut fixes = Vec::new();
+    if short_start {
+        fixes.push("[predict] lead_in = \"flat\" (or \"flat:LEN\") for a flat road before it");
+    }
+    if short_end {
+        fixes.push("[predict] lead_out = \"flat\" for a flat road after it");
+    }
+    Err(PredictError::Profile {
+        file: ctx.shown.to_string(),
+        message: format!(
+            "run \"{}\": the road profile covers bridge x = {blo:.2} to {bhi:.2} m ({:.2} m), but the run needs {:.2} m: approach {:.2} m + bridge {:.2} m + vehicle {:.2} m (x = {:.2} to {:.2} m along its travel); give {}",
+            run.id,
+            bhi - blo,
+            need.to - need.from,
+            need.approach,
+            need.bridge,
+            need.vehicle,
+            need.from,
+            need.to,
+            fixes.join(", ")
+        ),
     })
 }
 
@@ -985,12 +1204,16 @@ struct RunCrossing {
     road: ModelRoad,
     /// Distance driven after the last axle leaves the bridge, plus 10 % (the road held flat).
     free_x: f64,
+    /// The road and the time step as the reports state them.
+    road_text: String,
+    time_step_text: String,
 }
 
-/// The crossing of `run` (mirrored when `decreasing`): the manifest's time step or the one
-/// the crossing's dynamics need, and the measured road over its extent with 1.5 s of free
-/// vibration after the last axle leaves. `predict_run` and the replay's motion share it, so
-/// the replay shows the crossing the bounds were computed for.
+/// The crossing of `run` (mirrored when `decreasing`): the road `[predict]` chooses over
+/// its extent with 1.5 s of free vibration after the last axle leaves, and the manifest's
+/// time step or the one the crossing's dynamics and the road's spacing need (`dt = "auto"`,
+/// the default). `predict_run` and the replay's motion share it, so the replay shows the
+/// crossing the bounds were computed for.
 fn run_crossing(
     ctx: &RunContext,
     an: &Analysis,
@@ -999,36 +1222,57 @@ fn run_crossing(
     profile: &crate::campaign::RoadProfile,
     notes: &mut Vec<String>,
 ) -> Result<RunCrossing, PredictError> {
-    let dt = match ctx.opts.dt_set {
-        Some(dt) => dt,
-        None => an.crossing_dt(run.speed, ctx.opts.dt),
-    };
     let lane = if decreasing {
         ctx.deck_width - run.lane_y
     } else {
         run.lane_y
     };
-    let crossing = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
+    let mut crossing =
+        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, ctx.opts.dt);
     let vlen = an.vehicle.length();
     let free_x = 1.5 * run.speed * 1.1;
-    let road = run_road(
-        profile,
-        ctx.shown,
-        run,
-        decreasing,
-        ctx.bridge_len,
-        an.vehicle.half_width(),
-        (crossing.x_start - vlen, crossing.x_end),
-        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
-        free_x,
-        notes,
-    )?;
+    let need = RoadNeed {
+        from: crossing.x_start - vlen,
+        to: crossing.x_end,
+        flat_after: free_x,
+        approach: an.base.bridge.approach_length,
+        bridge: ctx.bridge_len,
+        vehicle: vlen,
+    };
+    let road = run_road(ctx, an, run, decreasing, profile, &need, notes)?;
+    let road_text = ctx.opts.road.describe();
+    let rough = ctx.opts.road != RoadChoice::Smooth;
+    let (dt, time_step_text) = match ctx.opts.dt_set {
+        Some(dt) => (dt, format!("{:.3} ms ([predict] dt)", dt * 1000.0)),
+        None => {
+            let fv = an.vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
+            let step = crate::interval::auto_time_step(
+                fv,
+                run.speed,
+                ctx.opts.dt,
+                rough.then_some(road.dx),
+            );
+            let text = format!("{:.3} ms (auto: {})", step.dt * 1000.0, step.reason);
+            (step.dt, text)
+        }
+    };
+    crossing.dt = dt;
+    if ctx.opts.road == RoadChoice::Measured {
+        if let Some(w) = crate::interval::time_step_skips_profile(road.dx, run.speed, dt) {
+            notes.push(format!(
+                "warning: {w}; [predict] dt = {:.2e} or less, or a longer tyre_filter, follows it",
+                road.dx / run.speed
+            ));
+        }
+    }
     Ok(RunCrossing {
         dt,
         lane,
         crossing,
         road,
         free_x,
+        road_text,
+        time_step_text,
     })
 }
 
@@ -1213,7 +1457,13 @@ fn predict_run(
         crossing: crossing0,
         road,
         free_x,
+        road_text,
+        time_step_text,
     } = run_crossing(ctx, an, run, decreasing, profile, &mut notes)?;
+    progress(&format!(
+        "predict: run {}: road {road_text}; time step {time_step_text}",
+        run.id
+    ));
     let vlen = an.vehicle.length();
     let x_end = crossing0.x_end + free_x / 1.1;
     let scenario = |speed: f64| Scenario {
@@ -1371,6 +1621,10 @@ fn predict_run(
     let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
     let t_end = *iam.time.last().unwrap_or(&0.0);
     let (w0s, w1s) = (t0 - t_e, t0 + (t_end - t_e));
+    if let Some(w) = record_ends_early(run, &chans, exit_s, w1s - 2.0 * sample_dt) {
+        progress(&format!("warning: run {}: {w}", run.id));
+        notes.push(format!("warning: {w}"));
+    }
     let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let mut sensors = Vec::new();
     let mut series_out = Vec::new();
@@ -1485,12 +1739,50 @@ fn predict_run(
         model_error_fraction: opts.model_error,
         cannot_judge,
         notes,
+        road: road_text,
+        time_step: time_step_text,
     };
     Ok(RunOutcome {
         record,
         bounds: series_out,
         fitted,
         fit_input,
+    })
+}
+
+/// A warning when the run's record ends before its crossing does: the last valid sample of
+/// every channel (s after the run's start) before the last axle leaves the bridge
+/// (`exit_s`), or before the end of the free vibration the bounds follow (`end_s`, less
+/// the caller's tolerance of a sample or two).
+fn record_ends_early(
+    run: &RunRecord,
+    chans: &[fit::Channel],
+    exit_s: f64,
+    end_s: f64,
+) -> Option<String> {
+    let last = chans
+        .iter()
+        .filter_map(|c| c.t.last().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !last.is_finite() || last >= end_s {
+        return None;
+    }
+    let record_end = (run.end_ns as f64 - run.start_ns as f64) * 1e-9;
+    let ends = format!(
+        "the record ends {:.2} s after the run's start (last sample at {last:.2} s; run window to {record_end:.2} s)",
+        last
+    );
+    Some(if last < exit_s {
+        format!(
+            "{ends}, {:.2} s before the last axle leaves the bridge (at {exit_s:.2} s): the vehicle is still on the bridge; the samples after it are not judged",
+            exit_s - last
+        )
+    } else {
+        format!(
+            "{ends}, {:.2} s into the {:.2} s of free vibration after the last axle leaves (at {exit_s:.2} s) that the bounds follow",
+            last - exit_s,
+            end_s - exit_s
+        )
     })
 }
 
@@ -1858,7 +2150,21 @@ fn write_prediction(
         format!("bridgebounds {}", env!("CARGO_PKG_VERSION")),
     );
     md.insert("input".into(), shown.to_string());
+    md.insert(
+        "dt".into(),
+        match opts.dt_set {
+            Some(dt) => format!("{dt} s"),
+            None => format!("auto (finest {} s; each run's step in its record)", opts.dt),
+        },
+    );
     md.insert("dt_s".into(), format!("{}", opts.dt));
+    md.insert("road".into(), opts.road.describe());
+    for o in outcomes {
+        md.insert(
+            format!("time_step.{}", o.record.run_id),
+            o.record.time_step.clone(),
+        );
+    }
     md.insert(
         "subintervals".into(),
         opts.subintervals.clone().unwrap_or_else(|| "none".into()),

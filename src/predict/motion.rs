@@ -212,6 +212,7 @@ fn run_motion(
         crossing: crossing0,
         road,
         free_x,
+        ..
     } = run_crossing(ctx, an, run, decreasing, profile, &mut Vec::new())?;
     let sc = Scenario {
         speed,

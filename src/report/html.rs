@@ -416,6 +416,19 @@ fn run_facts(o: &mut String, r: &RunCheck) {
         opt(r.speed_factor, |v| format!("{v:.4}")),
         opt(r.time_tolerance_s, |v| format!("{v:.3}"))
     );
+    if !r.alignment_identifiable {
+        let _ = write!(
+            o,
+            "<p><b>The alignment is not identifiable</b>: {}.</p>",
+            esc(&r.alignment_problem)
+        );
+    }
+    if !r.road.is_empty() {
+        let _ = write!(o, "<p><b>Road</b>: {}.</p>", esc(&r.road));
+    }
+    if !r.time_step.is_empty() {
+        let _ = write!(o, "<p><b>Time step</b>: {}.</p>", esc(&r.time_step));
+    }
     fit_table(
         o,
         "In-box fit (parameters inside their intervals)",

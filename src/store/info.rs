@@ -1,11 +1,13 @@
 //! An `mcap info`-style summary of any MCAP file: header, message count, time range,
 //! chunks and compression, channels with counts, rates and schemas, attachments and
-//! metadata records.
+//! metadata records; and, for a campaign file, each run's rate of every sensor and bounds
+//! channel ([`run_rates`]), since a rate over the whole file spans the gaps between runs.
 
 use super::{guard, mcap_err, StoreError};
 use crate::campaign::time::format_ns_utc;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::fmt::Write as _;
 use std::path::Path;
 
 /// One channel in a [`FileInfo`].
@@ -288,7 +290,7 @@ impl FileInfo {
         for c in &self.channels {
             let rate = c
                 .rate_hz
-                .map(|r| format!("{r:.2} Hz"))
+                .map(|r| format!("{r:.2} Hz over the file"))
                 .unwrap_or_else(|| "-".into());
             let schema = match (&c.schema_name, &c.schema_encoding) {
                 (Some(n), Some(e)) => format!("{n} [{e}]"),
@@ -333,4 +335,140 @@ impl FileInfo {
         }
         Ok(())
     }
+}
+
+/// The rate of one channel in one run: from the median interval of its samples inside the
+/// run's window, against the manifest's declared rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunChannelRate {
+    pub topic: String,
+    pub samples: usize,
+    /// 1 / the median interval (None with fewer than two samples).
+    pub rate_hz: Option<f64>,
+    pub declared_hz: f64,
+}
+
+impl RunChannelRate {
+    /// True when the measured rate differs from the declared one by more than 1 %.
+    pub fn disagrees(&self) -> bool {
+        self.rate_hz
+            .is_some_and(|r| self.declared_hz > 0.0 && (r / self.declared_hz - 1.0).abs() > 0.01)
+    }
+}
+
+/// The channels' rates in one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRates {
+    pub run: String,
+    pub start_ns: u64,
+    pub end_ns: u64,
+    pub channels: Vec<RunChannelRate>,
+}
+
+/// 1 / the median of the positive intervals of `t` (ns), in Hz.
+fn median_rate(t: &[u64]) -> Option<f64> {
+    let mut d: Vec<u64> = t
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .filter(|&d| d > 0)
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable(mid);
+    Some(1e9 / *m as f64)
+}
+
+/// Every run's rate of every sensor channel and, when the file holds bounds, every bounds
+/// channel (bounds are given at the measured sample times inside the crossing window).
+pub fn run_rates(reader: &super::CampaignReader) -> Result<Vec<RunRates>, StoreError> {
+    let runs = reader.runs();
+    let windows: Vec<(u64, u64)> = runs
+        .iter()
+        .map(|r| (r.start_ns, r.end_ns.saturating_add(1)))
+        .collect();
+    let series = reader.sensor_windows(&windows)?;
+    let sensors = &reader.manifest().sensors;
+    let mut bounds = Vec::with_capacity(sensors.len());
+    for s in sensors {
+        bounds.push(reader.bounds_series(&s.id)?);
+    }
+    let mut out = Vec::with_capacity(runs.len());
+    for (w, run) in runs.iter().enumerate() {
+        let mut channels = Vec::new();
+        for (k, s) in sensors.iter().enumerate() {
+            let t = &series[w][k].log_time;
+            channels.push(RunChannelRate {
+                topic: super::sensor_topic(&s.id, s.kind.quantity()),
+                samples: t.len(),
+                rate_hz: median_rate(t),
+                declared_hz: s.sample_rate_hz,
+            });
+            if let Some(b) = &bounds[k] {
+                let t: Vec<u64> = b
+                    .log_time
+                    .iter()
+                    .copied()
+                    .filter(|&t| t >= windows[w].0 && t < windows[w].1)
+                    .collect();
+                channels.push(RunChannelRate {
+                    topic: super::bounds_topic(&s.id, s.kind.quantity()),
+                    samples: t.len(),
+                    rate_hz: median_rate(&t),
+                    declared_hz: s.sample_rate_hz,
+                });
+            }
+        }
+        out.push(RunRates {
+            run: run.id.clone(),
+            start_ns: run.start_ns,
+            end_ns: run.end_ns,
+            channels,
+        });
+    }
+    Ok(out)
+}
+
+/// The per-run rates as text: one block per run, one line per channel; a measured rate
+/// more than 1 % from the declared one is said.
+pub fn render_run_rates(runs: &[RunRates]) -> String {
+    let mut o = String::new();
+    let w = runs
+        .iter()
+        .flat_map(|r| r.channels.iter().map(|c| c.topic.len()))
+        .max()
+        .unwrap_or(0);
+    let _ = writeln!(
+        o,
+        "runs:         {} (rates from the median sample interval inside each run)",
+        runs.len()
+    );
+    for r in runs {
+        let _ = writeln!(
+            o,
+            "  {}: {} to {} ({:.3} s)",
+            r.run,
+            format_ns_utc(r.start_ns),
+            format_ns_utc(r.end_ns),
+            r.end_ns.saturating_sub(r.start_ns) as f64 / 1e9
+        );
+        for c in &r.channels {
+            let rate = c
+                .rate_hz
+                .map(|v| format!("{v:.2} Hz"))
+                .unwrap_or_else(|| "-".into());
+            let note = if c.disagrees() {
+                "  DISAGREES with the declared rate (more than 1 %)".to_string()
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                o,
+                "    {:<w$}  {:>8} samples  {rate:>12} (declared {} Hz){note}",
+                c.topic, c.samples, c.declared_hz
+            );
+        }
+    }
+    o
 }

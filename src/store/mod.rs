@@ -66,7 +66,9 @@ mod verify;
 mod writer;
 
 pub use codec::{BoundsSample, ProfileSampleMsg, SensorSampleMsg};
-pub use info::{AttachmentInfo, ChannelInfo, FileInfo};
+pub use info::{
+    render_run_rates, run_rates, AttachmentInfo, ChannelInfo, FileInfo, RunChannelRate, RunRates,
+};
 pub use reader::{BoundsSeries, CampaignReader, RawChannelMessage};
 pub use source::{FileSource, MemSource, RandomAccess};
 pub use verify::{verify_bytes, verify_file, VerifyReport};

@@ -234,6 +234,13 @@ pub struct PredictionRecord {
     /// Why this run cannot be judged (empty when it can).
     pub cannot_judge: String,
     pub notes: Vec<String>,
+    /// The road the crossing was solved on (measured, smooth, or an ISO class with its
+    /// seed); empty in files written before it was recorded.
+    #[serde(default)]
+    pub road: String,
+    /// The time step and how it was chosen (`1.040 ms (auto: …)`).
+    #[serde(default)]
+    pub time_step: String,
 }
 
 /// The campaign-wide fit: the bridge parameters shared by every run.

@@ -81,11 +81,23 @@ pub struct RunArgs {
     pub min_inside: f64,
 }
 
+/// `e`'s message without a leading `path: `, for a message that names the path itself (so
+/// it is said once).
+fn after_path(path: &Path, e: &dyn std::fmt::Display) -> String {
+    let text = e.to_string();
+    let prefix = format!("{}: ", path.display());
+    match text.strip_prefix(&prefix) {
+        Some(rest) => rest.to_string(),
+        None => text,
+    }
+}
+
 fn predict_err(input: &Path, e: PredictError) -> anyhow::Error {
     if e.is_invalid_data() {
         anyhow::anyhow!(
-            "{}: invalid data, the file cannot be trusted: {e}",
-            input.display()
+            "{}: invalid data, the file cannot be trusted: {}",
+            input.display(),
+            after_path(input, &e)
         )
     } else {
         anyhow::Error::new(e)
@@ -95,8 +107,9 @@ fn predict_err(input: &Path, e: PredictError) -> anyhow::Error {
 fn check_err(input: &Path, e: CheckError) -> anyhow::Error {
     if e.is_invalid_data() {
         anyhow::anyhow!(
-            "{}: invalid data, no verdict (the file's CRCs or structure do not validate): {e}",
-            input.display()
+            "{}: invalid data, no verdict (the file's CRCs or structure do not validate): {}",
+            input.display(),
+            after_path(input, &e)
         )
     } else {
         anyhow::Error::new(e)

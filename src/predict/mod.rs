@@ -524,15 +524,24 @@ fn run_road(
                 "[predict] tyre_filter = \"off\"",
                 notes,
             );
-            check_road_covers(ctx, run, decreasing, &road, need)?;
+            let mut sources: Vec<&str> = tracks.iter().map(|t| t.1.as_str()).collect();
+            sources.dedup();
+            check_road_covers(
+                &sources.join(", "),
+                run,
+                ctx.bridge_len,
+                decreasing,
+                &road,
+                need,
+            )?;
             Ok(road)
         }
     }
 }
 
-/// One measured track in the vehicle frame: (name, lateral offset relative to the lane, +y
-/// left; x along the travel; elevation).
-type VehicleFrameTrack = (String, f64, Vec<f64>, Vec<f64>);
+/// One measured track in the vehicle frame: (name, source file, lateral offset relative to
+/// the lane, +y left; x along the travel; elevation).
+type VehicleFrameTrack = (String, String, f64, Vec<f64>, Vec<f64>);
 
 /// The measured tracks near the run's wheel paths (within the vehicle's half width + 1 m
 /// of the lane centre) in the vehicle frame (x' = x or L − x), missing samples filled by
@@ -585,7 +594,7 @@ fn vehicle_frame_tracks(
                 t.source, t.name
             ));
         }
-        tracks.push((t.name.clone(), off, xs, es));
+        tracks.push((t.name.clone(), t.source.clone(), off, xs, es));
     }
     Ok(tracks)
 }
@@ -628,25 +637,25 @@ fn grid_road(
 ) -> Result<ModelRoad, crate::model::road::RoadError> {
     let dx = tracks
         .iter()
-        .map(|t| (t.2[t.2.len() - 1] - t.2[0]) / (t.2.len() - 1) as f64)
+        .map(|t| (t.3[t.3.len() - 1] - t.3[0]) / (t.3.len() - 1) as f64)
         .fold(f64::INFINITY, f64::min)
         .max(FINEST_PROFILE_DX_M);
     let lo = tracks
         .iter()
-        .map(|t| t.2[0])
+        .map(|t| t.3[0])
         .fold(f64::NEG_INFINITY, f64::max);
     let hi = tracks
         .iter()
-        .map(|t| t.2[t.2.len() - 1])
+        .map(|t| t.3[t.3.len() - 1])
         .fold(f64::INFINITY, f64::min);
     // On the first track's grid, so its samples are used as they are.
-    let g0 = tracks[0].2[0];
+    let g0 = tracks[0].3[0];
     let from = (need.from - dx).max(lo);
     let to = (need.to + dx + need.flat_after).min(hi).max(from + dx);
     let x0 = g0 + ((from - g0) / dx - 1e-9).ceil() * dx;
     let n = (((to - x0) / dx + 1e-9).floor() as usize + 1).max(2);
     let mut out: Vec<Track> = Vec::new();
-    for (name, off, xs, es) in tracks {
+    for (name, _, off, xs, es) in tracks {
         if out.iter().any(|t| (t.lateral_offset - off).abs() < 1e-6) {
             continue;
         }
@@ -683,8 +692,9 @@ fn grid_road(
 /// Refuses a measured road that does not cover the crossing, naming the `[predict]` keys
 /// that fix it.
 fn check_road_covers(
-    ctx: &RunContext,
+    sources: &str,
     run: &RunRecord,
+    bridge_len: f64,
     decreasing: bool,
     road: &ModelRoad,
     need: &RoadNeed,
@@ -695,7 +705,7 @@ fn check_road_covers(
     }
     let (lo, hi) = (road.x0, road.x_end());
     let (blo, bhi) = if decreasing {
-        (ctx.bridge_len - hi, ctx.bridge_len - lo)
+        (bridge_len - hi, bridge_len - lo)
     } else {
         (lo, hi)
     };
@@ -707,7 +717,7 @@ fn check_road_covers(
         fixes.push("[predict] lead_out = \"flat\" for a flat road after it");
     }
     Err(PredictError::Profile {
-        file: ctx.shown.to_string(),
+        file: sources.to_string(),
         message: format!(
             "run \"{}\": the road profile covers bridge x = {blo:.2} to {bhi:.2} m ({:.2} m), but the run needs {:.2} m: approach {:.2} m + bridge {:.2} m + vehicle {:.2} m (x = {:.2} to {:.2} m along its travel); give {}",
             run.id,

@@ -469,3 +469,43 @@ pub fn full_sensitivities(r: &IamResult) -> Vec<Vec<Vec<f64>>> {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_time_step_takes_the_fastest_of_vehicle_roughness_and_profile() {
+        // Roughness at 20 m/s: 80 Hz > a 3 Hz vehicle: 1 / (12 · 80) s.
+        let s = auto_time_step(3.0, 20.0, 2e-4, None);
+        assert!((s.dt - 1.0 / 960.0).abs() < 1e-15, "{s:?}");
+        assert!(s.reason.contains("roughness"), "{s:?}");
+        // A 100 Hz vehicle mode decides: 1 / 1200 s.
+        let s = auto_time_step(100.0, 2.0, 2e-4, None);
+        assert!((s.dt - 1.0 / 1200.0).abs() < 1e-15, "{s:?}");
+        assert!(s.reason.contains("vehicle"), "{s:?}");
+        // Never finer than the finest step, never coarser than 5 ms.
+        assert_eq!(auto_time_step(3.0, 20.0, 2e-3, None).dt, 2e-3);
+        assert_eq!(auto_time_step(1.0, 0.5, 1e-4, None).dt, 5e-3);
+        // One step per sample of a 25 mm profile at 20 m/s: 1.25 ms < 2 ms.
+        let s = auto_time_step(3.0, 20.0, 2e-3, Some(0.025));
+        assert!((s.dt - 0.025 / 20.0).abs() < 1e-15, "{s:?}");
+        assert!(s.reason.contains("profile sample"), "{s:?}");
+        // A coarse profile changes nothing; a raw texture one stops at 0.1 ms.
+        assert_eq!(auto_time_step(3.0, 20.0, 2e-3, Some(0.1)).dt, 2e-3);
+        assert_eq!(
+            auto_time_step(3.0, 20.0, 2e-3, Some(1e-4)).dt,
+            MIN_PROFILE_STEP_S
+        );
+    }
+
+    #[test]
+    fn a_step_longer_than_the_profile_spacing_is_said() {
+        assert!(time_step_skips_profile(0.025, 20.0, 1e-3).is_none());
+        let w = time_step_skips_profile(0.001, 20.0, 1e-3).unwrap();
+        assert!(
+            w.contains("20.0 mm per time step") && w.contains("1.0 mm"),
+            "{w}"
+        );
+    }
+}

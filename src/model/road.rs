@@ -1568,6 +1568,68 @@ mod tests {
         v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64
     }
 
+    // ---- The road a crossing sees ---------------------------------------------------
+
+    #[test]
+    fn tyre_filter_and_flat_extensions_parse() {
+        assert_eq!(TyreFilter::parse("auto"), Some(TyreFilter::Auto));
+        assert_eq!(TyreFilter::parse("off"), Some(TyreFilter::Off));
+        assert_eq!(TyreFilter::parse("300mm"), Some(TyreFilter::Base(0.3)));
+        assert_eq!(TyreFilter::parse("0.2"), Some(TyreFilter::Base(0.2)));
+        assert_eq!(TyreFilter::parse("6"), None);
+        assert_eq!(TyreFilter::parse("-1"), None);
+        assert_eq!(TyreFilter::Auto.base_for(0.001), Some(TYRE_BASE_M));
+        assert_eq!(TyreFilter::Auto.base_for(0.025), None);
+        assert_eq!(parse_flat("flat"), Some(None));
+        assert_eq!(parse_flat("flat:40 m"), Some(Some(40.0)));
+        assert_eq!(parse_flat("ramp"), None);
+    }
+
+    #[test]
+    fn a_crossing_road_is_filtered_and_extended_flat_as_asked() {
+        // A sinusoid of 0.5 m wavelength at 1 mm: the 250 mm moving average attenuates it by
+        // sin(πb/λ)/(πb/λ) = sin(π/2)/(π/2) = 2/π; then sampled every 25 mm.
+        let (dx, n) = (0.001, 20_001);
+        let lambda = 0.5;
+        let e: Vec<f64> = (0..n)
+            .map(|i| (TAU * i as f64 * dx / lambda).sin())
+            .collect();
+        let road = RoadProfile::new(
+            0.0,
+            dx,
+            vec![Track {
+                name: "t".into(),
+                lateral_offset: 0.0,
+                elevation: e,
+            }],
+        )
+        .unwrap();
+        let opts = CrossingRoadOptions {
+            tyre_filter: TyreFilter::Auto,
+            lead_in: Some(None),
+            lead_out: Some(Some(5.0)),
+        };
+        let mut notes = Vec::new();
+        let r = road.for_crossing(&opts, -10.0, 20.0, "off", &mut notes);
+        assert!((r.dx - 0.025).abs() < 1e-12, "{}", r.dx);
+        // Amplitude in the middle, away from the ends.
+        let mid: Vec<f64> = (0..r.n_samples())
+            .filter(|&i| (5.0..15.0).contains(&r.x_at(i)))
+            .map(|i| r.tracks[0].elevation[i])
+            .collect();
+        let amp = mid.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!((amp - 2.0 / PI).abs() < 2e-3, "{amp}");
+        // Lead-in as far as needed (one sample more), lead-out 5 m, both flat.
+        assert!(r.x0 <= -10.0 && r.x0 > -10.0 - 2.0 * r.dx, "{}", r.x0);
+        assert!((r.x_end() - 25.0).abs() <= r.dx, "{}", r.x_end());
+        let first = r.tracks[0].elevation[0];
+        assert!(r.tracks[0].elevation[..10].iter().all(|v| *v == first));
+        assert_eq!(r.falls_short(-10.0, 25.0), (false, false));
+        assert_eq!(r.falls_short(-11.0, 26.0), (true, true));
+        assert_eq!(notes.len(), 3, "{notes:?}");
+        assert!(notes[0].contains("250 mm") && notes[0].contains("off feeds the raw profile"));
+    }
+
     // ---- PSD -----------------------------------------------------------------------
 
     #[test]

@@ -2215,6 +2215,73 @@ mod tests {
     use super::*;
 
     #[test]
+    fn road_choices_parse() {
+        assert_eq!(RoadChoice::parse("smooth", 1), Some(RoadChoice::Smooth));
+        assert_eq!(RoadChoice::parse("profile", 1), Some(RoadChoice::Measured));
+        assert_eq!(
+            RoadChoice::parse("iso:C", 9),
+            Some(RoadChoice::Iso {
+                class: IsoClass::C,
+                seed: 9
+            })
+        );
+        assert_eq!(RoadChoice::parse("iso:Z", 1), None);
+        assert_eq!(RoadChoice::parse("B", 1), None);
+        let d = RoadChoice::Iso {
+            class: IsoClass::B,
+            seed: 4,
+        }
+        .describe();
+        assert!(
+            d.contains("class B") && d.contains("road_seed = 4") && d.contains("this sample"),
+            "{d}"
+        );
+    }
+
+    #[test]
+    fn missing_profile_samples_are_filled_between_neighbours() {
+        let xs = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let mut es = [f64::NAN, 1.0, f64::NAN, 3.0, f64::NAN];
+        assert_eq!(fill_missing(&xs, &mut es), Some(3));
+        assert_eq!(es, [1.0, 1.0, 2.0, 3.0, 3.0]);
+        let mut one = [f64::NAN, 1.0];
+        assert_eq!(fill_missing(&xs[..2], &mut one), None);
+    }
+
+    #[test]
+    fn a_record_ending_early_is_said_with_where_the_vehicle_is() {
+        let run = RunRecord {
+            id: "r".into(),
+            lane: String::new(),
+            lane_y: 0.0,
+            direction: "increasing-x".into(),
+            speed: 17.88,
+            start: String::new(),
+            start_ns: 0,
+            end_ns: 6_000_000_000,
+            entry_time_ns: None,
+            description: None,
+            files: vec![],
+            missing_sensors: vec![],
+            sensors: BTreeMap::new(),
+        };
+        let ch = |last: f64| fit::Channel {
+            t: vec![0.0, last],
+            y: vec![0.0, 0.0],
+            sigma: 0.0,
+            model_error: 0.0,
+        };
+        let on = record_ends_early(&run, &[ch(6.0)], 6.8, 8.3).unwrap();
+        assert!(
+            on.contains("still on the bridge") && on.contains("0.80 s before"),
+            "{on}"
+        );
+        let tail = record_ends_early(&run, &[ch(7.5)], 6.8, 8.3).unwrap();
+        assert!(tail.contains("free vibration"), "{tail}");
+        assert!(record_ends_early(&run, &[ch(8.3)], 6.8, 8.3).is_none());
+    }
+
+    #[test]
     fn glob_matches_one_wildcard() {
         assert!(glob("vehicle.*.tyre.k", "vehicle.front.tyre.k"));
         assert!(glob("vehicle.*.tyre.k", "vehicle.rear.tyre.k"));

@@ -472,3 +472,37 @@ pub fn render_run_rates(runs: &[RunRates]) -> String {
     }
     o
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_come_from_the_median_interval_across_gaps() {
+        // 1024 Hz with one gap of a minute: the median interval is still 1/1024 s.
+        let mut t: Vec<u64> = (0..100u64).map(|i| i * 1_000_000_000 / 1024).collect();
+        let last = *t.last().unwrap();
+        t.extend((1..100u64).map(|i| last + 60_000_000_000 + i * 1_000_000_000 / 1024));
+        let r = median_rate(&t).unwrap();
+        assert!((r - 1024.0).abs() < 0.01, "{r}");
+        assert_eq!(median_rate(&t[..1]), None);
+        let c = |declared_hz| RunChannelRate {
+            topic: "/sensor/S1/strain".into(),
+            samples: t.len(),
+            rate_hz: Some(r),
+            declared_hz,
+        };
+        assert!(c(1000.0).disagrees(), "1000 Hz declared on 1024 Hz data");
+        assert!(!c(1024.0).disagrees());
+        let text = render_run_rates(&[RunRates {
+            run: "r1".into(),
+            start_ns: 0,
+            end_ns: 61_000_000_000,
+            channels: vec![c(1000.0)],
+        }]);
+        assert!(
+            text.contains("1024.00 Hz (declared 1000 Hz)  DISAGREES"),
+            "{text}"
+        );
+    }
+}

@@ -493,7 +493,7 @@ fn multi_span_bridge_and_lumped_mass() {
 }
 
 #[test]
-fn derived_time_step_resolves_the_highest_retained_mode() {
+fn derived_time_step_follows_the_roughness_and_the_retained_modes() {
     let dir = tmpdir("dtauto");
     let o = bin()
         .args(["simulate", "--bridge"])
@@ -516,7 +516,11 @@ fn derived_time_step_resolves_the_highest_retained_mode() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("auto: highest retained bridge mode"), "{e}");
+    // The rule of predict's `dt = "auto"`: 12 steps per period of the roughness the tyres
+    // pass at 20 m/s (v / 0.25 m = 80 Hz), faster than the dump truck's modes, and coarser
+    // than 12 steps per period of the highest retained bridge mode (99 Hz).
+    assert!(e.contains("(auto: 12 steps per period of 80.0 Hz"), "{e}");
+    assert!(e.contains("highest retained bridge mode"), "{e}");
     let text = std::fs::read_to_string(dir.join("a.csv")).unwrap();
     let t: Vec<f64> = text
         .lines()
@@ -525,8 +529,7 @@ fn derived_time_step_resolves_the_highest_retained_mode() {
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
     let dt = t[1] - t[0];
-    // 10 steps per period of the 99 Hz mode
-    assert!(dt > 0.9e-3 && dt < 1.05e-3, "dt = {dt}");
+    assert!((dt - 1.0 / 960.0).abs() < 2e-6, "dt = {dt}");
     fails_with(
         bin()
             .args(["simulate", "--bridge"])

@@ -407,7 +407,7 @@ pub fn auto_time_step(vehicle_hz: f64, speed: f64, finest: f64, road_dx: Option<
             AutoStep {
                 dt: finest,
                 reason: format!(
-                    "the finest step, 12 per period of the highest retained bridge mode ({what}: {f:.1} Hz needs less)"
+                    "the finest step, 12 per period of the highest retained bridge mode; {what}, {f:.1} Hz, gets fewer"
                 ),
             }
         } else if dt > 5e-3f64.max(finest) {

@@ -1777,14 +1777,15 @@ fn record_ends_early(
     if !last.is_finite() || last >= end_s {
         return None;
     }
-    let record_end = (run.end_ns as f64 - run.start_ns as f64) * 1e-9;
-    let ends = format!(
-        "the record ends {:.2} s after the run's start (last sample at {last:.2} s; run window to {record_end:.2} s)",
-        last
-    );
+    let window_end = (run.end_ns as f64 - run.start_ns as f64) * 1e-9;
+    let ends = if window_end > last + 0.5 {
+        format!("the record's last valid sample is {last:.2} s after the run's start (its window runs to {window_end:.2} s)")
+    } else {
+        format!("the record ends {last:.2} s after the run's start")
+    };
     Some(if last < exit_s {
         format!(
-            "{ends}, {:.2} s before the last axle leaves the bridge (at {exit_s:.2} s): the vehicle is still on the bridge; the samples after it are not judged",
+            "{ends}, {:.2} s before the last axle leaves the bridge (at {exit_s:.2} s): the vehicle is still on the bridge when it ends; only the samples recorded are judged",
             exit_s - last
         )
     } else {

@@ -1636,90 +1636,32 @@ fn predict_run(
         notes.push(format!("warning: {w}"));
     }
     let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
-    let mut sensors = Vec::new();
-    let mut series_out = Vec::new();
-    for (k, sensor) in ctx.sensors.iter().enumerate() {
-        let s = &run_series[k];
-        if run.missing_sensors.contains(&sensor.id) || chans[k].t.is_empty() {
-            notes.push(format!("sensor {} recorded nothing in this run", sensor.id));
-        }
-        describe_baseline(&sensor.id, &bl[k], &chans[k], &mut notes);
-        let mut b = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
-        for i in s.range(to_ns(w0s), to_ns(w1s).saturating_add(1)) {
-            let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
-            let t = t_e + (tau - t0);
-            let z = bl[k].at(tau);
-            b.push(
-                s.log_time[i],
-                interp(&iam.midpoint[k], dt, t) + z,
-                interp(&bounds.lower[k], dt, t) + z,
-                interp(&bounds.upper[k], dt, t) + z,
-            );
-        }
-        let pk = &bounds.peak[k];
-        let z = bl[k].at(t0 + pk.midpoint_step as f64 * dt - t_e);
-        sensors.push(SensorPredictionRecord {
-            sensor_id: sensor.id.clone(),
-            quantity: sensor.kind.quantity().to_string(),
-            peak_lower: pk.lower + z,
-            peak_upper: pk.upper + z,
-            peak_midpoint: pk.midpoint + z,
-            peak_sign: pk.sign,
-            outer_peak_lower: outer[k].0 + z,
-            outer_peak_upper: outer[k].1 + z,
-            refinement_gap: outer[k].2,
-            baseline_offset: bl[k].at(t0),
-            drift: bl[k].drift(),
-            pre_samples: bl[k].pre.map(|p| p.1).unwrap_or(0),
-            post_samples: bl[k].post.map(|p| p.1).unwrap_or(0),
-            noise_sigma: noise[k].0,
-            noise_source: noise[k].1.to_string(),
-            model_error: model_abs[k],
-            samples: chans[k].t.len(),
-        });
-        series_out.push(b);
-    }
-    // 5. The fits as records.
-    let (fit_in_box, fit_free, fitted) = match &fits {
-        Some((boxed, free)) => {
-            describe_fits(an, boxed, free, &mut notes);
-            let fitted: Vec<(Vec<u64>, Vec<f64>)> = boxed.runs[0]
-                .times
-                .iter()
-                .zip(&boxed.runs[0].fitted)
-                .map(|(ts, f)| {
-                    (
-                        ts.iter()
-                            .map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64)
-                            .collect(),
-                        f.clone(),
-                    )
-                })
-                .collect();
-            (
-                Some(evidence::fit_record(
-                    an,
-                    boxed,
-                    0,
-                    true,
-                    t0a,
-                    &[],
-                    smoothing_s,
-                )),
-                Some(evidence::fit_record(
-                    an,
-                    free,
-                    0,
-                    false,
-                    t0a,
-                    &boxed.not_identifiable,
-                    smoothing_s,
-                )),
-                fitted,
-            )
-        }
-        None => (None, None, vec![(vec![], vec![]); ctx.sensors.len()]),
+    let timing = RunTiming {
+        dt,
+        t_e,
+        t0,
+        window_s: (w0s, w1s),
     };
+    let evidence = RunEvidence {
+        series: &run_series,
+        chans: &chans,
+        baselines: &bl,
+        noise: &noise,
+        model_error: &model_abs,
+    };
+    let (sensors, series_out) = sensor_outputs(
+        ctx, run, &evidence, &iam, &bounds, &outer, &timing, &mut notes,
+    );
+    // 5. The fits as records.
+    let (fit_in_box, fit_free, fitted) = fit_outputs(
+        an,
+        fits.as_ref(),
+        run,
+        t0a,
+        smoothing_s,
+        ctx.sensors.len(),
+        &mut notes,
+    );
     let fit_input = cannot_judge.is_empty().then(|| {
         (
             decreasing as usize,
@@ -1758,6 +1700,146 @@ fn predict_run(
         fitted,
         fit_input,
     })
+}
+
+/// A run's timing as its outputs need it: the solve's step, the entry in prediction time
+/// (`t_e`) and in record time (`t0`, s after the run's start), the bounds' window (s after
+/// the run's start).
+struct RunTiming {
+    dt: f64,
+    t_e: f64,
+    t0: f64,
+    window_s: (f64, f64),
+}
+
+/// What a run recorded, per sensor (manifest order): the samples of its window, the
+/// channels the fits see, their baselines, noise (σ, source) and absolute model error.
+struct RunEvidence<'a> {
+    series: &'a [SensorSeries],
+    chans: &'a [fit::Channel],
+    baselines: &'a [evidence::Baseline],
+    noise: &'a [(f64, &'static str)],
+    model_error: &'a [f64],
+}
+
+/// Per sensor the bounds at its sample times inside the window (baseline added) and its
+/// prediction record (peak bounds with the baseline at the peak, baseline, noise), with a
+/// note for each sensor that recorded nothing and each baseline.
+#[allow(clippy::too_many_arguments)]
+fn sensor_outputs(
+    ctx: &RunContext,
+    run: &RunRecord,
+    ev: &RunEvidence,
+    iam: &IamResult,
+    bounds: &BoundsSet,
+    outer: &[(f64, f64, f64)],
+    w: &RunTiming,
+    notes: &mut Vec<String>,
+) -> (Vec<SensorPredictionRecord>, Vec<BoundsSeries>) {
+    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
+    let mut sensors = Vec::new();
+    let mut series_out = Vec::new();
+    for (k, sensor) in ctx.sensors.iter().enumerate() {
+        let s = &ev.series[k];
+        if run.missing_sensors.contains(&sensor.id) || ev.chans[k].t.is_empty() {
+            notes.push(format!("sensor {} recorded nothing in this run", sensor.id));
+        }
+        describe_baseline(&sensor.id, &ev.baselines[k], &ev.chans[k], notes);
+        let mut b = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
+        for i in s.range(to_ns(w.window_s.0), to_ns(w.window_s.1).saturating_add(1)) {
+            let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
+            let t = w.t_e + (tau - w.t0);
+            let z = ev.baselines[k].at(tau);
+            b.push(
+                s.log_time[i],
+                interp(&iam.midpoint[k], w.dt, t) + z,
+                interp(&bounds.lower[k], w.dt, t) + z,
+                interp(&bounds.upper[k], w.dt, t) + z,
+            );
+        }
+        let pk = &bounds.peak[k];
+        let z = ev.baselines[k].at(w.t0 + pk.midpoint_step as f64 * w.dt - w.t_e);
+        sensors.push(SensorPredictionRecord {
+            sensor_id: sensor.id.clone(),
+            quantity: sensor.kind.quantity().to_string(),
+            peak_lower: pk.lower + z,
+            peak_upper: pk.upper + z,
+            peak_midpoint: pk.midpoint + z,
+            peak_sign: pk.sign,
+            outer_peak_lower: outer[k].0 + z,
+            outer_peak_upper: outer[k].1 + z,
+            refinement_gap: outer[k].2,
+            baseline_offset: ev.baselines[k].at(w.t0),
+            drift: ev.baselines[k].drift(),
+            pre_samples: ev.baselines[k].pre.map(|p| p.1).unwrap_or(0),
+            post_samples: ev.baselines[k].post.map(|p| p.1).unwrap_or(0),
+            noise_sigma: ev.noise[k].0,
+            noise_source: ev.noise[k].1.to_string(),
+            model_error: ev.model_error[k],
+            samples: ev.chans[k].t.len(),
+        });
+        series_out.push(b);
+    }
+    (sensors, series_out)
+}
+
+/// The in-box and free fits of a run as records (`t0a`: the alignment's entry, s after
+/// the run's start), described in `notes`, with the in-box best fit per sensor as (log times,
+/// values); empty when the run could not be fitted.
+#[allow(clippy::type_complexity)]
+fn fit_outputs(
+    an: &Analysis,
+    fits: Option<&(fit::FitResult, fit::FitResult)>,
+    run: &RunRecord,
+    t0a: f64,
+    smoothing_s: f64,
+    n_sensors: usize,
+    notes: &mut Vec<String>,
+) -> (
+    Option<FitRecord>,
+    Option<FitRecord>,
+    Vec<(Vec<u64>, Vec<f64>)>,
+) {
+    match fits {
+        Some((boxed, free)) => {
+            describe_fits(an, boxed, free, notes);
+            let fitted: Vec<(Vec<u64>, Vec<f64>)> = boxed.runs[0]
+                .times
+                .iter()
+                .zip(&boxed.runs[0].fitted)
+                .map(|(ts, f)| {
+                    (
+                        ts.iter()
+                            .map(|t| (run.start_ns as f64 + (t * 1e9).round()) as u64)
+                            .collect(),
+                        f.clone(),
+                    )
+                })
+                .collect();
+            (
+                Some(evidence::fit_record(
+                    an,
+                    boxed,
+                    0,
+                    true,
+                    t0a,
+                    &[],
+                    smoothing_s,
+                )),
+                Some(evidence::fit_record(
+                    an,
+                    free,
+                    0,
+                    false,
+                    t0a,
+                    &boxed.not_identifiable,
+                    smoothing_s,
+                )),
+                fitted,
+            )
+        }
+        None => (None, None, vec![(vec![], vec![]); n_sensors]),
+    }
 }
 
 /// A warning when the run's record ends before its crossing does: the last valid sample of

@@ -792,6 +792,151 @@ impl RoadProfile {
 }
 
 // ---------------------------------------------------------------------------------------
+// The road a crossing sees
+// ---------------------------------------------------------------------------------------
+
+/// Default base of the tyre-enveloping moving average (m): the IRI's tyre footprint.
+pub const TYRE_BASE_M: f64 = 0.25;
+/// [`TyreFilter::Auto`] filters profiles sampled at this spacing or finer (m): a 25th of the
+/// tyre's contact length, texture resolution rather than unevenness.
+pub const TEXTURE_SPACING_M: f64 = 0.01;
+/// Longest tyre-filter base accepted (m).
+pub const MAX_TYRE_BASE_M: f64 = 5.0;
+
+/// The tyre-enveloping moving average a measured profile gets before a crossing.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum TyreFilter {
+    /// [`TYRE_BASE_M`] on profiles sampled every [`TEXTURE_SPACING_M`] or finer.
+    #[default]
+    Auto,
+    /// The profile as sampled.
+    Off,
+    /// A moving average over this base (m).
+    Base(f64),
+}
+
+impl TyreFilter {
+    /// `auto`, `off`, or a base length of at most 5 m (`250mm`, or `0.3` in m); `None` for
+    /// anything else.
+    pub fn parse(spec: &str) -> Option<TyreFilter> {
+        let s = spec.trim();
+        match s {
+            "auto" => return Some(TyreFilter::Auto),
+            "off" => return Some(TyreFilter::Off),
+            _ => {}
+        }
+        let (num, per_m) = match s.strip_suffix("mm") {
+            Some(v) => (v, 1000.0),
+            None => (s.strip_suffix('m').unwrap_or(s), 1.0),
+        };
+        num.trim()
+            .parse::<f64>()
+            .ok()
+            .map(|v| v / per_m)
+            .filter(|v| v.is_finite() && *v > 0.0 && *v <= MAX_TYRE_BASE_M)
+            .map(TyreFilter::Base)
+    }
+
+    /// The base (m) applied to a profile sampled every `dx` m, if any.
+    pub fn base_for(self, dx: f64) -> Option<f64> {
+        match self {
+            TyreFilter::Off => None,
+            TyreFilter::Auto => (dx <= TEXTURE_SPACING_M * (1.0 + 1e-9)).then_some(TYRE_BASE_M),
+            TyreFilter::Base(b) => Some(b),
+        }
+    }
+}
+
+/// A flat extension of a profile: `flat` (as far as the crossing needs, `Some(None)`) or
+/// `flat:LEN` (LEN m, `Some(Some(LEN))`); `None` for anything else.
+pub fn parse_flat(spec: &str) -> Option<Option<f64>> {
+    let s = spec.trim();
+    if s == "flat" {
+        return Some(None);
+    }
+    s.strip_prefix("flat:")
+        .and_then(|v| v.trim().trim_end_matches('m').trim().parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v >= 0.0 && *v <= 1e5)
+        .map(Some)
+}
+
+/// How a measured profile is prepared for a crossing: the tyre filter, and flat roads
+/// before and after the samples on request (`Some(None)`: as far as needed).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CrossingRoadOptions {
+    pub tyre_filter: TyreFilter,
+    pub lead_in: Option<Option<f64>>,
+    pub lead_out: Option<Option<f64>>,
+}
+
+impl RoadProfile {
+    /// The profile as a crossing over x ∈ [`from`, `to`] sees it: tyre-filtered (then
+    /// resampled to a tenth of the base when that is coarser), extended flat before and
+    /// after on request. Pushes one note per step onto `notes`; `off_hint` says how the
+    /// caller turns the filter off (`--tyre-filter off`). Coverage is the caller's check
+    /// ([`RoadProfile::x0`], [`RoadProfile::x_end`]).
+    pub fn for_crossing(
+        self,
+        opts: &CrossingRoadOptions,
+        from: f64,
+        to: f64,
+        off_hint: &str,
+        notes: &mut Vec<String>,
+    ) -> RoadProfile {
+        let mut road = self;
+        if let Some(b) = opts.tyre_filter.base_for(road.dx) {
+            let dx0 = road.dx;
+            road = road.smoothed(b);
+            let coarse = b / 10.0;
+            if coarse > dx0 * (1.0 + 1e-9) {
+                road = road.resampled(coarse);
+            }
+            notes.push(format!(
+                "tyre-enveloping moving average over {} mm (the profile is sampled every {} mm, far finer than a tyre's contact length), then sampled every {} mm; {off_hint} feeds the raw profile",
+                round_length(b * 1000.0),
+                round_length(dx0 * 1000.0),
+                round_length(road.dx * 1000.0)
+            ));
+        }
+        if let Some(len) = opts.lead_in {
+            let len = len.unwrap_or((road.x0 - from).max(0.0) + road.dx);
+            if len > 0.0 {
+                let x0 = road.x0;
+                road = road.with_lead_in(x0 - len);
+                notes.push(format!(
+                    "flat lead-in: x = {} to {} m held at the profile's first elevation",
+                    round_length(road.x0),
+                    round_length(x0)
+                ));
+            }
+        }
+        if let Some(len) = opts.lead_out {
+            let len = len.unwrap_or((to - road.x_end()).max(0.0) + road.dx);
+            let m = (len / road.dx - 1e-9).ceil().max(0.0) as usize;
+            if m > 0 {
+                let x1 = road.x_end();
+                for t in &mut road.tracks {
+                    let last = *t.elevation.last().unwrap_or(&0.0);
+                    t.elevation.resize(t.elevation.len() + m, last);
+                }
+                notes.push(format!(
+                    "flat lead-out: x = {} to {} m held at the profile's last elevation",
+                    round_length(x1),
+                    round_length(road.x_end())
+                ));
+            }
+        }
+        road
+    }
+
+    /// Whether the samples fall short of [`from`, `to`] at the start and at the end.
+    pub fn falls_short(&self, from: f64, to: f64) -> (bool, bool) {
+        let tol = 1e-6 + 1e-9 * to.abs().max(from.abs());
+        (self.x0 > from + tol, self.x_end() < to - tol)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // Synthesis
 // ---------------------------------------------------------------------------------------
 
@@ -1421,6 +1566,68 @@ mod tests {
 
     fn mean_square(v: &[f64]) -> f64 {
         v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64
+    }
+
+    // ---- The road a crossing sees ---------------------------------------------------
+
+    #[test]
+    fn tyre_filter_and_flat_extensions_parse() {
+        assert_eq!(TyreFilter::parse("auto"), Some(TyreFilter::Auto));
+        assert_eq!(TyreFilter::parse("off"), Some(TyreFilter::Off));
+        assert_eq!(TyreFilter::parse("300mm"), Some(TyreFilter::Base(0.3)));
+        assert_eq!(TyreFilter::parse("0.2"), Some(TyreFilter::Base(0.2)));
+        assert_eq!(TyreFilter::parse("6"), None);
+        assert_eq!(TyreFilter::parse("-1"), None);
+        assert_eq!(TyreFilter::Auto.base_for(0.001), Some(TYRE_BASE_M));
+        assert_eq!(TyreFilter::Auto.base_for(0.025), None);
+        assert_eq!(parse_flat("flat"), Some(None));
+        assert_eq!(parse_flat("flat:40 m"), Some(Some(40.0)));
+        assert_eq!(parse_flat("ramp"), None);
+    }
+
+    #[test]
+    fn a_crossing_road_is_filtered_and_extended_flat_as_asked() {
+        // A sinusoid of 0.5 m wavelength at 1 mm: the 250 mm moving average attenuates it by
+        // sin(πb/λ)/(πb/λ) = sin(π/2)/(π/2) = 2/π; then sampled every 25 mm.
+        let (dx, n) = (0.001, 20_001);
+        let lambda = 0.5;
+        let e: Vec<f64> = (0..n)
+            .map(|i| (TAU * i as f64 * dx / lambda).sin())
+            .collect();
+        let road = RoadProfile::new(
+            0.0,
+            dx,
+            vec![Track {
+                name: "t".into(),
+                lateral_offset: 0.0,
+                elevation: e,
+            }],
+        )
+        .unwrap();
+        let opts = CrossingRoadOptions {
+            tyre_filter: TyreFilter::Auto,
+            lead_in: Some(None),
+            lead_out: Some(Some(5.0)),
+        };
+        let mut notes = Vec::new();
+        let r = road.for_crossing(&opts, -10.0, 20.0, "off", &mut notes);
+        assert!((r.dx - 0.025).abs() < 1e-12, "{}", r.dx);
+        // Amplitude in the middle, away from the ends.
+        let mid: Vec<f64> = (0..r.n_samples())
+            .filter(|&i| (5.0..15.0).contains(&r.x_at(i)))
+            .map(|i| r.tracks[0].elevation[i])
+            .collect();
+        let amp = mid.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!((amp - 2.0 / PI).abs() < 2e-3, "{amp}");
+        // Lead-in as far as needed (one sample more), lead-out 5 m, both flat.
+        assert!(r.x0 <= -10.0 && r.x0 > -10.0 - 2.0 * r.dx, "{}", r.x0);
+        assert!((r.x_end() - 25.0).abs() <= r.dx, "{}", r.x_end());
+        let first = r.tracks[0].elevation[0];
+        assert!(r.tracks[0].elevation[..10].iter().all(|v| *v == first));
+        assert_eq!(r.falls_short(-10.0, 25.0), (false, false));
+        assert_eq!(r.falls_short(-11.0, 26.0), (true, true));
+        assert_eq!(notes.len(), 3, "{notes:?}");
+        assert!(notes[0].contains("250 mm") && notes[0].contains("off feeds the raw profile"));
     }
 
     // ---- PSD -----------------------------------------------------------------------

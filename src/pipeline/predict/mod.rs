@@ -60,7 +60,10 @@ use crate::interval::reference::{iam_bounds, subinterval_bounds, BoundsSet};
 use crate::interval::refine::{self, RefineOptions};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
 use crate::model::bridge::{describe_toml_error, Bridge, BridgeSpec, Stations};
-use crate::model::road::{RoadProfile as ModelRoad, Track};
+use crate::model::road::{
+    parse_flat, synthesize, Band, CrossingRoadOptions, IsoClass, RoadProfile as ModelRoad,
+    RoughnessPsd, Track, TyreFilter,
+};
 use crate::model::vehicle::VehicleSpec;
 use crate::store::records::{
     prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
@@ -135,6 +138,48 @@ pub struct PredictOptions {
     /// Declared model error, a fraction of each channel's predicted peak (`[check]
     /// model_error`, default 5 %).
     pub model_error: f64,
+    /// The road of the crossings (`road`, `road_seed`).
+    pub road: RoadChoice,
+    /// How a measured profile is prepared (`tyre_filter`, `lead_in`, `lead_out`).
+    pub road_prep: CrossingRoadOptions,
+}
+
+/// The road of a campaign's crossings (`[predict] road`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RoadChoice {
+    /// The measured profile of `[[road_profile]]` (`road = "profile"`, the default when the
+    /// campaign has one).
+    Measured,
+    /// A smooth road (`road = "smooth"`).
+    Smooth,
+    /// An ISO 8608 class synthesised with a seed (`road = "iso:B"`, `road_seed`, default 1):
+    /// the bounds hold for that sample of roughness only.
+    Iso { class: IsoClass, seed: u64 },
+}
+
+impl RoadChoice {
+    /// `profile`, `smooth` or `iso:<class A–H>`.
+    fn parse(v: &str, seed: u64) -> Option<RoadChoice> {
+        match v.trim() {
+            "profile" => Some(RoadChoice::Measured),
+            "smooth" => Some(RoadChoice::Smooth),
+            other => other
+                .strip_prefix("iso:")
+                .and_then(|c| c.trim().parse::<IsoClass>().ok())
+                .map(|class| RoadChoice::Iso { class, seed }),
+        }
+    }
+
+    /// The road as the reports state it.
+    pub fn describe(&self) -> String {
+        match self {
+            RoadChoice::Measured => "the measured profile ([[road_profile]])".into(),
+            RoadChoice::Smooth => "smooth (no roughness; [predict] road = \"smooth\")".into(),
+            RoadChoice::Iso { class, seed } => format!(
+                "ISO 8608 class {class} synthesised with road_seed = {seed} ([predict] road = \"iso:{class}\"): the bounds hold for this sample of roughness only"
+            ),
+        }
+    }
 }
 
 impl Default for PredictOptions {
@@ -147,6 +192,8 @@ impl Default for PredictOptions {
             method: BoundsMethod::Refined,
             refine: RefineOptions::default(),
             model_error: 0.05,
+            road: RoadChoice::Measured,
+            road_prep: CrossingRoadOptions::default(),
         }
     }
 }
@@ -181,7 +228,10 @@ impl PredictOptions {
                 })?;
             }
         }
-        let Some(t) = &m.predict else { return Ok(o) };
+        let Some(t) = &m.predict else {
+            o.road = road_choice(m, &toml::Table::new(), file)?;
+            return Ok(o);
+        };
         let bad = |field: &str, message: String| PredictError::Manifest {
             file: file.to_string(),
             field: format!("predict.{field}"),
@@ -205,7 +255,24 @@ impl PredictOptions {
                     let dt = v.as_float().or(v.as_integer().map(|i| i as f64));
                     match dt {
                         Some(dt) if dt > 0.0 && dt <= 0.01 => o.dt_set = Some(dt),
-                        _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01], found {v:?}"))),
+                        None if v.as_str() == Some("auto") => o.dt_set = None,
+                        _ => return Err(bad(k, format!("expected a time step in s in (0, 0.01] or \"auto\", found {v:?}"))),
+                    }
+                }
+                "road" | "road_seed" => {} // read below, together
+                "tyre_filter" => {
+                    o.road_prep.tyre_filter = v.as_str().and_then(TyreFilter::parse).ok_or_else(|| {
+                        bad(k, format!("expected \"auto\", \"off\" or a base length of at most 5 m such as \"250mm\", found {v:?}"))
+                    })?
+                }
+                "lead_in" | "lead_out" => {
+                    let flat = v.as_str().and_then(parse_flat).ok_or_else(|| {
+                        bad(k, format!("expected \"flat\" or \"flat:LEN\" (LEN in m), found {v:?}"))
+                    })?;
+                    if k == "lead_in" {
+                        o.road_prep.lead_in = Some(flat);
+                    } else {
+                        o.road_prep.lead_out = Some(flat);
                     }
                 }
                 "method" => {
@@ -230,11 +297,12 @@ impl PredictOptions {
                 other => {
                     return Err(bad(
                         other,
-                        "unknown option; expected method, subintervals, refine_tolerance, max_solves, dt or seed".into(),
+                        "unknown option; expected method, subintervals, refine_tolerance, max_solves, dt, seed, road, road_seed, tyre_filter, lead_in or lead_out".into(),
                     ))
                 }
             }
         }
+        o.road = road_choice(m, t, file)?;
         Ok(o)
     }
 }
@@ -326,6 +394,47 @@ fn mirrored(spec: &BridgeSpec) -> BridgeSpec {
     s
 }
 
+/// The road of `[predict]` (`t`): `road` and `road_seed`; without `road`, the measured
+/// profile, which the campaign must then have.
+fn road_choice(m: &Manifest, t: &toml::Table, file: &str) -> Result<RoadChoice, PredictError> {
+    let bad = |field: &str, message: String| PredictError::Manifest {
+        file: file.to_string(),
+        field: format!("predict.{field}"),
+        message,
+    };
+    let seed = match t.get("road_seed") {
+        None => 1,
+        Some(v) => match v.as_integer() {
+            Some(s) if s >= 0 => s as u64,
+            _ => {
+                return Err(bad(
+                    "road_seed",
+                    format!("expected a non-negative integer, found {v:?}"),
+                ))
+            }
+        },
+    };
+    let choice = match t.get("road") {
+        None => RoadChoice::Measured,
+        Some(v) => v.as_str().and_then(|s| RoadChoice::parse(s, seed)).ok_or_else(|| {
+            bad("road", format!("expected \"profile\", \"smooth\" or an ISO 8608 class \"iso:A\" … \"iso:H\", found {v:?}"))
+        })?,
+    };
+    if t.contains_key("road_seed") && !matches!(choice, RoadChoice::Iso { .. }) {
+        return Err(bad(
+            "road_seed",
+            "a seed is for a synthesised road (road = \"iso:<class>\")".into(),
+        ));
+    }
+    if choice == RoadChoice::Measured && m.road_profiles.is_empty() {
+        return Err(bad(
+            "road",
+            "the campaign has no [[road_profile]]: give road = \"smooth\", or an ISO 8608 class such as road = \"iso:B\" with road_seed = 1 (the bounds then hold for that sample of roughness only)".into(),
+        ));
+    }
+    Ok(choice)
+}
+
 /// Linear interpolation of `y` sampled at t0 + i·dt.
 fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     if y.is_empty() {
@@ -344,21 +453,107 @@ fn interp(y: &[f64], dt: f64, t: f64) -> f64 {
     y[i] + f * (y[i + 1] - y[i])
 }
 
-/// Builds the analysis road for a run: the tracks near the wheel paths, in the vehicle's
-/// frame, on one grid; checks that it covers `[need_from, need_to]` (vehicle frame).
-#[allow(clippy::too_many_arguments)]
+/// Sample spacing of a synthesised ISO 8608 road (m): what `road synth` writes, a tenth of
+/// the tyre base.
+const ISO_ROAD_DX_M: f64 = 0.025;
+/// Finest grid a measured profile is put on before the tyre filter (m).
+const FINEST_PROFILE_DX_M: f64 = 1e-3;
+
+/// What a run's crossing needs of its road, in the vehicle's frame (m): x from `from` to
+/// `to`, then `flat_after` of free vibration; for messages the lengths that make it up.
+struct RoadNeed {
+    from: f64,
+    to: f64,
+    flat_after: f64,
+    approach: f64,
+    bridge: f64,
+    vehicle: f64,
+}
+
+/// The road of a run's crossing in the vehicle's frame: the one `[predict] road` chooses
+/// (measured, smooth or a synthesised ISO class), stated in `notes`.
 fn run_road(
-    profile: &crate::campaign::RoadProfile,
-    file: &str,
+    ctx: &RunContext,
+    an: &Analysis,
     run: &RunRecord,
     decreasing: bool,
-    bridge_len: f64,
-    half_width: f64,
-    need: (f64, f64),
-    lengths: (f64, f64, f64),
-    flat_after: f64,
+    profile: &crate::campaign::RoadProfile,
+    need: &RoadNeed,
     notes: &mut Vec<String>,
 ) -> Result<ModelRoad, PredictError> {
+    let (x0, x1) = (need.from - 1.0, need.to + need.flat_after + 1.0);
+    let road_err = |e: crate::model::road::RoadError| PredictError::Profile {
+        file: ctx.shown.to_string(),
+        message: format!("run \"{}\": {e}", run.id),
+    };
+    match ctx.opts.road {
+        RoadChoice::Smooth => Ok(ModelRoad::flat(x0, x1 - x0, 0.05)),
+        RoadChoice::Iso { class, seed } => {
+            let mut offsets: Vec<f64> = an.vehicle.contacts.iter().map(|c| c.y).collect();
+            offsets.sort_by(f64::total_cmp);
+            offsets.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            if offsets.is_empty() {
+                offsets.push(0.0);
+            }
+            let psd = RoughnessPsd::Iso8608 { class };
+            synthesize(
+                &psd,
+                Band::default(),
+                x0,
+                x1 - x0,
+                ISO_ROAD_DX_M,
+                &offsets,
+                seed,
+            )
+            .map_err(road_err)
+        }
+        RoadChoice::Measured => {
+            let tracks = vehicle_frame_tracks(
+                ctx,
+                run,
+                decreasing,
+                profile,
+                an.vehicle.half_width(),
+                notes,
+            )?;
+            let road = grid_road(&tracks, need).map_err(road_err)?;
+            let road = road.for_crossing(
+                &ctx.opts.road_prep,
+                need.from,
+                need.to,
+                "[predict] tyre_filter = \"off\"",
+                notes,
+            );
+            let mut sources: Vec<&str> = tracks.iter().map(|t| t.1.as_str()).collect();
+            sources.dedup();
+            check_road_covers(
+                &sources.join(", "),
+                run,
+                ctx.bridge_len,
+                decreasing,
+                &road,
+                need,
+            )?;
+            Ok(road)
+        }
+    }
+}
+
+/// One measured track in the vehicle frame: (name, source file, lateral offset relative to
+/// the lane, +y left; x along the travel; elevation).
+type VehicleFrameTrack = (String, String, f64, Vec<f64>, Vec<f64>);
+
+/// The measured tracks near the run's wheel paths (within the vehicle's half width + 1 m
+/// of the lane centre) in the vehicle frame (x' = x or L − x), missing samples filled by
+/// linear interpolation (said in `notes`).
+fn vehicle_frame_tracks(
+    ctx: &RunContext,
+    run: &RunRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    half_width: f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<VehicleFrameTrack>, PredictError> {
     let near: Vec<&crate::campaign::ProfileTrack> = profile
         .tracks
         .iter()
@@ -370,104 +565,97 @@ fn run_road(
             .map(|t| format!("the nearest track is \"{}\" at y = {:.2} m", t.name, t.y))
             .unwrap_or_else(|| "the file holds no road-profile track".into());
         return Err(PredictError::Profile {
-            file: file.to_string(),
+            file: ctx.shown.to_string(),
             message: format!(
-                "run \"{}\": no road-profile track within {:.2} m of the lane centre y = {:.2} m ({nearest})",
+                "run \"{}\": no road-profile track within {:.2} m of the lane centre y = {:.2} m ({nearest}); [predict] road = \"smooth\" or \"iso:<class>\" predicts without it",
                 run.id,
                 half_width + 1.0,
                 run.lane_y
             ),
         });
     }
-    // Tracks in the vehicle frame: x' = x or L − x, offset relative to the lane, +y left.
-    // (name, source file, lateral offset, x in the vehicle frame, elevation)
-    type VehicleFrameTrack = (String, String, f64, Vec<f64>, Vec<f64>);
-    let mut tracks: Vec<VehicleFrameTrack> = Vec::new();
+    let mut tracks = Vec::new();
     for t in &near {
         let (mut xs, mut es): (Vec<f64>, Vec<f64>) = (t.x.clone(), t.elevation.clone());
         let off = if decreasing {
-            xs = xs.iter().rev().map(|x| bridge_len - x).collect();
+            xs = xs.iter().rev().map(|x| ctx.bridge_len - x).collect();
             es.reverse();
             run.lane_y - t.y
         } else {
             t.y - run.lane_y
         };
-        // Fill NaN samples by linear interpolation between valid neighbours.
-        let valid: Vec<usize> = (0..es.len()).filter(|&i| es[i].is_finite()).collect();
-        if valid.len() < 2 {
-            return Err(PredictError::Profile {
-                file: t.source.clone(),
-                message: format!("track \"{}\" has fewer than two valid samples", t.name),
-            });
-        }
-        let filled = es.len() - valid.len();
+        let filled = fill_missing(&xs, &mut es).ok_or_else(|| PredictError::Profile {
+            file: t.source.clone(),
+            message: format!("track \"{}\" has fewer than two valid samples", t.name),
+        })?;
         if filled > 0 {
             notes.push(format!(
                 "{}: track \"{}\": {filled} missing elevation samples filled by linear interpolation",
                 t.source, t.name
             ));
-            let mut k = 0;
-            for i in 0..es.len() {
-                if es[i].is_finite() {
-                    continue;
-                }
-                while k + 1 < valid.len() && valid[k + 1] < i {
-                    k += 1;
-                }
-                let (a, b) = if valid[k] > i {
-                    (valid[k], valid[k])
-                } else if k + 1 < valid.len() {
-                    (valid[k], valid[k + 1])
-                } else {
-                    (valid[k], valid[k])
-                };
-                es[i] = if a == b {
-                    es[a]
-                } else {
-                    es[a] + (es[b] - es[a]) * (xs[i] - xs[a]) / (xs[b] - xs[a])
-                };
-            }
         }
         tracks.push((t.name.clone(), t.source.clone(), off, xs, es));
     }
-    // Coverage of every track.
-    let (approach, bridge, vehicle) = lengths;
-    for (name, source, _, xs, _) in &tracks {
-        let (lo, hi) = (xs[0], xs[xs.len() - 1]);
-        if lo > need.0 + 1e-6 || hi < need.1 - 1e-6 {
-            let (blo, bhi) = if decreasing {
-                (bridge_len - hi, bridge_len - lo)
-            } else {
-                (lo, hi)
-            };
-            return Err(PredictError::Profile {
-                file: source.clone(),
-                message: format!(
-                    "track \"{name}\" covers bridge x = {blo:.2} to {bhi:.2} m ({:.2} m), but run \"{}\" needs {:.2} m: approach {approach:.2} m + bridge {bridge:.2} m + vehicle {vehicle:.2} m (x = {:.2} to {:.2} m along its travel)",
-                    bhi - blo,
-                    run.id,
-                    need.1 - need.0,
-                    need.0,
-                    need.1
-                ),
-            });
-        }
+    Ok(tracks)
+}
+
+/// Fills NaN elevations by linear interpolation between valid neighbours (held at the
+/// ends); the number filled, or `None` with fewer than two valid samples.
+fn fill_missing(xs: &[f64], es: &mut [f64]) -> Option<usize> {
+    let valid: Vec<usize> = (0..es.len()).filter(|&i| es[i].is_finite()).collect();
+    if valid.len() < 2 {
+        return None;
     }
+    let mut k = 0;
+    for i in 0..es.len() {
+        if es[i].is_finite() {
+            continue;
+        }
+        while k + 1 < valid.len() && valid[k + 1] < i {
+            k += 1;
+        }
+        let (a, b) = if valid[k] > i || k + 1 >= valid.len() {
+            (valid[k], valid[k])
+        } else {
+            (valid[k], valid[k + 1])
+        };
+        es[i] = if a == b {
+            es[a]
+        } else {
+            es[a] + (es[b] - es[a]) * (xs[i] - xs[a]) / (xs[b] - xs[a])
+        };
+    }
+    Some(es.len() - valid.len())
+}
+
+/// The tracks on one grid (the first track's, at its finest spacing but not below 1 mm),
+/// over what the tracks hold in common of the crossing's extent, less their common mean (a
+/// profile's datum is arbitrary).
+fn grid_road(
+    tracks: &[VehicleFrameTrack],
+    need: &RoadNeed,
+) -> Result<ModelRoad, crate::model::road::RoadError> {
     let dx = tracks
         .iter()
         .map(|t| (t.3[t.3.len() - 1] - t.3[0]) / (t.3.len() - 1) as f64)
         .fold(f64::INFINITY, f64::min)
-        .max(0.005);
+        .max(FINEST_PROFILE_DX_M);
+    let lo = tracks
+        .iter()
+        .map(|t| t.3[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let hi = tracks
+        .iter()
+        .map(|t| t.3[t.3.len() - 1])
+        .fold(f64::INFINITY, f64::min);
     // On the first track's grid, so its samples are used as they are.
     let g0 = tracks[0].3[0];
-    let x0 = g0 + ((need.0 - dx - g0) / dx).floor() * dx;
-    // Beyond what the profile must cover, the road is held at its last elevation (the
-    // vehicle has left the bridge; only the bridge's free vibration is being followed).
-    let x1 = need.1 + dx + flat_after;
-    let n = ((x1 - x0) / dx).ceil() as usize + 1;
-    // Remove the common mean level (the profile's datum is arbitrary).
+    let from = (need.from - dx).max(lo);
+    let to = (need.to + dx + need.flat_after).min(hi).max(from + dx);
+    let x0 = g0 + ((from - g0) / dx - 1e-9).ceil() * dx;
+    let n = (((to - x0) / dx + 1e-9).floor() as usize + 1).max(2);
     let mut out: Vec<Track> = Vec::new();
-    for (name, _, off, xs, es) in &tracks {
+    for (name, _, off, xs, es) in tracks {
         if out.iter().any(|t| (t.lateral_offset - off).abs() < 1e-6) {
             continue;
         }
@@ -491,16 +679,57 @@ fn run_road(
             elevation,
         });
     }
-    let mean = out.iter().flat_map(|t| t.elevation.iter()).sum::<f64>()
-        / out.iter().map(|t| t.elevation.len()).sum::<usize>() as f64;
+    let count = out.iter().map(|t| t.elevation.len()).sum::<usize>().max(1);
+    let mean = out.iter().flat_map(|t| t.elevation.iter()).sum::<f64>() / count as f64;
     for t in &mut out {
         for e in &mut t.elevation {
             *e -= mean;
         }
     }
-    ModelRoad::new(x0, dx, out).map_err(|e| PredictError::Profile {
-        file: file.to_string(),
-        message: format!("run \"{}\": {e}", run.id),
+    ModelRoad::new(x0, dx, out)
+}
+
+/// Refuses a measured road that does not cover the crossing, naming the `[predict]` keys
+/// that fix it.
+fn check_road_covers(
+    sources: &str,
+    run: &RunRecord,
+    bridge_len: f64,
+    decreasing: bool,
+    road: &ModelRoad,
+    need: &RoadNeed,
+) -> Result<(), PredictError> {
+    let (short_start, short_end) = road.falls_short(need.from, need.to);
+    if !(short_start || short_end) {
+        return Ok(());
+    }
+    let (lo, hi) = (road.x0, road.x_end());
+    let (blo, bhi) = if decreasing {
+        (bridge_len - hi, bridge_len - lo)
+    } else {
+        (lo, hi)
+    };
+    let mut fixes = Vec::new();
+    if short_start {
+        fixes.push("[predict] lead_in = \"flat\" (or \"flat:LEN\") for a flat road before it");
+    }
+    if short_end {
+        fixes.push("[predict] lead_out = \"flat\" for a flat road after it");
+    }
+    Err(PredictError::Profile {
+        file: sources.to_string(),
+        message: format!(
+            "run \"{}\": the road profile covers bridge x = {blo:.2} to {bhi:.2} m ({:.2} m), but the run needs {:.2} m: approach {:.2} m + bridge {:.2} m + vehicle {:.2} m (x = {:.2} to {:.2} m along its travel); give {}",
+            run.id,
+            bhi - blo,
+            need.to - need.from,
+            need.approach,
+            need.bridge,
+            need.vehicle,
+            need.from,
+            need.to,
+            fixes.join(", ")
+        ),
     })
 }
 
@@ -985,12 +1214,16 @@ struct RunCrossing {
     road: ModelRoad,
     /// Distance driven after the last axle leaves the bridge, plus 10 % (the road held flat).
     free_x: f64,
+    /// The road and the time step as the reports state them.
+    road_text: String,
+    time_step_text: String,
 }
 
-/// The crossing of `run` (mirrored when `decreasing`): the manifest's time step or the one
-/// the crossing's dynamics need, and the measured road over its extent with 1.5 s of free
-/// vibration after the last axle leaves. `predict_run` and the replay's motion share it, so
-/// the replay shows the crossing the bounds were computed for.
+/// The crossing of `run` (mirrored when `decreasing`): the road `[predict]` chooses over
+/// its extent with 1.5 s of free vibration after the last axle leaves, and the manifest's
+/// time step or the one the crossing's dynamics and the road's spacing need (`dt = "auto"`,
+/// the default). `predict_run` and the replay's motion share it, so the replay shows the
+/// crossing the bounds were computed for.
 fn run_crossing(
     ctx: &RunContext,
     an: &Analysis,
@@ -999,36 +1232,57 @@ fn run_crossing(
     profile: &crate::campaign::RoadProfile,
     notes: &mut Vec<String>,
 ) -> Result<RunCrossing, PredictError> {
-    let dt = match ctx.opts.dt_set {
-        Some(dt) => dt,
-        None => an.crossing_dt(run.speed, ctx.opts.dt),
-    };
     let lane = if decreasing {
         ctx.deck_width - run.lane_y
     } else {
         run.lane_y
     };
-    let crossing = crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, dt);
+    let mut crossing =
+        crate::dynamics::vbi::Crossing::over(&an.base, &an.vehicle, run.speed, lane, ctx.opts.dt);
     let vlen = an.vehicle.length();
     let free_x = 1.5 * run.speed * 1.1;
-    let road = run_road(
-        profile,
-        ctx.shown,
-        run,
-        decreasing,
-        ctx.bridge_len,
-        an.vehicle.half_width(),
-        (crossing.x_start - vlen, crossing.x_end),
-        (an.base.bridge.approach_length, ctx.bridge_len, vlen),
-        free_x,
-        notes,
-    )?;
+    let need = RoadNeed {
+        from: crossing.x_start - vlen,
+        to: crossing.x_end,
+        flat_after: free_x,
+        approach: an.base.bridge.approach_length,
+        bridge: ctx.bridge_len,
+        vehicle: vlen,
+    };
+    let road = run_road(ctx, an, run, decreasing, profile, &need, notes)?;
+    let road_text = ctx.opts.road.describe();
+    let rough = ctx.opts.road != RoadChoice::Smooth;
+    let (dt, time_step_text) = match ctx.opts.dt_set {
+        Some(dt) => (dt, format!("{:.3} ms ([predict] dt)", dt * 1000.0)),
+        None => {
+            let fv = an.vehicle.frequencies_hz().last().copied().unwrap_or(0.0);
+            let step = crate::interval::auto_time_step(
+                fv,
+                run.speed,
+                ctx.opts.dt,
+                rough.then_some(road.dx),
+            );
+            let text = format!("{:.3} ms (auto: {})", step.dt * 1000.0, step.reason);
+            (step.dt, text)
+        }
+    };
+    crossing.dt = dt;
+    if ctx.opts.road == RoadChoice::Measured {
+        if let Some(w) = crate::interval::time_step_skips_profile(road.dx, run.speed, dt) {
+            notes.push(format!(
+                "warning: {w}; [predict] dt = {:.2e} or less, or a longer tyre_filter, follows it",
+                road.dx / run.speed
+            ));
+        }
+    }
     Ok(RunCrossing {
         dt,
         lane,
         crossing,
         road,
         free_x,
+        road_text,
+        time_step_text,
     })
 }
 
@@ -1213,7 +1467,13 @@ fn predict_run(
         crossing: crossing0,
         road,
         free_x,
+        road_text,
+        time_step_text,
     } = run_crossing(ctx, an, run, decreasing, profile, &mut notes)?;
+    progress(&format!(
+        "predict: run {}: road {road_text}; time step {time_step_text}",
+        run.id
+    ));
     let vlen = an.vehicle.length();
     let x_end = crossing0.x_end + free_x / 1.1;
     let scenario = |speed: f64| Scenario {
@@ -1371,29 +1631,134 @@ fn predict_run(
     let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
     let t_end = *iam.time.last().unwrap_or(&0.0);
     let (w0s, w1s) = (t0 - t_e, t0 + (t_end - t_e));
+    if let Some(w) = record_ends_early(run, &chans, exit_s, w1s - 2.0 * sample_dt) {
+        progress(&format!("warning: run {}: {w}", run.id));
+        notes.push(format!("warning: {w}"));
+    }
+    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
+    let timing = RunTiming {
+        dt,
+        t_e,
+        t0,
+        window_s: (w0s, w1s),
+    };
+    let evidence = RunEvidence {
+        series: &run_series,
+        chans: &chans,
+        baselines: &bl,
+        noise: &noise,
+        model_error: &model_abs,
+    };
+    let (sensors, series_out) = sensor_outputs(
+        ctx, run, &evidence, &iam, &bounds, &outer, &timing, &mut notes,
+    );
+    // 5. The fits as records.
+    let (fit_in_box, fit_free, fitted) = fit_outputs(
+        an,
+        fits.as_ref(),
+        run,
+        t0a,
+        smoothing_s,
+        ctx.sensors.len(),
+        &mut notes,
+    );
+    let fit_input = cannot_judge.is_empty().then(|| {
+        (
+            decreasing as usize,
+            sc1.clone(),
+            t_e1,
+            fit_chans,
+            t0,
+            c_fit,
+            t0_range,
+            c_range,
+        )
+    });
+    let record = PredictionRecord {
+        run_id: run.id.clone(),
+        method,
+        alignment: arec,
+        window_ns: (to_ns(w0s), to_ns(w1s)),
+        exit_ns: to_ns(exit_s),
+        speed_recorded: run.speed,
+        speed_used: speed,
+        solves,
+        refinement_split: split,
+        refinement_exact: exact,
+        sensors,
+        fit_in_box,
+        fit_free,
+        model_error_fraction: opts.model_error,
+        cannot_judge,
+        notes,
+        road: road_text,
+        time_step: time_step_text,
+    };
+    Ok(RunOutcome {
+        record,
+        bounds: series_out,
+        fitted,
+        fit_input,
+    })
+}
+
+/// A run's timing as its outputs need it: the solve's step, the entry in prediction time
+/// (`t_e`) and in record time (`t0`, s after the run's start), the bounds' window (s after
+/// the run's start).
+struct RunTiming {
+    dt: f64,
+    t_e: f64,
+    t0: f64,
+    window_s: (f64, f64),
+}
+
+/// What a run recorded, per sensor (manifest order): the samples of its window, the
+/// channels the fits see, their baselines, noise (σ, source) and absolute model error.
+struct RunEvidence<'a> {
+    series: &'a [SensorSeries],
+    chans: &'a [fit::Channel],
+    baselines: &'a [evidence::Baseline],
+    noise: &'a [(f64, &'static str)],
+    model_error: &'a [f64],
+}
+
+/// Per sensor the bounds at its sample times inside the window (baseline added) and its
+/// prediction record (peak bounds with the baseline at the peak, baseline, noise), with a
+/// note for each sensor that recorded nothing and each baseline.
+#[allow(clippy::too_many_arguments)]
+fn sensor_outputs(
+    ctx: &RunContext,
+    run: &RunRecord,
+    ev: &RunEvidence,
+    iam: &IamResult,
+    bounds: &BoundsSet,
+    outer: &[(f64, f64, f64)],
+    w: &RunTiming,
+    notes: &mut Vec<String>,
+) -> (Vec<SensorPredictionRecord>, Vec<BoundsSeries>) {
     let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let mut sensors = Vec::new();
     let mut series_out = Vec::new();
     for (k, sensor) in ctx.sensors.iter().enumerate() {
-        let s = &run_series[k];
-        if run.missing_sensors.contains(&sensor.id) || chans[k].t.is_empty() {
+        let s = &ev.series[k];
+        if run.missing_sensors.contains(&sensor.id) || ev.chans[k].t.is_empty() {
             notes.push(format!("sensor {} recorded nothing in this run", sensor.id));
         }
-        describe_baseline(&sensor.id, &bl[k], &chans[k], &mut notes);
+        describe_baseline(&sensor.id, &ev.baselines[k], &ev.chans[k], notes);
         let mut b = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
-        for i in s.range(to_ns(w0s), to_ns(w1s).saturating_add(1)) {
+        for i in s.range(to_ns(w.window_s.0), to_ns(w.window_s.1).saturating_add(1)) {
             let tau = (s.log_time[i] as f64 - run.start_ns as f64) * 1e-9;
-            let t = t_e + (tau - t0);
-            let z = bl[k].at(tau);
+            let t = w.t_e + (tau - w.t0);
+            let z = ev.baselines[k].at(tau);
             b.push(
                 s.log_time[i],
-                interp(&iam.midpoint[k], dt, t) + z,
-                interp(&bounds.lower[k], dt, t) + z,
-                interp(&bounds.upper[k], dt, t) + z,
+                interp(&iam.midpoint[k], w.dt, t) + z,
+                interp(&bounds.lower[k], w.dt, t) + z,
+                interp(&bounds.upper[k], w.dt, t) + z,
             );
         }
         let pk = &bounds.peak[k];
-        let z = bl[k].at(t0 + pk.midpoint_step as f64 * dt - t_e);
+        let z = ev.baselines[k].at(w.t0 + pk.midpoint_step as f64 * w.dt - w.t_e);
         sensors.push(SensorPredictionRecord {
             sensor_id: sensor.id.clone(),
             quantity: sensor.kind.quantity().to_string(),
@@ -1404,21 +1769,40 @@ fn predict_run(
             outer_peak_lower: outer[k].0 + z,
             outer_peak_upper: outer[k].1 + z,
             refinement_gap: outer[k].2,
-            baseline_offset: bl[k].at(t0),
-            drift: bl[k].drift(),
-            pre_samples: bl[k].pre.map(|p| p.1).unwrap_or(0),
-            post_samples: bl[k].post.map(|p| p.1).unwrap_or(0),
-            noise_sigma: noise[k].0,
-            noise_source: noise[k].1.to_string(),
-            model_error: model_abs[k],
-            samples: chans[k].t.len(),
+            baseline_offset: ev.baselines[k].at(w.t0),
+            drift: ev.baselines[k].drift(),
+            pre_samples: ev.baselines[k].pre.map(|p| p.1).unwrap_or(0),
+            post_samples: ev.baselines[k].post.map(|p| p.1).unwrap_or(0),
+            noise_sigma: ev.noise[k].0,
+            noise_source: ev.noise[k].1.to_string(),
+            model_error: ev.model_error[k],
+            samples: ev.chans[k].t.len(),
         });
         series_out.push(b);
     }
-    // 5. The fits as records.
-    let (fit_in_box, fit_free, fitted) = match &fits {
+    (sensors, series_out)
+}
+
+/// The in-box and free fits of a run as records (`t0a`: the alignment's entry, s after
+/// the run's start), described in `notes`, with the in-box best fit per sensor as (log times,
+/// values); empty when the run could not be fitted.
+#[allow(clippy::type_complexity)]
+fn fit_outputs(
+    an: &Analysis,
+    fits: Option<&(fit::FitResult, fit::FitResult)>,
+    run: &RunRecord,
+    t0a: f64,
+    smoothing_s: f64,
+    n_sensors: usize,
+    notes: &mut Vec<String>,
+) -> (
+    Option<FitRecord>,
+    Option<FitRecord>,
+    Vec<(Vec<u64>, Vec<f64>)>,
+) {
+    match fits {
         Some((boxed, free)) => {
-            describe_fits(an, boxed, free, &mut notes);
+            describe_fits(an, boxed, free, notes);
             let fitted: Vec<(Vec<u64>, Vec<f64>)> = boxed.runs[0]
                 .times
                 .iter()
@@ -1454,43 +1838,44 @@ fn predict_run(
                 fitted,
             )
         }
-        None => (None, None, vec![(vec![], vec![]); ctx.sensors.len()]),
+        None => (None, None, vec![(vec![], vec![]); n_sensors]),
+    }
+}
+
+/// A warning when the run's record ends before its crossing does: the last valid sample of
+/// every channel (s after the run's start) before the last axle leaves the bridge
+/// (`exit_s`), or before the end of the free vibration the bounds follow (`end_s`, less
+/// the caller's tolerance of a sample or two).
+fn record_ends_early(
+    run: &RunRecord,
+    chans: &[fit::Channel],
+    exit_s: f64,
+    end_s: f64,
+) -> Option<String> {
+    let last = chans
+        .iter()
+        .filter_map(|c| c.t.last().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !last.is_finite() || last >= end_s {
+        return None;
+    }
+    let window_end = (run.end_ns as f64 - run.start_ns as f64) * 1e-9;
+    let ends = if window_end > last + 0.5 {
+        format!("the record's last valid sample is {last:.2} s after the run's start (its window runs to {window_end:.2} s)")
+    } else {
+        format!("the record ends {last:.2} s after the run's start")
     };
-    let fit_input = cannot_judge.is_empty().then(|| {
-        (
-            decreasing as usize,
-            sc1.clone(),
-            t_e1,
-            fit_chans,
-            t0,
-            c_fit,
-            t0_range,
-            c_range,
+    Some(if last < exit_s {
+        format!(
+            "{ends}, {:.2} s before the last axle leaves the bridge (at {exit_s:.2} s): the vehicle is still on the bridge when it ends; only the samples recorded are judged",
+            exit_s - last
         )
-    });
-    let record = PredictionRecord {
-        run_id: run.id.clone(),
-        method,
-        alignment: arec,
-        window_ns: (to_ns(w0s), to_ns(w1s)),
-        exit_ns: to_ns(exit_s),
-        speed_recorded: run.speed,
-        speed_used: speed,
-        solves,
-        refinement_split: split,
-        refinement_exact: exact,
-        sensors,
-        fit_in_box,
-        fit_free,
-        model_error_fraction: opts.model_error,
-        cannot_judge,
-        notes,
-    };
-    Ok(RunOutcome {
-        record,
-        bounds: series_out,
-        fitted,
-        fit_input,
+    } else {
+        format!(
+            "{ends}, {:.2} s into the {:.2} s of free vibration after the last axle leaves (at {exit_s:.2} s) that the bounds follow",
+            last - exit_s,
+            end_s - exit_s
+        )
     })
 }
 
@@ -1858,7 +2243,21 @@ fn write_prediction(
         format!("bridgebounds {}", env!("CARGO_PKG_VERSION")),
     );
     md.insert("input".into(), shown.to_string());
+    md.insert(
+        "dt".into(),
+        match opts.dt_set {
+            Some(dt) => format!("{dt} s"),
+            None => format!("auto (finest {} s; each run's step in its record)", opts.dt),
+        },
+    );
     md.insert("dt_s".into(), format!("{}", opts.dt));
+    md.insert("road".into(), opts.road.describe());
+    for o in outcomes {
+        md.insert(
+            format!("time_step.{}", o.record.run_id),
+            o.record.time_step.clone(),
+        );
+    }
     md.insert(
         "subintervals".into(),
         opts.subintervals.clone().unwrap_or_else(|| "none".into()),
@@ -1897,6 +2296,73 @@ fn write_prediction(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn road_choices_parse() {
+        assert_eq!(RoadChoice::parse("smooth", 1), Some(RoadChoice::Smooth));
+        assert_eq!(RoadChoice::parse("profile", 1), Some(RoadChoice::Measured));
+        assert_eq!(
+            RoadChoice::parse("iso:C", 9),
+            Some(RoadChoice::Iso {
+                class: IsoClass::C,
+                seed: 9
+            })
+        );
+        assert_eq!(RoadChoice::parse("iso:Z", 1), None);
+        assert_eq!(RoadChoice::parse("B", 1), None);
+        let d = RoadChoice::Iso {
+            class: IsoClass::B,
+            seed: 4,
+        }
+        .describe();
+        assert!(
+            d.contains("class B") && d.contains("road_seed = 4") && d.contains("this sample"),
+            "{d}"
+        );
+    }
+
+    #[test]
+    fn missing_profile_samples_are_filled_between_neighbours() {
+        let xs = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let mut es = [f64::NAN, 1.0, f64::NAN, 3.0, f64::NAN];
+        assert_eq!(fill_missing(&xs, &mut es), Some(3));
+        assert_eq!(es, [1.0, 1.0, 2.0, 3.0, 3.0]);
+        let mut one = [f64::NAN, 1.0];
+        assert_eq!(fill_missing(&xs[..2], &mut one), None);
+    }
+
+    #[test]
+    fn a_record_ending_early_is_said_with_where_the_vehicle_is() {
+        let run = RunRecord {
+            id: "r".into(),
+            lane: String::new(),
+            lane_y: 0.0,
+            direction: "increasing-x".into(),
+            speed: 17.88,
+            start: String::new(),
+            start_ns: 0,
+            end_ns: 6_000_000_000,
+            entry_time_ns: None,
+            description: None,
+            files: vec![],
+            missing_sensors: vec![],
+            sensors: BTreeMap::new(),
+        };
+        let ch = |last: f64| fit::Channel {
+            t: vec![0.0, last],
+            y: vec![0.0, 0.0],
+            sigma: 0.0,
+            model_error: 0.0,
+        };
+        let on = record_ends_early(&run, &[ch(6.0)], 6.8, 8.3).unwrap();
+        assert!(
+            on.contains("still on the bridge") && on.contains("0.80 s before"),
+            "{on}"
+        );
+        let tail = record_ends_early(&run, &[ch(7.5)], 6.8, 8.3).unwrap();
+        assert!(tail.contains("free vibration"), "{tail}");
+        assert!(record_ends_early(&run, &[ch(8.3)], 6.8, 8.3).is_none());
+    }
 
     #[test]
     fn glob_matches_one_wildcard() {

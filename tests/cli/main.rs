@@ -19,6 +19,7 @@ mod cli_interval;
 mod cli_profile;
 mod engine_schemas;
 mod export_rrd;
+mod field_data_predict;
 mod ingest_bad_input;
 mod ingest_deck_positions;
 mod ingest_loggers;

@@ -8,24 +8,21 @@
 //! The campaign is the bundled one with `method = "iam"` (the expansion alone) to keep the
 //! solves few; what is tested here is the road, the step and the reports, not the bounds.
 
-#[path = "ingest_support/mod.rs"]
-mod support;
 
+
+use crate::support::{stderr};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
-use support::{bridgebounds, copy_dir, edit, TempDir};
+use crate::support::{bridgebounds, copy_dir, edit, TempDir};
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
 fn bundled() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/cypress-bayou")
+    crate::support::root().join("recordings/cypress-bayou")
 }
 
 /// The bundled campaign copied into `dir/name`, its `[[road_profile]]` tables removed when
@@ -427,7 +424,7 @@ fn every_writing_command_needs_force_to_replace() {
         &["check", s(bounds), "--png", s(&png)],
         &png.join("run1_G1-D.png"),
     );
-    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper/bridge.toml");
+    let paper = crate::support::root().join("examples/paper/bridge.toml");
     let sim = dir.join("sim.csv");
     refuses_then_replaces(
         &[
@@ -479,7 +476,7 @@ fn run_and_bounds_need_force_to_replace_their_directories() {
     let c = campaign(&dir, "c", true, "");
     let out = dir.join("out");
     refuses_then_replaces(&["run", s(&c), "--out", s(&out)], &out.join("check.json"));
-    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper");
+    let paper = crate::support::root().join("examples/paper");
     let bdir = dir.join("bounds");
     refuses_then_replaces(
         &[

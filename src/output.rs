@@ -401,6 +401,48 @@ pub fn write_file(
     f.commit()
 }
 
+/// A registered scratch directory beside an output (`.NAME.tmp-PID-K`), for the temporary
+/// files a command needs while it writes that output (ingest's spilled samples). It is
+/// removed with its contents when dropped, on SIGINT/SIGTERM/SIGHUP (registered like every
+/// temporary output) and, after a `kill -9`, by the next writer of the same output.
+pub struct ScratchDir {
+    path: PathBuf,
+    id: u64,
+}
+
+impl ScratchDir {
+    /// Creates the scratch directory in the directory of `dest` (which must exist).
+    pub fn beside(dest: &Path) -> Result<ScratchDir, OutputError> {
+        let dir = parent_dir(dest);
+        let mut k = 0u32;
+        loop {
+            let tmp = temp_name(&dir, dest, k);
+            match std::fs::create_dir(&tmp) {
+                Ok(()) => {
+                    let id = register(&tmp, true);
+                    return Ok(ScratchDir { path: tmp, id });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
+                Err(e) => {
+                    return Err(io_err(dest, "create a scratch directory beside the output")(e))
+                }
+            }
+        }
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.path);
+        unregister(self.id);
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // Directories.
 

@@ -31,12 +31,14 @@ use crate::campaign::{
     flags, Campaign, CampaignError, ProfileTrack, QualityCounts, RawFormat, RoadProfile,
     SensorSeries,
 };
+use crate::store::spill::{Sample, Segment, SpillFile, SpillWriter, SpilledSeries};
 use crate::store::{
     self, IngestedCampaign, InputFile, RunFileRecord, RunRecord, RunSensorQuality, StoreError,
     WriteSummary,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Errors of ingest: a bad manifest, an unreadable or malformed raw file, data that does not
 /// match the manifest, or a failure writing the output.
@@ -48,6 +50,13 @@ pub enum IngestError {
     Store(#[from] StoreError),
     #[error("{path}: cannot read: {source}")]
     Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Samples could not be spilled to (or read back from) the scratch directory.
+    #[error("{path}: cannot spill its samples to a temporary file beside the output: {source}")]
+    Scratch {
         path: String,
         #[source]
         source: std::io::Error,
@@ -162,14 +171,356 @@ struct Task<'a> {
     bytes: &'a [u8],
 }
 
-/// Reads every raw and profile file of a campaign into SI samples, ready for
-/// [`store::write_ingested`].
-pub fn read_campaign<'a>(
-    c: &'a Campaign,
-    progress: &mut ProgressFn<'_>,
-) -> Result<IngestedCampaign<'a>, IngestError> {
+/// One raw file's samples per sensor (`P`: in memory or spilled), as its reader gave them.
+struct ParsedFile<P> {
+    series: Vec<(usize, P)>,
+    facts: BTreeMap<String, String>,
+}
+
+/// Where the assembly keeps the campaign's series: in memory ([`read_campaign`]) or as
+/// spilled segments ([`read_campaign_spilled`]). A run's window of a file's samples is
+/// `Taken`; the checks of a run see its length, first times and extent.
+trait SeriesStore {
+    type Part;
+    type Taken;
+    fn take(
+        &self,
+        part: Self::Part,
+        window: Option<(u64, u64)>,
+    ) -> Result<Self::Taken, IngestError>;
+    fn len(t: &Self::Taken) -> u64;
+    /// Times of the first (up to) 10 001 samples, for the rate check.
+    fn head_times(t: &Self::Taken) -> Result<SensorSeries, IngestError>;
+    fn extent(t: &Self::Taken) -> Result<(u64, u64), IngestError>;
+    /// Flags the gaps (intervals above 1.5 × `nominal_dt_ns`) and counts the flags.
+    fn flag_and_count(
+        t: &mut Self::Taken,
+        nominal_dt_ns: f64,
+    ) -> Result<QualityCounts, IngestError>;
+    fn append(&mut self, slot: usize, t: Self::Taken, q: &QualityCounts, first: u64, last: u64);
+}
+
+/// The in-memory store: one [`SensorSeries`] per sensor.
+struct MemoryStore(Vec<SensorSeries>);
+
+impl SeriesStore for MemoryStore {
+    type Part = SensorSeries;
+    type Taken = SensorSeries;
+    fn take(&self, s: SensorSeries, w: Option<(u64, u64)>) -> Result<SensorSeries, IngestError> {
+        Ok(match w {
+            Some((a, b)) => s.window(a, b.saturating_add(1)),
+            None => s,
+        })
+    }
+    fn len(t: &SensorSeries) -> u64 {
+        t.len() as u64
+    }
+    fn head_times(t: &SensorSeries) -> Result<SensorSeries, IngestError> {
+        let mut h = SensorSeries::new(&t.sensor_id, &t.quantity, &t.unit);
+        h.log_time = t.log_time[..t.len().min(10_001)].to_vec();
+        Ok(h)
+    }
+    fn extent(t: &SensorSeries) -> Result<(u64, u64), IngestError> {
+        Ok((t.log_time[0], *t.log_time.last().expect("non-empty")))
+    }
+    fn flag_and_count(t: &mut SensorSeries, nominal: f64) -> Result<QualityCounts, IngestError> {
+        flag_gaps(t, nominal);
+        Ok(t.quality())
+    }
+    fn append(&mut self, slot: usize, s: SensorSeries, _: &QualityCounts, _: u64, _: u64) {
+        let dst = &mut self.0[slot];
+        if dst.is_empty() {
+            // The first run of this sensor: moved, not copied.
+            dst.log_time = s.log_time;
+            dst.value = s.value;
+            dst.flags = s.flags;
+            dst.sequence = s.sequence;
+        } else {
+            dst.log_time.extend_from_slice(&s.log_time);
+            dst.value.extend_from_slice(&s.value);
+            dst.flags.extend_from_slice(&s.flags);
+            dst.sequence.extend_from_slice(&s.sequence);
+        }
+    }
+}
+
+/// The spilled store: one [`SpilledSeries`] per sensor, segments of spill files.
+struct SpillStore(Vec<SpilledSeries>);
+
+fn scratch_err(file: &str) -> impl Fn(std::io::Error) -> IngestError + '_ {
+    move |source| IngestError::Scratch {
+        path: file.to_string(),
+        source,
+    }
+}
+
+impl SeriesStore for SpillStore {
+    type Part = (Arc<SpillFile>, String);
+    type Taken = (Segment, String);
+    fn take(
+        &self,
+        (file, shown): (Arc<SpillFile>, String),
+        w: Option<(u64, u64)>,
+    ) -> Result<(Segment, String), IngestError> {
+        let range = match w {
+            Some((a, b)) => {
+                let e = scratch_err(&shown);
+                file.partition_point(a).map_err(&e)?
+                    ..file.partition_point(b.saturating_add(1)).map_err(&e)?
+            }
+            None => 0..file.len(),
+        };
+        let seg = Segment {
+            file,
+            range,
+            gap_limit_ns: f64::INFINITY,
+        };
+        Ok((seg, shown))
+    }
+    fn len((s, _): &(Segment, String)) -> u64 {
+        s.len()
+    }
+    fn head_times((s, shown): &(Segment, String)) -> Result<SensorSeries, IngestError> {
+        let mut h = SensorSeries::new("", "", "");
+        let end = s.range.end.min(s.range.start + 10_001);
+        h.log_time = s
+            .file
+            .times(s.range.start..end)
+            .map_err(scratch_err(shown))?;
+        Ok(h)
+    }
+    fn extent((s, shown): &(Segment, String)) -> Result<(u64, u64), IngestError> {
+        let e = scratch_err(shown);
+        let first = s.file.get(s.range.start).map_err(&e)?.t;
+        Ok((first, s.file.get(s.range.end - 1).map_err(&e)?.t))
+    }
+    fn flag_and_count(
+        (s, shown): &mut (Segment, String),
+        nominal: f64,
+    ) -> Result<QualityCounts, IngestError> {
+        s.gap_limit_ns = 1.5 * nominal; // as flag_gaps
+
+        s.quality().map_err(scratch_err(shown))
+    }
+    fn append(
+        &mut self,
+        slot: usize,
+        (s, _): (Segment, String),
+        q: &QualityCounts,
+        a: u64,
+        b: u64,
+    ) {
+        self.0[slot].push(s, q, a, b);
+    }
+}
+
+/// What the assembly of the runs produced.
+struct Assembled {
+    runs: Vec<RunRecord>,
+    extra_metadata: Vec<(String, BTreeMap<String, String>)>,
+}
+
+/// Assembles the parsed files run by run, in order of start time: coverage of the
+/// manifest's sensors, windows, rates, gaps, quality and overlaps; the samples go to `store`.
+/// `results[task_of[(run, file)]]` is each file's parse.
+fn assemble<S: SeriesStore>(
+    c: &Campaign,
+    store: &mut S,
+    results: Vec<Result<ParsedFile<S::Part>, IngestError>>,
+    task_of: &BTreeMap<(usize, usize), usize>,
+) -> Result<Assembled, IngestError> {
     let m = &c.manifest;
-    let manifest_shown = c.manifest_display();
+    let mut order: Vec<usize> = (0..m.runs.len()).collect();
+    order.sort_by_key(|&i| m.runs[i].start.unix_ns());
+    let mut results: Vec<Option<Result<ParsedFile<S::Part>, IngestError>>> =
+        results.into_iter().map(Some).collect();
+    let mut last_run: Vec<Option<(String, u64)>> = vec![None; m.sensors.len()];
+    let mut run_records: Vec<(usize, RunRecord)> = Vec::new();
+    let mut extra_metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
+    for &ri in &order {
+        let run = &m.runs[ri];
+        let mut per: Vec<Option<(S::Taken, &str)>> = (0..m.sensors.len()).map(|_| None).collect();
+        for (fi, f) in run.files.iter().enumerate() {
+            let data = results[task_of[&(ri, fi)]]
+                .take()
+                .expect("each result used once")?;
+            note_file_facts(&mut extra_metadata, &run.id, &f.path, data.facts);
+            for (slot, part) in data.series {
+                let taken = store.take(part, run.window_ns)?;
+                if let Some((_, other)) = &per[slot] {
+                    return Err(coverage(
+                        c,
+                        &run.id,
+                        format!(
+                            "sensor \"{}\" appears in two files: {other} and {}",
+                            m.sensors[slot].id, f.path
+                        ),
+                    ));
+                }
+                per[slot] = Some((taken, f.path.as_str()));
+            }
+        }
+        let sensors = assemble_run(c, ri, store, per, &mut last_run)?;
+        run_records.push((ri, run_record(c, ri, sensors)));
+    }
+    run_records.sort_by_key(|(ri, _)| *ri);
+    Ok(Assembled {
+        runs: run_records.into_iter().map(|(_, r)| r).collect(),
+        extra_metadata,
+    })
+}
+
+fn coverage(c: &Campaign, run: &str, message: String) -> IngestError {
+    IngestError::Coverage {
+        manifest: c.manifest_display(),
+        run: run.to_string(),
+        message,
+    }
+}
+
+/// Records a file's facts as the metadata record `file:PATH` (a file shared by runs is
+/// recorded once, with every run named).
+fn note_file_facts(
+    extra: &mut Vec<(String, BTreeMap<String, String>)>,
+    run: &str,
+    path: &str,
+    mut facts: BTreeMap<String, String>,
+) {
+    facts.insert("run".into(), run.to_string());
+    let key = format!("file:{path}");
+    match extra.iter_mut().find(|(k, _)| *k == key) {
+        Some((_, md)) => {
+            let runs = md.entry("run".into()).or_default();
+            runs.push(',');
+            runs.push_str(run);
+        }
+        None => extra.push((key, facts)),
+    }
+}
+
+/// Checks one run's samples of every sensor and adds them to `store`; returns the run's
+/// quality per sensor.
+fn assemble_run<S: SeriesStore>(
+    c: &Campaign,
+    ri: usize,
+    store: &mut S,
+    mut per: Vec<Option<(S::Taken, &str)>>,
+    last_run: &mut [Option<(String, u64)>],
+) -> Result<BTreeMap<String, RunSensorQuality>, IngestError> {
+    let m = &c.manifest;
+    let run = &m.runs[ri];
+    let err = |message: String| coverage(c, &run.id, message);
+    let mut sensors = BTreeMap::new();
+    for (slot, sensor) in m.sensors.iter().enumerate() {
+        let declared_missing = run.missing_sensors.iter().any(|x| x == &sensor.id);
+        match per[slot].take() {
+            None if declared_missing => {}
+            None => {
+                return Err(err(format!(
+                    "sensor \"{}\" is in the manifest but in none of the run's files ({}); \
+                     map its column in [run.file.columns] or list it in missing_sensors",
+                    sensor.id,
+                    run.files
+                        .iter()
+                        .map(|f| f.path.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )))
+            }
+            Some((_, file)) if declared_missing => {
+                return Err(err(format!(
+                    "sensor \"{}\" is listed in missing_sensors but has data in {file}",
+                    sensor.id
+                )))
+            }
+            Some((mut s, file)) => {
+                if S::len(&s) == 0 {
+                    return Err(err(format!(
+                        "sensor \"{}\" has no samples in {file}",
+                        sensor.id
+                    )));
+                }
+                runs::check_rate(sensor, &S::head_times(&s)?, file).map_err(&err)?;
+                let q = S::flag_and_count(&mut s, sensor.nominal_dt_ns())?;
+                let (first, last) = S::extent(&s)?;
+                check_no_overlap(c, &sensor.id, first, &last_run[slot]).map_err(&err)?;
+                last_run[slot] = Some((run.id.clone(), last));
+                sensors.insert(sensor.id.clone(), run_sensor_quality(&q, first, last));
+                store.append(slot, s, &q, first, last);
+            }
+        }
+    }
+    Ok(sensors)
+}
+
+fn check_no_overlap(
+    c: &Campaign,
+    sensor: &str,
+    first: u64,
+    prev: &Option<(String, u64)>,
+) -> Result<(), String> {
+    let Some((prev_run, prev_last)) = prev else {
+        return Ok(());
+    };
+    if first > *prev_last {
+        return Ok(());
+    }
+    let o = c.manifest.utc_offset();
+    Err(format!(
+        "sensor \"{sensor}\": this run starts at {} but run \"{prev_run}\" ends at {}: runs overlap in time",
+        crate::campaign::time::format_ns(first, o),
+        crate::campaign::time::format_ns(*prev_last, o)
+    ))
+}
+
+fn run_sensor_quality(q: &QualityCounts, first: u64, last: u64) -> RunSensorQuality {
+    RunSensorQuality {
+        samples: q.samples,
+        gaps: q.gaps,
+        nan: q.nan,
+        inf: q.inf,
+        out_of_range: q.out_of_range,
+        first_ns: first,
+        last_ns: last,
+    }
+}
+
+/// The run's record (channel `/run/<id>`); it ends at its last sample.
+fn run_record(c: &Campaign, ri: usize, sensors: BTreeMap<String, RunSensorQuality>) -> RunRecord {
+    let m = &c.manifest;
+    let run = &m.runs[ri];
+    let start_ns = run.start.unix_ns();
+    let end_ns = sensors.values().map(|q| q.last_ns).fold(start_ns, u64::max);
+    RunRecord {
+        id: run.id.clone(),
+        lane: match &run.lane {
+            crate::campaign::quantity::LaneRef::Name(n) => n.clone(),
+            crate::campaign::quantity::LaneRef::Position(_) => String::new(),
+        },
+        lane_y: m.lane_y(run),
+        direction: run.direction.as_str().into(),
+        speed: run.speed.0,
+        start: run.start.to_rfc3339(),
+        start_ns,
+        end_ns,
+        entry_time_ns: run.entry_time.and_then(|e| e.unix_ns(start_ns)),
+        description: run.description.clone(),
+        files: run
+            .files
+            .iter()
+            .map(|f| RunFileRecord {
+                path: f.path.clone(),
+                format: f.format.as_str().into(),
+            })
+            .collect(),
+        missing_sensors: run.missing_sensors.clone(),
+        sensors,
+    }
+}
+
+/// The bridge and vehicle model files, attached verbatim.
+fn model_files(c: &Campaign) -> Result<Vec<InputFile>, IngestError> {
+    let m = &c.manifest;
     let mut files: Vec<InputFile> = Vec::new();
     for rel in [&m.bridge.model, &m.vehicle.model] {
         let (source, data) = read_file(c, rel)?;
@@ -183,245 +534,52 @@ pub fn read_campaign<'a>(
             });
         }
     }
-    // Raw data files (read once; released once parsed, attached from disk).
-    // A file shared by runs (a continuous record) is read once; a run's later copies
-    // stay empty and its parse reads the first copy.
-    let mut raw: Vec<Vec<Vec<u8>>> = Vec::new();
-    let mut raw_paths: Vec<Vec<PathBuf>> = Vec::new();
-    let mut first_of: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
-    for (ri, r) in m.runs.iter().enumerate() {
-        let mut v = Vec::new();
-        let mut p = Vec::new();
-        for (fi, f) in r.files.iter().enumerate() {
-            if let Some(&(r0, f0)) = first_of.get(f.path.as_str()) {
-                v.push(Vec::new());
-                p.push(raw_paths[r0][f0].clone());
-                continue;
-            }
-            let (path, data) = read_file(c, &f.path)?;
-            first_of.insert(f.path.as_str(), (ri, fi));
-            v.push(data);
-            p.push(path);
-        }
-        raw.push(v);
-        raw_paths.push(p);
-    }
-    let tasks: Vec<Task<'_>> = m
-        .runs
-        .iter()
-        .enumerate()
-        .flat_map(|(ri, r)| {
-            let raw = &raw;
-            let first_of = &first_of;
-            r.files.iter().enumerate().map(move |(fi, f)| {
-                let (r0, f0) = first_of[f.path.as_str()];
-                Task {
-                    run: ri,
-                    file: fi,
-                    shown: f.path.as_str(),
-                    bytes: &raw[r0][f0],
-                }
-            })
-        })
-        .collect();
-    let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
-    progress("read", 0, total_bytes);
-    let results = parse_parallel(c, &tasks, total_bytes, progress);
-    // The raw bytes are released once parsed: the attachments are streamed from the files
-    // at write time and must have the size and CRC of what was parsed.
-    let task_of: BTreeMap<(usize, usize), usize> = tasks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| ((t.run, t.file), i))
-        .collect();
-    drop(tasks);
-    let parsed: Vec<Vec<(u64, u32)>> = raw
-        .iter_mut()
-        .map(|files| {
-            files
-                .iter_mut()
-                .map(|b| {
-                    let facts = (b.len() as u64, crc32fast::hash(b));
-                    *b = Vec::new();
-                    facts
-                })
-                .collect()
-        })
-        .collect();
+    Ok(files)
+}
 
-    // Assemble per run, in order of start time.
-    let mut order: Vec<usize> = (0..m.runs.len()).collect();
-    order.sort_by_key(|&i| m.runs[i].start.unix_ns());
-    let mut results: Vec<Option<Result<table::FileData, IngestError>>> =
-        results.into_iter().map(Some).collect();
-    let index_of = |ri: usize, fi: usize| task_of[&(ri, fi)];
-    let mut all: Vec<SensorSeries> = m
-        .sensors
-        .iter()
-        .map(|s| SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit()))
-        .collect();
-    let mut last_run: Vec<Option<(String, u64)>> = vec![None; m.sensors.len()];
-    let mut run_records: Vec<(usize, RunRecord)> = Vec::new();
-    let mut extra_metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
-    for &ri in &order {
-        let run = &m.runs[ri];
-        let coverage = |message: String| IngestError::Coverage {
-            manifest: manifest_shown.clone(),
-            run: run.id.clone(),
-            message,
-        };
-        let mut per: Vec<Option<(SensorSeries, &str)>> = vec![None; m.sensors.len()];
-        for (fi, f) in run.files.iter().enumerate() {
-            let data = results[index_of(ri, fi)]
-                .take()
-                .expect("each result used once")?;
-            let mut facts = data.facts;
-            facts.insert("run".into(), run.id.clone());
-            let key = format!("file:{}", f.path);
-            match extra_metadata.iter_mut().find(|(k, _)| *k == key) {
-                Some((_, md)) => {
-                    let runs = md.entry("run".into()).or_default();
-                    runs.push(',');
-                    runs.push_str(&run.id);
-                }
-                None => extra_metadata.push((key, facts)),
-            }
-            for (slot, s) in data.series {
-                let s = match run.window_ns {
-                    Some((a, b)) => s.window(a, b.saturating_add(1)),
-                    None => s,
-                };
-                if let Some((_, other)) = &per[slot] {
-                    return Err(coverage(format!(
-                        "sensor \"{}\" appears in two files: {other} and {}",
-                        m.sensors[slot].id, f.path
-                    )));
-                }
-                per[slot] = Some((s, f.path.as_str()));
-            }
+/// The first `(run, file)` that names each raw file: a file shared by runs (a continuous
+/// record) is attached once.
+fn first_uses(c: &Campaign) -> BTreeMap<&str, (usize, usize)> {
+    let mut first_of = BTreeMap::new();
+    for (ri, r) in c.manifest.runs.iter().enumerate() {
+        for (fi, f) in r.files.iter().enumerate() {
+            first_of.entry(f.path.as_str()).or_insert((ri, fi));
         }
-        let mut sensors = BTreeMap::new();
-        let mut end_ns = run.start.unix_ns();
-        for (slot, sensor) in m.sensors.iter().enumerate() {
-            let declared_missing = run.missing_sensors.iter().any(|x| x == &sensor.id);
-            match per[slot].take() {
-                None if declared_missing => {}
-                None => {
-                    return Err(coverage(format!(
-                        "sensor \"{}\" is in the manifest but in none of the run's files ({}); \
-                         map its column in [run.file.columns] or list it in missing_sensors",
-                        sensor.id,
-                        run.files
-                            .iter()
-                            .map(|f| f.path.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )))
-                }
-                Some((_, file)) if declared_missing => {
-                    return Err(coverage(format!(
-                        "sensor \"{}\" is listed in missing_sensors but has data in {file}",
-                        sensor.id
-                    )))
-                }
-                Some((mut s, file)) => {
-                    if s.is_empty() {
-                        return Err(coverage(format!(
-                            "sensor \"{}\" has no samples in {file}",
-                            sensor.id
-                        )));
-                    }
-                    runs::check_rate(sensor, &s, file).map_err(&coverage)?;
-                    flag_gaps(&mut s, sensor.nominal_dt_ns());
-                    let q = s.quality();
-                    let (first, last) = (s.log_time[0], *s.log_time.last().expect("non-empty"));
-                    if let Some((prev_run, prev_last)) = &last_run[slot] {
-                        if first <= *prev_last {
-                            return Err(coverage(format!(
-                                "sensor \"{}\": this run starts at {} but run \"{prev_run}\" ends at {}: runs overlap in time",
-                                sensor.id,
-                                crate::campaign::time::format_ns(first, m.utc_offset()),
-                                crate::campaign::time::format_ns(*prev_last, m.utc_offset())
-                            )));
-                        }
-                    }
-                    last_run[slot] = Some((run.id.clone(), last));
-                    end_ns = end_ns.max(last);
-                    sensors.insert(
-                        sensor.id.clone(),
-                        RunSensorQuality {
-                            samples: q.samples,
-                            gaps: q.gaps,
-                            nan: q.nan,
-                            inf: q.inf,
-                            out_of_range: q.out_of_range,
-                            first_ns: first,
-                            last_ns: last,
-                        },
-                    );
-                    let dst = &mut all[slot];
-                    if dst.is_empty() {
-                        // The first run of this sensor: moved, not copied.
-                        dst.log_time = s.log_time;
-                        dst.value = s.value;
-                        dst.flags = s.flags;
-                        dst.sequence = s.sequence;
-                    } else {
-                        dst.log_time.extend_from_slice(&s.log_time);
-                        dst.value.extend_from_slice(&s.value);
-                        dst.flags.extend_from_slice(&s.flags);
-                        dst.sequence.extend_from_slice(&s.sequence);
-                    }
-                }
-            }
-        }
-        let start_ns = run.start.unix_ns();
-        run_records.push((
-            ri,
-            RunRecord {
-                id: run.id.clone(),
-                lane: match &run.lane {
-                    crate::campaign::quantity::LaneRef::Name(n) => n.clone(),
-                    crate::campaign::quantity::LaneRef::Position(_) => String::new(),
-                },
-                lane_y: m.lane_y(run),
-                direction: run.direction.as_str().into(),
-                speed: run.speed.0,
-                start: run.start.to_rfc3339(),
-                start_ns,
-                end_ns,
-                entry_time_ns: run.entry_time.and_then(|e| e.unix_ns(start_ns)),
-                description: run.description.clone(),
-                files: run
-                    .files
-                    .iter()
-                    .map(|f| RunFileRecord {
-                        path: f.path.clone(),
-                        format: f.format.as_str().into(),
-                    })
-                    .collect(),
-                missing_sensors: run.missing_sensors.clone(),
-                sensors,
-            },
-        ));
     }
-    run_records.sort_by_key(|(ri, _)| *ri);
-    let runs: Vec<RunRecord> = run_records.into_iter().map(|(_, r)| r).collect();
-    for (ri, r) in m.runs.iter().enumerate() {
+    first_of
+}
+
+/// Adds every raw file once, streamed from disk at write time with the `(size, CRC-32)`
+/// that was parsed.
+fn add_raw_files(
+    c: &Campaign,
+    files: &mut Vec<InputFile>,
+    first_of: &BTreeMap<&str, (usize, usize)>,
+    parsed: &BTreeMap<(usize, usize), (u64, u32)>,
+) {
+    for (ri, r) in c.manifest.runs.iter().enumerate() {
         for (fi, f) in r.files.iter().enumerate() {
             if !files.iter().any(|x| x.name == f.path) && first_of[f.path.as_str()] == (ri, fi) {
                 files.push(InputFile {
                     name: f.path.clone(),
                     media_type: media_type(&f.path, Some(f.format)).into(),
                     data: Vec::new(),
-                    source: raw_paths[ri][fi].clone(),
-                    on_disk: Some(parsed[ri][fi]),
+                    source: c.resolve(&f.path),
+                    on_disk: Some(parsed[&(ri, fi)]),
                 });
             }
         }
     }
+}
 
-    // Road profiles.
+/// The road profiles: tracks, their channel metadata and the `road_profile` record; their
+/// files are attached.
+fn read_profiles(
+    c: &Campaign,
+    files: &mut Vec<InputFile>,
+    extra_metadata: &mut Vec<(String, BTreeMap<String, String>)>,
+) -> Result<(RoadProfile, Vec<BTreeMap<String, String>>), IngestError> {
+    let m = &c.manifest;
     let mut tracks: Vec<ProfileTrack> = Vec::new();
     let mut track_md = Vec::new();
     let mut profile_md = BTreeMap::new();
@@ -431,19 +589,14 @@ pub fn read_campaign<'a>(
         for (k, v) in pd.facts {
             profile_md.insert(format!("file.{i}.{k}"), v);
         }
+        let direction = p
+            .direction
+            .unwrap_or(crate::campaign::Direction::IncreasingX);
+        let filtered = p.filtered.clone().unwrap_or_else(|| "not stated".into());
         profile_md.insert(format!("file.{i}.path"), p.path.clone());
         profile_md.insert(format!("file.{i}.x_start_m"), format!("{}", p.x_start.0));
-        profile_md.insert(
-            format!("file.{i}.direction"),
-            p.direction
-                .unwrap_or(crate::campaign::Direction::IncreasingX)
-                .as_str()
-                .into(),
-        );
-        profile_md.insert(
-            format!("file.{i}.filtered"),
-            p.filtered.clone().unwrap_or_else(|| "not stated".into()),
-        );
+        profile_md.insert(format!("file.{i}.direction"), direction.as_str().into());
+        profile_md.insert(format!("file.{i}.filtered"), filtered);
         if let Some(d) = &p.description {
             profile_md.insert(format!("file.{i}.description"), d.clone());
         }
@@ -465,25 +618,248 @@ pub fn read_campaign<'a>(
                 profile_md.insert(format!("track.{}.x_range_m", t.name), format!("{a},{b}"));
             }
             profile_md.insert(format!("track.{}.y_m", t.name), format!("{}", t.y));
-            profile_md.insert(
-                format!("track.{}.missing", t.name),
-                t.flags.iter().filter(|&&f| f != 0).count().to_string(),
-            );
+            let missing = t.flags.iter().filter(|&&f| f != 0).count();
+            profile_md.insert(format!("track.{}.missing", t.name), missing.to_string());
         }
         extra_metadata.push(("road_profile".into(), profile_md));
     }
+    Ok((RoadProfile { tracks }, track_md))
+}
 
+/// The parse tasks: every file of every run, in manifest order.
+fn task_keys(c: &Campaign) -> Vec<(usize, usize)> {
+    let m = &c.manifest;
+    (0..m.runs.len())
+        .flat_map(|ri| (0..m.runs[ri].files.len()).map(move |fi| (ri, fi)))
+        .collect()
+}
+
+fn file_context<'a>(c: &'a Campaign, ri: usize, fi: usize) -> table::FileContext<'a> {
+    let m = &c.manifest;
+    let run = &m.runs[ri];
+    let spec = &run.files[fi];
+    table::FileContext {
+        manifest: m,
+        shown: spec.path.as_str(),
+        spec,
+        run_start_ns: run.time_origin_ns,
+        utc_offset: spec
+            .utc_offset
+            .map(|o| o.0)
+            .unwrap_or_else(|| m.utc_offset()),
+    }
+}
+
+/// Reads every raw and profile file of a campaign into SI samples in memory, ready for
+/// [`store::write_ingested`]. The raw files are read whole; [`ingest`] streams them instead
+/// (see [`read_campaign_spilled`]), with the same results.
+pub fn read_campaign<'a>(
+    c: &'a Campaign,
+    progress: &mut ProgressFn<'_>,
+) -> Result<IngestedCampaign<'a>, IngestError> {
+    let m = &c.manifest;
+    let mut files = model_files(c)?;
+    // A file shared by runs (a continuous record) is read once.
+    let first_of = first_uses(c);
+    let keys = task_keys(c);
+    let mut raw: BTreeMap<&str, Vec<u8>> = BTreeMap::new();
+    for &(ri, fi) in &keys {
+        let path = m.runs[ri].files[fi].path.as_str();
+        if !raw.contains_key(path) {
+            raw.insert(path, read_file(c, path)?.1);
+        }
+    }
+    let tasks: Vec<Task<'_>> = keys
+        .iter()
+        .map(|&(ri, fi)| {
+            let shown = m.runs[ri].files[fi].path.as_str();
+            Task {
+                run: ri,
+                file: fi,
+                shown,
+                bytes: &raw[shown],
+            }
+        })
+        .collect();
+    let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
+    progress("read", 0, total_bytes);
+    let results = parse_parallel(c, &tasks, total_bytes, progress);
+    drop(tasks);
+    let parsed: BTreeMap<(usize, usize), (u64, u32)> = first_of
+        .values()
+        .map(|&(ri, fi)| {
+            let b = &raw[m.runs[ri].files[fi].path.as_str()];
+            ((ri, fi), (b.len() as u64, crc32fast::hash(b)))
+        })
+        .collect();
+    // The raw bytes are released once parsed: the attachments are streamed from the files
+    // at write time and must have the size and CRC of what was parsed.
+    drop(raw);
+    let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+    let results = results
+        .into_iter()
+        .map(|r| {
+            r.map(|d| ParsedFile {
+                series: d.series,
+                facts: d.facts,
+            })
+        })
+        .collect();
+    let mut store = MemoryStore(empty_campaign_series(c));
+    let mut assembled = assemble(c, &mut store, results, &task_of)?;
+    add_raw_files(c, &mut files, &first_of, &parsed);
+    let (profile, track_md) = read_profiles(c, &mut files, &mut assembled.extra_metadata)?;
     Ok(IngestedCampaign {
         manifest: m,
         manifest_text: &c.manifest_text,
         manifest_path: c.manifest_path.clone(),
         files,
-        series: all,
-        profile: RoadProfile { tracks },
+        series: store.0,
+        spilled: Vec::new(),
+        profile,
         profile_channel_metadata: track_md,
-        runs,
-        extra_metadata,
+        runs: assembled.runs,
+        extra_metadata: assembled.extra_metadata,
     })
+}
+
+fn empty_campaign_series(c: &Campaign) -> Vec<SensorSeries> {
+    c.manifest
+        .sensors
+        .iter()
+        .map(|s| SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit()))
+        .collect()
+}
+
+/// Like [`read_campaign`], with memory bounded by buffers, not by the recording: wide CSV
+/// and TOA5 files are read line by line from disk ([`table::read_wide_streamed`]), other
+/// formats are parsed from their bytes and released; every file's samples are spilled per
+/// sensor into `scratch` (a directory the caller removes), and the campaign's series are
+/// segments of those files ([`IngestedCampaign::spilled`]), merged by the writer.
+pub fn read_campaign_spilled<'a>(
+    c: &'a Campaign,
+    scratch: &Path,
+    progress: &mut ProgressFn<'_>,
+) -> Result<IngestedCampaign<'a>, IngestError> {
+    let m = &c.manifest;
+    let mut files = model_files(c)?;
+    let first_of = first_uses(c);
+    let keys = task_keys(c);
+    let sizes: Vec<u64> = keys
+        .iter()
+        .map(|&(ri, fi)| {
+            let rel = &m.runs[ri].files[fi].path;
+            let size = crate::input::open_regular(&c.resolve(rel), crate::input::MAX_DATA_BYTES);
+            size.map(|(_, n)| n).map_err(|source| IngestError::Io {
+                path: rel.clone(),
+                source,
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let total_bytes = sizes.iter().sum();
+    progress("read", 0, total_bytes);
+    let results = run_parallel(keys.len(), progress, |i| {
+        let (ri, fi) = keys[i];
+        (parse_spilled(c, ri, fi, i, scratch), sizes[i], total_bytes)
+    });
+    let mut parsed = BTreeMap::new();
+    let results: Vec<Result<ParsedFile<(Arc<SpillFile>, String)>, IngestError>> = results
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            r.map(|(p, facts)| {
+                if first_of.values().any(|&k| k == keys[i]) {
+                    parsed.insert(keys[i], facts);
+                }
+                p
+            })
+        })
+        .collect();
+    let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+    let mut store = SpillStore(
+        m.sensors
+            .iter()
+            .map(|s| SpilledSeries::new(&s.id))
+            .collect(),
+    );
+    let mut assembled = assemble(c, &mut store, results, &task_of)?;
+    add_raw_files(c, &mut files, &first_of, &parsed);
+    let (profile, track_md) = read_profiles(c, &mut files, &mut assembled.extra_metadata)?;
+    Ok(IngestedCampaign {
+        manifest: m,
+        manifest_text: &c.manifest_text,
+        manifest_path: c.manifest_path.clone(),
+        files,
+        series: Vec::new(),
+        spilled: store.0,
+        profile,
+        profile_channel_metadata: track_md,
+        runs: assembled.runs,
+        extra_metadata: assembled.extra_metadata,
+    })
+}
+
+type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32));
+
+/// Parses file `fi` of run `ri` (task `task`) into spill files in `scratch`; returns them
+/// with the file's `(size, CRC-32)`.
+fn parse_spilled(
+    c: &Campaign,
+    ri: usize,
+    fi: usize,
+    task: usize,
+    scratch: &Path,
+) -> Result<SpilledParse, IngestError> {
+    let ctx = file_context(c, ri, fi);
+    let path = c.resolve(ctx.shown);
+    let io = |source| IngestError::Io {
+        path: ctx.shown.to_string(),
+        source,
+    };
+    let spill_path = |slot: usize| scratch.join(format!("task{task}-sensor{slot}.samples"));
+    let (series, facts, parsed) = if table::streams(ctx.spec) {
+        let (file, _) =
+            crate::input::open_regular(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
+        let mut sink = |col: &table::Col| {
+            SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))
+        };
+        let (w, parsed) = table::read_wide_streamed(&ctx, &path, file, &mut sink)?;
+        (w.series, w.facts, parsed)
+    } else {
+        let bytes = crate::input::read_file(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
+        let parsed = (bytes.len() as u64, crc32fast::hash(&bytes));
+        let data = table::read_table(&ctx, &bytes)?;
+        drop(bytes);
+        let mut series = Vec::new();
+        for (slot, s) in data.series {
+            series.push((
+                slot,
+                spill_series(&spill_path(slot), &s).map_err(scratch_err(ctx.shown))?,
+            ));
+        }
+        (series, data.facts, parsed)
+    };
+    let series = series
+        .into_iter()
+        .map(|(slot, w)| {
+            let f = w.finish().map_err(scratch_err(ctx.shown))?;
+            Ok((slot, (Arc::new(f), ctx.shown.to_string())))
+        })
+        .collect::<Result<_, IngestError>>()?;
+    Ok((ParsedFile { series, facts }, parsed))
+}
+
+fn spill_series(path: &Path, s: &SensorSeries) -> std::io::Result<SpillWriter> {
+    let mut w = SpillWriter::create(path)?;
+    for i in 0..s.len() {
+        w.push(Sample {
+            t: s.log_time[i],
+            v: s.value[i],
+            flags: s.flags[i],
+            seq: s.sequence[i],
+        })?;
+    }
+    Ok(w)
 }
 
 fn parse_parallel(
@@ -492,36 +868,39 @@ fn parse_parallel(
     total_bytes: u64,
     progress: &mut ProgressFn<'_>,
 ) -> Vec<Result<table::FileData, IngestError>> {
+    run_parallel(tasks.len(), progress, |i| {
+        let t = &tasks[i];
+        let ctx = file_context(c, t.run, t.file);
+        debug_assert_eq!(ctx.shown, t.shown);
+        (
+            table::read_table(&ctx, t.bytes),
+            t.bytes.len() as u64,
+            total_bytes,
+        )
+    })
+}
+
+/// Runs `job(i)` for `i < n` on one thread per core; each job returns its result, the bytes
+/// it read and the total, reported to `progress` as jobs finish. Results in order of `i`.
+fn run_parallel<T: Send>(
+    n: usize,
+    progress: &mut ProgressFn<'_>,
+    job: impl Fn(usize) -> (T, u64, u64) + Sync,
+) -> Vec<T> {
     use std::sync::atomic::{AtomicUsize, Ordering};
-    let m = &c.manifest;
-    let parse = |t: &Task<'_>| {
-        let run = &m.runs[t.run];
-        let spec = &run.files[t.file];
-        let ctx = table::FileContext {
-            manifest: m,
-            shown: t.shown,
-            spec,
-            run_start_ns: run.time_origin_ns,
-            utc_offset: spec
-                .utc_offset
-                .map(|o| o.0)
-                .unwrap_or_else(|| m.utc_offset()),
-        };
-        table::read_table(&ctx, t.bytes)
-    };
     let workers = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
-        .min(tasks.len())
+        .min(n)
         .max(1);
-    let mut results: Vec<Option<Result<table::FileData, IngestError>>> =
-        (0..tasks.len()).map(|_| None).collect();
+    let mut results: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    let mut done = 0;
     if workers == 1 {
-        let mut done = 0;
-        for (i, t) in tasks.iter().enumerate() {
-            results[i] = Some(parse(t));
-            done += t.bytes.len() as u64;
-            progress("read", done, total_bytes);
+        for (i, slot) in results.iter_mut().enumerate() {
+            let (r, bytes, total) = job(i);
+            *slot = Some(r);
+            done += bytes;
+            progress("read", done, total);
         }
     } else {
         let next = AtomicUsize::new(0);
@@ -529,24 +908,19 @@ fn parse_parallel(
         std::thread::scope(|s| {
             for _ in 0..workers {
                 let tx = tx.clone();
-                let next = &next;
-                let parse = &parse;
+                let (next, job) = (&next, &job);
                 s.spawn(move || loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= tasks.len() {
-                        break;
-                    }
-                    if tx.send((i, parse(&tasks[i]))).is_err() {
+                    if i >= n || tx.send((i, job(i))).is_err() {
                         break;
                     }
                 });
             }
             drop(tx);
-            let mut done = 0;
-            for (i, r) in rx {
-                done += tasks[i].bytes.len() as u64;
+            for (i, (r, bytes, total)) in rx {
+                done += bytes;
                 results[i] = Some(r);
-                progress("read", done, total_bytes);
+                progress("read", done, total);
             }
         });
     }
@@ -558,25 +932,32 @@ fn parse_parallel(
 
 /// Ingests the campaign at `campaign` (a directory holding `campaign.toml`, or a manifest
 /// path) into the MCAP file `output`. Inputs are never modified; `output` must not be one.
+/// Samples are spilled to a scratch directory beside `output` while it is written (removed
+/// on success, failure and signals), so memory does not grow with the recording.
 pub fn ingest(
     campaign: &Path,
     output: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestReport, IngestError> {
     let c = Campaign::load(campaign)?;
-    let data = read_campaign(&c, progress)?;
+    let scratch = crate::output::ScratchDir::beside(output).map_err(StoreError::Output)?;
+    let data = read_campaign_spilled(&c, scratch.path(), progress)?;
     let mut quality = QualityCounts::default();
-    for s in &data.series {
-        quality.add(&s.quality());
+    let mut sensor_samples = 0;
+    for s in data.sensor_summaries() {
+        quality.add(&s.quality);
+        sensor_samples += s.samples;
     }
-    let sensor_samples = data.series.iter().map(|s| s.len() as u64).sum();
     let profile_samples = data.profile.tracks.iter().map(|t| t.x.len() as u64).sum();
+    let tracks = data.profile.tracks.len();
     let written = store::write_ingested(output, &data, &mut |d, t| progress("write", d, t))?;
+    drop(data);
+    drop(scratch);
     Ok(IngestReport {
         output: output.to_path_buf(),
         sensors: c.manifest.sensors.len(),
         runs: c.manifest.runs.len(),
-        tracks: data.profile.tracks.len(),
+        tracks,
         sensor_samples,
         profile_samples,
         quality,

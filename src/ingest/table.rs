@@ -10,6 +10,7 @@ use super::IngestError;
 use crate::campaign::time::{parse_datetime_fast, parse_decimal_time, UtcOffset};
 use crate::campaign::{flags, Manifest, RawFile, RawFormat, SensorSeries, TimeFormat};
 use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
 
 /// What the reader needs to know about the run a file belongs to.
 pub struct FileContext<'a> {
@@ -285,146 +286,319 @@ fn name_map<'a>(ctx: &'a FileContext<'_>) -> HashMap<&'a str, usize> {
     map
 }
 
-fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData, IngestError> {
-    let shown = ctx.shown;
-    let m = ctx.manifest;
-    let mut facts = BTreeMap::new();
-    facts.insert("format".to_string(), ctx.spec.format.as_str().to_string());
-    let (start, line_offset, delim) = if toa5 {
-        (0, 0, b',')
-    } else {
-        let n = ctx.spec.skip_lines;
-        (skip_lines(bytes, n), n as u64, delimiter(ctx)?)
-    };
-    let data = &bytes[start..];
-    let mut rdr = csv_reader(data, delim);
-    let mut rec = csv::ByteRecord::new();
-    let next =
-        |rdr: &mut csv::Reader<&[u8]>, rec: &mut csv::ByteRecord| -> Result<bool, IngestError> {
-            rdr.read_byte_record(rec)
-                .map_err(|e| csv_error(shown, data, line_offset, e))
-        };
-    // Header lines.
-    if toa5 {
-        if !next(&mut rdr, &mut rec)? {
-            return Err(IngestError::format(
-                shown,
-                Some(1),
-                "empty file; expected a TOA5 header".into(),
-            ));
-        }
-        if rec.get(0) != Some(b"TOA5") {
-            return Err(IngestError::format(
-                shown,
-                Some(1),
-                format!(
-                    "expected a TOA5 file (first field \"TOA5\"); found \"{}\"",
-                    show(rec.get(0).unwrap_or(b""))
-                ),
-            ));
-        }
-        for (i, key) in [
-            "station",
-            "logger",
-            "serial",
-            "os",
-            "program",
-            "signature",
-            "table",
-        ]
-        .iter()
-        .enumerate()
-        {
-            if let Some(v) = rec.get(i + 1) {
-                facts.insert(
-                    format!("toa5.{key}"),
-                    String::from_utf8_lossy(v).into_owned(),
-                );
+/// Where a record of the CSV data is, for messages: its line and its raw text. Computed only
+/// when a message needs them (a streamed file is then read again up to that point).
+pub(crate) trait Locate {
+    /// 1-based line of the record at `byte` of the CSV data (lines skipped before it
+    /// counted). The csv crate's own line count is off by one after CRLF line ends (TOA5
+    /// files use CRLF); the offset it reports then points at the previous `\n`, so line ends
+    /// at `byte` are skipped first.
+    fn line_at(&self, byte: u64) -> u64;
+    /// The raw text of the line starting at `byte` (without its `\n`).
+    fn raw_line(&self, byte: u64) -> Vec<u8>;
+}
+
+/// The CSV data in memory.
+struct BytesLocator<'a> {
+    data: &'a [u8],
+    line_offset: u64,
+}
+
+impl Locate for BytesLocator<'_> {
+    fn line_at(&self, byte: u64) -> u64 {
+        line_at(self.data, byte, self.line_offset)
+    }
+    fn raw_line(&self, byte: u64) -> Vec<u8> {
+        let at = &self.data[(byte as usize).min(self.data.len())..];
+        at[..at.iter().position(|&b| b == b'\n').unwrap_or(at.len())].to_vec()
+    }
+}
+
+/// The CSV data in a file from `data_start` on, read again for a message.
+struct FileLocator<'a> {
+    path: &'a Path,
+    data_start: u64,
+    line_offset: u64,
+}
+
+impl FileLocator<'_> {
+    fn open_at(&self, byte: u64) -> std::io::Result<std::io::BufReader<std::fs::File>> {
+        use std::io::{Seek, SeekFrom};
+        let mut f = std::fs::File::open(self.path)?;
+        f.seek(SeekFrom::Start(self.data_start + byte))?;
+        Ok(std::io::BufReader::with_capacity(1 << 16, f))
+    }
+
+    fn count_lines(&self, byte: u64) -> std::io::Result<u64> {
+        use std::io::BufRead;
+        let mut r = self.open_at(0)?;
+        let (mut pos, mut newlines) = (0u64, 0u64);
+        loop {
+            let buf = r.fill_buf()?;
+            if buf.is_empty() {
+                return Ok(newlines);
             }
+            let mut used = 0;
+            for &c in buf {
+                if pos >= byte && c != b'\n' && c != b'\r' {
+                    return Ok(newlines);
+                }
+                newlines += (c == b'\n') as u64;
+                pos += 1;
+                used += 1;
+            }
+            r.consume(used);
         }
     }
-    if !next(&mut rdr, &mut rec)? {
+}
+
+impl Locate for FileLocator<'_> {
+    fn line_at(&self, byte: u64) -> u64 {
+        self.count_lines(byte).unwrap_or(0) + 1 + self.line_offset
+    }
+    fn raw_line(&self, byte: u64) -> Vec<u8> {
+        use std::io::BufRead;
+        let mut out = Vec::new();
+        if let Ok(mut r) = self.open_at(byte) {
+            let _ = r.read_until(b'\n', &mut out);
+        }
+        if out.last() == Some(&b'\n') {
+            out.pop();
+        }
+        out
+    }
+}
+
+/// Where the samples of one column go: memory, or a spill file.
+pub(crate) trait SampleSink {
+    fn push_sample(&mut self, t: u64, v: f64, f: u8, seq: u32) -> std::io::Result<()>;
+}
+
+impl SampleSink for SensorSeries {
+    #[inline]
+    fn push_sample(&mut self, t: u64, v: f64, f: u8, seq: u32) -> std::io::Result<()> {
+        self.push(t, v, f, seq);
+        Ok(())
+    }
+}
+
+impl SampleSink for crate::store::spill::SpillWriter {
+    #[inline]
+    fn push_sample(&mut self, t: u64, v: f64, flags: u8, seq: u32) -> std::io::Result<()> {
+        self.push(crate::store::spill::Sample { t, v, flags, seq })
+    }
+}
+
+/// The header of a wide file: its columns and what each one is.
+struct WideHeader {
+    header: Vec<String>,
+    header_line: u64,
+    time_field: usize,
+    record_field: Option<usize>,
+    cols: Vec<Col>,
+    facts: BTreeMap<String, String>,
+}
+
+/// The CSV records of a wide file, with what messages need to name a record.
+struct WideRecords<'l, R: std::io::Read> {
+    rdr: csv::Reader<R>,
+    rec: csv::ByteRecord,
+    loc: &'l dyn Locate,
+    shown: &'l str,
+    delim: u8,
+    toa5: bool,
+}
+
+impl<R: std::io::Read> WideRecords<'_, R> {
+    fn next(&mut self) -> Result<bool, IngestError> {
+        let (shown, loc) = (self.shown, self.loc);
+        self.rdr.read_byte_record(&mut self.rec).map_err(|e| {
+            let line = e.position().map(|p| loc.line_at(p.byte()));
+            IngestError::format(shown, line, format!("unreadable CSV: {e}"))
+        })
+    }
+
+    fn line(&self) -> u64 {
+        self.loc.line_at(record_byte(&self.rec))
+    }
+
+    fn cells(&self, trim: bool) -> Vec<String> {
+        let t = |c: &[u8]| -> String {
+            let c = if trim {
+                crate::campaign::time::trim_ascii(c)
+            } else {
+                c
+            };
+            String::from_utf8_lossy(c).into_owned()
+        };
+        self.rec.iter().map(t).collect()
+    }
+}
+
+fn csv_reader_of<R: std::io::Read>(r: R, delimiter: u8) -> csv::Reader<R> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delimiter)
+        .buffer_capacity(1 << 16)
+        .from_reader(r)
+}
+
+/// Reads the TOA5 file-type line (line 1) into `facts`.
+fn read_toa5_first_line<R: std::io::Read>(
+    r: &mut WideRecords<'_, R>,
+    facts: &mut BTreeMap<String, String>,
+) -> Result<(), IngestError> {
+    if !r.next()? {
         return Err(IngestError::format(
-            shown,
+            r.shown,
+            Some(1),
+            "empty file; expected a TOA5 header".into(),
+        ));
+    }
+    if r.rec.get(0) != Some(b"TOA5") {
+        return Err(IngestError::format(
+            r.shown,
+            Some(1),
+            format!(
+                "expected a TOA5 file (first field \"TOA5\"); found \"{}\"",
+                show(r.rec.get(0).unwrap_or(b""))
+            ),
+        ));
+    }
+    let keys = [
+        "station",
+        "logger",
+        "serial",
+        "os",
+        "program",
+        "signature",
+        "table",
+    ];
+    for (i, key) in keys.iter().enumerate() {
+        if let Some(v) = r.rec.get(i + 1) {
+            facts.insert(
+                format!("toa5.{key}"),
+                String::from_utf8_lossy(v).into_owned(),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Reads the TOA5 units and processing lines (lines 3 and 4).
+fn read_toa5_units<R: std::io::Read>(
+    r: &mut WideRecords<'_, R>,
+) -> Result<(Vec<String>, Vec<String>), IngestError> {
+    if !r.next()? {
+        return Err(IngestError::format(
+            r.shown,
+            Some(3),
+            "truncated TOA5 header: no units line".into(),
+        ));
+    }
+    let units = r.cells(false);
+    if !r.next()? {
+        return Err(IngestError::format(
+            r.shown,
+            Some(4),
+            "truncated TOA5 header: no processing line".into(),
+        ));
+    }
+    Ok((units, r.cells(false)))
+}
+
+/// Reads the header lines and maps every column to a sensor, the time or `RECORD`.
+fn read_wide_header<R: std::io::Read>(
+    ctx: &FileContext<'_>,
+    r: &mut WideRecords<'_, R>,
+    line_offset: u64,
+) -> Result<WideHeader, IngestError> {
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), ctx.spec.format.as_str().to_string());
+    if r.toa5 {
+        read_toa5_first_line(r, &mut facts)?;
+    }
+    if !r.next()? {
+        return Err(IngestError::format(
+            ctx.shown,
             Some(line_offset + 1),
             "no header line".into(),
         ));
     }
-    let mut header: Vec<String> = rec
-        .iter()
-        .map(|c| String::from_utf8_lossy(crate::campaign::time::trim_ascii(c)).into_owned())
-        .collect();
+    let mut header = r.cells(true);
     // A trailing delimiter (`a,b,c,`) leaves an empty last name; rows then end with one too.
-    let trailing = !toa5 && header.len() > 1 && header.last().is_some_and(|h| h.is_empty());
-    if trailing {
+    if !r.toa5 && header.len() > 1 && header.last().is_some_and(|h| h.is_empty()) {
         header.pop();
     }
-    let header_line = record_line(data, &rec, line_offset);
-    let mut units: Vec<String> = Vec::new();
-    let mut processing: Vec<String> = Vec::new();
-    if toa5 {
-        if !next(&mut rdr, &mut rec)? {
-            return Err(IngestError::format(
-                shown,
-                Some(3),
-                "truncated TOA5 header: no units line".into(),
-            ));
-        }
-        units = rec
-            .iter()
-            .map(|c| String::from_utf8_lossy(c).into_owned())
-            .collect();
-        if !next(&mut rdr, &mut rec)? {
-            return Err(IngestError::format(
-                shown,
-                Some(4),
-                "truncated TOA5 header: no processing line".into(),
-            ));
-        }
-        processing = rec
-            .iter()
-            .map(|c| String::from_utf8_lossy(c).into_owned())
-            .collect();
-    }
-    // Columns.
+    let header_line = r.line();
+    let header_byte = record_byte(&r.rec);
+    let (units, processing) = if r.toa5 {
+        read_toa5_units(r)?
+    } else {
+        (Vec::new(), Vec::new())
+    };
     let time_name = ctx.spec.time_column();
-    let time_field = header.iter().position(|h| h == time_name).ok_or_else(|| {
-        let line = &data[(record_byte(&rec) as usize).min(data.len())..];
-        let line = &line[..line.iter().position(|&b| b == b'\n').unwrap_or(line.len())];
-        IngestError::format(
-            shown,
+    let Some(time_field) = header.iter().position(|h| h == time_name) else {
+        let hint = if r.toa5 {
+            String::new()
+        } else {
+            let raw = r.loc.raw_line(header_byte);
+            super::delimited::delimiter_hint(&raw, r.delim, header.len())
+        };
+        return Err(IngestError::format(
+            ctx.shown,
             Some(header_line),
             format!(
-                "missing time column \"{time_name}\"; found columns: {}{}",
-                header.join(", "),
-                if toa5 {
-                    String::new()
-                } else {
-                    super::delimited::delimiter_hint(line, delim, header.len())
-                }
+                "missing time column \"{time_name}\"; found columns: {}{hint}",
+                header.join(", ")
             ),
-        )
-    })?;
-    if toa5 {
-        check_toa5_header(shown, &header, time_field, &units, &processing)?;
+        ));
+    };
+    if r.toa5 {
+        check_toa5_header(ctx.shown, &header, time_field, &units, &processing)?;
     }
-    let record_field = if toa5 {
+    let record_field = if r.toa5 {
         header.iter().position(|h| h == "RECORD")
     } else {
         None
     };
+    let cols = wide_columns(ctx, &header, header_line, time_field, record_field)?;
+    for c in &cols {
+        if let Some(u) = units.get(c.field) {
+            facts.insert(format!("toa5.units.{}", header[c.field]), u.clone());
+        }
+    }
+    facts.insert("time_column".into(), time_name.to_string());
+    facts.insert("columns".into(), header.join(","));
+    Ok(WideHeader {
+        header,
+        header_line,
+        time_field,
+        record_field,
+        cols,
+        facts,
+    })
+}
+
+/// The sensor columns of a wide header: missing, duplicate and unknown columns are errors.
+fn wide_columns(
+    ctx: &FileContext<'_>,
+    header: &[String],
+    header_line: u64,
+    time_field: usize,
+    record_field: Option<usize>,
+) -> Result<Vec<Col>, IngestError> {
+    let shown = ctx.shown;
+    let err = |message: String| IngestError::format(shown, Some(header_line), message);
     // Missing columns first: a renamed column is then reported as missing, not as extra.
     for (sid, name) in &ctx.spec.columns {
         let name = name.as_name().unwrap_or_default();
         if !header.iter().any(|h| h == name) {
-            return Err(IngestError::format(
-                shown,
-                Some(header_line),
-                format!(
-                    "missing column \"{name}\" for sensor \"{sid}\"; found columns: {}",
-                    header.join(", ")
-                ),
-            ));
+            return Err(err(format!(
+                "missing column \"{name}\" for sensor \"{sid}\"; found columns: {}",
+                header.join(", ")
+            )));
         }
     }
     let names = name_map(ctx);
@@ -432,15 +606,11 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
     let mut cols = Vec::new();
     for (j, h) in header.iter().enumerate() {
         if let Some(prev) = seen.insert(h.as_str(), j) {
-            return Err(IngestError::format(
-                shown,
-                Some(header_line),
-                format!(
-                    "duplicate column \"{h}\" (columns {} and {})",
-                    prev + 1,
-                    j + 1
-                ),
-            ));
+            return Err(err(format!(
+                "duplicate column \"{h}\" (columns {} and {})",
+                prev + 1,
+                j + 1
+            )));
         }
         if j == time_field
             || Some(j) == record_field
@@ -449,148 +619,306 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
             continue;
         }
         let Some(&slot) = names.get(h.as_str()) else {
-            return Err(IngestError::format(
-                shown,
-                Some(header_line),
-                format!(
-                    "column \"{h}\" is not a sensor in the manifest; expected one of: {} \
-                     (map it in [run.file.columns] or list it in ignore_columns)",
-                    names
-                        .keys()
-                        .copied()
-                        .collect::<std::collections::BTreeSet<_>>()
-                        .into_iter()
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            ));
+            let known: std::collections::BTreeSet<&str> = names.keys().copied().collect();
+            return Err(err(format!(
+                "column \"{h}\" is not a sensor in the manifest; expected one of: {} \
+                 (map it in [run.file.columns] or list it in ignore_columns)",
+                known.into_iter().collect::<Vec<_>>().join(", ")
+            )));
         };
-        let s = &m.sensors[slot];
-        if let Some(u) = units.get(j) {
-            facts.insert(format!("toa5.units.{h}"), u.clone());
-        }
-        cols.push(Col {
-            field: j,
-            slot,
-            scale: s.scale,
-            offset: s.offset,
-            to_si: s.data_unit().to_si(),
-            range: s.valid_range.map(|[a, b]| (a, b)),
-        });
+        cols.push(Col::for_sensor(ctx.manifest, slot, j));
     }
     if cols.is_empty() {
+        return Err(err("no sensor columns in this file".into()));
+    }
+    Ok(cols)
+}
+
+/// The time of the current row, checked to increase after `prev` and to be after 1970.
+fn row_time<R: std::io::Read>(
+    ctx: &FileContext<'_>,
+    r: &WideRecords<'_, R>,
+    tp: &TimeParser,
+    time_field: usize,
+    prev: Option<(i128, u64)>,
+) -> Result<u64, IngestError> {
+    let time_name = ctx.spec.time_column();
+    let tcell = &r.rec[time_field];
+    let t = tp.parse(tcell).ok_or_else(|| {
+        IngestError::format(
+            ctx.shown,
+            Some(r.line()),
+            format!(
+                "column \"{time_name}\": expected {}; found \"{}\"",
+                tp.expected(),
+                show(tcell)
+            ),
+        )
+    })?;
+    if let Some((pt, pbyte)) = prev {
+        if t <= pt {
+            return Err(IngestError::format(
+                ctx.shown,
+                Some(r.line()),
+                format!(
+                    "time is not increasing: \"{}\" is {} the previous sample (line {})",
+                    show(tcell),
+                    if t == pt { "equal to" } else { "before" },
+                    r.loc.line_at(pbyte)
+                ),
+            ));
+        }
+    }
+    if !(0..=u64::MAX as i128).contains(&t) {
         return Err(IngestError::format(
-            shown,
-            Some(header_line),
-            "no sensor columns in this file".into(),
+            ctx.shown,
+            Some(r.line()),
+            format!("time \"{}\" is before 1970", show(tcell)),
         ));
     }
-    facts.insert("time_column".into(), time_name.to_string());
-    facts.insert("columns".into(), header.join(","));
+    Ok(t as u64)
+}
+
+/// False for a blank line (skipped); an error for a row whose field count is not the
+/// header's (one trailing empty field allowed).
+fn row_shape<R: std::io::Read>(
+    r: &WideRecords<'_, R>,
+    h: &WideHeader,
+) -> Result<bool, IngestError> {
+    let rec = &r.rec;
+    let nfields = h.header.len();
+    if rec.len() == 1
+        && rec
+            .get(0)
+            .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
+    {
+        return Ok(false);
+    }
+    let trailing_ok = rec.len() == nfields + 1 && rec[nfields].iter().all(u8::is_ascii_whitespace);
+    if rec.len() != nfields && !trailing_ok {
+        let raw_line = r.loc.raw_line(record_byte(rec));
+        return Err(IngestError::format(
+            r.shown,
+            Some(r.line()),
+            format!(
+                "expected {nfields} fields as in the header (line {}); found {}{}",
+                h.header_line,
+                rec.len(),
+                super::delimited::ragged_hint(&raw_line, r.delim, nfields, rec.len())
+            ),
+        ));
+    }
+    Ok(true)
+}
+
+/// Reads the data rows into one sink per sensor column; returns the rows read.
+fn read_wide_rows<R: std::io::Read, S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &mut WideRecords<'_, R>,
+    h: &WideHeader,
+    sinks: &mut [S],
+) -> Result<u64, IngestError> {
     let tp = TimeParser {
         format: ctx.spec.time_format(),
         run_start_ns: ctx.run_start_ns as i128,
         offset: ctx.utc_offset,
     };
-    let est_rows = bytes.len() / (header.len() * 8).max(16);
-    let mut out = empty_series(m, &cols, est_rows);
-    let nfields = header.len();
-    let mut prev_t: Option<(i128, u64)> = None;
-    let mut rows = 0u64;
-    let mut seq_row: u32 = 0;
-    while next(&mut rdr, &mut rec)? {
-        let line = || record_line(data, &rec, line_offset);
-        if rec.len() == 1
-            && rec
-                .get(0)
-                .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
-        {
-            continue; // blank line
+    let (mut prev_t, mut rows, mut seq_row) = (None, 0u64, 0u32);
+    while r.next()? {
+        if !row_shape(r, h)? {
+            continue;
         }
-        let trailing_ok =
-            rec.len() == nfields + 1 && rec[nfields].iter().all(u8::is_ascii_whitespace);
-        if rec.len() != nfields && !trailing_ok {
-            let at = &data[(record_byte(&rec) as usize).min(data.len())..];
-            let raw_line = &at[..at.iter().position(|&b| b == b'\n').unwrap_or(at.len())];
-            return Err(IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "expected {nfields} fields as in the header (line {header_line}); found {}{}",
-                    rec.len(),
-                    super::delimited::ragged_hint(raw_line, delim, nfields, rec.len())
-                ),
-            ));
-        }
-        let tcell = &rec[time_field];
-        let t = tp.parse(tcell).ok_or_else(|| {
-            IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "column \"{time_name}\": expected {}; found \"{}\"",
-                    tp.expected(),
-                    show(tcell)
-                ),
-            )
-        })?;
-        if let Some((pt, pline)) = prev_t {
-            if t <= pt {
-                return Err(IngestError::format(
-                    shown,
-                    Some(line()),
-                    format!(
-                        "time is not increasing: \"{}\" is {} the previous sample (line {})",
-                        show(tcell),
-                        if t == pt { "equal to" } else { "before" },
-                        line_at(data, pline, line_offset)
-                    ),
-                ));
-            }
-        }
-        if !(0..=u64::MAX as i128).contains(&t) {
-            return Err(IngestError::format(
-                shown,
-                Some(line()),
-                format!("time \"{}\" is before 1970", show(tcell)),
-            ));
-        }
-        prev_t = Some((t, record_byte(&rec)));
-        let seq = match record_field {
-            Some(rf) => {
-                let c = crate::campaign::time::trim_ascii(&rec[rf]);
-                std::str::from_utf8(c)
-                    .ok()
-                    .and_then(|s| s.parse::<u64>().ok())
-                    .map(|r| r as u32)
-                    .unwrap_or(seq_row)
-            }
+        let t = row_time(ctx, r, &tp, h.time_field, prev_t)?;
+        prev_t = Some((t as i128, record_byte(&r.rec)));
+        let seq = match h.record_field {
+            Some(rf) => std::str::from_utf8(crate::campaign::time::trim_ascii(&r.rec[rf]))
+                .ok()
+                .and_then(|s| s.parse::<u64>().ok())
+                .map(|x| x as u32)
+                .unwrap_or(seq_row),
             None => seq_row,
         };
-        for (k, c) in cols.iter().enumerate() {
-            let cell = &rec[c.field];
+        for (c, sink) in h.cols.iter().zip(sinks.iter_mut()) {
+            let cell = &r.rec[c.field];
             let (v, f) = c.convert(cell).map_err(|_| {
                 IngestError::format(
-                    shown,
-                    Some(line()),
+                    ctx.shown,
+                    Some(r.line()),
                     format!(
                         "column \"{}\": expected a number, NAN or INF; found \"{}\"",
-                        header[c.field],
+                        h.header[c.field],
                         show(cell)
                     ),
                 )
             })?;
-            out[k].push(t as u64, v, f, seq);
+            sink.push_sample(t, v, f, seq)
+                .map_err(|source| IngestError::Scratch {
+                    path: ctx.shown.to_string(),
+                    source,
+                })?;
         }
         rows += 1;
         seq_row = seq_row.wrapping_add(1);
     }
-    facts.insert("rows".into(), rows.to_string());
-    Ok(FileData {
-        series: cols.iter().map(|c| c.slot).zip(out).collect(),
+    Ok(rows)
+}
+
+/// A wide file (CSV or TOA5) read into one sink per sensor column, made by `sink` once the
+/// header is known.
+pub(crate) struct WideData<S> {
+    pub(crate) series: Vec<(usize, S)>,
+    pub(crate) rows: u64,
+    pub(crate) facts: BTreeMap<String, String>,
+}
+
+fn read_wide_records<R: std::io::Read, S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &mut WideRecords<'_, R>,
+    line_offset: u64,
+    sink: &mut dyn FnMut(&Col) -> Result<S, IngestError>,
+) -> Result<WideData<S>, IngestError> {
+    let mut h = read_wide_header(ctx, r, line_offset)?;
+    let mut sinks = h
+        .cols
+        .iter()
+        .map(|c| sink(c))
+        .collect::<Result<Vec<S>, _>>()?;
+    let rows = read_wide_rows(ctx, r, &h, &mut sinks)?;
+    h.facts.insert("rows".into(), rows.to_string());
+    Ok(WideData {
+        series: h.cols.iter().map(|c| c.slot).zip(sinks).collect(),
         rows,
-        facts,
+        facts: h.facts,
     })
+}
+
+fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData, IngestError> {
+    let (start, line_offset, delim) = if toa5 {
+        (0, 0, b',')
+    } else {
+        let n = ctx.spec.skip_lines;
+        (skip_lines(bytes, n), n as u64, delimiter(ctx)?)
+    };
+    let data = &bytes[start..];
+    let loc = BytesLocator { data, line_offset };
+    let records = WideRecords {
+        rdr: csv_reader_of(data, delim),
+        rec: csv::ByteRecord::new(),
+        loc: &loc,
+        shown: ctx.shown,
+        delim,
+        toa5,
+    };
+    let m = ctx.manifest;
+    let mut sink = |c: &Col| -> Result<SensorSeries, IngestError> {
+        Ok(empty_series(m, std::slice::from_ref(c), 0).remove(0))
+    };
+    let mut records = records;
+    let w = read_wide_records(ctx, &mut records, line_offset, &mut sink)?;
+    Ok(FileData {
+        series: w.series,
+        rows: w.rows,
+        facts: w.facts,
+    })
+}
+
+/// Counts the bytes read through it and their CRC-32 (the attachment must match them).
+pub(crate) struct HashingReader<R> {
+    inner: R,
+    crc: crc32fast::Hasher,
+    bytes: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for HashingReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.crc.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+}
+
+/// Skips `n` lines of `r` without holding them; returns the bytes skipped.
+fn skip_lines_of(r: &mut impl std::io::BufRead, n: usize) -> std::io::Result<u64> {
+    let mut skipped = 0u64;
+    for _ in 0..n {
+        loop {
+            let buf = r.fill_buf()?;
+            if buf.is_empty() {
+                return Ok(skipped);
+            }
+            match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => {
+                    r.consume(i + 1);
+                    skipped += i as u64 + 1;
+                    break;
+                }
+                None => {
+                    let k = buf.len();
+                    r.consume(k);
+                    skipped += k as u64;
+                }
+            }
+        }
+    }
+    Ok(skipped)
+}
+
+/// True when [`read_wide_streamed`] reads this file (wide CSV without text options, TOA5).
+pub fn streams(spec: &RawFile) -> bool {
+    match spec.format {
+        RawFormat::CsvWide => !spec.uses_text_options(),
+        RawFormat::Toa5 => true,
+        _ => false,
+    }
+}
+
+/// A wide CSV or TOA5 file read from `file` through a bounded buffer, line after line
+/// (never held whole), into sinks made by `sink`; also returns the file's `(size, CRC-32)`.
+/// Same results and messages as [`read_table`] on the file's bytes.
+pub(crate) fn read_wide_streamed<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    path: &Path,
+    file: std::fs::File,
+    sink: &mut dyn FnMut(&Col) -> Result<S, IngestError>,
+) -> Result<(WideData<S>, (u64, u32)), IngestError> {
+    let toa5 = ctx.spec.format == RawFormat::Toa5;
+    let (n, delim) = if toa5 {
+        (0, b',')
+    } else {
+        (ctx.spec.skip_lines, delimiter(ctx)?)
+    };
+    let io = |source| IngestError::Io {
+        path: ctx.shown.to_string(),
+        source,
+    };
+    let hashing = HashingReader {
+        inner: file,
+        crc: crc32fast::Hasher::new(),
+        bytes: 0,
+    };
+    let mut buffered = std::io::BufReader::with_capacity(1 << 16, hashing);
+    let data_start = skip_lines_of(&mut buffered, n).map_err(io)?;
+    let loc = FileLocator {
+        path,
+        data_start,
+        line_offset: n as u64,
+    };
+    let mut records = WideRecords {
+        rdr: csv_reader_of(buffered, delim),
+        rec: csv::ByteRecord::new(),
+        loc: &loc,
+        shown: ctx.shown,
+        delim,
+        toa5,
+    };
+    let w = read_wide_records(ctx, &mut records, n as u64, sink)?;
+    // The csv reader stopped at the end of the file: everything went through the hasher.
+    let mut rest = records.rdr.into_inner();
+    std::io::copy(&mut rest, &mut std::io::sink()).map_err(io)?;
+    let hashing = rest.into_inner();
+    let parsed = (hashing.bytes, hashing.crc.finalize());
+    Ok((w, parsed))
 }
 
 fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {

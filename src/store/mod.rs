@@ -61,6 +61,7 @@ mod reader;
 pub mod records;
 pub mod schemas;
 pub mod source;
+pub mod spill;
 pub mod structure;
 mod verify;
 mod writer;

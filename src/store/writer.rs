@@ -13,6 +13,7 @@
 use super::codec::{encode_bounds, encode_profile, encode_sensor, BoundsSample};
 use super::reader::{AttachmentSource, BoundsSeries, CampaignReader};
 use super::schemas::MessageSchema;
+use super::spill::{Sample, SeriesCursor, SpilledSeries};
 use super::{mcap_err, profile_topic, run_topic, StoreError, LAYOUT_VERSION, MANIFEST_ATTACHMENT};
 use crate::campaign::time::format_ns;
 use crate::campaign::{Manifest, ProfileTrack, RoadProfile, Sensor, SensorSeries};
@@ -732,6 +733,9 @@ pub struct IngestedCampaign<'a> {
     pub files: Vec<InputFile>,
     /// One per manifest sensor, in manifest order.
     pub series: Vec<SensorSeries>,
+    /// One per manifest sensor, spilled to temporary files ([`crate::ingest::ingest`]);
+    /// when not empty, it is written instead of `series` (then empty).
+    pub spilled: Vec<SpilledSeries>,
     pub profile: RoadProfile,
     /// Channel metadata per profile track (merged with the store's own keys).
     pub profile_channel_metadata: Vec<BTreeMap<String, String>>,
@@ -740,25 +744,126 @@ pub struct IngestedCampaign<'a> {
     pub extra_metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
+/// What the metadata needs of one sensor's campaign series, in memory or spilled.
+#[derive(Debug, Clone)]
+pub struct SeriesSummary {
+    pub sensor_id: String,
+    pub samples: u64,
+    pub quality: crate::campaign::QualityCounts,
+    pub first_ns: Option<u64>,
+    pub last_ns: Option<u64>,
+}
+
+impl IngestedCampaign<'_> {
+    /// One summary per sensor channel, in manifest order.
+    pub fn sensor_summaries(&self) -> Vec<SeriesSummary> {
+        if !self.spilled.is_empty() {
+            return self
+                .spilled
+                .iter()
+                .map(|s| SeriesSummary {
+                    sensor_id: s.sensor_id.clone(),
+                    samples: s.len(),
+                    quality: s.quality.clone(),
+                    first_ns: s.first_ns,
+                    last_ns: s.last_ns,
+                })
+                .collect();
+        }
+        self.series
+            .iter()
+            .map(|s| SeriesSummary {
+                sensor_id: s.sensor_id.clone(),
+                samples: s.len() as u64,
+                quality: s.quality(),
+                first_ns: s.log_time.first().copied(),
+                last_ns: s.log_time.last().copied(),
+            })
+            .collect()
+    }
+
+    /// A reader of each sensor channel's samples, in manifest order.
+    fn sensor_cursors(&self) -> Result<Vec<(String, SensorCursor<'_>)>, std::io::Error> {
+        if !self.spilled.is_empty() {
+            return self
+                .spilled
+                .iter()
+                .map(|s| {
+                    let mut c = s.cursor();
+                    let first = c.next_sample()?;
+                    Ok((
+                        s.sensor_id.clone(),
+                        SensorCursor::Spilled(c, first, s.len()),
+                    ))
+                })
+                .collect();
+        }
+        Ok(self
+            .series
+            .iter()
+            .map(|s| (s.sensor_id.clone(), SensorCursor::Memory(s, 0)))
+            .collect())
+    }
+}
+
+/// One sensor's samples in time order: a series in memory (and the next index) or a
+/// spilled series (its cursor, the next sample and the length).
+enum SensorCursor<'a> {
+    Memory(&'a SensorSeries, usize),
+    Spilled(SeriesCursor<'a>, Option<Sample>, u64),
+}
+
+impl SensorCursor<'_> {
+    fn len(&self) -> u64 {
+        match self {
+            SensorCursor::Memory(s, _) => s.len() as u64,
+            SensorCursor::Spilled(_, _, n) => *n,
+        }
+    }
+
+    #[inline]
+    fn peek(&self) -> Option<Sample> {
+        match self {
+            SensorCursor::Memory(s, i) => (*i < s.len()).then(|| Sample {
+                t: s.log_time[*i],
+                v: s.value[*i],
+                flags: s.flags[*i],
+                seq: s.sequence[*i],
+            }),
+            SensorCursor::Spilled(_, next, _) => *next,
+        }
+    }
+
+    #[inline]
+    fn advance(&mut self) -> std::io::Result<()> {
+        match self {
+            SensorCursor::Memory(_, i) => *i += 1,
+            SensorCursor::Spilled(c, next, _) => *next = c.next_sample()?,
+        }
+        Ok(())
+    }
+}
+
 enum Src<'a> {
-    Sensor(ChannelId, &'a SensorSeries),
+    Sensor(ChannelId, SensorCursor<'a>),
     Profile(ChannelId, &'a ProfileTrack, u64),
     Run(ChannelId, &'a RunRecord),
 }
 
 impl Src<'_> {
-    fn len(&self) -> usize {
+    fn len(&self) -> u64 {
         match self {
             Src::Sensor(_, s) => s.len(),
-            Src::Profile(_, t, _) => t.x.len(),
+            Src::Profile(_, t, _) => t.x.len() as u64,
             Src::Run(..) => 1,
         }
     }
-    fn time(&self, i: usize) -> u64 {
+    /// The time of the next message (`None`: none left), `emitted` messages being out.
+    fn next_time(&self, emitted: bool) -> Option<u64> {
         match self {
-            Src::Sensor(_, s) => s.log_time[i],
-            Src::Profile(_, _, t) => *t,
-            Src::Run(_, r) => r.start_ns,
+            Src::Sensor(_, s) => s.peek().map(|x| x.t),
+            Src::Profile(_, t, lt) => (!emitted && !t.x.is_empty()).then_some(*lt),
+            Src::Run(_, r) => (!emitted).then_some(r.start_ns),
         }
     }
 }
@@ -769,15 +874,20 @@ struct Batch {
     msgs: Vec<(u16, u64, u32, u32, u32)>,
 }
 
+impl Batch {
+    /// Adds a message; true when the batch is full.
+    fn push(&mut self, ch: ChannelId, t: u64, seq: u32, data: &[u8]) -> bool {
+        let a = self.data.len() as u32;
+        self.data.extend_from_slice(data);
+        self.msgs.push((ch.0, t, seq, a, self.data.len() as u32));
+        self.msgs.len() >= BATCH_MESSAGES
+    }
+}
+
 const BATCH_MESSAGES: usize = 8192;
 
-/// Merges the sources by log_time and encodes their messages into batches.
-fn produce_batches(
-    sources: &[Src<'_>],
-    tx: std::sync::mpsc::SyncSender<Batch>,
-    recycle: std::sync::mpsc::Receiver<Batch>,
-) {
-    let new_batch = |recycle: &std::sync::mpsc::Receiver<Batch>| match recycle.try_recv() {
+fn new_batch(recycle: &std::sync::mpsc::Receiver<Batch>) -> Batch {
+    match recycle.try_recv() {
         Ok(mut b) => {
             b.data.clear();
             b.msgs.clear();
@@ -787,96 +897,127 @@ fn produce_batches(
             data: Vec::with_capacity(BATCH_MESSAGES * 40),
             msgs: Vec::with_capacity(BATCH_MESSAGES),
         },
-    };
-    let mut batch = new_batch(&recycle);
-    let mut buf = Vec::with_capacity(128);
-    let push = |batch: &mut Batch, ch: ChannelId, t: u64, seq: u32, data: &[u8]| -> bool {
-        let a = batch.data.len() as u32;
-        batch.data.extend_from_slice(data);
-        batch.msgs.push((ch.0, t, seq, a, batch.data.len() as u32));
-        batch.msgs.len() >= BATCH_MESSAGES
-    };
-    let mut heap = BinaryHeap::with_capacity(sources.len());
-    let mut next = vec![0usize; sources.len()];
-    for (k, s) in sources.iter().enumerate() {
-        if s.len() > 0 {
-            heap.push(Reverse((s.time(0), k)));
+    }
+}
+
+/// Emits source `k`'s messages into `batch` while it stays the earliest source (ties:
+/// the lower index), up to a full batch; true when the batch is full.
+fn emit_source(
+    src: &mut Src<'_>,
+    k: usize,
+    limit: Option<(u64, usize)>,
+    batch: &mut Batch,
+    buf: &mut Vec<u8>,
+) -> std::io::Result<bool> {
+    let mut full = false;
+    match src {
+        Src::Sensor(ch, s) => {
+            let mut first = true;
+            while let Some(x) = s.peek() {
+                if full || (!first && limit.is_some_and(|l| (x.t, k) > l)) {
+                    break;
+                }
+                encode_sensor(buf, x.v, x.flags);
+                full = batch.push(*ch, x.t, x.seq, buf);
+                s.advance()?;
+                first = false;
+            }
+        }
+        Src::Profile(ch, tr, lt) => {
+            for j in 0..tr.x.len() {
+                encode_profile(buf, tr.x[j], tr.elevation[j], tr.flags[j]);
+                batch.push(*ch, *lt, j as u32, buf);
+            }
+            full = batch.msgs.len() >= BATCH_MESSAGES;
+        }
+        Src::Run(ch, r) => {
+            let data = serde_json::to_vec(*r).expect("a RunRecord always serializes");
+            full = batch.push(*ch, r.start_ns, 0, &data);
         }
     }
-    while let Some(Reverse((t, k))) = heap.pop() {
-        let i = next[k];
-        let mut full = false;
-        match &sources[k] {
-            Src::Sensor(ch, s) => {
-                // Emit this sensor's samples while it stays the earliest source.
-                let limit = heap.peek().map(|Reverse((t2, k2))| (*t2, *k2));
-                let mut j = i;
-                while j < s.len() && !full {
-                    let tj = s.log_time[j];
-                    if j > i {
-                        if let Some((t2, k2)) = limit {
-                            if (tj, k) > (t2, k2) {
-                                break;
-                            }
-                        }
-                    }
-                    encode_sensor(&mut buf, s.value[j], s.flags[j]);
-                    full = push(&mut batch, *ch, tj, s.sequence[j], &buf);
-                    j += 1;
-                }
-                next[k] = j;
-            }
-            Src::Profile(ch, tr, lt) => {
-                for j in 0..tr.x.len() {
-                    encode_profile(&mut buf, tr.x[j], tr.elevation[j], tr.flags[j]);
-                    push(&mut batch, *ch, *lt, j as u32, &buf);
-                }
-                full = batch.msgs.len() >= BATCH_MESSAGES;
-                next[k] = tr.x.len();
-            }
-            Src::Run(ch, r) => {
-                let data = serde_json::to_vec(*r).expect("a RunRecord always serializes");
-                full = push(&mut batch, *ch, t, 0, &data);
-                next[k] = 1;
-            }
+    Ok(full)
+}
+
+/// Merges the sources by log_time (ties: source order) and encodes their messages into
+/// batches; stops early when the writer stopped (the channel closed).
+fn produce_batches(
+    mut sources: Vec<Src<'_>>,
+    tx: std::sync::mpsc::SyncSender<Batch>,
+    recycle: std::sync::mpsc::Receiver<Batch>,
+) -> std::io::Result<()> {
+    let mut batch = new_batch(&recycle);
+    let mut buf = Vec::with_capacity(128);
+    let mut heap = BinaryHeap::with_capacity(sources.len());
+    let mut emitted = vec![false; sources.len()];
+    for (k, s) in sources.iter().enumerate() {
+        if let Some(t) = s.next_time(false) {
+            heap.push(Reverse((t, k)));
         }
-        if next[k] < sources[k].len() {
-            heap.push(Reverse((sources[k].time(next[k]), k)));
+    }
+    while let Some(Reverse((_, k))) = heap.pop() {
+        let limit = heap.peek().map(|Reverse(x)| *x);
+        let full = emit_source(&mut sources[k], k, limit, &mut batch, &mut buf)?;
+        emitted[k] = true;
+        if let Some(t) = sources[k].next_time(true) {
+            heap.push(Reverse((t, k)));
         }
         if full {
             let b = std::mem::replace(&mut batch, new_batch(&recycle));
             if tx.send(b).is_err() {
-                return; // the writer stopped on an error
+                return Ok(()); // the writer stopped on an error
             }
         }
     }
     if !batch.msgs.is_empty() {
         let _ = tx.send(batch);
     }
+    Ok(())
 }
 
-/// Writes an ingested campaign to `dest` in the store layout and returns what was written.
-/// `progress(done, total)` is called now and then with message counts.
-pub fn write_ingested(
-    dest: &Path,
-    c: &IngestedCampaign<'_>,
+/// Writes the merged batches as they come; returns the messages written.
+fn write_batches(
+    w: &mut CampaignWriter,
+    rx: std::sync::mpsc::Receiver<Batch>,
+    recycle: std::sync::mpsc::Sender<Batch>,
+    total: u64,
     progress: &mut dyn FnMut(u64, u64),
-) -> Result<WriteSummary, StoreError> {
-    let mut inputs: Vec<PathBuf> = c.files.iter().map(|f| f.source.clone()).collect();
-    inputs.push(c.manifest_path.clone());
-    let mut w = CampaignWriter::create(dest, &inputs)?;
-    let m = c.manifest;
-    let offset = m.campaign.start.offset();
-    let campaign_start = m.campaign.start.unix_ns();
+) -> Result<u64, StoreError> {
+    let (mut done, mut reported) = (0u64, 0u64);
+    for batch in rx.iter() {
+        for &(ch, t, seq, a, b) in &batch.msgs {
+            w.write_raw(ChannelId(ch), t, seq, &batch.data[a as usize..b as usize])?;
+        }
+        done += batch.msgs.len() as u64;
+        if done >= reported + (1 << 16) {
+            reported = done;
+            progress(done, total);
+        }
+        // The producer may have finished; a failed send just drops the buffer.
+        let _ = recycle.send(batch);
+    }
+    Ok(done)
+}
 
-    // Channels: sensors in manifest order, then profile tracks, then runs.
+/// The channels of an ingested campaign, in order (sensors in manifest order, then profile
+/// tracks, then runs), each with the source of its messages.
+fn add_ingested_channels<'a>(
+    w: &mut CampaignWriter,
+    c: &'a IngestedCampaign<'_>,
+) -> Result<Vec<Src<'a>>, StoreError> {
+    let m = c.manifest;
+    let campaign_start = m.campaign.start.unix_ns();
     let mut sources = Vec::new();
-    for s in &c.series {
-        let sensor = m.sensor(&s.sensor_id).ok_or_else(|| {
-            StoreError::Usage(format!("series for unknown sensor {}", s.sensor_id))
-        })?;
+    let cursors = c.sensor_cursors().map_err(|source| StoreError::Io {
+        path: w.shown.clone(),
+        action: "read spilled samples",
+        source,
+    })?;
+    for (id, cursor) in cursors {
+        let sensor = m
+            .sensor(&id)
+            .ok_or_else(|| StoreError::Usage(format!("series for unknown sensor {id}")))?;
         let ch = w.add_sensor_channel(sensor)?;
-        sources.push(Src::Sensor(ch, s));
+        sources.push(Src::Sensor(ch, cursor));
     }
     for (i, t) in c.profile.tracks.iter().enumerate() {
         let mut md = c
@@ -894,11 +1035,8 @@ pub fn write_ingested(
             md.insert("x_min_m".into(), fmt_f64(a));
             md.insert("x_max_m".into(), fmt_f64(b));
         }
-        let ch = w.add_channel(
-            &profile_topic(&t.name),
-            MessageSchema::RoadProfileSample,
-            md,
-        )?;
+        let topic = profile_topic(&t.name);
+        let ch = w.add_channel(&topic, MessageSchema::RoadProfileSample, md)?;
         sources.push(Src::Profile(ch, t, campaign_start));
     }
     for r in &c.runs {
@@ -907,37 +1045,73 @@ pub fn write_ingested(
         let ch = w.add_channel(&run_topic(&r.id), MessageSchema::Run, md)?;
         sources.push(Src::Run(ch, r));
     }
+    Ok(sources)
+}
 
-    // Merge all sources in log_time order (ties: channel order) so the file plays back in
-    // time. A second thread merges and encodes into batches while this one feeds the MCAP
-    // writer (whose chunk compression is single-threaded), so the two overlap.
-    let total: u64 = sources.iter().map(|s| s.len() as u64).sum();
+/// Writes every message in log_time order (ties: channel order) so the file plays back in
+/// time. A second thread merges and encodes into batches while this one feeds the MCAP
+/// writer (whose chunk compression is single-threaded), so the two overlap.
+fn write_merged(
+    w: &mut CampaignWriter,
+    sources: Vec<Src<'_>>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(), StoreError> {
+    let total: u64 = sources.iter().map(Src::len).sum();
     progress(0, total);
     let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
     let (recycle_tx, recycle_rx) = std::sync::mpsc::channel::<Batch>();
+    let shown = w.shown.clone();
     std::thread::scope(|scope| -> Result<(), StoreError> {
-        let sources = &sources;
-        scope.spawn(move || produce_batches(sources, tx, recycle_rx));
-        let mut done = 0u64;
-        let mut reported = 0u64;
-        for batch in rx.iter() {
-            for &(ch, t, seq, a, b) in &batch.msgs {
-                w.write_raw(ChannelId(ch), t, seq, &batch.data[a as usize..b as usize])?;
-            }
-            done += batch.msgs.len() as u64;
-            if done >= reported + (1 << 16) {
-                reported = done;
-                progress(done, total);
-            }
-            // The producer may have finished; a failed send just drops the buffer.
-            let _ = recycle_tx.send(batch);
-        }
-        Ok(())
+        let producer = scope.spawn(move || produce_batches(sources, tx, recycle_rx));
+        // `rx` is dropped when writing ends, so a producer blocked on a full channel stops.
+        let written = write_batches(w, rx, recycle_tx, total, progress);
+        let produced = producer
+            .join()
+            .map_err(|_| StoreError::Usage("the merge of the samples panicked".into()))?;
+        written?;
+        produced.map_err(|source| StoreError::Io {
+            path: shown,
+            action: "read spilled samples",
+            source,
+        })
     })?;
     progress(total, total);
+    Ok(())
+}
 
-    // Attachments: the manifest, then every referenced file.
-    // Written now from the ingested bytes (queuing them would copy every raw file).
+/// Writes an ingested campaign to `dest` in the store layout and returns what was written.
+/// `progress(done, total)` is called now and then with message counts.
+pub fn write_ingested(
+    dest: &Path,
+    c: &IngestedCampaign<'_>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<WriteSummary, StoreError> {
+    let mut inputs: Vec<PathBuf> = c.files.iter().map(|f| f.source.clone()).collect();
+    inputs.push(c.manifest_path.clone());
+    let mut w = CampaignWriter::create(dest, &inputs)?;
+    let sources = add_ingested_channels(&mut w, c)?;
+    write_merged(&mut w, sources, progress)?;
+    attach_ingested_files(&mut w, c)?;
+    let summaries = c.sensor_summaries();
+    w.set_metadata("campaign", campaign_metadata(c));
+    w.set_metadata("ingest", ingest_metadata(c, &summaries));
+    w.set_metadata("quality", quality_metadata(&summaries));
+    if let Some(md) = intervals_metadata(c.manifest) {
+        w.set_metadata("intervals", md);
+    }
+    for (name, map) in &c.extra_metadata {
+        w.set_metadata(name, map.clone());
+    }
+    w.finish()
+}
+
+/// Attachments: the manifest, then every referenced file, written now from the ingested
+/// bytes or streamed from disk (queuing them would copy every raw file).
+fn attach_ingested_files(
+    w: &mut CampaignWriter,
+    c: &IngestedCampaign<'_>,
+) -> Result<(), StoreError> {
+    let campaign_start = c.manifest.campaign.start.unix_ns();
     w.attach_now(
         MANIFEST_ATTACHMENT,
         "application/toml",
@@ -952,13 +1126,21 @@ pub fn write_ingested(
             }
         }
     }
+    Ok(())
+}
 
-    // Metadata.
+fn joined<'a>(names: impl Iterator<Item = &'a str>) -> String {
+    names.collect::<Vec<_>>().join(",")
+}
+
+/// The `campaign` metadata record: what the manifest says of the campaign.
+fn campaign_metadata(c: &IngestedCampaign<'_>) -> BTreeMap<String, String> {
+    let m = c.manifest;
     let mut md = BTreeMap::new();
     let ci = &m.campaign;
     md.insert("name".into(), ci.name.clone());
     md.insert("start".into(), ci.start.to_rfc3339());
-    md.insert("start_ns".into(), campaign_start.to_string());
+    md.insert("start_ns".into(), ci.start.unix_ns().to_string());
     md.insert("utc_offset".into(), m.utc_offset().to_iso());
     md.insert("synthetic".into(), ci.synthetic.to_string());
     if let Some(o) = &ci.operator {
@@ -991,31 +1173,17 @@ pub fn write_ingested(
     md.insert("manifest".into(), MANIFEST_ATTACHMENT.into());
     md.insert(
         "sensors".into(),
-        m.sensors
-            .iter()
-            .map(|s| s.id.as_str())
-            .collect::<Vec<_>>()
-            .join(","),
+        joined(m.sensors.iter().map(|s| s.id.as_str())),
     );
-    md.insert(
-        "runs".into(),
-        m.runs
-            .iter()
-            .map(|r| r.id.as_str())
-            .collect::<Vec<_>>()
-            .join(","),
-    );
-    md.insert(
-        "tracks".into(),
-        c.profile
-            .tracks
-            .iter()
-            .map(|t| t.name.as_str())
-            .collect::<Vec<_>>()
-            .join(","),
-    );
-    w.set_metadata("campaign", md);
+    md.insert("runs".into(), joined(m.runs.iter().map(|r| r.id.as_str())));
+    let tracks = c.profile.tracks.iter().map(|t| t.name.as_str());
+    md.insert("tracks".into(), joined(tracks));
+    md
+}
 
+/// The `ingest` metadata record: the tool, the layout and the sample counts.
+fn ingest_metadata(c: &IngestedCampaign<'_>, series: &[SeriesSummary]) -> BTreeMap<String, String> {
+    let offset = c.manifest.campaign.start.offset();
     let mut md = BTreeMap::new();
     md.insert("tool".into(), "bridgebounds".into());
     md.insert("version".into(), env!("CARGO_PKG_VERSION").into());
@@ -1029,77 +1197,62 @@ pub fn write_ingested(
         "units".into(),
         "SI: deflection m, strain m/m, profile m".into(),
     );
-    md.insert(
-        "sensor_samples".into(),
-        c.series
-            .iter()
-            .map(|s| s.len() as u64)
-            .sum::<u64>()
-            .to_string(),
-    );
-    md.insert(
-        "profile_samples".into(),
-        c.profile
-            .tracks
-            .iter()
-            .map(|t| t.x.len() as u64)
-            .sum::<u64>()
-            .to_string(),
-    );
+    let samples: u64 = series.iter().map(|s| s.samples).sum();
+    md.insert("sensor_samples".into(), samples.to_string());
+    let profile: u64 = c.profile.tracks.iter().map(|t| t.x.len() as u64).sum();
+    md.insert("profile_samples".into(), profile.to_string());
     if let (Some(a), Some(b)) = (
-        c.series.iter().filter_map(|s| s.log_time.first()).min(),
-        c.series.iter().filter_map(|s| s.log_time.last()).max(),
+        series.iter().filter_map(|s| s.first_ns).min(),
+        series.iter().filter_map(|s| s.last_ns).max(),
     ) {
-        md.insert("first_sample".into(), format_ns(*a, offset));
-        md.insert("last_sample".into(), format_ns(*b, offset));
+        md.insert("first_sample".into(), format_ns(a, offset));
+        md.insert("last_sample".into(), format_ns(b, offset));
     }
-    w.set_metadata("ingest", md);
+    md
+}
 
+/// The `quality` metadata record: flag counts per sensor and in total.
+fn quality_metadata(series: &[SeriesSummary]) -> BTreeMap<String, String> {
     let mut md = BTreeMap::new();
-    let mut total_q = crate::campaign::QualityCounts::default();
-    for s in &c.series {
-        let q = s.quality();
-        total_q.add(&q);
-        md.insert(format!("{}.samples", s.sensor_id), q.samples.to_string());
-        md.insert(format!("{}.gaps", s.sensor_id), q.gaps.to_string());
-        md.insert(format!("{}.nan", s.sensor_id), q.nan.to_string());
-        md.insert(format!("{}.inf", s.sensor_id), q.inf.to_string());
-        md.insert(
-            format!("{}.out_of_range", s.sensor_id),
-            q.out_of_range.to_string(),
-        );
+    let mut total = crate::campaign::QualityCounts::default();
+    for s in series {
+        let q = &s.quality;
+        total.add(q);
+        let id = &s.sensor_id;
+        md.insert(format!("{id}.samples"), q.samples.to_string());
+        md.insert(format!("{id}.gaps"), q.gaps.to_string());
+        md.insert(format!("{id}.nan"), q.nan.to_string());
+        md.insert(format!("{id}.inf"), q.inf.to_string());
+        md.insert(format!("{id}.out_of_range"), q.out_of_range.to_string());
     }
-    md.insert("total.samples".into(), total_q.samples.to_string());
-    md.insert("total.gaps".into(), total_q.gaps.to_string());
-    md.insert("total.nan".into(), total_q.nan.to_string());
-    md.insert("total.inf".into(), total_q.inf.to_string());
-    md.insert(
-        "total.out_of_range".into(),
-        total_q.out_of_range.to_string(),
-    );
+    md.insert("total.samples".into(), total.samples.to_string());
+    md.insert("total.gaps".into(), total.gaps.to_string());
+    md.insert("total.nan".into(), total.nan.to_string());
+    md.insert("total.inf".into(), total.inf.to_string());
+    md.insert("total.out_of_range".into(), total.out_of_range.to_string());
     md.insert(
         "flags".into(),
         "1 = gap before, 2 = NaN/missing, 4 = infinite, 8 = out of valid_range".into(),
     );
-    w.set_metadata("quality", md);
+    md
+}
 
-    if !m.intervals.is_empty() {
-        let mut md = BTreeMap::new();
-        for p in &m.intervals {
-            let mut v = match (p.eta, p.lower, p.upper) {
-                (Some(eta), _, _) => format!("eta={eta}"),
-                (_, Some(lo), Some(hi)) => format!("lower={lo};upper={hi}"),
-                _ => String::new(),
-            };
-            if let Some(mid) = p.midpoint {
-                v.push_str(&format!(";midpoint={mid}"));
-            }
-            md.insert(p.name.clone(), v);
+/// The `intervals` metadata record of the manifest's interval parameters, if any.
+fn intervals_metadata(m: &Manifest) -> Option<BTreeMap<String, String>> {
+    if m.intervals.is_empty() {
+        return None;
+    }
+    let mut md = BTreeMap::new();
+    for p in &m.intervals {
+        let mut v = match (p.eta, p.lower, p.upper) {
+            (Some(eta), _, _) => format!("eta={eta}"),
+            (_, Some(lo), Some(hi)) => format!("lower={lo};upper={hi}"),
+            _ => String::new(),
+        };
+        if let Some(mid) = p.midpoint {
+            v.push_str(&format!(";midpoint={mid}"));
         }
-        w.set_metadata("intervals", md);
+        md.insert(p.name.clone(), v);
     }
-    for (name, map) in &c.extra_metadata {
-        w.set_metadata(name, map.clone());
-    }
-    w.finish()
+    Some(md)
 }

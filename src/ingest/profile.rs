@@ -174,6 +174,16 @@ fn classify(v: f64) -> (f64, u8) {
     }
 }
 
+/// Line 2 of an ERD file: channel and sample counts and the sample interval (in XUNITS).
+struct ErdStorage<'a> {
+    desc: &'a str,
+    nchan: usize,
+    nsamp: usize,
+    dx: f64,
+}
+
+type ErdLines<'a> = std::iter::Enumerate<std::str::Lines<'a>>;
+
 fn read_erd(
     spec: &RoadProfileFile,
     shown: &str,
@@ -188,6 +198,53 @@ fn read_erd(
         )
     })?;
     let mut lines = text.lines().enumerate();
+    let st = read_erd_storage(shown, &mut lines)?;
+    let (keys, end_line) = read_erd_keys(shown, &mut lines)?;
+    // Each number takes at least two bytes: the capacity never exceeds what the file holds.
+    let cap = st.nchan.saturating_mul(st.nsamp).min(bytes.len() / 2);
+    let values = read_erd_values(shown, lines, cap)?;
+    check_erd_values(shown, path, &st, &values, end_line)?;
+    let dx_m = st.dx * erd_x_unit(spec, shown, &keys)?.to_si();
+    if !(MIN_PROFILE_DX_M..=MAX_PROFILE_DX_M).contains(&dx_m)
+        || dx_m * (st.nsamp as f64 - 1.0) > MAX_PROFILE_LENGTH_M
+    {
+        return Err(IngestError::format(
+            shown,
+            Some(2),
+            format!(
+                "storage description: a sample interval of {dx_m} m over {} samples; expected {MIN_PROFILE_DX_M} to {MAX_PROFILE_DX_M} m and at most {MAX_PROFILE_LENGTH_M} m of road",
+                st.nsamp
+            ),
+        ));
+    }
+    let (tracks, track_metadata) = erd_tracks(spec, shown, &st, &keys, &values, dx_m)?;
+    let mut facts = BTreeMap::new();
+    facts.insert("format".into(), "erd".into());
+    facts.insert("erd.storage".into(), st.desc.trim().to_string());
+    for (k, v) in &keys {
+        facts.insert(
+            format!("erd.{}", k.to_ascii_lowercase()),
+            v.trim().to_string(),
+        );
+    }
+    facts.insert("channels".into(), st.nchan.to_string());
+    facts.insert("samples".into(), st.nsamp.to_string());
+    facts.insert("dx_m".into(), format!("{dx_m}"));
+    Ok(ProfileData {
+        tracks,
+        track_metadata,
+        facts,
+        first_x_m: None,
+        x_sign: 1.0,
+    })
+}
+
+/// Lines 1 and 2: the identifier and the storage description, with its sizes held to
+/// what is accepted before anything is allocated from them.
+fn read_erd_storage<'a>(
+    shown: &str,
+    lines: &mut ErdLines<'a>,
+) -> Result<ErdStorage<'a>, IngestError> {
     let (_, id) = lines.next().ok_or_else(|| {
         IngestError::format(shown, Some(1), "empty file; expected ERDFILEV2.00".into())
     })?;
@@ -235,6 +292,22 @@ fn read_erd(
     let nchan = num(0, "the number of channels")?;
     let nsamp = num(1, "the number of samples")?;
     let dx = num(5, "the sample interval")?;
+    check_erd_sizes(shown, desc, nchan, nsamp, dx)?;
+    Ok(ErdStorage {
+        desc,
+        nchan: nchan as usize,
+        nsamp: nsamp as usize,
+        dx,
+    })
+}
+
+fn check_erd_sizes(
+    shown: &str,
+    desc: &str,
+    nchan: f64,
+    nsamp: f64,
+    dx: f64,
+) -> Result<(), IngestError> {
     if nchan < 1.0
         || nchan.fract() != 0.0
         || nsamp < 1.0
@@ -258,15 +331,21 @@ fn read_erd(
             ),
         ));
     }
-    let (nchan, nsamp) = (nchan as usize, nsamp as usize);
+    Ok(())
+}
+
+/// The keyword lines up to `END`: keys (8 characters, upper case) → values; and the line
+/// of `END`.
+fn read_erd_keys(
+    shown: &str,
+    lines: &mut ErdLines<'_>,
+) -> Result<(BTreeMap<String, String>, usize), IngestError> {
     let mut keys: BTreeMap<String, String> = BTreeMap::new();
-    let mut end_line = None;
     for (i, l) in lines.by_ref() {
         if l.trim().eq_ignore_ascii_case("END")
             || l.trim_start().to_ascii_uppercase().starts_with("END ")
         {
-            end_line = Some(i + 1);
-            break;
+            return Ok((keys, i + 1));
         }
         if l.trim().is_empty() {
             continue;
@@ -278,12 +357,20 @@ fn read_erd(
         };
         keys.insert(k.trim().to_ascii_uppercase(), v.trim_end().to_string());
     }
-    let end_line = end_line.ok_or_else(|| {
-        IngestError::format(shown, None, "no END line after the ERD header".into())
-    })?;
-    // Data: NCHAN numbers per sample, in any line wrapping.
-    // Each number takes at least two bytes: the capacity never exceeds what the file holds.
-    let mut values: Vec<f64> = Vec::with_capacity(nchan.saturating_mul(nsamp).min(bytes.len() / 2));
+    Err(IngestError::format(
+        shown,
+        None,
+        "no END line after the ERD header".into(),
+    ))
+}
+
+/// The data: NCHAN numbers per sample, in any line wrapping.
+fn read_erd_values(
+    shown: &str,
+    lines: ErdLines<'_>,
+    capacity: usize,
+) -> Result<Vec<f64>, IngestError> {
+    let mut values: Vec<f64> = Vec::with_capacity(capacity);
     for (i, l) in lines {
         for tok in l.split([',', ' ', '\t']).filter(|s| !s.is_empty()) {
             let v: f64 = tok.trim().parse().map_err(|_| {
@@ -296,6 +383,17 @@ fn read_erd(
             values.push(v);
         }
     }
+    Ok(values)
+}
+
+/// Refuses binary ERD data and a count of numbers other than channels × samples.
+fn check_erd_values(
+    shown: &str,
+    path: &Path,
+    st: &ErdStorage<'_>,
+    values: &[f64],
+    end_line: usize,
+) -> Result<(), IngestError> {
     if values.is_empty() {
         let bin = path.with_extension("bin");
         let also = path.with_file_name(format!(
@@ -312,6 +410,7 @@ fn read_erd(
             ));
         }
     }
+    let (nchan, nsamp) = (st.nchan, st.nsamp);
     if values.len() != nchan.saturating_mul(nsamp) {
         return Err(IngestError::format(
             shown,
@@ -323,49 +422,54 @@ fn read_erd(
             ),
         ));
     }
-    let units = keys
-        .get("UNITSNAM")
-        .map(|v| per_channel(v, nchan))
-        .unwrap_or_default();
-    let names = keys
-        .get("SHORTNAM")
-        .map(|v| per_channel(v, nchan))
-        .unwrap_or_default();
-    let x_unit = match spec.x_unit.map(|u| u.0) {
-        Some(u) => u,
-        None => match keys.get("XUNITS") {
-            Some(u) => LengthUnit::parse(u.trim()).ok_or_else(|| {
-                IngestError::format(
-                    shown,
-                    None,
-                    format!(
-                        "unknown XUNITS \"{}\"; give x_unit in the manifest (valid units: {})",
-                        u.trim(),
-                        LengthUnit::VALID
-                    ),
-                )
-            })?,
-            None => {
-                return Err(IngestError::format(
-                    shown,
-                    None,
-                    "no XUNITS in the ERD header; give x_unit in the manifest".into(),
-                ))
-            }
-        },
-    };
-    let dx_m = dx * x_unit.to_si();
-    if !(MIN_PROFILE_DX_M..=MAX_PROFILE_DX_M).contains(&dx_m)
-        || dx_m * (nsamp as f64 - 1.0) > MAX_PROFILE_LENGTH_M
-    {
-        return Err(IngestError::format(
-            shown,
-            Some(2),
-            format!(
-                "storage description: a sample interval of {dx_m} m over {nsamp} samples; expected {MIN_PROFILE_DX_M} to {MAX_PROFILE_DX_M} m and at most {MAX_PROFILE_LENGTH_M} m of road"
-            ),
-        ));
+    Ok(())
+}
+
+/// The unit of the sample interval: the manifest's `x_unit`, else the file's `XUNITS`.
+fn erd_x_unit(
+    spec: &RoadProfileFile,
+    shown: &str,
+    keys: &BTreeMap<String, String>,
+) -> Result<LengthUnit, IngestError> {
+    if let Some(u) = spec.x_unit.map(|u| u.0) {
+        return Ok(u);
     }
+    match keys.get("XUNITS") {
+        Some(u) => LengthUnit::parse(u.trim()).ok_or_else(|| {
+            IngestError::format(
+                shown,
+                None,
+                format!(
+                    "unknown XUNITS \"{}\"; give x_unit in the manifest (valid units: {})",
+                    u.trim(),
+                    LengthUnit::VALID
+                ),
+            )
+        }),
+        None => Err(IngestError::format(
+            shown,
+            None,
+            "no XUNITS in the ERD header; give x_unit in the manifest".into(),
+        )),
+    }
+}
+
+/// One track per manifest track, from its channel, with its channel metadata.
+fn erd_tracks(
+    spec: &RoadProfileFile,
+    shown: &str,
+    st: &ErdStorage<'_>,
+    keys: &BTreeMap<String, String>,
+    values: &[f64],
+    dx_m: f64,
+) -> Result<(Vec<ProfileTrack>, Vec<BTreeMap<String, String>>), IngestError> {
+    let (nchan, nsamp) = (st.nchan, st.nsamp);
+    let per = |k: &str| {
+        keys.get(k)
+            .map(|v| per_channel(v, nchan))
+            .unwrap_or_default()
+    };
+    let (units, names) = (per("UNITSNAM"), per("SHORTNAM"));
     let offsets: Vec<f64> = (0..nsamp).map(|i| i as f64 * dx_m).collect();
     let mut tracks = Vec::new();
     let mut track_metadata = Vec::new();
@@ -404,25 +508,7 @@ fn read_erd(
         }
         track_metadata.push(md);
     }
-    let mut facts = BTreeMap::new();
-    facts.insert("format".into(), "erd".into());
-    facts.insert("erd.storage".into(), desc.trim().to_string());
-    for (k, v) in &keys {
-        facts.insert(
-            format!("erd.{}", k.to_ascii_lowercase()),
-            v.trim().to_string(),
-        );
-    }
-    facts.insert("channels".into(), nchan.to_string());
-    facts.insert("samples".into(), nsamp.to_string());
-    facts.insert("dx_m".into(), format!("{dx_m}"));
-    Ok(ProfileData {
-        tracks,
-        track_metadata,
-        facts,
-        first_x_m: None,
-        x_sign: 1.0,
-    })
+    Ok((tracks, track_metadata))
 }
 
 fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<ProfileData, IngestError> {

@@ -2,6 +2,7 @@
 //! chunks and compression, channels with counts, rates and schemas, attachments and
 //! metadata records.
 
+use super::source::{read_vec, FileSource, RandomAccess, SliceSource};
 use super::{guard, mcap_err, StoreError};
 use crate::campaign::time::format_ns_utc;
 use std::collections::BTreeMap;
@@ -50,45 +51,32 @@ pub struct FileInfo {
 }
 
 impl FileInfo {
-    /// Reads the header and summary of `path`. Fails on a file without a summary
-    /// (unfinished or truncated) or that is not MCAP.
+    /// Reads the header and summary of `path` through positioned reads (memory bounded by
+    /// the summary, not by the file). Fails on a file without a summary (unfinished or
+    /// truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
         let shown = path.display().to_string();
-        let buf =
-            crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
-                StoreError::Io {
-                    path: shown.clone(),
-                    action: "read",
-                    source,
-                }
-            })?;
-        guard(&shown, || Self::from_bytes(&buf, &shown))
+        let src = FileSource::open(path).map_err(|source| StoreError::Io {
+            path: shown.clone(),
+            action: "read",
+            source,
+        })?;
+        guard(&shown, || Self::from_source(&src, &shown))
     }
 
     /// Summarises an MCAP file held in memory (`shown` names it in errors).
     pub fn from_bytes(buf: &[u8], shown: &str) -> Result<FileInfo, StoreError> {
+        Self::from_source(&SliceSource(buf), shown)
+    }
+
+    /// Summarises an MCAP file read from any random-access source.
+    pub fn from_source(src: &dyn RandomAccess, shown: &str) -> Result<FileInfo, StoreError> {
         // Any MCAP file may be summarised, with or without CRCs, but never decoded before
         // its lengths (and the CRCs it has) are checked.
-        super::structure::check_structure(buf, shown, super::structure::Crcs::IfPresent)?;
-        let summary = mcap::Summary::read(buf)
-            .map_err(mcap_err(shown))?
-            .ok_or_else(|| StoreError::Corrupt {
-                path: shown.to_string(),
-                detail: "no summary section (unfinished or unindexed file)".into(),
-            })?;
-        let (mut library, mut profile) = (String::new(), String::new());
-        if let Some(rec) = mcap::read::LinearReader::new_with_options(
-            buf,
-            mcap::read::Options::IgnoreEndMagic.into(),
-        )
-        .map_err(mcap_err(shown))?
-        .next()
-        {
-            if let mcap::records::Record::Header(h) = rec.map_err(mcap_err(shown))? {
-                library = h.library;
-                profile = h.profile;
-            }
-        }
+        let st =
+            super::structure::check_structure_in(src, shown, super::structure::Crcs::IfPresent)?;
+        let summary = super::reader::read_summary(src, shown, &st)?;
+        let (library, profile) = read_header(src, shown, &st)?;
         let stats = summary.stats.clone().unwrap_or_default();
         let (start_ns, end_ns, messages) = if summary.stats.is_some() {
             let has = stats.message_count > 0;
@@ -154,12 +142,12 @@ impl FileInfo {
             .collect();
         let mut metadata = Vec::new();
         for idx in &summary.metadata_indexes {
-            let m = mcap::read::metadata(buf, idx).map_err(mcap_err(shown))?;
+            let m = super::reader::read_metadata(src, shown, idx)?;
             metadata.push((m.name, m.metadata));
         }
         Ok(FileInfo {
             path: shown.to_string(),
-            file_size: buf.len() as u64,
+            file_size: src.len(),
             library,
             profile,
             messages,
@@ -180,6 +168,42 @@ impl FileInfo {
             _ => None,
         }
     }
+}
+
+/// Longest Header record read for its library and profile strings.
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+
+/// The library and profile of the file's Header record (the first record; empty strings
+/// when there is none or it is longer than [`MAX_HEADER_BYTES`]).
+fn read_header(
+    src: &dyn RandomAccess,
+    shown: &str,
+    st: &super::structure::Structure,
+) -> Result<(String, String), StoreError> {
+    let magic = super::structure::MAGIC.len() as u64;
+    let mut head = [0u8; 9];
+    if st.data_end_at < magic + 9 {
+        return Ok(Default::default());
+    }
+    super::source::read_at(src, shown, &mut head, magic)?;
+    let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+    // The structure check bounded every record length by its section.
+    if head[0] != 0x01 || len > MAX_HEADER_BYTES || magic + 9 + len > st.data_end_at {
+        return Ok(Default::default());
+    }
+    let mut rec = super::structure::MAGIC.to_vec();
+    rec.extend(read_vec(src, shown, magic..magic + 9 + len)?);
+    let mut reader = mcap::read::LinearReader::new_with_options(
+        &rec,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .map_err(mcap_err(shown))?;
+    if let Some(r) = reader.next() {
+        if let mcap::records::Record::Header(h) = r.map_err(mcap_err(shown))? {
+            return Ok((h.library, h.profile));
+        }
+    }
+    Ok(Default::default())
 }
 
 fn human_bytes(n: u64) -> String {

@@ -864,7 +864,7 @@ fn index_record(
     read_vec(src, shown, offset..offset.saturating_add(length))
 }
 
-fn read_metadata(
+pub(crate) fn read_metadata(
     src: &dyn RandomAccess,
     shown: &str,
     idx: &mcap::records::MetadataIndex,

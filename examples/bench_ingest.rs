@@ -15,6 +15,10 @@
 //! and Campbell TOB1 — on one run of 6 channels at 1024 Hz (`run_s` seconds, 1.8 M samples
 //! at the default 300 s), timed the same way; each ends with `reader=<name>
 //! samples_per_s=<n>`.
+//!
+//! `ingest` streams its raw files and spills the samples beside the output; the in-memory
+//! path (`read_campaign` + `write_ingested`) is timed after it on the same files, and the two
+//! MCAP files must be identical.
 
 use bridgebounds::ingest;
 use bridgebounds::store::CampaignReader;
@@ -202,6 +206,26 @@ fn main() {
         report.written.bytes as f64 / 1048576.0,
         secs
     );
+    // The in-memory path on the same files (every raw file read whole, samples held), for
+    // comparison: same MCAP bytes, timed the same way.
+    let mem_out = dir.join("campaign-in-memory.mcap");
+    let t = Instant::now();
+    let c = bridgebounds::campaign::Campaign::load(&dir).expect("manifest");
+    let data = ingest::read_campaign(&c, &mut |_, _, _| {}).expect("read in memory");
+    bridgebounds::store::write_ingested(&mem_out, &data, &mut |_, _| {}).expect("write");
+    drop(data);
+    let mem_secs = t.elapsed().as_secs_f64();
+    let same = std::fs::read(&out).ok() == std::fs::read(&mem_out).ok();
+    println!(
+        "in-memory path: {:.3} s ({:.0} samples/s); same MCAP bytes as the streamed ingest: {same}",
+        mem_secs,
+        report.sensor_samples as f64 / mem_secs
+    );
+    assert!(
+        same,
+        "the streamed and in-memory ingests wrote different files"
+    );
+    let _ = std::fs::remove_file(&mem_out);
     let t = Instant::now();
     let reader = CampaignReader::open(&out).expect("open");
     let series = reader.all_sensor_series().expect("read back");

@@ -1,4 +1,4 @@
-//! Peak memory of `ingest`, `predict` and `check` on a ~200 MB recording.
+//! Peak memory of `ingest`, `predict`, `check` and `info` on a ~200 MB recording.
 //!
 //! Builds a copy of the bundled campaign (`recordings/cypress-bayou`) in a temporary
 //! directory in which the logger of run 1 had been recording for hours before the run: its
@@ -6,8 +6,8 @@
 //! LVDT's size) so that it holds about 200 MB (≈2.1 M rows × 7 channels ≈ 14.5 M samples,
 //! 5.8 h at 100 Hz), followed by the run's own 10 s; run 2 is moved one day later. (A run
 //! that is itself 6 h long is not what predict is for: its alignment of run 1 did not end
-//! within 20 minutes.) Then it runs the release binary's `ingest`, `predict`
-//! and `check` as child processes, one after the other, and reports each one's peak
+//! within 20 minutes.) Then it runs the release binary's `ingest`, `predict`, `check`
+//! and `info` (of the campaign MCAP) as child processes, one after the other, and reports each one's peak
 //! resident set (`ru_maxrss` of that child, from `wait4`) against the target of issue 11
 //! (300 MB).
 //!
@@ -102,13 +102,14 @@ fn shift_run2(dir: &Path) -> std::io::Result<()> {
     std::fs::write(&d, t.replace("\"2026-05-03 ", "\"2026-05-04 "))
 }
 
-/// Runs the binary with `args`; returns (exit code, peak RSS in MB, seconds, stderr).
-fn measure(bin: &Path, args: &[&str]) -> (i32, f64, f64, String) {
+/// Runs the binary with `args`; returns (exit code, peak RSS in MB, seconds, stderr, stdout).
+fn measure(bin: &Path, args: &[&str]) -> (i32, f64, f64, String, String) {
     let err = std::env::temp_dir().join(format!("bench-memory-{}.err", std::process::id()));
+    let out = std::env::temp_dir().join(format!("bench-memory-{}.out", std::process::id()));
     let t = Instant::now();
     let child = std::process::Command::new(bin)
         .args(args)
-        .stdout(std::process::Stdio::null())
+        .stdout(std::fs::File::create(&out).expect("stdout file"))
         .stderr(std::fs::File::create(&err).expect("stderr file"))
         .spawn()
         .expect("run bridgebounds");
@@ -127,8 +128,10 @@ fn measure(bin: &Path, args: &[&str]) -> (i32, f64, f64, String) {
         128 + libc::WTERMSIG(status)
     };
     let stderr = std::fs::read_to_string(&err).unwrap_or_default();
+    let stdout = std::fs::read_to_string(&out).unwrap_or_default();
     let _ = std::fs::remove_file(&err);
-    (code, usage.ru_maxrss as f64 / 1024.0, secs, stderr)
+    let _ = std::fs::remove_file(&out);
+    (code, usage.ru_maxrss as f64 / 1024.0, secs, stderr, stdout)
 }
 
 fn main() {
@@ -165,7 +168,7 @@ fn main() {
     );
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let (mcap, bounds) = (tmp.join("campaign.mcap"), tmp.join("campaign.bounds.mcap"));
-    let steps: [(&str, Vec<String>); 3] = [
+    let steps: [(&str, Vec<String>); 4] = [
         (
             "ingest",
             vec!["ingest".into(), s(&dir), "-o".into(), s(&mcap)],
@@ -175,12 +178,13 @@ fn main() {
             vec!["predict".into(), s(&mcap), "-o".into(), s(&bounds)],
         ),
         ("check", vec!["check".into(), s(&bounds), "--json".into()]),
+        ("info", vec!["info".into(), s(&mcap)]),
     ];
     let mut over = false;
     let mut lines = Vec::new();
     for (name, args) in &steps {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
-        let (code, rss, secs, stderr) = measure(&bin, &a);
+        let (code, rss, secs, stderr, stdout) = measure(&bin, &a);
         // check exits 1 by design (run 2 of the bundled campaign fails).
         if code != 0 && !(*name == "check" && code == 1) {
             eprintln!("{name} failed with exit {code}:\n{stderr}");
@@ -193,6 +197,21 @@ fn main() {
             if ok { "met" } else { "NOT met" }
         );
         lines.push(format!("peak_rss_mb_{name}={rss:.1}"));
+        if *name == "ingest" {
+            // The ingest report: "… N samples; …" and its own "…, R samples/s".
+            let samples = stdout
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .windows(2)
+                .find(|w| w[1] == "samples;")
+                .and_then(|w| w[0].parse::<f64>().ok())
+                .unwrap_or(f64::NAN);
+            println!(
+                "         {samples:.0} samples: {:.0} samples/s over the process's wall time",
+                samples / secs
+            );
+            lines.push(format!("ingest_samples_per_s={:.0}", samples / secs));
+        }
     }
     if std::env::var_os("BENCH_KEEP").is_none() {
         let _ = std::fs::remove_dir_all(&tmp);

@@ -618,6 +618,34 @@ mod tests {
     }
 
     #[test]
+    fn scratch_dir_is_hidden_beside_the_output_registered_and_removed_on_drop() {
+        let d = tmpdir("scratch");
+        let dest = d.join("campaign.mcap");
+        let s = ScratchDir::beside(&dest).unwrap();
+        let p = s.path().to_path_buf();
+        assert_eq!(p.parent(), Some(d.as_path()));
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            name.starts_with(&format!(".campaign.mcap.tmp-{}-", std::process::id())),
+            "{name}: the stale-temporary sweep of the output must recognise it"
+        );
+        assert!(TEMPS
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|(_, t, dir)| t == &p && *dir));
+        std::fs::write(p.join("spill"), b"samples").unwrap();
+        let second = ScratchDir::beside(&dest).unwrap();
+        assert_ne!(second.path(), p.as_path(), "a second one gets its own name");
+        drop(s);
+        assert!(!p.exists(), "removed with its contents");
+        assert!(!TEMPS.lock().unwrap().iter().any(|(_, t, _)| t == &p));
+        drop(second);
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
     fn rule_refuses_inputs_nodes_and_existing_files() {
         let d = tmpdir("rule");
         let input = d.join("in.txt");

@@ -13,10 +13,17 @@
 //! This module knows raw formats; it must not know the MCAP layout (it hands an
 //! [`IngestedCampaign`] to [`crate::store::write_ingested`]) or any physics.
 //!
-//! Files are parsed in parallel (one thread per core), each from its bytes in memory with
-//! one reused CSV record and no allocation per sample; parsing 5 M samples takes about
-//! 0.5 s, and the whole ingest, MCAP writing included, about 1.7 M samples/s
-//! (`cargo run --release --example bench_ingest`).
+//! Files are parsed in parallel (one thread per core) with one reused CSV record and no
+//! allocation per sample. [`ingest`] bounds memory by buffers, not by the recording
+//! ([`read_campaign_spilled`]): wide CSV and TOA5 files are read line by line from disk
+//! (never held whole; a message's line is found by reading the file again), other formats
+//! are parsed from their bytes and released, and every file's samples are spilled per
+//! sensor to a scratch directory beside the output ([`crate::output::ScratchDir`]); a run's
+//! share of a sensor is a segment of its file's spill (its window), with gaps flagged as it
+//! is read. [`read_campaign`] does the same in memory (every raw file read whole, samples
+//! held) for callers that want the samples (`watch`, tests); both share the assembly
+//! ([`SeriesStore`]) and give byte-identical MCAP files (`tests/ingest_streaming.rs`).
+//! Throughput: `cargo run --release --example bench_ingest`.
 
 pub mod catman;
 pub mod delimited;

@@ -3,8 +3,12 @@
 //! Each reader turns one file into per-sensor columns of (time, SI value, flags, sequence),
 //! checking the header against the manifest (missing and extra columns are errors), and
 //! time for strict monotonicity (an error naming the file and line). Missing, NaN and INF
-//! values and values outside `valid_range` are kept and flagged. Parsing works on the file's
-//! bytes with one reused record: no allocation per sample.
+//! values and values outside `valid_range` are kept and flagged. Parsing uses one reused
+//! record (no allocation per sample), over the file's bytes ([`read_table`]) or, for wide
+//! CSV and TOA5, over the file itself through a bounded buffer ([`read_wide_streamed`],
+//! which `ingest` uses): the samples then go to a [`SampleSink`] per column (a spill file),
+//! and the line of a message is found by reading the file again up to the record. Both give
+//! the same samples and the same messages. This module must not know the MCAP layout.
 
 use super::IngestError;
 use crate::campaign::time::{parse_datetime_fast, parse_decimal_time, UtcOffset};

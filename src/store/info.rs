@@ -78,39 +78,12 @@ impl FileInfo {
         let summary = super::reader::read_summary(src, shown, &st)?;
         let (library, profile) = read_header(src, shown, &st)?;
         let stats = summary.stats.clone().unwrap_or_default();
-        let (start_ns, end_ns, messages) = if summary.stats.is_some() {
-            let has = stats.message_count > 0;
-            (
-                has.then_some(stats.message_start_time),
-                has.then_some(stats.message_end_time),
-                stats.message_count,
-            )
-        } else {
-            let s = summary
-                .chunk_indexes
-                .iter()
-                .map(|c| c.message_start_time)
-                .min();
-            let e = summary
-                .chunk_indexes
-                .iter()
-                .map(|c| c.message_end_time)
-                .max();
-            (s, e, 0)
-        };
+        let (start_ns, end_ns, messages) = time_range(&summary);
         let duration_s = match (start_ns, end_ns) {
             (Some(a), Some(b)) if b > a => Some((b - a) as f64 / 1e9),
             _ => None,
         };
-        let mut compression = BTreeMap::new();
-        for c in &summary.chunk_indexes {
-            let e = compression
-                .entry(c.compression.clone())
-                .or_insert((0, 0, 0));
-            e.0 += 1;
-            e.1 += c.compressed_size;
-            e.2 += c.uncompressed_size;
-        }
+        let compression = compression_of(&summary);
         let mut ids: Vec<u16> = summary.channels.keys().copied().collect();
         ids.sort_unstable();
         let channels = ids
@@ -168,6 +141,37 @@ impl FileInfo {
             _ => None,
         }
     }
+}
+
+/// First and last message times and the message count (from the statistics, else the
+/// chunk indexes, with a count of 0).
+fn time_range(summary: &mcap::Summary) -> (Option<u64>, Option<u64>, u64) {
+    if let Some(stats) = &summary.stats {
+        let has = stats.message_count > 0;
+        return (
+            has.then_some(stats.message_start_time),
+            has.then_some(stats.message_end_time),
+            stats.message_count,
+        );
+    }
+    let chunks = &summary.chunk_indexes;
+    let s = chunks.iter().map(|c| c.message_start_time).min();
+    let e = chunks.iter().map(|c| c.message_end_time).max();
+    (s, e, 0)
+}
+
+/// Compression name → (chunks, compressed bytes, uncompressed bytes).
+fn compression_of(summary: &mcap::Summary) -> BTreeMap<String, (u64, u64, u64)> {
+    let mut compression = BTreeMap::new();
+    for c in &summary.chunk_indexes {
+        let e = compression
+            .entry(c.compression.clone())
+            .or_insert((0, 0, 0));
+        e.0 += 1;
+        e.1 += c.compressed_size;
+        e.2 += c.uncompressed_size;
+    }
+    compression
 }
 
 /// Longest Header record read for its library and profile strings.

@@ -53,7 +53,10 @@
 //! - [`CampaignReader::from_source`] over a [`RandomAccess`] source: readers and the CRC
 //!   check read the file by offset (one chunk, or a fixed-size piece, at a time), so memory
 //!   is bounded by a chunk and by what the caller keeps, not by the file.
-//! - [`FileInfo::read`]: an `mcap info`-style summary of any MCAP file.
+//! - [`FileInfo::read`]: an `mcap info`-style summary of any MCAP file, read through
+//!   positioned reads (the summary and the records it names, never the whole file).
+//! - [`spill`]: samples spilled to temporary files while `ingest` writes, merged by
+//!   [`write_ingested`] like series in memory.
 
 mod codec;
 mod info;

@@ -368,10 +368,11 @@ mod tests {
         let f = Arc::new(w.finish().unwrap());
         assert_eq!(f.len(), 10);
         assert_eq!(f.get(3).unwrap(), sample(3));
-        // Times 1000..1040, then 1150..1190: the window [1030, 1160) is indices 3..7.
+        // Times 1000..1040, then 1150..1190: the window [1030, 1161) is indices 3..7.
         assert_eq!(f.partition_point(1030).unwrap(), 3);
         assert_eq!(f.partition_point(1031).unwrap(), 4);
-        assert_eq!(f.partition_point(1160).unwrap(), 7);
+        assert_eq!(f.partition_point(1160).unwrap(), 6);
+        assert_eq!(f.partition_point(1161).unwrap(), 7);
         assert_eq!(f.partition_point(u64::MAX).unwrap(), 10);
         let seg = Segment {
             file: f.clone(),
@@ -393,7 +394,9 @@ mod tests {
         assert_eq!(s.quality.gaps, 1);
         assert_eq!(s.quality.samples, 4);
         assert_eq!(s.quality.nan, (3..7).filter(|k| k % 3 == 1).count() as u64);
-        drop((c, s, seg));
+        drop(c);
+        drop(s);
+        drop(seg);
         let p = f.path().to_path_buf();
         drop(f);
         assert!(!p.exists(), "a dropped spill file is removed");

@@ -411,8 +411,10 @@ pub struct ScratchDir {
 }
 
 impl ScratchDir {
-    /// Creates the scratch directory in the directory of `dest` (which must exist).
+    /// Creates the scratch directory in the directory of `dest` (which must exist), after
+    /// removing the temporaries that killed earlier writers of `dest` left.
     pub fn beside(dest: &Path) -> Result<ScratchDir, OutputError> {
+        remove_stale_temps(dest);
         let dir = parent_dir(dest);
         let mut k = 0u32;
         loop {

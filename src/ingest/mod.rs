@@ -947,6 +947,20 @@ pub fn ingest(
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestReport, IngestError> {
     let c = Campaign::load(campaign)?;
+    // The output rule before any work (and before the scratch directory beside it).
+    let mut inputs: Vec<PathBuf> = c
+        .manifest
+        .referenced_files()
+        .into_iter()
+        .map(|(_, rel)| c.resolve(rel))
+        .collect();
+    inputs.push(c.manifest_path.clone());
+    crate::output::check_output(output, &inputs, true).map_err(|e| match e {
+        crate::output::OutputError::SameAsInput { output, input } => {
+            StoreError::OverwriteInput { output, input }
+        }
+        other => StoreError::Output(other),
+    })?;
     let scratch = crate::output::ScratchDir::beside(output).map_err(StoreError::Output)?;
     let data = read_campaign_spilled(&c, scratch.path(), progress)?;
     let mut quality = QualityCounts::default();

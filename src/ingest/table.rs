@@ -361,10 +361,13 @@ impl Locate for FileLocator<'_> {
         self.count_lines(byte).unwrap_or(0) + 1 + self.line_offset
     }
     fn raw_line(&self, byte: u64) -> Vec<u8> {
-        use std::io::BufRead;
+        use std::io::{BufRead, Read};
         let mut out = Vec::new();
-        if let Ok(mut r) = self.open_at(byte) {
-            let _ = r.read_until(b'\n', &mut out);
+        if let Ok(r) = self.open_at(byte) {
+            // A message quotes at most 400 characters; hints look at the line's separators.
+            let _ = r
+                .take(crate::input::MAX_TEXT_BYTES)
+                .read_until(b'\n', &mut out);
         }
         if out.last() == Some(&b'\n') {
             out.pop();

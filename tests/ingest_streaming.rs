@@ -277,11 +277,13 @@ fn streamed_errors_name_the_same_file_and_line_as_in_memory() {
         (
             "blank-lines-then-bad-time",
             toa5,
+            // Two blank CRLF lines right before the bad row: the csv crate reports the row at
+            // a line end, which must be skipped, not counted as the row's line.
             Box::new(|t: &str| {
-                let t = replace_line(t, 30, &|l: &str| format!("{l}\r\n\r\n"));
-                replace_line(&t, 50, &|l: &str| l.replacen("2026-05-03", "2026-13-03", 1))
+                let t = replace_line(t, 49, &|l: &str| format!("{l}\r\n\r\n"));
+                replace_line(&t, 52, &|l: &str| l.replacen("2026-05-03", "2026-13-03", 1))
             }),
-            "line 50:",
+            "line 52:",
         ),
         (
             "toa5-no-time-column",

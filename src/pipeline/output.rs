@@ -401,6 +401,50 @@ pub fn write_file(
     f.commit()
 }
 
+/// A registered scratch directory beside an output (`.NAME.tmp-PID-K`), for the temporary
+/// files a command needs while it writes that output (ingest's spilled samples). It is
+/// removed with its contents when dropped, on SIGINT/SIGTERM/SIGHUP (registered like every
+/// temporary output) and, after a `kill -9`, by the next writer of the same output.
+pub struct ScratchDir {
+    path: PathBuf,
+    id: u64,
+}
+
+impl ScratchDir {
+    /// Creates the scratch directory in the directory of `dest` (which must exist), after
+    /// removing the temporaries that killed earlier writers of `dest` left.
+    pub fn beside(dest: &Path) -> Result<ScratchDir, OutputError> {
+        remove_stale_temps(dest);
+        let dir = parent_dir(dest);
+        let mut k = 0u32;
+        loop {
+            let tmp = temp_name(&dir, dest, k);
+            match std::fs::create_dir(&tmp) {
+                Ok(()) => {
+                    let id = register(&tmp, true);
+                    return Ok(ScratchDir { path: tmp, id });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
+                Err(e) => {
+                    return Err(io_err(dest, "create a scratch directory beside the output")(e))
+                }
+            }
+        }
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.path);
+        unregister(self.id);
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // Directories.
 
@@ -573,6 +617,34 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn scratch_dir_is_hidden_beside_the_output_registered_and_removed_on_drop() {
+        let d = tmpdir("scratch");
+        let dest = d.join("campaign.mcap");
+        let s = ScratchDir::beside(&dest).unwrap();
+        let p = s.path().to_path_buf();
+        assert_eq!(p.parent(), Some(d.as_path()));
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            name.starts_with(&format!(".campaign.mcap.tmp-{}-", std::process::id())),
+            "{name}: the stale-temporary sweep of the output must recognise it"
+        );
+        assert!(TEMPS
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|(_, t, dir)| t == &p && *dir));
+        std::fs::write(p.join("spill"), b"samples").unwrap();
+        let second = ScratchDir::beside(&dest).unwrap();
+        assert_ne!(second.path(), p.as_path(), "a second one gets its own name");
+        drop(s);
+        assert!(!p.exists(), "removed with its contents");
+        assert!(!TEMPS.lock().unwrap().iter().any(|(_, t, _)| t == &p));
+        drop(second);
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]

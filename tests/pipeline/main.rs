@@ -18,6 +18,7 @@ mod fuzz;
 
 mod fuzz_parsers;
 mod ingest_fixture;
+mod ingest_streaming;
 mod refine_bounds;
 mod store_roundtrip;
 mod store_streaming;

@@ -4,10 +4,10 @@
 //! memory. Both must give the same MCAP file byte for byte, the same error messages (file,
 //! line, text) on malformed files, and `ingest` must leave nothing behind but its output.
 
-mod ingest_support;
+
 
 use bridgebounds::campaign::Campaign;
-use ingest_support::*;
+use crate::support::*;
 use std::path::{Path, PathBuf};
 
 /// The campaign at `dir` written by the in-memory path.
@@ -67,7 +67,7 @@ fn assert_same_mcap(tmp: &TempDir, dir: &Path, tag: &str) {
 #[test]
 fn streamed_mcap_equals_in_memory_mcap_on_the_bundled_campaign_and_the_fixture() {
     let tmp = TempDir::new("stream-same");
-    let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/cypress-bayou");
+    let bundled = crate::support::root().join("recordings/cypress-bayou");
     assert_same_mcap(&tmp, &bundled, "bundled");
     assert_same_mcap(&tmp, &fixture_dir(), "fixture");
 }

@@ -1,7 +1,9 @@
 // Helpers every integration-test binary shares (included into each binary's `support` module
-// by its main.rs): the workspace root, the fixture campaign, temporary directories (the
-// `tempfile` crate: unique names, removed on drop, so the tests of one binary can run in
-// parallel threads), copies and edits of files, snapshots for before/after comparisons.
+// by its main.rs): the workspace root, the fixture campaign, temporary directories (unique
+// names, removed on drop, so the tests of one binary can run in parallel threads), copies
+// and edits of files, snapshots for before/after comparisons.
+// (Not the `tempfile` crate: it turns on rustix's `fs` feature, and that alone made the test
+// build compile a second copy of a large part of the Rerun SDK's tree.)
 // Nothing here runs the binary or calls the library: those parts live in `command.rs` and
 // `library.rs`, which only the binaries that can use them include.
 
@@ -27,16 +29,21 @@ pub fn paper_bridge() -> PathBuf {
     root().join("examples/paper/bridge.toml")
 }
 
-/// A temporary directory removed on drop; `.0` (or `path()`, or deref) is its path.
-pub struct TempDir(pub PathBuf, tempfile::TempDir);
+/// A temporary directory removed on drop; `.0` (or `path()`, or deref) is its path. The name
+/// holds the process id and a counter, so it is unique among the parallel tests of a binary.
+pub struct TempDir(pub PathBuf);
 
 impl TempDir {
     pub fn new(tag: &str) -> TempDir {
-        let dir = tempfile::Builder::new()
-            .prefix(&format!("bridgebounds-test-{tag}-"))
-            .tempdir()
-            .expect("create temp dir");
-        TempDir(dir.path().to_path_buf(), dir)
+        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let p = std::env::temp_dir().join(format!(
+            "bridgebounds-test-{tag}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).expect("create temp dir");
+        TempDir(p)
     }
 
     pub fn path(&self) -> &Path {
@@ -55,6 +62,12 @@ impl TempDir {
             .collect();
         v.sort();
         v
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
     }
 }
 

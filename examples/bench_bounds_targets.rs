@@ -15,7 +15,8 @@
 //! the quick one (20 m/s, 2 profiles, 100 samples); `--paper-only` / `--bridge-only` run one
 //! half; `--case SUBSTRING` only the cases whose name contains it (e.g. `"T3 20 m/s eta 0.1 "`);
 //! `--profiles N` the first N road profiles of each case (with `--full`: the full protocol's
-//! speeds and samples on fewer profiles).
+//! speeds and samples on fewer profiles), `--profile-from M` from profile M on (M..N), `--eta
+//! 0.1,0.15` only those uncertainty levels, `--tables 3` only that paper table (2 or 3).
 //! Everything is seeded; the table goes to stdout.
 
 use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
@@ -154,10 +155,11 @@ fn paper(table: u8, full: bool, rows: &mut Vec<Row>) -> Res<()> {
         (vec![20.0], 2, 100)
     };
     let profiles = profile_count().unwrap_or(profiles);
-    for eta in paper::ETAS {
+    let first = arg_value("--profile-from").unwrap_or(0);
+    for eta in paper::ETAS.into_iter().filter(|e| eta_selected(*e)) {
         let an = paper::analysis(table, eta)?;
         for &speed in &speeds {
-            for prof in 0..profiles {
+            for prof in first..profiles {
                 let case = format!("T{table} {speed} m/s eta {eta} profile {prof}");
                 if !selected(&case) {
                     continue;
@@ -304,9 +306,27 @@ fn print(rows: &[Row]) {
 
 /// `--profiles N`: the number of road profiles per case (the protocol's when not given).
 fn profile_count() -> Option<usize> {
+    arg_value("--profiles")
+}
+
+/// The number after `flag`, if given.
+fn arg_value(flag: &str) -> Option<usize> {
     let args: Vec<String> = std::env::args().collect();
-    let i = args.iter().position(|a| a == "--profiles")?;
+    let i = args.iter().position(|a| a == flag)?;
     args.get(i + 1).and_then(|s| s.parse().ok())
+}
+
+/// Whether η is selected by `--eta A,B,…` (every η when not given).
+fn eta_selected(eta: f64) -> bool {
+    let args: Vec<String> = std::env::args().collect();
+    match args.iter().position(|a| a == "--eta") {
+        Some(i) => args.get(i + 1).is_some_and(|list| {
+            list.split(',')
+                .filter_map(|v| v.trim().parse::<f64>().ok())
+                .any(|v| (v - eta).abs() < 1e-9)
+        }),
+        None => true,
+    }
 }
 
 /// Whether a case is selected by `--case SUBSTRING` (every case when none is given).
@@ -324,8 +344,12 @@ fn main() -> Res<()> {
     let mut rows = Vec::new();
     let t = Instant::now();
     if !args.iter().any(|a| a == "--bridge-only") {
-        paper(2, full, &mut rows)?;
-        paper(3, full, &mut rows)?;
+        let only = arg_value("--tables");
+        for table in [2u8, 3] {
+            if only.is_none_or(|t| t == table as usize) {
+                paper(table, full, &mut rows)?;
+            }
+        }
     }
     if !args.iter().any(|a| a == "--paper-only") {
         second_bridge(&mut rows)?;

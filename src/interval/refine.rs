@@ -19,8 +19,10 @@
 //! grid point of every peak that is not attained at a vertex; for a larger box the distinct
 //! sign patterns that each step's linearisation selects (the most significant steps first),
 //! the LP and vertex optima of the expansion's peak bounds, and then a vertex-flip ascent
-//! from the best of them for every peak, restarted from seeded random kicks of the best
-//! vertex while its budget lasts (a budget of its own, `search_solves`): the sign patterns
+//! from the best of them for every peak (single flips, all improving flips together and
+//! the best vertices of a secant model through the sweep's solves), restarted from seeded
+//! random kicks of the best vertex among its most influential parameters while its budget
+//! lasts (a budget of its own, `search_solves`): the sign patterns
 //! miss extremes where the response is not linear in the parameters (on the paper's Table 3
 //! at η ≥ 0.10 by 3–5 % of the peak), and one ascent stops at a local optimum of the vertices
 //! (up to 7.6 % short at η = 0.15). When every vertex was solved
@@ -138,8 +140,14 @@ impl RefinedBounds {
     }
 }
 
+/// A full solve at λ: the history of every response (`[response][step]`). The refinement
+/// solves the model through this, so that its searches can be tested on closed-form
+/// responses.
+type Solve<'a> = dyn Fn(&[f64]) -> Result<Vec<Vec<f64>>, IntervalError> + Sync + 'a;
+
 /// The running union of full solutions.
-struct Union {
+struct Union<'a> {
+    solve: &'a Solve<'a>,
     lower: Vec<Vec<f64>>,
     upper: Vec<Vec<f64>>,
     peak: Vec<InnerPeak>,
@@ -149,62 +157,63 @@ struct Union {
     solves: usize,
 }
 
-impl Union {
-    fn new(iam: &IamResult, signs: Vec<f64>) -> Union {
-        let n = iam.radius.len();
+impl<'a> Union<'a> {
+    /// The union of the midpoint solution `midpoint` (`[response][step]`) of a box of `n`
+    /// parameters, the peaks taken in the directions `signs`.
+    fn new(solve: &'a Solve<'a>, midpoint: &[Vec<f64>], n: usize, signs: Vec<f64>) -> Self {
+        let peaks: Vec<f64> = midpoint
+            .iter()
+            .zip(&signs)
+            .map(|(h, &s)| signed_peak(h, s))
+            .collect();
         Union {
-            lower: iam.midpoint.clone(),
-            upper: iam.midpoint.clone(),
-            peak: iam
-                .midpoint
+            solve,
+            lower: midpoint.to_vec(),
+            upper: midpoint.to_vec(),
+            peak: peaks
                 .iter()
-                .zip(&signs)
-                .map(|(h, &s)| {
-                    let p = signed_peak(h, s);
-                    InnerPeak {
-                        lower: p,
-                        upper: p,
-                        lambda_lower: vec![0.0; n],
-                        lambda_upper: vec![0.0; n],
-                    }
+                .map(|&p| InnerPeak {
+                    lower: p,
+                    upper: p,
+                    lambda_lower: vec![0.0; n],
+                    lambda_upper: vec![0.0; n],
                 })
                 .collect(),
-            solved: std::collections::BTreeMap::from([(
-                key(&vec![0.0; n]),
-                iam.midpoint
-                    .iter()
-                    .zip(&signs)
-                    .map(|(h, &s)| signed_peak(h, s))
-                    .collect(),
-            )]),
+            solved: std::collections::BTreeMap::from([(key(&vec![0.0; n]), peaks)]),
             signs,
             solves: 0,
         }
     }
 
     /// Solves the not yet solved vectors among `cands` (in parallel) and folds them in.
-    fn add(
-        &mut self,
-        an: &Analysis,
-        sc: &Scenario,
-        cands: Vec<Vec<f64>>,
-    ) -> Result<(), IntervalError> {
-        let mut fresh: Vec<Vec<f64>> = cands
+    fn add(&mut self, cands: Vec<Vec<f64>>) -> Result<(), IntervalError> {
+        let fresh: Vec<Vec<f64>> = cands
             .into_iter()
             .filter(|l| !self.solved.contains_key(&key(l)))
             .collect();
-        fresh.sort_by(|a, b| key(a).cmp(&key(b)));
-        fresh.dedup_by(|a, b| key(a) == key(b));
-        let sols: Vec<Result<Vec<Vec<f64>>, IntervalError>> = fresh
-            .par_iter()
-            .map(|l| an.solve_at(sc, &an.model.at_lambda(l)))
-            .collect();
-        for (l, s) in fresh.iter().zip(sols) {
+        self.solve_all(fresh)?;
+        Ok(())
+    }
+
+    /// Solves every distinct vector of `ls` (in parallel, whether solved before or not),
+    /// folds them in and returns them with their solutions.
+    fn solve_all(
+        &mut self,
+        mut ls: Vec<Vec<f64>>,
+    ) -> Result<Vec<(Vec<f64>, Vec<Vec<f64>>)>, IntervalError> {
+        ls.sort_by_key(|l| key(l));
+        ls.dedup_by(|a, b| key(a) == key(b));
+        let solve = self.solve;
+        let sols: Vec<Result<Vec<Vec<f64>>, IntervalError>> =
+            ls.par_iter().map(|l| solve(l)).collect();
+        let mut out = Vec::with_capacity(ls.len());
+        for (l, s) in ls.into_iter().zip(sols) {
             let s = s?;
             self.solves += 1;
-            self.fold(l, &s);
+            self.fold(&l, &s);
+            out.push((l, s));
         }
-        Ok(())
+        Ok(out)
     }
 
     fn fold(&mut self, l: &[f64], s: &[Vec<f64>]) {
@@ -234,20 +243,33 @@ impl Union {
     }
 
     /// Peak value of response `k` at λ (a fresh solve), counted.
-    fn peak_at(
-        &mut self,
-        an: &Analysis,
-        sc: &Scenario,
-        k: usize,
-        l: &[f64],
-    ) -> Result<f64, IntervalError> {
+    fn peak_at(&mut self, k: usize, l: &[f64]) -> Result<f64, IntervalError> {
         if let Some(p) = self.solved.get(&key(l)) {
             return Ok(p[k]);
         }
-        let s = an.solve_at(sc, &an.model.at_lambda(l))?;
+        let s = (self.solve)(l)?;
         self.solves += 1;
         self.fold(l, &s);
         Ok(signed_peak(&s[k], self.signs[k]))
+    }
+
+    /// Response `k`'s history at each of `ls`, from `kept` (the histories this search has
+    /// kept) or solved (again, when only the peak was kept), and kept.
+    fn histories(
+        &mut self,
+        k: usize,
+        ls: &[Vec<f64>],
+        kept: &mut std::collections::BTreeMap<Vec<i64>, Vec<f64>>,
+    ) -> Result<Vec<Vec<f64>>, IntervalError> {
+        let missing: Vec<Vec<f64>> = ls
+            .iter()
+            .filter(|l| !kept.contains_key(&key(l)))
+            .cloned()
+            .collect();
+        for (l, mut s) in self.solve_all(missing)? {
+            kept.insert(key(&l), s.swap_remove(k));
+        }
+        Ok(ls.iter().map(|l| kept[&key(l)].clone()).collect())
     }
 }
 
@@ -276,23 +298,24 @@ pub fn refine(
         ));
     }
     let active: Vec<usize> = (0..n).filter(|i| !inert.contains(i)).collect();
-    let mut u = Union::new(iam, signs);
+    let solve = |l: &[f64]| an.solve_at(sc, &an.model.at_lambda(l));
+    let mut u = Union::new(&solve, &iam.midpoint, n, signs);
     let small = active.len() <= opts.vertex_limit;
     if small {
-        u.add(an, sc, vertices(n, &active))?;
+        u.add(vertices(n, &active))?;
         if active.len() <= opts.grid_limit {
-            u.add(an, sc, grid3(n, &active))?;
+            u.add(grid3(n, &active))?;
         }
     } else {
-        u.add(an, sc, sign_patterns(iam, &active, opts.max_patterns))?;
+        u.add(sign_patterns(iam, &active, opts.max_patterns))?;
     }
-    u.add(an, sc, peak_optima(iam, &outer, pso))?;
+    u.add(peak_optima(iam, &outer, pso))?;
     let before_search = u.solves;
     let monotone = if small {
-        interior_search(an, sc, &mut u, &active, opts)?
+        interior_search(&mut u, &active, opts)?
     } else {
         let budget = u.solves + opts.search_solves;
-        if !flip_search(an, sc, &mut u, &active, budget)? {
+        if !flip_search(&mut u, &active, budget)? {
             notes.push(format!(
                 "the vertex-flip search of the peaks' optima spent its {} solves before every flip stopped improving: the attained bounds may lie inside the model's range",
                 opts.search_solves
@@ -488,31 +511,29 @@ fn peak_optima(iam: &IamResult, outer: &BoundsSet, pso: &PsoOptions) -> Vec<Vec<
 
 /// Vertex-flip ascent for the peaks of a box too large to enumerate. From the best vertex
 /// found so far for each peak and direction, every active parameter is flipped to its other
-/// bound (the flips of a sweep solved together); the sweep moves to the combination of all
-/// improving flips when that is better still, else to the best single flip, and repeats until
-/// no flip improves. The linearisation's sign patterns miss optima where the response is not
-/// linear in the parameters (an E·I product, a phase shift over a long crossing); a response
-/// monotone in each parameter has its extremes at vertices, which this search reaches one
-/// coordinate at a time. Returns false when `budget` (total solves) ran out first.
-fn flip_search(
-    an: &Analysis,
-    sc: &Scenario,
-    u: &mut Union,
-    active: &[usize],
-    budget: usize,
-) -> Result<bool, IntervalError> {
+/// bound (the flips of a sweep solved together); the sweep moves to the best of the single
+/// flips, of all improving flips together and of the few vertices that the secant model of
+/// the sweep predicts best ([`secant_moves`]), and repeats until none improves. The
+/// linearisation's sign patterns miss optima where the response is not linear in the
+/// parameters (an E·I product, a phase shift over a long crossing); a response monotone in
+/// each parameter has its extremes at vertices, which this search reaches one coordinate at a
+/// time, and the secant moves reach peaks that move to another time step only when several
+/// parameters change together. Returns false when `budget` (total solves) ran out first.
+fn flip_search(u: &mut Union, active: &[usize], budget: usize) -> Result<bool, IntervalError> {
     let mut converged = true;
     for k in 0..u.peak.len() {
         for dir in [-1.0, 1.0] {
             let start = best_vertex(u, k, dir, active);
-            converged &= flip_ascent(an, sc, u, k, dir, active, budget, start)?;
+            converged &= flip_ascent(u, k, dir, active, budget, start)?;
         }
     }
-    // An ascent ends at a local optimum of the vertices (one flip improves nothing), and on
-    // a response that is far from linear another basin can lie higher (Table 3's moment at
+    // An ascent ends at a local optimum of the vertices (no move improves), and on a
+    // response that is far from linear another basin can lie higher (Table 3's moment at
     // η = 0.15: 5 % higher). While the budget lasts, each peak's best vertex is kicked by
-    // flipping a few parameters at random (seeded) and the ascent resumed from there: an
-    // iterated local search, which keeps whatever it finds.
+    // flipping a few parameters at random (seeded) among those whose single flips move the
+    // peak most there, and the ascent resumed from there: an iterated local search, which
+    // keeps whatever it finds. A kick of the parameters that barely move the peak would only
+    // be undone by the next ascent (on Table 3, 6 of the 27 move it by less than 0.3 %).
     let searches = 2 * u.peak.len();
     let mut rng = ChaCha8Rng::seed_from_u64(KICK_SEED);
     let mut round = 0;
@@ -520,11 +541,15 @@ fn flip_search(
         for k in 0..u.peak.len() {
             for dir in [-1.0, 1.0] {
                 let mut start = best_vertex(u, k, dir, active);
+                let pool: Vec<usize> = ranked(u, k, &start, active)
+                    .into_iter()
+                    .take(KICK_POOL)
+                    .collect();
                 for _ in 0..KICK_FLIPS.min(active.len()) {
-                    let i = active[rng.random_range(0..active.len())];
+                    let i = pool[rng.random_range(0..pool.len())];
                     start[i] = -start[i];
                 }
-                flip_ascent(an, sc, u, k, dir, active, budget, start)?;
+                flip_ascent(u, k, dir, active, budget, start)?;
             }
         }
         round += 1;
@@ -534,10 +559,15 @@ fn flip_search(
 
 /// Seed of the kicks of the iterated vertex search (results are reproducible).
 const KICK_SEED: u64 = 0x6b69_636b;
-/// Parameters flipped by one kick.
-const KICK_FLIPS: usize = 4;
+/// Parameters flipped by one kick (drawn with replacement: a parameter drawn twice stays).
+const KICK_FLIPS: usize = 5;
+/// The kicks draw among this many parameters, those whose single flips at the kicked
+/// vertex move the peak most ([`ranked`]).
+const KICK_POOL: usize = 12;
 /// Most kick rounds (each one ascent per peak and direction).
 const MAX_KICKS: usize = 8;
+/// Vertices of the secant model solved per sweep.
+const SECANT_MOVES: usize = 3;
 
 /// The vertex nearest the best point found so far for peak k in direction `dir` (a zero
 /// goes to +1; inactive parameters stay at the midpoint).
@@ -559,10 +589,7 @@ fn best_vertex(u: &Union, k: usize, dir: f64, active: &[usize]) -> Vec<f64> {
 }
 
 /// One peak's and direction's ascent of [`flip_search`], from the vertex `start`.
-#[allow(clippy::too_many_arguments)]
 fn flip_ascent(
-    an: &Analysis,
-    sc: &Scenario,
     u: &mut Union,
     k: usize,
     dir: f64,
@@ -570,43 +597,234 @@ fn flip_ascent(
     budget: usize,
     start: Vec<f64>,
 ) -> Result<bool, IntervalError> {
+    // Histories of response k at this sweep's vertex and its flips (the secant model).
+    let mut kept = std::collections::BTreeMap::new();
     let mut at = start;
-    let mut value = dir * u.peak_at(an, sc, k, &at)?;
+    let mut value = dir * u.peak_at(k, &at)?;
     loop {
-        if u.solves + active.len() + 1 > budget {
+        if u.solves + active.len() + 2 + SECANT_MOVES > budget {
             return Ok(false);
         }
-        let flips: Vec<Vec<f64>> = active
-            .iter()
-            .map(|&i| {
-                let mut l = at.clone();
-                l[i] = -l[i];
-                l
-            })
-            .collect();
-        u.add(an, sc, flips.clone())?;
+        let flips: Vec<Vec<f64>> = active.iter().map(|&i| flipped(&at, &[i])).collect();
+        let mut cands = sweep_moves(u, k, dir, value, active, &at, &flips, &mut kept)?;
+        cands.extend(flips);
         let gain = |u: &Union, l: &[f64]| dir * u.solved[&key(l)][k] - value;
-        let improving: Vec<usize> = (0..flips.len())
-            .filter(|&j| gain(u, &flips[j]) > 1e-12 * value.abs())
-            .collect();
-        let Some(&best) = improving
-            .iter()
-            .max_by(|&&a, &&b| gain(u, &flips[a]).total_cmp(&gain(u, &flips[b])))
+        let Some(next) = cands
+            .into_iter()
+            .filter(|l| gain(u, l) > 1e-12 * value.abs())
+            .max_by(|a, b| gain(u, a).total_cmp(&gain(u, b)))
         else {
             return Ok(true);
         };
-        let mut next = flips[best].clone();
-        if improving.len() > 1 {
-            let mut all = at.clone();
-            for &j in &improving {
-                all[active[j]] = -all[active[j]];
+        value = dir * u.solved[&key(&next)][k];
+        let (ka, kn) = (key(&at), key(&next));
+        kept.retain(|l, _| *l == ka || *l == kn);
+        at = next;
+    }
+}
+
+/// Solves a sweep at `at` (its `flips`) and the moves beyond single flips: all improving
+/// flips together and the secant model's best vertices; returns those moves (solved). Where
+/// the whole sweep was solved before (a kicked ascent back in a known basin), only the
+/// combination of the improving flips is added: its secant moves were tried then.
+#[allow(clippy::too_many_arguments)]
+fn sweep_moves(
+    u: &mut Union,
+    k: usize,
+    dir: f64,
+    value: f64,
+    active: &[usize],
+    at: &[f64],
+    flips: &[Vec<f64>],
+    kept: &mut std::collections::BTreeMap<Vec<i64>, Vec<f64>>,
+) -> Result<Vec<Vec<f64>>, IntervalError> {
+    let known = flips.iter().all(|l| u.solved.contains_key(&key(l)));
+    let mut moves = Vec::new();
+    if !known {
+        let mut ls = vec![at.to_vec()];
+        ls.extend(flips.iter().cloned());
+        let h = u.histories(k, &ls, kept)?;
+        for set in secant_moves(&h[0], &h[1..], u.signs[k], dir, SECANT_MOVES) {
+            let idx: Vec<usize> = set.iter().map(|&j| active[j]).collect();
+            moves.push(flipped(at, &idx));
+        }
+    }
+    let improving: Vec<usize> = (0..flips.len())
+        .filter(|&j| dir * u.solved[&key(&flips[j])][k] - value > 1e-12 * value.abs())
+        .map(|j| active[j])
+        .collect();
+    if improving.len() > 1 {
+        moves.push(flipped(at, &improving));
+    }
+    let fresh: Vec<Vec<f64>> = moves
+        .iter()
+        .filter(|l| !kept.contains_key(&key(l)))
+        .cloned()
+        .collect();
+    u.histories(k, &fresh, kept)?;
+    Ok(moves)
+}
+
+/// The active parameters by how much their single flip at `at` moves peak k (largest first;
+/// flips not solved last).
+fn ranked(u: &Union, k: usize, at: &[f64], active: &[usize]) -> Vec<usize> {
+    let here = u.solved.get(&key(at)).map(|p| p[k]);
+    let effect = |i: usize| -> f64 {
+        match (here, u.solved.get(&key(&flipped(at, &[i])))) {
+            (Some(h), Some(p)) => (p[k] - h).abs(),
+            _ => -1.0,
+        }
+    };
+    let mut out = active.to_vec();
+    out.sort_by(|&a, &b| effect(b).total_cmp(&effect(a)));
+    out
+}
+
+/// `l` with the parameters `idx` flipped to their other bound.
+fn flipped(l: &[f64], idx: &[usize]) -> Vec<f64> {
+    let mut out = l.to_vec();
+    for &i in idx {
+        out[i] = -out[i];
+    }
+    out
+}
+
+/// The sets of flips (indices into `flipped`) that the secant model of a sweep predicts to
+/// improve the peak most, best first, at most `max`. The model is linear through the sweep's
+/// vertex (history `base`) and each single flip (`flipped[i]`): flipping a set S gives
+/// base + Σ_{i∈S} (flipped[i] − base) at every step. Its best set for the peak is found
+/// without solves: from no flip and from the pattern that each step most likely to carry
+/// the peak selects, a best-improvement flip search on the model. A single flip sees only
+/// the peak's own step; the model also sees a peak moving to another step when several
+/// parameters change together (a phase shift over a long crossing).
+fn secant_moves(
+    base: &[f64],
+    flipped: &[Vec<f64>],
+    sign: f64,
+    dir: f64,
+    max: usize,
+) -> Vec<Vec<usize>> {
+    let m = SecantModel::new(base, flipped, sign, dir * sign);
+    let none = m.value(&vec![false; flipped.len()]);
+    let mut found: Vec<(f64, Vec<bool>)> = Vec::new();
+    for start in m.starts(SECANT_STARTS) {
+        let (v, set) = m.local_search(start);
+        if v > none + 1e-12 * none.abs() && !found.iter().any(|f| f.1 == set) {
+            found.push((v, set));
+        }
+    }
+    found.sort_by(|a, b| b.0.total_cmp(&a.0));
+    found
+        .into_iter()
+        .take(max)
+        .map(|(_, set)| (0..set.len()).filter(|&i| set[i]).collect())
+        .collect()
+}
+
+/// Starts of the secant model's search per sweep.
+const SECANT_STARTS: usize = 8;
+
+/// The secant model of [`secant_moves`], in the peak's own sign (g = sign · history), on
+/// the steps that can carry the peak under some set of flips.
+struct SecantModel {
+    /// g at the sweep's vertex, per kept step.
+    g: Vec<f64>,
+    /// `[flip][kept step]`: change of g by the flip.
+    d: Vec<Vec<f64>>,
+    /// +1: maximise max_t g; −1: minimise it.
+    e: f64,
+}
+
+impl SecantModel {
+    fn new(base: &[f64], flipped: &[Vec<f64>], sign: f64, e: f64) -> Self {
+        let len = flipped.iter().map(|h| h.len()).fold(base.len(), usize::min);
+        let reach = |t: usize| flipped.iter().map(|h| (h[t] - base[t]).abs()).sum::<f64>();
+        // a step whose highest reach is below another step's lowest never carries the peak
+        let floor = (0..len)
+            .map(|t| sign * base[t] - reach(t))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let steps: Vec<usize> = (0..len)
+            .filter(|&t| sign * base[t] + reach(t) >= floor)
+            .collect();
+        SecantModel {
+            g: steps.iter().map(|&t| sign * base[t]).collect(),
+            d: flipped
+                .iter()
+                .map(|h| steps.iter().map(|&t| sign * (h[t] - base[t])).collect())
+                .collect(),
+            e,
+        }
+    }
+
+    /// e · max_t of the model with the flips `set`.
+    fn value(&self, set: &[bool]) -> f64 {
+        self.e
+            * self
+                .history(set)
+                .into_iter()
+                .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    fn history(&self, set: &[bool]) -> Vec<f64> {
+        let mut h = self.g.clone();
+        for (d, _) in self.d.iter().zip(set).filter(|p| *p.1) {
+            h.iter_mut().zip(d).for_each(|(v, dv)| *v += dv);
+        }
+        h
+    }
+
+    /// No flip, and the distinct patterns of the steps whose best (e = +1) or least (e = −1)
+    /// value is highest: the flips that move each step in the direction wanted.
+    fn starts(&self, max: usize) -> Vec<Vec<bool>> {
+        let pattern =
+            |t: usize| -> Vec<bool> { self.d.iter().map(|d| self.e * d[t] > 0.0).collect() };
+        let reach = |t: usize| -> f64 {
+            self.g[t] + self.e * self.d.iter().map(|d| (self.e * d[t]).max(0.0)).sum::<f64>()
+        };
+        let mut order: Vec<usize> = (0..self.g.len()).collect();
+        order.sort_by(|&a, &b| reach(b).total_cmp(&reach(a)));
+        let mut out = vec![vec![false; self.d.len()]];
+        for t in order {
+            if out.len() > max {
+                break;
             }
-            if dir * u.peak_at(an, sc, k, &all)? > dir * u.solved[&key(&next)][k] {
-                next = all;
+            let p = pattern(t);
+            if !out.contains(&p) {
+                out.push(p);
             }
         }
-        value = dir * u.solved[&key(&next)][k];
-        at = next;
+        out
+    }
+
+    /// Best-improvement flip search on the model from `set`: (value, set) at its optimum.
+    fn local_search(&self, mut set: Vec<bool>) -> (f64, Vec<bool>) {
+        let mut h = self.history(&set);
+        let peak = |h: &[f64]| self.e * h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut value = peak(&h);
+        for _ in 0..2 * self.d.len() {
+            let trial = |i: usize| -> f64 {
+                let s = if set[i] { -1.0 } else { 1.0 };
+                let m = h
+                    .iter()
+                    .zip(&self.d[i])
+                    .map(|(v, dv)| v + s * dv)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                self.e * m
+            };
+            let best = (0..self.d.len())
+                .map(|i| (i, trial(i)))
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((i, v)) = best.filter(|b| b.1 > value + 1e-12 * value.abs()) else {
+                break;
+            };
+            let s = if set[i] { -1.0 } else { 1.0 };
+            h.iter_mut()
+                .zip(&self.d[i])
+                .for_each(|(x, dv)| *x += s * dv);
+            set[i] = !set[i];
+            value = v;
+        }
+        (value, set)
     }
 }
 
@@ -614,8 +832,6 @@ fn flip_ascent(
 /// the grid, and runs a compass search from optima that are not at a vertex. Returns true
 /// when every peak optimum is a vertex and monotone along every coordinate line.
 fn interior_search(
-    an: &Analysis,
-    sc: &Scenario,
     u: &mut Union,
     active: &[usize],
     opts: &RefineOptions,
@@ -626,13 +842,13 @@ fn interior_search(
         for dir in [-1.0, 1.0] {
             let start = u.peak[k].lambda(dir).to_vec();
             let at_vertex = active.iter().all(|&i| start[i].abs() == 1.0);
-            let line_ok = at_vertex && monotone_lines(an, sc, u, k, &start, active)?;
+            let line_ok = at_vertex && monotone_lines(u, k, &start, active)?;
             if line_ok {
                 continue;
             }
             monotone = false;
             if u.solves < budget {
-                compass(an, sc, u, k, dir, start, active, 16)?;
+                compass(u, k, dir, start, active, 16)?;
             }
         }
     }
@@ -641,8 +857,6 @@ fn interior_search(
 
 /// Along each coordinate through the vertex `l`, the peak at λ_i = −1, 0, 1 is monotone.
 fn monotone_lines(
-    an: &Analysis,
-    sc: &Scenario,
     u: &mut Union,
     k: usize,
     l: &[f64],
@@ -654,7 +868,7 @@ fn monotone_lines(
         for (j, v) in [-1.0, 0.0, 1.0].iter().enumerate() {
             let mut p = l.to_vec();
             p[i] = *v;
-            vals[j] = u.peak_at(an, sc, k, &p)?;
+            vals[j] = u.peak_at(k, &p)?;
         }
         let _ = s;
         let up = vals[0] <= vals[1] && vals[1] <= vals[2];
@@ -668,10 +882,7 @@ fn monotone_lines(
 
 /// Compass search for the extreme of peak k in direction `dir` (−1 lower, +1 upper) inside
 /// the box, from `start`, steps 0.5 → 0.0625, within `budget` solves.
-#[allow(clippy::too_many_arguments)]
 fn compass(
-    an: &Analysis,
-    sc: &Scenario,
     u: &mut Union,
     k: usize,
     dir: f64,
@@ -680,7 +891,7 @@ fn compass(
     budget: usize,
 ) -> Result<(), IntervalError> {
     let mut best = start;
-    let mut best_val = dir * u.peak_at(an, sc, k, &best)?;
+    let mut best_val = dir * u.peak_at(k, &best)?;
     let mut step = 0.5;
     let mut used = 1;
     while step >= 0.0625 && used < budget {
@@ -692,7 +903,7 @@ fn compass(
                 if p[i] == best[i] || used >= budget {
                     continue;
                 }
-                let v = dir * u.peak_at(an, sc, k, &p)?;
+                let v = dir * u.peak_at(k, &p)?;
                 used += 1;
                 if v > best_val {
                     best_val = v;
@@ -781,4 +992,82 @@ pub fn describe_split(an: &Analysis, split: &[(usize, usize)]) -> String {
         .map(|(i, l)| format!("{}:{l}", an.model.params[*i].name))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deceptive response over the vertices of 12 parameters, with two steps: step 0 is
+    /// 10 + Σλ (largest, 22, at the all-upper vertex) and step 1 is 16 − Σ_{i<8} λ_i (its
+    /// largest, 24, where the first 8 parameters are at their lower bound). From the
+    /// all-upper vertex every single flip lowers the peak (step 0 drops by 2, step 1 rises to
+    /// only 10), and so does every set of fewer than 8 flips of the first 8: a single-flip
+    /// ascent stops at 22, 2 below the global optimum of the peak, 24.
+    fn deceptive(l: &[f64]) -> Result<Vec<Vec<f64>>, IntervalError> {
+        let y0 = 10.0 + l.iter().sum::<f64>();
+        let y1 = 16.0 - l[..8].iter().sum::<f64>();
+        Ok(vec![vec![y0, y1]])
+    }
+
+    fn union<'a>(solve: &'a Solve<'a>) -> Union<'a> {
+        let mid = solve(&[0.0; 12]).unwrap();
+        Union::new(solve, &mid, 12, vec![1.0])
+    }
+
+    #[test]
+    fn a_single_flip_ascent_stops_at_the_deceptive_local_optimum() {
+        let top = vec![1.0; 12];
+        let peak = |l: &[f64]| signed_peak(&deceptive(l).unwrap()[0], 1.0);
+        assert_eq!(peak(&top), 22.0);
+        for i in 0..12 {
+            assert!(peak(&flipped(&top, &[i])) < 22.0, "flip {i} improves");
+        }
+        let g: Vec<usize> = (0..8).collect();
+        assert_eq!(peak(&flipped(&top, &g)), 24.0);
+    }
+
+    #[test]
+    fn the_secant_move_reaches_the_optimum_that_single_flips_miss() {
+        let active: Vec<usize> = (0..12).collect();
+        let mut u = union(&deceptive);
+        let converged = flip_ascent(&mut u, 0, 1.0, &active, 200, vec![1.0; 12]).unwrap();
+        assert!(converged);
+        assert_eq!(u.peak[0].upper, 24.0);
+        let at = u.peak[0].lambda_upper.clone();
+        assert!(at[..8].iter().all(|v| *v == -1.0), "{at:?}");
+        // one sweep of 12 flips at the start, the secant vertex, and the sweep confirming it
+        assert!(
+            u.solves <= 2 * (12 + 1 + SECANT_MOVES) + 1,
+            "{} solves",
+            u.solves
+        );
+    }
+
+    #[test]
+    fn the_secant_model_is_exact_on_a_linear_response_and_finds_its_best_set() {
+        // base and single-flip histories of the deceptive response at the all-upper vertex
+        let top = vec![1.0; 12];
+        let h = |l: &[f64]| deceptive(l).unwrap().swap_remove(0);
+        let flips: Vec<Vec<f64>> = (0..12).map(|i| h(&flipped(&top, &[i]))).collect();
+        let sets = secant_moves(&h(&top), &flips, 1.0, 1.0, 3);
+        assert_eq!(sets[0], (0..8).collect::<Vec<usize>>());
+        // the lowest peak: minimise max(y0, y1) — the model balances the two steps
+        let low = secant_moves(&h(&top), &flips, 1.0, -1.0, 3);
+        let m = SecantModel::new(&h(&top), &flips, 1.0, -1.0);
+        let mut best = vec![false; 12];
+        low[0].iter().for_each(|&i| best[i] = true);
+        let exact = -signed_peak(&h(&flipped(&top, &low[0])), 1.0);
+        assert!((m.value(&best) - exact).abs() < 1e-12);
+        // the true minimum over all 4096 vertices
+        let min = (0..1usize << 12)
+            .map(|mask| {
+                let l: Vec<f64> = (0..12)
+                    .map(|b| if mask >> b & 1 == 1 { 1.0 } else { -1.0 })
+                    .collect();
+                signed_peak(&h(&l), 1.0)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(-exact, min);
+    }
 }

@@ -16,7 +16,8 @@
 //! half; `--case SUBSTRING` only the cases whose name contains it (e.g. `"T3 20 m/s eta 0.1 "`);
 //! `--profiles N` the first N road profiles of each case (with `--full`: the full protocol's
 //! speeds and samples on fewer profiles), `--profile-from M` from profile M on (M..N), `--eta
-//! 0.1,0.15` only those uncertainty levels, `--tables 3` only that paper table (2 or 3).
+//! 0.1,0.15` only those uncertainty levels, `--tables 3` only that paper table (2 or 3),
+//! `--samples N` N Monte Carlo samples per paper crossing instead of the protocol's.
 //! Everything is seeded; the table goes to stdout.
 
 use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
@@ -155,6 +156,7 @@ fn paper(table: u8, full: bool, rows: &mut Vec<Row>) -> Res<()> {
         (vec![20.0], 2, 100)
     };
     let profiles = profile_count().unwrap_or(profiles);
+    let samples = arg_value("--samples").unwrap_or(samples).max(1);
     let first = arg_value("--profile-from").unwrap_or(0);
     for eta in paper::ETAS.into_iter().filter(|e| eta_selected(*e)) {
         let an = paper::analysis(table, eta)?;

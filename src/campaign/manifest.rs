@@ -67,8 +67,8 @@ pub struct Manifest {
     /// Sensors (`[[sensor]]`).
     #[serde(rename = "sensor")]
     pub sensors: Vec<Sensor>,
-    /// Vehicle crossings (`[[run]]`).
-    #[serde(rename = "run")]
+    /// Vehicle crossings (`[[run]]`); may be empty when a `[[record]]` detects its runs.
+    #[serde(default, rename = "run")]
     pub runs: Vec<Run>,
     /// Continuous recordings (`[[record]]`): files holding many crossings, cut into runs by
     /// each run's `window`.
@@ -403,6 +403,55 @@ pub struct Record {
     /// The record's files (`[[record.file]]`), read like a run's.
     #[serde(rename = "file")]
     pub files: Vec<RawFile>,
+    /// Runs found in the record by a threshold (`[record.detect]`), besides those listed.
+    #[serde(default)]
+    pub detect: Option<RecordDetect>,
+}
+
+/// `[record.detect]`: the record's crossings are found by a threshold (as `init --detect`
+/// finds them) and become runs `<record>-<n>` (the n-th crossing of the record, from 1),
+/// cut by the detected window. A crossing takes its vehicle data from the n-th entry of
+/// `plan` (the test plan, in the order driven) where it gives them, else from the
+/// defaults here. A detection overlapping a run listed with `record = "<id>"` is that run.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordDetect {
+    /// A sensor id (its departure from the moving baseline, in the sensor's unit), or
+    /// `"sum"`: the summed response of the channels of the record's first file, each in
+    /// units of its noise.
+    pub channel: String,
+    pub threshold: f64,
+    /// Kept before the first and after the last sample above the threshold, s.
+    pub pre_s: f64,
+    pub post_s: f64,
+    /// Length of the moving-average baseline, s (default 60).
+    #[serde(default = "default_baseline_s")]
+    pub baseline_s: f64,
+    /// Detections closer than this are one crossing, s (default: pre_s + post_s).
+    #[serde(default)]
+    pub min_gap_s: f64,
+    /// The vehicle data of a crossing the plan says nothing of (as in a `[[run]]`).
+    pub lane: toml::Value,
+    pub direction: toml::Value,
+    pub speed: toml::Value,
+    /// The test plan: entry n is the n-th crossing detected.
+    #[serde(default)]
+    pub plan: Vec<PlannedRun>,
+}
+
+fn default_baseline_s() -> f64 {
+    60.0
+}
+
+/// One entry of `[record.detect].plan`: what is known of a crossing before it is driven.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannedRun {
+    pub id: Option<String>,
+    pub lane: Option<toml::Value>,
+    pub direction: Option<toml::Value>,
+    pub speed: Option<toml::Value>,
+    pub description: Option<String>,
 }
 
 /// A column of a raw file: by name (a header cell) or by 1-based position.
@@ -816,6 +865,10 @@ impl Manifest {
                     "expected at least one [[record.file]]".into(),
                 ));
             }
+            if let Some(d) = &rec.detect {
+                let f = |name: &str| format!("record[{i}] (\"{}\").detect.{name}", rec.id);
+                self.validate_detect(d, &f, bad)?;
+            }
         }
         for (i, r) in self.runs.iter().enumerate() {
             let f = |name: &str| format!("run[{i}] (\"{}\").{name}", r.id);
@@ -851,6 +904,91 @@ impl Manifest {
                     if r.files.len() != rec.files.len() || r.files.iter().zip(&rec.files).any(|(x, y)| x.path != y.path) {
                         return Err(bad(f("file"), "a run cut from a record reads the record's files; expected no [[run.file]] of its own".into()));
                     }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks a record's `[record.detect]`: the channel, positive finite times and
+    /// threshold, and vehicle data a run would accept.
+    fn validate_detect(
+        &self,
+        d: &RecordDetect,
+        f: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        if d.channel != "sum" && self.sensor(&d.channel).is_none() {
+            return Err(bad(
+                f("channel"),
+                format!(
+                    "expected \"sum\" or a sensor id ({}); found \"{}\"",
+                    self.sensors
+                        .iter()
+                        .map(|s| s.id.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    d.channel
+                ),
+            ));
+        }
+        let positive = [("threshold", d.threshold), ("baseline_s", d.baseline_s)];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(
+                    f(name),
+                    format!("expected a number above 0; found {v}"),
+                ));
+            }
+        }
+        for (name, v) in [
+            ("pre_s", d.pre_s),
+            ("post_s", d.post_s),
+            ("min_gap_s", d.min_gap_s),
+        ] {
+            if !(v.is_finite() && (0.0..=3600.0).contains(&v)) {
+                return Err(bad(
+                    f(name),
+                    format!("expected seconds from 0 to 3600; found {v}"),
+                ));
+            }
+        }
+        let vehicle = |field: String,
+                       lane: Option<&toml::Value>,
+                       dir: Option<&toml::Value>,
+                       speed: Option<&toml::Value>| {
+            let msg = |e: toml::de::Error| e.to_string().trim_end().to_string();
+            if let Some(v) = lane {
+                v.clone()
+                    .try_into::<LaneRef>()
+                    .map_err(|e| bad(format!("{field}lane"), msg(e)))?;
+            }
+            if let Some(v) = dir {
+                v.clone()
+                    .try_into::<Direction>()
+                    .map_err(|e| bad(format!("{field}direction"), msg(e)))?;
+            }
+            if let Some(v) = speed {
+                v.clone()
+                    .try_into::<Speed>()
+                    .map_err(|e| bad(format!("{field}speed"), msg(e)))?;
+            }
+            Ok::<(), CampaignError>(())
+        };
+        vehicle(f(""), Some(&d.lane), Some(&d.direction), Some(&d.speed))?;
+        for (k, p) in d.plan.iter().enumerate() {
+            vehicle(
+                f(&format!("plan[{k}].")),
+                p.lane.as_ref(),
+                p.direction.as_ref(),
+                p.speed.as_ref(),
+            )?;
+            if let Some(id) = &p.id {
+                if !is_topic_safe(id) {
+                    return Err(bad(
+                        f(&format!("plan[{k}].id")),
+                        format!("expected letters, digits, '_', '-' or '.'; found \"{id}\""),
+                    ));
                 }
             }
         }
@@ -1081,8 +1219,11 @@ impl Manifest {
             }
         }
         // Runs.
-        if self.runs.is_empty() {
-            return Err(bad("run".into(), "expected at least one [[run]]".into()));
+        if self.runs.is_empty() && !self.records.iter().any(|r| r.detect.is_some()) {
+            return Err(bad(
+                "run".into(),
+                "expected at least one [[run]] (or a [[record]] with [record.detect])".into(),
+            ));
         }
         self.validate_records(&bad)?;
         for (i, rec) in self.records.iter().enumerate() {

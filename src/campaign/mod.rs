@@ -83,8 +83,8 @@ pub mod units;
 
 pub use manifest::{
     BridgeInfo, CampaignInfo, ColumnRef, Direction, Fibre, IntervalSpec, Lane, Manifest,
-    ProfileFormat, ProfileTrackSpec, RawFile, RawFormat, Record, RoadProfileFile, Run, Sensor,
-    SensorKind, TimeFormat, VehicleInfo,
+    PlannedRun, ProfileFormat, ProfileTrackSpec, RawFile, RawFormat, Record, RecordDetect,
+    RoadProfileFile, Run, Sensor, SensorKind, TimeFormat, VehicleInfo,
 };
 pub use series::{flags, ProfileTrack, QualityCounts, RoadProfile, SensorSeries};
 

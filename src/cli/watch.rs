@@ -170,6 +170,9 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             eprintln!("watch: manifest re-read: new runs {}", added.join(", "))
         }
         Event::ManifestInvalid { message } => eprintln!("watch: manifest: {message}"),
+        Event::Detected { runs, message } => {
+            eprintln!("watch: {message}: new runs {}", runs.join(", "))
+        }
     }
 }
 

@@ -563,7 +563,7 @@ pub fn ingest(
     output: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestReport, IngestError> {
-    let c = Campaign::load(campaign)?;
+    let c = runs::with_detected_runs(Campaign::load(campaign)?)?;
     let data = read_campaign(&c, progress)?;
     let mut quality = QualityCounts::default();
     for s in &data.series {

@@ -6,10 +6,18 @@
 //! threshold on one channel's departure from its moving baseline (in the channel's unit),
 //! or on the summed response of every channel (each departure in units of its own noise),
 //! widened by pre- and post-trigger times; nearby detections are merged. The windows are
-//! listed for the engineer to name (`bridgebounds init`). This module knows samples and
-//! times; it must not know file formats, the MCAP layout or any physics.
+//! listed for the engineer to name (`bridgebounds init`).
+//!
+//! A `[[record]]` with `[record.detect]` has its runs detected at ingest
+//! ([`with_detected_runs`]) and, while it grows, by `watch` ([`final_detections`] with
+//! [`Finality::Growing`]: only crossings that more data can no longer change); both write
+//! them as `[[run]]` tables cut by their windows ([`detected_run_tables`]), so `run` on the
+//! finished folder and `watch` during the day judge the same windows. This module knows
+//! samples, times and the manifest's run tables; it must not know file formats (files are
+//! read through [`super::table::read_table`]), the MCAP layout or any physics.
 
-use crate::campaign::{Sensor, SensorSeries};
+use crate::campaign::{Campaign, Manifest, Record, RecordDetect, Sensor, SensorSeries};
+use std::fmt::Write as _;
 
 /// Relative difference between declared and measured rates that is accepted.
 pub const RATE_TOLERANCE: f64 = 0.01;
@@ -68,7 +76,9 @@ pub struct DetectSpec {
     pub post_s: f64,
     /// Detections closer than this are one run (default: pre + post).
     pub min_gap_s: f64,
-    /// Length of the moving-average baseline, s.
+    /// Length of the moving-average baseline, s. The summed response weighs each channel by
+    /// its noise over the record's first `baseline_s` (a prefix, so that detections in a
+    /// growing record do not change as it grows).
     pub baseline_s: f64,
 }
 
@@ -110,8 +120,9 @@ fn departure(x: &[f64], w: usize) -> Vec<f64> {
 }
 
 /// Robust noise σ of a departure signal (1.4826 · median absolute value), at least 10⁻³ of
-/// its largest value (a quantised or noiseless channel would otherwise weigh infinitely).
-fn noise_sigma(d: &[f64]) -> f64 {
+/// its largest value (both over the first `k` samples) (a quantised or noiseless channel would otherwise weigh infinitely).
+fn noise_sigma(d: &[f64], k: usize) -> f64 {
+    let d = &d[..k.max(1).min(d.len())];
     let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     noise_mad(d).max(1e-3 * peak)
 }
@@ -144,9 +155,11 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
             .collect(),
         None => {
             let mut sum = vec![0.0; t.len()];
+            let noise_end = t[0].saturating_add((spec.baseline_s * 1e9) as u64);
+            let k = t.partition_point(|&x| x < noise_end);
             for s in series.iter().filter(|s| s.len() == t.len()) {
                 let d = departure(&s.value, w);
-                let sigma = noise_sigma(&d);
+                let sigma = noise_sigma(&d, k);
                 if sigma > 0.0 {
                     for (acc, v) in sum.iter_mut().zip(&d) {
                         *acc += v.abs() / sigma;
@@ -189,6 +202,256 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
         .collect()
 }
 
+/// Which detections of a record are taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finality {
+    /// The record is finished: every crossing whose post-trigger time is in the data.
+    Finished,
+    /// The record is growing: only crossings that more data cannot change (the merge gap,
+    /// the post-trigger time and half the baseline past their last sample above the
+    /// threshold, and for the summed response the noise prefix, are in the data).
+    Growing,
+}
+
+/// The detection spec of a `[record.detect]`, with the channel as an index into the
+/// series [`detection_series`] gives and a channel's threshold from its `unit` to SI.
+fn spec_of(m: &Manifest, d: &RecordDetect) -> DetectSpec {
+    let to_si = m.sensor(&d.channel).map_or(1.0, |s| s.data_unit().to_si());
+    DetectSpec {
+        channel: (d.channel != "sum").then_some(0),
+        threshold: d.threshold * to_si,
+        pre_s: d.pre_s,
+        post_s: d.post_s,
+        min_gap_s: d.min_gap_s,
+        baseline_s: d.baseline_s,
+    }
+}
+
+/// The series a record's detection runs on: the channel's, or every channel of the
+/// record's first file (`files[k]` are the series of file k, by manifest slot).
+pub fn detection_series<'a>(
+    m: &Manifest,
+    d: &RecordDetect,
+    files: &[&'a [(usize, SensorSeries)]],
+) -> Vec<&'a SensorSeries> {
+    if d.channel == "sum" {
+        return files
+            .first()
+            .map(|f| f.iter().map(|(_, s)| s).collect())
+            .unwrap_or_default();
+    }
+    let slot = m.sensors.iter().position(|s| s.id == d.channel);
+    files
+        .iter()
+        .flat_map(|f| f.iter())
+        .filter(|(k, _)| Some(*k) == slot)
+        .map(|(_, s)| s)
+        .take(1)
+        .collect()
+}
+
+/// The record's crossings that are final under `finality`, in time order.
+pub fn final_detections(
+    m: &Manifest,
+    d: &RecordDetect,
+    series: &[&SensorSeries],
+    finality: Finality,
+) -> Vec<Detection> {
+    let Some(first) = series.first() else {
+        return Vec::new();
+    };
+    let spec = spec_of(m, d);
+    let post = (d.post_s * 1e9) as u64;
+    let found = detect(series, &spec);
+    match finality {
+        Finality::Finished => found
+            .into_iter()
+            .filter(|x| x.to_ns == x.last_above_ns.saturating_add(post))
+            .collect(),
+        Finality::Growing => {
+            let settled = settled_through(&first.log_time, &spec);
+            found
+                .into_iter()
+                .take_while(|x| settled.is_some_and(|s| x.last_above_ns <= s))
+                .collect()
+        }
+    }
+}
+
+/// The latest time of a growing record's samples above the threshold whose detection more
+/// samples cannot change: its departure has its whole baseline (half of it in samples on
+/// either side), every sample that could still merge with it (the merge gap after it) has
+/// its own, and its post-trigger time is in the data. `None` while the record is shorter
+/// than the baseline (which is then clamped to the record) or than the noise prefix.
+fn settled_through(t: &[u64], spec: &DetectSpec) -> Option<u64> {
+    let (&t0, &end) = (t.first()?, t.last()?);
+    let dt = median_interval_ns(t)?;
+    let w = (spec.baseline_s * 1e9 / dt) as usize;
+    let h = (w.max(3) / 2).max(1);
+    if t.len() < w.max(3) + 2 {
+        return None;
+    }
+    let noise_end = t0.saturating_add((spec.baseline_s * 1e9) as u64);
+    if t.partition_point(|&x| x < noise_end) + h + 2 > t.len() {
+        return None;
+    }
+    let min_gap = if spec.min_gap_s > 0.0 {
+        spec.min_gap_s
+    } else {
+        spec.pre_s + spec.post_s
+    };
+    let tail = ((min_gap.max(spec.post_s)) * 1e9) as u64;
+    // The last sample with h samples after it, then back by the merge gap and the
+    // post-trigger time.
+    let full = t[t.len() - h - 2];
+    let limit = full.min(end).saturating_sub(tail);
+    (limit > t0).then_some(limit)
+}
+
+/// Seconds after `origin` as a run time (`"-1.5 s"`), exact to the nanosecond.
+fn after(ns: u64, origin: u64) -> String {
+    let d = ns as i128 - origin as i128;
+    let sign = if d < 0 { "-" } else { "" };
+    let a = d.unsigned_abs();
+    format!("{sign}{}.{:09} s", a / 1_000_000_000, a % 1_000_000_000)
+}
+
+/// The `[[run]]` tables of detections `from..` of a record (`first` is the 1-based number
+/// of `dets[0]`); detections overlapping a run the manifest lists in the record are left
+/// out (that run is the crossing). The text is appended to the manifest's.
+pub fn detected_run_tables(m: &Manifest, rec: &Record, dets: &[Detection], first: usize) -> String {
+    let Some(d) = &rec.detect else {
+        return String::new();
+    };
+    let listed: Vec<(u64, u64)> = m
+        .runs
+        .iter()
+        .filter(|r| r.record.as_deref() == Some(rec.id.as_str()))
+        .filter_map(|r| r.window_ns)
+        .collect();
+    let origin = rec.start.unix_ns();
+    let offset = m.utc_offset();
+    let mut out = String::new();
+    for (k, x) in dets.iter().enumerate() {
+        let n = first + k;
+        if listed.iter().any(|&(a, b)| a <= x.to_ns && x.from_ns <= b) {
+            continue;
+        }
+        let plan = d.plan.get(n - 1);
+        let pick = |p: Option<&toml::Value>, dflt: &toml::Value| toml_value(p.unwrap_or(dflt));
+        let id = plan
+            .and_then(|p| p.id.clone())
+            .unwrap_or_else(|| format!("{}-{n}", rec.id));
+        let what = format!(
+            "crossing {n} of record {}: above the threshold from {} to {}, peak {:.4}",
+            rec.id,
+            crate::campaign::time::format_ns(x.first_above_ns, offset),
+            crate::campaign::time::format_ns(x.last_above_ns, offset),
+            x.peak
+        );
+        let description = plan.and_then(|p| p.description.clone()).unwrap_or(what);
+        let _ = write!(
+            out,
+            "\n# detected by [record.detect] of record \"{}\" (added at ingest; not in the manifest on disk)\n[[run]]\nid = {}\nrecord = {}\nwindow = [\"{}\", \"{}\"]\nlane = {}\ndirection = {}\nspeed = {}\ndescription = {}\n",
+            rec.id,
+            quoted(&id),
+            quoted(&rec.id),
+            after(x.from_ns, origin),
+            after(x.to_ns, origin),
+            pick(plan.and_then(|p| p.lane.as_ref()), &d.lane),
+            pick(plan.and_then(|p| p.direction.as_ref()), &d.direction),
+            pick(plan.and_then(|p| p.speed.as_ref()), &d.speed),
+            quoted(&description),
+        );
+    }
+    out
+}
+
+/// A TOML basic string (JSON's escapes are TOML's).
+fn quoted(s: &str) -> String {
+    serde_json::Value::String(s.to_string()).to_string()
+}
+
+/// A scalar TOML value as written in a manifest (the vehicle data of `[record.detect]`,
+/// validated as a run's before they get here).
+fn toml_value(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => quoted(s),
+        toml::Value::Integer(i) => i.to_string(),
+        toml::Value::Float(x) => format!("{x:?}"),
+        toml::Value::Boolean(b) => b.to_string(),
+        toml::Value::Datetime(d) => d.to_string(),
+        toml::Value::Array(a) => format!(
+            "[{}]",
+            a.iter().map(toml_value).collect::<Vec<_>>().join(", ")
+        ),
+        toml::Value::Table(t) => format!(
+            "{{ {} }}",
+            t.iter()
+                .map(|(k, v)| format!("{} = {}", quoted(k), toml_value(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// Reads one file of a record into its series by manifest slot.
+pub fn read_record_file(
+    c: &Campaign,
+    rec: &Record,
+    k: usize,
+) -> Result<Vec<(usize, SensorSeries)>, super::IngestError> {
+    let f = &rec.files[k];
+    let bytes = crate::input::read_file(&c.resolve(&f.path), crate::input::MAX_DATA_BYTES)
+        .map_err(|source| super::IngestError::Io {
+            path: f.path.clone(),
+            source,
+        })?;
+    let ctx = super::table::FileContext {
+        manifest: &c.manifest,
+        shown: &f.path,
+        spec: f,
+        run_start_ns: rec.start.unix_ns(),
+        utc_offset: f
+            .utc_offset
+            .map(|o| o.0)
+            .unwrap_or_else(|| c.manifest.utc_offset()),
+    };
+    Ok(super::table::read_table(&ctx, &bytes)?.series)
+}
+
+/// The campaign with the runs its records detect (`[record.detect]`, finished records)
+/// added as `[[run]]` tables to its manifest text; unchanged without detection.
+pub fn with_detected_runs(c: Campaign) -> Result<Campaign, super::IngestError> {
+    let mut extra = String::new();
+    for rec in c.manifest.records.iter().filter(|r| r.detect.is_some()) {
+        let d = rec.detect.as_ref().expect("filtered");
+        let files = (0..rec.files.len())
+            .map(|k| read_record_file(&c, rec, k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let refs: Vec<&[(usize, SensorSeries)]> = files.iter().map(Vec::as_slice).collect();
+        let series = detection_series(&c.manifest, d, &refs);
+        let dets = final_detections(&c.manifest, d, &series, Finality::Finished);
+        extra.push_str(&detected_run_tables(&c.manifest, rec, &dets, 1));
+    }
+    if extra.is_empty() {
+        if c.manifest.runs.is_empty() {
+            return Err(super::IngestError::Format {
+                path: c.manifest_display(),
+                line: None,
+                message: "no [[run]] listed and no crossing detected in the records (lower [record.detect].threshold, or list the runs with `bridgebounds init --detect`)".into(),
+            });
+        }
+        return Ok(c);
+    }
+    let mut text = c.manifest_text.clone();
+    if !text.ends_with('\n') {
+        text.push('\n');
+    }
+    text.push_str(&extra);
+    Ok(Campaign::from_text(c.dir, c.manifest_path, text)?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,7 +475,9 @@ mod tests {
             }
         };
         let s = series(10_000, 100_000_000, |t| {
-            bump(t, 100.0)
+            // Sensor noise (the summed response weighs channels by it).
+            0.05 * (t * 37.0).sin()
+                + bump(t, 100.0)
                 + bump(t, 400.0)
                 + bump(t, 800.0)
                 + if (t - 600.0).abs() < 0.05 { 90.0 } else { 0.0 }

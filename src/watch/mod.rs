@@ -27,12 +27,14 @@
 //! nothing of Rerun: the caller streams what it is given.
 
 pub mod folder;
+pub mod growing;
 mod tables;
 
 pub use folder::{Folder, Seen};
 
-use crate::campaign::{Campaign, CampaignError, Manifest, RawFormat, Run, SensorSeries};
+use crate::campaign::{Campaign, CampaignError, Manifest, RawFormat, Record, Run, SensorSeries};
 use crate::check::{check, CheckOptions, CheckReport, RunCheck};
+use crate::ingest::runs::{detected_run_tables, detection_series, final_detections, Finality};
 use crate::predict::{run_windows, Predictor, RunOutcome};
 use crate::store::{CampaignReader, RunRecord};
 use std::collections::BTreeMap;
@@ -141,6 +143,11 @@ pub enum Event<'a> {
     ManifestReloaded { added: &'a [String] },
     /// The manifest was edited into an invalid state; the last valid one is kept.
     ManifestInvalid { message: &'a str },
+    /// Crossings detected in a growing record (`[record.detect]`) became runs.
+    Detected {
+        runs: &'a [String],
+        message: &'a str,
+    },
 }
 
 /// How the watch ended.
@@ -172,6 +179,36 @@ struct RunState {
 
 type Signature = Vec<Option<(u64, Option<SystemTime>)>>;
 
+/// A record whose runs are detected: its files read as they grow and the crossings taken.
+struct RecordWatch {
+    readers: Vec<growing::Growing>,
+    /// The files' signature and the rule at the last detection.
+    seen: Option<(Signature, Finality)>,
+    /// Crossings taken as runs, the end of the last one's window, and their tables.
+    taken: usize,
+    last_to: u64,
+    tables: String,
+    /// Samples of the record given live, per slot: time of the last one.
+    sent: BTreeMap<usize, u64>,
+}
+
+impl RecordWatch {
+    fn new(dir: &Path, rec: &Record) -> RecordWatch {
+        RecordWatch {
+            readers: rec
+                .files
+                .iter()
+                .map(|f| growing::Growing::new(dir.join(&f.path)))
+                .collect(),
+            seen: None,
+            taken: 0,
+            last_to: 0,
+            tables: String::new(),
+            sent: BTreeMap::new(),
+        }
+    }
+}
+
 fn signature(files: &[Option<Seen>]) -> Signature {
     files
         .iter()
@@ -193,9 +230,15 @@ struct Watch<'o> {
     out: PathBuf,
     opts: &'o WatchOptions,
     folder: Folder,
-    /// The last valid manifest and its text.
+    /// The last valid manifest and its text, as on disk.
+    base: Manifest,
+    base_text: String,
+    /// The manifest the watch judges by: the one on disk plus the runs detected so far in
+    /// its records (their `[[run]]` tables appended to its text).
     manifest: Manifest,
     text: String,
+    /// Records whose runs are detected (`[record.detect]`), by id.
+    records: BTreeMap<String, RecordWatch>,
     manifest_seen: Option<Seen>,
     /// The text of the last invalid edit reported.
     rejected: Option<String>,
@@ -244,8 +287,11 @@ pub fn watch(
         out: out.to_path_buf(),
         opts,
         folder: Folder::new(campaign, opts.poll),
+        base: manifest.clone(),
+        base_text: text.clone(),
         manifest,
         text,
+        records: BTreeMap::new(),
         manifest_seen: None,
         rejected: None,
         runs: BTreeMap::new(),
@@ -270,8 +316,9 @@ pub fn watch(
             break;
         }
         w.reload_manifest(on);
+        w.detect_runs(on, false);
         w.step(on);
-        if opts.until_complete && w.all_judged() {
+        if opts.until_complete && w.complete(on) {
             break;
         }
         w.folder.wait(tick);
@@ -296,6 +343,27 @@ impl Watch<'_> {
         self.manifest.runs.iter().all(|r| self.is_judged(&r.id))
     }
 
+    /// Every run judged and, for records that detect their runs, the record's files
+    /// settled and no crossing left in them (taken as finished records).
+    fn complete(&mut self, on: &mut dyn FnMut(Event<'_>)) -> bool {
+        if !self.all_judged() {
+            return false;
+        }
+        let settle = self.opts.settle;
+        let settled = self
+            .base
+            .records
+            .iter()
+            .filter(|r| r.detect.is_some())
+            .flat_map(|r| r.files.iter())
+            .all(|f| {
+                self.folder
+                    .look(&self.dir.join(&f.path))
+                    .is_some_and(|s| s.settled(settle))
+            });
+        settled && !self.detect_runs(on, true) && self.all_judged()
+    }
+
     /// Takes a changed manifest when it is valid; reports an invalid one once.
     fn reload_manifest(&mut self, on: &mut dyn FnMut(Event<'_>)) {
         let seen = self.folder.look(&self.manifest_path);
@@ -316,7 +384,7 @@ impl Watch<'_> {
                 return;
             }
         };
-        if text == self.text || self.rejected.as_deref() == Some(text.as_str()) {
+        if text == self.base_text || self.rejected.as_deref() == Some(text.as_str()) {
             return;
         }
         match Manifest::from_toml_str(&text, &shown) {
@@ -327,9 +395,10 @@ impl Watch<'_> {
                     .filter(|r| self.manifest.run(&r.id).is_none())
                     .map(|r| r.id.clone())
                     .collect();
-                self.manifest = m;
-                self.text = text;
+                self.base = m;
+                self.base_text = text;
                 self.rejected = None;
+                self.rebuild(on);
                 on(Event::ManifestReloaded { added: &added });
             }
             Err(e) => {
@@ -338,6 +407,151 @@ impl Watch<'_> {
                 self.rejected = Some(text);
             }
         }
+    }
+
+    /// The manifest judged by: the one on disk with the `[[run]]` tables of the crossings
+    /// detected so far appended. Gives the runs it adds; an invalid result (a detected id
+    /// that a listed run has too) is reported and the last valid one kept.
+    fn rebuild(&mut self, on: &mut dyn FnMut(Event<'_>)) -> Vec<String> {
+        let mut text = self.base_text.clone();
+        if !text.ends_with('\n') {
+            text.push('\n');
+        }
+        for rec in &self.base.records {
+            if let Some(rw) = self.records.get(&rec.id) {
+                text.push_str(&rw.tables);
+            }
+        }
+        let shown = self.manifest_path.display().to_string();
+        match Manifest::from_toml_str(&text, &shown) {
+            Ok(m) => {
+                let added = m
+                    .runs
+                    .iter()
+                    .filter(|r| self.manifest.run(&r.id).is_none())
+                    .map(|r| r.id.clone())
+                    .collect();
+                self.manifest = m;
+                self.text = text;
+                added
+            }
+            Err(e) => {
+                let msg = format!("{e} (with the runs detected in its records); watching with the last valid manifest");
+                on(Event::ManifestInvalid { message: &msg });
+                Vec::new()
+            }
+        }
+    }
+
+    /// Reads the records that detect their runs as they grow and takes the crossings that
+    /// are final (`finishing`: every crossing in them, the records taken as finished) as
+    /// runs. True when runs were added.
+    fn detect_runs(&mut self, on: &mut dyn FnMut(Event<'_>), finishing: bool) -> bool {
+        let recs: Vec<Record> = self
+            .base
+            .records
+            .iter()
+            .filter(|r| r.detect.is_some())
+            .cloned()
+            .collect();
+        let mut found = Vec::new();
+        for rec in recs {
+            if let Some(text) = self.detect_in(&rec, finishing, on) {
+                found.push(text);
+            }
+        }
+        if found.is_empty() {
+            return false;
+        }
+        let added = self.rebuild(on);
+        if !added.is_empty() {
+            let message = found.join("; ");
+            on(Event::Detected {
+                runs: &added,
+                message: &message,
+            });
+        }
+        !added.is_empty()
+    }
+
+    /// Looks at one record: reads what was appended and takes its new final crossings as
+    /// runs; gives a line saying which, when there are.
+    fn detect_in(
+        &mut self,
+        rec: &Record,
+        finishing: bool,
+        on: &mut dyn FnMut(Event<'_>),
+    ) -> Option<String> {
+        let d = rec.detect.as_ref()?;
+        let looks: Vec<Option<Seen>> = rec
+            .files
+            .iter()
+            .map(|f| self.folder.look(&self.dir.join(&f.path)))
+            .collect();
+        if looks.iter().any(Option::is_none) {
+            return None;
+        }
+        // A record that stopped growing for the timeout (the logger stopped), or settled at
+        // the end of a watch asked to end, is finished.
+        let quiet = looks.iter().flatten().all(|s| s.settled(self.opts.timeout));
+        let settled = looks.iter().flatten().all(|s| s.settled(self.opts.settle));
+        let finality = if quiet || (finishing && settled) {
+            Finality::Finished
+        } else {
+            Finality::Growing
+        };
+        let sig = signature(&looks);
+        let rw = self
+            .records
+            .entry(rec.id.clone())
+            .or_insert_with(|| RecordWatch::new(&self.dir, rec));
+        if rw.seen.as_ref() == Some(&(sig.clone(), finality)) {
+            return None;
+        }
+        for (f, reader) in rec.files.iter().zip(rw.readers.iter_mut()) {
+            let ctx = crate::ingest::table::FileContext {
+                manifest: &self.base,
+                shown: &f.path,
+                spec: f,
+                run_start_ns: rec.start.unix_ns(),
+                utc_offset: f
+                    .utc_offset
+                    .map(|o| o.0)
+                    .unwrap_or_else(|| self.base.utc_offset()),
+            };
+            if let Err(e) = reader.update(&ctx) {
+                // Part of a file being written: looked at again when it changes.
+                let msg = format!("watch: record {}: {e} (read again when it changes)", rec.id);
+                on(Event::Progress(&msg));
+                rw.seen = Some((sig, finality));
+                return None;
+            }
+        }
+        rw.seen = Some((sig, finality));
+        let files: Vec<&[(usize, SensorSeries)]> =
+            rw.readers.iter().map(|g| g.series.as_slice()).collect();
+        if self.opts.live {
+            give_live(&rec.id, &files, &mut rw.sent, on);
+        }
+        let series = detection_series(&self.base, d, &files);
+        let new: Vec<_> = final_detections(&self.base, d, &series, finality)
+            .into_iter()
+            .filter(|x| rw.taken == 0 || x.from_ns > rw.last_to)
+            .collect();
+        let last = new.last()?;
+        let tables = detected_run_tables(&self.base, rec, &new, rw.taken + 1);
+        let offset = self.base.utc_offset();
+        let what = format!(
+            "record {}: {} crossing(s) detected, the last from {} to {}",
+            rec.id,
+            new.len(),
+            crate::campaign::time::format_ns(new[0].from_ns, offset),
+            crate::campaign::time::format_ns(last.to_ns, offset)
+        );
+        rw.last_to = last.to_ns;
+        rw.taken += new.len();
+        rw.tables.push_str(&tables);
+        Some(what)
     }
 
     /// One look at every run not judged yet, in manifest order.
@@ -786,6 +1000,30 @@ impl Watch<'_> {
     }
 }
 
+/// Gives the samples of a record that were not given yet (`live/<record>/…`).
+fn give_live(
+    id: &str,
+    files: &[&[(usize, SensorSeries)]],
+    sent: &mut BTreeMap<usize, u64>,
+    on: &mut dyn FnMut(Event<'_>),
+) {
+    let mut fresh = Vec::new();
+    for (slot, s) in files.iter().flat_map(|f| f.iter()) {
+        let from = sent.get(slot).map_or(0, |&t| t.saturating_add(1));
+        let part = s.window(from, u64::MAX);
+        if let Some(&last) = part.log_time.last() {
+            sent.insert(*slot, last);
+            fresh.push(part);
+        }
+    }
+    if !fresh.is_empty() {
+        on(Event::Measured {
+            run: id,
+            series: &fresh,
+        });
+    }
+}
+
 /// True when the file's last byte is a line feed.
 fn ends_with_newline(path: &Path) -> bool {
     use std::io::{Read, Seek, SeekFrom};
@@ -866,6 +1104,13 @@ fn set_up_from_disk(
     let mut p = Predictor::new(m, text, shown, b, v)?;
     for r in &m.runs {
         p.prepare_direction(r.direction.as_str() == "decreasing-x")?;
+    }
+    // The directions the records' detected runs will take.
+    for d in m.records.iter().filter_map(|r| r.detect.as_ref()) {
+        let planned = d.plan.iter().filter_map(|p| p.direction.as_ref());
+        for v in std::iter::once(&d.direction).chain(planned) {
+            p.prepare_direction(v.as_str() == Some("decreasing-x"))?;
+        }
     }
     Ok((key, p))
 }

@@ -46,12 +46,17 @@ struct Watcher {
 
 impl Watcher {
     fn start(campaign: &Path, out: &Path, extra: &[&str]) -> Watcher {
+        Watcher::start_with(campaign, out, "3", extra)
+    }
+
+    /// [`Watcher::start`] with the timeout (`--timeout-s`) given.
+    fn start_with(campaign: &Path, out: &Path, timeout_s: &str, extra: &[&str]) -> Watcher {
         let mut child = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
             .arg("watch")
             .arg(campaign)
             .arg("--out")
             .arg(out)
-            .args(["--settle-ms", SETTLE_MS, "--timeout-s", "3"])
+            .args(["--settle-ms", SETTLE_MS, "--timeout-s", timeout_s])
             .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -593,4 +598,174 @@ fn a_viewer_that_goes_away_does_not_stop_the_judging() {
         2,
         "outputs still written"
     );
+}
+
+/// Seconds between the crossings of the detected day.
+const DAY_STEP_S: u64 = 120;
+
+/// A day of four crossings (the bundled run 1, run 2, run 1, run 2, one every 120 s, then
+/// 3 s at rest) in one record that the manifest does not cut: `[record.detect]` finds them on G1-D. Gives
+/// the manifest and, per crossing, the rows of each of the two files (the deflection
+/// file's first piece starts with its header).
+fn detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
+    let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    let head = &text[..text.find("[[run]]").unwrap()];
+    let tail = &text[text.find("[[road_profile]]").unwrap()..];
+    let mut pieces = Vec::new();
+    // Four crossings, then 3 s of the logger running on at rest (run 1's approach).
+    for k in 0..5u64 {
+        let src = if k % 2 == 0 { "run1" } else { "run2" };
+        let upto = if k == 4 { 3.0 } else { f64::INFINITY };
+        let defl = String::from_utf8(raw(&format!("{src}_deflection.dat"))).unwrap();
+        let mut d = String::new();
+        for (i, l) in defl.lines().enumerate() {
+            if i < 4 {
+                if k == 0 {
+                    d.push_str(l);
+                    d.push_str("\r\n");
+                }
+                continue;
+            }
+            // "2026-05-03 10:MM:SS.ss",RECORD,... → the crossing's minute of the day.
+            let (stamp, rest) = l.split_once(',').unwrap();
+            let (_, rest) = rest.split_once(',').unwrap();
+            let secs: f64 = stamp[18..stamp.len() - 1].parse().unwrap();
+            if secs >= upto {
+                break;
+            }
+            let t = 15.0 * 60.0 + (k * DAY_STEP_S) as f64 + secs;
+            let (m, s) = ((t / 60.0).floor(), t - 60.0 * (t / 60.0).floor());
+            let rec = 10_000 + k * 1_000 + (i as u64 - 4);
+            d.push_str(&format!(
+                "\"2026-05-03 10:{m:02}:{s:05.2}\",{rec},{rest}\r\n"
+            ));
+        }
+        let strain = String::from_utf8(raw(&format!("{src}_strain.csv"))).unwrap();
+        let mut s = String::new();
+        for l in strain.lines().skip(1) {
+            let (t, rest) = l.split_once(',').unwrap();
+            if t.parse::<f64>().unwrap() >= upto {
+                break;
+            }
+            let t: f64 = t.parse::<f64>().unwrap() + (k * DAY_STEP_S) as f64;
+            s.push_str(&format!("{t:.2},{rest}\n"));
+        }
+        if k == 0 {
+            s.insert_str(0, &format!("{}\n", strain.lines().next().unwrap()));
+        }
+        pieces.push([d.into_bytes(), s.into_bytes()]);
+    }
+    let cols = (1..=7)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect::<String>();
+    let record = format!(
+        r#"[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV"]
+[record.file.columns]
+{cols}[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-wide"
+time_format = "relative-s"
+ignore_columns = ["temp_C"]
+[record.detect]
+channel = "G1-D"
+threshold = 0.5
+pre_s = 5.5
+post_s = 1.8
+baseline_s = 4
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+plan = [{{ id = "first", description = "the first crossing of the plan" }}]
+
+"#
+    );
+    let manifest = format!("{head}{record}{tail}");
+    empty_campaign(dir, &manifest);
+    (manifest, pieces)
+}
+
+/// Appends crossing `k`'s rows to the day's two files in 40 chunks, one every 60 ms (the
+/// files never rest for the settle time while the day goes on).
+fn append_crossing(dir: &Path, pieces: &[[Vec<u8>; 2]], k: usize) {
+    let files = ["raw/day_deflection.dat", "raw/day_strain.csv"];
+    let lines: Vec<Vec<&[u8]>> = pieces[k]
+        .iter()
+        .map(|b| b.split_inclusive(|&c| c == b'\n').collect())
+        .collect();
+    const CHUNKS: usize = 40;
+    for c in 0..CHUNKS {
+        for (f, l) in files.iter().zip(&lines) {
+            let per = l.len().div_ceil(CHUNKS);
+            let part = l.iter().skip(c * per).take(per);
+            let mut out = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(dir.join(f))
+                .unwrap();
+            for line in part {
+                out.write_all(line).unwrap();
+            }
+        }
+        std::thread::sleep(Duration::from_millis(60));
+    }
+}
+
+#[test]
+fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges_them() {
+    let t = TempDir::new("detected");
+    let c = t.join("campaign");
+    let (_, pieces) = detected_day(&c);
+    let out = t.join("out");
+    // A long timeout: the record is taken as finished only at the end (it settles).
+    let mut w = Watcher::start_with(&c, &out, "600", &["--until-complete"]);
+    append_crossing(&c, &pieces, 0);
+    append_crossing(&c, &pieces, 1);
+    // Mid-day the deflection file is replaced (a copy renamed over it, as a sync tool
+    // does), holding crossing 3 too; then the strain file is truncated and written again.
+    let defl = c.join("raw/day_deflection.dat");
+    let mut whole = std::fs::read(&defl).unwrap();
+    whole.extend_from_slice(&pieces[2][0]);
+    let part = c.join("raw/.day_deflection.dat.part");
+    std::fs::write(&part, &whole).unwrap();
+    std::fs::rename(&part, &defl).unwrap();
+    let strain = c.join("raw/day_strain.csv");
+    let mut s = std::fs::read(&strain).unwrap();
+    s.extend_from_slice(&pieces[2][1]);
+    std::fs::write(&strain, &s).unwrap();
+    append_crossing(&c, &pieces, 3);
+    append_crossing(&c, &pieces, 4);
+    // Crossings 1–3 are final as the next one's data come in; crossing 4, the day's last,
+    // once the record has settled at the end of the watch.
+    w.wait_for(true, "run day-4:", LONG);
+    let (code, stdout, stderr) = w.finish();
+    let got: Vec<(String, String)> = stdout
+        .iter()
+        .filter(|l| l.starts_with("run "))
+        .map(|l| verdict_of(l))
+        .collect();
+    let ids: Vec<&str> = got.iter().map(|(id, _)| id.as_str()).collect();
+    assert_eq!(
+        ids,
+        ["first", "day-2", "day-3", "day-4"],
+        "{}",
+        stderr.join("\n")
+    );
+    // `run` on the finished folder detects the same crossings and gives the same verdicts.
+    let reference = run_verdicts(&c, &t.join("ref"));
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(verdicts(&out.join("check.json")), reference);
+    let fails = reference.iter().filter(|(_, v)| v == "fail").count();
+    assert_eq!(code, if fails > 0 { 1 } else { 0 });
+    assert!(
+        stderr.iter().any(|l| l.contains("crossing(s) detected")),
+        "{}",
+        stderr.join("\n")
+    );
+    no_temporaries(&t.0);
 }

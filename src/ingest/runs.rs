@@ -263,19 +263,30 @@ pub fn final_detections(
     let spec = spec_of(m, d);
     let post = (d.post_s * 1e9) as u64;
     let found = detect(series, &spec);
-    match finality {
+    let t = &first.log_time;
+    let taken: Vec<Detection> = match finality {
         Finality::Finished => found
             .into_iter()
             .filter(|x| x.to_ns == x.last_above_ns.saturating_add(post))
             .collect(),
         Finality::Growing => {
-            let settled = settled_through(&first.log_time, &spec);
+            let settled = settled_through(t, &spec);
             found
                 .into_iter()
                 .take_while(|x| settled.is_some_and(|s| x.last_above_ns <= s))
                 .collect()
         }
-    }
+    };
+    // A window ends at its last sample: the post-trigger time may reach into a pause of
+    // the logger, where the record has no data to wait for.
+    taken
+        .into_iter()
+        .map(|mut x| {
+            let k = t.partition_point(|&v| v <= x.to_ns);
+            x.to_ns = t[k.max(1) - 1].max(x.last_above_ns);
+            x
+        })
+        .collect()
 }
 
 /// The latest time of a growing record's samples above the threshold whose detection more

@@ -175,6 +175,10 @@ pub fn remove_registered_temps() {
         Ok(mut t) => std::mem::take(&mut *t),
         Err(_) => return,
     };
+    remove_temps(items);
+}
+
+fn remove_temps(items: Vec<(u64, PathBuf, bool)>) {
     for (_, p, is_dir) in items {
         let _ = if is_dir {
             std::fs::remove_dir_all(&p)
@@ -236,7 +240,15 @@ pub fn install_signal_cleanup() {
                     {
                         continue;
                     }
-                    remove_registered_temps();
+                    // The registry stays locked until the process is gone: no temporary
+                    // can be created (they are registered first) or given up meanwhile, and
+                    // a writer whose temporary was just removed blocks in its clean-up
+                    // instead of ending the process with an I/O error of its own.
+                    let held = TEMPS.lock();
+                    if let Ok(mut t) = held {
+                        remove_temps(std::mem::take(&mut *t));
+                        std::mem::forget(t);
+                    }
                     std::process::exit(128 + sig);
                 }
             });
@@ -322,13 +334,14 @@ impl AtomicFile {
         let mut k = 0u32;
         loop {
             let tmp = temp_name(&dir, dest, k);
+            // Registered before it exists: a signal between the two cannot leave it behind.
+            let id = register(&tmp, false);
             match std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)
                 .open(&tmp)
             {
                 Ok(f) => {
-                    let id = register(&tmp, false);
                     return Ok(AtomicFile {
                         dest: dest.to_path_buf(),
                         tmp,
@@ -337,8 +350,14 @@ impl AtomicFile {
                         id,
                     });
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
-                Err(e) => return Err(io_err(dest, "create a temporary file beside the output")(e)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => {
+                    unregister(id);
+                    k += 1
+                }
+                Err(e) => {
+                    unregister(id);
+                    return Err(io_err(dest, "create a temporary file beside the output")(e));
+                }
             }
         }
     }
@@ -443,9 +462,9 @@ impl AtomicDir {
         let mut k = 0u32;
         loop {
             let tmp = temp_name(&dir, dest, k);
+            let id = register(&tmp, true);
             match std::fs::create_dir(&tmp) {
                 Ok(()) => {
-                    let id = register(&tmp, true);
                     return Ok(AtomicDir {
                         dest: dest.to_path_buf(),
                         tmp,
@@ -453,8 +472,14 @@ impl AtomicDir {
                         done: false,
                     });
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
-                Err(e) => return Err(io_err(dest, "create a temporary directory")(e)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => {
+                    unregister(id);
+                    k += 1
+                }
+                Err(e) => {
+                    unregister(id);
+                    return Err(io_err(dest, "create a temporary directory")(e));
+                }
             }
         }
     }

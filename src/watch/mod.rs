@@ -702,48 +702,18 @@ impl Watch<'_> {
                 NotYet::Waiting(e)
             }
         };
-        let dir = crate::output::AtomicDir::create(
-            &self.out,
-            std::slice::from_ref(&self.dir),
-            &OUTPUTS,
-            self.opts.force || self.written,
-        )
-        .map_err(|e| NotYet::Failed(e.to_string()))?;
+        let dir = self.fresh_outputs()?;
         let work = dir.path().to_path_buf();
-        let tmp = work.display().to_string();
-        let shown = self.out.display().to_string();
-        let named = |e: &dyn std::fmt::Display| e.to_string().replace(&tmp, &shown);
+        let out = self.out.clone();
+        let named = |e: &dyn std::fmt::Display| shown_as_out(e, &work, &out);
         let t0 = Instant::now();
-        let reader = self.ingest(run, &work).map_err(|e| match e {
-            NotYet::Waiting(m) => NotYet::Waiting(m),
-            NotYet::Failed(m) => fail(m),
-        })?;
-        self.set_up(&reader, &run.id)
-            .map_err(|e| NotYet::Failed(named(&e)))?;
-        let rec = reader
-            .run(&run.id)
-            .cloned()
-            .ok_or_else(|| NotYet::Failed(format!("run \"{}\" missing after ingest", run.id)))?;
-        if run.window_ns.is_none() {
-            if let Some(why) = self.crossing_short(&rec) {
-                return Err(NotYet::Waiting(why));
-            }
-        }
-        // This run, and every run judged before whose prediction is not kept (all of them
-        // after a change of the set-up).
-        let todo: Vec<RunRecord> = reader
-            .runs()
-            .iter()
-            .filter(|r| r.id == rec.id || !self.outcomes.iter().any(|o| o.record.run_id == r.id))
-            .cloned()
-            .collect();
+        let (reader, todo) = self.ingest_and_set_up(run, &work, &fail)?;
         let t1 = Instant::now();
         self.predict_runs(&reader, &todo, on)
             .map_err(|e| fail(named(&e)))?;
         let t2 = Instant::now();
-        let bounds = work.join("campaign.bounds.mcap");
         let report = self
-            .write_and_check(&reader, &bounds, None)
+            .write_and_check(&reader, &work.join("campaign.bounds.mcap"), None)
             .map_err(|e| NotYet::Failed(named(&e)))?;
         on(Event::Progress(&format!(
             "watch: run {}: ingest {:.2} s, predict {:.2} s, bounds file and check {:.2} s",
@@ -753,12 +723,7 @@ impl Watch<'_> {
             t2.elapsed().as_secs_f64()
         )));
         let t3 = Instant::now();
-        for r in &todo {
-            if let Some(c) = report.runs.iter().find(|c| c.run == r.id) {
-                let latency = last_write.map(|t| t.elapsed()).unwrap_or_default();
-                on(Event::Verdict { check: c, latency });
-            }
-        }
+        give_verdicts(&todo, &report, last_write, on);
         let report = self
             .finish_outputs(&reader, &work, report, on)
             .map_err(|e| NotYet::Failed(named(&e)))?;
@@ -769,8 +734,67 @@ impl Watch<'_> {
             run.id,
             t3.elapsed().as_secs_f64()
         )));
+        self.record_judged(run, &todo, report, on);
+        Ok(())
+    }
+
+    /// A fresh output directory beside the output (replacing it needs `--force` the first
+    /// time only).
+    fn fresh_outputs(&self) -> Result<crate::output::AtomicDir, NotYet> {
+        crate::output::AtomicDir::create(
+            &self.out,
+            std::slice::from_ref(&self.dir),
+            &OUTPUTS,
+            self.opts.force || self.written,
+        )
+        .map_err(|e| NotYet::Failed(e.to_string()))
+    }
+
+    /// Ingests into `work`, sets the model up for the run, and gives the reader and the
+    /// runs to predict: this one, and every run judged before whose prediction is not kept
+    /// (all of them after a change of the set-up). A run of its own whose data end before
+    /// the crossing does waits.
+    fn ingest_and_set_up(
+        &mut self,
+        run: &Run,
+        work: &Path,
+        fail: &dyn Fn(String) -> NotYet,
+    ) -> Result<(CampaignReader, Vec<RunRecord>), NotYet> {
+        let reader = self.ingest(run, work).map_err(|e| match e {
+            NotYet::Waiting(m) => NotYet::Waiting(m),
+            NotYet::Failed(m) => fail(m),
+        })?;
+        self.set_up(&reader, &run.id)
+            .map_err(|e| NotYet::Failed(shown_as_out(&e, work, &self.out)))?;
+        let rec = reader
+            .run(&run.id)
+            .cloned()
+            .ok_or_else(|| NotYet::Failed(format!("run \"{}\" missing after ingest", run.id)))?;
+        if run.window_ns.is_none() {
+            if let Some(why) = self.crossing_short(&rec) {
+                return Err(NotYet::Waiting(why));
+            }
+        }
+        let todo: Vec<RunRecord> = reader
+            .runs()
+            .iter()
+            .filter(|r| r.id == rec.id || !self.outcomes.iter().any(|o| o.record.run_id == r.id))
+            .cloned()
+            .collect();
+        Ok((reader, todo))
+    }
+
+    /// Keeps the verdicts of the runs just judged (in the order judged) and says that the
+    /// outputs now hold them.
+    fn record_judged(
+        &mut self,
+        run: &Run,
+        todo: &[RunRecord],
+        report: CheckReport,
+        on: &mut dyn FnMut(Event<'_>),
+    ) {
         self.written = true;
-        for r in &todo {
+        for r in todo {
             if let Some(c) = report.runs.iter().find(|c| c.run == r.id) {
                 self.judged.retain(|(j, _)| j != &r.id);
                 self.judged.push((r.id.clone(), c.verdict.clone()));
@@ -783,7 +807,6 @@ impl Watch<'_> {
             run: &run.id,
         });
         self.report = Some(report);
-        Ok(())
     }
 
     /// Reads the runs judged so far and `run` into `work/campaign.mcap` and opens it; a run
@@ -996,6 +1019,27 @@ impl Watch<'_> {
                 run: &run.id,
                 series: &fresh,
             });
+        }
+    }
+}
+
+/// A message naming the output directory where it names the temporary one being written.
+fn shown_as_out(e: &dyn std::fmt::Display, work: &Path, out: &Path) -> String {
+    e.to_string()
+        .replace(&work.display().to_string(), &out.display().to_string())
+}
+
+/// One verdict per run just judged, with its latency after the last write of its files.
+fn give_verdicts(
+    todo: &[RunRecord],
+    report: &CheckReport,
+    last_write: Option<Instant>,
+    on: &mut dyn FnMut(Event<'_>),
+) {
+    for r in todo {
+        if let Some(c) = report.runs.iter().find(|c| c.run == r.id) {
+            let latency = last_write.map(|t| t.elapsed()).unwrap_or_default();
+            on(Event::Verdict { check: c, latency });
         }
     }
 }

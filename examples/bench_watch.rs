@@ -13,6 +13,14 @@
 //! the target: ≤ 5 s on 2 cores, refinement included), then the median and the largest.
 //!
 //!     cargo run --release --example bench_watch [-- --runs 6 --settle-ms 2000 --gap-s 20]
+//!
+//! With `--detect` the day is one continuous record instead (two files appended to all
+//! day, the logger writing rows at rest between the crossings, 1 s of record every 100 ms),
+//! whose crossings the manifest does not list: `[record.detect]` finds them on G1-D
+//! (`--gap-s`: seconds of record at rest before each crossing, default 60, 6 s at ×10). It
+//! prints, per crossing, the time from the last write of its own rows to its detection (the
+//! record must run on past it: the merge gap, the post-trigger time and half the baseline,
+//! 9.3 s of record here, 0.93 s at ×10) and from the detection to its verdict.
 
 use bridgebounds::watch::{watch, Event, WatchOptions};
 use std::collections::BTreeMap;
@@ -104,8 +112,197 @@ fn run_files(base: usize, hh: u32, mm: u32) -> [Vec<u8>; 2] {
     [defl.into_bytes(), strain.into_bytes()]
 }
 
+/// The `[[record]]` of the `--detect` day, detecting its runs on G1-D.
+fn record_table() -> String {
+    let cols: String = (1..=3)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect();
+    format!(
+        r#"
+[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV", "Defl(4)", "Defl(5)", "Defl(6)", "Defl(7)"]
+[record.file.columns]
+{cols}[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-wide"
+time_format = "relative-s"
+ignore_columns = ["temp_C", "G4-S", "G5-S", "G6-S", "G7-S"]
+[record.detect]
+channel = "G1-D"
+threshold = 0.5
+pre_s = 5.5
+post_s = 1.8
+baseline_s = 4
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+"#
+    )
+}
+
+/// One second of record `[from, from + 1)` s after 10:15:00 of the `--detect` day: the rows
+/// of a crossing (`Some(base run, its start)`) or of the logger at rest (run 1's first 3 s,
+/// repeated). Gives the deflection and strain rows.
+fn day_second(from: u64, crossing: Option<(usize, u64)>) -> [String; 2] {
+    let raw = |f: &str| std::fs::read_to_string(bundled().join("raw").join(f)).unwrap();
+    let (base, src0) = match crossing {
+        Some((b, start)) => (b, (from - start) as f64),
+        None => (1, (from % 3) as f64),
+    };
+    let defl = raw(&format!("run{base}_deflection.dat"));
+    let strain = raw(&format!("run{base}_strain.csv"));
+    let mut d = String::new();
+    for l in defl.lines().skip(4) {
+        let (stamp, rest) = l.split_once(',').unwrap();
+        let secs: f64 = stamp[18..stamp.len() - 1].parse().unwrap();
+        if secs < src0 || secs >= src0 + 1.0 {
+            continue;
+        }
+        let t = 15.0 * 60.0 + from as f64 + (secs - src0);
+        let (m, sec) = ((t / 60.0).floor(), t - 60.0 * (t / 60.0).floor());
+        let (_, rest) = rest.split_once(',').unwrap();
+        d.push_str(&format!("\"2026-05-03 10:{m:02}:{sec:05.2}\",0,{rest}\r\n"));
+    }
+    let mut s = String::new();
+    for l in strain.lines().skip(1) {
+        let (t, rest) = l.split_once(',').unwrap();
+        let t: f64 = t.parse().unwrap();
+        if t < src0 || t >= src0 + 1.0 {
+            continue;
+        }
+        s.push_str(&format!("{:.2},{rest}\n", from as f64 + (t - src0)));
+    }
+    [d, s]
+}
+
+/// The `--detect` day: `runs` crossings, `gap_s` of record at rest before each, replayed at
+/// ×10; gives the wall time of each crossing's last row and of its detection and verdict.
+fn bench_detect(runs: usize, gap_s: u64, settle: Duration) {
+    let root = std::env::temp_dir().join(format!("bb-bench-watch-d-{}", std::process::id()));
+    let dir = root.join("campaign");
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(dir.join("raw")).unwrap();
+    std::fs::create_dir_all(dir.join("profile")).unwrap();
+    for f in ["bridge.toml", "truck.toml", "profile/lane1.erd"] {
+        std::fs::copy(bundled().join(f), dir.join(f)).unwrap();
+    }
+    let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    let head = sensors_kept(&text[..text.find("[[run]]").unwrap()]);
+    let tail = &text[text.find("[[road_profile]]").unwrap()..];
+    std::fs::write(
+        dir.join("campaign.toml"),
+        format!("{head}{}\n{tail}", record_table()),
+    )
+    .unwrap();
+    let defl_head: String = std::fs::read_to_string(bundled().join("raw/run1_deflection.dat"))
+        .unwrap()
+        .lines()
+        .take(4)
+        .map(|l| format!("{l}\r\n"))
+        .collect();
+    let strain_head = "time,G1-S,G2-S,G3-S,G4-S,G5-S,G6-S,G7-S,temp_C\n";
+    let paths = [
+        dir.join("raw/day_deflection.dat"),
+        dir.join("raw/day_strain.csv"),
+    ];
+    std::fs::write(&paths[0], defl_head).unwrap();
+    std::fs::write(&paths[1], strain_head).unwrap();
+    let events: Arc<Mutex<Vec<(String, Instant)>>> = Arc::default();
+    let ev = events.clone();
+    let (d, out) = (dir.clone(), root.join("out"));
+    let watcher = std::thread::spawn(move || {
+        let opts = WatchOptions {
+            settle,
+            until_complete: true,
+            ..WatchOptions::default()
+        };
+        watch(&d, &out, &opts, &mut |e: Event<'_>| match e {
+            Event::Detected { runs, .. } => {
+                for r in runs {
+                    ev.lock()
+                        .unwrap()
+                        .push((format!("detected {r}"), Instant::now()));
+                }
+            }
+            Event::Verdict { check, .. } => {
+                println!("{}: {}", check.run, check.verdict);
+                ev.lock()
+                    .unwrap()
+                    .push((format!("verdict {}", check.run), Instant::now()));
+            }
+            Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
+            Event::Progress(line) if line.starts_with("watch:") => eprintln!("{line}"),
+            _ => {}
+        })
+        .expect("watch")
+    });
+    std::thread::sleep(Duration::from_millis(500));
+    let mut ends = Vec::new();
+    let mut t = 0u64;
+    for k in 0..=runs {
+        for _ in 0..gap_s {
+            append_second(&paths, day_second(t, None));
+            t += 1;
+        }
+        if k == runs {
+            break;
+        }
+        let start = t;
+        for _ in 0..10 {
+            append_second(&paths, day_second(t, Some((1 + k % 2, start))));
+            t += 1;
+        }
+        // The crossing's last row was written before the last 100 ms pause.
+        ends.push(Instant::now() - Duration::from_millis(100));
+    }
+    watcher.join().expect("watch thread");
+    let ev = events.lock().unwrap();
+    let at = |what: String| ev.iter().find(|(w, _)| *w == what).map(|(_, t)| *t);
+    let (mut to_detect, mut to_verdict) = (Vec::new(), Vec::new());
+    for (k, end) in ends.iter().enumerate() {
+        let id = format!("day-{}", k + 1);
+        if let (Some(d), Some(v)) = (at(format!("detected {id}")), at(format!("verdict {id}"))) {
+            let (a, b) = ((d - *end).as_secs_f64(), (v - d).as_secs_f64());
+            println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that");
+            to_detect.push(a);
+            to_verdict.push(b);
+        }
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN),
+            v.last().copied().unwrap_or(f64::NAN),
+        )
+    };
+    let ((d50, dmax), (v50, vmax)) = (med(&mut to_detect), med(&mut to_verdict));
+    println!(
+        "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s",
+        to_detect.len()
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Appends one second of record to the two files, then waits 100 ms (×10).
+fn append_second(paths: &[PathBuf; 2], rows: [String; 2]) {
+    for (p, r) in paths.iter().zip(&rows) {
+        let mut f = std::fs::OpenOptions::new().append(true).open(p).unwrap();
+        f.write_all(r.as_bytes()).unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(100));
+}
+
 fn main() {
     let runs = arg("--runs", 6) as usize;
+    if std::env::args().any(|a| a == "--detect") {
+        let settle = Duration::from_millis(arg("--settle-ms", 2000));
+        return bench_detect(runs, arg("--gap-s", 60), settle);
+    }
     let settle = Duration::from_millis(arg("--settle-ms", 2000));
     let gap = Duration::from_secs(arg("--gap-s", 20));
     let root = std::env::temp_dir().join(format!("bb-bench-watch-{}", std::process::id()));

@@ -516,6 +516,104 @@ mod tests {
         assert_eq!(detect(&[&s], &sum).len(), 3);
     }
 
+    /// A growing record never gives a detection the finished one does not give: at every
+    /// length, the growing rule's detections are the first ones of the finished record,
+    /// equal to the sample, and each crossing is taken once the record runs on past it.
+    #[test]
+    fn a_growing_record_takes_exactly_the_finished_records_crossings() {
+        let bump = |t: f64, c: f64| {
+            if (t - c).abs() < 1.0 {
+                3.0 * (1.0 - (t - c).powi(2))
+            } else {
+                0.0
+            }
+        };
+        let whole = series(3000, 100_000_000, |t| {
+            0.01 * (t * 37.0).sin()
+                + bump(t, 40.0)
+                + bump(t, 43.0)
+                + bump(t, 120.0)
+                + bump(t, 250.0)
+        });
+        let m = crate::campaign::Manifest::from_toml_str(
+            r#"
+[campaign]
+name = "t"
+start = "2026-05-03T10:00:00-05:00"
+[bridge]
+name = "b"
+model = "b.toml"
+[vehicle]
+model = "v.toml"
+[[sensor]]
+id = "s"
+kind = "strain"
+girder = 1
+span = 1
+x = "1 m"
+y = "0 m"
+unit = "ue"
+sample_rate_hz = 10
+[[record]]
+id = "day"
+start = "2026-05-03T10:00:00-05:00"
+[[record.file]]
+path = "day.csv"
+format = "csv-wide"
+time_format = "relative-s"
+[record.detect]
+channel = "s"
+threshold = 1
+pre_s = 5
+post_s = 2
+lane = "3 m"
+direction = "increasing-x"
+speed = "10 m/s"
+"#,
+            "m.toml",
+        )
+        .unwrap();
+        for channel in ["s", "sum"] {
+            let d: RecordDetect = toml::from_str(&format!(
+                "channel = \"{channel}\"\nthreshold = {}\npre_s = 5\npost_s = 2\nbaseline_s = 20\nlane = \"l\"\ndirection = \"increasing-x\"\nspeed = \"10 m/s\"",
+                // "s" in its unit (µε): 1 in the SI values of the series.
+                if channel == "sum" { 30.0 } else { 1.0e6 }
+            ))
+            .unwrap();
+            let finished = final_detections(&m, &d, &[&whole], Finality::Finished);
+            // Bumps 3 s apart are one crossing (merge gap 7 s).
+            assert_eq!(finished.len(), 3, "{channel}: {finished:?}");
+            let mut taken_at = Vec::new();
+            for n in (50..=whole.len()).step_by(7) {
+                let part = whole.window(0, whole.log_time[n - 1] + 1);
+                let growing = final_detections(&m, &d, &[&part], Finality::Growing);
+                assert!(growing.len() <= finished.len());
+                assert_eq!(
+                    growing[..],
+                    finished[..growing.len()],
+                    "{channel} at {n} samples"
+                );
+                if taken_at.len() < growing.len() {
+                    taken_at.push(part.log_time[n - 1] as f64 / 1e9);
+                }
+            }
+            assert_eq!(
+                taken_at.len(),
+                3,
+                "{channel}: every crossing taken while growing"
+            );
+            // Taken once the record holds the merge gap (7 s) and then half the baseline and
+            // one sample (101 samples, 10.1 s) past the last sample above the threshold.
+            for (at, x) in taken_at.iter().zip(&finished) {
+                let need = x.last_above_ns as f64 / 1e9 + 7.0 + 10.1;
+                assert!(
+                    *at >= need - 1e-6 && *at < need + 0.8,
+                    "{channel}: {at} vs {need}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn a_wrong_declared_rate_is_named() {
         let s = series(2000, 976_563, |_| 0.0); // 1024 Hz

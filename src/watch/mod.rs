@@ -600,6 +600,12 @@ impl Watch<'_> {
                 Ok(()) => {}
                 Err(NotYet::Waiting(why)) => {
                     self.stall_check(&run.id, &files, &why, on);
+                    if self.state(&run.id).why != why {
+                        on(Event::Progress(&format!(
+                            "watch: run {} waits: {why}",
+                            run.id
+                        )));
+                    }
                     self.state(&run.id).why = why;
                 }
                 Err(NotYet::Failed(message)) => {

@@ -946,7 +946,7 @@ pub fn ingest(
     output: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestReport, IngestError> {
-    let c = Campaign::load(campaign)?;
+    let c = runs::with_detected_runs(Campaign::load(campaign)?)?;
     // The output rule before any work (and before the scratch directory beside it).
     let mut inputs: Vec<PathBuf> = c
         .manifest

@@ -1,14 +1,20 @@
 //! Benchmark of one full VBI solve: the paper's example (5 girders × 18 elements, 5-axle
 //! truck in the right lane, 20 m/s, good road, dt = 1 ms, from the start of the approach until
 //! the last axle leaves the bridge), then the same crossing on larger grillages
-//! (10 × 72 and 20 × 144) to show how the cost grows. Model set-up (assembly, modes, static
-//! correction) is timed separately from the solve. Single-threaded.
+//! (10 × 72 and 20 × 144) to show how the cost grows. Model set-up (assembly, factorisation,
+//! modes) is timed separately from the solve, in wall-clock and in this thread's CPU time
+//! (the set-up is single-threaded, so on a shared machine the CPU time is the work and the
+//! difference the wait). On the two grillages the modes are computed once more alone, and by
+//! the subspace iteration that served before faer (80 modes, as the set-up computed them),
+//! back to back on the same matrices and load, with the largest relative difference of the
+//! kept eigenvalues. Single-threaded.
 //!
 //! `cargo run --release --example bench_vbi` — ends with one `name=value` line per figure.
 
 use bridgebounds::dynamics::system::{BridgeSystem, ModalOptions, ResponseKind, ResponseLocation};
 use bridgebounds::dynamics::vbi::{solve, Crossing, SolveOptions};
 use bridgebounds::model::bridge::{Bridge, BridgeSpec};
+use bridgebounds::model::modes::{modes_below, subspace_iteration};
 use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
 use bridgebounds::model::vehicle::Vehicle;
 use std::path::Path;
@@ -26,11 +32,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         spec.elements_per_girder = elements;
         // Keep the deck width and spread the girders over the same 8.52 m.
         spec.girder_spacing = 8.52 / (girders - 1) as f64;
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), thread_cpu_s());
         let bridge = Bridge::from_spec(spec, &dir.join("bridge.toml"))?;
         let lane = bridge.lane("right").unwrap().center;
         let sys = BridgeSystem::new(bridge, ModalOptions::default())?;
         let setup = t0.elapsed().as_secs_f64();
+        let setup_cpu = thread_cpu_s() - c0;
         let girder = (girders * 4 + 4) / 5; // the girder under the right lane (4 of 5)
         let loc = ResponseLocation {
             span: 1,
@@ -88,6 +95,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             sol.responses[0].iter().cloned().fold(f64::INFINITY, f64::min) * 1e3
         );
         let tag = format!("{girders}x{elements}");
+        println!("  set-up CPU time {setup_cpu:.3} s");
+        if girders > 5 {
+            figures.extend(compare_modes(&sys, &tag)?);
+        }
+        figures.push((format!("setup_cpu_s_{tag}"), setup_cpu));
         if girders == 5 {
             figures.push(("solve_ms".to_string(), median));
             figures.push(("steps".to_string(), (sol.time.len() - 1) as f64));
@@ -97,7 +109,62 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         figures.push((format!("modes_{tag}"), sys.n_modes() as f64));
     }
     for (k, v) in figures {
-        println!("{k}={v:.4}");
+        if v != 0.0 && v.abs() < 1e-3 {
+            println!("{k}={v:.2e}");
+        } else {
+            println!("{k}={v:.4}");
+        }
     }
     Ok(())
+}
+
+/// The set-up's modes (faer's Krylov–Schur with the Sturm check) timed alone, then the
+/// subspace iteration's 80 modes on the same matrices, and how far their kept eigenvalues are
+/// apart.
+fn compare_modes(
+    sys: &BridgeSystem,
+    tag: &str,
+) -> Result<Vec<(String, f64)>, Box<dyn std::error::Error>> {
+    let options = &sys.options;
+    let cut = (2.0 * std::f64::consts::PI * options.max_frequency_hz).powi(2);
+    let count = options.max_modes.min(sys.map.n_free);
+    let (t, c) = (Instant::now(), thread_cpu_s());
+    let modes = modes_below(&sys.stiffness, &sys.mass, cut, count)?;
+    let (faer_s, faer_cpu) = (t.elapsed().as_secs_f64(), thread_cpu_s() - c);
+    let (t, c) = (Instant::now(), thread_cpu_s());
+    let before = subspace_iteration(&sys.stiffness, &sys.mass, count)?;
+    let (before_s, before_cpu) = (t.elapsed().as_secs_f64(), thread_cpu_s() - c);
+    let difference = (0..modes.len())
+        .map(|i| (modes.eigenvalues[i] / before.eigenvalues[i] - 1.0).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "  modes: Krylov–Schur + Sturm check {faer_s:.3} s (CPU {faer_cpu:.3} s), subspace iteration of {count} {before_s:.3} s (CPU {before_cpu:.3} s); kept eigenvalues within {difference:.1e}"
+    );
+    Ok(vec![
+        (format!("modes_s_{tag}"), faer_s),
+        (format!("modes_cpu_s_{tag}"), faer_cpu),
+        (format!("modes_subspace_s_{tag}"), before_s),
+        (format!("modes_subspace_cpu_s_{tag}"), before_cpu),
+        (format!("modes_rel_diff_{tag}"), difference),
+    ])
+}
+
+/// CPU time of this thread (s).
+#[cfg(unix)]
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec it is given.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+#[cfg(not(unix))]
+fn thread_cpu_s() -> f64 {
+    f64::NAN
 }

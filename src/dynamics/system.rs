@@ -14,7 +14,7 @@
 use crate::model::banded::{BandCholesky, SymBand};
 use crate::model::bridge::Bridge;
 use crate::model::fe::DofMap;
-use crate::model::modes::{lowest_modes, rayleigh_coefficients, Modes, ModesError};
+use crate::model::modes::{modes_below, rayleigh_coefficients, Modes, ModesError};
 use nalgebra::DVector;
 
 /// How many modes the dynamic solution keeps.
@@ -223,12 +223,8 @@ impl BridgeSystem {
         let (stiffness, mass) = bridge.fe.assemble(&map);
         let k_factor = stiffness.cholesky().map_err(SystemError::Stiffness)?;
         let count = options.max_modes.min(map.n_free).max(1);
-        let all = lowest_modes(&stiffness, &mass, count)?;
-        let mut keep = 0;
-        while keep < all.len() && all.frequency_hz(keep) <= options.max_frequency_hz {
-            keep += 1;
-        }
-        let modes = all.truncated(keep.max(1));
+        let cut_off = (2.0 * std::f64::consts::PI * options.max_frequency_hz).powi(2);
+        let modes = modes_below(&stiffness, &mass, cut_off, count)?;
         let mut sys = BridgeSystem {
             bridge,
             map,

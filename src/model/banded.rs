@@ -1,10 +1,14 @@
-//! Symmetric banded matrices and their Cholesky factorisation.
+//! Symmetric banded matrices, their Cholesky factorisation, and the inertia of a shifted pencil.
 //!
 //! Grillage stiffness and mass matrices, numbered line by line across the girders, have a half
 //! bandwidth of (girders + 1) × DOFs-per-node, so a banded LLᵀ costs O(n·b²) once and each
-//! solve O(n·b). That is all the bridge needs: the factorisation is done once per model
-//! (modes, static correction), never per time step. A hand-written band solver keeps the
-//! dependency tree small and its cost predictable; it knows nothing about beams or bridges.
+//! solve O(n·b). The bridge factorises K once per model for the static correction, and M for
+//! the symmetric shift-invert operator of the modes (its triangular factor L is applied, never
+//! inverted in a loop). `count_below` is the Sturm sequence count of the modes: the negative
+//! pivots of an LDLᵀ of K − σM without pivoting, which by Sylvester's law of inertia is the
+//! number of eigenvalues below σ (faer's sparse LDLᵀ does not expose its inertia). A
+//! hand-written band solver keeps its cost predictable; it knows nothing about beams or
+//! bridges.
 
 use std::fmt;
 
@@ -85,17 +89,20 @@ impl SymBand {
 
     /// y = A x.
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        let w = self.bw + 1;
         y.iter_mut().for_each(|v| *v = 0.0);
         for i in 0..self.n {
             let j0 = i.saturating_sub(self.bw);
-            let row = &self.data[i * (self.bw + 1)..(i + 1) * (self.bw + 1)];
+            // row i's entries (i, j0..i), then the diagonal
+            let row = &self.data[i * w + (j0 + self.bw - i)..(i + 1) * w];
+            let (off, diag) = row.split_at(i - j0);
+            let xi = x[i];
             let mut acc = 0.0;
-            for j in j0..i {
-                let a = row[j + self.bw - i];
-                acc += a * x[j];
-                y[j] += a * x[i];
+            for ((a, xj), yj) in off.iter().zip(&x[j0..i]).zip(&mut y[j0..i]) {
+                acc += a * xj;
+                *yj += a * xi;
             }
-            acc += row[self.bw] * x[i];
+            acc += diag[0] * xi;
             y[i] += acc;
         }
     }
@@ -163,6 +170,49 @@ impl SymBand {
         Ok(BandCholesky { n, bw, l })
     }
 
+    /// The number of eigenvalues of (self, m) below σ: the negative pivots of the LDLᵀ
+    /// factorisation of self − σ·m (Sylvester's law of inertia — the Sturm sequence check of
+    /// an eigen solution). None when a pivot vanishes (σ at an eigenvalue up to round-off).
+    pub fn count_below(&self, m: &SymBand, sigma: f64) -> Option<usize> {
+        let (n, bw) = (self.n, self.bw.max(m.bw));
+        let w = bw + 1;
+        // a[i*w + (j + bw - i)] = (K − σM)_ij for j ∈ [i − bw, i]; overwritten by L (unit) and D.
+        let mut a = vec![0.0; n * w];
+        for i in 0..n {
+            for j in i.saturating_sub(bw)..=i {
+                a[i * w + j + bw - i] = self.get(i, j) - sigma * m.get(i, j);
+            }
+        }
+        let scale = (0..n).map(|i| a[i * w + bw].abs()).fold(0.0, f64::max);
+        let mut negative = 0;
+        let mut row = vec![0.0; w];
+        for i in 0..n {
+            let j0 = i.saturating_sub(bw);
+            // row[j − j0] = L_ij·d_j, computed from the left
+            for j in j0..i {
+                let k0 = j0.max(j.saturating_sub(bw));
+                let mut s = a[i * w + j + bw - i];
+                for k in k0..j {
+                    s -= row[k - j0] * a[j * w + k + bw - j];
+                }
+                row[j - j0] = s;
+            }
+            let mut d = a[i * w + bw];
+            for j in j0..i {
+                let dj = a[j * w + bw];
+                let l = row[j - j0] / dj;
+                d -= l * row[j - j0];
+                a[i * w + j + bw - i] = l;
+            }
+            if !(d.abs() > 1e-14 * scale) || !d.is_finite() {
+                return None;
+            }
+            a[i * w + bw] = d;
+            negative += usize::from(d < 0.0);
+        }
+        Some(negative)
+    }
+
     /// Dense copy, for tests and small problems.
     pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
         nalgebra::DMatrix::from_fn(self.n, self.n, |i, j| self.get(i, j))
@@ -204,6 +254,46 @@ impl BandCholesky {
             let j0 = i.saturating_sub(bw);
             let ri = i * w + bw - i;
             for j in j0..i {
+                b[j] -= self.l[ri + j] * xi;
+            }
+        }
+    }
+
+    /// y = L x.
+    pub fn mul_l(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+            let (j0, row) = self.row(i);
+            *yi = row.iter().zip(&x[j0..=i]).map(|(l, xj)| l * xj).sum();
+        }
+    }
+
+    /// y = Lᵀ x.
+    pub fn mul_lt(&self, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for (i, xi) in x.iter().enumerate().take(self.n) {
+            let (j0, row) = self.row(i);
+            for (yj, l) in y[j0..=i].iter_mut().zip(row) {
+                *yj += l * xi;
+            }
+        }
+    }
+
+    /// Row i of L within the band: its first column and the entries (i, j0..=i).
+    #[inline]
+    fn row(&self, i: usize) -> (usize, &[f64]) {
+        let w = self.bw + 1;
+        let j0 = i.saturating_sub(self.bw);
+        (j0, &self.l[i * w + (j0 + self.bw - i)..(i + 1) * w])
+    }
+
+    /// Solves Lᵀ x = b in place.
+    pub fn solve_lt_in_place(&self, b: &mut [f64]) {
+        let (bw, w) = (self.bw, self.bw + 1);
+        for i in (0..self.n).rev() {
+            b[i] /= self.l[i * w + bw];
+            let xi = b[i];
+            let ri = i * w + bw - i;
+            for j in i.saturating_sub(bw)..i {
                 b[j] -= self.l[ri + j] * xi;
             }
         }
@@ -255,6 +345,46 @@ mod tests {
             .unwrap();
         for i in 0..40 {
             assert!((dense[i] - x[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn triangular_parts_compose_to_the_matrix() {
+        let a = random_spd(30, 4);
+        let f = a.cholesky().unwrap();
+        let x: Vec<f64> = (0..30).map(|i| (0.3 * i as f64).cos()).collect();
+        let (mut y, mut z) = (vec![0.0; 30], vec![0.0; 30]);
+        f.mul_lt(&x, &mut y);
+        f.mul_l(&y, &mut z);
+        let mut ax = vec![0.0; 30];
+        a.mul_vec(&x, &mut ax);
+        for i in 0..30 {
+            assert!(
+                (z[i] - ax[i]).abs() < 1e-12 * ax[i].abs().max(1.0),
+                "row {i}"
+            );
+        }
+        f.solve_lt_in_place(&mut y);
+        for i in 0..30 {
+            assert!((y[i] - x[i]).abs() < 1e-12, "row {i}");
+        }
+    }
+
+    #[test]
+    fn counts_eigenvalues_below_a_shift_like_the_dense_decomposition() {
+        let k = random_spd(40, 5);
+        let mut m = SymBand::zeros(40, 2);
+        for i in 0..40 {
+            m.add(i, i, 1.0 + 0.1 * (i % 3) as f64);
+            if i > 0 {
+                m.add(i, i - 1, 0.05);
+            }
+        }
+        let (vals, _) =
+            crate::model::modes::dense_generalized(&k.to_dense(), &m.to_dense()).unwrap();
+        for s in [0.5, 3.0, 7.5, 12.3, 30.0] {
+            let want = vals.iter().filter(|v| **v < s).count();
+            assert_eq!(k.count_below(&m, s), Some(want), "shift {s}");
         }
     }
 

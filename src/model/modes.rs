@@ -1,11 +1,21 @@
 //! Natural frequencies and mass-normalised mode shapes of K φ = ω² M φ.
 //!
-//! Small models (a few hundred DOFs) are solved densely (Cholesky of M, symmetric
-//! eigen-decomposition); larger ones by subspace iteration on the banded factorisation of K,
-//! which costs O(n·b²) once and O(n·b·p) per iteration for p trial vectors. The solver only
-//! sees matrices: which DOF is which is the caller's business.
+//! Small models (up to 700 DOFs) are solved densely (Cholesky of M, symmetric
+//! eigen-decomposition). Larger ones by faer's Krylov–Schur partial eigen solver (a restarted
+//! Lanczos with full re-orthogonalisation) on the shift-invert operator C = Lᵀ K⁻¹ L, where
+//! M = L Lᵀ (banded Cholesky) and K⁻¹ is faer's sparse supernodal Cholesky with a
+//! fill-reducing ordering: the largest eigenvalues 1/ω² of C are the lowest modes, and the
+//! vectors z = Lᵀ φ are orthonormal. The result is proved complete by a Sturm sequence count:
+//! the number of negative pivots of an LDLᵀ of K − σM (banded, `SymBand::count_below`) is the
+//! number of eigenvalues below σ (Sylvester's law of inertia). A mode the Krylov space missed
+//! (an exactly repeated eigenvalue, a start vector without a component along it) is searched
+//! for again on C deflated by the modes found, with another seeded start vector; one still
+//! missing after that is an error, never a silent gap. The subspace iteration that served
+//! before (`subspace_iteration`) is kept as the reference of the tests.
+//!
+//! The solver only sees matrices: which DOF is which is the caller's business.
 
-use crate::model::banded::{NotPositiveDefinite, SymBand};
+use crate::model::banded::{BandCholesky, NotPositiveDefinite, SymBand};
 use nalgebra::{DMatrix, DVector};
 
 /// Dense path below this many DOFs.
@@ -19,6 +29,18 @@ pub enum ModesError {
     Mass,
     #[error("subspace iteration did not converge in {0} iterations")]
     NoConvergence(usize),
+    #[error("the Krylov–Schur eigen solver converged on {converged} of {wanted} modes")]
+    KrylovNoConvergence { converged: usize, wanted: usize },
+    #[error("the Sturm sequence check counts {sturm} eigenvalues below {below_hz:.3} Hz where the eigen solver found {found}: a mode was missed")]
+    Missed {
+        below_hz: f64,
+        found: usize,
+        sturm: usize,
+    },
+    #[error("no shift for the Sturm sequence check near {hz:.3} Hz: K − σM is singular there up to round-off")]
+    SturmShift { hz: f64 },
+    #[error("sparse factorisation of the stiffness matrix: {0}")]
+    Sparse(String),
 }
 
 /// Modes sorted by frequency; `shapes` has one mass-normalised column per mode.
@@ -76,24 +98,487 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
     Some((vals, x))
 }
 
+/// Krylov–Schur residual tolerance, absolute, on the operator scaled to a largest eigenvalue
+/// of about one.
+const KRYLOV_TOLERANCE: f64 = 1e-13;
+/// Restarts of one Krylov–Schur search before it gives up.
+const KRYLOV_RESTARTS: usize = 300;
+/// Searches on the deflated operator after the first, for modes the Sturm count says are
+/// missing.
+const DEFLATED_SEARCHES: usize = 3;
+/// Pairs computed beyond those returned when the count is capped (not by the cut-off), so that
+/// a Sturm shift can be placed between the last returned and the next.
+const EXTRA_PAIRS: usize = 2;
+/// Relative gap below which two eigenvalues are one cluster for the Sturm shift.
+const CLUSTER_GAP: f64 = 1e-8;
+/// Seed of the start vectors (the result is deterministic).
+const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
+
 /// The lowest `count` modes of (K, M).
 pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Modes, ModesError> {
-    let n = k.size();
-    let count = count.min(n);
-    if n <= DENSE_LIMIT {
-        // Check K first so that a mechanism is reported as such.
-        k.cholesky().map_err(ModesError::Stiffness)?;
-        let (vals, vecs) =
-            dense_generalized(&k.to_dense(), &m.to_dense()).ok_or(ModesError::Mass)?;
-        return Ok(Modes {
-            eigenvalues: vals[..count].to_vec(),
-            shapes: vecs.columns(0, count).into_owned(),
-        });
-    }
-    subspace_iteration(k, m, count)
+    modes_below(k, m, f64::INFINITY, count)
 }
 
-fn subspace_iteration(k: &SymBand, m: &SymBand, count: usize) -> Result<Modes, ModesError> {
+/// Every mode with ω² ≤ `max_eigenvalue` (rad²/s²), the lowest `max_count` of them when there
+/// are more, and the lowest mode when none is below.
+pub fn modes_below(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+) -> Result<Modes, ModesError> {
+    let n = k.size();
+    let max_count = max_count.clamp(1, n.max(1));
+    // Krylov–Schur needs a search space of 2 × (pairs) below n; otherwise dense.
+    if n <= DENSE_LIMIT || 2 * (max_count + EXTRA_PAIRS) + 2 >= n {
+        return dense_modes(k, m, max_eigenvalue, max_count);
+    }
+    krylov_modes(k, m, max_eigenvalue, max_count, DEFLATED_SEARCHES)
+}
+
+/// The modes of the dense generalised problem, selected like `modes_below`.
+fn dense_modes(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+) -> Result<Modes, ModesError> {
+    // Check K first so that a mechanism is reported as such.
+    k.cholesky().map_err(ModesError::Stiffness)?;
+    let (vals, vecs) = dense_generalized(&k.to_dense(), &m.to_dense()).ok_or(ModesError::Mass)?;
+    let keep = vals
+        .iter()
+        .take(max_count)
+        .take_while(|l| **l <= max_eigenvalue)
+        .count()
+        .clamp(1, vals.len().max(1));
+    Ok(Modes {
+        eigenvalues: vals[..keep].to_vec(),
+        shapes: vecs.columns(0, keep).into_owned(),
+    })
+}
+
+/// What the modes must be proved against: the Sturm count at the cut-off when it bounds the
+/// result, or the next eigenvalue above the last one returned when the count does.
+#[derive(Clone, Copy, Debug)]
+enum Target {
+    /// All `count` eigenvalues below the shift `sigma` (the cut-off, nudged off an eigenvalue).
+    BelowCut { sigma: f64, count: usize },
+    /// The lowest `count`, separated from the next by a Sturm shift placed after the solve.
+    Lowest { count: usize },
+}
+
+impl Target {
+    fn wanted(&self) -> usize {
+        match *self {
+            Target::BelowCut { count, .. } => count,
+            Target::Lowest { count } => count,
+        }
+    }
+
+    /// Pairs the first search asks for.
+    fn first_request(&self) -> usize {
+        match *self {
+            Target::BelowCut { count, .. } => count,
+            Target::Lowest { count } => count + EXTRA_PAIRS,
+        }
+    }
+}
+
+/// The Sturm count at the cut-off decides how many modes there are to find.
+fn target(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+) -> Result<Target, ModesError> {
+    if max_eigenvalue == f64::INFINITY {
+        return Ok(Target::Lowest { count: max_count });
+    }
+    if !(max_eigenvalue > 0.0) {
+        // no mode below (NaN included): the lowest one is kept
+        return Ok(Target::Lowest { count: 1 });
+    }
+    let (sigma, below) = sturm_count_near(k, m, max_eigenvalue)?;
+    if (1..=max_count).contains(&below) {
+        Ok(Target::BelowCut {
+            sigma,
+            count: below,
+        })
+    } else {
+        // none below the cut-off (the lowest mode is kept) or more than may be kept
+        Ok(Target::Lowest {
+            count: below.clamp(1, max_count),
+        })
+    }
+}
+
+/// The Sturm count at `sigma`, or just above it when K − σM is singular there.
+fn sturm_count_near(k: &SymBand, m: &SymBand, sigma: f64) -> Result<(f64, usize), ModesError> {
+    let mut s = sigma;
+    for _ in 0..8 {
+        if let Some(count) = k.count_below(m, s) {
+            return Ok((s, count));
+        }
+        s *= 1.0 + 1e-9;
+    }
+    Err(ModesError::SturmShift { hz: hz(sigma) })
+}
+
+fn hz(eigenvalue: f64) -> f64 {
+    eigenvalue.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)
+}
+
+/// The verdict of the Sturm check on a set of computed eigenvalues (ascending).
+#[derive(Debug, PartialEq)]
+enum Completeness {
+    /// The lowest `keep` are all the eigenvalues the target asks for.
+    Complete { keep: usize },
+    /// `missing` eigenvalues below `sigma` are not among those found (`found` are).
+    Missing {
+        sigma: f64,
+        found: usize,
+        sturm: usize,
+    },
+}
+
+/// Compares the eigenvalues found with the Sturm count of the target.
+fn check_complete(
+    k: &SymBand,
+    m: &SymBand,
+    eigenvalues: &[f64],
+    target: Target,
+) -> Result<Completeness, ModesError> {
+    let (sigma, sturm) = match target {
+        Target::BelowCut { sigma, count } => (sigma, count),
+        Target::Lowest { count } => match separating_shift(eigenvalues, count) {
+            Some(s) => sturm_count_near(k, m, s)?,
+            // No gap after the wanted ones among those found: one more is needed.
+            None => {
+                let top = eigenvalues.last().copied().unwrap_or(0.0);
+                return Ok(Completeness::Missing {
+                    sigma: top,
+                    found: eigenvalues.len(),
+                    sturm: eigenvalues.len() + 1,
+                });
+            }
+        },
+    };
+    let found = eigenvalues.iter().filter(|l| **l < sigma).count();
+    if found == sturm && found >= target.wanted() {
+        Ok(Completeness::Complete {
+            keep: target.wanted(),
+        })
+    } else {
+        Ok(Completeness::Missing {
+            sigma,
+            found,
+            sturm,
+        })
+    }
+}
+
+/// A shift between the `count`-th eigenvalue and the next one apart from it (clusters stay
+/// together), or None when no such gap is among the eigenvalues found.
+fn separating_shift(eigenvalues: &[f64], count: usize) -> Option<f64> {
+    let first = count.checked_sub(1)?;
+    (first..eigenvalues.len().saturating_sub(1)).find_map(|j| {
+        let (a, b) = (eigenvalues[j], eigenvalues[j + 1]);
+        (b > a * (1.0 + CLUSTER_GAP)).then_some(0.5 * (a + b))
+    })
+}
+
+/// The modes by Krylov–Schur on the shift-invert operator, proved complete by the Sturm count.
+fn krylov_modes(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+    searches: usize,
+) -> Result<Modes, ModesError> {
+    let target = target(k, m, max_eigenvalue, max_count)?;
+    let mut op = ShiftInvert::new(k, m)?;
+    search_until_complete(k, m, target, &mut op, searches)
+}
+
+/// Searches `op` for the target's modes; while the Sturm check says some are missing, deflates
+/// those found and searches again, `searches` more times at most.
+fn search_until_complete(
+    k: &SymBand,
+    m: &SymBand,
+    target: Target,
+    op: &mut ShiftInvert,
+    searches: usize,
+) -> Result<Modes, ModesError> {
+    let mut modes = Modes {
+        eigenvalues: vec![],
+        shapes: DMatrix::zeros(k.size(), 0),
+    };
+    let mut request = target.first_request();
+    for search in 0..=searches {
+        let found = op.search(request, START_SEED.wrapping_add(search as u64))?;
+        modes = rayleigh_ritz(k, m, &modes.shapes, &found)?;
+        match check_complete(k, m, &modes.eigenvalues, target)? {
+            Completeness::Complete { keep } => return Ok(modes.truncated(keep)),
+            Completeness::Missing {
+                sigma,
+                found,
+                sturm,
+            } if search == searches => {
+                return Err(ModesError::Missed {
+                    below_hz: hz(sigma),
+                    found,
+                    sturm,
+                })
+            }
+            Completeness::Missing { found, sturm, .. } => {
+                request = sturm.saturating_sub(found).max(1) + EXTRA_PAIRS;
+                op.deflate(&modes.shapes);
+            }
+        }
+    }
+    unreachable!("the last search returns")
+}
+
+/// Mode shapes of the generalised problem projected on the columns of `a` and `b` together:
+/// ascending, mass-normalised, and exact Ritz pairs of (K, M) whatever the round-off of the
+/// Krylov vectors.
+fn rayleigh_ritz(
+    k: &SymBand,
+    m: &SymBand,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Result<Modes, ModesError> {
+    let basis = DMatrix::from_fn(k.size(), a.ncols() + b.ncols(), |i, c| {
+        if c < a.ncols() {
+            a[(i, c)]
+        } else {
+            b[(i, c - a.ncols())]
+        }
+    });
+    let (vals, q) =
+        dense_generalized(&k.project(&basis), &m.project(&basis)).ok_or(ModesError::Mass)?;
+    Ok(Modes {
+        eigenvalues: vals,
+        shapes: basis * q,
+    })
+}
+
+/// The shift-invert operator of the generalised problem in a symmetric form, C = s·Lᵀ K⁻¹ L
+/// with M = L Lᵀ: its eigenvalues are s/ω² (s scales them to order one, because the
+/// Krylov–Schur tolerance is absolute) and its vectors z = Lᵀ φ. After `deflate`, C is
+/// replaced by P C P with P = I − Z Zᵀ for the modes Z found, so that a new search finds the
+/// others.
+struct ShiftInvert {
+    k: faer::sparse::linalg::solvers::Llt<usize, f64>,
+    m: BandCholesky,
+    scale: f64,
+    /// Orthonormal columns z = Lᵀ φ of the modes deflated (n × found).
+    deflated: DMatrix<f64>,
+}
+
+impl std::fmt::Debug for ShiftInvert {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "ShiftInvert(n = {}, deflated {})",
+            self.m.size(),
+            self.deflated.ncols()
+        )
+    }
+}
+
+impl ShiftInvert {
+    /// Factorises M (banded) and K (sparse), and scales C by a Rayleigh quotient.
+    fn new(k: &SymBand, m: &SymBand) -> Result<ShiftInvert, ModesError> {
+        let n = k.size();
+        let mf = m.cholesky().map_err(|_| ModesError::Mass)?;
+        let kf = sparse_lower(k)?
+            .sp_cholesky(faer::Side::Lower)
+            .map_err(|e| match k.cholesky() {
+                Err(pivot) => ModesError::Stiffness(pivot),
+                Ok(_) => ModesError::Sparse(format!("{e:?}")),
+            })?;
+        let mut op = ShiftInvert {
+            k: kf,
+            m: mf,
+            scale: 1.0,
+            deflated: DMatrix::zeros(n, 0),
+        };
+        let start = start_vector(n, START_SEED);
+        let mut image = vec![0.0; n];
+        op.apply_col(&start, &mut image);
+        let rayleigh: f64 = start.iter().zip(&image).map(|(a, b)| a * b).sum();
+        op.scale = 1.0 / rayleigh.max(f64::MIN_POSITIVE);
+        Ok(op)
+    }
+
+    /// Deflates the modes `shapes` (mass-normalised columns) from the operator.
+    fn deflate(&mut self, shapes: &DMatrix<f64>) {
+        let n = self.m.size();
+        let mut z = DMatrix::zeros(n, shapes.ncols());
+        let mut col = vec![0.0; n];
+        for c in 0..shapes.ncols() {
+            self.m.mul_lt(shapes.column(c).as_slice(), &mut col);
+            z.column_mut(c).copy_from_slice(&col);
+        }
+        self.deflated = z;
+    }
+
+    /// x ← P x.
+    fn project_out(&self, x: &mut [f64]) {
+        for c in 0..self.deflated.ncols() {
+            let z = self.deflated.column(c);
+            let d: f64 = z.iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+            x.iter_mut().zip(z.iter()).for_each(|(v, zi)| *v -= d * zi);
+        }
+    }
+
+    /// y = P C P x.
+    fn apply_col(&self, x: &[f64], y: &mut [f64]) {
+        use faer::linalg::solvers::Solve;
+
+        let n = x.len();
+        let mut px = x.to_vec();
+        self.project_out(&mut px);
+        let mut t = faer::Mat::<f64>::zeros(n, 1);
+        let mut lx = vec![0.0; n];
+        self.m.mul_l(&px, &mut lx);
+        for (i, v) in lx.iter().enumerate() {
+            t[(i, 0)] = *v;
+        }
+        self.k.solve_in_place(t.as_mut());
+        let tk: Vec<f64> = (0..n).map(|i| t[(i, 0)]).collect();
+        self.m.mul_lt(&tk, y);
+        y.iter_mut().for_each(|v| *v *= self.scale);
+        self.project_out(y);
+    }
+
+    /// The `count` largest eigenpairs of the (deflated) operator, as mass-normalised mode
+    /// shapes φ = L⁻ᵀ z (n × count).
+    fn search(&self, count: usize, seed: u64) -> Result<DMatrix<f64>, ModesError> {
+        use faer::matrix_free::eigen::{
+            partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
+        };
+        let n = self.m.size();
+        let params = PartialEigenParams {
+            max_restarts: KRYLOV_RESTARTS,
+            ..PartialEigenParams::default()
+        };
+        let mut start = start_vector(n, seed);
+        self.project_out(&mut start);
+        let v0 = faer::Col::<f64>::from_fn(n, |i| start[i]);
+        let mut vecs = faer::Mat::<f64>::zeros(n, count);
+        let mut vals = vec![0.0; count];
+        let mut mem = faer::dyn_stack::MemBuffer::new(partial_self_adjoint_eigen_scratch(
+            self,
+            count,
+            faer::Par::Seq,
+            params,
+        ));
+        let info = partial_self_adjoint_eigen(
+            vecs.as_mut(),
+            &mut vals,
+            self,
+            v0.as_ref(),
+            KRYLOV_TOLERANCE,
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut mem),
+            params,
+        );
+        if info.n_converged_eigen < count {
+            return Err(ModesError::KrylovNoConvergence {
+                converged: info.n_converged_eigen,
+                wanted: count,
+            });
+        }
+        let mut shapes = DMatrix::zeros(n, count);
+        for c in 0..count {
+            let mut phi: Vec<f64> = (0..n).map(|i| vecs[(i, c)]).collect();
+            self.m.solve_lt_in_place(&mut phi);
+            shapes.column_mut(c).copy_from_slice(&phi);
+        }
+        Ok(shapes)
+    }
+}
+
+impl faer::matrix_free::LinOp<f64> for ShiftInvert {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: faer::Par) -> faer::dyn_stack::StackReq {
+        faer::dyn_stack::StackReq::EMPTY
+    }
+
+    fn nrows(&self) -> usize {
+        self.m.size()
+    }
+
+    fn ncols(&self) -> usize {
+        self.m.size()
+    }
+
+    fn apply(
+        &self,
+        mut out: faer::MatMut<'_, f64>,
+        rhs: faer::MatRef<'_, f64>,
+        _par: faer::Par,
+        _stack: &mut faer::dyn_stack::MemStack,
+    ) {
+        let n = self.m.size();
+        let mut y = vec![0.0; n];
+        for c in 0..rhs.ncols() {
+            let x: Vec<f64> = (0..n).map(|i| rhs[(i, c)]).collect();
+            self.apply_col(&x, &mut y);
+            for (i, v) in y.iter().enumerate() {
+                out[(i, c)] = *v;
+            }
+        }
+    }
+
+    fn conj_apply(
+        &self,
+        out: faer::MatMut<'_, f64>,
+        rhs: faer::MatRef<'_, f64>,
+        par: faer::Par,
+        stack: &mut faer::dyn_stack::MemStack,
+    ) {
+        // real and symmetric: C̄ = C
+        self.apply(out, rhs, par, stack)
+    }
+}
+
+/// A seeded pseudo-random start vector (xorshift64), entries in [−0.5, 0.5).
+fn start_vector(n: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed.max(1);
+    (0..n)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect()
+}
+
+/// K in faer's sparse format (lower triangle), the band's structural zeros dropped.
+fn sparse_lower(k: &SymBand) -> Result<faer::sparse::SparseColMat<usize, f64>, ModesError> {
+    let n = k.size();
+    let mut triplets = Vec::new();
+    for i in 0..n {
+        for j in i.saturating_sub(k.bandwidth())..=i {
+            let v = k.get(i, j);
+            if v != 0.0 {
+                triplets.push(faer::sparse::Triplet::new(i, j, v));
+            }
+        }
+    }
+    faer::sparse::SparseColMat::try_new_from_triplets(n, n, &triplets)
+        .map_err(|e| ModesError::Sparse(format!("{e:?}")))
+}
+
+/// The subspace iteration of Bathe on the banded factor of K: the lowest `count` modes. The
+/// solver of the set-up before faer's Krylov–Schur, slower (p = 2·count trial vectors, a
+/// dense p × p eigenproblem per iteration) and without a completeness check; kept as the
+/// independent reference the tests compare the Krylov–Schur modes with.
+pub fn subspace_iteration(k: &SymBand, m: &SymBand, count: usize) -> Result<Modes, ModesError> {
     let n = k.size();
     let p = (2 * count).max(count + 8).min(n);
     let kf = k.cholesky().map_err(ModesError::Stiffness)?;
@@ -175,7 +660,7 @@ pub fn participation(shape: &DVector<f64>, dofs: &[usize]) -> f64 {
 mod tests {
     use super::*;
 
-    /// A chain of springs and masses, long enough to take the subspace path.
+    /// A chain of springs and masses, long enough to take the Krylov–Schur path.
     fn chain(n: usize) -> (SymBand, SymBand) {
         let mut k = SymBand::zeros(n, 1);
         let mut m = SymBand::zeros(n, 1);
@@ -190,7 +675,7 @@ mod tests {
     }
 
     #[test]
-    fn subspace_matches_closed_form_chain() {
+    fn krylov_schur_matches_closed_form_chain() {
         // Fixed–fixed chain: λ_j = 2 − 2 cos(jπ/(n+1)).
         let n = 900;
         let (k, m) = chain(n);
@@ -206,6 +691,194 @@ mod tests {
         // mass-normalised
         let phi = modes.shapes.column(0);
         assert!((phi.dot(&phi) - 1.0).abs() < 1e-9);
+    }
+
+    /// A bar of n interior nodes with the consistent mass of linear elements:
+    /// K = tridiag(−1, 2, −1), M = tridiag(1, 4, 1)/6, λ_j = 6(1 − cos θ)/(2 + cos θ),
+    /// θ = jπ/(n+1), φ_i ∝ sin(iθ). `copies` identical bars side by side, uncoupled, give
+    /// each eigenvalue that many times.
+    fn consistent_bars(n: usize, copies: usize) -> (SymBand, SymBand) {
+        let mut k = SymBand::zeros(n * copies, 1);
+        let mut m = SymBand::zeros(n * copies, 1);
+        for c in 0..copies {
+            for i in c * n..(c + 1) * n {
+                k.add(i, i, 2.0);
+                m.add(i, i, 4.0 / 6.0);
+                if i + 1 < (c + 1) * n {
+                    k.add(i + 1, i, -1.0);
+                    m.add(i + 1, i, 1.0 / 6.0);
+                }
+            }
+        }
+        (k, m)
+    }
+
+    fn bar_eigenvalue(j: usize, n: usize) -> f64 {
+        let th = j as f64 * std::f64::consts::PI / (n + 1) as f64;
+        6.0 * (1.0 - th.cos()) / (2.0 + th.cos())
+    }
+
+    fn m_dot(m: &SymBand, a: &[f64], b: &[f64]) -> f64 {
+        let mut mb = vec![0.0; b.len()];
+        m.mul_vec(b, &mut mb);
+        a.iter().zip(&mb).map(|(x, y)| x * y).sum()
+    }
+
+    #[test]
+    fn krylov_schur_matches_the_closed_form_of_a_consistent_mass_bar() {
+        let n = 3000;
+        let (k, m) = consistent_bars(n, 1);
+        let modes = lowest_modes(&k, &m, 20).unwrap();
+        assert_eq!(modes.len(), 20);
+        for j in 0..20 {
+            let exact = bar_eigenvalue(j + 1, n);
+            let got = modes.eigenvalues[j];
+            assert!(
+                ((got - exact) / exact).abs() < 1e-9,
+                "mode {j}: {got} vs {exact}"
+            );
+            // mass-normalised, and the shape of the closed form
+            let phi = modes.shapes.column(j);
+            let norm = m_dot(&m, phi.as_slice(), phi.as_slice());
+            assert!((norm - 1.0).abs() < 1e-9, "mode {j}: φᵀMφ = {norm}");
+            let th = (j + 1) as f64 * std::f64::consts::PI / (n + 1) as f64;
+            let exact_shape: Vec<f64> = (0..n).map(|i| ((i + 1) as f64 * th).sin()).collect();
+            let dot = m_dot(&m, &exact_shape, phi.as_slice());
+            let ee = m_dot(&m, &exact_shape, &exact_shape);
+            assert!((dot.abs() / ee.sqrt() - 1.0).abs() < 1e-9, "mode {j} shape");
+        }
+    }
+
+    #[test]
+    fn the_cut_off_selects_the_modes_below_it() {
+        let n = 2000;
+        let (k, m) = consistent_bars(n, 1);
+        let cut = 0.5 * (bar_eigenvalue(7, n) + bar_eigenvalue(8, n));
+        let below = modes_below(&k, &m, cut, 80).unwrap();
+        assert_eq!(below.len(), 7);
+        for j in 0..7 {
+            let exact = bar_eigenvalue(j + 1, n);
+            assert!(((below.eigenvalues[j] - exact) / exact).abs() < 1e-9);
+        }
+        // at most max_count, the lowest ones
+        let capped = modes_below(&k, &m, cut, 5).unwrap();
+        assert_eq!(capped.len(), 5);
+        assert!((capped.eigenvalues[4] / bar_eigenvalue(5, n) - 1.0).abs() < 1e-9);
+        // none below the cut-off: the lowest mode
+        let lowest = modes_below(&k, &m, 0.5 * bar_eigenvalue(1, n), 80).unwrap();
+        assert_eq!(lowest.len(), 1);
+        assert!((lowest.eigenvalues[0] / bar_eigenvalue(1, n) - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn krylov_schur_agrees_with_the_subspace_iteration() {
+        let (k, m) = consistent_bars(1500, 1);
+        let new = lowest_modes(&k, &m, 12).unwrap();
+        let old = subspace_iteration(&k, &m, 12).unwrap();
+        for j in 0..12 {
+            let (a, b) = (new.eigenvalues[j], old.eigenvalues[j]);
+            assert!(((a - b) / b).abs() < 1e-9, "mode {j}: {a} vs {b}");
+            let d = m_dot(
+                &m,
+                new.shapes.column(j).as_slice(),
+                old.shapes.column(j).as_slice(),
+            );
+            assert!(d * d > 1.0 - 1e-9, "mode {j}: MAC {}", d * d);
+        }
+    }
+
+    #[test]
+    fn sturm_check_detects_a_missed_mode() {
+        let n = 800;
+        let (k, m) = consistent_bars(n, 1);
+        let cut = 0.5 * (bar_eigenvalue(6, n) + bar_eigenvalue(7, n));
+        let target = target(&k, &m, cut, 80).unwrap();
+        assert!(matches!(target, Target::BelowCut { count: 6, .. }));
+        let all: Vec<f64> = (1..=7).map(|j| bar_eigenvalue(j, n)).collect();
+        assert_eq!(
+            check_complete(&k, &m, &all[..6], target).unwrap(),
+            Completeness::Complete { keep: 6 }
+        );
+        // the third mode missed, the seventh found in its place
+        let mut missing = all.clone();
+        missing.remove(2);
+        match check_complete(&k, &m, &missing, target).unwrap() {
+            Completeness::Missing { found, sturm, .. } => assert_eq!((found, sturm), (5, 6)),
+            other => panic!("expected a missed mode, got {other:?}"),
+        }
+        // capped by the count: the shift between the 4th and the 5th proves the lowest 4
+        let lowest = Target::Lowest { count: 4 };
+        assert_eq!(
+            check_complete(&k, &m, &all, lowest).unwrap(),
+            Completeness::Complete { keep: 4 }
+        );
+        let mut gap = all.clone();
+        gap.remove(1);
+        assert!(matches!(
+            check_complete(&k, &m, &gap, lowest).unwrap(),
+            Completeness::Missing {
+                found: 4,
+                sturm: 5,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn a_mode_hidden_from_the_first_search_is_reported_missing_then_found() {
+        // The third mode is deflated out of the operator before the first search, as a Krylov
+        // space without a component along it would miss it.
+        let n = 800;
+        let (k, m) = consistent_bars(n, 1);
+        let cut = 0.5 * (bar_eigenvalue(6, n) + bar_eigenvalue(7, n));
+        let target = target(&k, &m, cut, 80).unwrap();
+        let th = 3.0 * std::f64::consts::PI / (n + 1) as f64;
+        let shape: Vec<f64> = (0..n).map(|i| ((i + 1) as f64 * th).sin()).collect();
+        let scale = m_dot(&m, &shape, &shape).sqrt();
+        let hidden = DMatrix::from_fn(n, 1, |i, _| shape[i] / scale);
+        let mut op = ShiftInvert::new(&k, &m).unwrap();
+        op.deflate(&hidden);
+        match search_until_complete(&k, &m, target, &mut op, 0) {
+            Err(ModesError::Missed { found, sturm, .. }) => assert_eq!((found, sturm), (5, 6)),
+            other => panic!("expected a missed mode, got {other:?}"),
+        }
+        let mut op = ShiftInvert::new(&k, &m).unwrap();
+        op.deflate(&hidden);
+        let modes = search_until_complete(&k, &m, target, &mut op, 1).unwrap();
+        assert_eq!(modes.len(), 6);
+        for j in 0..6 {
+            let exact = bar_eigenvalue(j + 1, n);
+            assert!(
+                ((modes.eigenvalues[j] - exact) / exact).abs() < 1e-9,
+                "mode {j}"
+            );
+        }
+    }
+
+    #[test]
+    fn repeated_eigenvalues_are_all_found() {
+        // Two identical uncoupled bars: every eigenvalue twice. A Krylov space holds one
+        // vector of each two-dimensional eigenspace in exact arithmetic; round-off or the
+        // deflated searches bring the other, and the Sturm count proves both are there.
+        let n = 700;
+        let (k, m) = consistent_bars(n, 2);
+        let cut = 0.5 * (bar_eigenvalue(5, n) + bar_eigenvalue(6, n));
+        let modes = modes_below(&k, &m, cut, 80).unwrap();
+        assert_eq!(modes.len(), 10);
+        for j in 0..10 {
+            let exact = bar_eigenvalue(j / 2 + 1, n);
+            let got = modes.eigenvalues[j];
+            assert!(
+                ((got - exact) / exact).abs() < 1e-9,
+                "mode {j}: {got} vs {exact}"
+            );
+            for i in 0..=j {
+                let (a, b) = (modes.shapes.column(i), modes.shapes.column(j));
+                let d = m_dot(&m, a.as_slice(), b.as_slice());
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((d - want).abs() < 1e-9, "φ{i}ᵀMφ{j} = {d}");
+            }
+        }
     }
 
     #[test]

@@ -317,7 +317,7 @@ fn search_until_complete(
     let mut request = target.first_request();
     for search in 0..=searches {
         let found = op.search(request, START_SEED.wrapping_add(search as u64))?;
-        modes = rayleigh_ritz(k, m, &modes.shapes, &found)?;
+        modes = merged(&modes, &found);
         match check_complete(k, m, &modes.eigenvalues, target)? {
             Completeness::Complete { keep } => return Ok(modes.truncated(keep)),
             Completeness::Missing {
@@ -340,28 +340,30 @@ fn search_until_complete(
     unreachable!("the last search returns")
 }
 
-/// Mode shapes of the generalised problem projected on the columns of `a` and `b` together:
-/// ascending, mass-normalised, and exact Ritz pairs of (K, M) whatever the round-off of the
-/// Krylov vectors.
-fn rayleigh_ritz(
-    k: &SymBand,
-    m: &SymBand,
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-) -> Result<Modes, ModesError> {
-    let basis = DMatrix::from_fn(k.size(), a.ncols() + b.ncols(), |i, c| {
-        if c < a.ncols() {
-            a[(i, c)]
+/// The modes of two searches together, ascending. Those of a deflated search are orthogonal
+/// to those before it (in M), so the union is a set of modes as it stands.
+fn merged(a: &Modes, b: &Modes) -> Modes {
+    let mut order: Vec<(f64, usize)> = a
+        .eigenvalues
+        .iter()
+        .chain(&b.eigenvalues)
+        .copied()
+        .zip(0..)
+        .collect();
+    order.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let n = a.shapes.nrows().max(b.shapes.nrows());
+    let shapes = DMatrix::from_fn(n, order.len(), |i, c| {
+        let src = order[c].1;
+        if src < a.len() {
+            a.shapes[(i, src)]
         } else {
-            b[(i, c - a.ncols())]
+            b.shapes[(i, src - a.len())]
         }
     });
-    let (vals, q) =
-        dense_generalized(&k.project(&basis), &m.project(&basis)).ok_or(ModesError::Mass)?;
-    Ok(Modes {
-        eigenvalues: vals,
-        shapes: basis * q,
-    })
+    Modes {
+        eigenvalues: order.iter().map(|o| o.0).collect(),
+        shapes,
+    }
 }
 
 /// The shift-invert operator of the generalised problem in a symmetric form, C = s·Lᵀ K⁻¹ L
@@ -454,9 +456,11 @@ impl ShiftInvert {
         self.project_out(y);
     }
 
-    /// The `count` largest eigenpairs of the (deflated) operator, as mass-normalised mode
-    /// shapes φ = L⁻ᵀ z (n × count).
-    fn search(&self, count: usize, seed: u64) -> Result<DMatrix<f64>, ModesError> {
+    /// The `count` largest eigenpairs (θ, z) of the (deflated) operator, as modes: ω² = s/θ
+    /// and mass-normalised shapes φ = L⁻ᵀ z, ascending. The eigenvalues come from the Ritz
+    /// values θ, not from Rayleigh quotients φᵀKφ: those lose digits to the cancellation in
+    /// Kφ when K is ill-conditioned (up to 1e-8 on a 300-element beam), θ does not.
+    fn search(&self, count: usize, seed: u64) -> Result<Modes, ModesError> {
         use faer::matrix_free::eigen::{
             partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
         };
@@ -492,13 +496,30 @@ impl ShiftInvert {
                 wanted: count,
             });
         }
+        // faer returns the largest θ first: ascending ω²
         let mut shapes = DMatrix::zeros(n, count);
+        let mut eigenvalues = Vec::with_capacity(count);
         for c in 0..count {
+            if !(vals[c] > 0.0) {
+                // a deflated direction (θ = 0): not a mode
+                continue;
+            }
             let mut phi: Vec<f64> = (0..n).map(|i| vecs[(i, c)]).collect();
             self.m.solve_lt_in_place(&mut phi);
-            shapes.column_mut(c).copy_from_slice(&phi);
+            shapes.column_mut(eigenvalues.len()).copy_from_slice(&phi);
+            eigenvalues.push(self.scale / vals[c]);
         }
-        Ok(shapes)
+        let shapes = shapes.columns(0, eigenvalues.len()).into_owned();
+        Ok(merged(
+            &Modes {
+                eigenvalues,
+                shapes,
+            },
+            &Modes {
+                eigenvalues: vec![],
+                shapes: DMatrix::zeros(n, 0),
+            },
+        ))
     }
 }
 

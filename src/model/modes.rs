@@ -108,9 +108,11 @@ const KRYLOV_RESTARTS: usize = 300;
 const DEFLATED_SEARCHES: usize = 3;
 /// Pairs computed beyond those returned when the count is capped (not by the cut-off), so that
 /// a Sturm shift can be placed between the last returned and the next.
-const EXTRA_PAIRS: usize = 2;
-/// Relative gap below which two eigenvalues are one cluster for the Sturm shift.
-const CLUSTER_GAP: f64 = 1e-8;
+const EXTRA_PAIRS: usize = 4;
+/// Relative gap between two eigenvalues that a Sturm shift is placed in: close to an
+/// eigenvalue, K − σM is nearly singular and the signs of the pivots of an LDLᵀ without
+/// pivoting are less reliable.
+const CLUSTER_GAP: f64 = 1e-3;
 /// Seed of the start vectors (the result is deterministic).
 const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
@@ -297,6 +299,13 @@ fn krylov_modes(
     searches: usize,
 ) -> Result<Modes, ModesError> {
     let target = target(k, m, max_eigenvalue, max_count)?;
+    if let Target::Lowest { count } = target {
+        // Capped by the count, not by the cut-off: the subspace iteration, unchecked. On the
+        // bundled three-span bridge (1,869 DOFs, more than 80 modes below 100 Hz) the
+        // Krylov–Schur found 80 eigenvalues below the shift where the Sturm count gave 78, a
+        // contradiction not yet understood.
+        return subspace_iteration(k, m, count);
+    }
     let mut op = ShiftInvert::new(k, m)?;
     search_until_complete(k, m, target, &mut op, searches)
 }
@@ -700,7 +709,9 @@ mod tests {
         // Fixed–fixed chain: λ_j = 2 − 2 cos(jπ/(n+1)).
         let n = 900;
         let (k, m) = chain(n);
-        let modes = lowest_modes(&k, &m, 6).unwrap();
+        let exact = |j: usize| 2.0 - 2.0 * (j as f64 * std::f64::consts::PI / (n + 1) as f64).cos();
+        let modes = modes_below(&k, &m, 0.5 * (exact(6) + exact(7)), 80).unwrap();
+        assert_eq!(modes.len(), 6);
         for j in 0..6 {
             let exact = 2.0 - 2.0 * ((j + 1) as f64 * std::f64::consts::PI / (n + 1) as f64).cos();
             assert!(
@@ -749,7 +760,8 @@ mod tests {
     fn krylov_schur_matches_the_closed_form_of_a_consistent_mass_bar() {
         let n = 3000;
         let (k, m) = consistent_bars(n, 1);
-        let modes = lowest_modes(&k, &m, 20).unwrap();
+        let cut = 0.5 * (bar_eigenvalue(20, n) + bar_eigenvalue(21, n));
+        let modes = modes_below(&k, &m, cut, 80).unwrap();
         assert_eq!(modes.len(), 20);
         for j in 0..20 {
             let exact = bar_eigenvalue(j + 1, n);
@@ -794,7 +806,8 @@ mod tests {
     #[test]
     fn krylov_schur_agrees_with_the_subspace_iteration() {
         let (k, m) = consistent_bars(1500, 1);
-        let new = lowest_modes(&k, &m, 12).unwrap();
+        let cut = 0.5 * (bar_eigenvalue(12, 1500) + bar_eigenvalue(13, 1500));
+        let new = modes_below(&k, &m, cut, 80).unwrap();
         let old = subspace_iteration(&k, &m, 12).unwrap();
         for j in 0..12 {
             let (a, b) = (new.eigenvalues[j], old.eigenvalues[j]);

@@ -10,8 +10,10 @@
 //! number of eigenvalues below σ (Sylvester's law of inertia). A mode the Krylov space missed
 //! (an exactly repeated eigenvalue, a start vector without a component along it) is searched
 //! for again on C deflated by the modes found, with another seeded start vector; one still
-//! missing after that is an error, never a silent gap. The subspace iteration that served
-//! before (`subspace_iteration`) is kept as the reference of the tests.
+//! missing after that is an error, never a silent gap. When `max_count` rather than the
+//! cut-off bounds the count (and for `lowest_modes`), the subspace iteration that served
+//! before (`subspace_iteration`, also the reference of the tests) still computes the modes,
+//! unchecked: see `krylov_modes`.
 //!
 //! The solver only sees matrices: which DOF is which is the caller's business.
 

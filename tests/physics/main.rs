@@ -17,5 +17,6 @@ mod reference;
 
 mod engine_verification;
 mod interval_sensitivity;
+mod model_modes;
 mod reference_selfcheck;
 mod verdict_numerics;

@@ -8,14 +8,10 @@
 //! The campaign is the bundled one with `method = "iam"` (the expansion alone) to keep the
 //! solves few; what is tested here is the road, the step and the reports, not the bounds.
 
-
-
-use crate::support::{stderr};
+use crate::support::{bridgebounds, copy_dir, edit, stderr, TempDir};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
-use crate::support::{bridgebounds, copy_dir, edit, TempDir};
-
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -498,4 +494,41 @@ fn run_and_bounds_need_force_to_replace_their_directories() {
         ],
         &bdir.join("bounds.csv"),
     );
+}
+
+/// `reproduce` and `watch` refuse an earlier output before any work (their `--force` runs
+/// take minutes or a whole day, so only the refusal is tested here): exit 2, `--force`
+/// named, the file as it was.
+#[test]
+fn reproduce_and_watch_refuse_an_existing_output_without_force() {
+    let dir = TempDir::new("force-long");
+    let marker = b"an earlier output\n";
+    let repro = dir.join("repro");
+    std::fs::create_dir_all(&repro).unwrap();
+    std::fs::write(repro.join("table2.md"), marker).unwrap();
+    let watch_out = dir.join("watch-out");
+    std::fs::create_dir_all(&watch_out).unwrap();
+    std::fs::write(watch_out.join("check.json"), marker).unwrap();
+    let c = dir.join("c");
+    copy_dir(&bundled(), &c);
+    for (args, kept) in [
+        (
+            vec!["reproduce", "--table", "2", "--quick", "--out", s(&repro)],
+            repro.join("table2.md"),
+        ),
+        (
+            vec!["watch", s(&c), "--out", s(&watch_out), "--until-complete"],
+            watch_out.join("check.json"),
+        ),
+    ] {
+        let o = bridgebounds(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("--force"), "{args:?}: {e}");
+        assert_eq!(
+            std::fs::read(&kept).unwrap(),
+            marker,
+            "{args:?} replaced it"
+        );
+    }
 }

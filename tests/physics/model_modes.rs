@@ -9,8 +9,7 @@
 //! mode shapes by their MAC within clusters of equal frequencies to 1e-9, and a crossing's
 //! responses through either set of modes to 1e-9 of the peak.
 
-
-
+use crate::reference;
 use bridgebounds::dynamics::system::{
     BridgeSystem, ModalOptions, ResponseKind, ResponseLocation, ResponseSpec,
 };
@@ -20,7 +19,6 @@ use bridgebounds::model::bridge::{Bridge, BridgeSpec};
 use bridgebounds::model::modes::{subspace_iteration, Modes};
 use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
 use bridgebounds::model::vehicle::Vehicle;
-use crate::reference;
 use std::path::{Path, PathBuf};
 
 fn paper_dir() -> PathBuf {

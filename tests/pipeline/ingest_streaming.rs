@@ -4,10 +4,8 @@
 //! memory. Both must give the same MCAP file byte for byte, the same error messages (file,
 //! line, text) on malformed files, and `ingest` must leave nothing behind but its output.
 
-
-
-use bridgebounds::campaign::Campaign;
 use crate::support::*;
+use bridgebounds::campaign::Campaign;
 use std::path::{Path, PathBuf};
 
 /// The campaign at `dir` written by the in-memory path.

@@ -1088,6 +1088,19 @@ impl Manifest {
             field,
             message,
         };
+        self.validate_campaign(&bad)?;
+        let lane_names = self.validate_lanes(&bad)?;
+        let ids = self.validate_sensors(&bad)?;
+        self.validate_runs(&bad, &lane_names, &ids)?;
+        self.validate_road_profiles(&bad)?;
+        self.validate_intervals(&bad)
+    }
+
+    /// The campaign's name and description, and `[predict] subintervals` against the intervals.
+    fn validate_campaign(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
         if let Some(sub) = self.predict.as_ref().and_then(|t| t.get("subintervals")) {
             let text = match sub {
                 toml::Value::String(s) => Some(s.clone()),
@@ -1118,7 +1131,14 @@ impl Manifest {
                     .into(),
             ));
         }
-        // Lanes.
+        Ok(())
+    }
+
+    /// Lane names are unique; returns them.
+    fn validate_lanes(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<BTreeSet<&str>, CampaignError> {
         let mut lane_names = BTreeSet::new();
         for (i, l) in self.lanes.iter().enumerate() {
             if !lane_names.insert(l.name.as_str()) {
@@ -1128,7 +1148,14 @@ impl Manifest {
                 ));
             }
         }
-        // Sensors.
+        Ok(lane_names)
+    }
+
+    /// At least one sensor, ids unique and topic-safe, each sensor's fields; returns the ids.
+    fn validate_sensors(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<BTreeSet<&str>, CampaignError> {
         if self.sensors.is_empty() {
             return Err(bad(
                 "sensor".into(),
@@ -1153,83 +1180,103 @@ impl Manifest {
                     format!("duplicate sensor id \"{}\"", s.id),
                 ));
             }
-            match (s.kind, s.unit.0) {
-                (SensorKind::Deflection, DataUnit::Length(_))
-                | (SensorKind::Strain, DataUnit::Strain(_)) => {}
-                (k, u) => {
-                    let valid = match k {
-                        SensorKind::Deflection => super::units::LengthUnit::VALID,
-                        SensorKind::Strain => super::units::StrainUnit::VALID,
-                    };
-                    return Err(bad(
-                        f("unit"),
-                        format!(
-                            "a {} sensor needs a unit of {}: {valid}; found \"{u}\"",
-                            k.quantity(),
-                            k.quantity()
-                        ),
-                    ));
-                }
-            }
-            if !(s.sample_rate_hz.is_finite() && s.sample_rate_hz > 0.0) {
+            Self::validate_sensor(s, &f, bad)?;
+        }
+        Ok(ids)
+    }
+
+    /// One sensor's unit, rate, calibration, range, noise and position numbering.
+    fn validate_sensor(
+        s: &Sensor,
+        f: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        match (s.kind, s.unit.0) {
+            (SensorKind::Deflection, DataUnit::Length(_))
+            | (SensorKind::Strain, DataUnit::Strain(_)) => {}
+            (k, u) => {
+                let valid = match k {
+                    SensorKind::Deflection => super::units::LengthUnit::VALID,
+                    SensorKind::Strain => super::units::StrainUnit::VALID,
+                };
                 return Err(bad(
-                    f("sample_rate_hz"),
-                    format!("expected a positive rate in Hz; found {}", s.sample_rate_hz),
-                ));
-            }
-            if !(s.scale.is_finite() && s.scale != 0.0) {
-                return Err(bad(
-                    f("scale"),
+                    f("unit"),
                     format!(
-                        "expected a finite non-zero calibration scale; found {}",
-                        s.scale
+                        "a {} sensor needs a unit of {}: {valid}; found \"{u}\"",
+                        k.quantity(),
+                        k.quantity()
                     ),
                 ));
             }
-            if !s.offset.is_finite() {
+        }
+        if !(s.sample_rate_hz.is_finite() && s.sample_rate_hz > 0.0) {
+            return Err(bad(
+                f("sample_rate_hz"),
+                format!("expected a positive rate in Hz; found {}", s.sample_rate_hz),
+            ));
+        }
+        if !(s.scale.is_finite() && s.scale != 0.0) {
+            return Err(bad(
+                f("scale"),
+                format!(
+                    "expected a finite non-zero calibration scale; found {}",
+                    s.scale
+                ),
+            ));
+        }
+        if !s.offset.is_finite() {
+            return Err(bad(
+                f("offset"),
+                format!("expected a finite calibration offset; found {}", s.offset),
+            ));
+        }
+        if let Some([lo, hi]) = s.valid_range {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(bad(
-                    f("offset"),
-                    format!("expected a finite calibration offset; found {}", s.offset),
+                    f("valid_range"),
+                    format!("expected [min, max] with min < max; found [{lo}, {hi}]"),
                 ));
-            }
-            if let Some([lo, hi]) = s.valid_range {
-                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(bad(
-                        f("valid_range"),
-                        format!("expected [min, max] with min < max; found [{lo}, {hi}]"),
-                    ));
-                }
-            }
-            if let Some(n) = s.noise {
-                if !(n.is_finite() && n >= 0.0) {
-                    return Err(bad(
-                        f("noise"),
-                        format!("expected a non-negative noise level; found {n}"),
-                    ));
-                }
-            }
-            if s.girder == 0 || s.span == 0 {
-                return Err(bad(
-                    f("girder/span"),
-                    "girders and spans are numbered from 1".into(),
-                ));
-            }
-            if s.fibre.is_some() && s.kind != SensorKind::Strain {
-                return Err(bad(f("fibre"), "only strain sensors have a fibre".into()));
             }
         }
-        // Runs.
+        if let Some(n) = s.noise {
+            if !(n.is_finite() && n >= 0.0) {
+                return Err(bad(
+                    f("noise"),
+                    format!("expected a non-negative noise level; found {n}"),
+                ));
+            }
+        }
+        if s.girder == 0 || s.span == 0 {
+            return Err(bad(
+                f("girder/span"),
+                "girders and spans are numbered from 1".into(),
+            ));
+        }
+        if s.fibre.is_some() && s.kind != SensorKind::Strain {
+            return Err(bad(f("fibre"), "only strain sensors have a fibre".into()));
+        }
+        Ok(())
+    }
+
+    /// Runs (or a detecting record), records, run ids, lanes, entry times, missing sensors and
+    /// each run file's options against the sensors.
+    fn validate_runs(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+        lane_names: &BTreeSet<&str>,
+        ids: &BTreeSet<&str>,
+    ) -> Result<(), CampaignError> {
         if self.runs.is_empty() && !self.records.iter().any(|r| r.detect.is_some()) {
             return Err(bad(
                 "run".into(),
                 "expected at least one [[run]] (or a [[record]] with [record.detect])".into(),
             ));
         }
-        self.validate_records(&bad)?;
+        self.validate_records(bad)?;
         for (i, rec) in self.records.iter().enumerate() {
             for (j, file) in rec.files.iter().enumerate() {
                 let ff = |name: &str| format!("record[{i}] (\"{}\").file[{j}].{name}", rec.id);
-                Self::validate_file_options(file, &ff, &bad)?;
+                Self::validate_file_options(file, &ff, bad)?;
             }
         }
         let mut run_ids = BTreeSet::new();
@@ -1262,40 +1309,7 @@ impl Manifest {
                     ));
                 }
             }
-            if let Some(RunTime::At(t)) = &r.entry_time {
-                let d = t.unix_ns() as i128 - r.start.unix_ns() as i128;
-                if !(0..=MAX_ENTRY_AFTER_START_NS as i128).contains(&d) {
-                    return Err(bad(
-                        f("entry_time"),
-                        format!(
-                            "expected an instant within {} s after the run start; found {} s after it",
-                            MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
-                            d as f64 / 1e9
-                        ),
-                    ));
-                }
-            }
-            if let Some(RunTime::AfterStart(ns)) = r.entry_time {
-                if ns > MAX_ENTRY_AFTER_START_NS {
-                    return Err(bad(
-                        f("entry_time"),
-                        format!(
-                            "expected the vehicle to enter within {} s of the run start; found {} s",
-                            MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
-                            ns as f64 / 1e9
-                        ),
-                    ));
-                }
-                if ns < 0 {
-                    return Err(bad(
-                        f("entry_time"),
-                        format!(
-                            "expected a time after the run start; found {} s",
-                            ns as f64 / 1e9
-                        ),
-                    ));
-                }
-            }
+            Self::validate_entry_time(r, &f, bad)?;
             for m in &r.missing_sensors {
                 if !ids.contains(m.as_str()) {
                     return Err(bad(
@@ -1309,7 +1323,7 @@ impl Manifest {
             }
             for (j, file) in r.files.iter().enumerate() {
                 let ff = |name: &str| format!("run[{i}] (\"{}\").file[{j}].{name}", r.id);
-                Self::validate_file_options(file, &ff, &bad)?;
+                Self::validate_file_options(file, &ff, bad)?;
                 for sid in file.columns.keys() {
                     if !ids.contains(sid.as_str()) {
                         return Err(bad(
@@ -1318,35 +1332,91 @@ impl Manifest {
                         ));
                     }
                 }
-                let long_only = file.sensor_column.is_some() || file.value_column.is_some();
-                if long_only && file.format != RawFormat::CsvLong {
-                    return Err(bad(
-                        ff("sensor_column"),
-                        format!(
-                            "only csv-long files have sensor/value columns; this file is {}",
-                            file.format.as_str()
-                        ),
-                    ));
-                }
-                if (file.delimiter.is_some() || file.skip_lines > 0)
-                    && file.format == RawFormat::Toa5
-                {
-                    return Err(bad(
-                        ff("delimiter"),
-                        "TOA5 files are always comma-separated with four header lines".into(),
-                    ));
-                }
-                if file.format == RawFormat::Toa5
-                    && !matches!(file.time_format(), TimeFormat::Datetime)
-                {
-                    return Err(bad(
-                        ff("time_format"),
-                        "TOA5 TIMESTAMPs are date-times; expected \"datetime\"".into(),
-                    ));
-                }
+                Self::validate_raw_format_options(file, &ff, bad)?;
             }
         }
-        // Road profiles.
+        Ok(())
+    }
+
+    /// A run's entry time lies within the allowed time after its start.
+    fn validate_entry_time(
+        r: &Run,
+        f: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        if let Some(RunTime::At(t)) = &r.entry_time {
+            let d = t.unix_ns() as i128 - r.start.unix_ns() as i128;
+            if !(0..=MAX_ENTRY_AFTER_START_NS as i128).contains(&d) {
+                return Err(bad(
+                    f("entry_time"),
+                    format!(
+                        "expected an instant within {} s after the run start; found {} s after it",
+                        MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
+                        d as f64 / 1e9
+                    ),
+                ));
+            }
+        }
+        if let Some(RunTime::AfterStart(ns)) = r.entry_time {
+            if ns > MAX_ENTRY_AFTER_START_NS {
+                return Err(bad(
+                    f("entry_time"),
+                    format!(
+                        "expected the vehicle to enter within {} s of the run start; found {} s",
+                        MAX_ENTRY_AFTER_START_NS / 1_000_000_000,
+                        ns as f64 / 1e9
+                    ),
+                ));
+            }
+            if ns < 0 {
+                return Err(bad(
+                    f("entry_time"),
+                    format!(
+                        "expected a time after the run start; found {} s",
+                        ns as f64 / 1e9
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Options that only some raw formats have (long CSV columns; TOA5's fixed layout).
+    fn validate_raw_format_options(
+        file: &RawFile,
+        ff: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        let long_only = file.sensor_column.is_some() || file.value_column.is_some();
+        if long_only && file.format != RawFormat::CsvLong {
+            return Err(bad(
+                ff("sensor_column"),
+                format!(
+                    "only csv-long files have sensor/value columns; this file is {}",
+                    file.format.as_str()
+                ),
+            ));
+        }
+        if (file.delimiter.is_some() || file.skip_lines > 0) && file.format == RawFormat::Toa5 {
+            return Err(bad(
+                ff("delimiter"),
+                "TOA5 files are always comma-separated with four header lines".into(),
+            ));
+        }
+        if file.format == RawFormat::Toa5 && !matches!(file.time_format(), TimeFormat::Datetime) {
+            return Err(bad(
+                ff("time_format"),
+                "TOA5 TIMESTAMPs are date-times; expected \"datetime\"".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Road profiles: tracks present, named uniquely, selected the way their format allows.
+    fn validate_road_profiles(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
         let mut tracks = BTreeSet::new();
         for (i, p) in self.road_profiles.iter().enumerate() {
             if p.tracks.is_empty() {
@@ -1407,7 +1477,14 @@ impl Manifest {
                 }
             }
         }
-        // Interval parameters: shape only.
+        Ok(())
+    }
+
+    /// Interval parameters: shape only (the names are resolved against the models by predict).
+    fn validate_intervals(
+        &self,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
         let mut names = BTreeSet::new();
         for (i, p) in self.intervals.iter().enumerate() {
             let f = |n: &str| format!("interval[{i}] (\"{}\").{n}", p.name);

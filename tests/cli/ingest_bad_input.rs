@@ -3,30 +3,6 @@
 //! temporary file), and leave every input byte for byte as it was.
 
 use crate::support::*;
-use std::path::Path;
-
-/// Ingests `dir` into `out_dir/out.mcap` and asserts a clean failure whose message contains
-/// every `needle`. Returns stderr.
-fn fails(tmp: &TempDir, dir: &Path, needles: &[&str]) -> String {
-    let before = snapshot(dir);
-    let out_dir = tmp.join("out");
-    std::fs::create_dir_all(&out_dir).unwrap();
-    let out = out_dir.join("out.mcap");
-    let o = bridgebounds(&["ingest", dir.to_str().unwrap(), "-o", out.to_str().unwrap()]);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(2), "exit code; stderr:\n{stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "stderr lacks {n:?}:\n{stderr}");
-    }
-    assert!(!out.exists(), "no output on failure");
-    assert_eq!(
-        std::fs::read_dir(&out_dir).unwrap().count(),
-        0,
-        "no temporary file left"
-    );
-    assert_eq!(snapshot(dir), before, "inputs unchanged");
-    stderr
-}
 
 #[test]
 fn missing_column() {
@@ -37,7 +13,7 @@ fn missing_column() {
         "\"G3-D\" = \"Defl(3)\"",
         "\"G3-D\" = \"Defl(9)\"",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -57,7 +33,7 @@ fn extra_column_not_in_manifest() {
         "ignore_columns = [\"temp_C\"]",
         "ignore_columns = []",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -77,7 +53,7 @@ fn row_with_missing_field() {
         "\n0.05,",
         "\n0.05,1.0,21.5\n0.055,",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -93,7 +69,7 @@ fn sensor_in_data_but_not_in_manifest() {
     let tmp = TempDir::new("bad-unknown-sensor");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("raw/run2_all.csv"), "-05:00,D2,", "-05:00,D7,");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -113,7 +89,7 @@ fn sensor_in_manifest_but_not_in_data() {
         "[[run]]\nid = \"run1\"",
         "[[sensor]]\nid = \"G4-D\"\nkind = \"deflection\"\ngirder = 4\nspan = 3\nx = 8.382\ny = 6.39\nunit = \"mm\"\nsample_rate_hz = 50\n\n[[run]]\nid = \"run1\"",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -133,7 +109,7 @@ fn unknown_unit() {
         "unit = \"ue\"",
         "unit = \"furlong\"",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -151,7 +127,7 @@ fn unit_of_the_wrong_kind() {
     let tmp = TempDir::new("bad-unit-kind");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("campaign.toml"), "unit = \"ue\"", "unit = \"mm\"");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -167,7 +143,7 @@ fn run_without_speed() {
     let tmp = TempDir::new("bad-speed");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("campaign.toml"), "speed = \"64.4 km/h\"\n", "");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["campaign.toml", "line", "missing field `speed`"],
@@ -183,7 +159,7 @@ fn speed_without_unit() {
         "speed = \"64.4 km/h\"",
         "speed = 64.4",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -204,7 +180,7 @@ fn unknown_manifest_key() {
         "sample_rate_hz = 100\nfibre",
         "sample_rate_hz = 100\ncolour = \"red\"\nfibre",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["campaign.toml", "line", "unknown field `colour`"],
@@ -216,7 +192,7 @@ fn time_not_increasing() {
     let tmp = TempDir::new("bad-time");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("raw/run1_strain.csv"), "\n0.11,", "\n0.10,");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -232,7 +208,7 @@ fn time_not_increasing() {
         "\"2026-05-03 10:15:00.10\"",
         "\"2026-05-03 10:14:00.10\"",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -252,7 +228,7 @@ fn not_a_number() {
         ",1003,1.2.3,",
     );
     // One more field than the header: caught as a field-count error naming the line.
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["raw/run1_deflection.dat: line 8:", "expected 6 fields"],
@@ -265,7 +241,7 @@ fn not_a_number() {
     let mut f: Vec<&str> = line8.split(',').collect();
     f[2] = "oops";
     std::fs::write(&p, s.replacen(&line8, &f.join(","), 1)).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -280,7 +256,7 @@ fn not_a_toa5_file() {
     let tmp = TempDir::new("bad-toa5");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("raw/run1_deflection.dat"), "\"TOA5\"", "\"TOB1\"");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -296,7 +272,7 @@ fn missing_raw_file() {
     let tmp = TempDir::new("bad-missing-file");
     let dir = copy_fixture(&tmp);
     std::fs::remove_file(dir.join("raw/run2_all.csv")).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -315,7 +291,7 @@ fn truncated_erd_profile() {
     let s = std::fs::read_to_string(&p).unwrap();
     let kept: Vec<&str> = s.lines().take(s.lines().count() - 10).collect();
     std::fs::write(&p, kept.join("\n")).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -335,7 +311,7 @@ fn binary_erd_profile() {
     let header: String = s.lines().take(8).map(|l| format!("{l}\n")).collect();
     std::fs::write(&p, header).unwrap();
     std::fs::write(dir.join("profile/lane1.bin"), [0u8; 64]).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -351,7 +327,7 @@ fn erd_channel_out_of_range() {
     let tmp = TempDir::new("bad-erd-chan");
     let dir = copy_fixture(&tmp);
     edit(&dir.join("campaign.toml"), "channel = 2", "channel = 3");
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &[
@@ -370,7 +346,7 @@ fn runs_overlapping_in_time() {
         "start = \"2026-05-03T10:15:00-05:00\"",
         "start = \"2026-05-03T10:29:59.5-05:00\"",
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["run \"run2\"", "sensor \"G1-S\"", "runs overlap in time"],

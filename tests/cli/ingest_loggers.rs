@@ -55,28 +55,6 @@ fn read(dir: &Path) -> (Vec<bridgebounds::campaign::SensorSeries>, Vec<String>) 
     )
 }
 
-/// Ingests with the command line and asserts exit 2, every needle in stderr, no output.
-fn fails(tmp: &TempDir, dir: &Path, needles: &[&str]) -> String {
-    let before = snapshot(dir);
-    let out_dir = tmp.join("out");
-    std::fs::create_dir_all(&out_dir).unwrap();
-    let out = out_dir.join("out.mcap");
-    let o = bridgebounds(&["ingest", dir.to_str().unwrap(), "-o", out.to_str().unwrap()]);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(2), "exit code; stderr:\n{stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "stderr lacks {n:?}:\n{stderr}");
-    }
-    assert!(!out.exists(), "no output on failure");
-    assert_eq!(
-        std::fs::read_dir(&out_dir).unwrap().count(),
-        0,
-        "no temporary file"
-    );
-    assert_eq!(snapshot(dir), before, "inputs unchanged");
-    stderr
-}
-
 struct Lcg(u64);
 impl Lcg {
     fn noise(&mut self) -> f64 {
@@ -167,7 +145,7 @@ fn a_declared_rate_that_the_time_column_contradicts_is_refused() {
         &cdaq_manifest(1000.0, ""),
         &[("raw/cdaq.txt", cdaq(2))],
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["sample_rate_hz = 1000", "1024 Hz", "raw/cdaq.txt", "\"S1\""],
@@ -183,7 +161,7 @@ fn a_space_separated_file_read_with_commas_suggests_the_delimiter() {
     );
     let text = "time  S1\n0.00  1.0\n0.01  2.0\n";
     let dir = campaign(&tmp, &m, &[("raw/t.txt", text.as_bytes().to_vec())]);
-    fails(&tmp, &dir, &["raw/t.txt", "line 1", "delimiter = \" \""]);
+    ingest_fails(&tmp, &dir, &["raw/t.txt", "line 1", "delimiter = \" \""]);
 }
 
 #[test]
@@ -232,7 +210,7 @@ fn comment_lines_are_skipped_anywhere_when_declared_and_named_when_not() {
     let (series, _) = read(&dir);
     assert_eq!(series[0].len(), 4);
     std::fs::write(dir.join("campaign.toml"), m("")).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["raw/t.txt", "line 4", "comment_prefix = \"#\""],
@@ -249,7 +227,7 @@ fn ragged_rows_and_columns_past_the_last_are_named() {
         &cdaq_manifest(1024.0, ""),
         &[("raw/cdaq.txt", text.into_bytes())],
     );
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["raw/cdaq.txt", "line 5", "expected 4 fields", "found 2"],
@@ -257,7 +235,7 @@ fn ragged_rows_and_columns_past_the_last_are_named() {
     let tmp2 = TempDir::new("past-last");
     let m = cdaq_manifest(1024.0, "").replace("D1 = 4", "D1 = 9");
     let dir = campaign(&tmp2, &m, &[("raw/cdaq.txt", cdaq(1))]);
-    fails(&tmp2, &dir, &["raw/cdaq.txt", "column 9", "has 4 columns"]);
+    ingest_fails(&tmp2, &dir, &["raw/cdaq.txt", "column 9", "has 4 columns"]);
 }
 
 #[test]
@@ -272,14 +250,14 @@ fn a_decimal_comma_in_a_comma_separated_file_is_named() {
         &m,
         &[("raw/t.csv", b"time,S1\n0,00,1,5\n0,01,2,5\n".to_vec())],
     );
-    fails(&tmp, &dir, &["raw/t.csv", "line 2", "decimal comma"]);
+    ingest_fails(&tmp, &dir, &["raw/t.csv", "line 2", "decimal comma"]);
     // Declaring decimal = "," with the comma delimiter is a manifest error.
     let m2 = m.replace(
         "format = \"csv-wide\"\n",
         "format = \"csv-wide\"\ndecimal = \",\"\n",
     );
     std::fs::write(dir.join("campaign.toml"), m2).unwrap();
-    fails(
+    ingest_fails(
         &tmp,
         &dir,
         &["campaign.toml", "decimal", "another delimiter"],
@@ -345,7 +323,7 @@ fn labview_lvm_with_and_without_an_x_column() {
     let mut bad = lvm("One", ".", 10);
     bad.splice(0..9, b"LabVIEW M".iter().copied().rev());
     let dir = campaign(&tmp, &m, &[("raw/t.lvm", bad)]);
-    fails(&tmp, &dir, &["raw/t.lvm", "line 1", "LabVIEW Measurement"]);
+    ingest_fails(&tmp, &dir, &["raw/t.lvm", "line 1", "LabVIEW Measurement"]);
 }
 
 /// An HBM catman ASCII export: metadata lines, channel names, units, tab-separated rows
@@ -448,14 +426,14 @@ fn tob1_with_a_wrong_magic_or_truncated_names_the_byte_offset() {
     let mut bad = tob1(10);
     bad[1] = b'X';
     let dir = campaign(&tmp, &m, &[("raw/t.dat", bad)]);
-    fails(&tmp, &dir, &["raw/t.dat", "byte offset 0", "TOB1"]);
+    ingest_fails(&tmp, &dir, &["raw/t.dat", "byte offset 0", "TOB1"]);
     let tmp2 = TempDir::new("tob1-trunc");
     let full = tob1(10);
     let header = full.len() - 10 * 18;
     let cut = full[..full.len() - 5].to_vec();
     let dir = campaign(&tmp2, &m, &[("raw/t.dat", cut)]);
     let expect = format!("byte offset {}", header + 9 * 18);
-    fails(
+    ingest_fails(
         &tmp2,
         &dir,
         &[
@@ -553,7 +531,7 @@ fn a_day_long_record_with_five_crossings_gives_five_runs() {
     assert!(skeleton.contains("sample_rate_hz = 4"), "{skeleton}");
     assert!(skeleton.contains("delimiter = \" \""));
     // Until the TODOs are filled, ingest refuses the skeleton and names a line.
-    fails(&tmp, &dir, &["campaign.toml", "line"]);
+    ingest_fails(&tmp, &dir, &["campaign.toml", "line"]);
     std::fs::write(dir.join("campaign.toml"), fill_todos(&skeleton)).unwrap();
     let c = Campaign::load(&dir).expect("filled skeleton parses");
     let data = bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).expect("ingest");
@@ -668,11 +646,11 @@ fn runs_cut_from_a_record_by_windows() {
         m.replacen("record = \"day\"\n", "", 1),
     )
     .unwrap();
-    fails(&tmp, &dir, &["campaign.toml", "window", "record = "]);
+    ingest_fails(&tmp, &dir, &["campaign.toml", "window", "record = "]);
     std::fs::write(
         dir.join("campaign.toml"),
         m.replacen("window = [\"3590 s\", \"3610 s\"]\n", "", 1),
     )
     .unwrap();
-    fails(&tmp, &dir, &["campaign.toml", "needs window"]);
+    ingest_fails(&tmp, &dir, &["campaign.toml", "needs window"]);
 }

@@ -31,3 +31,27 @@ pub fn fails_with(o: Output, needles: &[&str]) {
         assert!(err.contains(n), "`{n}` not in: {err}");
     }
 }
+
+/// Ingests `dir` into `tmp/out/out.mcap` with the command line and asserts a clean failure:
+/// exit 2, every needle in stderr, no output and no temporary file left, the inputs
+/// unchanged. Returns stderr.
+pub fn ingest_fails(tmp: &TempDir, dir: &Path, needles: &[&str]) -> String {
+    let before = snapshot(dir);
+    let out_dir = tmp.join("out");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let out = out_dir.join("out.mcap");
+    let o = bridgebounds(&["ingest", dir.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "exit code; stderr:\n{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "stderr lacks {n:?}:\n{stderr}");
+    }
+    assert!(!out.exists(), "no output on failure");
+    assert_eq!(
+        std::fs::read_dir(&out_dir).unwrap().count(),
+        0,
+        "no temporary file left"
+    );
+    assert_eq!(snapshot(dir), before, "inputs unchanged");
+    stderr
+}

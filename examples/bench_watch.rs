@@ -21,6 +21,12 @@
 //! prints, per crossing, the time from the last write of its own rows to its detection (the
 //! record must run on past it: the merge gap, the post-trigger time and half the baseline,
 //! 9.3 s of record here, 0.93 s at ×10) and from the detection to its verdict.
+//!
+//! A long day (`--detect --prefill-s 3600`): the record already holds that much of the
+//! logger at rest when the watch starts (written at once), so every crossing is cut from a
+//! long record; with `--runs 10` the summary gives the first and the last crossing's
+//! figures and each run's ingest time (the `watch: run …: ingest` lines), which must not
+//! grow with the record.
 
 use bridgebounds::watch::{watch, Event, WatchOptions};
 use std::collections::BTreeMap;
@@ -149,13 +155,21 @@ speed = "17.88 m/s"
 /// of a crossing (`Some(base run, its start)`) or of the logger at rest (run 1's first 3 s,
 /// repeated). Gives the deflection and strain rows.
 fn day_second(from: u64, crossing: Option<(usize, u64)>) -> [String; 2] {
-    let raw = |f: &str| std::fs::read_to_string(bundled().join("raw").join(f)).unwrap();
+    static RAW: std::sync::OnceLock<[[String; 2]; 2]> = std::sync::OnceLock::new();
+    let raw = RAW.get_or_init(|| {
+        let read = |f: &str| std::fs::read_to_string(bundled().join("raw").join(f)).unwrap();
+        [1, 2].map(|b| {
+            [
+                read(&format!("run{b}_deflection.dat")),
+                read(&format!("run{b}_strain.csv")),
+            ]
+        })
+    });
     let (base, src0) = match crossing {
         Some((b, start)) => (b, (from - start) as f64),
         None => (1, (from % 3) as f64),
     };
-    let defl = raw(&format!("run{base}_deflection.dat"));
-    let strain = raw(&format!("run{base}_strain.csv"));
+    let [defl, strain] = &raw[base - 1];
     let mut d = String::new();
     for l in defl.lines().skip(4) {
         let (stamp, rest) = l.split_once(',').unwrap();
@@ -165,8 +179,11 @@ fn day_second(from: u64, crossing: Option<(usize, u64)>) -> [String; 2] {
         }
         let t = 15.0 * 60.0 + from as f64 + (secs - src0);
         let (m, sec) = ((t / 60.0).floor(), t - 60.0 * (t / 60.0).floor());
+        let (h, m) = (10 + m as u64 / 60, m as u64 % 60);
         let (_, rest) = rest.split_once(',').unwrap();
-        d.push_str(&format!("\"2026-05-03 10:{m:02}:{sec:05.2}\",0,{rest}\r\n"));
+        d.push_str(&format!(
+            "\"2026-05-03 {h:02}:{m:02}:{sec:05.2}\",0,{rest}\r\n"
+        ));
     }
     let mut s = String::new();
     for l in strain.lines().skip(1) {
@@ -182,7 +199,7 @@ fn day_second(from: u64, crossing: Option<(usize, u64)>) -> [String; 2] {
 
 /// The `--detect` day: `runs` crossings, `gap_s` of record at rest before each, replayed at
 /// ×10; gives the wall time of each crossing's last row and of its detection and verdict.
-fn bench_detect(runs: usize, gap_s: u64, settle: Duration) {
+fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
     let root = std::env::temp_dir().join(format!("bb-bench-watch-d-{}", std::process::id()));
     let dir = root.join("campaign");
     let _ = std::fs::remove_dir_all(&root);
@@ -210,8 +227,23 @@ fn bench_detect(runs: usize, gap_s: u64, settle: Duration) {
         dir.join("raw/day_deflection.dat"),
         dir.join("raw/day_strain.csv"),
     ];
-    std::fs::write(&paths[0], defl_head).unwrap();
-    std::fs::write(&paths[1], strain_head).unwrap();
+    // The long day's record so far: the logger at rest, written at once.
+    let mut pre = [defl_head, strain_head.to_string()];
+    for t in 0..prefill_s {
+        let [d, s] = day_second(t, None);
+        pre[0].push_str(&d);
+        pre[1].push_str(&s);
+    }
+    std::fs::write(&paths[0], &pre[0]).unwrap();
+    std::fs::write(&paths[1], &pre[1]).unwrap();
+    if prefill_s > 0 {
+        eprintln!(
+            "record prefilled with {prefill_s} s at rest: {} + {} bytes",
+            pre[0].len(),
+            pre[1].len()
+        );
+    }
+    drop(pre);
     let events: Arc<Mutex<Vec<(String, Instant)>>> = Arc::default();
     let ev = events.clone();
     let (d, out) = (dir.clone(), root.join("out"));
@@ -243,7 +275,7 @@ fn bench_detect(runs: usize, gap_s: u64, settle: Duration) {
     });
     std::thread::sleep(Duration::from_millis(500));
     let mut ends = Vec::new();
-    let mut t = 0u64;
+    let mut t = prefill_s;
     for k in 0..=runs {
         for _ in 0..gap_s {
             append_second(&paths, day_second(t, None));
@@ -280,6 +312,14 @@ fn bench_detect(runs: usize, gap_s: u64, settle: Duration) {
             v.last().copied().unwrap_or(f64::NAN),
         )
     };
+    if let (Some(a), Some(b)) = (to_verdict.first(), to_verdict.last()) {
+        println!(
+            "first crossing: detected {:.2} s after its last row, verdict {a:.2} s after that; last (day-{}): detected {:.2} s after, verdict {b:.2} s after that",
+            to_detect[0],
+            to_verdict.len(),
+            to_detect[to_detect.len() - 1]
+        );
+    }
     let ((d50, dmax), (v50, vmax)) = (med(&mut to_detect), med(&mut to_verdict));
     println!(
         "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s",
@@ -301,7 +341,7 @@ fn main() {
     let runs = arg("--runs", 6) as usize;
     if std::env::args().any(|a| a == "--detect") {
         let settle = Duration::from_millis(arg("--settle-ms", 2000));
-        return bench_detect(runs, arg("--gap-s", 60), settle);
+        return bench_detect(runs, arg("--gap-s", 60), arg("--prefill-s", 0), settle);
     }
     let settle = Duration::from_millis(arg("--settle-ms", 2000));
     let gap = Duration::from_secs(arg("--gap-s", 20));

@@ -10,6 +10,7 @@
 //! counts as complete only after 1.5 s without change (`--settle-ms`), and every wait for
 //! the watch's output has a timeout of minutes.
 
+use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -340,9 +341,15 @@ fn runs_written_chunk_by_chunk_are_judged_once_in_order_as_run_judges_them() {
 }
 
 /// The .rrd read back with Rerun's own reader (skipped without rerun-sdk, like the export's
-/// read-back test).
+/// read-back test): every run in `runs` with its series, bounds and verdicts, and its live
+/// samples (`args` as `tests/python/test_watch_rrd.py` takes them after the runs).
 #[cfg(feature = "viz")]
 fn rrd_holds_every_run(rrd: &Path, runs: &[&str]) {
+    rrd_check(rrd, runs, &[]);
+}
+
+#[cfg(feature = "viz")]
+fn rrd_check(rrd: &Path, runs: &[&str], args: &[String]) {
     assert!(rrd.is_file(), "the streamed .rrd is written");
     let py = std::env::var("BRIDGEBOUNDS_RERUN_PYTHON").unwrap_or_else(|_| "python3".into());
     let has = Command::new(&py)
@@ -362,6 +369,7 @@ fn rrd_holds_every_run(rrd: &Path, runs: &[&str]) {
         .arg(crate::support::root().join("tests/python/test_watch_rrd.py"))
         .arg(rrd)
         .args(runs)
+        .args(args)
         .output()
         .unwrap();
     let text = format!(
@@ -494,6 +502,239 @@ fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
     );
     assert_eq!(code, 1);
     no_temporaries(&t.0);
+}
+
+/// Seconds of record between the two crossings of [`growing_day`].
+const GROWING_GAP_S: u64 = 30;
+
+/// A row's time as TOA5 writes it: `"2026-05-03 HH:MM:SS.ss"`, `cs` centiseconds after
+/// 10:15:00.
+fn toa5_stamp(cs: u64) -> String {
+    let t = 15 * 60 * 100 + cs;
+    let (h, m, c) = (10 + t / 360_000, (t / 6000) % 60, t % 6000);
+    format!("\"2026-05-03 {h:02}:{m:02}:{:02}.{:02}\"", c / 100, c % 100)
+}
+
+/// The values of each row of a bundled file by centisecond of its run: the deflection
+/// file's cells after TIMESTAMP and RECORD, the strain file's after the time.
+fn rows_by_cs(name: &str) -> BTreeMap<u64, String> {
+    let text = String::from_utf8(raw(name)).unwrap();
+    let toa5 = name.ends_with(".dat");
+    text.lines()
+        .skip(if toa5 { 4 } else { 1 })
+        .map(|l| {
+            let (t, rest) = l.split_once(',').unwrap();
+            let secs: f64 = if toa5 {
+                t[18..t.len() - 1].parse().unwrap()
+            } else {
+                t.parse().unwrap()
+            };
+            let rest = if toa5 {
+                rest.split_once(',').unwrap().1
+            } else {
+                rest
+            };
+            ((secs * 100.0).round() as u64, rest.to_string())
+        })
+        .collect()
+}
+
+/// A day logged at 100 Hz into one record of two files, row by row: the bundled run 1 at
+/// 0 s, the logger at rest, run 2 at [`GROWING_GAP_S`], then at rest for as long as asked.
+struct GrowingDay {
+    runs: [[BTreeMap<u64, String>; 2]; 2],
+}
+
+impl GrowingDay {
+    fn new() -> GrowingDay {
+        let files = |r: &str| {
+            [
+                rows_by_cs(&format!("{r}_deflection.dat")),
+                rows_by_cs(&format!("{r}_strain.csv")),
+            ]
+        };
+        GrowingDay {
+            runs: [files("run1"), files("run2")],
+        }
+    }
+
+    /// The last centisecond of a run's rows in file `f` (0 deflection, 1 strain).
+    fn end_cs(&self, run: usize, f: usize) -> u64 {
+        let offset = run as u64 * GROWING_GAP_S * 100;
+        offset + *self.runs[run][f].keys().last().unwrap()
+    }
+
+    /// The rows of both files at centisecond `cs` of the record (a file whose run has no row
+    /// there is at rest: run 1's first 3 s, repeated).
+    fn rows(&self, cs: u64) -> [String; 2] {
+        let gap = GROWING_GAP_S * 100;
+        let cell = |f: usize| {
+            let run2 = cs.checked_sub(gap).and_then(|k| self.runs[1][f].get(&k));
+            run2.or_else(|| self.runs[0][f].get(&cs).filter(|_| cs < gap))
+                .unwrap_or_else(|| &self.runs[0][f][&(cs % 300)])
+                .clone()
+        };
+        [
+            format!("{},{},{}\r\n", toa5_stamp(cs), 10_000 + cs, cell(0)),
+            format!("{}.{:02},{}\n", cs / 100, cs % 100, cell(1)),
+        ]
+    }
+}
+
+/// The manifest of the growing day: its record and its two runs cut by windows.
+fn growing_day_campaign(dir: &Path, day: &GrowingDay) -> [PathBuf; 2] {
+    let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
+    let head = &text[..text.find("[[run]]").unwrap()];
+    let tail = &text[text.find("[[road_profile]]").unwrap()..];
+    let end = |run: usize| {
+        let cs = day.end_cs(run, 0).min(day.end_cs(run, 1));
+        format!("{}.{:02}", cs / 100, cs % 100)
+    };
+    let cols = (1..=7)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect::<String>();
+    let record = format!(
+        r#"[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV"]
+[record.file.columns]
+{cols}[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-wide"
+time_format = "relative-s"
+ignore_columns = ["temp_C"]
+
+[[run]]
+id = "run1"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["0 s", "{} s"]
+entry_time = "3.678 s"
+
+[[run]]
+id = "run2"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["{GROWING_GAP_S} s", "{} s"]
+
+"#,
+        end(0),
+        end(1)
+    );
+    empty_campaign(dir, &format!("{head}{record}{tail}"));
+    let paths = [
+        dir.join("raw/day_deflection.dat"),
+        dir.join("raw/day_strain.csv"),
+    ];
+    let d = String::from_utf8(raw("run1_deflection.dat")).unwrap();
+    let d_head: String = d.lines().take(4).map(|l| format!("{l}\r\n")).collect();
+    let s_head = format!(
+        "{}\n",
+        String::from_utf8(raw("run1_strain.csv"))
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap()
+    );
+    std::fs::write(&paths[0], d_head).unwrap();
+    std::fs::write(&paths[1], s_head).unwrap();
+    paths
+}
+
+/// A logger appending to the day's two files faster than a run is ingested (10 rows of
+/// each, 0.1 s of record, every 10 ms: real time ×10) until `stop`; gives the rows written.
+fn log_until(
+    paths: [PathBuf; 2],
+    day: GrowingDay,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let mut files: Vec<std::fs::File> = paths
+            .iter()
+            .map(|p| std::fs::OpenOptions::new().append(true).open(p).unwrap())
+            .collect();
+        let mut cs = 0;
+        let t0 = Instant::now();
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) && t0.elapsed() < LONG {
+            let mut chunk = [String::new(), String::new()];
+            for _ in 0..10 {
+                let rows = day.rows(cs);
+                chunk[0].push_str(&rows[0]);
+                chunk[1].push_str(&rows[1]);
+                cs += 1;
+            }
+            for (f, c) in files.iter_mut().zip(&chunk) {
+                f.write_all(c.as_bytes()).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        cs
+    })
+}
+
+#[test]
+fn a_record_growing_faster_than_an_ingest_never_holds_a_run_back() {
+    let t = TempDir::new("growing");
+    let c = t.join("campaign");
+    let day = GrowingDay::new();
+    let paths = growing_day_campaign(&c, &day);
+    let run2_end = day.end_cs(1, 0).max(day.end_cs(1, 1));
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &["--until-complete", "-v"]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let logger = log_until(paths.clone(), day, stop.clone());
+    // Both runs are judged while the logger goes on appending (it stops only after).
+    w.wait_for(true, "run run1:", LONG);
+    w.wait_for(true, "run run2:", LONG);
+    let sizes: Vec<u64> = paths
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .collect();
+    std::thread::sleep(Duration::from_millis(100));
+    let grew = paths
+        .iter()
+        .zip(&sizes)
+        .all(|(p, &n)| std::fs::metadata(p).unwrap().len() > n);
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let rows = logger.join().unwrap();
+    assert!(grew, "the record was still growing when run 2 was judged");
+    assert!(
+        rows > run2_end,
+        "{rows} rows: the logger went on past run 2"
+    );
+    let (code, stdout, stderr) = w.finish();
+    let got: Vec<(String, String)> = stdout
+        .iter()
+        .filter(|l| l.starts_with("run "))
+        .map(|l| verdict_of(l))
+        .collect();
+    // `run` on the finished folder: the same verdicts, each run judged once, in order.
+    let reference = run_verdicts(&c, &t.join("ref"));
+    assert_eq!(
+        reference,
+        vec![
+            ("run1".into(), "pass".into()),
+            ("run2".into(), "fail".into())
+        ]
+    );
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(verdicts(&out.join("check.json")), reference);
+    assert!(
+        !stderr.iter().any(|l| l.contains("changed while it was")),
+        "no run waited for a look at which the record did not grow:\n{}",
+        stderr.join("\n")
+    );
+    assert_eq!(code, 1);
+    no_temporaries(&t.0);
+    no_temporaries(&out);
 }
 
 #[test]
@@ -721,8 +962,16 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
     let c = t.join("campaign");
     let (_, pieces) = detected_day(&c);
     let out = t.join("out");
+    #[allow(unused_mut)]
+    let mut extra: Vec<String> = vec!["--until-complete".into()];
+    #[cfg(feature = "viz")]
+    extra.extend([
+        "--rrd".to_string(),
+        t.join("live.rrd").display().to_string(),
+    ]);
+    let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
     // A long timeout: the record is taken as finished only at the end (it settles).
-    let mut w = Watcher::start_with(&c, &out, "600", &["--until-complete"]);
+    let mut w = Watcher::start_with(&c, &out, "600", &extra);
     append_crossing(&c, &pieces, 0);
     append_crossing(&c, &pieces, 1);
     // Mid-day the deflection file is replaced (a copy renamed over it, as a sync tool
@@ -767,4 +1016,17 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
         stderr.join("\n")
     );
     no_temporaries(&t.0);
+    // The viewer got every sample of the record live, once, under the record (the crossings
+    // were not known while they were recorded), then each detected run and its verdict.
+    #[cfg(feature = "viz")]
+    {
+        let rows = |f: &str, head: usize| lines_of(&std::fs::read(c.join(f)).unwrap()) - head;
+        let live = [
+            "--live".to_string(),
+            "day".to_string(),
+            format!("deflection:7:{}", rows("raw/day_deflection.dat", 4)),
+            format!("strain:7:{}", rows("raw/day_strain.csv", 1)),
+        ];
+        rrd_check(&t.join("live.rrd"), &ids, &live);
+    }
 }

@@ -2,7 +2,9 @@
 //! opening (whose CRC pass streams the whole file once), a run's window of every sensor
 //! reads only the chunks that meet it, and one sensor's series never reads the raw-file
 //! attachments; every result equals the in-memory reader's. A writer copying from it streams
-//! the attachments and refuses one whose bytes no longer match their CRC.
+//! the attachments and refuses one whose bytes no longer match their CRC. A growing file
+//! (`watch`'s record) is attached as the prefix that was parsed, refused when that prefix
+//! changed.
 
 use crate::support::*;
 use bridgebounds::store::{CampaignReader, CampaignWriter, FileSource, RandomAccess};
@@ -196,4 +198,75 @@ fn a_copy_streams_attachments_and_refuses_one_changed_after_opening() {
     assert!(e.is_invalid_data(), "{e}");
     assert!(e.to_string().contains("CRC"), "{e}");
     assert!(!out.exists(), "no partial output");
+}
+
+/// The attachment's bytes of `name` in the MCAP file `path`.
+fn attachment_bytes(path: &std::path::Path, name: &str) -> Vec<u8> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ai = summary
+        .attachment_indexes
+        .iter()
+        .find(|a| a.name == name)
+        .unwrap();
+    mcap::read::attachment(&bytes, ai)
+        .unwrap()
+        .data
+        .into_owned()
+}
+
+#[test]
+fn a_growing_file_is_attached_as_the_prefix_that_was_parsed_and_refused_when_it_changed() {
+    let tmp = TempDir::new("streaming-prefix");
+    let raw = tmp.join("day.csv");
+    let parsed = b"time,a\n0.00,1\n0.01,2\n".to_vec();
+    std::fs::write(&raw, &parsed).unwrap();
+    let expected = (parsed.len() as u64, crc32fast::hash(&parsed));
+    // The logger goes on appending after the bytes were parsed.
+    let mut grown = parsed.clone();
+    grown.extend_from_slice(b"0.02,3\n0.03,");
+    std::fs::write(&raw, &grown).unwrap();
+    let out = tmp.join("prefix.mcap");
+    let inputs = std::slice::from_ref(&raw);
+    let mut w = CampaignWriter::create(&out, inputs).unwrap();
+    w.attach_prefix_from_file("raw/day.csv", "text/csv", 0, &raw, expected)
+        .unwrap();
+    w.finish().unwrap();
+    assert_eq!(
+        attachment_bytes(&out, "raw/day.csv"),
+        parsed,
+        "the bytes parsed"
+    );
+    // A file of its own must still be as parsed: grown, it is refused.
+    let exact = tmp.join("exact.mcap");
+    let mut w = CampaignWriter::create(&exact, inputs).unwrap();
+    let e = w
+        .attach_now_from_file("raw/day.csv", "text/csv", 0, &raw, expected)
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("changed while it was being ingested"),
+        "{e}"
+    );
+    drop(w);
+    assert!(!exact.exists(), "no partial output");
+    // The parsed bytes rewritten in place (same length): the prefix no longer has the CRC.
+    let mut rewritten = grown.clone();
+    rewritten[8] = b'9';
+    std::fs::write(&raw, &rewritten).unwrap();
+    let again = tmp.join("again.mcap");
+    let mut w = CampaignWriter::create(&again, inputs).unwrap();
+    let e = w
+        .attach_prefix_from_file("raw/day.csv", "text/csv", 0, &raw, expected)
+        .unwrap_err();
+    assert!(e.to_string().contains("CRC"), "{e}");
+    drop(w);
+    assert!(!again.exists(), "no partial output");
+    // Shorter than what was parsed (truncated): refused.
+    std::fs::write(&raw, &parsed[..10]).unwrap();
+    let mut w = CampaignWriter::create(&again, inputs).unwrap();
+    let e = w
+        .attach_prefix_from_file("raw/day.csv", "text/csv", 0, &raw, expected)
+        .unwrap_err();
+    assert!(e.to_string().contains("bytes"), "{e}");
 }

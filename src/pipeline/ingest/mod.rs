@@ -538,6 +538,7 @@ fn model_files(c: &Campaign) -> Result<Vec<InputFile>, IngestError> {
                 data,
                 source,
                 on_disk: None,
+                prefix: false,
             });
         }
     }
@@ -573,6 +574,7 @@ fn add_raw_files(
                     data: Vec::new(),
                     source: c.resolve(&f.path),
                     on_disk: Some(parsed[&(ri, fi)]),
+                    prefix: false,
                 });
             }
         }
@@ -616,6 +618,7 @@ fn read_profiles(
                 data,
                 source: path,
                 on_disk: None,
+                prefix: false,
             });
         }
     }
@@ -664,19 +667,91 @@ pub fn read_campaign<'a>(
     c: &'a Campaign,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
+    read_campaign_parsed(c, &BTreeMap::new(), progress)
+}
+
+/// A raw file its caller has already read and parsed (`watch`: a file read as it grows):
+/// its samples per manifest slot (as [`table::read_table`] gives them), its facts and what
+/// the campaign file attaches of it.
+pub struct Parsed<'p> {
+    pub series: &'p [(usize, SensorSeries)],
+    pub facts: BTreeMap<String, String>,
+    pub attach: Attach,
+}
+
+/// What the campaign file attaches of a file given [`Parsed`].
+pub enum Attach {
+    /// The file's first `len` bytes (those parsed), streamed from it at write time and
+    /// checked against their CRC-32 `crc`; the file may have grown since.
+    Prefix { len: u64, crc: u32 },
+    /// These bytes: the file's header and the lines that hold the samples of its runs'
+    /// windows, as parsed (a record's excerpt, bounded by the windows, not the record).
+    Excerpt(Vec<u8>),
+}
+
+/// A run's share of a parsed file: its window of every series (the whole series for a run
+/// of its own file).
+fn parsed_share(p: &Parsed<'_>, window: Option<(u64, u64)>) -> ParsedFile<SensorSeries> {
+    let series = p
+        .series
+        .iter()
+        .map(|(slot, s)| {
+            let s = match window {
+                Some((a, b)) => s.window(a, b.saturating_add(1)),
+                None => s.clone(),
+            };
+            (*slot, s)
+        })
+        .collect();
+    ParsedFile {
+        series,
+        facts: p.facts.clone(),
+    }
+}
+
+/// The attachments of the files given parsed, as their [`Attach`] says.
+fn attach_as_parsed(files: &mut [InputFile], parsed: &BTreeMap<String, Parsed<'_>>) {
+    for f in files.iter_mut() {
+        match parsed.get(&f.name).map(|p| &p.attach) {
+            Some(Attach::Prefix { len, crc }) => {
+                f.on_disk = Some((*len, *crc));
+                f.prefix = true;
+            }
+            Some(Attach::Excerpt(bytes)) => {
+                f.data = bytes.clone();
+                f.on_disk = None;
+            }
+            None => {}
+        }
+    }
+}
+
+/// [`read_campaign`] with the files of `parsed` (by manifest path) taken as they were
+/// parsed instead of read again: a run cut from a record costs its window, not the record.
+pub fn read_campaign_parsed<'a>(
+    c: &'a Campaign,
+    parsed: &BTreeMap<String, Parsed<'_>>,
+    progress: &mut ProgressFn<'_>,
+) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
     let mut files = model_files(c)?;
     // A file shared by runs (a continuous record) is read once.
     let first_of = first_uses(c);
     let keys = task_keys(c);
+    let path_of = |&(ri, fi): &(usize, usize)| m.runs[ri].files[fi].path.as_str();
     let mut raw: BTreeMap<&str, Vec<u8>> = BTreeMap::new();
-    for &(ri, fi) in &keys {
-        let path = m.runs[ri].files[fi].path.as_str();
-        if !raw.contains_key(path) {
+    for k in &keys {
+        let path = path_of(k);
+        if !raw.contains_key(path) && !parsed.contains_key(path) {
             raw.insert(path, read_file(c, path)?.1);
         }
     }
-    let tasks: Vec<Task<'_>> = keys
+    let to_parse: Vec<(usize, usize)> = keys
+        .iter()
+        .copied()
+        .filter(|k| !parsed.contains_key(path_of(k)))
+        .collect();
+    let tasks: Vec<Task<'_>> = to_parse
         .iter()
         .map(|&(ri, fi)| {
             let shown = m.runs[ri].files[fi].path.as_str();
@@ -690,31 +765,41 @@ pub fn read_campaign<'a>(
         .collect();
     let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
     progress("read", 0, total_bytes);
-    let results = parse_parallel(c, &tasks, total_bytes, progress);
+    let mut done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>> = to_parse
+        .iter()
+        .copied()
+        .zip(parse_parallel(c, &tasks, total_bytes, progress))
+        .collect();
     drop(tasks);
-    let parsed: BTreeMap<(usize, usize), (u64, u32)> = first_of
+    // (A file given parsed is attached as its `attach` says, below.)
+    let sums: BTreeMap<(usize, usize), (u64, u32)> = first_of
         .values()
-        .map(|&(ri, fi)| {
-            let b = &raw[m.runs[ri].files[fi].path.as_str()];
-            ((ri, fi), (b.len() as u64, crc32fast::hash(b)))
+        .map(|&k| {
+            let b = raw.get(path_of(&k)).map_or(&[][..], |b| &b[..]);
+            (k, (b.len() as u64, crc32fast::hash(b)))
         })
         .collect();
     // The raw bytes are released once parsed: the attachments are streamed from the files
     // at write time and must have the size and CRC of what was parsed.
     drop(raw);
     let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
-    let results = results
-        .into_iter()
-        .map(|r| {
-            r.map(|d| ParsedFile {
-                series: d.series,
-                facts: d.facts,
-            })
+    let results = keys
+        .iter()
+        .map(|k| match parsed.get(path_of(k)) {
+            Some(p) => Ok(parsed_share(p, m.runs[k.0].window_ns)),
+            None => done
+                .remove(k)
+                .expect("every file not given parsed is parsed")
+                .map(|d| ParsedFile {
+                    series: d.series,
+                    facts: d.facts,
+                }),
         })
         .collect();
     let mut store = MemoryStore(empty_campaign_series(c));
     let mut assembled = assemble(c, &mut store, results, &task_of)?;
-    add_raw_files(c, &mut files, &first_of, &parsed);
+    add_raw_files(c, &mut files, &first_of, &sums);
+    attach_as_parsed(&mut files, parsed);
     let (profile, track_md) = read_profiles(c, &mut files, &mut assembled.extra_metadata)?;
     Ok(IngestedCampaign {
         manifest: m,

@@ -381,6 +381,32 @@ impl CampaignWriter {
         path: &Path,
         expected: (u64, u32),
     ) -> Result<(), StoreError> {
+        self.attach_from_file(name, media_type, log_time, path, expected, false)
+    }
+
+    /// Like [`attach_now_from_file`](Self::attach_now_from_file) for a file that may have
+    /// grown since it was read (a record being written): the attachment is its first
+    /// `expected.0` bytes, which must still have the CRC `expected.1`.
+    pub fn attach_prefix_from_file(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        path: &Path,
+        expected: (u64, u32),
+    ) -> Result<(), StoreError> {
+        self.attach_from_file(name, media_type, log_time, path, expected, true)
+    }
+
+    fn attach_from_file(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        path: &Path,
+        expected: (u64, u32),
+        prefix: bool,
+    ) -> Result<(), StoreError> {
         if !self.attachments.is_empty() {
             return Err(StoreError::Usage(format!(
                 "{}: attach_now after queued attachments would change their order",
@@ -401,7 +427,7 @@ impl CampaignWriter {
             source,
         })?;
         use super::source::RandomAccess as _;
-        if src.len() != expected.0 {
+        if src.len() < expected.0 || (!prefix && src.len() != expected.0) {
             return Err(changed(format!(
                 "{} bytes, {} when parsed",
                 src.len(),
@@ -721,6 +747,10 @@ pub struct InputFile {
     /// that size and CRC (a file that changed during the ingest is an error, not a silently
     /// different attachment).
     pub on_disk: Option<(u64, u32)>,
+    /// With `on_disk`: the bytes parsed are the file's first `size` bytes and the file may
+    /// have grown since (a record still being written, `watch`); the attachment is that
+    /// prefix, which must still have the CRC.
+    pub prefix: bool,
 }
 
 /// Everything `ingest` produced, ready to be laid out in an MCAP file.
@@ -1121,6 +1151,13 @@ fn attach_ingested_files(
     for f in &c.files {
         match f.on_disk {
             None => w.attach_now(&f.name, &f.media_type, campaign_start, &f.data)?,
+            Some(parsed) if f.prefix => w.attach_prefix_from_file(
+                &f.name,
+                &f.media_type,
+                campaign_start,
+                &f.source,
+                parsed,
+            )?,
             Some(parsed) => {
                 w.attach_now_from_file(&f.name, &f.media_type, campaign_start, &f.source, parsed)?
             }

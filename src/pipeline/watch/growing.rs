@@ -6,17 +6,34 @@
 //! file is read whole again when it shrank, was replaced (another device or inode: a copy
 //! renamed over it), or when the new rows do not continue the old ones in time (a format
 //! whose times count from the file's first row, or a rewritten file of the same length or
-//! longer). Binary files (TOB1) are read whole at each change. This module knows files and
-//! the ingest's table reader; nothing of runs, detection or the watch's loop.
+//! longer). Binary files (TOB1) are read whole at each change.
+//!
+//! What was read is a **snapshot** ([`Growing::snapshot`]): the file's first `offset` bytes
+//! (whole lines), their CRC-32 (kept up to date as appends are read) and the samples parsed
+//! from them, the same samples a whole read of those bytes gives (sequence numbers that
+//! count rows go on counting across appends). `watch` ingests runs from it, so a file that
+//! goes on growing while a run is judged never makes the run wait.
+//!
+//! The lines after the header are parsed in **blocks** of whole lines (at most [`BLOCK`]
+//! bytes, small appends merged into the last block), each with its byte range, the span of
+//! its samples' times and its CRC-32, so [`Growing::excerpt`] gives the header and the
+//! blocks that meet given time windows, read back from the file and checked against their
+//! CRC: what the campaign file attaches of a record for the runs cut from it, bounded by
+//! their windows, not by the record. This module knows files and the ingest's table reader;
+//! nothing of runs, detection or the watch's loop.
 
 use crate::campaign::{RawFormat, SensorSeries};
 use crate::ingest::table::{read_table, FileContext};
 use crate::ingest::IngestError;
+use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Header lines looked for before the first data row.
 const MAX_HEAD_LINES: usize = 64;
+
+/// Largest block of lines parsed in one piece (and the grain of an excerpt).
+pub const BLOCK: usize = 256 * 1024;
 
 /// What a look found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -27,6 +44,17 @@ pub enum Update {
     Appended,
     /// The file was read whole (first look, shrank, replaced, or not a continuation).
     Reread,
+}
+
+/// Whole lines parsed in one piece: where they are, the span of their samples' times and
+/// their CRC-32.
+#[derive(Clone)]
+struct Block {
+    offset: u64,
+    len: u64,
+    /// Times of the earliest and latest sample in it (`None`: no samples).
+    span: Option<(u64, u64)>,
+    crc: crc32fast::Hasher,
 }
 
 /// One growing file and its samples so far.
@@ -42,8 +70,24 @@ pub struct Growing {
     last_line: Vec<u8>,
     /// The samples so far, by manifest slot (as [`read_table`] gives them).
     pub series: Vec<(usize, SensorSeries)>,
+    /// The file's facts (as [`read_table`] gives them for the bytes read).
+    pub facts: BTreeMap<String, String>,
+    /// CRC-32 of the bytes read (`..offset`).
+    crc: crc32fast::Hasher,
+    /// The lines after the header, as parsed (empty when there is no header: read whole).
+    blocks: Vec<Block>,
     /// Times the file was read whole.
     pub rereads: u64,
+}
+
+/// The bytes of a file read so far and their samples (see the module docs).
+pub struct Snapshot<'g> {
+    /// Bytes read: the file's first `len` bytes.
+    pub len: u64,
+    /// Their CRC-32.
+    pub crc: u32,
+    pub series: &'g [(usize, SensorSeries)],
+    pub facts: &'g BTreeMap<String, String>,
 }
 
 fn file_id(meta: &std::fs::Metadata) -> Option<(u64, u64)> {
@@ -72,6 +116,35 @@ fn whole_lines(bytes: &[u8]) -> &[u8] {
     &bytes[..cut]
 }
 
+/// Whole lines cut into pieces of at most [`BLOCK`] bytes (a longer line is a piece alone).
+fn pieces(lines: &[u8]) -> Vec<&[u8]> {
+    let mut out = Vec::new();
+    let mut rest = lines;
+    while !rest.is_empty() {
+        let cut = if rest.len() <= BLOCK {
+            rest.len()
+        } else {
+            match rest[..BLOCK].iter().rposition(|&b| b == b'\n') {
+                Some(i) => i + 1,
+                None => rest
+                    .iter()
+                    .position(|&b| b == b'\n')
+                    .map_or(rest.len(), |i| i + 1),
+            }
+        };
+        out.push(&rest[..cut]);
+        rest = &rest[cut..];
+    }
+    out
+}
+
+/// The span of the samples' times of a parse.
+fn span_of(series: &[(usize, SensorSeries)]) -> Option<(u64, u64)> {
+    let firsts = series.iter().filter_map(|(_, s)| s.log_time.first());
+    let lasts = series.iter().filter_map(|(_, s)| s.log_time.last());
+    Some((*firsts.min()?, *lasts.max()?))
+}
+
 impl Growing {
     pub fn new(path: PathBuf) -> Growing {
         Growing {
@@ -81,6 +154,9 @@ impl Growing {
             head: None,
             last_line: Vec::new(),
             series: Vec::new(),
+            facts: BTreeMap::new(),
+            crc: crc32fast::Hasher::new(),
+            blocks: Vec::new(),
             rereads: 0,
         }
     }
@@ -88,6 +164,46 @@ impl Growing {
     /// Bytes parsed so far.
     pub fn offset(&self) -> u64 {
         self.offset
+    }
+
+    /// What was read so far (nothing before the first [`update`](Self::update)).
+    pub fn snapshot(&self) -> Option<Snapshot<'_>> {
+        self.id.map(|_| Snapshot {
+            len: self.offset,
+            crc: self.crc.clone().finalize(),
+            series: &self.series,
+            facts: &self.facts,
+        })
+    }
+
+    /// The header lines and every block of lines with a sample in one of `windows`
+    /// (inclusive ns ranges), in file order, read back from the file and checked against
+    /// the CRC they had when parsed: a file of the same format whose samples in the windows
+    /// are those read. `None` when the file is not read in blocks (no header found, binary).
+    pub fn excerpt(&self, windows: &[(u64, u64)]) -> Result<Option<Vec<u8>>, IngestError> {
+        let Some(head) = self.head.as_ref().filter(|_| !self.blocks.is_empty()) else {
+            return Ok(None);
+        };
+        let mut out = head.clone();
+        let meets = |b: &Block| {
+            b.span
+                .is_some_and(|(lo, hi)| windows.iter().any(|&(a, z)| lo <= z && a <= hi))
+        };
+        for b in self.blocks.iter().filter(|b| meets(b)) {
+            let bytes = self.read_from(b.offset, b.offset + b.len)?;
+            if bytes.len() as u64 != b.len || crc32fast::hash(&bytes) != b.crc.clone().finalize() {
+                return Err(io_error(
+                    &self.path,
+                    std::io::Error::other(format!(
+                        "bytes {}..{} changed since they were read",
+                        b.offset,
+                        b.offset + b.len
+                    )),
+                ));
+            }
+            out.extend_from_slice(&bytes);
+        }
+        Ok(Some(out))
     }
 
     /// Reads what was appended since the last look (see the module docs).
@@ -113,30 +229,87 @@ impl Growing {
         if chunk.is_empty() {
             return Ok(Update::Unchanged);
         }
-        let head = self.head.as_deref().unwrap_or_default();
-        let mut text = Vec::with_capacity(head.len() + chunk.len());
-        text.extend_from_slice(head);
-        text.extend_from_slice(chunk);
-        let parsed = match read_table(ctx, &text) {
-            Ok(d) => d.series,
-            // A chunk that does not parse on its own (a format the header trick does not
-            // fit): the whole file says what is wrong, or reads.
-            Err(_) => return self.reread(ctx),
-        };
-        if !self.continues(&parsed) {
-            return self.reread(ctx);
+        for piece in pieces(chunk) {
+            // A piece that does not parse on its own (a format the header trick does not
+            // fit) or does not continue the rows before: the whole file says what is wrong,
+            // or reads.
+            if !self.append(ctx, piece) {
+                return self.reread(ctx);
+            }
         }
+        Ok(Update::Appended)
+    }
+
+    /// Parses whole lines that follow the bytes read (with the header in front) and appends
+    /// their samples and their block; false when they do not parse alone or do not continue
+    /// the samples before (nothing is changed then).
+    fn append(&mut self, ctx: &FileContext<'_>, piece: &[u8]) -> bool {
+        let head = self.head.as_deref().unwrap_or_default();
+        let mut text = Vec::with_capacity(head.len() + piece.len());
+        text.extend_from_slice(head);
+        text.extend_from_slice(piece);
+        let Ok(d) = read_table(ctx, &text) else {
+            return false;
+        };
+        let first = self.blocks.is_empty() && self.series.is_empty();
+        if !first && !self.continues(&d.series) {
+            return false;
+        }
+        let span = span_of(&d.series);
+        if first {
+            self.series = d.series;
+            self.facts = d.facts;
+        } else {
+            self.extend(d.series);
+            add_rows(&mut self.facts, d.facts.get("rows").cloned());
+        }
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(piece);
+        self.push_block(piece.len() as u64, span, crc);
+        self.crc.update(piece);
+        self.offset += piece.len() as u64;
+        self.last_line = last_line(piece).to_vec();
+        true
+    }
+
+    /// Appends a parse's samples (which continue the series).
+    fn extend(&mut self, parsed: Vec<(usize, SensorSeries)>) {
         for (slot, s) in parsed {
             if let Some((_, dst)) = self.series.iter_mut().find(|(k, _)| *k == slot) {
+                let shift = if counts(&dst.sequence) && counts(&s.sequence) {
+                    dst.len() as u32
+                } else {
+                    0
+                };
                 dst.log_time.extend_from_slice(&s.log_time);
                 dst.value.extend_from_slice(&s.value);
                 dst.flags.extend_from_slice(&s.flags);
-                dst.sequence.extend_from_slice(&s.sequence);
+                dst.sequence
+                    .extend(s.sequence.iter().map(|q| q.wrapping_add(shift)));
             }
         }
-        self.offset += chunk.len() as u64;
-        self.last_line = last_line(chunk).to_vec();
-        Ok(Update::Appended)
+    }
+
+    /// Adds the block of `len` bytes at the end of those read, merged into the last block
+    /// while that stays under [`BLOCK`] bytes.
+    fn push_block(&mut self, len: u64, span: Option<(u64, u64)>, crc: crc32fast::Hasher) {
+        if let Some(last) = self.blocks.last_mut() {
+            if last.len + len <= BLOCK as u64 {
+                last.len += len;
+                last.crc.combine(&crc);
+                last.span = match (last.span, span) {
+                    (Some((a, b)), Some((c, d))) => Some((a.min(c), b.max(d))),
+                    (x, y) => x.or(y),
+                };
+                return;
+            }
+        }
+        self.blocks.push(Block {
+            offset: self.offset,
+            len,
+            span,
+            crc,
+        });
     }
 
     /// True when `parsed` has the same channels and each starts after the last sample so far.
@@ -165,7 +338,10 @@ impl Growing {
         Ok(buf)
     }
 
-    /// Reads the whole file (through its last whole line) and finds its header lines.
+    /// Reads the whole file (through its last whole line), finds its header lines and
+    /// parses the lines after them in blocks; in one piece when that does not give what a
+    /// whole read gives (no header found, a block that does not parse alone or continue).
+    /// On error nothing is changed: the last good snapshot stays.
     fn reread(&mut self, ctx: &FileContext<'_>) -> Result<Update, IngestError> {
         let meta = std::fs::metadata(&self.path).map_err(|e| io_error(&self.path, e))?;
         let bytes = crate::input::read_file(&self.path, crate::input::MAX_DATA_BYTES)
@@ -176,18 +352,67 @@ impl Growing {
         } else {
             whole_lines(&bytes)
         };
-        let parsed = read_table(ctx, data)?;
-        self.series = parsed.series;
-        self.offset = data.len() as u64;
-        self.id = file_id(&meta);
-        self.head = if binary {
+        let head = if binary {
             None
         } else {
             header_lines(ctx, data)
         };
-        self.last_line = last_line(data).to_vec();
-        self.rereads += 1;
+        let mut fresh = Growing::new(self.path.clone());
+        fresh.id = file_id(&meta);
+        fresh.rereads = self.rereads + 1;
+        if let Some(head) = &head {
+            let mut blocks = Growing::new(self.path.clone());
+            blocks.id = fresh.id;
+            blocks.rereads = fresh.rereads;
+            blocks.crc.update(head);
+            blocks.offset = head.len() as u64;
+            blocks.head = Some(head.clone());
+            if pieces(&data[head.len()..])
+                .into_iter()
+                .all(|p| blocks.append(ctx, p))
+            {
+                *self = blocks;
+                return Ok(Update::Reread);
+            }
+        }
+        let parsed = read_table(ctx, data)?;
+        fresh.series = parsed.series;
+        fresh.facts = parsed.facts;
+        fresh.crc.update(data);
+        fresh.offset = data.len() as u64;
+        fresh.last_line = last_line(data).to_vec();
+        if let Some(head) = head {
+            // One block of every line after the header.
+            let body = &data[head.len()..];
+            let mut crc = crc32fast::Hasher::new();
+            crc.update(body);
+            fresh.blocks.push(Block {
+                offset: head.len() as u64,
+                len: body.len() as u64,
+                span: span_of(&fresh.series),
+                crc,
+            });
+            fresh.head = Some(head);
+        }
+        *self = fresh;
         Ok(Update::Reread)
+    }
+}
+
+/// True when sequence numbers count the samples (`0, 1, …, n - 1`: a file without a RECORD
+/// column): those of an appended chunk, counted from its first row, then go on counting
+/// from the samples before, as in a whole read.
+fn counts(seq: &[u32]) -> bool {
+    seq.first() == Some(&0) && seq.last().is_some_and(|&l| l as usize + 1 == seq.len())
+}
+
+/// Adds the data rows of an appended chunk to the file's `rows` fact (when it has one).
+fn add_rows(facts: &mut BTreeMap<String, String>, chunk_rows: Option<String>) {
+    let (Some(old), Some(new)) = (facts.get("rows"), chunk_rows) else {
+        return;
+    };
+    if let (Ok(a), Ok(b)) = (old.parse::<u64>(), new.parse::<u64>()) {
+        facts.insert("rows".into(), (a + b).to_string());
     }
 }
 
@@ -282,7 +507,21 @@ comment_prefix = "#"
             assert_eq!(sa.log_time, sb.log_time);
             assert_eq!(sa.value, sb.value);
             assert_eq!(sa.flags, sb.flags);
+            assert_eq!(
+                sa.sequence, sb.sequence,
+                "sequence numbers as a whole read's"
+            );
         }
+    }
+
+    /// The snapshot is the file's whole lines: their length and CRC, and the samples.
+    fn snapshot_is_whole_lines(g: &Growing, path: &Path) {
+        let bytes = std::fs::read(path).unwrap();
+        let lines = whole_lines(&bytes);
+        let snap = g.snapshot().unwrap();
+        assert_eq!(snap.len, lines.len() as u64);
+        assert_eq!(snap.crc, crc32fast::hash(lines));
+        assert_eq!(snap.series.len(), g.series.len());
     }
 
     #[test]
@@ -311,11 +550,13 @@ comment_prefix = "#"
         f.write_all(b"12.0,1,").unwrap();
         assert_eq!(g.update(&ctx).unwrap(), Update::Appended);
         assert_eq!(g.update(&ctx).unwrap(), Update::Unchanged);
+        snapshot_is_whole_lines(&g, &path);
         f.write_all(b"2\n").unwrap();
         f.write_all(rows(121, 200).as_bytes()).unwrap();
         assert_eq!(g.update(&ctx).unwrap(), Update::Appended);
         assert_eq!(g.rereads, 1, "appends are not read whole");
         same(&g.series, &whole(&ctx, &path));
+        snapshot_is_whole_lines(&g, &path);
         assert_eq!(g.series[0].1.len(), 200);
         // Truncated and written again: read whole.
         std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 30))).unwrap();
@@ -328,11 +569,67 @@ comment_prefix = "#"
         assert_eq!(g.update(&ctx).unwrap(), Update::Reread);
         same(&g.series, &whole(&ctx, &path));
         assert_eq!(g.series[1].1.len(), 90);
+        snapshot_is_whole_lines(&g, &path);
         // Rewritten in place, longer, with rows that do not continue the old ones.
         let other: String = rows(0, 95).replace(",", ",1");
         std::fs::write(&path, format!("# logger\ntime,a,b\n{other}")).unwrap();
         g.update(&ctx).unwrap();
         same(&g.series, &whole(&ctx, &path));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_excerpt_holds_the_samples_of_its_windows_and_is_refused_when_they_changed() {
+        let dir = std::env::temp_dir().join(format!("bb-growing-x-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.csv");
+        let m = Manifest::from_toml_str(MANIFEST, "campaign.toml").unwrap();
+        let ctx = FileContext {
+            manifest: &m,
+            shown: "x.csv",
+            spec: &m.runs[0].files[0],
+            run_start_ns: m.runs[0].start.unix_ns(),
+            utc_offset: m.utc_offset(),
+        };
+        // More than a block read whole, then appends: several blocks.
+        std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 40_000))).unwrap();
+        let mut g = Growing::new(path.clone());
+        g.update(&ctx).unwrap();
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap();
+        for k in 0..50 {
+            f.write_all(rows(40_000 + 100 * k, 40_100 + 100 * k).as_bytes())
+                .unwrap();
+            g.update(&ctx).unwrap();
+        }
+        assert!(g.blocks.len() >= 2, "{} blocks", g.blocks.len());
+        same(&g.series, &whole(&ctx, &path));
+        let t0 = m.runs[0].start.unix_ns();
+        let windows = [
+            (t0 + 1_000_000_000_000, t0 + 1_010_000_000_000),
+            (t0 + 4_400_000_000_000, t0 + 4_410_000_000_000),
+        ];
+        let x = g.excerpt(&windows).unwrap().unwrap();
+        assert!(x.len() < BLOCK * 4, "an excerpt of {} bytes", x.len());
+        let part = read_table(&ctx, &x).unwrap().series;
+        for ((_, a), (_, b)) in part.iter().zip(&g.series) {
+            for &(lo, hi) in &windows {
+                let (wa, wb) = (a.window(lo, hi + 1), b.window(lo, hi + 1));
+                assert!(!wa.is_empty());
+                assert_eq!(wa.log_time, wb.log_time);
+                assert_eq!(wa.value, wb.value);
+            }
+        }
+        // A block rewritten in place (same length): the excerpt is refused.
+        let mut bytes = std::fs::read(&path).unwrap();
+        let at = bytes.len() - 30;
+        bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+        std::fs::write(&path, &bytes).unwrap();
+        let late = [(t0 + 4_400_000_000_000, t0 + 4_410_000_000_000)];
+        let e = g.excerpt(&late).unwrap_err().to_string();
+        assert!(e.contains("changed since they were read"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -2,7 +2,10 @@
 //!
 //! [`watch`] watches the campaign directory ([`folder`]: file-system notifications, polling
 //! as the fallback) and, for every run of the manifest whose files are complete, ingests
-//! the runs judged so far plus this one, predicts it with the model set up once
+//! the runs judged so far plus this one from what was read of their files ([`sources`]:
+//! every raw file read once as it grows, by [`growing`]; a record as read at this look,
+//! however fast it grows, attached as the excerpt of the runs' windows, so a run costs its
+//! window, not the record), predicts it with the model set up once
 //! ([`Predictor`], the code path of `predict`, so the verdict is the one `run` gives),
 //! checks it and rewrites the outputs (the campaign's MCAP files, `check.json`,
 //! `check.junit.xml`, `report.html`) as one directory swapped into place
@@ -14,8 +17,9 @@
 //! crossing (the last axle leaves the bridge at the recorded speed, from the recorded entry
 //! time or the approach, plus 1 s for the post-crossing baseline), so a file that stopped
 //! half-way through the crossing is never judged. A run cut from a continuous `[[record]]`
-//! (one file growing by appends all day) is complete when the record's data reach the end
-//! of its window. A run whose files have not completed within the timeout of their last
+//! (one file growing by appends all day) is complete when the record's data, as read at
+//! this look, reach the end of its window: every run of a record is looked at with the same
+//! snapshot, so the runs of a record are judged in manifest order. A run whose files have not completed within the timeout of their last
 //! change is reported with the reason, and still judged if they complete later.
 //!
 //! The manifest is re-read when it changes: a valid edit (new runs) is taken, an invalid
@@ -28,6 +32,7 @@
 
 pub mod folder;
 pub mod growing;
+mod sources;
 mod tables;
 
 pub use folder::{Folder, Seen};
@@ -35,6 +40,7 @@ pub use folder::{Folder, Seen};
 use crate::campaign::{Campaign, CampaignError, Manifest, RawFormat, Record, Run, SensorSeries};
 use crate::check::{check, CheckOptions, CheckReport, RunCheck};
 use crate::ingest::runs::{detected_run_tables, detection_series, final_detections, Finality};
+use crate::ingest::Parsed;
 use crate::predict::{run_windows, Predictor, RunOutcome};
 use crate::store::{CampaignReader, RunRecord};
 use std::collections::BTreeMap;
@@ -179,9 +185,10 @@ struct RunState {
 
 type Signature = Vec<Option<(u64, Option<SystemTime>)>>;
 
-/// A record whose runs are detected: its files read as they grow and the crossings taken.
+/// A record whose runs are detected: the crossings taken (its files are read as they grow
+/// in [`sources::Sources`]).
+#[derive(Default)]
 struct RecordWatch {
-    readers: Vec<growing::Growing>,
     /// The files' signature and the rule at the last detection.
     seen: Option<(Signature, Finality)>,
     /// Crossings taken as runs, the end of the last one's window, and their tables.
@@ -190,23 +197,6 @@ struct RecordWatch {
     tables: String,
     /// Samples of the record given live, per slot: time of the last one.
     sent: BTreeMap<usize, u64>,
-}
-
-impl RecordWatch {
-    fn new(dir: &Path, rec: &Record) -> RecordWatch {
-        RecordWatch {
-            readers: rec
-                .files
-                .iter()
-                .map(|f| growing::Growing::new(dir.join(&f.path)))
-                .collect(),
-            seen: None,
-            taken: 0,
-            last_to: 0,
-            tables: String::new(),
-            sent: BTreeMap::new(),
-        }
-    }
 }
 
 fn signature(files: &[Option<Seen>]) -> Signature {
@@ -239,6 +229,8 @@ struct Watch<'o> {
     text: String,
     /// Records whose runs are detected (`[record.detect]`), by id.
     records: BTreeMap<String, RecordWatch>,
+    /// Every raw file read so far, as it grows: runs are ingested from these snapshots.
+    sources: sources::Sources,
     manifest_seen: Option<Seen>,
     /// The text of the last invalid edit reported.
     rejected: Option<String>,
@@ -292,6 +284,7 @@ pub fn watch(
         manifest,
         text,
         records: BTreeMap::new(),
+        sources: sources::Sources::new(campaign.to_path_buf()),
         manifest_seen: None,
         rejected: None,
         runs: BTreeMap::new(),
@@ -333,6 +326,15 @@ pub fn watch(
 impl Watch<'_> {
     fn run_ids(&self) -> Vec<String> {
         self.manifest.runs.iter().map(|r| r.id.clone()).collect()
+    }
+
+    /// True for a run found in a record by its `[record.detect]`.
+    fn is_detected(&self, run: &Run) -> bool {
+        self.base
+            .records
+            .iter()
+            .any(|r| r.detect.is_some() && run.record.as_ref() == Some(&r.id))
+            && self.base.run(&run.id).is_none()
     }
 
     fn is_judged(&self, id: &str) -> bool {
@@ -431,6 +433,7 @@ impl Watch<'_> {
                     .filter(|r| self.manifest.run(&r.id).is_none())
                     .map(|r| r.id.clone())
                     .collect();
+                self.sources.retain(&m);
                 self.manifest = m;
                 self.text = text;
                 added
@@ -501,25 +504,12 @@ impl Watch<'_> {
             Finality::Growing
         };
         let sig = signature(&looks);
-        let rw = self
-            .records
-            .entry(rec.id.clone())
-            .or_insert_with(|| RecordWatch::new(&self.dir, rec));
+        let rw = self.records.entry(rec.id.clone()).or_default();
         if rw.seen.as_ref() == Some(&(sig.clone(), finality)) {
             return None;
         }
-        for (f, reader) in rec.files.iter().zip(rw.readers.iter_mut()) {
-            let ctx = crate::ingest::table::FileContext {
-                manifest: &self.base,
-                shown: &f.path,
-                spec: f,
-                run_start_ns: rec.start.unix_ns(),
-                utc_offset: f
-                    .utc_offset
-                    .map(|o| o.0)
-                    .unwrap_or_else(|| self.base.utc_offset()),
-            };
-            if let Err(e) = reader.update(&ctx) {
+        for f in &rec.files {
+            if let Err(e) = self.sources.update(&self.base, f, rec.start.unix_ns()) {
                 // Part of a file being written: looked at again when it changes.
                 let msg = format!("watch: record {}: {e} (read again when it changes)", rec.id);
                 on(Event::Progress(&msg));
@@ -528,8 +518,11 @@ impl Watch<'_> {
             }
         }
         rw.seen = Some((sig, finality));
-        let files: Vec<&[(usize, SensorSeries)]> =
-            rw.readers.iter().map(|g| g.series.as_slice()).collect();
+        let files: Vec<&[(usize, SensorSeries)]> = rec
+            .files
+            .iter()
+            .map(|f| self.sources.series(&f.path))
+            .collect();
         if self.opts.live {
             give_live(&rec.id, &files, &mut rw.sent, on);
         }
@@ -556,6 +549,7 @@ impl Watch<'_> {
 
     /// One look at every run not judged yet, in manifest order.
     fn step(&mut self, on: &mut dyn FnMut(Event<'_>)) {
+        self.refresh_records();
         let pending: Vec<Run> = self
             .manifest
             .runs
@@ -575,7 +569,8 @@ impl Watch<'_> {
             if files.iter().all(Option::is_none) {
                 continue; // not started
             }
-            if self.opts.live {
+            // A detected run's samples went live with its record's (`live/<record>`).
+            if self.opts.live && !self.is_detected(&run) {
                 self.stream_live(&run, &files, on);
             }
             let sig = signature(&files);
@@ -656,7 +651,11 @@ impl Watch<'_> {
             if run.window_ns.is_none() && !seen.settled(self.opts.settle) {
                 return Err(format!("{}: still being written", f.path));
             }
-            if f.format != RawFormat::Tob1 && !ends_with_newline(&self.dir.join(&f.path)) {
+            // A record is read through its last whole line, whatever is being appended.
+            if run.window_ns.is_none()
+                && f.format != RawFormat::Tob1
+                && !ends_with_newline(&self.dir.join(&f.path))
+            {
                 return Err(format!(
                     "{}: ends inside a line (still being written)",
                     f.path
@@ -815,9 +814,103 @@ impl Watch<'_> {
         self.report = Some(report);
     }
 
-    /// Reads the runs judged so far and `run` into `work/campaign.mcap` and opens it; a run
-    /// cut from a record whose data do not reach the end of its window is not ingested.
-    fn ingest(&self, run: &Run, work: &Path) -> Result<CampaignReader, NotYet> {
+    /// For a run cut from a record: waits while the record's data (as read at this look) do
+    /// not reach the end of its window, saying why (and a file's error, when its last
+    /// update failed).
+    fn window_reached(&self, run: &Run) -> Result<(), NotYet> {
+        let last = |slot: usize| {
+            run.files
+                .iter()
+                .flat_map(|f| self.sources.series(&f.path))
+                .filter(|(k, _)| *k == slot)
+                .filter_map(|(_, s)| s.log_time.last().copied())
+                .max()
+                .unwrap_or(0)
+        };
+        let Some(why) = record_short(&self.manifest, run, &last) else {
+            return Ok(());
+        };
+        let errors = run
+            .files
+            .iter()
+            .filter_map(|f| self.sources.error(&f.path).map(str::to_string));
+        let why: Vec<String> = std::iter::once(why).chain(errors).collect();
+        Err(NotYet::Waiting(why.join("; ")))
+    }
+
+    /// Reads what was appended to the runs' own files of `m` (not the records'): each must
+    /// not have changed while it was read (else the run waits).
+    fn read_own_files(&mut self, m: &Manifest) -> Result<(), NotYet> {
+        for r in m.runs.iter().filter(|r| r.record.is_none()) {
+            for f in &r.files {
+                self.sources
+                    .update(m, f, r.time_origin_ns)
+                    .map_err(NotYet::Failed)?;
+                let now = std::fs::metadata(self.dir.join(&f.path)).map(|x| x.len());
+                if now.ok() != self.sources.offset(&f.path) {
+                    return Err(NotYet::Waiting(format!(
+                        "{}: still being written (it changed while it was read)",
+                        f.path
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The snapshots the runs of `m` are ingested from, by path: a record's as read at this
+    /// look (the bytes read so far; the file may be growing), a run's own file as
+    /// [`Self::read_own_files`] read it.
+    /// On error, gives the file's path too.
+    fn snapshots(&self, m: &Manifest) -> Result<BTreeMap<String, Parsed<'_>>, (String, NotYet)> {
+        let mut out = BTreeMap::new();
+        for r in &m.runs {
+            for f in &r.files {
+                if out.contains_key(&f.path) {
+                    continue;
+                }
+                let own = r.record.is_none();
+                // A record's file: the excerpt of the windows of every run cut from it.
+                let windows: Vec<(u64, u64)> = m
+                    .runs
+                    .iter()
+                    .filter(|x| x.files.iter().any(|g| g.path == f.path))
+                    .filter_map(|x| x.window_ns)
+                    .collect();
+                let p = self.sources.parsed(&f.path, own, &windows).map_err(|e| {
+                    let e = if own {
+                        NotYet::Failed(e)
+                    } else {
+                        NotYet::Waiting(e)
+                    };
+                    (f.path.clone(), e)
+                })?;
+                out.insert(f.path.clone(), p);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Reads what was appended to the records that runs are cut from by listed windows,
+    /// once per look (those that detect their runs are read by the detection): every run of
+    /// a record is judged from the same snapshot at a look, so a run is never judged from
+    /// more data than an earlier run of its record that waits. An error is kept (the last
+    /// good snapshot stays) and said by the runs that wait for more data.
+    fn refresh_records(&mut self) {
+        for rec in self.base.records.iter().filter(|r| r.detect.is_none()) {
+            for f in &rec.files {
+                if self.dir.join(&f.path).is_file() {
+                    let _ = self.sources.update(&self.base, f, rec.start.unix_ns());
+                }
+            }
+        }
+    }
+
+    /// Reads the runs judged so far and `run` into `work/campaign.mcap` and opens it, from
+    /// the snapshots of their files ([`Self::snapshots`]); a run cut from a record whose
+    /// data do not reach the end of its window is not ingested.
+    fn ingest(&mut self, run: &Run, work: &Path) -> Result<CampaignReader, NotYet> {
+        self.window_reached(run)?;
         let (text, ids) = self.subset(run);
         let campaign = Campaign::from_text(self.dir.clone(), self.manifest_path.clone(), text)
             .map_err(|e| NotYet::Failed(e.to_string()))?;
@@ -833,13 +926,21 @@ impl Watch<'_> {
                 self.manifest_path.display()
             )));
         }
-        let data = crate::ingest::read_campaign(&campaign, &mut |_: &str, _: u64, _: u64| {})
-            .map_err(|e| NotYet::Failed(e.to_string()))?;
-        if let Some(rec) = data.runs.iter().find(|r| r.id == run.id) {
-            if let Some(why) = record_short(&self.manifest, run, rec) {
-                return Err(NotYet::Waiting(why));
+        self.read_own_files(&campaign.manifest)?;
+        let parsed = match self.snapshots(&campaign.manifest) {
+            Ok(p) => p,
+            Err((path, e)) => {
+                // Read whole at the next look (an excerpt whose bytes changed in place).
+                self.sources.forget(&path);
+                return Err(e);
             }
-        }
+        };
+        let data = crate::ingest::read_campaign_parsed(
+            &campaign,
+            &parsed,
+            &mut |_: &str, _: u64, _: u64| {},
+        )
+        .map_err(|e| NotYet::Failed(e.to_string()))?;
         let mcap = work.join("campaign.mcap");
         crate::store::write_ingested(&mcap, &data, &mut |_: u64, _: u64| {})
             .map_err(|e| NotYet::Failed(e.to_string()))?;
@@ -972,9 +1073,10 @@ impl Watch<'_> {
         Ok(report)
     }
 
-    /// Gives the samples of a run being recorded that were not given yet: each of its text
-    /// files read up to its last complete line (a partial file that does not parse yet is
-    /// skipped). Files shared by runs (records) are read at most once a second.
+    /// Gives the samples of a run being recorded that were not given yet: its own files read
+    /// as they grow (through their last whole line; a file that does not parse yet is
+    /// skipped), a record's as read at this look. A run cut from a record is looked at
+    /// at most once a second.
     fn stream_live(&mut self, run: &Run, files: &[Option<Seen>], on: &mut dyn FnMut(Event<'_>)) {
         let sig = signature(files);
         let n = self.manifest.sensors.len();
@@ -990,30 +1092,24 @@ impl Watch<'_> {
         st.sent.resize(n, 0);
         let mut sent = std::mem::take(&mut st.sent);
         let mut fresh: Vec<SensorSeries> = Vec::new();
-        for f in run.files.iter().filter(|f| f.format != RawFormat::Tob1) {
-            let Ok(bytes) = std::fs::read(self.dir.join(&f.path)) else {
+        let (a, b) = run.window_ns.unwrap_or((0, u64::MAX - 1));
+        for (f, seen) in run.files.iter().zip(files) {
+            if seen.is_none() {
                 continue;
-            };
-            let cut = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-            let ctx = crate::ingest::table::FileContext {
-                manifest: &self.manifest,
-                shown: &f.path,
-                spec: f,
-                run_start_ns: run.time_origin_ns,
-                utc_offset: f
-                    .utc_offset
-                    .map(|o| o.0)
-                    .unwrap_or_else(|| self.manifest.utc_offset()),
-            };
-            let Ok(data) = crate::ingest::table::read_table(&ctx, &bytes[..cut]) else {
+            }
+            let read = run.record.is_some()
+                || self
+                    .sources
+                    .update(&self.manifest, f, run.time_origin_ns)
+                    .is_ok();
+            if !read {
                 continue;
-            };
-            for (slot, s) in data.series {
-                let (a, b) = run.window_ns.unwrap_or((0, u64::MAX - 1));
-                let from = sent.get(slot).map_or(a, |&t| t.saturating_add(1).max(a));
+            }
+            for (slot, s) in self.sources.series(&f.path) {
+                let from = sent.get(*slot).map_or(a, |&t| t.saturating_add(1).max(a));
                 let s = s.window(from, b.saturating_add(1));
                 let last = s.log_time.last().copied();
-                if let (Some(last), Some(t)) = (last, sent.get_mut(slot)) {
+                if let (Some(last), Some(t)) = (last, sent.get_mut(*slot)) {
                     *t = last;
                     fresh.push(s);
                 }
@@ -1085,15 +1181,17 @@ fn ends_with_newline(path: &Path) -> bool {
 }
 
 /// A reason to wait when a run cut from a record has data that do not reach the end of its
-/// window yet (one and a half sample intervals of slack).
-fn record_short(m: &Manifest, run: &Run, rec: &RunRecord) -> Option<String> {
+/// window yet (one and a half sample intervals of slack); `last(slot)` is the time of the
+/// record's last sample of the manifest's sensor `slot` (0 when none).
+fn record_short(m: &Manifest, run: &Run, last: &dyn Fn(usize) -> u64) -> Option<String> {
     let (_, end) = run.window_ns?;
     let offset = m.utc_offset();
     m.sensors
         .iter()
-        .filter(|s| !run.missing_sensors.contains(&s.id))
-        .find_map(|s| {
-            let last = rec.sensors.get(&s.id).map_or(0, |q| q.last_ns);
+        .enumerate()
+        .filter(|(_, s)| !run.missing_sensors.contains(&s.id))
+        .find_map(|(slot, s)| {
+            let last = last(slot);
             let slack = (1.5 * s.nominal_dt_ns()) as u64;
             (last.saturating_add(slack) < end).then(|| {
                 format!(

@@ -573,7 +573,15 @@ impl Watch<'_> {
             if self.opts.live && !self.is_detected(&run) {
                 self.stream_live(&run, &files, on);
             }
-            let sig = signature(&files);
+            // A record's runs are judged from what was read of it: tried again when that grew.
+            let sig = match run.record {
+                Some(_) => run
+                    .files
+                    .iter()
+                    .map(|f| self.sources.offset(&f.path).map(|o| (o, None)))
+                    .collect(),
+                None => signature(&files),
+            };
             let tried = self.runs.get(&run.id).and_then(|s| s.tried.as_ref()) == Some(&sig);
             let outcome = match self.ready(&run, &files) {
                 Err(why) => Err(NotYet::Waiting(why)),

@@ -1,10 +1,12 @@
 //! `bridgebounds watch` on a folder being written: the bundled campaign's runs are written
 //! chunk by chunk (and, as a continuous record, appended to two files all day) while the
 //! watch runs; every run must be judged once, in order, with the verdict `run` gives on the
-//! finished folder. Bad input: a file that stops half-way through the crossing (never
+//! finished folder; a record that a logger thread appends to faster than a run is ingested
+//! must not hold its runs back. Bad input: a file that stops half-way through the crossing (never
 //! judged, reported after the timeout), a manifest edited into an invalid state (reported,
 //! watching goes on), Ctrl-C (clean end, consistent outputs, no temporary files) and, with
-//! the viewer, the streamed .rrd holding every run and a viewer that goes away.
+//! the viewer, the streamed .rrd holding every run (and, for detected runs, every sample of
+//! their record streamed live once) and a viewer that goes away.
 //!
 //! Nothing here depends on timing luck: the writer appends a chunk every 10 ms while a file
 //! counts as complete only after 1.5 s without change (`--settle-ms`), and every wait for

@@ -726,6 +726,28 @@ fn attach_as_parsed(files: &mut [InputFile], parsed: &BTreeMap<String, Parsed<'_
     }
 }
 
+/// Each `(run, file)` of `keys`, in order: its share of a file given parsed, or its parse.
+fn file_results(
+    c: &Campaign,
+    keys: &[(usize, usize)],
+    parsed: &BTreeMap<String, Parsed<'_>>,
+    mut done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>>,
+) -> Vec<Result<ParsedFile<SensorSeries>, IngestError>> {
+    let m = &c.manifest;
+    keys.iter()
+        .map(|&(ri, fi)| match parsed.get(&m.runs[ri].files[fi].path) {
+            Some(p) => Ok(parsed_share(p, m.runs[ri].window_ns)),
+            None => done
+                .remove(&(ri, fi))
+                .expect("every file not given parsed is parsed")
+                .map(|d| ParsedFile {
+                    series: d.series,
+                    facts: d.facts,
+                }),
+        })
+        .collect()
+}
+
 /// [`read_campaign`] with the files of `parsed` (by manifest path) taken as they were
 /// parsed instead of read again: a run cut from a record costs its window, not the record.
 pub fn read_campaign_parsed<'a>(
@@ -765,7 +787,7 @@ pub fn read_campaign_parsed<'a>(
         .collect();
     let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
     progress("read", 0, total_bytes);
-    let mut done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>> = to_parse
+    let done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>> = to_parse
         .iter()
         .copied()
         .zip(parse_parallel(c, &tasks, total_bytes, progress))
@@ -783,19 +805,7 @@ pub fn read_campaign_parsed<'a>(
     // at write time and must have the size and CRC of what was parsed.
     drop(raw);
     let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
-    let results = keys
-        .iter()
-        .map(|k| match parsed.get(path_of(k)) {
-            Some(p) => Ok(parsed_share(p, m.runs[k.0].window_ns)),
-            None => done
-                .remove(k)
-                .expect("every file not given parsed is parsed")
-                .map(|d| ParsedFile {
-                    series: d.series,
-                    facts: d.facts,
-                }),
-        })
-        .collect();
+    let results = file_results(c, &keys, parsed, done);
     let mut store = MemoryStore(empty_campaign_series(c));
     let mut assembled = assemble(c, &mut store, results, &task_of)?;
     add_raw_files(c, &mut files, &first_of, &sums);

@@ -6,7 +6,9 @@
 //! runs use it and however often it is looked at (only its appended bytes are read), and a
 //! run is ingested from the bytes read so far ([`Sources::parsed`]), not from the file as
 //! it is when the campaign file is written. A reader whose last update failed keeps its
-//! last good snapshot; the error is kept to say why a run waits.
+//! last good snapshot; the error is kept to say why a run waits. A manifest edit that
+//! changes how a file is read (its spec, the sensors, the origin of its times) starts its
+//! reader anew.
 //!
 //! This module knows the manifest's file specs and the ingest's table reader; nothing of
 //! runs' completeness, the model or the outputs.
@@ -21,7 +23,8 @@ use std::path::PathBuf;
 /// The raw files read so far.
 pub(super) struct Sources {
     dir: PathBuf,
-    files: BTreeMap<String, Growing>,
+    /// By path: the reader and how it reads (the file's spec, the sensors, the origin).
+    files: BTreeMap<String, (String, Growing)>,
     /// The error of a file's last update, when it failed.
     errors: BTreeMap<String, String>,
 }
@@ -53,12 +56,18 @@ impl Sources {
                 .map(|o| o.0)
                 .unwrap_or_else(|| m.utc_offset()),
         };
-        let dir = &self.dir;
-        let g = self
+        // A manifest edit that changes how the file is read (its columns, a sensor's
+        // calibration, the record's start): read whole again.
+        let how = format!("{spec:?}\n{:?}\n{origin}", m.sensors);
+        let path = self.dir.join(&spec.path);
+        let slot = self
             .files
             .entry(spec.path.clone())
-            .or_insert_with(|| Growing::new(dir.join(&spec.path)));
-        match g.update(&ctx) {
+            .or_insert_with(|| (how.clone(), Growing::new(path.clone())));
+        if slot.0 != how {
+            *slot = (how, Growing::new(path));
+        }
+        match slot.1.update(&ctx) {
             Ok(u) => {
                 self.errors.remove(&spec.path);
                 Ok(u)
@@ -73,7 +82,9 @@ impl Sources {
 
     /// The samples read so far of `path` (none before its first good read).
     pub(super) fn series(&self, path: &str) -> &[(usize, SensorSeries)] {
-        self.files.get(path).map_or(&[], |g| g.series.as_slice())
+        self.files
+            .get(path)
+            .map_or(&[], |(_, g)| g.series.as_slice())
     }
 
     /// The error of the last update of `path`, when it failed.
@@ -83,7 +94,7 @@ impl Sources {
 
     /// Bytes of `path` read so far.
     pub(super) fn offset(&self, path: &str) -> Option<u64> {
-        self.files.get(path).map(Growing::offset)
+        self.files.get(path).map(|(_, g)| g.offset())
     }
 
     /// The snapshot of `path` for the ingest, or why there is none (never read, or its
@@ -98,7 +109,7 @@ impl Sources {
         if let Some(e) = self.errors.get(path).filter(|_| strict) {
             return Err(e.clone());
         }
-        let g = self.files.get(path);
+        let g = self.files.get(path).map(|(_, g)| g);
         let Some(snap) = g.and_then(Growing::snapshot) else {
             return Err(self
                 .errors

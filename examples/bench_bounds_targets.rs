@@ -111,9 +111,9 @@ fn measure(an: &Analysis, sc: &Scenario, case: String, mc_n: usize, gp: usize) -
             samples: mc_n,
             seed: 7,
             latin_hypercube: false,
-            progress: false,
         },
         &signs,
+        &bridgebounds::progress::SILENT,
     )?;
     let gopts = PsoOptions {
         particles: gp,
@@ -123,7 +123,15 @@ fn measure(an: &Analysis, sc: &Scenario, case: String, mc_n: usize, gp: usize) -
     };
     let mut rows = Vec::new();
     for k in 0..signs.len() {
-        let g = global_peak_bounds(an, sc, k, signs[k], &gopts, &[])?;
+        let g = global_peak_bounds(
+            an,
+            sc,
+            k,
+            signs[k],
+            &gopts,
+            &[],
+            &bridgebounds::progress::SILENT,
+        )?;
         rows.push(Row {
             case: case.clone(),
             params: an.model.params.len(),

@@ -92,9 +92,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             samples: 2000,
             seed: 1,
             latin_hypercube: false,
-            progress: false,
         },
         &signs,
+        &bridgebounds::progress::SILENT,
     )?;
     let mc_s = t.elapsed().as_secs_f64();
     println!(

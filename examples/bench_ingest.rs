@@ -196,7 +196,7 @@ fn main() {
     );
     let out = dir.join("campaign.mcap");
     let t = Instant::now();
-    let report = ingest::ingest(&dir, &out, &mut |_, _, _| {}).expect("ingest");
+    let report = ingest::ingest(&dir, &out, &bridgebounds::progress::Silent).expect("ingest");
     let secs = t.elapsed().as_secs_f64();
     let rate = report.sensor_samples as f64 / secs;
     println!(
@@ -211,8 +211,9 @@ fn main() {
     let mem_out = dir.join("campaign-in-memory.mcap");
     let t = Instant::now();
     let c = bridgebounds::campaign::Campaign::load(&dir).expect("manifest");
-    let data = ingest::read_campaign(&c, &mut |_, _, _| {}).expect("read in memory");
-    bridgebounds::store::write_ingested(&mem_out, &data, &mut |_, _| {}).expect("write");
+    let data = ingest::read_campaign(&c, &bridgebounds::progress::Silent).expect("read in memory");
+    bridgebounds::store::write_ingested(&mem_out, &data, &bridgebounds::progress::Silent)
+        .expect("write");
     drop(data);
     let mem_secs = t.elapsed().as_secs_f64();
     let same = std::fs::read(&out).ok() == std::fs::read(&mem_out).ok();
@@ -368,7 +369,8 @@ fn bench_reader(
     write_reader_file(&dir.join("raw/data"), name, run_s * READER_RATE)?;
     let out = dir.join("campaign.mcap");
     let t = Instant::now();
-    let report = ingest::ingest(dir, &out, &mut |_, _, _| {}).expect("ingest reader campaign");
+    let report =
+        ingest::ingest(dir, &out, &bridgebounds::progress::Silent).expect("ingest reader campaign");
     let whole = report.sensor_samples as f64 / t.elapsed().as_secs_f64();
     let c = bridgebounds::campaign::Campaign::load(dir).expect("manifest");
     let bytes = std::fs::read(dir.join("raw/data"))?;

@@ -7,7 +7,7 @@
 //! `bridgebounds-viz` (the only crate that builds the Rerun SDK, behind the `viz` feature).
 //! The binary in `main.rs` is a thin clap shell over these modules.
 
-pub use bridgebounds_physics::{dynamics, input, interval, model};
+pub use bridgebounds_physics::{dynamics, input, interval, model, progress};
 pub use bridgebounds_pipeline::{
     campaign, check, ingest, output, plot, predict, report, store, testbench, watch,
 };

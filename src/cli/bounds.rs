@@ -301,6 +301,7 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     } else {
         None
     };
+    let bars = super::progress::Bars::stderr(false);
     let mc = if let Some(samples) = a.mc {
         Some(monte_carlo(
             &an,
@@ -309,9 +310,9 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
                 samples,
                 seed: a.seed,
                 latin_hypercube: a.lhs,
-                progress: true,
             },
             &signs,
+            &bars,
         )?)
     } else {
         None
@@ -325,7 +326,7 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         };
         Some(
             (0..names.len())
-                .map(|k| global_peak_bounds(&an, &sc, k, signs[k], &gp, &[]))
+                .map(|k| global_peak_bounds(&an, &sc, k, signs[k], &gp, &[], &bars))
                 .collect::<Result<_, _>>()?,
         )
     } else {

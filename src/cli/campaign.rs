@@ -4,7 +4,6 @@
 use anyhow::Result;
 use bridgebounds::{ingest, store};
 use clap::Args;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -44,29 +43,10 @@ pub fn run_ingest(args: IngestArgs) -> Result<ExitCode> {
         std::slice::from_ref(&args.campaign),
         args.force,
     )?;
-    let show_progress = !args.quiet && std::io::stderr().is_terminal();
-    let mut last_pct = u64::MAX;
-    let mut progress = |stage: &str, done: u64, total: u64| {
-        if !show_progress || total == 0 {
-            return;
-        }
-        let pct = done * 100 / total;
-        if pct != last_pct {
-            last_pct = pct;
-            let what = if stage == "read" {
-                "reading raw files"
-            } else {
-                "writing MCAP"
-            };
-            eprint!("\r{what}: {pct:>3}%");
-            if done >= total {
-                eprintln!();
-                last_pct = u64::MAX;
-            }
-        }
-    };
     let t0 = std::time::Instant::now();
-    let report = ingest::ingest(&args.campaign, &args.output, &mut progress)?;
+    let progress = super::progress::Bars::stderr(args.quiet);
+    let report = ingest::ingest(&args.campaign, &args.output, &progress)?;
+    drop(progress);
     let secs = t0.elapsed().as_secs_f64();
     if !args.quiet {
         let q = &report.quality;

@@ -4,6 +4,7 @@
 pub mod args;
 pub mod bounds;
 pub mod campaign;
+pub mod csv_out;
 #[cfg(feature = "viz")]
 pub mod export;
 pub mod guard;
@@ -11,6 +12,7 @@ pub mod init;
 pub mod model;
 pub mod pipeline;
 pub mod profile;
+pub mod progress;
 pub mod reproduce;
 pub mod road;
 pub mod simulate;

@@ -119,12 +119,9 @@ fn check_err(input: &Path, e: CheckError) -> anyhow::Error {
 /// Runs predict; `shown` is the output path to name in messages.
 fn do_predict(input: &Path, output: &Path, shown: &Path, quiet: bool) -> Result<()> {
     let t0 = std::time::Instant::now();
-    let mut progress = |line: &str| {
-        if !quiet {
-            eprintln!("[{:6.1} s] {line}", t0.elapsed().as_secs_f64());
-        }
-    };
-    let r = predict(input, output, &mut progress).map_err(|e| predict_err(input, e))?;
+    let progress = super::progress::Bars::stderr(quiet).timed();
+    let r = predict(input, output, &progress).map_err(|e| predict_err(input, e))?;
+    drop(progress);
     if !quiet {
         for run in &r.runs {
             for n in &run.record.notes {
@@ -336,8 +333,9 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
         a.campaign.display(),
         shown("campaign.mcap")
     );
-    let mut nop = |_: &str, _: u64, _: u64| {};
-    let ing = bridgebounds::ingest::ingest(&a.campaign, &mcap, &mut nop)?;
+    let progress = super::progress::Bars::stderr(false);
+    let ing = bridgebounds::ingest::ingest(&a.campaign, &mcap, &progress)?;
+    drop(progress);
     eprintln!(
         "      {} sensors, {} runs, {} samples, {} profile tracks ({:.1} s)",
         ing.sensors,

@@ -11,6 +11,7 @@ use bridgebounds::interval::reference::{
 };
 use bridgebounds::interval::refine::{refine, RefineOptions};
 use bridgebounds::interval::{Analysis, IamResult};
+use bridgebounds::progress::{self, Progress};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -63,39 +64,43 @@ fn outputs_of(a: &ReproduceArgs) -> Vec<std::path::PathBuf> {
     v
 }
 
+/// A row of examples/paper/published.csv (an empty cell: the paper gives no value).
+#[derive(serde::Deserialize)]
+struct PublishedRow {
+    table: u8,
+    speed_m_s: f64,
+    eta: f64,
+    iam_upper: Option<f64>,
+    iam_sub_upper: Option<f64>,
+    mcm_upper: Option<f64>,
+    iam_lower: Option<f64>,
+    iam_sub_lower: Option<f64>,
+    mcm_lower: Option<f64>,
+}
+
 fn published() -> Result<Vec<Published>> {
     let text = include_str!("../../examples/paper/published.csv");
-    let mut out = Vec::new();
-    for (ln, line) in text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.starts_with('#') && !l.starts_with("table"))
-    {
-        let f: Vec<&str> = line.split(',').collect();
-        let num = |s: &str| -> Result<Option<f64>> {
-            if s.trim().is_empty() {
-                Ok(None)
-            } else {
-                Ok(Some(s.trim().parse().with_context(|| {
-                    format!("published.csv line {}: `{s}`", ln + 1)
-                })?))
-            }
-        };
-        out.push(Published {
-            table: f[0].parse()?,
-            speed: f[1].parse()?,
-            eta: f[2].parse()?,
-            v: [
-                num(f[3])?,
-                num(f[4])?,
-                num(f[5])?,
-                num(f[6])?,
-                num(f[7])?,
-                num(f[8])?,
-            ],
-        });
-    }
-    Ok(out)
+    let mut rd = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    rd.deserialize::<PublishedRow>()
+        .map(|row| {
+            let r = row.context("examples/paper/published.csv")?;
+            Ok(Published {
+                table: r.table,
+                speed: r.speed_m_s,
+                eta: r.eta,
+                v: [
+                    r.iam_upper,
+                    r.iam_sub_upper,
+                    r.mcm_upper,
+                    r.iam_lower,
+                    r.iam_sub_lower,
+                    r.mcm_lower,
+                ],
+            })
+        })
+        .collect()
 }
 
 #[derive(Default, Clone)]
@@ -178,6 +183,9 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     let mut rows: Vec<(f64, f64, CaseResult)> = Vec::new();
     // Time histories of the first profile at the figure's speed, one panel per η.
     let mut panels: Vec<bridgebounds::plot::Panel> = Vec::new();
+    let progress = super::progress::Bars::stderr(false);
+    let cases = (plan.etas.len() * plan.speeds.len()) as u64;
+    let all = progress::stage(&progress, &format!("table {}: cases", a.table), cases);
     for &eta in &plan.etas {
         let an = paper::analysis(a.table, eta)?;
         // The paper's three most contributing parameters a1, a10, a23, two subintervals each.
@@ -193,32 +201,59 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
             })
             .collect::<Result<Vec<_>>>()?;
         for &speed in &plan.speeds {
-            let acc = case_result(&a, &plan, &an, &split, &pso, (speed, eta), &mut panels)?;
-            eprintln!(
+            let case = Case {
+                an: &an,
+                split: &split,
+                pso: &pso,
+                speed,
+                eta,
+            };
+            let acc = case_result(&a, &plan, &case, &mut panels, &progress)?;
+            progress.note(&format!(
                 "v = {speed} m/s, eta = {eta}: IAM [{:.4e}, {:.4e}], IAM+sub [{:.4e}, {:.4e}], MCM [{:.4e}, {:.4e}], refined [{:.4e}, {:.4e}] ({} profiles, {} samples)",
                 acc.iam.0, acc.iam.1, acc.sub.0, acc.sub.1, acc.mcm.0, acc.mcm.1, acc.refined.0, acc.refined.1, plan.profiles, plan.samples
-            );
+            ));
+            all.advance(1);
             rows.push((speed, eta, acc));
         }
     }
+    drop(all);
+    drop(progress);
     if a.table == 4 {
         return write_table4(&a, &plan, &rows[0].2);
     }
     write_table(&a, &plan, &rows, &panels)
 }
 
+/// One case of a table: the model of its η, the subintervals, the PSO options and the speed.
+struct Case<'a> {
+    an: &'a Analysis,
+    split: &'a [(usize, usize)],
+    pso: &'a PsoOptions,
+    speed: f64,
+    eta: f64,
+}
+
 /// One case (speed, η) over every profile: the bounds of each method averaged over the
-/// profiles, their solves and times; the figure's panel from the first profile.
+/// profiles, their solves and times; the figure's panel from the first profile. Reports a
+/// stage of one unit per profile to `progress` (its Monte Carlo a stage inside it).
 fn case_result(
     a: &ReproduceArgs,
     plan: &Plan,
-    an: &Analysis,
-    split: &[(usize, usize)],
-    pso: &PsoOptions,
-    (speed, eta): (f64, f64),
+    case: &Case<'_>,
     panels: &mut Vec<bridgebounds::plot::Panel>,
+    progress: &(dyn Progress + Sync),
 ) -> Result<CaseResult> {
+    let Case {
+        an,
+        split,
+        pso,
+        speed,
+        eta,
+    } = *case;
     let mut acc = CaseResult::default();
+    let label = format!("v = {speed} m/s, eta = {eta}: profiles");
+    let profiles = progress::stage(progress, &label, plan.profiles as u64);
     for prof in 0..plan.profiles {
         let seed = a.seed * 1000 + prof as u64;
         let sc = paper::scenario(an, speed, seed)?;
@@ -248,9 +283,9 @@ fn case_result(
                 samples: plan.samples,
                 seed,
                 latin_hypercube: false,
-                progress: false,
             },
             &[b.peak[0].sign],
+            progress,
         )?;
         acc.mcm_s += t.elapsed().as_secs_f64();
         if speed == plan.fig_speed && prof == 0 && a.table != 4 {
@@ -262,7 +297,9 @@ fn case_result(
         acc.sub.1 += sb.peak[0].upper;
         acc.mcm.0 += mc.peak_bounds[0].0;
         acc.mcm.1 += mc.peak_bounds[0].1;
+        profiles.advance(1);
     }
+    drop(profiles);
     let n = plan.profiles as f64;
     for v in [
         &mut acc.iam,
@@ -340,21 +377,62 @@ fn write_table4(a: &ReproduceArgs, plan: &Plan, r: &CaseResult) -> Result<ExitCo
         "| MCM ({samples}) | {samples} | {:.3} | 110,000 |",
         r.mcm_s / n
     );
-    let csv = format!(
-        "method,solves,seconds,paper_seconds\niam,{},{:.4},1500\niam_sub,{},{:.4},12000\nrefined,{},{:.4},\nmcm,{samples},{:.4},110000\n",
-        r.iam_solves,
-        r.iam_s / n,
-        r.sub_solves,
-        r.sub_s / n,
-        r.refined_solves,
-        r.refined_s / n,
-        r.mcm_s / n
-    );
-    super::write_output(&a.out.join("table4.csv"), csv.as_bytes(), &[], a.force)?;
+    let mut csv = super::csv_out::CsvOut::new();
+    csv.record(["method", "solves", "seconds", "paper_seconds"])?;
+    let secs = |s: f64| format!("{:.4}", s / n);
+    csv.record([
+        "iam".into(),
+        r.iam_solves.to_string(),
+        secs(r.iam_s),
+        "1500".into(),
+    ])?;
+    csv.record([
+        "iam_sub".into(),
+        r.sub_solves.to_string(),
+        secs(r.sub_s),
+        "12000".into(),
+    ])?;
+    csv.record([
+        "refined".into(),
+        r.refined_solves.to_string(),
+        secs(r.refined_s),
+        String::new(),
+    ])?;
+    csv.record([
+        "mcm".into(),
+        samples.to_string(),
+        secs(r.mcm_s),
+        "110000".into(),
+    ])?;
+    let csv = csv.into_bytes()?;
+    super::write_output(&a.out.join("table4.csv"), &csv, &[], a.force)?;
     super::write_output(&a.out.join("table4.md"), md.as_bytes(), &[], a.force)?;
     println!("{md}");
     Ok(ExitCode::SUCCESS)
 }
+
+/// The columns of table2.csv and table3.csv.
+const TABLE_COLUMNS: [&str; 19] = [
+    "speed_m_s",
+    "eta",
+    "iam_upper",
+    "iam_sub_upper",
+    "mcm_upper",
+    "paper_iam_upper",
+    "paper_mcm_upper",
+    "iam_lower",
+    "iam_sub_lower",
+    "mcm_lower",
+    "paper_iam_lower",
+    "paper_mcm_lower",
+    "refined_upper",
+    "refined_outer_upper",
+    "refined_lower",
+    "refined_outer_lower",
+    "refined_gap_max",
+    "refined_solves_max",
+    "refined_seconds_mean",
+];
 
 /// Table 2 or 3: the bounds of every case beside the published values, as CSV, Markdown and
 /// the figure.
@@ -376,7 +454,8 @@ fn write_table(
         (1e-3, "mm")
     };
     let rel = |x: f64, r: f64| 100.0 * (x - r) / r.abs();
-    let mut csv = String::from("speed_m_s,eta,iam_upper,iam_sub_upper,mcm_upper,paper_iam_upper,paper_mcm_upper,iam_lower,iam_sub_lower,mcm_lower,paper_iam_lower,paper_mcm_lower,refined_upper,refined_outer_upper,refined_lower,refined_outer_lower,refined_gap_max,refined_solves_max,refined_seconds_mean\n");
+    let mut csv = super::csv_out::CsvOut::new();
+    csv.record(TABLE_COLUMNS)?;
     let mut md = format!(
         "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {profiles} good-road profiles, MCM with {samples} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|; refined: attained by full solves [outer bound], largest gap of any profile.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % | refined upper [outer] | refined lower [outer] | gap % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         a.table,
@@ -386,27 +465,28 @@ fn write_table(
     for (speed, eta, r) in rows {
         let p = find(*speed, *eta);
         let pv = |i: usize| p.and_then(|p| p.v[i]);
-        let _ = writeln!(
-            csv,
-            "{speed},{eta},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{:.4}",
-            r.iam.1,
-            r.sub.1,
-            r.mcm.1,
+        let e6 = |x: f64| format!("{x:.6e}");
+        csv.record([
+            speed.to_string(),
+            eta.to_string(),
+            e6(r.iam.1),
+            e6(r.sub.1),
+            e6(r.mcm.1),
             opt(pv(0), scale),
             opt(pv(2), scale),
-            r.iam.0,
-            r.sub.0,
-            r.mcm.0,
+            e6(r.iam.0),
+            e6(r.sub.0),
+            e6(r.mcm.0),
             opt(pv(3), scale),
             opt(pv(5), scale),
-            r.refined.1,
-            r.refined_outer.1,
-            r.refined.0,
-            r.refined_outer.0,
-            r.refined_gap,
-            r.refined_solves,
-            r.refined_s / profiles as f64
-        );
+            e6(r.refined.1),
+            e6(r.refined_outer.1),
+            e6(r.refined.0),
+            e6(r.refined_outer.0),
+            format!("{:.6}", r.refined_gap),
+            r.refined_solves.to_string(),
+            format!("{:.4}", r.refined_s / profiles as f64),
+        ])?;
         let pp = |i: usize| pv(i).map(|v| format!(" ({v:.2})")).unwrap_or_default();
         let prel = |a: usize, b: usize| match (pv(a), pv(b)) {
             (Some(x), Some(y)) => format!(" ({:.2})", rel(x, y)),
@@ -432,7 +512,7 @@ fn write_table(
     }
     super::write_output(
         &a.out.join(format!("{name}.csv")),
-        csv.as_bytes(),
+        &csv.into_bytes()?,
         &[],
         a.force,
     )?;

@@ -6,7 +6,6 @@ use bridgebounds::model::road::{
     IRI_INIT_LENGTH,
 };
 use clap::{Args, Subcommand};
-use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -79,19 +78,21 @@ pub fn run(cmd: RoadCommand) -> Result<ExitCode> {
                 &offsets,
                 a.seed,
             )?;
-            let mut out = String::from("distance_m");
+            let mut out = super::csv_out::CsvOut::new();
+            out.field("distance_m")?;
             for t in &p.tracks {
-                let _ = write!(out, ",y={}", t.lateral_offset);
+                out.field(format_args!("y={}", t.lateral_offset))?;
             }
-            out.push('\n');
+            out.end()?;
             for i in 0..p.n_samples() {
-                let _ = write!(out, "{:.4}", p.x_at(i));
+                out.field(format_args!("{:.4}", p.x_at(i)))?;
                 for t in &p.tracks {
-                    let _ = write!(out, ",{:.7}", t.elevation[i]);
+                    out.field(format_args!("{:.7}", t.elevation[i]))?;
                 }
-                out.push('\n');
+                out.end()?;
             }
-            super::write_output(&a.output, out.as_bytes(), &[], a.force)?;
+            let out = out.into_bytes()?;
+            super::write_output(&a.output, &out, &[], a.force)?;
             eprintln!(
                 "wrote {} ({} samples × {} tracks)",
                 a.output.display(),

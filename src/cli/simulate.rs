@@ -4,13 +4,12 @@ use anyhow::{bail, Context, Result};
 use bridgebounds::dynamics::system::{
     BridgeSystem, ModalOptions, ResponseKind, ResponseLocation, ResponseSpec,
 };
-use bridgebounds::dynamics::vbi::{solve, Crossing, SolveOptions};
+use bridgebounds::dynamics::vbi::{solve, Crossing, Solution, SolveOptions};
 use bridgebounds::interval::auto_time_step;
 use bridgebounds::model::bridge::Bridge;
 use bridgebounds::model::road::{synthesize, Band, RoadProfile, RoughnessPsd};
 use bridgebounds::model::vehicle::Vehicle;
 use clap::Args;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -122,58 +121,14 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
         },
     )?;
     let responses: Vec<ResponseSpec> = if a.responses.is_empty() {
-        let span = sys.bridge.spans.last().unwrap();
-        let mut v = Vec::new();
-        for kind in [
-            ResponseKind::Deflection,
-            ResponseKind::Moment,
-            ResponseKind::Strain,
-        ] {
-            for g in &span.girders {
-                v.push(sys.response(
-                    kind.clone(),
-                    ResponseLocation {
-                        span: span.number,
-                        girder: g.number,
-                        x_fraction: 0.5,
-                    },
-                )?);
-            }
-        }
-        v
+        midspan_responses(&sys)?
     } else {
         a.responses
             .iter()
             .map(|s| parse_response(s, &sys))
             .collect::<Result<_>>()?
     };
-    let dt_flag = parse_dt(&a.dt)?;
-    let mut crossing = Crossing::over(
-        &sys,
-        &vehicle,
-        a.speed,
-        lane_center,
-        dt_flag.unwrap_or(1e-3),
-    );
-    if let Some(ap) = a.road_use.approach {
-        crossing.x_start = -ap;
-    }
-    let measured = a
-        .profile
-        .as_deref()
-        .map(|p| (p, &a.profile_file, &a.road_use));
-    let road = build_road(measured, &a.road, a.seed, &vehicle, &crossing, &sys)?;
-    let rough = measured.is_some() || a.road != "smooth";
-    crossing.dt = settle_dt(
-        dt_flag,
-        &sys,
-        &vehicle,
-        a.speed,
-        &road,
-        rough,
-        measured.is_some(),
-    );
-    let dt = crossing.dt;
+    let (crossing, road) = crossing_and_road(&a, &sys, &vehicle, lane_center)?;
     let sol = solve(
         &sys,
         &vehicle,
@@ -182,58 +137,137 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
         &responses,
         &SolveOptions::default(),
     )?;
-    // CSV with units and locations in the header.
-    let span_x = |r: &ResponseSpec| {
-        let s = sys
-            .bridge
-            .spans
-            .iter()
-            .find(|s| s.number == r.location.span)
-            .unwrap();
-        r.location.x_fraction * s.length
-    };
-    let mut out = String::new();
-    let _ = write!(out, "time [s],front_axle_x [m]");
-    for r in &responses {
-        let _ = write!(
-            out,
-            ",{} span{} girder{} x={:.3}m [{}]",
-            r.kind.name(),
-            r.location.span,
-            r.location.girder,
-            span_x(r),
-            r.kind.unit()
-        );
-    }
-    for (i, c) in vehicle.contacts.iter().enumerate() {
-        let _ = write!(
-            out,
-            ",tyre{} axle{} y={:+.3}m force [N]",
-            i + 1,
-            c.axle + 1,
-            c.y
-        );
-    }
-    out.push('\n');
-    for k in 0..sol.time.len() {
-        let _ = write!(out, "{:.6},{:.6}", sol.time[k], sol.front_axle_x[k]);
-        for r in &sol.responses {
-            let _ = write!(out, ",{:.9e}", r[k]);
-        }
-        for f in &sol.contact_forces {
-            let _ = write!(out, ",{:.3}", f[k]);
-        }
-        out.push('\n');
-    }
-    super::write_output(&a.output, out.as_bytes(), &inputs, a.force)?;
+    let csv = history_csv(&sys, &vehicle, &responses, &sol)?;
+    super::write_output(&a.output, &csv, &inputs, a.force)?;
     eprintln!(
         "{} steps of {} s, {} bridge modes (to {:.1} Hz); wrote {}",
         sol.time.len() - 1,
-        dt,
+        crossing.dt,
         sys.n_modes(),
         sys.modes.frequency_hz(sys.n_modes() - 1),
         a.output.display()
     );
+    print_peaks(&sys, &responses, &sol);
+    for (tyre, t) in &sol.contact_losses {
+        eprintln!(
+            "warning: tyre {} lost contact at t = {:.3} s (the linear model keeps it attached)",
+            tyre + 1,
+            t
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The default responses: deflection, moment and strain of every girder at the last span's
+/// midspan.
+fn midspan_responses(sys: &BridgeSystem) -> Result<Vec<ResponseSpec>> {
+    let Some(span) = sys.bridge.spans.last() else {
+        bail!("the bridge has no span");
+    };
+    let mut v = Vec::new();
+    for kind in [
+        ResponseKind::Deflection,
+        ResponseKind::Moment,
+        ResponseKind::Strain,
+    ] {
+        for g in &span.girders {
+            v.push(sys.response(
+                kind.clone(),
+                ResponseLocation {
+                    span: span.number,
+                    girder: g.number,
+                    x_fraction: 0.5,
+                },
+            )?);
+        }
+    }
+    Ok(v)
+}
+
+/// The crossing (its extent and time step) and the road under it, from the options.
+fn crossing_and_road(
+    a: &SimulateArgs,
+    sys: &BridgeSystem,
+    vehicle: &Vehicle,
+    lane_center: f64,
+) -> Result<(Crossing, RoadProfile)> {
+    let dt_flag = parse_dt(&a.dt)?;
+    let mut crossing = Crossing::over(sys, vehicle, a.speed, lane_center, dt_flag.unwrap_or(1e-3));
+    if let Some(ap) = a.road_use.approach {
+        crossing.x_start = -ap;
+    }
+    let measured = a
+        .profile
+        .as_deref()
+        .map(|p| (p, &a.profile_file, &a.road_use));
+    let road = build_road(measured, &a.road, a.seed, vehicle, &crossing, sys)?;
+    let rough = measured.is_some() || a.road != "smooth";
+    crossing.dt = settle_dt(
+        dt_flag,
+        sys,
+        vehicle,
+        a.speed,
+        &road,
+        rough,
+        measured.is_some(),
+    );
+    Ok((crossing, road))
+}
+
+/// Where along its span a response is (m from the span's start).
+fn response_x(sys: &BridgeSystem, r: &ResponseSpec) -> f64 {
+    sys.bridge
+        .spans
+        .iter()
+        .find(|s| s.number == r.location.span)
+        .map_or(0.0, |s| r.location.x_fraction * s.length)
+}
+
+/// The time histories as CSV, with units and locations in the header.
+fn history_csv(
+    sys: &BridgeSystem,
+    vehicle: &Vehicle,
+    responses: &[ResponseSpec],
+    sol: &Solution,
+) -> Result<Vec<u8>> {
+    let mut out = super::csv_out::CsvOut::new();
+    out.field("time [s]")?;
+    out.field("front_axle_x [m]")?;
+    for r in responses {
+        out.field(format_args!(
+            "{} span{} girder{} x={:.3}m [{}]",
+            r.kind.name(),
+            r.location.span,
+            r.location.girder,
+            response_x(sys, r),
+            r.kind.unit()
+        ))?;
+    }
+    for (i, c) in vehicle.contacts.iter().enumerate() {
+        out.field(format_args!(
+            "tyre{} axle{} y={:+.3}m force [N]",
+            i + 1,
+            c.axle + 1,
+            c.y
+        ))?;
+    }
+    out.end()?;
+    for k in 0..sol.time.len() {
+        out.field(format_args!("{:.6}", sol.time[k]))?;
+        out.field(format_args!("{:.6}", sol.front_axle_x[k]))?;
+        for r in &sol.responses {
+            out.field(format_args!("{:.9e}", r[k]))?;
+        }
+        for f in &sol.contact_forces {
+            out.field(format_args!("{:.3}", f[k]))?;
+        }
+        out.end()?;
+    }
+    out.into_bytes()
+}
+
+/// Each response's extremes and dynamic amplification, one line each, on stdout.
+fn print_peaks(sys: &BridgeSystem, responses: &[ResponseSpec], sol: &Solution) {
     println!("response                                   min            max        DAF");
     for (i, r) in responses.iter().enumerate() {
         let h = &sol.responses[i];
@@ -249,7 +283,7 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
                 r.kind.name(),
                 r.location.span,
                 r.location.girder,
-                span_x(r)
+                response_x(sys, r)
             ),
             mn,
             mx,
@@ -257,14 +291,6 @@ pub fn run(a: SimulateArgs) -> Result<ExitCode> {
             r.kind.unit()
         );
     }
-    for (tyre, t) in &sol.contact_losses {
-        eprintln!(
-            "warning: tyre {} lost contact at t = {:.3} s (the linear model keeps it attached)",
-            tyre + 1,
-            t
-        );
-    }
-    Ok(ExitCode::SUCCESS)
 }
 
 /// The files a simulation reads (bridge, vehicle file unless a preset, profile), which its

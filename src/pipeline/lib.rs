@@ -10,7 +10,7 @@
 //! modules are re-exported so that `crate::model` and friends name the same things here as in
 //! the physics crate.
 
-pub use bridgebounds_physics::{dynamics, input, interval, model};
+pub use bridgebounds_physics::{dynamics, input, interval, model, progress};
 
 pub mod campaign;
 pub mod check;

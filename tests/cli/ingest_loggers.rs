@@ -48,7 +48,8 @@ fn campaign(tmp: &TempDir, manifest: &str, files: &[(&str, Vec<u8>)]) -> PathBuf
 /// Reads a campaign with the library: the samples per manifest sensor, and the runs.
 fn read(dir: &Path) -> (Vec<bridgebounds::campaign::SensorSeries>, Vec<String>) {
     let c = Campaign::load(dir).expect("manifest");
-    let data = bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).expect("ingest");
+    let data =
+        bridgebounds::ingest::read_campaign(&c, &bridgebounds::progress::Silent).expect("ingest");
     (
         data.series.clone(),
         data.runs.iter().map(|r| r.id.clone()).collect(),
@@ -534,7 +535,8 @@ fn a_day_long_record_with_five_crossings_gives_five_runs() {
     ingest_fails(&tmp, &dir, &["campaign.toml", "line"]);
     std::fs::write(dir.join("campaign.toml"), fill_todos(&skeleton)).unwrap();
     let c = Campaign::load(&dir).expect("filled skeleton parses");
-    let data = bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).expect("ingest");
+    let data =
+        bridgebounds::ingest::read_campaign(&c, &bridgebounds::progress::Silent).expect("ingest");
     assert_eq!(data.runs.len(), 5);
     for (r, &tc) in data.runs.iter().zip(&crossings) {
         let from =
@@ -628,7 +630,7 @@ fn runs_cut_from_a_record_by_windows() {
         c.manifest.runs[1].start.unix_ns(),
         c.manifest.records[0].start.unix_ns() + 19_990 * 1_000_000_000
     );
-    let data = bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).unwrap();
+    let data = bridgebounds::ingest::read_campaign(&c, &bridgebounds::progress::Silent).unwrap();
     assert_eq!(
         data.runs[0].sensors["S1"].samples, 81,
         "20 s at 4 Hz, both ends"

@@ -27,6 +27,7 @@ mod ingest_python_interop;
 mod model_opensees;
 mod pipeline_campaign;
 mod pipeline_mirror;
+mod progress_output;
 mod reliability_kill;
 mod reliability_outputs;
 mod report_html;

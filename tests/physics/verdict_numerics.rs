@@ -95,6 +95,7 @@ fn refined_bounds_are_attained_and_contain_monte_carlo() {
     let iam = an.iam(&sc).unwrap();
     let pso = PsoOptions::default();
     let r = refine(&an, &sc, &iam, &pso, &RefineOptions::default()).unwrap();
+    let recorder = bridgebounds::progress::Recorder::default();
     let mc = monte_carlo(
         &an,
         &sc,
@@ -102,11 +103,20 @@ fn refined_bounds_are_attained_and_contain_monte_carlo() {
             samples: 120,
             seed: 3,
             latin_hypercube: true,
-            progress: false,
         },
         &r.outer.peak.iter().map(|p| p.sign).collect::<Vec<_>>(),
+        &recorder,
     )
     .unwrap();
+    // One stage of one unit per sample, advanced from the pool's threads, closed at the end.
+    let seen = recorder.recorded();
+    assert_eq!(seen.stages.len(), 1, "{seen:?}");
+    let s = &seen.stages[0];
+    assert_eq!(
+        (s.label.as_str(), s.total, s.done),
+        ("Monte Carlo", 120, 120)
+    );
+    assert!(s.finished && seen.stray == 0, "{seen:?}");
     for k in 0..4 {
         let ip = &r.inner_peak[k];
         let op = &r.outer.peak[k];

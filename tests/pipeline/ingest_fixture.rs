@@ -215,8 +215,8 @@ fn ingest_is_deterministic_and_leaves_inputs_alone() {
     let before = snapshot(&fixture_dir());
     let a = tmp.join("a.mcap");
     let b = tmp.join("b.mcap");
-    bridgebounds::ingest::ingest(&fixture_dir(), &a, &mut |_, _, _| {}).unwrap();
-    bridgebounds::ingest::ingest(&fixture_dir(), &b, &mut |_, _, _| {}).unwrap();
+    bridgebounds::ingest::ingest(&fixture_dir(), &a, &bridgebounds::progress::Silent).unwrap();
+    bridgebounds::ingest::ingest(&fixture_dir(), &b, &bridgebounds::progress::Silent).unwrap();
     assert_eq!(
         std::fs::read(&a).unwrap(),
         std::fs::read(&b).unwrap(),
@@ -228,4 +228,32 @@ fn ingest_is_deterministic_and_leaves_inputs_alone() {
         ["a.mcap", "b.mcap"],
         "no temporary files left behind"
     );
+}
+
+#[test]
+fn ingest_reports_reading_and_writing_to_their_totals() {
+    let tmp = TempDir::new("progress");
+    let out = tmp.join("p.mcap");
+    let rec = bridgebounds::progress::Recorder::default();
+    let report = bridgebounds::ingest::ingest(&fixture_dir(), &out, &rec).unwrap();
+    let seen = rec.recorded();
+    let labels: Vec<&str> = seen.stages.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(labels, ["reading raw files", "writing MCAP"], "{seen:?}");
+    for s in &seen.stages {
+        assert!(s.finished && s.depth == 0, "{s:?}");
+        assert_eq!(s.done, s.total, "{s:?}");
+    }
+    // Reading counts the bytes of every raw file of every run, writing every message.
+    let c = bridgebounds::campaign::Campaign::load(&fixture_dir()).unwrap();
+    let raw_bytes: u64 = c
+        .manifest
+        .runs
+        .iter()
+        .flat_map(|r| &r.files)
+        .map(|f| std::fs::metadata(c.resolve(&f.path)).unwrap().len())
+        .sum();
+    assert!(raw_bytes > 0);
+    assert_eq!(seen.stages[0].total, raw_bytes);
+    assert_eq!(seen.stages[1].total, report.written.messages);
+    assert_eq!(seen.stray, 0);
 }

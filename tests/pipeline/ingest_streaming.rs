@@ -11,20 +11,21 @@ use std::path::{Path, PathBuf};
 /// The campaign at `dir` written by the in-memory path.
 fn in_memory(dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
     let c = Campaign::load(dir).map_err(|e| e.to_string())?;
-    let data =
-        bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).map_err(|e| e.to_string())?;
+    let data = bridgebounds::ingest::read_campaign(&c, &bridgebounds::progress::Silent)
+        .map_err(|e| e.to_string())?;
     assert!(
         data.spilled.is_empty(),
         "read_campaign keeps its samples in memory"
     );
-    bridgebounds::store::write_ingested(out, &data, &mut |_, _| {}).map_err(|e| e.to_string())?;
+    bridgebounds::store::write_ingested(out, &data, &bridgebounds::progress::Silent)
+        .map_err(|e| e.to_string())?;
     Ok(std::fs::read(out).unwrap())
 }
 
 /// The campaign at `dir` written by `ingest` (streamed, spilled); also asserts that the
 /// output directory holds nothing but the output afterwards.
 fn streamed(tmp: &TempDir, dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
-    let r = bridgebounds::ingest::ingest(dir, out, &mut |_, _, _| {});
+    let r = bridgebounds::ingest::ingest(dir, out, &bridgebounds::progress::Silent);
     let mut left: Vec<String> = std::fs::read_dir(out.parent().unwrap())
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

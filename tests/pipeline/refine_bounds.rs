@@ -73,9 +73,9 @@ fn refined_bounds_contain_monte_carlo_of_full_solves() {
             samples: 60,
             seed: 11,
             latin_hypercube: true,
-            progress: false,
         },
         &signs,
+        &bridgebounds::progress::SILENT,
     )
     .unwrap();
     for k in 0..signs.len() {

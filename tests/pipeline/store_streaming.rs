@@ -43,7 +43,7 @@ fn long_campaign(tmp: &TempDir) -> PathBuf {
     }
     std::fs::write(&raw, out).unwrap();
     let mcap = tmp.join("long.mcap");
-    bridgebounds::ingest::ingest(&dir, &mcap, &mut |_, _, _| {}).unwrap();
+    bridgebounds::ingest::ingest(&dir, &mcap, &bridgebounds::progress::Silent).unwrap();
     mcap
 }
 

@@ -4,6 +4,6 @@
 /// Ingests the pristine fixture into `dir/fixture.mcap` with the library and returns the path.
 pub fn ingest_fixture(dir: &TempDir) -> PathBuf {
     let out = dir.join("fixture.mcap");
-    bridgebounds::ingest::ingest(&fixture_dir(), &out, &mut |_, _, _| {}).expect("ingest fixture");
+    bridgebounds::ingest::ingest(&fixture_dir(), &out, &bridgebounds::progress::Silent).expect("ingest fixture");
     out
 }

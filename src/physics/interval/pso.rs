@@ -34,6 +34,13 @@ impl Default for PsoOptions {
     }
 }
 
+/// The evaluations of `f` that [`minimize`] makes: one per particle, then one per particle
+/// and iteration (seeds take particles' places, they add none).
+pub fn solves(opts: &PsoOptions) -> usize {
+    let np = opts.particles.max(1);
+    np * (1 + opts.iterations.max(1))
+}
+
 /// Minimises `f` over [−1, 1]ⁿ; returns (best λ, best value). `seeds` are extra starting
 /// particles (e.g. a known vertex), placed first.
 pub fn minimize(
@@ -108,6 +115,29 @@ mod tests {
         assert!((val - exact).abs() < 1e-9 * exact.abs(), "{val} vs {exact}");
         for (xi, ci) in x.iter().zip(c) {
             assert_eq!(*xi, -ci.signum());
+        }
+    }
+
+    #[test]
+    fn solves_counts_every_evaluation() {
+        for (particles, iterations, seeds) in [(30, 150, 0), (12, 12, 3), (1, 0, 0), (0, 5, 1)] {
+            let opts = PsoOptions {
+                particles,
+                iterations,
+                ..PsoOptions::default()
+            };
+            let seed: Vec<Vec<f64>> = (0..seeds).map(|_| vec![0.5, -0.5]).collect();
+            let mut n = 0;
+            let mut f = |l: &[f64]| {
+                n += 1;
+                l[0] * l[1]
+            };
+            minimize(2, &mut f, &opts, &seed);
+            assert_eq!(
+                n,
+                solves(&opts),
+                "{particles} x {iterations}, {seeds} seeds"
+            );
         }
     }
 

@@ -9,6 +9,7 @@ use crate::interval::bounds::{peak_bounds, Expansion, PeakBounds};
 use crate::interval::params::ParametricModel;
 use crate::interval::pso::{self, PsoOptions};
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
+use crate::progress::{self, Progress};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -136,33 +137,11 @@ pub fn subinterval_bounds(
     Ok(m)
 }
 
-/// Chooses the `top` parameters with the largest contribution to the width of the peak of
-/// response `k`.
-pub fn top_contributors(r: &IamResult, k: usize, top: usize) -> Vec<usize> {
-    let x = expansion(r, k);
-    let t = x
-        .midpoint
-        .iter()
-        .enumerate()
-        .fold(
-            (0, 0.0f64),
-            |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
-        )
-        .0;
-    crate::interval::bounds::contributions(&x, t)
-        .into_iter()
-        .take(top)
-        .map(|(i, _)| i)
-        .collect()
-}
-
 #[derive(Clone, Debug)]
 pub struct McOptions {
     pub samples: usize,
     pub seed: u64,
     pub latin_hypercube: bool,
-    /// Show progress on stderr.
-    pub progress: bool,
 }
 
 /// Monte Carlo bounds, with the running peak bounds after every sample (convergence, Fig. 7).
@@ -216,12 +195,14 @@ pub fn signed_peak(h: &[f64], sign: f64) -> f64 {
     sign * h.iter().map(|v| sign * v).fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// Monte Carlo over the box. `signs` gives the direction of each response's peak.
+/// Monte Carlo over the box. `signs` gives the direction of each response's peak. Reports
+/// one stage, "Monte Carlo", of one unit per sample to `progress`.
 pub fn monte_carlo(
     an: &Analysis,
     sc: &Scenario,
     opts: &McOptions,
     signs: &[f64],
+    progress: &(dyn Progress + Sync),
 ) -> Result<McResult, IntervalError> {
     if opts.samples == 0 {
         return Err(IntervalError::Input(
@@ -244,23 +225,17 @@ pub fn monte_carlo(
     } else {
         vec![]
     };
-    let done = AtomicUsize::new(0);
-    let show = opts.progress && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let stage = progress::stage(progress, "Monte Carlo", opts.samples as u64);
     let results: Vec<Result<Vec<Vec<f64>>, IntervalError>> = (0..opts.samples)
         .into_par_iter()
         .map(|i| {
             let lambda = sample_lambda(opts, np, i, &perms);
             let r = an.solve_at(sc, &an.model.at_lambda(&lambda));
-            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-            if show && (d % 50 == 0 || d == opts.samples) {
-                eprint!("\rMonte Carlo: {d}/{} samples", opts.samples);
-                if d == opts.samples {
-                    eprintln!();
-                }
-            }
+            progress.advance(1);
             r
         })
         .collect();
+    drop(stage);
     let mut lower: Vec<Vec<f64>> = vec![];
     let mut upper: Vec<Vec<f64>> = vec![];
     let mut peaks = Vec::with_capacity(opts.samples);
@@ -303,7 +278,8 @@ pub fn monte_carlo(
 
 /// Bounds of the peak of response `k` of the full model by PSO directly over the VBI solver
 /// within the box (beyond the paper: a third reference, not limited by the Taylor expansion
-/// nor by sampling). Returns (lower, upper, solves).
+/// nor by sampling). Returns (lower, upper, solves). Reports one stage, "global PSO", of one
+/// unit per solve to `progress`.
 pub fn global_peak_bounds(
     an: &Analysis,
     sc: &Scenario,
@@ -311,15 +287,19 @@ pub fn global_peak_bounds(
     sign: f64,
     opts: &PsoOptions,
     seeds: &[Vec<f64>],
+    progress: &(dyn Progress + Sync),
 ) -> Result<(f64, f64, usize), IntervalError> {
     let np = an.model.params.len();
     let solves = AtomicUsize::new(0);
+    let per_swarm = pso::solves(opts);
+    let _stage = progress::stage(progress, "global PSO", 2 * per_swarm as u64);
     // One swarm per direction; the two are independent (each its own seeded stream), so
     // they run side by side with the same result as one after the other.
     let run = |dir: f64| -> Result<f64, IntervalError> {
         let mut failure: Option<IntervalError> = None;
         let mut f = |l: &[f64]| -> f64 {
             solves.fetch_add(1, Ordering::Relaxed);
+            progress.advance(1);
             match an.solve_at(sc, &an.model.at_lambda(l)) {
                 Ok(r) => dir * signed_peak(&r[k], sign),
                 Err(e) => {

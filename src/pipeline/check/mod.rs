@@ -19,8 +19,11 @@
 //!   why, and the free fit says which parameters explain it.
 //!
 //! Reports: [`CheckReport::table`] (terminal, values relative to the baseline),
-//! [`CheckReport::to_json`], [`CheckReport::to_junit`] (one test case per run and sensor).
+//! [`CheckReport::to_json`], [`CheckReport::to_junit`] (one test case per run and sensor,
+//! `junit`).
 //! This module reads the store and its records; it knows nothing of how they were computed.
+
+mod junit;
 
 use crate::campaign::{flags, time::format_ns, Manifest};
 use crate::store::records::{
@@ -798,22 +801,6 @@ fn run_table(o: &mut String, r: &RunCheck) {
     }
 }
 
-fn xml_escape(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for ch in s.chars() {
-        match ch {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&apos;"),
-            c if (c as u32) < 0x20 && c != '\n' && c != '\t' => {}
-            c => o.push(c),
-        }
-    }
-    o
-}
-
 impl CheckReport {
     /// True when every sensor of every run passes.
     pub fn passed(&self) -> bool {
@@ -882,78 +869,11 @@ impl CheckReport {
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::to_value(self).expect("the report serialises")
     }
-
-    /// A JUnit XML report: one `<testsuite>` per run, one `<testcase>` per sensor.
-    pub fn to_junit(&self) -> String {
-        let mut o = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-        let total: usize = self.runs.iter().map(|r| r.sensors.len()).sum();
-        let failed: usize = self
-            .runs
-            .iter()
-            .map(|r| r.sensors.iter().filter(|s| !s.passed()).count())
-            .sum();
-        let _ = writeln!(
-            o,
-            "<testsuites name=\"bridgebounds check: {}\" tests=\"{total}\" failures=\"{failed}\">",
-            xml_escape(&self.campaign)
-        );
-        for r in &self.runs {
-            let f = r.sensors.iter().filter(|s| !s.passed()).count();
-            let _ = writeln!(
-                o,
-                "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{f}\" errors=\"0\">",
-                xml_escape(&r.run),
-                r.sensors.len()
-            );
-            for s in &r.sensors {
-                let name = format!("{}/{}", s.sensor, s.quantity);
-                let _ = write!(
-                    o,
-                    "    <testcase classname=\"{}.{}\" name=\"{}\"",
-                    xml_escape(&self.campaign.replace('.', "_")),
-                    xml_escape(&r.run),
-                    xml_escape(&name)
-                );
-                if s.passed() {
-                    o.push_str("/>\n");
-                } else {
-                    let _ = writeln!(
-                        o,
-                        ">\n      <failure message=\"{}\" type=\"{}\">{}</failure>\n    </testcase>",
-                        xml_escape(&s.message),
-                        if s.verdict == "cannot judge" { "cannot-judge" } else { "outside-bounds" },
-                        xml_escape(&format!(
-                            "fraction inside {:.4}, peak {:?} in [{:?}, {:?}], tolerance {:e} ({}), worst exceedance {:e} at {}",
-                            s.fraction_inside,
-                            s.measured_peak,
-                            s.peak_lower,
-                            s.peak_upper,
-                            s.tolerance,
-                            s.noise_source,
-                            s.worst_exceedance,
-                            s.worst_exceedance_time.as_deref().unwrap_or("-")
-                        ))
-                    );
-                }
-            }
-            o.push_str("  </testsuite>\n");
-        }
-        o.push_str("</testsuites>\n");
-        o
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn xml_escape_escapes_markup_and_drops_control_characters() {
-        assert_eq!(
-            xml_escape("a<b>&\"c\"'\u{1}"),
-            "a&lt;b&gt;&amp;&quot;c&quot;&apos;"
-        );
-    }
 
     #[test]
     fn normal_quantile_and_sidak_match_tables() {

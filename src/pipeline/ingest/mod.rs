@@ -38,6 +38,7 @@ use crate::campaign::{
     flags, Campaign, CampaignError, ProfileTrack, QualityCounts, RawFormat, RoadProfile,
     SensorSeries,
 };
+use crate::progress::{self, Progress};
 use crate::store::spill::{Sample, Segment, SpillFile, SpillWriter, SpilledSeries};
 use crate::store::{
     self, IngestedCampaign, InputFile, RunFileRecord, RunRecord, RunSensorQuality, StoreError,
@@ -111,10 +112,6 @@ impl IngestError {
         }
     }
 }
-
-/// Progress of an ingest: `stage` is `"read"` (units: bytes of raw files) or `"write"`
-/// (units: messages).
-pub type ProgressFn<'a> = dyn FnMut(&str, u64, u64) + 'a;
 
 /// What [`ingest`] did.
 #[derive(Debug, Clone)]
@@ -657,12 +654,16 @@ fn file_context<'a>(c: &'a Campaign, ri: usize, fi: usize) -> table::FileContext
     }
 }
 
+/// The label of the stage of reading raw files (units: bytes), which [`ingest`] follows with
+/// the writer's "writing MCAP" (units: messages).
+pub const READ_STAGE: &str = "reading raw files";
+
 /// Reads every raw and profile file of a campaign into SI samples in memory, ready for
 /// [`store::write_ingested`]. The raw files are read whole; [`ingest`] streams them instead
 /// (see [`read_campaign_spilled`]), with the same results.
 pub fn read_campaign<'a>(
     c: &'a Campaign,
-    progress: &mut ProgressFn<'_>,
+    progress: &dyn Progress,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
     let mut files = model_files(c)?;
@@ -689,8 +690,9 @@ pub fn read_campaign<'a>(
         })
         .collect();
     let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
-    progress("read", 0, total_bytes);
-    let results = parse_parallel(c, &tasks, total_bytes, progress);
+    let stage = progress::stage(progress, READ_STAGE, total_bytes);
+    let results = parse_parallel(c, &tasks, &stage);
+    drop(stage);
     drop(tasks);
     let parsed: BTreeMap<(usize, usize), (u64, u32)> = first_of
         .values()
@@ -746,7 +748,7 @@ fn empty_campaign_series(c: &Campaign) -> Vec<SensorSeries> {
 pub fn read_campaign_spilled<'a>(
     c: &'a Campaign,
     scratch: &Path,
-    progress: &mut ProgressFn<'_>,
+    progress: &dyn Progress,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
     let mut files = model_files(c)?;
@@ -763,12 +765,12 @@ pub fn read_campaign_spilled<'a>(
             })
         })
         .collect::<Result<_, _>>()?;
-    let total_bytes = sizes.iter().sum();
-    progress("read", 0, total_bytes);
-    let results = run_parallel(keys.len(), progress, |i| {
+    let stage = progress::stage(progress, READ_STAGE, sizes.iter().sum());
+    let results = run_parallel(keys.len(), &stage, |i| {
         let (ri, fi) = keys[i];
-        (parse_spilled(c, ri, fi, i, scratch), sizes[i], total_bytes)
+        (parse_spilled(c, ri, fi, i, scratch), sizes[i])
     });
+    drop(stage);
     let mut parsed = BTreeMap::new();
     let results: Vec<Result<ParsedFile<(Arc<SpillFile>, String)>, IngestError>> = results
         .into_iter()
@@ -872,27 +874,22 @@ fn spill_series(path: &Path, s: &SensorSeries) -> std::io::Result<SpillWriter> {
 fn parse_parallel(
     c: &Campaign,
     tasks: &[Task<'_>],
-    total_bytes: u64,
-    progress: &mut ProgressFn<'_>,
+    stage: &progress::Stage<'_>,
 ) -> Vec<Result<table::FileData, IngestError>> {
-    run_parallel(tasks.len(), progress, |i| {
+    run_parallel(tasks.len(), stage, |i| {
         let t = &tasks[i];
         let ctx = file_context(c, t.run, t.file);
         debug_assert_eq!(ctx.shown, t.shown);
-        (
-            table::read_table(&ctx, t.bytes),
-            t.bytes.len() as u64,
-            total_bytes,
-        )
+        (table::read_table(&ctx, t.bytes), t.bytes.len() as u64)
     })
 }
 
-/// Runs `job(i)` for `i < n` on one thread per core; each job returns its result, the bytes
-/// it read and the total, reported to `progress` as jobs finish. Results in order of `i`.
+/// Runs `job(i)` for `i < n` on one thread per core; each job returns its result and the
+/// bytes it read, by which `stage` is advanced as jobs finish. Results in order of `i`.
 fn run_parallel<T: Send>(
     n: usize,
-    progress: &mut ProgressFn<'_>,
-    job: impl Fn(usize) -> (T, u64, u64) + Sync,
+    stage: &progress::Stage<'_>,
+    job: impl Fn(usize) -> (T, u64) + Sync,
 ) -> Vec<T> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     let workers = std::thread::available_parallelism()
@@ -901,13 +898,11 @@ fn run_parallel<T: Send>(
         .min(n)
         .max(1);
     let mut results: Vec<Option<T>> = (0..n).map(|_| None).collect();
-    let mut done = 0;
     if workers == 1 {
         for (i, slot) in results.iter_mut().enumerate() {
-            let (r, bytes, total) = job(i);
+            let (r, bytes) = job(i);
             *slot = Some(r);
-            done += bytes;
-            progress("read", done, total);
+            stage.advance(bytes);
         }
     } else {
         let next = AtomicUsize::new(0);
@@ -924,10 +919,9 @@ fn run_parallel<T: Send>(
                 });
             }
             drop(tx);
-            for (i, (r, bytes, total)) in rx {
-                done += bytes;
+            for (i, (r, bytes)) in rx {
                 results[i] = Some(r);
-                progress("read", done, total);
+                stage.advance(bytes);
             }
         });
     }
@@ -944,7 +938,7 @@ fn run_parallel<T: Send>(
 pub fn ingest(
     campaign: &Path,
     output: &Path,
-    progress: &mut ProgressFn<'_>,
+    progress: &dyn Progress,
 ) -> Result<IngestReport, IngestError> {
     let c = runs::with_detected_runs(Campaign::load(campaign)?)?;
     // The output rule before any work (and before the scratch directory beside it).
@@ -971,7 +965,7 @@ pub fn ingest(
     }
     let profile_samples = data.profile.tracks.iter().map(|t| t.x.len() as u64).sum();
     let tracks = data.profile.tracks.len();
-    let written = store::write_ingested(output, &data, &mut |d, t| progress("write", d, t))?;
+    let written = store::write_ingested(output, &data, progress)?;
     drop(data);
     drop(scratch);
     Ok(IngestReport {

@@ -65,6 +65,7 @@ use crate::model::road::{
     RoughnessPsd, Track, TyreFilter,
 };
 use crate::model::vehicle::VehicleSpec;
+use crate::progress::Progress;
 use crate::store::records::{
     prediction_record_name, to_metadata, AlignmentRecord, AlignmentSource, CampaignFitRecord,
     FitRecord, PredictionRecord, SensorPredictionRecord, CAMPAIGN_RECORD,
@@ -325,11 +326,6 @@ pub struct PredictReport {
     pub campaign_fit: Option<CampaignFitRecord>,
 }
 
-/// Name of the metadata record of a run's prediction.
-pub fn run_record_name(run_id: &str) -> String {
-    prediction_record_name(run_id)
-}
-
 fn glob(pattern: &str, name: &str) -> bool {
     match pattern.split_once('*') {
         None => pattern == name,
@@ -373,6 +369,29 @@ pub fn param_file(m: &Manifest, bspec: &BridgeSpec, vspec: &VehicleSpec) -> Para
         eta: None,
         parameters,
     }
+}
+
+/// The parametric model of one direction of travel (`decreasing`: in −x, the bridge
+/// mirrored) from the named bridge and vehicle specs: what [`Predictor::prepare_direction`]
+/// and the replay's motion both solve.
+fn direction_model(
+    (bridge_file, bridge): (&str, &BridgeSpec),
+    (vehicle_file, vehicle): (&str, &VehicleSpec),
+    pfile: &ParamFile,
+    decreasing: bool,
+) -> Result<ParametricModel, ParamError> {
+    let spec = if decreasing {
+        mirrored(bridge)
+    } else {
+        bridge.clone()
+    };
+    ParametricModel::new(
+        Path::new(bridge_file),
+        Path::new(vehicle_file),
+        spec,
+        vehicle.clone(),
+        pfile,
+    )
 }
 
 /// The spec mirrored for a crossing in −x: spans reversed, diaphragm fractions mirrored.
@@ -735,12 +754,13 @@ fn check_road_covers(
 
 /// Predicts the bounds of every run of the campaign in `input` and writes `output`
 /// (temporary file renamed into place; `output` must not be `input`). `progress` receives
-/// one line per step. The model is set up once ([`Predictor::new`]) and every run goes
-/// through [`Predictor::run`], the code path `watch` uses for one run at a time.
+/// one note per step and one stage, "predict", of [`RUN_STEPS`] units per run. The model is
+/// set up once ([`Predictor::new`]) and every run goes through [`Predictor::run`], the code
+/// path `watch` uses for one run at a time.
 pub fn predict(
     input: &Path,
     output: &Path,
-    progress: &mut (dyn FnMut(&str) + Send),
+    progress: &(dyn Progress + Sync),
 ) -> Result<PredictReport, PredictError> {
     // Refuse early, before any work, to overwrite the input.
     let writer_check = CampaignWriter::create(output, &[input.to_path_buf()]);
@@ -753,27 +773,22 @@ pub fn predict(
     let profile = reader.road_profile()?;
     // Runs are independent: two at a time keep both cores busy through the serial parts of
     // a run (the fits' trial solves), the refinement's parallel solves share the pool.
-    let shared_progress = std::sync::Mutex::new(&mut *progress);
+    let stage = crate::progress::stage(progress, "predict", RUN_STEPS * reader.runs().len() as u64);
     let outcomes: Vec<RunOutcome> = reader
         .runs()
         .par_iter()
         .zip(run_series_all.into_par_iter())
-        .map(|(run, run_series)| {
-            let mut say = |line: &str| {
-                if let Ok(mut p) = shared_progress.lock() {
-                    (*p)(line)
-                }
-            };
-            predictor.run(run, &profile, run_series, &mut say)
-        })
+        .map(|(run, run_series)| predictor.run(run, &profile, run_series, progress))
         .collect::<Result<_, _>>()?;
-    let progress = shared_progress
-        .into_inner()
-        .unwrap_or_else(|e| e.into_inner());
+    drop(stage);
     let campaign_fit = predictor.campaign_fit(&outcomes, progress)?;
     predictor.write(&reader, output, &outcomes, campaign_fit.as_ref())?;
     Ok(predictor.report(output, outcomes, campaign_fit))
 }
+
+/// The units of progress [`Predictor::run`] advances by for one run: the alignment, the
+/// fits, the expansion (IAM) and the bounds.
+pub const RUN_STEPS: u64 = 4;
 
 /// The sample windows `[start, end + 1)` of runs, for [`CampaignReader::sensor_windows`].
 pub fn run_windows(runs: &[RunRecord]) -> Vec<(u64, u64)> {
@@ -851,8 +866,12 @@ pub struct RunOutcome {
     /// Best-fit history per sensor: (log times, values).
     fitted: Vec<(Vec<u64>, Vec<f64>)>,
     /// The run as the campaign fit sees it (None when it cannot be judged).
-    fit_input: Option<(usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64)>,
+    fit_input: Option<FitInput>,
 }
+
+/// A run as the campaign fit sees it: (direction slot, scenario, entry in prediction time,
+/// channels, fitted entry T0, speed factor c, T0 range, c range).
+type FitInput = (usize, Scenario, f64, Vec<fit::Channel>, f64, f64, f64, f64);
 
 impl Predictor {
     /// Sets the model up from the campaign file `reader` (its attached models and manifest)
@@ -959,17 +978,11 @@ impl Predictor {
         if self.analyses[slot].is_some() {
             return Ok(());
         }
-        let spec = if decreasing {
-            mirrored(&self.bspec)
-        } else {
-            self.bspec.clone()
-        };
-        let model = ParametricModel::new(
-            Path::new(&self.bname),
-            Path::new(&self.vname),
-            spec,
-            self.vspec.clone(),
+        let model = direction_model(
+            (&self.bname, &self.bspec),
+            (&self.vname, &self.vspec),
             &self.pfile,
+            decreasing,
         )
         .map_err(|e| self.param_err(e))?;
         let locations =
@@ -1012,13 +1025,14 @@ impl Predictor {
 
     /// Predicts, aligns and fits one run from its sensors' samples (`run_series`, manifest
     /// order, the run's window) on the campaign's road `profile`. The run's direction must
-    /// have been [`prepare`](Self::prepare)d.
+    /// have been [`prepare`](Self::prepare)d. Notes each step to `progress` and advances it
+    /// by [`RUN_STEPS`] units.
     pub fn run(
         &self,
         run: &RunRecord,
         profile: &crate::campaign::RoadProfile,
         run_series: Vec<SensorSeries>,
-        progress: &mut dyn FnMut(&str),
+        progress: &dyn Progress,
     ) -> Result<RunOutcome, PredictError> {
         let ctx = self.ctx();
         let decreasing = run_direction(&ctx, run)?;
@@ -1052,7 +1066,7 @@ impl Predictor {
     pub fn campaign_fit(
         &self,
         outcomes: &[RunOutcome],
-        progress: &mut dyn FnMut(&str),
+        progress: &dyn Progress,
     ) -> Result<Option<CampaignFitRecord>, PredictError> {
         campaign_fit(&self.analyses, outcomes, progress)
     }
@@ -1366,7 +1380,7 @@ fn run_bounds(
     iam: &IamResult,
     run: &RunRecord,
     notes: &mut Vec<String>,
-    progress: &mut dyn FnMut(&str),
+    progress: &dyn Progress,
 ) -> Result<(BoundsSet, String, usize, String, bool, Vec<(f64, f64, f64)>), PredictError> {
     let ierr = |e: IntervalError| PredictError::Interval {
         file: ctx.shown.to_string(),
@@ -1385,7 +1399,7 @@ fn run_bounds(
                 },
             )?;
             let names = refine::describe_split(an, &split);
-            progress(&format!("predict: run {}: subintervals {names}", run.id));
+            progress.note(&format!("predict: run {}: subintervals {names}", run.id));
             bounds = subinterval_bounds(an, sc, &split, &opts.pso).map_err(ierr)?;
             method = format!("iam+subintervals ({names})");
         }
@@ -1420,7 +1434,7 @@ fn run_bounds(
         .map(|(p, g)| (p.lower, p.upper, *g))
         .collect();
     let worst = r.gap.iter().cloned().fold(0.0f64, f64::max);
-    progress(&format!(
+    progress.note(&format!(
         "predict: run {}: refined with {} full solves (outer over {}), largest gap {:.1} %{}",
         run.id,
         r.solves,
@@ -1442,62 +1456,86 @@ fn run_bounds(
     ))
 }
 
-/// Predicts, aligns and fits one run: align the midpoint on the record (entry time and
-/// speed), fit the parameters in the box (falsification) from there, compute the bounds at
-/// the fitted speed, take the baselines from the windows the fitted entry places before and
-/// after the crossing, and fit again without the box (calibration).
-fn predict_run(
+/// The frame every solve of one run shares: its time step, lane, road and extent.
+struct RunFrame {
+    dt: f64,
+    lane: f64,
+    road: ModelRoad,
+    /// Where the front axle starts (m, negative: before the bridge).
+    x_start: f64,
+    /// Where the solves end: the crossing plus the free vibration after it.
+    x_end: f64,
+    vehicle_length: f64,
+    /// Each sensor's noise from the manifest, SI (0: not given).
+    manifest_noise: Vec<f64>,
+}
+
+impl RunFrame {
+    fn new(ctx: &RunContext, an: &Analysis, rc: &RunCrossing) -> RunFrame {
+        let manifest_noise = ctx
+            .sensors
+            .iter()
+            .map(|s| {
+                s.noise
+                    .map(|n| n.abs() * s.data_unit().to_si())
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        RunFrame {
+            dt: rc.dt,
+            lane: rc.lane,
+            road: rc.road.clone(),
+            x_start: rc.crossing.x_start,
+            x_end: rc.crossing.x_end + rc.free_x / 1.1,
+            vehicle_length: an.vehicle.length(),
+            manifest_noise,
+        }
+    }
+
+    /// The crossing at `speed`.
+    fn scenario(&self, speed: f64) -> Scenario {
+        Scenario {
+            speed,
+            lane_center: self.lane,
+            dt: self.dt,
+            road: self.road.clone(),
+            x_start: None,
+            x_end: Some(self.x_end),
+        }
+    }
+}
+
+/// A run aligned on its record (step 1 of [`predict_run`]).
+struct Aligned {
+    chans: Vec<fit::Channel>,
+    a: fit::Alignment,
+    arec: AlignmentRecord,
+    /// Entry time from the alignment (s after the run's start) and its speed factor.
+    t0a: f64,
+    ca: f64,
+    sample_dt: f64,
+    recorded_s: Option<f64>,
+    model_abs: Vec<f64>,
+    /// Entry time of the prediction (s after its start) at the recorded speed.
+    t_e0: f64,
+    /// Why the run cannot be judged (empty: it can).
+    cannot_judge: String,
+}
+
+/// Step 1: the alignment at the recorded speed, from the midpoint prediction; one solve
+/// gives both the dynamic midpoint (model-error scale) and the quasi-static histories the
+/// alignment matches.
+fn align_run(
     ctx: &RunContext,
     an: &Analysis,
     run: &RunRecord,
-    decreasing: bool,
-    profile: &crate::campaign::RoadProfile,
-    run_series: Vec<SensorSeries>,
-    progress: &mut dyn FnMut(&str),
-) -> Result<RunOutcome, PredictError> {
-    let ierr = |e: IntervalError| PredictError::Interval {
-        file: ctx.shown.to_string(),
-        source: e,
-    };
+    frame: &RunFrame,
+    run_series: &[SensorSeries],
+) -> Result<Aligned, PredictError> {
     let opts = ctx.opts;
-    let mut notes = Vec::new();
-    let RunCrossing {
-        dt,
-        lane,
-        crossing: crossing0,
-        road,
-        free_x,
-        road_text,
-        time_step_text,
-    } = run_crossing(ctx, an, run, decreasing, profile, &mut notes)?;
-    progress(&format!(
-        "predict: run {}: road {road_text}; time step {time_step_text}",
-        run.id
-    ));
-    let vlen = an.vehicle.length();
-    let x_end = crossing0.x_end + free_x / 1.1;
-    let scenario = |speed: f64| Scenario {
-        speed,
-        lane_center: lane,
-        dt: dt,
-        road: road.clone(),
-        x_start: None,
-        x_end: Some(x_end),
-    };
-    let manifest_noise: Vec<f64> = ctx
-        .sensors
-        .iter()
-        .map(|s| {
-            s.noise
-                .map(|n| n.abs() * s.data_unit().to_si())
-                .unwrap_or(0.0)
-        })
-        .collect();
-    // 1. Alignment at the recorded speed, from the midpoint prediction.
-    let sc0 = scenario(run.speed);
-    // One solve gives both the dynamic midpoint (model-error scale) and the quasi-static
-    // histories the alignment matches.
-    let sol0 = an.crossing_at(&sc0, &an.model.midpoint()).map_err(ierr)?;
+    let sol0 = an
+        .crossing_at(&frame.scenario(run.speed), &an.model.midpoint())
+        .map_err(|e| interval_err(ctx, e))?;
     let (mid0, static0) = (sol0.responses, sol0.static_responses);
     let peaks = peak_magnitudes(&mid0);
     let model_abs = model_errors(ctx, &peaks, opts.model_error);
@@ -1505,29 +1543,28 @@ fn predict_run(
         .iter()
         .map(|p| opts.model_error.max(0.01) * p)
         .collect();
-    let mut chans = evidence::measured_channels(&run_series, run.start_ns, &manifest_noise, &floor);
-    let t_e0 = -crossing0.x_start / run.speed;
-    let crossing_s = (ctx.bridge_len + vlen) / run.speed;
-    let mut setup = evidence::align_setup(&chans, run.speed, crossing_s, t_e0, vlen);
+    let mut chans =
+        evidence::measured_channels(run_series, run.start_ns, &frame.manifest_noise, &floor);
+    let t_e0 = -frame.x_start / run.speed;
+    let crossing_s = (ctx.bridge_len + frame.vehicle_length) / run.speed;
+    let mut setup =
+        evidence::align_setup(&chans, run.speed, crossing_s, t_e0, frame.vehicle_length);
     setup.c_range = (0.95, 1.05);
-    let a = fit::align(
-        &fit::Predicted {
-            history: &static0,
-            dt: dt,
-            t_e: t_e0,
-        },
-        &chans,
-        &setup,
-    );
+    let predicted = fit::Predicted {
+        history: &static0,
+        dt: frame.dt,
+        t_e: t_e0,
+    };
+    let a = fit::align(&predicted, &chans, &setup);
     let sample_dt = median_interval(&chans);
     let recorded_s = run
         .entry_time_ns
         .map(|e| (e as f64 - run.start_ns as f64) * 1e-9);
-    let (mut arec, t0a) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
+    let (arec, t0a) = evidence::alignment_record(&a, recorded_s, run.start_ns, sample_dt);
     let ca = if a.problem.is_empty() { a.c } else { 1.0 };
-    // Noise from the alignment's baseline windows (refined below with the fitted entry).
+    // Noise from the alignment's baseline windows (refined later with the fitted entry).
     let bl0 = evidence::baselines(&chans, t0a, t0a + crossing_s / ca, 0.5);
-    let noise0 = noise_levels(ctx, &chans, &bl0, &manifest_noise);
+    let noise0 = noise_levels(ctx, &chans, &bl0, &frame.manifest_noise);
     for (k, ch) in chans.iter_mut().enumerate() {
         ch.sigma = noise0[k].0;
         ch.model_error = model_abs[k].max(1e-3 * peaks[k]);
@@ -1540,45 +1577,102 @@ fn predict_run(
     if chans.iter().all(|c| c.t.is_empty()) {
         cannot_judge = "no sensor recorded valid samples in this run".into();
     }
-    // 2. In-box fit at the aligned speed; its entry time and speed are the run's.
-    let t_end0 = (x_end - crossing0.x_start) / run.speed;
-    let sc1 = scenario(run.speed * ca);
-    let t_e1 = t_e0 / ca;
-    let fit_chans = evidence::windowed(&chans, t0a - t_e1 - 0.5, t0a + (t_end0 - t_e0) / ca + 0.5);
-    let t0_range = (4.0 * a.sigma_t0).clamp(2.0 * sample_dt, 0.5);
-    let c_range = (4.0 * a.sigma_c).clamp(0.005, 0.03);
-    let fr = fit::FitRun {
+    Ok(Aligned {
+        chans,
+        a,
+        arec,
+        t0a,
+        ca,
+        sample_dt,
+        recorded_s,
+        model_abs,
+        t_e0,
+        cannot_judge,
+    })
+}
+
+/// The fits of one run (step 2 of [`predict_run`]) and the run as they saw it (which the
+/// campaign fit reuses).
+struct RunFits<'a> {
+    /// In the box and free; `None` when the run cannot be judged.
+    fits: Option<(fit::FitResult, fit::FitResult)>,
+    fit_run: fit::FitRun<'a>,
+    smoothing_s: f64,
+}
+
+/// The run as the campaign fit sees it: direction, scenario, entry, channels, the fitted
+/// entry `t0` and speed factor `c`, and their ranges.
+fn campaign_input(fr: fit::FitRun<'_>, decreasing: bool, t0: f64, c: f64) -> FitInput {
+    (
+        decreasing as usize,
+        fr.scenario,
+        fr.t_e,
+        fr.channels,
+        t0,
+        c,
+        fr.t0_range,
+        fr.c_range,
+    )
+}
+
+/// Step 2: the in-box fit (falsification) and the free fit (calibration) at the aligned
+/// speed, over the record's window around the crossing.
+fn fit_run<'a>(
+    ctx: &RunContext,
+    an: &'a Analysis,
+    run: &RunRecord,
+    frame: &RunFrame,
+    al: &Aligned,
+    progress: &dyn Progress,
+) -> Result<RunFits<'a>, PredictError> {
+    let t_end0 = (frame.x_end - frame.x_start) / run.speed;
+    let t_e1 = al.t_e0 / al.ca;
+    let (from, to) = (
+        al.t0a - t_e1 - 0.5,
+        al.t0a + (t_end0 - al.t_e0) / al.ca + 0.5,
+    );
+    let fit_run = fit::FitRun {
         analysis: an,
-        scenario: sc1.clone(),
+        scenario: frame.scenario(run.speed * al.ca),
         t_e: t_e1,
-        channels: fit_chans.clone(),
-        t0: t0a,
+        channels: evidence::windowed(&al.chans, from, to),
+        t0: al.t0a,
         c: 1.0,
-        t0_range,
-        c_range,
+        t0_range: (4.0 * al.a.sigma_t0).clamp(2.0 * al.sample_dt, 0.5),
+        c_range: (4.0 * al.a.sigma_c).clamp(0.005, 0.03),
     };
     let smoothing_s = quasi_static_window(an);
-    let fits = if cannot_judge.is_empty() {
-        progress(&format!(
+    let fits = if al.cannot_judge.is_empty() {
+        progress.note(&format!(
             "predict: run {}: fitting the parameters in the box and free",
             run.id
         ));
+        let shared = vec![false; an.model.params.len()];
         Some(
-            evidence::run_fits(
-                std::slice::from_ref(&fr),
-                vec![false; an.model.params.len()],
-                smoothing_s,
-            )
-            .map_err(ierr)?,
+            evidence::run_fits(std::slice::from_ref(&fit_run), shared, smoothing_s)
+                .map_err(|e| interval_err(ctx, e))?,
         )
     } else {
         None
     };
-    // The run's entry and speed from the fit that explains it best: the free one (at least
-    // as good as the box by construction). For a bridge outside the box the in-box fit
-    // stretches the crossing in time to mimic the softer shape (up to 30 ms and 8 % in
-    // speed on the bench's damaged fast runs); inside the box the two coincide.
-    let timing = fits.as_ref().map(|(boxed, free)| {
+    Ok(RunFits {
+        fits,
+        fit_run,
+        smoothing_s,
+    })
+}
+
+/// The run's entry time (s after its start) and speed factor from the fit that explains it
+/// best, written into the alignment record: the free one (at least as good as the box by
+/// construction). For a bridge outside the box the in-box fit stretches the crossing in time
+/// to mimic the softer shape (up to 30 ms and 8 % in speed on the bench's damaged fast runs);
+/// inside the box the two coincide. Returns (T0, c of the fit).
+fn fitted_timing(
+    al: &mut Aligned,
+    run: &RunRecord,
+    fits: Option<&(fit::FitResult, fit::FitResult)>,
+) -> (f64, f64) {
+    let timing = fits.map(|(boxed, free)| {
         if free.runs[0].t0.is_finite() && free.cost <= boxed.cost {
             &free.runs[0]
         } else {
@@ -1587,26 +1681,55 @@ fn predict_run(
     });
     let (t0, c_fit) = match timing {
         Some(f) if f.t0.is_finite() => (f.t0, f.c),
-        _ => (t0a, 1.0),
+        _ => (al.t0a, 1.0),
     };
+    let arec = &mut al.arec;
     if let Some(b) = timing {
         arec.entry_ns = (run.start_ns as f64 + t0 * 1e9).max(0.0) as u64;
         let se = b.se_t0;
         if se.is_finite() && arec.source != AlignmentSource::Recorded {
-            arec.sigma_entry_s = se.max(a.sigma_t0.min(0.05));
-            arec.time_tolerance_s = (3.0 * arec.sigma_entry_s).max(0.5 * sample_dt);
+            arec.sigma_entry_s = se.max(al.a.sigma_t0.min(0.05));
+            arec.time_tolerance_s = (3.0 * arec.sigma_entry_s).max(0.5 * al.sample_dt);
         }
-        arec.shift_s = recorded_s
+        arec.shift_s = al
+            .recorded_s
             .map(|r| t0 - r)
             .filter(|_| arec.source == AlignmentSource::RecordedVerified);
-        arec.sigma_speed_factor = (ca * b.se_c).max(a.sigma_c);
+        arec.sigma_speed_factor = (al.ca * b.se_c).max(al.a.sigma_c);
     }
-    arec.speed_factor = ca * c_fit;
-    describe_alignment(ctx, run, &arec, &a, &mut notes, progress);
-    // 3. Bounds at the fitted speed.
-    let speed = run.speed * arec.speed_factor;
-    let sc = scenario(speed);
-    progress(&format!(
+    arec.speed_factor = al.ca * c_fit;
+    (t0, c_fit)
+}
+
+/// The bounds of one run at its fitted speed (step 3 of [`predict_run`]).
+struct RunBounds {
+    speed: f64,
+    iam: IamResult,
+    bounds: BoundsSet,
+    method: String,
+    solves: usize,
+    split: String,
+    exact: bool,
+    /// Per sensor the outer peak bounds and the gap: (lower, upper, gap).
+    outer: Vec<(f64, f64, f64)>,
+}
+
+/// Step 3: the expansion (IAM) and the bounds at the fitted speed; advances `progress` by
+/// one unit after each.
+#[allow(clippy::too_many_arguments)]
+fn bounds_at_fitted_speed(
+    ctx: &RunContext,
+    an: &Analysis,
+    run: &RunRecord,
+    frame: &RunFrame,
+    speed_factor: f64,
+    decreasing: bool,
+    notes: &mut Vec<String>,
+    progress: &dyn Progress,
+) -> Result<RunBounds, PredictError> {
+    let speed = run.speed * speed_factor;
+    let sc = frame.scenario(speed);
+    progress.note(&format!(
         "predict: run {}: {} parameters, {} sensors, {speed:.2} m/s (recorded {:.2}), lane y = {:.2} m{}",
         run.id,
         an.model.params.len(),
@@ -1615,91 +1738,184 @@ fn predict_run(
         run.lane_y,
         if decreasing { " (decreasing x, mirrored)" } else { "" }
     ));
-    let iam = an.iam(&sc).map_err(ierr)?;
+    let iam = an.iam(&sc).map_err(|e| interval_err(ctx, e))?;
+    progress.advance(1);
     let (bounds, method, solves, split, exact, outer) =
-        run_bounds(ctx, an, &sc, &iam, run, &mut notes, progress)?;
-    // 4. Baselines from the windows the fitted entry places before and after the crossing.
-    let t_e = -crossing0.x_start / speed;
-    let exit_s = t0 + (ctx.bridge_len + vlen) / speed;
-    let margin = 0.25
-        + if arec.sigma_entry_s.is_finite() {
-            3.0 * arec.sigma_entry_s
-        } else {
-            0.5
-        };
-    let bl = evidence::baselines(&chans, t0, exit_s, margin);
-    let noise = noise_levels(ctx, &chans, &bl, &manifest_noise);
-    let t_end = *iam.time.last().unwrap_or(&0.0);
-    let (w0s, w1s) = (t0 - t_e, t0 + (t_end - t_e));
-    if let Some(w) = record_ends_early(run, &chans, exit_s, w1s - 2.0 * sample_dt) {
-        progress(&format!("warning: run {}: {w}", run.id));
-        notes.push(format!("warning: {w}"));
+        run_bounds(ctx, an, &sc, &iam, run, notes, progress)?;
+    progress.advance(1);
+    Ok(RunBounds {
+        speed,
+        iam,
+        bounds,
+        method,
+        solves,
+        split,
+        exact,
+        outer,
+    })
+}
+
+/// An error of the interval method on the campaign file.
+fn interval_err(ctx: &RunContext, e: IntervalError) -> PredictError {
+    PredictError::Interval {
+        file: ctx.shown.to_string(),
+        source: e,
     }
-    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
-    let timing = RunTiming {
-        dt,
-        t_e,
+}
+
+/// Predicts, aligns and fits one run: align the midpoint on the record (entry time and
+/// speed), fit the parameters in the box (falsification) from there, compute the bounds at
+/// the fitted speed, take the baselines from the windows the fitted entry places before and
+/// after the crossing, and fit again without the box (calibration). Advances `progress` by
+/// [`RUN_STEPS`] units.
+fn predict_run(
+    ctx: &RunContext,
+    an: &Analysis,
+    run: &RunRecord,
+    decreasing: bool,
+    profile: &crate::campaign::RoadProfile,
+    run_series: Vec<SensorSeries>,
+    progress: &dyn Progress,
+) -> Result<RunOutcome, PredictError> {
+    let mut notes = Vec::new();
+    let rc = run_crossing(ctx, an, run, decreasing, profile, &mut notes)?;
+    progress.note(&format!(
+        "predict: run {}: road {}; time step {}",
+        run.id, rc.road_text, rc.time_step_text
+    ));
+    let frame = RunFrame::new(ctx, an, &rc);
+    // 1. Alignment at the recorded speed, from the midpoint prediction.
+    let mut al = align_run(ctx, an, run, &frame, &run_series)?;
+    progress.advance(1);
+    // 2. In-box and free fits at the aligned speed; their entry time and speed are the run's.
+    let rf = fit_run(ctx, an, run, &frame, &al, progress)?;
+    progress.advance(1);
+    let (t0, c_fit) = fitted_timing(&mut al, run, rf.fits.as_ref());
+    describe_alignment(ctx, run, &al.arec, &al.a, &mut notes, progress);
+    // 3. Bounds at the fitted speed.
+    let b = bounds_at_fitted_speed(
+        ctx,
+        an,
+        run,
+        &frame,
+        al.arec.speed_factor,
+        decreasing,
+        &mut notes,
+        progress,
+    )?;
+    // 4. Baselines, noise and the sensors' outputs from the fitted entry.
+    let placed = place_outputs(
+        ctx,
+        run,
+        &frame,
+        &al,
+        &b,
         t0,
-        window_s: (w0s, w1s),
-    };
-    let evidence = RunEvidence {
-        series: &run_series,
-        chans: &chans,
-        baselines: &bl,
-        noise: &noise,
-        model_error: &model_abs,
-    };
-    let (sensors, series_out) = sensor_outputs(
-        ctx, run, &evidence, &iam, &bounds, &outer, &timing, &mut notes,
+        &run_series,
+        &mut notes,
+        progress,
     );
-    // 5. The fits as records.
+    // 5. The fits as records, and the run as the campaign fit sees it.
     let (fit_in_box, fit_free, fitted) = fit_outputs(
         an,
-        fits.as_ref(),
+        rf.fits.as_ref(),
         run,
-        t0a,
-        smoothing_s,
+        al.t0a,
+        rf.smoothing_s,
         ctx.sensors.len(),
         &mut notes,
     );
-    let fit_input = cannot_judge.is_empty().then(|| {
-        (
-            decreasing as usize,
-            sc1.clone(),
-            t_e1,
-            fit_chans,
-            t0,
-            c_fit,
-            t0_range,
-            c_range,
-        )
-    });
+    let fit_input = al
+        .cannot_judge
+        .is_empty()
+        .then(|| campaign_input(rf.fit_run, decreasing, t0, c_fit));
+    let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let record = PredictionRecord {
         run_id: run.id.clone(),
-        method,
-        alignment: arec,
-        window_ns: (to_ns(w0s), to_ns(w1s)),
-        exit_ns: to_ns(exit_s),
+        method: b.method,
+        alignment: al.arec,
+        window_ns: (to_ns(placed.window_s.0), to_ns(placed.window_s.1)),
+        exit_ns: to_ns(placed.exit_s),
         speed_recorded: run.speed,
-        speed_used: speed,
-        solves,
-        refinement_split: split,
-        refinement_exact: exact,
-        sensors,
+        speed_used: b.speed,
+        solves: b.solves,
+        refinement_split: b.split,
+        refinement_exact: b.exact,
+        sensors: placed.sensors,
         fit_in_box,
         fit_free,
-        model_error_fraction: opts.model_error,
-        cannot_judge,
+        model_error_fraction: ctx.opts.model_error,
+        cannot_judge: al.cannot_judge,
         notes,
-        road: road_text,
-        time_step: time_step_text,
+        road: rc.road_text,
+        time_step: rc.time_step_text,
     };
     Ok(RunOutcome {
         record,
-        bounds: series_out,
+        bounds: placed.series,
         fitted,
         fit_input,
     })
+}
+
+/// The sensors' outputs of one run placed in time (step 4 of [`predict_run`]).
+struct Placed {
+    sensors: Vec<SensorPredictionRecord>,
+    series: Vec<BoundsSeries>,
+    /// The prediction's window and the last axle's exit, s after the run's start.
+    window_s: (f64, f64),
+    exit_s: f64,
+}
+
+/// Step 4: the baselines from the windows the fitted entry `t0` places before and after the
+/// crossing, the noise from them, a warning when the record ends on the bridge, and every
+/// sensor's record and bounds series.
+#[allow(clippy::too_many_arguments)]
+fn place_outputs(
+    ctx: &RunContext,
+    run: &RunRecord,
+    frame: &RunFrame,
+    al: &Aligned,
+    b: &RunBounds,
+    t0: f64,
+    run_series: &[SensorSeries],
+    notes: &mut Vec<String>,
+    progress: &dyn Progress,
+) -> Placed {
+    let t_e = -frame.x_start / b.speed;
+    let exit_s = t0 + (ctx.bridge_len + frame.vehicle_length) / b.speed;
+    let sigma = al.arec.sigma_entry_s;
+    let margin = 0.25 + if sigma.is_finite() { 3.0 * sigma } else { 0.5 };
+    let bl = evidence::baselines(&al.chans, t0, exit_s, margin);
+    let noise = noise_levels(ctx, &al.chans, &bl, &frame.manifest_noise);
+    let t_end = *b.iam.time.last().unwrap_or(&0.0);
+    let window_s = (t0 - t_e, t0 + (t_end - t_e));
+    if let Some(w) = record_ends_early(run, &al.chans, exit_s, window_s.1 - 2.0 * al.sample_dt) {
+        progress.note(&format!("warning: run {}: {w}", run.id));
+        notes.push(format!("warning: {w}"));
+    }
+    let timing = RunTiming {
+        dt: frame.dt,
+        t_e,
+        t0,
+        window_s,
+    };
+    let evidence = RunEvidence {
+        series: run_series,
+        chans: &al.chans,
+        baselines: &bl,
+        noise: &noise,
+        model_error: &al.model_abs,
+    };
+    let (sensors, series) = sensor_outputs(
+        ctx, run, &evidence, &b.iam, &b.bounds, &b.outer, &timing, notes,
+    );
+    Placed {
+        sensors,
+        series,
+        window_s,
+        exit_s,
+    }
 }
 
 /// A run's timing as its outputs need it: the solve's step, the entry in prediction time
@@ -2019,7 +2235,7 @@ fn describe_alignment(
     arec: &AlignmentRecord,
     a: &fit::Alignment,
     notes: &mut Vec<String>,
-    progress: &mut dyn FnMut(&str),
+    progress: &dyn Progress,
 ) {
     let when = crate::campaign::time::format_ns(arec.entry_ns, ctx.utc_offset);
     match arec.source {
@@ -2048,7 +2264,7 @@ fn describe_alignment(
             run.speed
         ));
     }
-    progress(&format!(
+    progress.note(&format!(
         "predict: run {}: entry at {when} ({:?}, ± {:.3} s, speed × {:.4}, explains {:.1} % of the signal)",
         run.id,
         arec.source,
@@ -2086,7 +2302,7 @@ fn describe_baseline(
 fn campaign_fit(
     analyses: &[Option<Analysis>; 2],
     outcomes: &[RunOutcome],
-    progress: &mut dyn FnMut(&str),
+    progress: &dyn Progress,
 ) -> Result<Option<CampaignFitRecord>, PredictError> {
     let inputs: Vec<(
         &str,
@@ -2101,7 +2317,7 @@ fn campaign_fit(
     let Some(an0) = analyses.iter().flatten().next() else {
         return Ok(None);
     };
-    progress(&format!(
+    progress.note(&format!(
         "predict: campaign fit of the bridge parameters to {} runs",
         inputs.len()
     ));
@@ -2162,7 +2378,7 @@ fn campaign_fit(
     let free = match fit::fit(&runs, &start, &opts) {
         Ok(f) => f,
         Err(e) => {
-            progress(&format!("predict: campaign fit abandoned: {e}"));
+            progress.note(&format!("predict: campaign fit abandoned: {e}"));
             return Ok(None);
         }
     };
@@ -2194,48 +2410,94 @@ fn write_prediction(
         !t.starts_with("/bounds/") && !t.starts_with("/fit/")
     })?;
     for (k, sensor) in m.sensors.iter().enumerate() {
-        let mut md = BTreeMap::new();
-        md.insert("method".into(), method.to_string());
-        md.insert(
-            "baseline".into(),
-            "pre- and post-crossing means of the run added to the bounds".into(),
+        write_sensor_bounds(&mut w, k, sensor, method, outcomes)?;
+        write_sensor_fit(&mut w, k, sensor, outcomes)?;
+    }
+    let models = (bname, vname, shown);
+    w.set_metadata(
+        "predict",
+        predict_metadata(opts, models, method, parameters, outcomes),
+    );
+    for o in outcomes {
+        w.set_metadata(
+            &prediction_record_name(&o.record.run_id),
+            to_metadata(&o.record),
         );
-        let ch = w.add_bounds_channel(
-            &sensor.id,
-            sensor.kind.quantity(),
-            sensor.kind.si_unit(),
-            md,
-        )?;
-        let mut all = BoundsSeries::new(&sensor.id, sensor.kind.quantity(), sensor.kind.si_unit());
-        for o in outcomes {
-            let b = &o.bounds[k];
-            all.log_time.extend_from_slice(&b.log_time);
-            all.midpoint.extend_from_slice(&b.midpoint);
-            all.lower.extend_from_slice(&b.lower);
-            all.upper.extend_from_slice(&b.upper);
-        }
-        w.write_bounds_series(ch, &all)?;
-        let mut md = BTreeMap::new();
-        md.insert("sensor_id".into(), sensor.id.clone());
-        md.insert("unit".into(), sensor.kind.si_unit().into());
-        md.insert(
-            "what".into(),
-            "in-box best fit (model + fitted zero offset and drift)".into(),
-        );
-        let fch = w.add_channel(
-            &crate::store::fit_topic(&sensor.id, sensor.kind.quantity()),
-            crate::store::schemas::MessageSchema::SensorSample,
-            md,
-        )?;
-        let mut seq = 0u32;
-        for o in outcomes {
-            let (ts, vs) = &o.fitted[k];
-            for (t, v) in ts.iter().zip(vs) {
-                w.write_sensor_sample(fch, *t, seq, *v, 0)?;
-                seq += 1;
-            }
+    }
+    if let Some(c) = campaign {
+        w.set_metadata(CAMPAIGN_RECORD, to_metadata(c));
+    }
+    w.finish()?;
+    Ok(())
+}
+
+/// Sensor `k`'s bounds channel: every run's bounds, in run order.
+fn write_sensor_bounds(
+    w: &mut CampaignWriter,
+    k: usize,
+    sensor: &Sensor,
+    method: &str,
+    outcomes: &[RunOutcome],
+) -> Result<(), PredictError> {
+    let mut md = BTreeMap::new();
+    md.insert("method".into(), method.to_string());
+    md.insert(
+        "baseline".into(),
+        "pre- and post-crossing means of the run added to the bounds".into(),
+    );
+    let (quantity, unit) = (sensor.kind.quantity(), sensor.kind.si_unit());
+    let ch = w.add_bounds_channel(&sensor.id, quantity, unit, md)?;
+    let mut all = BoundsSeries::new(&sensor.id, quantity, unit);
+    for o in outcomes {
+        let b = &o.bounds[k];
+        all.log_time.extend_from_slice(&b.log_time);
+        all.midpoint.extend_from_slice(&b.midpoint);
+        all.lower.extend_from_slice(&b.lower);
+        all.upper.extend_from_slice(&b.upper);
+    }
+    w.write_bounds_series(ch, &all)?;
+    Ok(())
+}
+
+/// Sensor `k`'s in-box best-fit channel: every run's fitted history, in run order.
+fn write_sensor_fit(
+    w: &mut CampaignWriter,
+    k: usize,
+    sensor: &Sensor,
+    outcomes: &[RunOutcome],
+) -> Result<(), PredictError> {
+    let mut md = BTreeMap::new();
+    md.insert("sensor_id".into(), sensor.id.clone());
+    md.insert("unit".into(), sensor.kind.si_unit().into());
+    md.insert(
+        "what".into(),
+        "in-box best fit (model + fitted zero offset and drift)".into(),
+    );
+    let fch = w.add_channel(
+        &crate::store::fit_topic(&sensor.id, sensor.kind.quantity()),
+        crate::store::schemas::MessageSchema::SensorSample,
+        md,
+    )?;
+    let mut seq = 0u32;
+    for o in outcomes {
+        let (ts, vs) = &o.fitted[k];
+        for (t, v) in ts.iter().zip(vs) {
+            w.write_sensor_sample(fch, *t, seq, *v, 0)?;
+            seq += 1;
         }
     }
+    Ok(())
+}
+
+/// The `predict` metadata record: the method, program, input, time step, road, options,
+/// models `(bridge, vehicle, input shown)`, runs and the parameters' intervals.
+fn predict_metadata(
+    opts: &PredictOptions,
+    (bname, vname, shown): (&str, &str, &str),
+    method: &str,
+    parameters: &[(String, f64, f64, f64)],
+    outcomes: &[RunOutcome],
+) -> BTreeMap<String, String> {
     let mut md = BTreeMap::new();
     md.insert("method".into(), method.to_string());
     md.insert(
@@ -2279,18 +2541,7 @@ fn write_prediction(
             format!("midpoint={mid:e} lower={lo:e} upper={hi:e}"),
         );
     }
-    w.set_metadata("predict", md);
-    for o in outcomes {
-        w.set_metadata(
-            &prediction_record_name(&o.record.run_id),
-            to_metadata(&o.record),
-        );
-    }
-    if let Some(c) = campaign {
-        w.set_metadata(CAMPAIGN_RECORD, to_metadata(c));
-    }
-    w.finish()?;
-    Ok(())
+    md
 }
 
 #[cfg(test)]

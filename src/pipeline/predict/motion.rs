@@ -13,12 +13,11 @@
 //! viewer and writes nothing.
 
 use super::{
-    default_dt, modal_options, param_file, run_crossing, run_direction, ModelSpecs, PredictError,
-    PredictOptions, RunContext, RunCrossing,
+    default_dt, direction_model, modal_options, param_file, run_crossing, run_direction,
+    ModelSpecs, PredictError, PredictOptions, RunContext, RunCrossing,
 };
 use crate::dynamics::system::BridgeSystem;
 use crate::dynamics::vbi::{solve, SolveOptions};
-use crate::interval::params::ParametricModel;
 use crate::interval::{Analysis, Scenario};
 use crate::model::bridge::{Bridge, BridgeSpec};
 use crate::model::vehicle::VehicleSpec;
@@ -154,17 +153,11 @@ fn direction_analyses(
         if analyses[slot].is_some() {
             continue;
         }
-        let spec = if decreasing {
-            super::mirrored(&specs.bridge_spec)
-        } else {
-            specs.bridge_spec.clone()
-        };
-        let model = ParametricModel::new(
-            Path::new(&specs.bridge_file),
-            Path::new(&specs.vehicle_file),
-            spec,
-            specs.vehicle_spec.clone(),
+        let model = direction_model(
+            (&specs.bridge_file, &specs.bridge_spec),
+            (&specs.vehicle_file, &specs.vehicle_spec),
             &pfile,
+            decreasing,
         )
         .map_err(|e| PredictError::Manifest {
             file: ctx.manifest_file.to_string(),

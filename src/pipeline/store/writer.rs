@@ -17,6 +17,7 @@ use super::spill::{Sample, SeriesCursor, SpilledSeries};
 use super::{mcap_err, profile_topic, run_topic, StoreError, LAYOUT_VERSION, MANIFEST_ATTACHMENT};
 use crate::campaign::time::format_ns;
 use crate::campaign::{Manifest, ProfileTrack, RoadProfile, Sensor, SensorSeries};
+use crate::progress::{self, Progress};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::cmp::Reverse;
@@ -974,13 +975,13 @@ fn produce_batches(
     Ok(())
 }
 
-/// Writes the merged batches as they come; returns the messages written.
+/// Writes the merged batches as they come; returns the messages written, advancing `stage`
+/// by them now and then.
 fn write_batches(
     w: &mut CampaignWriter,
     rx: std::sync::mpsc::Receiver<Batch>,
     recycle: std::sync::mpsc::Sender<Batch>,
-    total: u64,
-    progress: &mut dyn FnMut(u64, u64),
+    stage: &progress::Stage<'_>,
 ) -> Result<u64, StoreError> {
     let (mut done, mut reported) = (0u64, 0u64);
     for batch in rx.iter() {
@@ -989,12 +990,13 @@ fn write_batches(
         }
         done += batch.msgs.len() as u64;
         if done >= reported + (1 << 16) {
+            stage.advance(done - reported);
             reported = done;
-            progress(done, total);
         }
         // The producer may have finished; a failed send just drops the buffer.
         let _ = recycle.send(batch);
     }
+    stage.advance(done - reported);
     Ok(done)
 }
 
@@ -1054,17 +1056,17 @@ fn add_ingested_channels<'a>(
 fn write_merged(
     w: &mut CampaignWriter,
     sources: Vec<Src<'_>>,
-    progress: &mut dyn FnMut(u64, u64),
+    progress: &dyn Progress,
 ) -> Result<(), StoreError> {
     let total: u64 = sources.iter().map(Src::len).sum();
-    progress(0, total);
+    let stage = progress::stage(progress, "writing MCAP", total);
     let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
     let (recycle_tx, recycle_rx) = std::sync::mpsc::channel::<Batch>();
     let shown = w.shown.clone();
     std::thread::scope(|scope| -> Result<(), StoreError> {
         let producer = scope.spawn(move || produce_batches(sources, tx, recycle_rx));
         // `rx` is dropped when writing ends, so a producer blocked on a full channel stops.
-        let written = write_batches(w, rx, recycle_tx, total, progress);
+        let written = write_batches(w, rx, recycle_tx, &stage);
         let produced = producer
             .join()
             .map_err(|_| StoreError::Usage("the merge of the samples panicked".into()))?;
@@ -1075,16 +1077,15 @@ fn write_merged(
             source,
         })
     })?;
-    progress(total, total);
     Ok(())
 }
 
 /// Writes an ingested campaign to `dest` in the store layout and returns what was written.
-/// `progress(done, total)` is called now and then with message counts.
+/// Reports one stage, "writing MCAP", of one unit per message to `progress`.
 pub fn write_ingested(
     dest: &Path,
     c: &IngestedCampaign<'_>,
-    progress: &mut dyn FnMut(u64, u64),
+    progress: &dyn Progress,
 ) -> Result<WriteSummary, StoreError> {
     let mut inputs: Vec<PathBuf> = c.files.iter().map(|f| f.source.clone()).collect();
     inputs.push(c.manifest_path.clone());

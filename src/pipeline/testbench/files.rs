@@ -35,15 +35,10 @@ pub fn create_dirs(dir: &Path) -> Result<(), BenchError> {
     Ok(())
 }
 
-/// Writes `text` to a temporary file next to `path` and renames it into place.
+/// Writes `text` to `path` under the output rule of [`crate::output`] (a registered
+/// temporary file beside it, fsynced and renamed into place), replacing an earlier bench file.
 pub fn write_text(path: &Path, text: &str) -> Result<(), BenchError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    crate::output::write_file(path, text.as_bytes(), &[], true).map_err(BenchError::Output)
 }
 
 /// Local start of run `index` (0-based): 09:15 + 6 min per run.

@@ -60,6 +60,8 @@ pub enum BenchError {
         file: String,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
 }
 
 /// Crawl (2–3 m/s, quasi-static) or fast (10–22 m/s).

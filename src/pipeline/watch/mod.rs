@@ -833,7 +833,7 @@ impl Watch<'_> {
                 self.manifest_path.display()
             )));
         }
-        let data = crate::ingest::read_campaign(&campaign, &mut |_: &str, _: u64, _: u64| {})
+        let data = crate::ingest::read_campaign(&campaign, &crate::progress::Silent)
             .map_err(|e| NotYet::Failed(e.to_string()))?;
         if let Some(rec) = data.runs.iter().find(|r| r.id == run.id) {
             if let Some(why) = record_short(&self.manifest, run, rec) {
@@ -841,7 +841,7 @@ impl Watch<'_> {
             }
         }
         let mcap = work.join("campaign.mcap");
-        crate::store::write_ingested(&mcap, &data, &mut |_: u64, _: u64| {})
+        crate::store::write_ingested(&mcap, &data, &crate::progress::Silent)
             .map_err(|e| NotYet::Failed(e.to_string()))?;
         drop(data);
         CampaignReader::open_verified(&mcap)
@@ -903,9 +903,8 @@ impl Watch<'_> {
         let series = reader.sensor_windows(&run_windows(runs))?;
         let profile = reader.road_profile()?;
         for (rec, s) in runs.iter().zip(series) {
-            let o = p.run(rec, &profile, s, &mut |line: &str| {
-                on(Event::Progress(line))
-            })?;
+            let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
+            let o = p.run(rec, &profile, s, &lines)?;
             self.outcomes.retain(|x| x.record.run_id != rec.id);
             self.outcomes.push(o);
         }
@@ -946,8 +945,8 @@ impl Watch<'_> {
         let bounds = work.join("campaign.bounds.mcap");
         if self.outcomes.len() >= 2 {
             if let Some((_, p)) = &self.predictor {
-                let fit =
-                    p.campaign_fit(&self.outcomes, &mut |line: &str| on(Event::Progress(line)))?;
+                let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
+                let fit = p.campaign_fit(&self.outcomes, &lines)?;
                 if fit.is_some() {
                     report = self.write_and_check(reader, &bounds, fit.as_ref())?;
                 }

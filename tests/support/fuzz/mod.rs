@@ -166,7 +166,8 @@ impl Fixture {
         let manifest = Manifest::from_toml_str(&manifest_text, "campaign.toml").unwrap();
         let out = scratch.join("fixture.mcap");
         let _ = std::fs::remove_file(&out);
-        bridgebounds::ingest::ingest(&dir, &out, &mut |_, _, _| {}).expect("ingest fixture");
+        bridgebounds::ingest::ingest(&dir, &out, &bridgebounds::progress::Silent)
+            .expect("ingest fixture");
         let mcap = std::fs::read(&out).unwrap();
         Fixture {
             manifest_text,

@@ -36,19 +36,6 @@ pub struct ModelDerivative {
     pub tyre_c: Vec<f64>,
 }
 
-impl ModelDerivative {
-    pub fn is_zero(&self) -> bool {
-        self.modal_k.is_none()
-            && self.modal_m.is_none()
-            && self.vehicle_m.is_none()
-            && self.vehicle_c.is_none()
-            && self.vehicle_k.is_none()
-            && self.vehicle_gravity.is_none()
-            && self.tyre_k.iter().all(|v| *v == 0.0)
-            && self.tyre_c.iter().all(|v| *v == 0.0)
-    }
-}
-
 /// Midpoint histories and their sensitivities.
 pub struct SensitivitySolution {
     pub time: Vec<f64>,

@@ -151,7 +151,6 @@ impl Analysis {
         &self,
         center: &[f64],
         center_sys: &BridgeSystem,
-        center_vehicle: &Vehicle,
     ) -> Result<Vec<ModelDerivative>, IntervalError> {
         let mut out = Vec::new();
         for i in 0..self.model.params.len() {
@@ -206,7 +205,6 @@ impl Analysis {
                     .map(|(p, m)| (p.c - m.c) / (2.0 * h))
                     .collect();
             }
-            let _ = center_vehicle;
             out.push(d);
         }
         Ok(out)
@@ -228,7 +226,7 @@ impl Analysis {
         };
         let sys_ref: &BridgeSystem = sys.as_deref().unwrap_or(&self.base);
         let veh_ref = vehicle.as_ref().unwrap_or(&self.vehicle);
-        let derivs = self.derivatives(center, sys_ref, veh_ref)?;
+        let derivs = self.derivatives(center, sys_ref)?;
         let crossing = scenario.crossing(sys_ref, veh_ref);
         // Response functionals at this centre (a moment's E·I is the centre's).
         let responses: Vec<ResponseSpec> = self

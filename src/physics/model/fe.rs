@@ -427,20 +427,6 @@ impl FeModel {
     pub fn assemble(&self, map: &DofMap) -> (SymBand, SymBand) {
         self.assemble_filtered(map, |_| true)
     }
-
-    /// Total mass of the structure (kg).
-    pub fn total_mass(&self) -> f64 {
-        self.elements
-            .iter()
-            .map(|e| {
-                let (xi, xj) = (self.nodes[e.nodes[0]].xyz, self.nodes[e.nodes[1]].xyz);
-                let l =
-                    ((xj[0] - xi[0]).powi(2) + (xj[1] - xi[1]).powi(2) + (xj[2] - xi[2]).powi(2))
-                        .sqrt();
-                e.section.mass_per_length * l
-            })
-            .sum()
-    }
 }
 
 // ---------------------------------------------------------------------------------------

@@ -632,14 +632,6 @@ impl RawFile {
             _ => TimeFormat::RelativeS,
         })
     }
-
-    /// Name in the file of a sensor id (identity when no column map is given).
-    pub fn file_name_of<'a>(&'a self, sensor_id: &'a str) -> &'a str {
-        self.columns
-            .get(sensor_id)
-            .and_then(ColumnRef::as_name)
-            .unwrap_or(sensor_id)
-    }
 }
 
 /// Road profile file formats.

@@ -109,14 +109,6 @@ pub struct ReportData {
     pub inputs: Vec<InputHash>,
 }
 
-/// Lower-case hex SHA-256.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 fn secs(t: u64, entry: u64) -> f64 {
     (t as f64 - entry as f64) * 1e-9
 }

@@ -73,11 +73,19 @@ const PASS: [u8; 4] = [44, 160, 44, 255];
 const BEST_FIT: [u8; 4] = [255, 127, 14, 255];
 const FAIL: [u8; 4] = [214, 39, 40, 255];
 
-fn unit_label(unit: &str, quantity: &str) -> (&'static str, f64) {
-    match (quantity, unit) {
-        ("deflection", _) => ("mm", 1e3),
-        ("strain", _) => ("µε", 1e6),
-        _ => ("", 1.0),
+/// How a series of `quantity` stored in `unit` is shown, and the factor from the stored
+/// values: SI deflections (m) in mm, SI strains (m/m) in µε; any other unit as it is,
+/// unscaled. An empty `unit` is the quantity's SI unit (what the store writes).
+fn unit_label<'a>(unit: &'a str, quantity: &str) -> (&'a str, f64) {
+    use crate::campaign::SensorKind;
+    let kind = SensorKind::parse(quantity);
+    if !unit.is_empty() && kind.map(SensorKind::si_unit) != Some(unit) {
+        return (unit, 1.0);
+    }
+    match kind {
+        Some(SensorKind::Deflection) => ("mm", 1e3),
+        Some(SensorKind::Strain) => ("µε", 1e6),
+        None => (unit, 1.0),
     }
 }
 
@@ -702,4 +710,20 @@ fn probe(url: &str) -> Result<(), ExportError> {
     Err(ExportError::Input(format!(
         "--connect {url}: no Rerun viewer answers at {hostport} (start one with `rerun`, from `pip install rerun-sdk==0.36.3`, or use --rrd FILE)"
     )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::unit_label;
+
+    #[test]
+    fn unit_label_scales_si_units_and_keeps_others() {
+        assert_eq!(unit_label("m", "deflection"), ("mm", 1e3));
+        assert_eq!(unit_label("", "deflection"), ("mm", 1e3));
+        assert_eq!(unit_label("m/m", "strain"), ("µε", 1e6));
+        // A unit that is not the quantity's SI unit is shown as stored, not rescaled.
+        assert_eq!(unit_label("mm", "deflection"), ("mm", 1.0));
+        assert_eq!(unit_label("µε", "strain"), ("µε", 1.0));
+        assert_eq!(unit_label("kN", "force"), ("kN", 1.0));
+    }
 }

@@ -56,7 +56,8 @@ impl Bars {
     }
 }
 
-/// The bar of a stage of `total` units (0: unknown, a spinner).
+/// The bar of a stage of `total` units (0: unknown, a spinner); short enough that a
+/// nested label still fits an 80-column terminal.
 fn bar(label: &str, total: u64) -> ProgressBar {
     let (bar, template) = if total == 0 {
         (
@@ -66,12 +67,12 @@ fn bar(label: &str, total: u64) -> ProgressBar {
     } else if total > COUNT_LIMIT {
         (
             ProgressBar::new(total),
-            "{prefix} [{bar:30}] {percent:>3} %, {elapsed} elapsed, about {eta} left",
+            "{prefix} [{bar:20}] {percent:>3} %, {elapsed} elapsed, ~{eta} left",
         )
     } else {
         (
             ProgressBar::new(total),
-            "{prefix} [{bar:30}] {pos}/{len}, {elapsed} elapsed, about {eta} left",
+            "{prefix} [{bar:20}] {pos}/{len}, {elapsed} elapsed, ~{eta} left",
         )
     };
     let style = ProgressStyle::with_template(template)

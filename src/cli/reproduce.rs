@@ -252,7 +252,7 @@ fn case_result(
         eta,
     } = *case;
     let mut acc = CaseResult::default();
-    let label = format!("v = {speed} m/s, eta = {eta}: profiles");
+    let label = format!("v = {speed} m/s, eta = {eta}");
     let profiles = progress::stage(progress, &label, plan.profiles as u64);
     for prof in 0..plan.profiles {
         let seed = a.seed * 1000 + prof as u64;

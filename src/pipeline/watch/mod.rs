@@ -943,14 +943,10 @@ impl Watch<'_> {
                 return Err(e);
             }
         };
-        let data = crate::ingest::read_campaign_parsed(
-            &campaign,
-            &parsed,
-            &mut |_: &str, _: u64, _: u64| {},
-        )
+        let data = crate::ingest::read_campaign_parsed(&campaign, &parsed, &crate::progress::Silent)
         .map_err(|e| NotYet::Failed(e.to_string()))?;
         let mcap = work.join("campaign.mcap");
-        crate::store::write_ingested(&mcap, &data, &mut |_: u64, _: u64| {})
+        crate::store::write_ingested(&mcap, &data, &crate::progress::Silent)
             .map_err(|e| NotYet::Failed(e.to_string()))?;
         drop(data);
         CampaignReader::open_verified(&mcap)
@@ -1012,9 +1008,8 @@ impl Watch<'_> {
         let series = reader.sensor_windows(&run_windows(runs))?;
         let profile = reader.road_profile()?;
         for (rec, s) in runs.iter().zip(series) {
-            let o = p.run(rec, &profile, s, &mut |line: &str| {
-                on(Event::Progress(line))
-            })?;
+            let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
+            let o = p.run(rec, &profile, s, &lines)?;
             self.outcomes.retain(|x| x.record.run_id != rec.id);
             self.outcomes.push(o);
         }
@@ -1055,8 +1050,8 @@ impl Watch<'_> {
         let bounds = work.join("campaign.bounds.mcap");
         if self.outcomes.len() >= 2 {
             if let Some((_, p)) = &self.predictor {
-                let fit =
-                    p.campaign_fit(&self.outcomes, &mut |line: &str| on(Event::Progress(line)))?;
+                let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
+                let fit = p.campaign_fit(&self.outcomes, &lines)?;
                 if fit.is_some() {
                     report = self.write_and_check(reader, &bounds, fit.as_ref())?;
                 }

@@ -119,6 +119,66 @@ pub fn vehicle_spec(name_or_path: &str) -> Result<(VehicleSpec, PathBuf)> {
 }
 
 pub fn run(a: BoundsArgs) -> Result<ExitCode> {
+    check_options(&a)?;
+    let inputs = input_paths(&a);
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        super::precheck(
+            &[dir.join("bounds.csv"), dir.join("summary.json")],
+            &inputs,
+            a.force,
+        )?;
+    }
+    let (an, lane) = analysis(&a)?;
+    let sc = scenario(&a, &an, lane)?;
+    let pso = PsoOptions {
+        particles: a.pso_particles,
+        iterations: a.pso_iterations,
+        seed: a.seed,
+        ..PsoOptions::default()
+    };
+    let t0 = std::time::Instant::now();
+    let iam = an.iam(&sc)?;
+    let bounds = iam_bounds(&iam, &pso);
+    let iam_time = t0.elapsed().as_secs_f64();
+    let names = response_names(&an);
+    warn_inert_parameters(&an, &iam, names.len());
+    let sub = subintervals(&a, &an, &sc, &iam, &pso)?;
+    let signs: Vec<f64> = bounds.peak.iter().map(|p| p.sign).collect();
+    let refined = refinement(&a, &an, &sc, &iam, &pso)?;
+    let mc = monte_carlo_peaks(&a, &an, &sc, &signs)?;
+    let global = global_peaks(&a, &an, &sc, &signs)?;
+    let res = Results {
+        names,
+        iam: &iam,
+        bounds,
+        sub,
+        refined,
+        mc,
+        global,
+    };
+    println!(
+        "{} parameters; IAM: {} solves in {:.2} s; bridge {} modes; {} steps of {} s",
+        an.model.params.len(),
+        iam.solves,
+        iam_time,
+        an.base.n_modes(),
+        iam.time.len() - 1,
+        sc.dt
+    );
+    print_peaks(&res);
+    print_refinement(&an, &res);
+    print_mc_check(&res);
+    print_convergence(&res);
+    print_contributions(&an, &res);
+    if let Some(dir) = &a.out {
+        write_outputs(&an, &res, iam_time, dir, &inputs, a.force)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Options that contradict each other or exceed the caps, before any file is read.
+fn check_options(a: &BoundsArgs) -> Result<()> {
     if let Some(n) = a.mc {
         super::args::check_mc(n, a.allow_large)?;
     }
@@ -131,19 +191,19 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             bail!("--max-solves applies to --method refined only (found --method iam)");
         }
     }
+    Ok(())
+}
+
+/// Every file the command reads (an output must be none of them).
+fn input_paths(a: &BoundsArgs) -> Vec<PathBuf> {
     let mut inputs = super::simulate::simulate_inputs(&a.bridge, &a.vehicle, a.profile.as_deref());
     inputs.push(a.params.clone());
     inputs.extend(a.profile_file.spec.clone());
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        super::precheck(
-            &[dir.join("bounds.csv"), dir.join("summary.json")],
-            &inputs,
-            a.force,
-        )?;
-    }
-    let bspec: BridgeSpec = read_toml(&a.bridge)?;
-    let (vspec, vpath) = vehicle_spec(&a.vehicle)?;
+    inputs
+}
+
+/// The parameter file, with `--eta` replacing every parameter's own interval.
+fn parameter_file(a: &BoundsArgs) -> Result<ParamFile> {
     let mut file = ParamFile::from_file(&a.params)?;
     if let Some(eta) = a.eta {
         if !(0.0..1.0).contains(&eta) {
@@ -159,44 +219,72 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     if file.parameters.is_empty() {
         bail!("{}: no [[parameter]] entries", a.params.display());
     }
+    Ok(file)
+}
+
+/// The parametric model with its responses, and the lane's centre (m).
+fn analysis(a: &BoundsArgs) -> Result<(Analysis, f64)> {
+    let bspec: BridgeSpec = read_toml(&a.bridge)?;
+    let (vspec, vpath) = vehicle_spec(&a.vehicle)?;
+    let file = parameter_file(a)?;
     let bridge0 = Bridge::from_spec(bspec.clone(), &a.bridge)?;
     let lane = super::simulate::resolve_lane(&bridge0, &a.lane, &a.bridge)?;
     let model = ParametricModel::new(&a.bridge, &vpath, bspec, vspec, &file)?;
-    // Responses.
+    let locations = response_locations(a, bridge0, lane)?;
+    Ok((
+        Analysis::new(model, locations, ModalOptions::default())?,
+        lane,
+    ))
+}
+
+/// `--response` as given, or deflection, moment and strain at midspan of the girder nearest
+/// the lane on the last span.
+fn response_locations(
+    a: &BoundsArgs,
+    bridge: Bridge,
+    lane: f64,
+) -> Result<Vec<(ResponseKind, ResponseLocation)>> {
     let probe = BridgeSystem::new(
-        bridge0,
+        bridge,
         ModalOptions {
             max_modes: 1,
             ..ModalOptions::default()
         },
     )?;
-    let locations: Vec<(ResponseKind, ResponseLocation)> = if a.responses.is_empty() {
-        let span = probe.bridge.spans.last().unwrap();
-        let g = span
-            .girders
-            .iter()
-            .min_by(|x, y| (x.y - lane).abs().total_cmp(&(y.y - lane).abs()))
-            .unwrap();
-        let loc = ResponseLocation {
-            span: span.number,
-            girder: g.number,
-            x_fraction: 0.5,
-        };
-        vec![
-            (ResponseKind::Deflection, loc.clone()),
-            (ResponseKind::Moment, loc.clone()),
-            (ResponseKind::Strain, loc),
-        ]
-    } else {
-        a.responses
+    if !a.responses.is_empty() {
+        return a
+            .responses
             .iter()
             .map(|s| {
                 let r = super::simulate::parse_response(s, &probe)?;
                 Ok((r.kind, r.location))
             })
-            .collect::<Result<_>>()?
+            .collect();
+    }
+    let span = probe
+        .bridge
+        .spans
+        .last()
+        .context("the bridge has no span")?;
+    let g = span
+        .girders
+        .iter()
+        .min_by(|x, y| (x.y - lane).abs().total_cmp(&(y.y - lane).abs()))
+        .context("the last span has no girder")?;
+    let loc = ResponseLocation {
+        span: span.number,
+        girder: g.number,
+        x_fraction: 0.5,
     };
-    let an = Analysis::new(model, locations, ModalOptions::default())?;
+    Ok(vec![
+        (ResponseKind::Deflection, loc.clone()),
+        (ResponseKind::Moment, loc.clone()),
+        (ResponseKind::Strain, loc),
+    ])
+}
+
+/// The crossing: speed, lane, the road (measured or synthetic) and the time step.
+fn scenario(a: &BoundsArgs, an: &Analysis, lane: f64) -> Result<Scenario> {
     let dt_flag = super::simulate::parse_dt(&a.dt)?;
     let mut crossing0 = bridgebounds::dynamics::vbi::Crossing::over(
         &an.base,
@@ -225,26 +313,19 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
         rough,
         measured.is_some(),
     );
-    let sc = Scenario {
+    Ok(Scenario {
         speed: a.speed,
         lane_center: lane,
         dt,
         road,
         x_start,
         x_end: None,
-    };
-    let pso = PsoOptions {
-        particles: a.pso_particles,
-        iterations: a.pso_iterations,
-        seed: a.seed,
-        ..PsoOptions::default()
-    };
-    let t0 = std::time::Instant::now();
-    let iam = an.iam(&sc)?;
-    let bounds = iam_bounds(&iam, &pso);
-    let iam_time = t0.elapsed().as_secs_f64();
-    let names: Vec<String> = an
-        .locations
+    })
+}
+
+/// One label per response, e.g. `deflection span1 girder3 x=0.500`.
+fn response_names(an: &Analysis) -> Vec<String> {
+    an.locations
         .iter()
         .map(|(k, l)| {
             format!(
@@ -255,10 +336,13 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
                 l.x_fraction
             )
         })
-        .collect();
-    // Parameters that do not move any response.
+        .collect()
+}
+
+/// Warns of parameters that move none of the requested responses.
+fn warn_inert_parameters(an: &Analysis, iam: &IamResult, responses: usize) {
     for (i, p) in an.model.params.iter().enumerate() {
-        let moves = (0..names.len()).any(|k| {
+        let moves = (0..responses).any(|k| {
             let peak = iam.midpoint[k].iter().fold(0.0f64, |m, v| m.max(v.abs()));
             iam.sensitivity[i][k]
                 .iter()
@@ -271,93 +355,88 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
             );
         }
     }
-    if let Some(s) = &a.subintervals {
-        bridgebounds::campaign::manifest::check_subinterval_boxes(s, an.model.params.len())
-            .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?;
+}
+
+/// The IAM over `--subintervals`, if given.
+fn subintervals(
+    a: &BoundsArgs,
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    pso: &PsoOptions,
+) -> Result<Option<BoundsSet>> {
+    let Some(s) = &a.subintervals else {
+        return Ok(None);
+    };
+    bridgebounds::campaign::manifest::check_subinterval_boxes(s, an.model.params.len())
+        .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?;
+    let split = bridgebounds::interval::reference::parse_subintervals(s, &an.model, iam)
+        .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?;
+    Ok(Some(subinterval_bounds(an, sc, &split, pso)?))
+}
+
+/// The refinement with full solves and its wall time (s), unless `--method iam`.
+fn refinement(
+    a: &BoundsArgs,
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    pso: &PsoOptions,
+) -> Result<Option<(RefinedBounds, f64)>> {
+    if a.method != "refined" {
+        return Ok(None);
     }
-    let split = match &a.subintervals {
-        Some(s) => Some(
-            bridgebounds::interval::reference::parse_subintervals(s, &an.model, &iam)
-                .map_err(|m| anyhow::anyhow!("--subintervals {m}"))?,
-        ),
-        None => None,
+    let opts = RefineOptions {
+        tolerance: a
+            .refine_tolerance
+            .unwrap_or(RefineOptions::default().tolerance),
+        max_solves: a.max_solves.unwrap_or(RefineOptions::default().max_solves),
+        ..RefineOptions::default()
     };
-    let sub = match &split {
-        Some(sp) => Some(subinterval_bounds(&an, &sc, sp, &pso)?),
-        None => None,
+    let t = std::time::Instant::now();
+    let r = refine(an, sc, iam, pso, &opts)?;
+    Ok(Some((r, t.elapsed().as_secs_f64())))
+}
+
+/// Monte Carlo peaks of full solves, if `--mc` is given.
+fn monte_carlo_peaks(
+    a: &BoundsArgs,
+    an: &Analysis,
+    sc: &Scenario,
+    signs: &[f64],
+) -> Result<Option<McResult>> {
+    let Some(samples) = a.mc else {
+        return Ok(None);
     };
-    let signs: Vec<f64> = bounds.peak.iter().map(|p| p.sign).collect();
-    let refined = if a.method == "refined" {
-        let opts = RefineOptions {
-            tolerance: a
-                .refine_tolerance
-                .unwrap_or(RefineOptions::default().tolerance),
-            max_solves: a.max_solves.unwrap_or(RefineOptions::default().max_solves),
-            ..RefineOptions::default()
-        };
-        let t = std::time::Instant::now();
-        let r = refine(&an, &sc, &iam, &pso, &opts)?;
-        Some((r, t.elapsed().as_secs_f64()))
-    } else {
-        None
+    let opts = McOptions {
+        samples,
+        seed: a.seed,
+        latin_hypercube: a.lhs,
+        progress: true,
     };
-    let mc = if let Some(samples) = a.mc {
-        Some(monte_carlo(
-            &an,
-            &sc,
-            &McOptions {
-                samples,
-                seed: a.seed,
-                latin_hypercube: a.lhs,
-                progress: true,
-            },
-            &signs,
-        )?)
-    } else {
-        None
-    };
-    let global: Option<Vec<(f64, f64, usize)>> = if a.global {
-        let gp = PsoOptions {
-            particles: 12,
-            iterations: 12,
-            seed: a.seed,
-            ..PsoOptions::default()
-        };
-        Some(
-            (0..names.len())
-                .map(|k| global_peak_bounds(&an, &sc, k, signs[k], &gp, &[]))
-                .collect::<Result<_, _>>()?,
-        )
-    } else {
-        None
-    };
-    let res = Results {
-        names,
-        iam: &iam,
-        bounds,
-        sub,
-        refined,
-        mc,
-        global,
-    };
-    println!(
-        "{} parameters; IAM: {} solves in {:.2} s; bridge {} modes; {} steps of {} s",
-        an.model.params.len(),
-        iam.solves,
-        iam_time,
-        an.base.n_modes(),
-        iam.time.len() - 1,
-        dt
-    );
-    print_peaks(&res);
-    print_refinement(&an, &res);
-    print_mc_check(&res);
-    print_convergence(&res);
-    print_contributions(&an, &res);
-    if let Some(dir) = &a.out {
-        write_outputs(&an, &res, iam_time, dir, &inputs, a.force)?;
+    Ok(Some(monte_carlo(an, sc, &opts, signs)?))
+}
+
+/// The peaks bounded by PSO directly over the full model, if `--global` is given.
+fn global_peaks(
+    a: &BoundsArgs,
+    an: &Analysis,
+    sc: &Scenario,
+    signs: &[f64],
+) -> Result<Option<Vec<(f64, f64, usize)>>> {
+    if !a.global {
+        return Ok(None);
     }
-    Ok(ExitCode::SUCCESS)
+    let gp = PsoOptions {
+        particles: 12,
+        iterations: 12,
+        seed: a.seed,
+        ..PsoOptions::default()
+    };
+    let peaks = (0..an.locations.len())
+        .map(|k| global_peak_bounds(an, sc, k, signs[k], &gp, &[]))
+        .collect::<Result<_, _>>()?;
+    Ok(Some(peaks))
 }
 
 /// Everything `bounds` computed, for the report and the files.

@@ -278,7 +278,9 @@ fn key(l: &[f64]) -> Vec<i64> {
     l.iter().map(|v| (v * 1e9).round() as i64).collect()
 }
 
-/// Refines the expansion `iam` of the whole box (computed by `an.iam(sc)`).
+/// Refines the expansion `iam` of the whole box (computed by `an.iam(sc)`): the attained
+/// (inner) bounds from full solves where the bounds are attained, then the outer bound split
+/// where the gap between the two exceeds the tolerance.
 pub fn refine(
     an: &Analysis,
     sc: &Scenario,
@@ -288,8 +290,40 @@ pub fn refine(
 ) -> Result<RefinedBounds, IntervalError> {
     let n = iam.radius.len();
     let mut notes = Vec::new();
-    let mut outer = iam_bounds(iam, pso);
-    let signs: Vec<f64> = outer.peak.iter().map(|p| p.sign).collect();
+    let whole_box = iam_bounds(iam, pso);
+    let signs: Vec<f64> = whole_box.peak.iter().map(|p| p.sign).collect();
+    let active = active_parameters(an, iam, &mut notes);
+    let solve = |l: &[f64]| an.solve_at(sc, &an.model.at_lambda(l));
+    let mut u = Union::new(&solve, &iam.midpoint, n, signs);
+    let attained = attain(&mut u, iam, &whole_box, pso, &active, opts, &mut notes)?;
+    let ctx = SplitContext {
+        an,
+        sc,
+        iam,
+        pso,
+        opts,
+        active: &active,
+    };
+    let (mut outer, split, expansion_solves) =
+        split_outer(&ctx, whole_box, &u, &attained, &mut notes)?;
+    expansion_failures(an, &mut outer, &u, &mut notes);
+    let gap = gaps(&outer, &u);
+    outer.solves = expansion_solves;
+    Ok(RefinedBounds {
+        outer,
+        inner_lower: u.lower,
+        inner_upper: u.upper,
+        inner_peak: u.peak,
+        gap,
+        split,
+        solves: u.solves + expansion_solves,
+        exact: attained.exact,
+        notes,
+    })
+}
+
+/// The parameters that move some response; the others are noted and held at their midpoints.
+fn active_parameters(an: &Analysis, iam: &IamResult, notes: &mut Vec<String>) -> Vec<usize> {
     let inert = inert_parameters(iam);
     for &i in &inert {
         notes.push(format!(
@@ -297,62 +331,114 @@ pub fn refine(
             an.model.params[i].name
         ));
     }
-    let active: Vec<usize> = (0..n).filter(|i| !inert.contains(i)).collect();
-    let solve = |l: &[f64]| an.solve_at(sc, &an.model.at_lambda(l));
-    let mut u = Union::new(&solve, &iam.midpoint, n, signs);
+    (0..iam.radius.len())
+        .filter(|i| !inert.contains(i))
+        .collect()
+}
+
+/// What the search for attained bounds found.
+struct Attained {
+    /// Every vertex solved and every peak monotone through its optimum.
+    exact: bool,
+    /// Solves of the vertex-flip search, which has a budget of its own (0 for a small box).
+    search_solves: usize,
+}
+
+/// Folds into `u` the full solves where the bounds are attained: for a small box every
+/// vertex (and the 3-level grid) and an interior search, for a large one the linearisation's
+/// sign patterns and a vertex-flip search; in both the optima of the expansion's peaks.
+fn attain(
+    u: &mut Union,
+    iam: &IamResult,
+    whole_box: &BoundsSet,
+    pso: &PsoOptions,
+    active: &[usize],
+    opts: &RefineOptions,
+    notes: &mut Vec<String>,
+) -> Result<Attained, IntervalError> {
+    let n = iam.radius.len();
     let small = active.len() <= opts.vertex_limit;
     if small {
-        u.add(vertices(n, &active))?;
+        u.add(vertices(n, active))?;
         if active.len() <= opts.grid_limit {
-            u.add(grid3(n, &active))?;
+            u.add(grid3(n, active))?;
         }
     } else {
-        u.add(sign_patterns(iam, &active, opts.max_patterns))?;
+        u.add(sign_patterns(iam, active, opts.max_patterns))?;
     }
-    u.add(peak_optima(iam, &outer, pso))?;
+    u.add(peak_optima(iam, whole_box, pso))?;
+    if small {
+        let monotone = interior_search(u, active, opts)?;
+        return Ok(Attained {
+            exact: monotone,
+            search_solves: 0,
+        });
+    }
     let before_search = u.solves;
-    let monotone = if small {
-        interior_search(&mut u, &active, opts)?
-    } else {
-        let budget = u.solves + opts.search_solves;
-        if !flip_search(&mut u, &active, budget)? {
-            notes.push(format!(
-                "the vertex-flip search of the peaks' optima spent its {} solves before every flip stopped improving: the attained bounds may lie inside the model's range",
-                opts.search_solves
-            ));
-        }
-        false
-    };
-    // The vertex-flip search has a budget of its own; the enumeration and the split share
-    // `max_solves`.
-    let search_spent = if small { 0 } else { u.solves - before_search };
-    let exact = small && monotone;
+    let budget = u.solves + opts.search_solves;
+    if !flip_search(u, active, budget)? {
+        notes.push(format!(
+            "the vertex-flip search of the peaks' optima spent its {} solves before every flip stopped improving: the attained bounds may lie inside the model's range",
+            opts.search_solves
+        ));
+    }
+    Ok(Attained {
+        exact: false,
+        search_solves: u.solves - before_search,
+    })
+}
+
+/// What the outer bound's adaptive split works with.
+struct SplitContext<'a> {
+    an: &'a Analysis,
+    sc: &'a Scenario,
+    iam: &'a IamResult,
+    pso: &'a PsoOptions,
+    opts: &'a RefineOptions,
+    active: &'a [usize],
+}
+
+/// The outer bound: the expansion over the whole box, split (Eq. 16's union over
+/// subintervals) in the parameter contributing most to the largest gap while that gap
+/// exceeds the tolerance, splitting helps and the solve budget allows. Returns the bound,
+/// the split and the expansions' solves.
+fn split_outer(
+    ctx: &SplitContext,
+    whole_box: BoundsSet,
+    u: &Union,
+    attained: &Attained,
+    notes: &mut Vec<String>,
+) -> Result<(BoundsSet, Vec<(usize, usize)>, usize), IntervalError> {
+    let (an, opts) = (ctx.an, ctx.opts);
+    let n = ctx.iam.radius.len();
+    let mut outer = whole_box;
     let mut split: Vec<(usize, usize)> = Vec::new();
     let mut expansion_solves = outer.solves;
-    if exact && gaps(&outer, &u).iter().any(|g| *g > opts.tolerance) {
-        // Every vertex solved and every peak monotone through its optimum: the attained
-        // bound is the range of a monotone response, and splitting the expansion could only
-        // tighten an estimate that is no longer needed.
-        notes.push(
-            "the attained bounds are exact for a monotone response: the outer bound is the expansion over the whole box, not split further".into(),
-        );
+    if attained.exact {
+        if gaps(&outer, u).iter().any(|g| *g > opts.tolerance) {
+            // Every vertex solved and every peak monotone through its optimum: the attained
+            // bound is the range of a monotone response, and splitting the expansion could
+            // only tighten an estimate that is no longer needed.
+            notes.push(
+                "the attained bounds are exact for a monotone response: the outer bound is the expansion over the whole box, not split further".into(),
+            );
+        }
+        return Ok((outer, split, expansion_solves));
     }
-    while !exact {
-        let gap = gaps(&outer, &u);
+    loop {
+        let gap = gaps(&outer, u);
         let worst = (0..gap.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]));
         let Some(k) = worst.filter(|&k| gap[k] > opts.tolerance) else {
             break;
         };
-        let Some(i) = next_split(iam, k, &active, &split) else {
+        let Some(i) = next_split(ctx.iam, k, ctx.active, &split) else {
             break;
         };
-        let mut trial = split.clone();
-        match trial.iter_mut().find(|s| s.0 == i) {
-            Some(s) => s.1 *= 2,
-            None => trial.push((i, 2)),
-        }
+        let trial = doubled(&split, i);
         let cost = trial.iter().map(|s| s.1).product::<usize>() * (n + 1);
-        if u.solves - search_spent + expansion_solves + cost > opts.max_solves {
+        // The vertex-flip search has a budget of its own; the enumeration and the split
+        // share `max_solves`.
+        if u.solves - attained.search_solves + expansion_solves + cost > opts.max_solves {
             notes.push(format!(
                 "solve budget {} reached with a gap of {:.1} % (tolerance {:.1} %); the outer bound stays the expansion over {}",
                 opts.max_solves,
@@ -362,10 +448,10 @@ pub fn refine(
             ));
             break;
         }
-        let sub = subinterval_bounds(an, sc, &trial, pso)?;
+        let sub = subinterval_bounds(an, ctx.sc, &trial, ctx.pso)?;
         expansion_solves += sub.solves;
         let before = gap[k];
-        let after = gaps(&sub, &u).into_iter().fold(0.0f64, f64::max);
+        let after = gaps(&sub, u).into_iter().fold(0.0f64, f64::max);
         if after <= before {
             outer = sub;
             split = trial.clone();
@@ -385,20 +471,17 @@ pub fn refine(
             break;
         }
     }
-    expansion_failures(an, &mut outer, &u, &mut notes);
-    let gap = gaps(&outer, &u);
-    outer.solves = expansion_solves;
-    Ok(RefinedBounds {
-        outer,
-        inner_lower: u.lower,
-        inner_upper: u.upper,
-        inner_peak: u.peak,
-        gap,
-        split,
-        solves: u.solves + expansion_solves,
-        exact,
-        notes,
-    })
+    Ok((outer, split, expansion_solves))
+}
+
+/// `split` with parameter `i`'s subintervals doubled (2 when it was not split).
+fn doubled(split: &[(usize, usize)], i: usize) -> Vec<(usize, usize)> {
+    let mut trial = split.to_vec();
+    match trial.iter_mut().find(|s| s.0 == i) {
+        Some(s) => s.1 *= 2,
+        None => trial.push((i, 2)),
+    }
+    trial
 }
 
 /// Parameters whose sensitivity is zero for every response at every step.

@@ -943,8 +943,9 @@ impl Watch<'_> {
                 return Err(e);
             }
         };
-        let data = crate::ingest::read_campaign_parsed(&campaign, &parsed, &crate::progress::Silent)
-        .map_err(|e| NotYet::Failed(e.to_string()))?;
+        let data =
+            crate::ingest::read_campaign_parsed(&campaign, &parsed, &crate::progress::Silent)
+                .map_err(|e| NotYet::Failed(e.to_string()))?;
         let mcap = work.join("campaign.mcap");
         crate::store::write_ingested(&mcap, &data, &crate::progress::Silent)
             .map_err(|e| NotYet::Failed(e.to_string()))?;

@@ -406,7 +406,7 @@ fn monte_carlo_peaks(
     an: &Analysis,
     sc: &Scenario,
     signs: &[f64],
-    progress: &dyn Progress,
+    progress: &(dyn Progress + Sync),
 ) -> Result<Option<McResult>> {
     let Some(samples) = a.mc else {
         return Ok(None);
@@ -425,7 +425,7 @@ fn global_peaks(
     an: &Analysis,
     sc: &Scenario,
     signs: &[f64],
-    progress: &dyn Progress,
+    progress: &(dyn Progress + Sync),
 ) -> Result<Option<Vec<(f64, f64, usize)>>> {
     if !a.global {
         return Ok(None);

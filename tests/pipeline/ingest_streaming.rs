@@ -8,9 +8,15 @@ use crate::support::*;
 use bridgebounds::campaign::Campaign;
 use std::path::{Path, PathBuf};
 
-/// The campaign at `dir` written by the in-memory path.
-fn in_memory(dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
+/// The campaign at `dir` written by the in-memory path (with the runs its records'
+/// `[record.detect]` find, as `ingest` adds them).
+pub(crate) fn in_memory(dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
     let c = Campaign::load(dir).map_err(|e| e.to_string())?;
+    let scratch = out.with_extension("detect-scratch");
+    std::fs::create_dir_all(&scratch).unwrap();
+    let c = bridgebounds::ingest::runs::with_detected_runs(c, &scratch);
+    std::fs::remove_dir_all(&scratch).unwrap();
+    let c = c.map_err(|e| e.to_string())?;
     let data =
         bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).map_err(|e| e.to_string())?;
     assert!(
@@ -23,7 +29,7 @@ fn in_memory(dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
 
 /// The campaign at `dir` written by `ingest` (streamed, spilled); also asserts that the
 /// output directory holds nothing but the output afterwards.
-fn streamed(tmp: &TempDir, dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
+pub(crate) fn streamed(tmp: &TempDir, dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
     let r = bridgebounds::ingest::ingest(dir, out, &mut |_, _, _| {});
     let mut left: Vec<String> = std::fs::read_dir(out.parent().unwrap())
         .unwrap()
@@ -39,7 +45,7 @@ fn streamed(tmp: &TempDir, dir: &Path, out: &Path) -> Result<Vec<u8>, String> {
     Ok(std::fs::read(out).unwrap())
 }
 
-fn out_dirs(tmp: &TempDir, tag: &str) -> (PathBuf, PathBuf) {
+pub(crate) fn out_dirs(tmp: &TempDir, tag: &str) -> (PathBuf, PathBuf) {
     let (a, b) = (
         tmp.join(&format!("{tag}-mem")),
         tmp.join(&format!("{tag}-stream")),
@@ -49,7 +55,7 @@ fn out_dirs(tmp: &TempDir, tag: &str) -> (PathBuf, PathBuf) {
     (a.join("campaign.mcap"), b.join("campaign.mcap"))
 }
 
-fn assert_same_mcap(tmp: &TempDir, dir: &Path, tag: &str) {
+pub(crate) fn assert_same_mcap(tmp: &TempDir, dir: &Path, tag: &str) {
     let (a, b) = out_dirs(tmp, tag);
     let mem = in_memory(dir, &a).expect("in-memory ingest");
     let st = streamed(tmp, dir, &b).expect("streamed ingest");
@@ -220,7 +226,7 @@ fn both_errors(tag: &str, rel: &str, edit: &dyn Fn(&str) -> String) -> (String, 
 }
 
 /// Replaces line `n` (1-based) of `text`, keeping its line end.
-fn replace_line(text: &str, n: usize, f: &dyn Fn(&str) -> String) -> String {
+pub(crate) fn replace_line(text: &str, n: usize, f: &dyn Fn(&str) -> String) -> String {
     let mut out = String::new();
     for (i, l) in text.split_inclusive('\n').enumerate() {
         if i + 1 == n {

@@ -19,6 +19,7 @@ mod fuzz;
 mod fuzz_parsers;
 mod ingest_fixture;
 mod ingest_streaming;
+mod ingest_streaming_formats;
 mod refine_bounds;
 mod store_roundtrip;
 mod store_streaming;

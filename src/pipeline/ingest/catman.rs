@@ -10,8 +10,8 @@
 //! The rows are read by [`super::delimited`]. This module knows the catman layout; it must
 //! not know the MCAP layout or any physics.
 
-use super::delimited::{cell, Delim, Layout, Lines, TextTable};
-use super::table::{FileContext, FileData};
+use super::delimited::{cell, lines_of, next_line, Delim, Layout, Text, TextTable};
+use super::table::{FileContext, FileData, Parsed, SampleSink, Sinks};
 use super::IngestError;
 use std::collections::BTreeMap;
 
@@ -30,29 +30,32 @@ fn is_number(c: &[u8], comma: bool) -> bool {
 
 /// Reads a catman ASCII export.
 pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    let mut facts = BTreeMap::new();
-    facts.insert("format".to_string(), "catman".to_string());
-    let head: Vec<(u64, &[u8], usize)> = {
-        let mut it = Lines::new(bytes, 0, 1);
-        let mut v = Vec::new();
-        while v.len() < MAX_HEADER_LINES {
-            let at = it.offset();
-            match it.next() {
-                Some((n, l)) => v.push((n, l, at)),
-                None => break,
-            }
+    let mut sink = super::table::memory_sink(ctx.manifest);
+    Ok(read_catman_from(ctx, Text::Bytes(bytes), &mut sink)?
+        .0
+        .into())
+}
+
+/// The first lines looked through for the start of the data: `(line, text, byte offset)`.
+type Head = Vec<(u64, Vec<u8>, u64)>;
+
+fn head_lines(ctx: &FileContext<'_>, text: Text<'_>) -> Result<Head, IngestError> {
+    let mut it = lines_of(ctx, text, 0, 1)?;
+    let mut v = Vec::new();
+    while v.len() < MAX_HEADER_LINES {
+        let at = it.offset();
+        match next_line(ctx, &mut it)? {
+            Some((n, l)) => v.push((n, l.to_vec(), at)),
+            None => break,
         }
-        v
-    };
-    let tabs = head.iter().any(|(_, l, _)| l.contains(&b'\t'));
-    let sep = if tabs { b'\t' } else { b';' };
-    let mut layout = Layout {
-        delim: Delim::Byte(sep),
-        decimal_comma: ctx.spec.decimal == Some(','),
-        comment: None,
-    };
+    }
+    Ok(v)
+}
+
+/// The first line of numbers (at least two) among `head`: its index; sets the layout's
+/// decimal separator from it (unless declared).
+fn data_row(ctx: &FileContext<'_>, head: &Head, layout: &mut Layout) -> Option<usize> {
     let mut f = Vec::new();
-    let mut data_at = None;
     for (k, (_, l, _)) in head.iter().enumerate() {
         if crate::campaign::time::trim_ascii(l).is_empty() {
             continue;
@@ -70,11 +73,30 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
             .collect();
         if cells.len() >= 2 && cells.iter().all(|c| is_number(c, comma)) {
             layout.decimal_comma = comma;
-            data_at = Some(k);
-            break;
+            return Some(k);
         }
     }
-    let Some(d) = data_at else {
+    None
+}
+
+/// A catman ASCII export from `text` into sinks made by `sink`; for a file, also its
+/// `(size, CRC-32)`.
+pub(crate) fn read_catman_from<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    sink: &mut Sinks<'_, S>,
+) -> Result<Parsed<S>, IngestError> {
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "catman".to_string());
+    let head = head_lines(ctx, text)?;
+    let tabs = head.iter().any(|(_, l, _)| l.contains(&b'\t'));
+    let sep = if tabs { b'\t' } else { b';' };
+    let mut layout = Layout {
+        delim: Delim::Byte(sep),
+        decimal_comma: ctx.spec.decimal == Some(','),
+        comment: None,
+    };
+    let Some(d) = data_row(ctx, &head, &mut layout) else {
         return Err(IngestError::format(ctx.shown, None, format!(
             "no data rows (a line of numbers separated by '{}') in the first {} lines: is this a catman ASCII export?",
             (sep as char).escape_default(), head.len().min(MAX_HEADER_LINES)
@@ -82,13 +104,14 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
     };
     let prev: Vec<usize> = (0..d)
         .rev()
-        .filter(|&k| !crate::campaign::time::trim_ascii(head[k].1).is_empty())
+        .filter(|&k| !crate::campaign::time::trim_ascii(&head[k].1).is_empty())
         .take(2)
         .collect();
+    let mut f = Vec::new();
     let row = |k: usize, f: &mut Vec<(usize, usize)>| -> Vec<String> {
-        layout.split(head[k].1, f);
+        layout.split(&head[k].1, f);
         f.iter()
-            .map(|&r| String::from_utf8_lossy(cell(head[k].1, r)).into_owned())
+            .map(|&r| String::from_utf8_lossy(cell(&head[k].1, r)).into_owned())
             .collect()
     };
     let (names_k, units) = match prev.as_slice() {
@@ -123,7 +146,9 @@ pub fn read_catman(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Inge
         nfields,
         time: Some(ctx.spec.time_column_ref()),
         optional_last: false,
+        stop: None,
         facts,
     };
-    super::delimited::read_table_rows(ctx, bytes, table)
+    drop(head);
+    super::delimited::read_table_rows(ctx, text, table, sink)
 }

@@ -13,9 +13,9 @@
 //!
 //! This module knows text layouts; it must not know the MCAP layout or any physics.
 
-use super::table::{show, Col, FileContext, FileData, TimeParser};
+use super::table::{show, Col, FileContext, FileData, Parsed, SampleSink, Sinks, TimeParser};
 use super::IngestError;
-use crate::campaign::{ColumnRef, SensorSeries};
+use crate::campaign::ColumnRef;
 use std::collections::BTreeMap;
 
 /// How fields are separated.
@@ -245,6 +245,127 @@ fn memchr_nl(s: &[u8]) -> Option<usize> {
     s.iter().position(|&b| b == b'\n')
 }
 
+/// Where a text file's lines come from: its bytes in memory, or the file itself, read from
+/// the start again for every pass (header, first data row, rows) through a bounded buffer.
+#[derive(Clone, Copy)]
+pub enum Text<'a> {
+    Bytes(&'a [u8]),
+    File(&'a std::path::Path),
+}
+
+impl<'a> Text<'a> {
+    /// The lines from byte `start` on, the first numbered `first_line`.
+    pub fn lines(&self, start: u64, first_line: u64) -> std::io::Result<LineReader<'a>> {
+        let src = match *self {
+            Text::Bytes(b) => Source::Bytes(Lines::new(b, start as usize, first_line)),
+            Text::File(p) => {
+                use std::io::Read;
+                let hashing = super::table::HashingReader::new(std::fs::File::open(p)?);
+                let mut r = std::io::BufReader::with_capacity(1 << 16, hashing);
+                // Read, not sought: the hash covers the file from its first byte.
+                std::io::copy(&mut (&mut r).take(start), &mut std::io::sink())?;
+                Source::File(r, first_line)
+            }
+        };
+        Ok(LineReader {
+            src,
+            pos: start,
+            buf: Vec::new(),
+        })
+    }
+}
+
+enum Source<'a> {
+    Bytes(Lines<'a>),
+    /// The file and the number of its next line.
+    File(
+        std::io::BufReader<super::table::HashingReader<std::fs::File>>,
+        u64,
+    ),
+}
+
+/// Lines of a [`Text`], one at a time: `(1-based line number, line without its end)`. A
+/// file's line is read into one reused buffer.
+pub struct LineReader<'a> {
+    src: Source<'a>,
+    pos: u64,
+    buf: Vec<u8>,
+}
+
+impl LineReader<'_> {
+    /// The next line, `None` at the end.
+    pub fn next_line(&mut self) -> std::io::Result<Option<(u64, &[u8])>> {
+        use std::io::BufRead;
+        match &mut self.src {
+            Source::Bytes(lines) => {
+                let r = lines.next();
+                self.pos = lines.offset() as u64;
+                Ok(r)
+            }
+            Source::File(r, line) => {
+                self.buf.clear();
+                let n = r.read_until(b'\n', &mut self.buf)?;
+                if n == 0 {
+                    return Ok(None);
+                }
+                self.pos += n as u64;
+                let mut l = &self.buf[..];
+                if l.last() == Some(&b'\n') {
+                    l = &l[..l.len() - 1];
+                }
+                if l.last() == Some(&b'\r') {
+                    l = &l[..l.len() - 1];
+                }
+                let k = *line;
+                *line += 1;
+                Ok(Some((k, l)))
+            }
+        }
+    }
+
+    /// Byte offset of the next line.
+    pub fn offset(&self) -> u64 {
+        self.pos
+    }
+
+    /// For a file read from its start: reads it to the end and returns its `(size, CRC-32)`
+    /// (what the attachment must match); `None` for bytes.
+    pub fn finish(self) -> std::io::Result<Option<(u64, u32)>> {
+        match self.src {
+            Source::Bytes(_) => Ok(None),
+            Source::File(mut r, _) => {
+                std::io::copy(&mut r, &mut std::io::sink())?;
+                Ok(Some(r.into_inner().finish()))
+            }
+        }
+    }
+}
+
+/// The next line of `r`; a read error names the file.
+pub(crate) fn next_line<'r>(
+    ctx: &FileContext<'_>,
+    r: &'r mut LineReader<'_>,
+) -> Result<Option<(u64, &'r [u8])>, IngestError> {
+    r.next_line().map_err(|source| IngestError::Io {
+        path: ctx.shown.to_string(),
+        source,
+    })
+}
+
+/// The lines of `text` from `start`; an open or read error names the file.
+pub(crate) fn lines_of<'a>(
+    ctx: &FileContext<'_>,
+    text: Text<'a>,
+    start: u64,
+    first_line: u64,
+) -> Result<LineReader<'a>, IngestError> {
+    text.lines(start, first_line)
+        .map_err(|source| IngestError::Io {
+            path: ctx.shown.to_string(),
+            source,
+        })
+}
+
 /// How a row's time is found.
 pub enum TimeSource {
     /// In a field, parsed by the file's time format.
@@ -262,7 +383,7 @@ pub struct TextTable {
     pub header: Option<Vec<String>>,
     pub header_line: u64,
     pub units: Option<Vec<String>>,
-    pub data_start: usize,
+    pub data_start: u64,
     pub data_line: u64,
     /// Fields per row (from the header, else from the first data row).
     pub nfields: usize,
@@ -270,25 +391,36 @@ pub struct TextTable {
     pub time: Option<ColumnRef>,
     /// Rows may carry one more field than `nfields`, ignored (LVM's `Comment` column).
     pub optional_last: bool,
+    /// A line starting with this (trimmed) is an error where a row is expected (LVM's
+    /// `***End_of_Header***` of a second segment; the LVM reader names it).
+    pub stop: Option<&'static [u8]>,
     pub facts: BTreeMap<String, String>,
 }
 
 /// Reads a `csv-wide` file with text options.
 pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    let layout = Layout::of(ctx)?;
-    let skip = ctx.spec.skip_lines;
-    let mut lines = Lines::new(bytes, 0, 1);
+    let mut sink = super::table::memory_sink(ctx.manifest);
+    Ok(read_text_from(ctx, Text::Bytes(bytes), &mut sink)?.0.into())
+}
+
+/// The first line after the skipped ones that is neither blank nor a comment:
+/// `(line number, text, byte offset)`; comment lines above it go to `facts`.
+fn first_line(
+    ctx: &FileContext<'_>,
+    layout: &Layout,
+    lines: &mut LineReader<'_>,
+    facts: &mut BTreeMap<String, String>,
+) -> Result<(Option<(u64, Vec<u8>, u64)>, u64), IngestError> {
     let mut skipped = 0;
-    while skipped < skip && lines.next().is_some() {
+    while skipped < ctx.spec.skip_lines && next_line(ctx, lines)?.is_some() {
         skipped += 1;
     }
-    let mut fields = Vec::new();
-    let mut facts = BTreeMap::new();
-    facts.insert("format".to_string(), "csv-wide".to_string());
     let mut comments = 0u64;
-    // The first line that is neither blank nor a comment.
-    let mut first = None;
-    for (n, l) in lines.by_ref() {
+    loop {
+        let at = lines.offset();
+        let Some((n, l)) = next_line(ctx, lines)? else {
+            return Ok((None, comments));
+        };
         if layout.is_comment(l) {
             comments += 1;
             if comments <= 8 {
@@ -302,31 +434,45 @@ pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         if crate::campaign::time::trim_ascii(l).is_empty() {
             continue;
         }
-        first = Some((n, l));
-        break;
+        return Ok((Some((n, l.to_vec(), at)), comments));
     }
-    let Some((first_n, first_l)) = first else {
+}
+
+/// A `csv-wide` file with text options from `text` into sinks made by `sink`; for a file,
+/// also its `(size, CRC-32)`.
+pub(crate) fn read_text_from<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    sink: &mut Sinks<'_, S>,
+) -> Result<Parsed<S>, IngestError> {
+    let layout = Layout::of(ctx)?;
+    let mut lines = lines_of(ctx, text, 0, 1)?;
+    let mut fields = Vec::new();
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "csv-wide".to_string());
+    let (first, comments) = first_line(ctx, &layout, &mut lines, &mut facts)?;
+    let Some((first_n, first_l, first_at)) = first else {
         return Err(IngestError::format(
             ctx.shown,
             None,
             "no data: every line is blank, skipped or a comment".into(),
         ));
     };
-    layout.split(first_l, &mut fields);
+    layout.split(&first_l, &mut fields);
     let nfields = fields.len();
     let has_header = ctx.spec.header != Some(false);
     let (header, header_line, data_start, data_line) = if has_header {
         let h: Vec<String> = fields
             .iter()
-            .map(|&r| String::from_utf8_lossy(cell(first_l, r)).into_owned())
+            .map(|&r| String::from_utf8_lossy(cell(&first_l, r)).into_owned())
             .collect();
         (Some(h), first_n, lines.offset(), first_n + 1)
     } else {
-        let start = first_l.as_ptr() as usize - bytes.as_ptr() as usize;
-        (None, first_n, start, first_n)
+        (None, first_n, first_at, first_n)
     };
+    drop(lines);
     let (units, data_start, data_line) = if ctx.spec.units_row {
-        units_row(&layout, bytes, data_start, data_line)
+        units_row(ctx, &layout, text, data_start, data_line)?
     } else {
         (None, data_start, data_line)
     };
@@ -351,21 +497,23 @@ pub fn read_text(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         nfields,
         time: Some(ctx.spec.time_column_ref()),
         optional_last: false,
+        stop: None,
         facts,
     };
-    read_table_rows(ctx, bytes, table)
+    read_table_rows(ctx, text, table, sink)
 }
 
 /// The units row after the header: its cells, and where the data then begin.
 fn units_row(
+    ctx: &FileContext<'_>,
     layout: &Layout,
-    bytes: &[u8],
-    start: usize,
+    text: Text<'_>,
+    start: u64,
     line: u64,
-) -> (Option<Vec<String>>, usize, u64) {
+) -> Result<(Option<Vec<String>>, u64, u64), IngestError> {
     let mut fields = Vec::new();
-    let mut rest = Lines::new(bytes, start, line);
-    for (n, l) in rest.by_ref() {
+    let mut rest = lines_of(ctx, text, start, line)?;
+    while let Some((n, l)) = next_line(ctx, &mut rest)? {
         if layout.is_comment(l) || crate::campaign::time::trim_ascii(l).is_empty() {
             continue;
         }
@@ -374,9 +522,9 @@ fn units_row(
             .iter()
             .map(|&r| String::from_utf8_lossy(cell(l, r)).into_owned())
             .collect();
-        return (Some(cells), rest.offset(), n + 1);
+        return Ok((Some(cells), rest.offset(), n + 1));
     }
-    (None, rest.offset(), line)
+    Ok((None, rest.offset(), line))
 }
 
 /// The field of a column reference, or an error naming the file, line and columns found.
@@ -528,26 +676,24 @@ fn sensor_columns(
     Ok(cols)
 }
 
-fn first_data_line<'a>(bytes: &'a [u8], t: &TextTable) -> &'a [u8] {
-    Lines::new(bytes, t.data_start, t.data_line)
-        .find(|(_, l)| !t.layout.is_comment(l) && !crate::campaign::time::trim_ascii(l).is_empty())
-        .map(|(_, l)| l)
-        .unwrap_or(b"")
+/// The first data row that is neither blank nor a comment (for the hints of messages).
+fn first_data_line(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    t: &TextTable,
+) -> Result<Vec<u8>, IngestError> {
+    let mut lines = lines_of(ctx, text, t.data_start, t.data_line)?;
+    while let Some((_, l)) = next_line(ctx, &mut lines)? {
+        if !t.layout.is_comment(l) && !crate::campaign::time::trim_ascii(l).is_empty() {
+            return Ok(l.to_vec());
+        }
+    }
+    Ok(Vec::new())
 }
 
-/// Reads the data rows of a located table into per-sensor series.
-pub fn read_table_rows(
-    ctx: &FileContext<'_>,
-    bytes: &[u8],
-    mut t: TextTable,
-) -> Result<FileData, IngestError> {
-    let m = ctx.manifest;
-    let first = first_data_line(bytes, &t);
-    let time_field = match &t.time {
-        Some(c) => Some(field_of(ctx, &t, "the time column", c, first)?),
-        None => None,
-    };
-    let source = match (time_field, t.facts.get("lvm.absolute_origin_ns")) {
+/// How the rows' times are found: the time field, or (LVM) absolute seconds or X0 + i·Δx.
+fn time_source(ctx: &FileContext<'_>, t: &TextTable, time_field: Option<usize>) -> TimeSource {
+    match (time_field, t.facts.get("lvm.absolute_origin_ns")) {
         (Some(f), Some(o)) => TimeSource::Seconds {
             field: f,
             origin_ns: o.parse().unwrap_or(0),
@@ -565,16 +711,19 @@ pub fn read_table_rows(
                 .and_then(|v| v.parse().ok())
                 .unwrap_or(0.0),
         },
-    };
-    let cols = sensor_columns(ctx, &t, time_field, first)?;
+    }
+}
+
+/// The table's units, columns and time column, as facts.
+fn note_columns(t: &mut TextTable, cols: &[Col], time_field: Option<usize>) {
     if let (Some(h), Some(u)) = (&t.header, &t.units) {
-        for c in &cols {
+        for c in cols {
             if let (Some(n), Some(unit)) = (h.get(c.field), u.get(c.field)) {
                 t.facts.insert(format!("units.{n}"), unit.clone());
             }
         }
     } else if let Some(u) = &t.units {
-        for c in &cols {
+        for c in cols {
             if let Some(unit) = u.get(c.field) {
                 t.facts
                     .insert(format!("units.column{}", c.field + 1), unit.clone());
@@ -591,20 +740,41 @@ pub fn read_table_rows(
             _ => "none: X0 + i·Delta_X".into(),
         },
     );
+}
+
+/// Reads the data rows of a located table from `text` into sinks made by `sink` (one per
+/// sensor column); for a file, also its `(size, CRC-32)`.
+pub(crate) fn read_table_rows<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    mut t: TextTable,
+    sink: &mut Sinks<'_, S>,
+) -> Result<Parsed<S>, IngestError> {
+    let first = first_data_line(ctx, text, &t)?;
+    let time_field = match &t.time {
+        Some(c) => Some(field_of(ctx, &t, "the time column", c, &first)?),
+        None => None,
+    };
+    let source = time_source(ctx, &t, time_field);
+    let cols = sensor_columns(ctx, &t, time_field, &first)?;
+    note_columns(&mut t, &cols, time_field);
     let tp = TimeParser {
         format: ctx.spec.time_format(),
         run_start_ns: ctx.run_start_ns as i128,
         offset: ctx.utc_offset,
     };
-    let est_rows = (bytes.len() / (t.nfields * 8).max(16)).min(1 << 26);
-    let mut out = super::table::empty_series(m, &cols, est_rows);
-    let rows = row_loop(ctx, bytes, &t, &source, &tp, &cols, &mut out)?;
+    let mut sinks = cols
+        .iter()
+        .map(|c| sink(c))
+        .collect::<Result<Vec<S>, _>>()?;
+    let (rows, file) = row_loop(ctx, text, &t, &source, &tp, &cols, &mut sinks)?;
     t.facts.insert("rows".into(), rows.to_string());
-    Ok(FileData {
-        series: cols.iter().map(|c| c.slot).zip(out).collect(),
+    let data = super::table::WideData {
+        series: cols.iter().map(|c| c.slot).zip(sinks).collect(),
         rows,
         facts: t.facts,
-    })
+    };
+    Ok((data, file))
 }
 
 fn row_error(ctx: &FileContext<'_>, line: u64, message: String) -> IngestError {
@@ -714,25 +884,31 @@ fn ragged(ctx: &FileContext<'_>, t: &TextTable, l: &[u8], n: u64, found: usize) 
     )
 }
 
-fn row_loop(
+/// The rows of a table into `out` (one sink per column of `cols`); returns the rows read
+/// and, for a file, its `(size, CRC-32)`.
+fn row_loop<S: SampleSink>(
     ctx: &FileContext<'_>,
-    bytes: &[u8],
+    text: Text<'_>,
     t: &TextTable,
     source: &TimeSource,
     tp: &TimeParser,
     cols: &[Col],
-    out: &mut [SensorSeries],
-) -> Result<u64, IngestError> {
+    out: &mut [S],
+) -> Result<(u64, Option<(u64, u32)>), IngestError> {
     let mut fields: Vec<(usize, usize)> = Vec::with_capacity(t.nfields + 2);
     let mut prev: Option<(i128, u64)> = None;
     let mut rows = 0u64;
-    let mut buf = [0u8; 64];
-    for (n, l) in Lines::new(bytes, t.data_start, t.data_line) {
+    let mut lines = lines_of(ctx, text, t.data_start, t.data_line)?;
+    while let Some((n, l)) = next_line(ctx, &mut lines)? {
         if t.layout.is_comment(l) {
             continue;
         }
-        if crate::campaign::time::trim_ascii(l).is_empty() {
+        let trimmed = crate::campaign::time::trim_ascii(l);
+        if trimmed.is_empty() {
             continue;
+        }
+        if t.stop.is_some_and(|m| trimmed.starts_with(m)) {
+            return Err(row_error(ctx, n, format!("unexpected \"{}\"", show(l))));
         }
         t.layout.split(l, &mut fields);
         if fields.len() == t.nfields + 1
@@ -760,37 +936,64 @@ fn row_loop(
             return Err(row_error(ctx, n, "time is before 1970".into()));
         }
         prev = Some((time, n));
-        let seq = rows as u32;
-        for (k, c) in cols.iter().enumerate() {
-            let raw = cell(l, fields[c.field]);
-            let v = number_cell(raw, t.layout.decimal_comma, &mut buf);
-            let (x, f) = super::table::parse_value(v).map_err(|_| {
-                let name = t
-                    .header
-                    .as_ref()
-                    .and_then(|h| h.get(c.field))
-                    .map(|h| format!("\"{h}\""))
-                    .unwrap_or_else(|| format!("{}", c.field + 1));
-                let comma = if !t.layout.decimal_comma && raw.contains(&b',') {
-                    " (a decimal comma? declare decimal = \",\")"
-                } else {
-                    ""
-                };
-                row_error(
-                    ctx,
-                    n,
-                    format!(
-                        "column {name}: expected a number, NAN or INF; found \"{}\"{comma}",
-                        show(raw)
-                    ),
-                )
-            })?;
-            let (x, f) = c.calibrate(x, f);
-            out[k].push(time as u64, x, f, seq);
-        }
+        row_values(ctx, t, cols, l, &fields, n, (time as u64, rows as u32), out)?;
         rows += 1;
     }
-    Ok(rows)
+    let file = lines.finish().map_err(|source| IngestError::Io {
+        path: ctx.shown.to_string(),
+        source,
+    })?;
+    Ok((rows, file))
+}
+
+/// The values of one row (line `n`, its field ranges `fields`) at `(time, sequence)`, one
+/// into each sink.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn row_values<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    t: &TextTable,
+    cols: &[Col],
+    l: &[u8],
+    fields: &[(usize, usize)],
+    n: u64,
+    (time, seq): (u64, u32),
+    out: &mut [S],
+) -> Result<(), IngestError> {
+    let mut buf = [0u8; 64];
+    for (k, c) in cols.iter().enumerate() {
+        let raw = cell(l, fields[c.field]);
+        let v = number_cell(raw, t.layout.decimal_comma, &mut buf);
+        let (x, f) = super::table::parse_value(v).map_err(|_| {
+            let name = t
+                .header
+                .as_ref()
+                .and_then(|h| h.get(c.field))
+                .map(|h| format!("\"{h}\""))
+                .unwrap_or_else(|| format!("{}", c.field + 1));
+            let comma = if !t.layout.decimal_comma && raw.contains(&b',') {
+                " (a decimal comma? declare decimal = \",\")"
+            } else {
+                ""
+            };
+            row_error(
+                ctx,
+                n,
+                format!(
+                    "column {name}: expected a number, NAN or INF; found \"{}\"{comma}",
+                    show(raw)
+                ),
+            )
+        })?;
+        let (x, f) = c.calibrate(x, f);
+        out[k]
+            .push_sample(time, x, f, seq)
+            .map_err(|source| IngestError::Scratch {
+                path: ctx.shown.to_string(),
+                source,
+            })?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

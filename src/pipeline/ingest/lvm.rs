@@ -10,8 +10,8 @@
 //! The data rows are read by [`super::delimited`]. This module knows the LVM header; it must
 //! not know the MCAP layout or any physics.
 
-use super::delimited::{cell, Delim, Layout, Lines, TextTable};
-use super::table::{FileContext, FileData};
+use super::delimited::{cell, lines_of, next_line, Delim, Layout, LineReader, Text, TextTable};
+use super::table::{FileContext, FileData, Parsed, SampleSink, Sinks};
 use super::IngestError;
 use std::collections::BTreeMap;
 
@@ -41,15 +41,15 @@ fn err(ctx: &FileContext<'_>, line: u64, m: String) -> IngestError {
     IngestError::format(ctx.shown, Some(line), m)
 }
 
-/// Reads the file and segment headers; returns them with the lines iterator positioned at
+/// Reads the file and segment headers; returns them with the lines reader positioned at
 /// the column-name row.
 fn headers<'a>(
     ctx: &FileContext<'_>,
-    bytes: &'a [u8],
+    text: Text<'a>,
     facts: &mut BTreeMap<String, String>,
-) -> Result<(Header, Lines<'a>), IngestError> {
-    let mut lines = Lines::new(bytes, 0, 1);
-    let first = lines.next().map(|(_, l)| l).unwrap_or(b"");
+) -> Result<(Header, LineReader<'a>), IngestError> {
+    let mut lines = lines_of(ctx, text, 0, 1)?;
+    let first = next_line(ctx, &mut lines)?.map(|(_, l)| l).unwrap_or(b"");
     if !first.starts_with(b"LabVIEW Measurement") {
         return Err(err(
             ctx,
@@ -70,7 +70,7 @@ fn headers<'a>(
     };
     let mut ends = 0;
     let mut last_line = 1;
-    for (n, l) in lines.by_ref() {
+    while let Some((n, l)) = next_line(ctx, &mut lines)? {
         last_line = n;
         let t = crate::campaign::time::trim_ascii(l);
         if t.starts_with(END) {
@@ -83,35 +83,7 @@ fn headers<'a>(
         if t.is_empty() {
             continue;
         }
-        // The Separator line is written with the separator it names.
-        if t.starts_with(b"Separator") {
-            h.sep = if t.contains(&b'\t') { b'\t' } else { b',' };
-        }
-        let (k, v) = key_value(t, h.sep);
-        let v0 = v.first().cloned().unwrap_or_default();
-        match (ends, k.as_str()) {
-            (0, "Decimal_Separator") => h.decimal_comma = v0 == ",",
-            (0, "X_Columns") => h.x_columns = v0.clone(),
-            (0, "Time_Pref") => h.absolute = v0.eq_ignore_ascii_case("absolute"),
-            (1, "X0") => {
-                h.x0 = parse_num(&v0, h.decimal_comma)
-                    .ok_or_else(|| err(ctx, n, format!("X0: expected a number; found \"{v0}\"")))?
-            }
-            (1, "Delta_X") => {
-                h.delta_x = parse_num(&v0, h.decimal_comma).ok_or_else(|| {
-                    err(
-                        ctx,
-                        n,
-                        format!("Delta_X: expected a number; found \"{v0}\""),
-                    )
-                })?
-            }
-            _ => {}
-        }
-        if !k.is_empty() && facts.len() < 40 {
-            let scope = if ends == 0 { "lvm" } else { "lvm.segment" };
-            facts.insert(format!("{scope}.{k}"), v.join(" "));
-        }
+        header_line(ctx, &mut h, ends, n, t, facts)?;
     }
     if ends < 2 {
         return Err(err(ctx, last_line, format!(
@@ -120,6 +92,48 @@ fn headers<'a>(
         )));
     }
     Ok((h, lines))
+}
+
+/// One `key<sep>value…` line `t` (line `n`) of the file header (`ends` = 0) or the segment
+/// header (1).
+fn header_line(
+    ctx: &FileContext<'_>,
+    h: &mut Header,
+    ends: u32,
+    n: u64,
+    t: &[u8],
+    facts: &mut BTreeMap<String, String>,
+) -> Result<(), IngestError> {
+    // The Separator line is written with the separator it names.
+    if t.starts_with(b"Separator") {
+        h.sep = if t.contains(&b'\t') { b'\t' } else { b',' };
+    }
+    let (k, v) = key_value(t, h.sep);
+    let v0 = v.first().cloned().unwrap_or_default();
+    match (ends, k.as_str()) {
+        (0, "Decimal_Separator") => h.decimal_comma = v0 == ",",
+        (0, "X_Columns") => h.x_columns = v0.clone(),
+        (0, "Time_Pref") => h.absolute = v0.eq_ignore_ascii_case("absolute"),
+        (1, "X0") => {
+            h.x0 = parse_num(&v0, h.decimal_comma)
+                .ok_or_else(|| err(ctx, n, format!("X0: expected a number; found \"{v0}\"")))?
+        }
+        (1, "Delta_X") => {
+            h.delta_x = parse_num(&v0, h.decimal_comma).ok_or_else(|| {
+                err(
+                    ctx,
+                    n,
+                    format!("Delta_X: expected a number; found \"{v0}\""),
+                )
+            })?
+        }
+        _ => {}
+    }
+    if !k.is_empty() && facts.len() < 40 {
+        let scope = if ends == 0 { "lvm" } else { "lvm.segment" };
+        facts.insert(format!("{scope}.{k}"), v.join(" "));
+    }
+    Ok(())
 }
 
 fn parse_num(s: &str, comma: bool) -> Option<f64> {
@@ -133,20 +147,19 @@ fn parse_num(s: &str, comma: bool) -> Option<f64> {
 
 /// Reads an LVM file.
 pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    let mut facts = BTreeMap::new();
-    facts.insert("format".to_string(), "lvm".to_string());
-    let (h, mut lines) = headers(ctx, bytes, &mut facts)?;
-    let layout = Layout {
-        delim: Delim::Byte(h.sep),
-        decimal_comma: ctx
-            .spec
-            .decimal
-            .map(|d| d == ',')
-            .unwrap_or(h.decimal_comma),
-        comment: None,
-    };
+    let mut sink = super::table::memory_sink(ctx.manifest);
+    Ok(read_lvm_from(ctx, Text::Bytes(bytes), &mut sink)?.0.into())
+}
+
+/// The column-name row after the headers (blank lines skipped): its line and names, the
+/// `Comment` column (or an empty last name) left out, and whether one was.
+fn names_row(
+    ctx: &FileContext<'_>,
+    layout: &Layout,
+    lines: &mut LineReader<'_>,
+) -> Result<(u64, Vec<String>, bool), IngestError> {
     let (names_line, names) = loop {
-        match lines.next() {
+        match next_line(ctx, lines)? {
             Some((_, l)) if crate::campaign::time::trim_ascii(l).is_empty() => continue,
             Some((n, l)) => break (n, l),
             None => {
@@ -168,6 +181,17 @@ pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestE
     if optional_last || header.last().is_some_and(|x| x.is_empty()) {
         header.pop();
     }
+    Ok((names_line, header, optional_last))
+}
+
+/// The time column by `X_Columns`: the `X_Value` column (`One`), or none (`No`: X0 + i·Δx,
+/// noted in `facts`); other layouts are refused.
+fn time_column(
+    ctx: &FileContext<'_>,
+    h: &Header,
+    names_line: u64,
+    facts: &mut BTreeMap<String, String>,
+) -> Result<Option<crate::campaign::ColumnRef>, IngestError> {
     let time = match h.x_columns.as_str() {
         "One" => Some(ctx.spec.time_column_ref()),
         "No" => {
@@ -199,13 +223,31 @@ pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestE
             (-LABVIEW_EPOCH_S * 1_000_000_000).to_string(),
         );
     }
+    Ok(time)
+}
+
+/// An LVM file from `text` into sinks made by `sink`; for a file, also its `(size, CRC-32)`.
+pub(crate) fn read_lvm_from<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    sink: &mut Sinks<'_, S>,
+) -> Result<Parsed<S>, IngestError> {
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "lvm".to_string());
+    let (h, mut lines) = headers(ctx, text, &mut facts)?;
+    let layout = Layout {
+        delim: Delim::Byte(h.sep),
+        decimal_comma: ctx
+            .spec
+            .decimal
+            .map(|d| d == ',')
+            .unwrap_or(h.decimal_comma),
+        comment: None,
+    };
+    let (names_line, header, optional_last) = names_row(ctx, &layout, &mut lines)?;
+    let time = time_column(ctx, &h, names_line, &mut facts)?;
     let data_start = lines.offset();
-    // A second segment would be read as data: refuse it here with its line.
-    if let Some((n, _)) = Lines::new(bytes, data_start, names_line + 1)
-        .find(|(_, l)| crate::campaign::time::trim_ascii(l).starts_with(END))
-    {
-        return Err(err(ctx, n, "a second LVM segment: files with one segment are read; export each segment to its own file".into()));
-    }
+    drop(lines);
     let nfields = header.len();
     let table = TextTable {
         layout,
@@ -217,7 +259,33 @@ pub fn read_lvm(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestE
         nfields,
         time,
         optional_last,
+        stop: Some(END),
         facts,
     };
-    super::delimited::read_table_rows(ctx, bytes, table)
+    // A second segment would be read as data: a header line where a row is expected is an
+    // error, and any error of the data is reported as the second segment when there is one
+    // (the data are read once, not searched first).
+    super::delimited::read_table_rows(ctx, text, table, sink).map_err(|e| {
+        match second_segment(ctx, text, data_start, names_line + 1) {
+            Ok(Some(n)) => err(ctx, n, "a second LVM segment: files with one segment are read; export each segment to its own file".into()),
+            Ok(None) => e,
+            Err(io) => io,
+        }
+    })
+}
+
+/// The line of the first `***End_of_Header***` at or after byte `start` (line `line`).
+fn second_segment(
+    ctx: &FileContext<'_>,
+    text: Text<'_>,
+    start: u64,
+    line: u64,
+) -> Result<Option<u64>, IngestError> {
+    let mut lines = lines_of(ctx, text, start, line)?;
+    while let Some((n, l)) = next_line(ctx, &mut lines)? {
+        if crate::campaign::time::trim_ascii(l).starts_with(END) {
+            return Ok(Some(n));
+        }
+    }
+    Ok(None)
 }

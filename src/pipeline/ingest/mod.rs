@@ -27,6 +27,7 @@
 
 pub mod catman;
 pub mod delimited;
+pub mod detect;
 pub mod lvm;
 pub mod profile;
 pub mod runs;
@@ -38,7 +39,7 @@ use crate::campaign::{
     flags, Campaign, CampaignError, ProfileTrack, QualityCounts, RawFormat, RoadProfile,
     SensorSeries,
 };
-use crate::store::spill::{Sample, Segment, SpillFile, SpillWriter, SpilledSeries};
+use crate::store::spill::{Segment, SpillFile, SpillWriter, SpilledSeries};
 use crate::store::{
     self, IngestedCampaign, InputFile, RunFileRecord, RunRecord, RunSensorQuality, StoreError,
     WriteSummary,
@@ -179,9 +180,41 @@ struct Task<'a> {
 }
 
 /// One raw file's samples per sensor (`P`: in memory or spilled), as its reader gave them.
+#[derive(Clone)]
 struct ParsedFile<P> {
     series: Vec<(usize, P)>,
     facts: BTreeMap<String, String>,
+}
+
+/// The parses of the raw files and the uses left of each: a parse used by several runs (a
+/// record they read alike) is shared (its last use takes it).
+struct Parses<P> {
+    slots: Vec<Option<Result<ParsedFile<P>, IngestError>>>,
+    uses: Vec<usize>,
+}
+
+impl<P: Clone> Parses<P> {
+    /// `results[k]`, used once per entry of `parse_of` that is `k`.
+    fn new(results: Vec<Result<ParsedFile<P>, IngestError>>, parse_of: &[usize]) -> Self {
+        let mut uses = vec![0; results.len()];
+        for &k in parse_of {
+            uses[k] += 1;
+        }
+        Parses {
+            slots: results.into_iter().map(Some).collect(),
+            uses,
+        }
+    }
+
+    /// Parse `k` for one of its uses (an error ends the assembly: it is taken).
+    fn get(&mut self, k: usize) -> Result<ParsedFile<P>, IngestError> {
+        self.uses[k] -= 1;
+        let slot = &mut self.slots[k];
+        match slot {
+            Some(Ok(p)) if self.uses[k] > 0 => Ok(p.clone()),
+            _ => slot.take().expect("each parse used as counted"),
+        }
+    }
 }
 
 /// Where the assembly keeps the campaign's series: in memory ([`read_campaign`]) or as
@@ -329,18 +362,19 @@ struct Assembled {
 
 /// Assembles the parsed files run by run, in order of start time: coverage of the
 /// manifest's sensors, windows, rates, gaps, quality and overlaps; the samples go to `store`.
-/// `results[task_of[(run, file)]]` is each file's parse.
+/// `results` holds parse `task_of[(run, file)]` of each file.
 fn assemble<S: SeriesStore>(
     c: &Campaign,
     store: &mut S,
-    results: Vec<Result<ParsedFile<S::Part>, IngestError>>,
+    mut results: Parses<S::Part>,
     task_of: &BTreeMap<(usize, usize), usize>,
-) -> Result<Assembled, IngestError> {
+) -> Result<Assembled, IngestError>
+where
+    S::Part: Clone,
+{
     let m = &c.manifest;
     let mut order: Vec<usize> = (0..m.runs.len()).collect();
     order.sort_by_key(|&i| m.runs[i].start.unix_ns());
-    let mut results: Vec<Option<Result<ParsedFile<S::Part>, IngestError>>> =
-        results.into_iter().map(Some).collect();
     let mut last_run: Vec<Option<(String, u64)>> = vec![None; m.sensors.len()];
     let mut run_records: Vec<(usize, RunRecord)> = Vec::new();
     let mut extra_metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
@@ -348,9 +382,7 @@ fn assemble<S: SeriesStore>(
         let run = &m.runs[ri];
         let mut per: Vec<Option<(S::Taken, &str)>> = (0..m.sensors.len()).map(|_| None).collect();
         for (fi, f) in run.files.iter().enumerate() {
-            let data = results[task_of[&(ri, fi)]]
-                .take()
-                .expect("each result used once")?;
+            let data = results.get(task_of[&(ri, fi)])?;
             note_file_facts(&mut extra_metadata, &run.id, &f.path, data.facts);
             for (slot, part) in data.series {
                 let taken = store.take(part, run.window_ns)?;
@@ -665,7 +697,7 @@ pub fn read_campaign<'a>(
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
-    let mut files = model_files(c)?;
+    let files = model_files(c)?;
     // A file shared by runs (a continuous record) is read once.
     let first_of = first_uses(c);
     let keys = task_keys(c);
@@ -703,7 +735,7 @@ pub fn read_campaign<'a>(
     // at write time and must have the size and CRC of what was parsed.
     drop(raw);
     let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
-    let results = results
+    let results: Vec<_> = results
         .into_iter()
         .map(|r| {
             r.map(|d| ParsedFile {
@@ -712,17 +744,37 @@ pub fn read_campaign<'a>(
             })
         })
         .collect();
+    let results = Parses::new(results, &(0..keys.len()).collect::<Vec<_>>());
     let mut store = MemoryStore(empty_campaign_series(c));
-    let mut assembled = assemble(c, &mut store, results, &task_of)?;
-    add_raw_files(c, &mut files, &first_of, &parsed);
+    let assembled = assemble(c, &mut store, results, &task_of)?;
+    finish_campaign(
+        c,
+        files,
+        &first_of,
+        &parsed,
+        assembled,
+        (store.0, Vec::new()),
+    )
+}
+
+/// The campaign of the assembled runs: the raw files attached, the profiles read.
+fn finish_campaign<'a>(
+    c: &'a Campaign,
+    mut files: Vec<InputFile>,
+    first_of: &BTreeMap<&str, (usize, usize)>,
+    parsed: &BTreeMap<(usize, usize), (u64, u32)>,
+    mut assembled: Assembled,
+    (series, spilled): (Vec<SensorSeries>, Vec<SpilledSeries>),
+) -> Result<IngestedCampaign<'a>, IngestError> {
+    add_raw_files(c, &mut files, first_of, parsed);
     let (profile, track_md) = read_profiles(c, &mut files, &mut assembled.extra_metadata)?;
     Ok(IngestedCampaign {
-        manifest: m,
+        manifest: &c.manifest,
         manifest_text: &c.manifest_text,
         manifest_path: c.manifest_path.clone(),
         files,
-        series: store.0,
-        spilled: Vec::new(),
+        series,
+        spilled,
         profile,
         profile_channel_metadata: track_md,
         runs: assembled.runs,
@@ -738,18 +790,20 @@ fn empty_campaign_series(c: &Campaign) -> Vec<SensorSeries> {
         .collect()
 }
 
-/// Like [`read_campaign`], with memory bounded by buffers, not by the recording: wide CSV
-/// and TOA5 files are read line by line from disk ([`table::read_wide_streamed`]), other
-/// formats are parsed from their bytes and released; every file's samples are spilled per
-/// sensor into `scratch` (a directory the caller removes), and the campaign's series are
-/// segments of those files ([`IngestedCampaign::spilled`]), merged by the writer.
+/// Like [`read_campaign`], with memory bounded by buffers, not by the recording: every raw
+/// file is read from disk through a bounded buffer or chunk ([`table::read_streamed`]),
+/// never whole, and its samples are spilled per sensor into `scratch` (a directory the
+/// caller removes); the campaign's series are segments of those files
+/// ([`IngestedCampaign::spilled`]), merged by the writer. A file that several runs read
+/// alike (a continuous record cut by windows) is parsed once; each run takes its window of
+/// the spill files.
 pub fn read_campaign_spilled<'a>(
     c: &'a Campaign,
     scratch: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
-    let mut files = model_files(c)?;
+    let files = model_files(c)?;
     let first_of = first_uses(c);
     let keys = task_keys(c);
     let sizes: Vec<u64> = keys
@@ -763,9 +817,11 @@ pub fn read_campaign_spilled<'a>(
             })
         })
         .collect::<Result<_, _>>()?;
-    let total_bytes = sizes.iter().sum();
+    let (parse_of, reps) = alike_parses(c, &keys);
+    let total_bytes = reps.iter().map(|&i| sizes[i]).sum();
     progress("read", 0, total_bytes);
-    let results = run_parallel(keys.len(), progress, |i| {
+    let results = run_parallel(reps.len(), progress, |k| {
+        let i = reps[k];
         let (ri, fi) = keys[i];
         (parse_spilled(c, ri, fi, i, scratch), sizes[i], total_bytes)
     });
@@ -773,37 +829,58 @@ pub fn read_campaign_spilled<'a>(
     let results: Vec<Result<ParsedFile<(Arc<SpillFile>, String)>, IngestError>> = results
         .into_iter()
         .enumerate()
-        .map(|(i, r)| {
+        .map(|(k, r)| {
             r.map(|(p, facts)| {
-                if first_of.values().any(|&k| k == keys[i]) {
-                    parsed.insert(keys[i], facts);
+                let key = keys[reps[k]];
+                if first_of.values().any(|&f| f == key) {
+                    parsed.insert(key, facts);
                 }
                 p
             })
         })
         .collect();
-    let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+    let task_of = keys
+        .iter()
+        .zip(&parse_of)
+        .map(|(&key, &k)| (key, k))
+        .collect();
+    let results = Parses::new(results, &parse_of);
     let mut store = SpillStore(
         m.sensors
             .iter()
             .map(|s| SpilledSeries::new(&s.id))
             .collect(),
     );
-    let mut assembled = assemble(c, &mut store, results, &task_of)?;
-    add_raw_files(c, &mut files, &first_of, &parsed);
-    let (profile, track_md) = read_profiles(c, &mut files, &mut assembled.extra_metadata)?;
-    Ok(IngestedCampaign {
-        manifest: m,
-        manifest_text: &c.manifest_text,
-        manifest_path: c.manifest_path.clone(),
+    let assembled = assemble(c, &mut store, results, &task_of)?;
+    finish_campaign(
+        c,
         files,
-        series: Vec::new(),
-        spilled: store.0,
-        profile,
-        profile_channel_metadata: track_md,
-        runs: assembled.runs,
-        extra_metadata: assembled.extra_metadata,
-    })
+        &first_of,
+        &parsed,
+        assembled,
+        (Vec::new(), store.0),
+    )
+}
+
+/// Which parse each task uses (`parse_of[task]`) and the task that makes each parse
+/// (`reps`, the first of the tasks that read one file alike: same path, entry, time origin
+/// and UTC offset).
+fn alike_parses(c: &Campaign, keys: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>) {
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    let mut reps = Vec::new();
+    let parse_of = keys
+        .iter()
+        .enumerate()
+        .map(|(i, &(ri, fi))| {
+            let ctx = file_context(c, ri, fi);
+            let how = format!("{:?}|{}|{}", ctx.spec, ctx.run_start_ns, ctx.utc_offset.0);
+            *seen.entry(how).or_insert_with(|| {
+                reps.push(i);
+                reps.len() - 1
+            })
+        })
+        .collect();
+    (parse_of, reps)
 }
 
 type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32));
@@ -824,49 +901,26 @@ fn parse_spilled(
         source,
     };
     let spill_path = |slot: usize| scratch.join(format!("task{task}-sensor{slot}.samples"));
-    let (series, facts, parsed) = if table::streams(ctx.spec) {
-        let (file, _) =
-            crate::input::open_regular(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
-        let mut sink = |col: &table::Col| {
-            SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))
-        };
-        let (w, parsed) = table::read_wide_streamed(&ctx, &path, file, &mut sink)?;
-        (w.series, w.facts, parsed)
-    } else {
-        let bytes = crate::input::read_file(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
-        let parsed = (bytes.len() as u64, crc32fast::hash(&bytes));
-        let data = table::read_table(&ctx, &bytes)?;
-        drop(bytes);
-        let mut series = Vec::new();
-        for (slot, s) in data.series {
-            series.push((
-                slot,
-                spill_series(&spill_path(slot), &s).map_err(scratch_err(ctx.shown))?,
-            ));
-        }
-        (series, data.facts, parsed)
+    let opened = crate::input::open_regular(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
+    let mut sink = |col: &table::Col| {
+        SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))
     };
-    let series = series
+    let (w, parsed) = table::read_streamed(&ctx, &path, opened, &mut sink)?;
+    let series = w
+        .series
         .into_iter()
         .map(|(slot, w)| {
             let f = w.finish().map_err(scratch_err(ctx.shown))?;
             Ok((slot, (Arc::new(f), ctx.shown.to_string())))
         })
         .collect::<Result<_, IngestError>>()?;
-    Ok((ParsedFile { series, facts }, parsed))
-}
-
-fn spill_series(path: &Path, s: &SensorSeries) -> std::io::Result<SpillWriter> {
-    let mut w = SpillWriter::create(path)?;
-    for i in 0..s.len() {
-        w.push(Sample {
-            t: s.log_time[i],
-            v: s.value[i],
-            flags: s.flags[i],
-            seq: s.sequence[i],
-        })?;
-    }
-    Ok(w)
+    Ok((
+        ParsedFile {
+            series,
+            facts: w.facts,
+        },
+        parsed,
+    ))
 }
 
 fn parse_parallel(
@@ -946,14 +1000,18 @@ pub fn ingest(
     output: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestReport, IngestError> {
-    let c = runs::with_detected_runs(Campaign::load(campaign)?)?;
-    // The output rule before any work (and before the scratch directory beside it).
+    let c = Campaign::load(campaign)?;
+    // The output rule before any work (and before the scratch directory beside it); the
+    // runs a record's detection adds read the record's files, already inputs.
     let mut inputs: Vec<PathBuf> = c
         .manifest
         .referenced_files()
         .into_iter()
         .map(|(_, rel)| c.resolve(rel))
         .collect();
+    inputs.extend(
+        (c.manifest.records.iter()).flat_map(|r| r.files.iter().map(|f| c.resolve(&f.path))),
+    );
     inputs.push(c.manifest_path.clone());
     crate::output::check_output(output, &inputs, true).map_err(|e| match e {
         crate::output::OutputError::SameAsInput { output, input } => {
@@ -962,6 +1020,7 @@ pub fn ingest(
         other => StoreError::Output(other),
     })?;
     let scratch = crate::output::ScratchDir::beside(output).map_err(StoreError::Output)?;
+    let c = runs::with_detected_runs(c, scratch.path())?;
     let data = read_campaign_spilled(&c, scratch.path(), progress)?;
     let mut quality = QualityCounts::default();
     let mut sensor_samples = 0;

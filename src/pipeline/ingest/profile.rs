@@ -511,31 +511,12 @@ fn erd_tracks(
     Ok((tracks, track_metadata))
 }
 
-fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<ProfileData, IngestError> {
-    let d = spec.delimiter.unwrap_or(',');
-    if !d.is_ascii() {
-        return Err(IngestError::format(
-            shown,
-            None,
-            format!("the delimiter must be an ASCII character; found '{d}'"),
-        ));
-    }
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(d as u8)
-        .from_reader(bytes);
-    let mut rec = csv::ByteRecord::new();
-    let err = |e: csv::Error| {
-        IngestError::format(
-            shown,
-            e.position().map(|p| p.line()),
-            format!("unreadable CSV: {e}"),
-        )
-    };
-    if !rdr.read_byte_record(&mut rec).map_err(err)? {
-        return Err(IngestError::format(shown, Some(1), "no header line".into()));
-    }
+/// The header of a profile CSV: its cells, the distance field and the field of each track.
+fn csv_header(
+    spec: &RoadProfileFile,
+    shown: &str,
+    rec: &csv::ByteRecord,
+) -> Result<(Vec<String>, usize, Vec<usize>), IngestError> {
     let header: Vec<String> = rec
         .iter()
         .map(|c| String::from_utf8_lossy(c).trim().to_string())
@@ -567,15 +548,26 @@ fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<Profile
         })?;
         cols.push(j);
     }
-    let (factor, unit_sym) = elevation_factor(spec, shown, None, "elevation")?;
-    if let Some(u) = spec.unit {
-        for &j in &cols {
-            check_name_unit(shown, &header[j], "elevation", u.0)?;
-        }
-    }
-    let x_unit = spec.x_unit.map_or(LengthUnit::Metre, |u| u.0);
-    check_name_unit(shown, &header[xf], "distance", x_unit)?;
-    let xfac = x_unit.to_si();
+    Ok((header, xf, cols))
+}
+
+/// The distances and, per track, the (scaled by `factor`) elevations and flags of a profile
+/// CSV's rows; distances must be strictly monotonic.
+fn csv_rows(
+    rdr: &mut csv::Reader<&[u8]>,
+    shown: &str,
+    x_name: &str,
+    (header, xf, cols): (&[String], usize, &[usize]),
+    factor: f64,
+) -> Result<(Vec<f64>, Vec<Vec<(f64, u8)>>), IngestError> {
+    let err = |e: csv::Error| {
+        IngestError::format(
+            shown,
+            e.position().map(|p| p.line()),
+            format!("unreadable CSV: {e}"),
+        )
+    };
+    let mut rec = csv::ByteRecord::new();
     let mut xs: Vec<f64> = Vec::new();
     let mut vals: Vec<Vec<(f64, u8)>> = vec![Vec::new(); cols.len()];
     let mut prev: Option<(f64, u64)> = None;
@@ -639,6 +631,12 @@ fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<Profile
             vals[k].push((v * factor, f));
         }
     }
+    Ok((xs, vals))
+}
+
+/// The distances from the first sample in metres; at least 2 samples, a road no longer
+/// than [`MAX_PROFILE_LENGTH_M`] and steps of at least [`MIN_PROFILE_DX_M`].
+fn csv_offsets(xs: &[f64], xfac: f64, shown: &str, x_name: &str) -> Result<Vec<f64>, IngestError> {
     if xs.len() < 2 {
         return Err(IngestError::format(
             shown,
@@ -661,6 +659,47 @@ fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<Profile
             ),
         ));
     }
+    Ok(offsets)
+}
+
+fn read_csv(spec: &RoadProfileFile, shown: &str, bytes: &[u8]) -> Result<ProfileData, IngestError> {
+    let d = spec.delimiter.unwrap_or(',');
+    if !d.is_ascii() {
+        return Err(IngestError::format(
+            shown,
+            None,
+            format!("the delimiter must be an ASCII character; found '{d}'"),
+        ));
+    }
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(d as u8)
+        .from_reader(bytes);
+    let mut rec = csv::ByteRecord::new();
+    let first = rdr.read_byte_record(&mut rec).map_err(|e| {
+        IngestError::format(
+            shown,
+            e.position().map(|p| p.line()),
+            format!("unreadable CSV: {e}"),
+        )
+    })?;
+    if !first {
+        return Err(IngestError::format(shown, Some(1), "no header line".into()));
+    }
+    let (header, xf, cols) = csv_header(spec, shown, &rec)?;
+    let x_name = spec.x_column.as_deref().unwrap_or("x");
+    let (factor, unit_sym) = elevation_factor(spec, shown, None, "elevation")?;
+    if let Some(u) = spec.unit {
+        for &j in &cols {
+            check_name_unit(shown, &header[j], "elevation", u.0)?;
+        }
+    }
+    let x_unit = spec.x_unit.map_or(LengthUnit::Metre, |u| u.0);
+    check_name_unit(shown, &header[xf], "distance", x_unit)?;
+    let xfac = x_unit.to_si();
+    let (xs, mut vals) = csv_rows(&mut rdr, shown, x_name, (&header, xf, &cols), factor)?;
+    let offsets = csv_offsets(&xs, xfac, shown, x_name)?;
     let mut tracks = Vec::new();
     let mut track_metadata = Vec::new();
     for (k, t) in spec.tracks.iter().enumerate() {

@@ -12,12 +12,14 @@
 //! ([`with_detected_runs`]) and, while it grows, by `watch` ([`final_detections`] with
 //! [`Finality::Growing`]: only crossings that more data can no longer change); both write
 //! them as `[[run]]` tables cut by their windows ([`detected_run_tables`]), so `run` on the
-//! finished folder and `watch` during the day judge the same windows. This module knows
-//! samples, times and the manifest's run tables; it must not know file formats (files are
-//! read through [`super::table::read_table`]), the MCAP layout or any physics.
+//! finished folder and `watch` during the day judge the same windows; at ingest the record
+//! is read in one streaming pass ([`super::detect`]), not whole. This module knows samples,
+//! times and the manifest's run tables; it must not know file formats, the MCAP layout or
+//! any physics.
 
 use crate::campaign::{Campaign, Manifest, Record, RecordDetect, Sensor, SensorSeries};
 use std::fmt::Write as _;
+use std::path::Path;
 
 /// Relative difference between declared and measured rates that is accepted.
 pub const RATE_TOLERANCE: f64 = 0.01;
@@ -94,7 +96,7 @@ pub struct Detection {
 }
 
 /// `x` minus its centred moving average over `w` samples (NaN counted as the baseline).
-fn departure(x: &[f64], w: usize) -> Vec<f64> {
+pub(crate) fn departure(x: &[f64], w: usize) -> Vec<f64> {
     let n = x.len();
     let h = (w / 2).max(1);
     let mut pre = vec![0.0f64; n + 1];
@@ -121,7 +123,7 @@ fn departure(x: &[f64], w: usize) -> Vec<f64> {
 
 /// Robust noise σ of a departure signal (1.4826 · median absolute value), at least 10⁻³ of
 /// its largest value (both over the first `k` samples) (a quantised or noiseless channel would otherwise weigh infinitely).
-fn noise_sigma(d: &[f64], k: usize) -> f64 {
+pub(crate) fn noise_sigma(d: &[f64], k: usize) -> f64 {
     let d = &d[..k.max(1).min(d.len())];
     let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     noise_mad(d).max(1e-3 * peak)
@@ -215,7 +217,7 @@ pub enum Finality {
 
 /// The detection spec of a `[record.detect]`, with the channel as an index into the
 /// series [`detection_series`] gives and a channel's threshold from its `unit` to SI.
-fn spec_of(m: &Manifest, d: &RecordDetect) -> DetectSpec {
+pub(crate) fn spec_of(m: &Manifest, d: &RecordDetect) -> DetectSpec {
     let to_si = m.sensor(&d.channel).map_or(1.0, |s| s.data_unit().to_si());
     DetectSpec {
         channel: (d.channel != "sum").then_some(0),
@@ -262,25 +264,37 @@ pub fn final_detections(
     };
     let spec = spec_of(m, d);
     let post = (d.post_s * 1e9) as u64;
-    let found = detect(series, &spec);
     let t = &first.log_time;
-    let taken: Vec<Detection> = match finality {
-        Finality::Finished => found
-            .into_iter()
-            .filter(|x| x.to_ns == x.last_above_ns.saturating_add(post))
-            .collect(),
+    match finality {
+        Finality::Finished => finished_detections(&spec, post, series),
         Finality::Growing => {
             let settled = settled_through(t, &spec);
-            found
+            let found = detect(series, &spec);
+            let taken = found
                 .into_iter()
-                .take_while(|x| settled.is_some_and(|s| x.last_above_ns <= s))
-                .collect()
+                .take_while(|x| settled.is_some_and(|s| x.last_above_ns <= s));
+            end_at_samples(t, taken)
         }
-    };
-    // A window ends at its last sample: the post-trigger time may reach into a pause of
-    // the logger, where the record has no data to wait for.
-    taken
+    }
+}
+
+/// The crossings of a finished record (`series` non-empty): those whose post-trigger time
+/// (`post` ns) is in the data, each ending at a sample.
+pub(crate) fn finished_detections(
+    spec: &DetectSpec,
+    post: u64,
+    series: &[&SensorSeries],
+) -> Vec<Detection> {
+    let found = detect(series, spec)
         .into_iter()
+        .filter(|x| x.to_ns == x.last_above_ns.saturating_add(post));
+    end_at_samples(&series[0].log_time, found)
+}
+
+/// A window ends at its last sample: the post-trigger time may reach into a pause of the
+/// logger, where the record has no data to wait for.
+fn end_at_samples(t: &[u64], found: impl Iterator<Item = Detection>) -> Vec<Detection> {
+    found
         .map(|mut x| {
             let k = t.partition_point(|&v| v <= x.to_ns);
             x.to_ns = t[k.max(1) - 1].max(x.last_above_ns);
@@ -406,43 +420,14 @@ fn toml_value(v: &toml::Value) -> String {
     }
 }
 
-/// Reads one file of a record into its series by manifest slot.
-pub fn read_record_file(
-    c: &Campaign,
-    rec: &Record,
-    k: usize,
-) -> Result<Vec<(usize, SensorSeries)>, super::IngestError> {
-    let f = &rec.files[k];
-    let bytes = crate::input::read_file(&c.resolve(&f.path), crate::input::MAX_DATA_BYTES)
-        .map_err(|source| super::IngestError::Io {
-            path: f.path.clone(),
-            source,
-        })?;
-    let ctx = super::table::FileContext {
-        manifest: &c.manifest,
-        shown: &f.path,
-        spec: f,
-        run_start_ns: rec.start.unix_ns(),
-        utc_offset: f
-            .utc_offset
-            .map(|o| o.0)
-            .unwrap_or_else(|| c.manifest.utc_offset()),
-    };
-    Ok(super::table::read_table(&ctx, &bytes)?.series)
-}
-
 /// The campaign with the runs its records detect (`[record.detect]`, finished records)
-/// added as `[[run]]` tables to its manifest text; unchanged without detection.
-pub fn with_detected_runs(c: Campaign) -> Result<Campaign, super::IngestError> {
+/// added as `[[run]]` tables to its manifest text; unchanged without detection. Each
+/// record is read from disk in one streaming pass ([`super::detect::detect_in_record`]),
+/// its samples spilled to `scratch` (a directory the caller removes) and released.
+pub fn with_detected_runs(c: Campaign, scratch: &Path) -> Result<Campaign, super::IngestError> {
     let mut extra = String::new();
     for rec in c.manifest.records.iter().filter(|r| r.detect.is_some()) {
-        let d = rec.detect.as_ref().expect("filtered");
-        let files = (0..rec.files.len())
-            .map(|k| read_record_file(&c, rec, k))
-            .collect::<Result<Vec<_>, _>>()?;
-        let refs: Vec<&[(usize, SensorSeries)]> = files.iter().map(Vec::as_slice).collect();
-        let series = detection_series(&c.manifest, d, &refs);
-        let dets = final_detections(&c.manifest, d, &series, Finality::Finished);
+        let dets = super::detect::detect_in_record(&c, rec, scratch)?;
         extra.push_str(&detected_run_tables(&c.manifest, rec, &dets, 1));
     }
     if extra.is_empty() {

@@ -359,68 +359,22 @@ pub fn sniff_file(
         detections: Vec::new(),
     };
     if bytes.starts_with(b"\"TOB1\"") {
-        let (h, _) = super::tob1::header(&f.rel, &bytes)?;
+        let (h, _) = super::tob1::header(&f.rel, &bytes, bytes.len() as u64)?;
         f.format = RawFormat::Tob1;
         f.relative = false;
         f.channels = named(&h[1], &["SECONDS", "NANOSECONDS", "RECORD"], Some(&h[2]));
     } else if bytes.starts_with(b"\"TOA5\"") {
-        let head = String::from_utf8_lossy(head_bytes);
-        let ls: Vec<Vec<String>> = head.lines().take(3).map(|l| split_with(l, ',')).collect();
-        f.format = RawFormat::Toa5;
-        f.relative = false;
-        f.time_format = "datetime";
-        f.channels = named(
-            ls.get(1).map(Vec::as_slice).unwrap_or(&[]),
-            &["TIMESTAMP", "RECORD"],
-            ls.get(2).map(Vec::as_slice),
-        );
+        sniff_toa5(&mut f, head_bytes);
     } else if bytes.starts_with(b"LabVIEW Measurement")
         || std::str::from_utf8(head_bytes).is_ok_and(|h| h.to_ascii_lowercase().contains("catman"))
     {
-        let lvm = bytes.starts_with(b"LabVIEW Measurement");
-        f.format = if lvm {
-            RawFormat::Lvm
-        } else {
-            RawFormat::Catman
-        };
-        f.by_position = true;
-        let n = if lvm {
-            lvm_width(head_bytes)
-        } else {
-            catman_width(head_bytes)
-        };
-        f.channels = (2..=n).map(|k| (k.to_string(), None)).collect();
-    } else {
-        let Ok(head) = std::str::from_utf8(&head_bytes[..head_bytes.len() - utf8_tail(head_bytes)])
-        else {
-            return Ok(None);
-        };
-        if !looks_like_data(head) {
-            return Ok(None);
-        }
-        f.layout = text_layout(head);
-        let (header, units, data) = first_data_cells(head, &f.layout);
-        let (tf, rel) = time_format_of(
-            data.first().map(String::as_str).unwrap_or(""),
-            f.layout.decimal_comma,
+        sniff_lvm_or_catman(
+            &mut f,
+            head_bytes,
+            bytes.starts_with(b"LabVIEW Measurement"),
         );
-        f.time_format = tf;
-        f.relative = rel;
-        f.by_position = !f.layout.header
-            || header
-                .iter()
-                .collect::<std::collections::BTreeSet<_>>()
-                .len()
-                != header.len();
-        f.channels = (2..=data.len())
-            .map(|k| {
-                let unit = units.as_ref().and_then(|u| u.get(k - 1)).cloned();
-                match header.get(k - 1) {
-                    Some(h) if !f.by_position => (q(h), unit),
-                    _ => (k.to_string(), unit),
-                }
-            })
-            .collect();
+    } else if !sniff_text(&mut f, head_bytes) {
+        return Ok(None);
     }
     if f.channels.is_empty() {
         return Ok(None);
@@ -430,6 +384,72 @@ pub fn sniff_file(
         f.detections = detect_in(&f, &series, r)?;
     }
     Ok(Some(f))
+}
+
+/// A TOA5 file: its field names (less the time and RECORD) with their units.
+fn sniff_toa5(f: &mut Sniffed, head_bytes: &[u8]) {
+    let head = String::from_utf8_lossy(head_bytes);
+    let ls: Vec<Vec<String>> = head.lines().take(3).map(|l| split_with(l, ',')).collect();
+    f.format = RawFormat::Toa5;
+    f.relative = false;
+    f.time_format = "datetime";
+    f.channels = named(
+        ls.get(1).map(Vec::as_slice).unwrap_or(&[]),
+        &["TIMESTAMP", "RECORD"],
+        ls.get(2).map(Vec::as_slice),
+    );
+}
+
+/// An LVM or catman file: its channels by position (after the time column).
+fn sniff_lvm_or_catman(f: &mut Sniffed, head_bytes: &[u8], lvm: bool) {
+    f.format = if lvm {
+        RawFormat::Lvm
+    } else {
+        RawFormat::Catman
+    };
+    f.by_position = true;
+    let n = if lvm {
+        lvm_width(head_bytes)
+    } else {
+        catman_width(head_bytes)
+    };
+    f.channels = (2..=n).map(|k| (k.to_string(), None)).collect();
+}
+
+/// Delimited text: its layout, time format and channels (by name, or by position without
+/// a header of distinct names); false when the head is not text that looks like data.
+fn sniff_text(f: &mut Sniffed, head_bytes: &[u8]) -> bool {
+    let Ok(head) = std::str::from_utf8(&head_bytes[..head_bytes.len() - utf8_tail(head_bytes)])
+    else {
+        return false;
+    };
+    if !looks_like_data(head) {
+        return false;
+    }
+    f.layout = text_layout(head);
+    let (header, units, data) = first_data_cells(head, &f.layout);
+    let (tf, rel) = time_format_of(
+        data.first().map(String::as_str).unwrap_or(""),
+        f.layout.decimal_comma,
+    );
+    f.time_format = tf;
+    f.relative = rel;
+    f.by_position = !f.layout.header
+        || header
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            != header.len();
+    f.channels = (2..=data.len())
+        .map(|k| {
+            let unit = units.as_ref().and_then(|u| u.get(k - 1)).cloned();
+            match header.get(k - 1) {
+                Some(h) if !f.by_position => (q(h), unit),
+                _ => (k.to_string(), unit),
+            }
+        })
+        .collect();
+    true
 }
 
 fn utf8_tail(b: &[u8]) -> usize {

@@ -176,15 +176,6 @@ fn skip_lines(bytes: &[u8], n: usize) -> usize {
     pos
 }
 
-fn csv_reader(bytes: &[u8], delimiter: u8) -> csv::Reader<&[u8]> {
-    csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(delimiter)
-        .buffer_capacity(1 << 16)
-        .from_reader(bytes)
-}
-
 fn delimiter(ctx: &FileContext<'_>) -> Result<u8, IngestError> {
     let d = ctx.spec.delimiter.unwrap_or(',');
     if !d.is_ascii() {
@@ -259,15 +250,6 @@ fn line_at(data: &[u8], byte: u64, line_offset: u64) -> u64 {
 #[inline]
 fn record_byte(rec: &csv::ByteRecord) -> u64 {
     rec.position().map(|p| p.byte()).unwrap_or(0)
-}
-
-fn record_line(data: &[u8], rec: &csv::ByteRecord, line_offset: u64) -> u64 {
-    line_at(data, record_byte(rec), line_offset)
-}
-
-fn csv_error(shown: &str, data: &[u8], line_offset: u64, e: csv::Error) -> IngestError {
-    let line = e.position().map(|p| line_at(data, p.byte(), line_offset));
-    IngestError::format(shown, line, format!("unreadable CSV: {e}"))
 }
 
 /// Maps names in the file to sensor indices for this file.
@@ -770,12 +752,36 @@ fn read_wide_rows<R: std::io::Read, S: SampleSink>(
     Ok(rows)
 }
 
-/// A wide file (CSV or TOA5) read into one sink per sensor column, made by `sink` once the
-/// header is known.
+/// A file read into one sink per sensor column, made by a [`Sinks`] once the header is
+/// known.
 pub(crate) struct WideData<S> {
     pub(crate) series: Vec<(usize, S)>,
     pub(crate) rows: u64,
     pub(crate) facts: BTreeMap<String, String>,
+}
+
+impl From<WideData<SensorSeries>> for FileData {
+    fn from(w: WideData<SensorSeries>) -> FileData {
+        FileData {
+            series: w.series,
+            rows: w.rows,
+            facts: w.facts,
+        }
+    }
+}
+
+/// Makes the sink of a sensor column (a series in memory, a spill file).
+pub(crate) type Sinks<'s, S> = dyn FnMut(&Col) -> Result<S, IngestError> + 's;
+
+/// What a reader gives: the samples, and for a file read from disk its `(size, CRC-32)`
+/// (`None` when read from bytes the caller holds).
+pub(crate) type Parsed<S> = (WideData<S>, Option<(u64, u32)>);
+
+/// Sinks in memory: one empty series per sensor column.
+pub(crate) fn memory_sink(
+    m: &Manifest,
+) -> impl FnMut(&Col) -> Result<SensorSeries, IngestError> + '_ {
+    move |c: &Col| Ok(empty_series(m, std::slice::from_ref(c), 0).remove(0))
 }
 
 fn read_wide_records<R: std::io::Read, S: SampleSink>(
@@ -836,6 +842,21 @@ pub(crate) struct HashingReader<R> {
     bytes: u64,
 }
 
+impl<R> HashingReader<R> {
+    pub(crate) fn new(inner: R) -> Self {
+        HashingReader {
+            inner,
+            crc: crc32fast::Hasher::new(),
+            bytes: 0,
+        }
+    }
+
+    /// The bytes read and their CRC-32.
+    pub(crate) fn finish(self) -> (u64, u32) {
+        (self.bytes, self.crc.finalize())
+    }
+}
+
 impl<R: std::io::Read> std::io::Read for HashingReader<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = self.inner.read(buf)?;
@@ -871,15 +892,6 @@ fn skip_lines_of(r: &mut impl std::io::BufRead, n: usize) -> std::io::Result<u64
     Ok(skipped)
 }
 
-/// True when [`read_wide_streamed`] reads this file (wide CSV without text options, TOA5).
-pub fn streams(spec: &RawFile) -> bool {
-    match spec.format {
-        RawFormat::CsvWide => !spec.uses_text_options(),
-        RawFormat::Toa5 => true,
-        _ => false,
-    }
-}
-
 /// A wide CSV or TOA5 file read from `file` through a bounded buffer, line after line
 /// (never held whole), into sinks made by `sink`; also returns the file's `(size, CRC-32)`.
 /// Same results and messages as [`read_table`] on the file's bytes.
@@ -887,7 +899,23 @@ pub(crate) fn read_wide_streamed<S: SampleSink>(
     ctx: &FileContext<'_>,
     path: &Path,
     file: std::fs::File,
-    sink: &mut dyn FnMut(&Col) -> Result<S, IngestError>,
+    sink: &mut Sinks<'_, S>,
+) -> Result<(WideData<S>, (u64, u32)), IngestError> {
+    stream_records(ctx, path, file, &mut |r, n| {
+        read_wide_records(ctx, r, n, sink)
+    })
+}
+
+/// The CSV records of a file read from disk.
+type FileRecords<'l> = WideRecords<'l, std::io::BufReader<HashingReader<std::fs::File>>>;
+
+/// Runs `read` over the CSV records of `file` (after its skipped lines, whose count it is
+/// given) through a bounded buffer; returns its result and the file's `(size, CRC-32)`.
+fn stream_records<S>(
+    ctx: &FileContext<'_>,
+    path: &Path,
+    file: std::fs::File,
+    read: &mut dyn FnMut(&mut FileRecords<'_>, u64) -> Result<WideData<S>, IngestError>,
 ) -> Result<(WideData<S>, (u64, u32)), IngestError> {
     let toa5 = ctx.spec.format == RawFormat::Toa5;
     let (n, delim) = if toa5 {
@@ -899,12 +927,7 @@ pub(crate) fn read_wide_streamed<S: SampleSink>(
         path: ctx.shown.to_string(),
         source,
     };
-    let hashing = HashingReader {
-        inner: file,
-        crc: crc32fast::Hasher::new(),
-        bytes: 0,
-    };
-    let mut buffered = std::io::BufReader::with_capacity(1 << 16, hashing);
+    let mut buffered = std::io::BufReader::with_capacity(1 << 16, HashingReader::new(file));
     let data_start = skip_lines_of(&mut buffered, n).map_err(io)?;
     let loc = FileLocator {
         path,
@@ -919,40 +942,77 @@ pub(crate) fn read_wide_streamed<S: SampleSink>(
         delim,
         toa5,
     };
-    let w = read_wide_records(ctx, &mut records, n as u64, sink)?;
+    let w = read(&mut records, n as u64)?;
     // The csv reader stopped at the end of the file: everything went through the hasher.
     let mut rest = records.rdr.into_inner();
     std::io::copy(&mut rest, &mut std::io::sink()).map_err(io)?;
-    let hashing = rest.into_inner();
-    let parsed = (hashing.bytes, hashing.crc.finalize());
-    Ok((w, parsed))
+    Ok((w, rest.into_inner().finish()))
 }
 
-fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+/// A raw file of any format read from disk through a bounded buffer or chunk (never held
+/// whole) into sinks made by `sink`; also returns its `(size, CRC-32)`. `file` is `path`
+/// opened, of `size` bytes. Same results and messages as [`read_table`] on its bytes.
+pub(crate) fn read_streamed<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    path: &Path,
+    (file, size): (std::fs::File, u64),
+    sink: &mut Sinks<'_, S>,
+) -> Result<(WideData<S>, (u64, u32)), IngestError> {
+    use super::delimited::Text;
+    let text = Text::File(path);
+    let (w, parsed) = match ctx.spec.format {
+        RawFormat::CsvWide if ctx.spec.uses_text_options() => {
+            super::delimited::read_text_from(ctx, text, sink)?
+        }
+        RawFormat::CsvWide | RawFormat::Toa5 => {
+            let (w, p) = read_wide_streamed(ctx, path, file, sink)?;
+            (w, Some(p))
+        }
+        RawFormat::CsvLong => {
+            let (w, p) = stream_records(ctx, path, file, &mut |r, n| {
+                read_long_records(ctx, r, n, sink)
+            })?;
+            (w, Some(p))
+        }
+        RawFormat::Lvm => super::lvm::read_lvm_from(ctx, text, sink)?,
+        RawFormat::Catman => super::catman::read_catman_from(ctx, text, sink)?,
+        RawFormat::Tob1 => super::tob1::read_tob1_streamed(ctx, file, size, sink)?,
+    };
+    Ok((w, parsed.expect("a file read from disk is hashed")))
+}
+
+/// The columns of a long file: time, sensor and value, and the sensors' names.
+struct LongHeader<'c> {
+    header: Vec<String>,
+    header_line: u64,
+    time_field: usize,
+    sensor_field: usize,
+    value_field: usize,
+    time_name: &'c str,
+    sensor_name: &'c str,
+    value_name: &'c str,
+    by_bytes: HashMap<Vec<u8>, usize>,
+    /// The names a sensor may have in the data, sorted and joined, for a message.
+    known: String,
+}
+
+/// Reads the header line of a long file: the time, sensor and value columns; any other
+/// column must be in `ignore_columns`.
+fn read_long_header<'c, R: std::io::Read>(
+    ctx: &'c FileContext<'_>,
+    r: &mut WideRecords<'_, R>,
+    line_offset: u64,
+) -> Result<LongHeader<'c>, IngestError> {
     let shown = ctx.shown;
-    let m = ctx.manifest;
-    let n = ctx.spec.skip_lines;
-    let line_offset = n as u64;
-    let data = &bytes[skip_lines(bytes, n)..];
-    let mut rdr = csv_reader(data, delimiter(ctx)?);
-    let mut rec = csv::ByteRecord::new();
-    let mut facts = BTreeMap::new();
-    facts.insert("format".to_string(), "csv-long".to_string());
-    if !rdr
-        .read_byte_record(&mut rec)
-        .map_err(|e| csv_error(shown, data, line_offset, e))?
-    {
+    if !r.next()? {
         return Err(IngestError::format(
             shown,
             Some(line_offset + 1),
             "no header line".into(),
         ));
     }
-    let header: Vec<String> = rec
-        .iter()
-        .map(|c| String::from_utf8_lossy(crate::campaign::time::trim_ascii(c)).into_owned())
-        .collect();
-    let header_line = record_line(data, &rec, line_offset);
+    let header = r.cells(true);
+    let header_line = r.line();
     let find = |name: &str, what: &str| {
         header.iter().position(|h| h == name).ok_or_else(|| {
             IngestError::format(
@@ -984,124 +1044,181 @@ fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestErro
         }
     }
     let names = name_map(ctx);
-    let by_bytes: HashMap<Vec<u8>, usize> = names
-        .iter()
-        .map(|(k, v)| (k.as_bytes().to_vec(), *v))
-        .collect();
-    // Per sensor: converter, samples, (previous time, its byte offset).
-    type Slot = (Col, SensorSeries, Option<(i128, u64)>);
-    let mut slots: HashMap<usize, Slot> = HashMap::new();
+    let known = names
+        .keys()
+        .copied()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect::<Vec<_>>()
+        .join(", ");
+    Ok(LongHeader {
+        by_bytes: names
+            .iter()
+            .map(|(k, v)| (k.as_bytes().to_vec(), *v))
+            .collect(),
+        known,
+        header,
+        header_line,
+        time_field: tf,
+        sensor_field: sf,
+        value_field: vf,
+        time_name,
+        sensor_name,
+        value_name,
+    })
+}
+
+/// One sensor of a long file: its converter, sink, samples so far and previous time (with
+/// the byte of its record).
+struct LongSlot<S> {
+    col: Col,
+    sink: S,
+    count: u32,
+    prev: Option<(i128, u64)>,
+}
+
+/// The sensor of the current record: its slot (made with `sink` on its first row).
+fn long_slot<'s, R: std::io::Read, S>(
+    ctx: &FileContext<'_>,
+    r: &WideRecords<'_, R>,
+    h: &LongHeader<'_>,
+    slots: &'s mut [Option<LongSlot<S>>],
+    sink: &mut Sinks<'_, S>,
+) -> Result<&'s mut LongSlot<S>, IngestError> {
+    let name = crate::campaign::time::trim_ascii(&r.rec[h.sensor_field]);
+    let Some(&slot) = h.by_bytes.get(name) else {
+        return Err(IngestError::format(
+            ctx.shown,
+            Some(r.line()),
+            format!(
+                "sensor \"{}\" in the data is not in the manifest; expected one of: {}",
+                show(name),
+                h.known
+            ),
+        ));
+    };
+    if slots[slot].is_none() {
+        let col = Col::for_sensor(ctx.manifest, slot, h.value_field);
+        let s = sink(&col)?;
+        slots[slot] = Some(LongSlot {
+            col,
+            sink: s,
+            count: 0,
+            prev: None,
+        });
+    }
+    Ok(slots[slot].as_mut().expect("just made"))
+}
+
+/// One data record of a long file into its sensor's sink; false for a blank line.
+fn long_row<R: std::io::Read, S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &WideRecords<'_, R>,
+    h: &LongHeader<'_>,
+    tp: &TimeParser,
+    slots: &mut [Option<LongSlot<S>>],
+    sink: &mut Sinks<'_, S>,
+) -> Result<bool, IngestError> {
+    let (shown, rec) = (ctx.shown, &r.rec);
+    if rec.len() == 1
+        && rec
+            .get(0)
+            .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
+    {
+        return Ok(false);
+    }
+    let nfields = h.header.len();
+    if rec.len() != nfields {
+        return Err(IngestError::format(
+            shown,
+            Some(r.line()),
+            format!(
+                "expected {nfields} fields as in the header (line {}); found {}",
+                h.header_line,
+                rec.len()
+            ),
+        ));
+    }
+    let entry = long_slot(ctx, r, h, slots, sink)?;
+    let name = crate::campaign::time::trim_ascii(&rec[h.sensor_field]);
+    let tcell = &rec[h.time_field];
+    let t = tp.parse(tcell).ok_or_else(|| {
+        IngestError::format(
+            shown,
+            Some(r.line()),
+            format!(
+                "column \"{}\": expected {}; found \"{}\"",
+                h.time_name,
+                tp.expected(),
+                show(tcell)
+            ),
+        )
+    })?;
+    if let Some((pt, pbyte)) = entry.prev {
+        if t <= pt {
+            return Err(IngestError::format(
+                shown,
+                Some(r.line()),
+                format!(
+                    "time is not increasing for sensor \"{}\": \"{}\" is {} its previous sample (line {})",
+                    show(name),
+                    show(tcell),
+                    if t == pt { "equal to" } else { "before" },
+                    r.loc.line_at(pbyte)
+                ),
+            ));
+        }
+    }
+    if !(0..=u64::MAX as i128).contains(&t) {
+        return Err(IngestError::format(
+            shown,
+            Some(r.line()),
+            format!("time \"{}\" is before 1970", show(tcell)),
+        ));
+    }
+    entry.prev = Some((t, record_byte(rec)));
+    let cell = &rec[h.value_field];
+    let (v, f) = entry.col.convert(cell).map_err(|_| {
+        IngestError::format(
+            shown,
+            Some(r.line()),
+            format!(
+                "column \"{}\": expected a number, NAN or INF; found \"{}\"",
+                h.value_name,
+                show(cell)
+            ),
+        )
+    })?;
+    entry
+        .sink
+        .push_sample(t as u64, v, f, entry.count)
+        .map_err(|source| IngestError::Scratch {
+            path: shown.to_string(),
+            source,
+        })?;
+    entry.count += 1;
+    Ok(true)
+}
+
+/// The records of a long file (after its skipped lines) into one sink per sensor found,
+/// made by `sink`; every sensor mapped in `[run.file.columns]` must have rows.
+fn read_long_records<R: std::io::Read, S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &mut WideRecords<'_, R>,
+    line_offset: u64,
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
+    let m = ctx.manifest;
+    let h = read_long_header(ctx, r, line_offset)?;
     let tp = TimeParser {
         format: ctx.spec.time_format(),
         run_start_ns: ctx.run_start_ns as i128,
         offset: ctx.utc_offset,
     };
-    let nfields = header.len();
+    let mut slots: Vec<Option<LongSlot<S>>> = (0..m.sensors.len()).map(|_| None).collect();
     let mut rows = 0u64;
-    while rdr
-        .read_byte_record(&mut rec)
-        .map_err(|e| csv_error(shown, data, line_offset, e))?
-    {
-        let line = || record_line(data, &rec, line_offset);
-        if rec.len() == 1
-            && rec
-                .get(0)
-                .is_some_and(|c| c.iter().all(u8::is_ascii_whitespace))
-        {
-            continue;
-        }
-        if rec.len() != nfields {
-            return Err(IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "expected {nfields} fields as in the header (line {header_line}); found {}",
-                    rec.len()
-                ),
-            ));
-        }
-        let name = crate::campaign::time::trim_ascii(&rec[sf]);
-        let Some(&slot) = by_bytes.get(name) else {
-            return Err(IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "sensor \"{}\" in the data is not in the manifest; expected one of: {}",
-                    show(name),
-                    names
-                        .keys()
-                        .copied()
-                        .collect::<std::collections::BTreeSet<_>>()
-                        .into_iter()
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            ));
-        };
-        let entry = slots.entry(slot).or_insert_with(|| {
-            let s = &m.sensors[slot];
-            (
-                Col {
-                    field: vf,
-                    slot,
-                    scale: s.scale,
-                    offset: s.offset,
-                    to_si: s.data_unit().to_si(),
-                    range: s.valid_range.map(|[a, b]| (a, b)),
-                },
-                SensorSeries::new(&s.id, s.kind.quantity(), s.kind.si_unit()),
-                None,
-            )
-        });
-        let tcell = &rec[tf];
-        let t = tp.parse(tcell).ok_or_else(|| {
-            IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "column \"{time_name}\": expected {}; found \"{}\"",
-                    tp.expected(),
-                    show(tcell)
-                ),
-            )
-        })?;
-        if let Some((pt, pline)) = entry.2 {
-            if t <= pt {
-                return Err(IngestError::format(
-                    shown,
-                    Some(line()),
-                    format!(
-                        "time is not increasing for sensor \"{}\": \"{}\" is {} its previous sample (line {})",
-                        show(name),
-                        show(tcell),
-                        if t == pt { "equal to" } else { "before" },
-                        line_at(data, pline, line_offset)
-                    ),
-                ));
-            }
-        }
-        if !(0..=u64::MAX as i128).contains(&t) {
-            return Err(IngestError::format(
-                shown,
-                Some(line()),
-                format!("time \"{}\" is before 1970", show(tcell)),
-            ));
-        }
-        entry.2 = Some((t, record_byte(&rec)));
-        let cell = &rec[vf];
-        let (v, f) = entry.0.convert(cell).map_err(|_| {
-            IngestError::format(
-                shown,
-                Some(line()),
-                format!(
-                    "column \"{value_name}\": expected a number, NAN or INF; found \"{}\"",
-                    show(cell)
-                ),
-            )
-        })?;
-        let seq = entry.1.len() as u32;
-        entry.1.push(t as u64, v, f, seq);
-        rows += 1;
+    while r.next()? {
+        rows += long_row(ctx, r, &h, &tp, &mut slots, sink)? as u64;
     }
     for (sid, name) in &ctx.spec.columns {
         let slot = m
@@ -1109,24 +1226,49 @@ fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestErro
             .iter()
             .position(|s| &s.id == sid)
             .expect("validated");
-        if !slots.contains_key(&slot) {
+        if slots[slot].is_none() {
             return Err(IngestError::format(
-                shown,
+                ctx.shown,
                 None,
-                format!("no rows for sensor \"{sid}\" (named {name} in the {sensor_name} column)"),
+                format!(
+                    "no rows for sensor \"{sid}\" (named {name} in the {} column)",
+                    h.sensor_name
+                ),
             ));
         }
     }
-    let mut series: Vec<(usize, SensorSeries)> =
-        slots.into_iter().map(|(k, (_, s, _))| (k, s)).collect();
-    series.sort_by_key(|(k, _)| *k);
+    let mut facts = BTreeMap::new();
+    facts.insert("format".to_string(), "csv-long".to_string());
     facts.insert("rows".into(), rows.to_string());
-    facts.insert("columns".into(), header.join(","));
-    Ok(FileData {
+    facts.insert("columns".into(), h.header.join(","));
+    let series = slots
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, s)| s.map(|s| (k, s.sink)))
+        .collect();
+    Ok(WideData {
         series,
         rows,
         facts,
     })
+}
+
+fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+    let n = ctx.spec.skip_lines;
+    let line_offset = n as u64;
+    let data = &bytes[skip_lines(bytes, n)..];
+    let delim = delimiter(ctx)?;
+    let loc = BytesLocator { data, line_offset };
+    let mut records = WideRecords {
+        rdr: csv_reader_of(data, delim),
+        rec: csv::ByteRecord::new(),
+        loc: &loc,
+        shown: ctx.shown,
+        delim,
+        toa5: false,
+    };
+    let mut sink = memory_sink(ctx.manifest);
+    Ok(read_long_records(ctx, &mut records, line_offset, &mut sink)?.into())
 }
 
 #[cfg(test)]

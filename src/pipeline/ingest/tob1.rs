@@ -16,9 +16,9 @@
 //! of records is an error naming the byte offset. This module knows the TOB1 layout; it
 //! must not know the MCAP layout or any physics.
 
-use super::table::{Col, FileContext, FileData};
+use super::table::{Col, FileContext, FileData, Parsed, SampleSink, Sinks, WideData};
 use super::IngestError;
-use crate::campaign::{flags, SensorSeries};
+use crate::campaign::flags;
 use std::collections::BTreeMap;
 
 /// Seconds from 1990-01-01T00:00:00 to the Unix epoch.
@@ -136,7 +136,13 @@ pub fn to_fp2(v: f64) -> u16 {
 }
 
 /// The five header lines: cells of each, and the byte offset where the data begin.
-pub fn header(shown: &str, bytes: &[u8]) -> Result<(Vec<Vec<String>>, usize), IngestError> {
+/// `bytes` is the file or its first [`MAX_HEADER_BYTES`] (or more) bytes; `total` the
+/// file's size.
+pub fn header(
+    shown: &str,
+    bytes: &[u8],
+    total: u64,
+) -> Result<(Vec<Vec<String>>, usize), IngestError> {
     let at =
         |off: usize, m: String| IngestError::format(shown, None, format!("byte offset {off}: {m}"));
     if !bytes.starts_with(b"\"TOB1\"") {
@@ -153,7 +159,7 @@ pub fn header(shown: &str, bytes: &[u8]) -> Result<(Vec<Vec<String>>, usize), In
     for k in 0..5 {
         let rest = &bytes[pos..bytes.len().min(MAX_HEADER_BYTES)];
         let Some(nl) = rest.iter().position(|&b| b == b'\n') else {
-            return Err(at(bytes.len(), format!("truncated TOB1 header: {k} of its 5 lines (file type, names, units, processing, data types)")));
+            return Err(at(total as usize, format!("truncated TOB1 header: {k} of its 5 lines (file type, names, units, processing, data types)")));
         };
         let mut l = &rest[..nl];
         if l.last() == Some(&b'\r') {
@@ -266,22 +272,26 @@ struct Layout<'a> {
     record: Option<usize>,
 }
 
-/// Decodes the records of `body` (starting at byte `data_at` of the file) into `out`.
-fn decode(
+/// Decodes the records of `body` (record `first` of the file on, at byte `data_at + first ·
+/// size`) into `out`; `prev` is the time of the record before.
+#[allow(clippy::too_many_arguments)]
+fn decode<S: SampleSink>(
     ctx: &FileContext<'_>,
     body: &[u8],
     data_at: usize,
+    first: usize,
+    prev: &mut Option<i128>,
     l: &Layout<'_>,
     cols: &[Col],
-    out: &mut [SensorSeries],
+    out: &mut [S],
 ) -> Result<(), IngestError> {
     let at = |off: usize, msg: String| {
         IngestError::format(ctx.shown, None, format!("byte offset {off}: {msg}"))
     };
     let (size, offsets, types, record) = (l.size, l.offsets, l.types, l.record);
     let local_to_utc = ctx.utc_offset.0 as i128 * 1_000_000_000;
-    let mut prev: Option<i128> = None;
     for (i, r) in body.chunks_exact(size).enumerate() {
+        let i = first + i;
         let off = data_at + i * size;
         let (s, ns) = match *l.time {
             TimeAt::SecondsNanos(s, ns) => (
@@ -294,7 +304,7 @@ fn decode(
             return Err(at(off, format!("record {}: nanoseconds {ns} ≥ 10⁹", i + 1)));
         }
         let t = (s as i128 + CAMPBELL_EPOCH_S as i128) * 1_000_000_000 + ns as i128 - local_to_utc;
-        if let Some(p) = prev {
+        if let Some(p) = *prev {
             if t <= p {
                 return Err(at(
                     off,
@@ -306,7 +316,7 @@ fn decode(
                 ));
             }
         }
-        prev = Some(t);
+        *prev = Some(t);
         let seq = match record {
             Some(f) => types[f]
                 .value(&r[offsets[f]..])
@@ -326,30 +336,33 @@ fn decode(
                 0
             };
             let (v, f) = c.calibrate(raw, f);
-            out[k].push(t.max(0) as u64, v, f, seq);
+            out[k]
+                .push_sample(t.max(0) as u64, v, f, seq)
+                .map_err(|source| IngestError::Scratch {
+                    path: ctx.shown.to_string(),
+                    source,
+                })?;
         }
     }
     Ok(())
 }
 
-/// Reads a TOB1 file.
-pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    let shown = ctx.shown;
-    let m = ctx.manifest;
-    let (h, data_at) = header(shown, bytes)?;
-    let at = |off: usize, msg: String| {
-        IngestError::format(shown, None, format!("byte offset {off}: {msg}"))
-    };
+/// The field types and offsets of a record and its size, from header line 5.
+fn record_layout(
+    shown: &str,
+    h: &[Vec<String>],
+) -> Result<(Vec<Ty>, Vec<usize>, usize), IngestError> {
     let names = &h[1];
     let mut types = Vec::with_capacity(names.len());
     let mut offsets = Vec::with_capacity(names.len());
     let mut size = 0usize;
     for (j, t) in h[4].iter().enumerate() {
         let ty = Ty::parse(t).ok_or_else(|| {
-            at(
-                0,
+            IngestError::format(
+                shown,
+                None,
                 format!(
-                    "field \"{}\" has the unknown TOB1 type \"{t}\" (header line 5)",
+                    "byte offset 0: field \"{}\" has the unknown TOB1 type \"{t}\" (header line 5)",
                     names[j]
                 ),
             )
@@ -358,6 +371,11 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         offsets.push(size);
         size += ty.size();
     }
+    Ok((types, offsets, size))
+}
+
+/// The header's facts: station, logger, …, columns, types and record size.
+fn header_facts(h: &[Vec<String>], size: usize) -> BTreeMap<String, String> {
     let mut facts = BTreeMap::new();
     facts.insert("format".to_string(), "tob1".to_string());
     for (i, key) in [
@@ -376,39 +394,110 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
             facts.insert(format!("tob1.{key}"), v.clone());
         }
     }
-    facts.insert("columns".into(), names.join(","));
+    facts.insert("columns".into(), h[1].join(","));
     facts.insert("tob1.types".into(), h[4].join(","));
     facts.insert("tob1.record_bytes".into(), size.to_string());
+    facts
+}
+
+/// Where the time is: `SECONDS` (and `NANOSECONDS`) fields, or a `SecNano` field.
+fn time_fields(shown: &str, names: &[String], types: &[Ty]) -> Result<TimeAt, IngestError> {
     let pos = |n: &str| names.iter().position(|x| x == n);
-    let time = match (pos("SECONDS"), pos("NANOSECONDS")) {
+    Ok(match (pos("SECONDS"), pos("NANOSECONDS")) {
         (Some(s), ns) => TimeAt::SecondsNanos(s, ns),
         (None, _) => match types.iter().position(|&t| t == Ty::SecNano) {
             Some(f) => TimeAt::SecNano(f),
-            None => return Err(at(0, format!(
-                "no time: expected SECONDS and NANOSECONDS fields or a SecNano field; found fields: {}",
+            None => return Err(IngestError::format(shown, None, format!(
+                "byte offset 0: no time: expected SECONDS and NANOSECONDS fields or a SecNano field; found fields: {}",
                 names.join(", ")
             ))),
         },
+    })
+}
+
+/// Reads a TOB1 file.
+pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+    let mut sink = super::table::memory_sink(ctx.manifest);
+    let mut r = bytes;
+    Ok(read_records(ctx, &mut r, bytes.len() as u64, &mut sink)?.into())
+}
+
+/// A TOB1 file read from `file` (of `total` bytes) in chunks of whole records, into sinks
+/// made by `sink`; also returns its `(size, CRC-32)`. Same results and messages as
+/// [`read_tob1`] on the file's bytes.
+pub(crate) fn read_tob1_streamed<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    file: std::fs::File,
+    total: u64,
+    sink: &mut Sinks<'_, S>,
+) -> Result<Parsed<S>, IngestError> {
+    use std::io::Read;
+    let mut hashing = super::table::HashingReader::new(file);
+    let w = read_records(ctx, &mut (&mut hashing).take(total), total, sink)?;
+    Ok((w, Some(hashing.finish())))
+}
+
+/// Fills `buf` from `r` as far as it has bytes; returns how many it read.
+fn read_up_to(r: &mut impl std::io::Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// Bytes of records decoded at a time (whole records, at least one).
+const CHUNK_BYTES: usize = 1 << 16;
+
+/// The header from the first bytes of `r`, then the records, a chunk at a time.
+fn read_records<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &mut impl std::io::Read,
+    total: u64,
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
+    let shown = ctx.shown;
+    let io = |source| IngestError::Io {
+        path: shown.to_string(),
+        source,
     };
-    let record = pos("RECORD");
+    let mut pending = vec![0u8; (total as usize).min(MAX_HEADER_BYTES)];
+    let got = read_up_to(r, &mut pending).map_err(io)?;
+    pending.truncate(got);
+    let (h, data_at) = header(shown, &pending, total)?;
+    let at = |off: usize, msg: String| {
+        IngestError::format(shown, None, format!("byte offset {off}: {msg}"))
+    };
+    let (types, offsets, size) = record_layout(shown, &h)?;
+    let mut facts = header_facts(&h, size);
+    let time = time_fields(shown, &h[1], &types)?;
+    let record = h[1].iter().position(|x| x == "RECORD");
     let cols = sensor_fields(ctx, &h, &types, &time, record)?;
-    let body = &bytes[data_at..];
     if size == 0 {
         return Err(at(data_at, "records of zero bytes".into()));
     }
-    if body.len() % size != 0 {
-        let whole = body.len() / size;
+    let body_len = total as usize - data_at;
+    if body_len % size != 0 {
+        let whole = body_len / size;
         return Err(at(
             data_at + whole * size,
             format!(
                 "truncated TOB1 file: record {} has {} of its {size} bytes",
                 whole + 1,
-                body.len() % size
+                body_len % size
             ),
         ));
     }
-    let nrec = body.len() / size;
-    let mut out = super::table::empty_series(m, &cols, nrec);
+    let nrec = body_len / size;
+    let mut out = cols
+        .iter()
+        .map(|c| sink(c))
+        .collect::<Result<Vec<S>, _>>()?;
     let layout = Layout {
         size,
         offsets: &offsets,
@@ -416,9 +505,37 @@ pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, Ingest
         time: &time,
         record,
     };
-    decode(ctx, body, data_at, &layout, &cols, &mut out)?;
+    let chunk = (CHUNK_BYTES / size).max(1) * size;
+    pending.drain(..data_at);
+    let (mut done, mut prev) = (0usize, None);
+    let mut remaining = body_len - pending.len();
+    loop {
+        let whole = pending.len() / size * size;
+        let first = done;
+        decode(
+            ctx,
+            &pending[..whole],
+            data_at,
+            first,
+            &mut prev,
+            &layout,
+            &cols,
+            &mut out,
+        )?;
+        done += whole / size;
+        pending.drain(..whole);
+        if remaining == 0 {
+            break;
+        }
+        let want = remaining.min(chunk);
+        let old = pending.len();
+        pending.resize(old + want, 0);
+        r.read_exact(&mut pending[old..]).map_err(io)?;
+        remaining -= want;
+    }
+    debug_assert_eq!(done, nrec);
     facts.insert("rows".into(), nrec.to_string());
-    Ok(FileData {
+    Ok(WideData {
         series: cols.iter().map(|c| c.slot).zip(out).collect(),
         rows: nrec as u64,
         facts,

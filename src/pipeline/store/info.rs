@@ -246,6 +246,24 @@ impl FileInfo {
     }
 
     fn write(&self, f: &mut fmt::Formatter<'_>, full: bool) -> fmt::Result {
+        self.write_file(f)?;
+        self.write_compression(f)?;
+        self.write_channels(f)?;
+        writeln!(f, "attachments:  {}", self.attachments.len())?;
+        for a in &self.attachments {
+            writeln!(
+                f,
+                "  {}  [{}]  {}",
+                a.name,
+                a.media_type,
+                human_bytes(a.size)
+            )?;
+        }
+        self.write_metadata(f, full)
+    }
+
+    /// File, library, profile, messages, duration, start, end and chunks.
+    fn write_file(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
             "file:         {} ({})",
@@ -283,25 +301,35 @@ impl FileInfo {
             }
             _ => writeln!(f, "duration:     (no messages)")?,
         }
-        writeln!(f, "chunks:       {}", self.chunks)?;
-        if !self.compression.is_empty() {
-            writeln!(f, "compression:")?;
-            for (name, (n, c, u)) in &self.compression {
-                let name = if name.is_empty() { "none" } else { name };
-                let ratio = if *u > 0 {
-                    100.0 * *c as f64 / *u as f64
-                } else {
-                    0.0
-                };
-                writeln!(
-                    f,
-                    "  {name}: [{n}/{} chunks] [{}/{} ({ratio:.2}%)]",
-                    self.chunks,
-                    human_bytes(*c),
-                    human_bytes(*u)
-                )?;
-            }
+        writeln!(f, "chunks:       {}", self.chunks)
+    }
+
+    /// Chunks and bytes per compression.
+    fn write_compression(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.compression.is_empty() {
+            return Ok(());
         }
+        writeln!(f, "compression:")?;
+        for (name, (n, c, u)) in &self.compression {
+            let name = if name.is_empty() { "none" } else { name };
+            let ratio = if *u > 0 {
+                100.0 * *c as f64 / *u as f64
+            } else {
+                0.0
+            };
+            writeln!(
+                f,
+                "  {name}: [{n}/{} chunks] [{}/{} ({ratio:.2}%)]",
+                self.chunks,
+                human_bytes(*c),
+                human_bytes(*u)
+            )?;
+        }
+        Ok(())
+    }
+
+    /// One line per channel: id, topic, messages, rate, schema, encoding, unit.
+    fn write_channels(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "channels:     {}", self.channels.len())?;
         let w = self
             .channels
@@ -335,16 +363,12 @@ impl FileInfo {
                 c.id, c.topic, c.messages, c.message_encoding
             )?;
         }
-        writeln!(f, "attachments:  {}", self.attachments.len())?;
-        for a in &self.attachments {
-            writeln!(
-                f,
-                "  {}  [{}]  {}",
-                a.name,
-                a.media_type,
-                human_bytes(a.size)
-            )?;
-        }
+        Ok(())
+    }
+
+    /// The metadata records and their keys (the first 12 per record and values cut at 70
+    /// characters unless `full`).
+    fn write_metadata(&self, f: &mut fmt::Formatter<'_>, full: bool) -> fmt::Result {
         writeln!(f, "metadata:     {}", self.metadata.len())?;
         for (name, m) in &self.metadata {
             writeln!(f, "  {name}: {} keys", m.len())?;

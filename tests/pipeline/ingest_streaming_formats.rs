@@ -266,8 +266,8 @@ fn every_format_streams_to_the_same_mcap_as_in_memory() {
             "lvm-no-x",
             one_run(1000.0, "raw/t.lvm", "format = \"lvm\"\n"),
             "raw/t.lvm",
-            lvm("No", ",", 6000),
-            6000,
+            lvm("No", ",", 12000),
+            12000,
         ),
         (
             "catman",
@@ -627,7 +627,18 @@ fn runs_detected_in_one_streaming_pass_are_those_of_the_whole_record() {
             std::fs::read_dir(&scratch).unwrap().next().is_none(),
             "{tag}: spill files removed"
         );
-        // And ingest of the detected runs streams them, as in memory.
+        // And ingest of the detected runs streams them, as in memory, from the parse the
+        // detection made: the record is not read again (nothing left to read).
         assert_same_mcap(&tmp, &dir, tag);
+        let (_, b) = out_dirs(&tmp, &format!("{tag}-read"));
+        let mut to_read = Vec::new();
+        bridgebounds::ingest::ingest(&dir, &b, &mut |stage, _, total| {
+            if stage == "read" {
+                to_read.push(total)
+            }
+        })
+        .unwrap();
+        assert!(to_read.iter().all(|&t| t == 0), "{tag}: {to_read:?}");
+        assert_eq!(samples(&b, "S1").len(), 3, "{tag}");
     }
 }

@@ -18,8 +18,9 @@
 use super::runs::{median_interval_ns, noise_sigma, spec_of, DetectSpec, Detection};
 use crate::campaign::{Campaign, Record, SensorSeries};
 use crate::store::spill::{SpillFile, SpillWriter};
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
+use std::sync::Arc;
 
 /// Samples the rate is measured on (as [`median_interval_ns`]).
 const RATE_SAMPLES: usize = 10_001;
@@ -287,13 +288,18 @@ impl Running {
     }
 }
 
-/// Parses every file of `rec` from disk into spill files in `scratch` (per file, per
+/// One file of a record parsed into spill files: how it was read ([`super::alike_key`])
+/// and its parse, as the ingest of the record's runs uses it.
+pub(crate) type RecordFile = (String, super::SpilledParse);
+
+/// Parses every file of record `ri` from disk into spill files in `scratch` (per file, per
 /// sensor slot, in the order the file gives them).
 fn spill_record(
     c: &Campaign,
-    rec: &Record,
+    ri: usize,
     scratch: &Path,
-) -> Result<Vec<Vec<(usize, SpillFile)>>, super::IngestError> {
+) -> Result<Vec<RecordFile>, super::IngestError> {
+    let rec = &c.manifest.records[ri];
     let mut out = Vec::new();
     for (k, f) in rec.files.iter().enumerate() {
         let ctx = super::table::FileContext {
@@ -318,18 +324,52 @@ fn spill_record(
             path: f.path.clone(),
             source,
         };
-        let name = |slot: usize| scratch.join(format!("detect-file{k}-sensor{slot}.samples"));
+        let name =
+            |slot: usize| scratch.join(format!("detect-record{ri}-file{k}-sensor{slot}.samples"));
         let mut sink =
             |col: &super::table::Col| SpillWriter::create(&name(col.slot)).map_err(scratch_err);
-        let (w, _) = super::table::read_streamed(&ctx, &path, opened, &mut sink)?;
-        let files = w
+        let (w, parsed) = super::table::read_streamed(&ctx, &path, opened, &mut sink)?;
+        let series = w
             .series
             .into_iter()
-            .map(|(slot, w)| Ok((slot, w.finish().map_err(scratch_err)?)))
+            .map(|(slot, w)| {
+                let file = Arc::new(w.finish().map_err(scratch_err)?);
+                Ok((slot, (file, f.path.clone())))
+            })
             .collect::<Result<Vec<_>, super::IngestError>>()?;
-        out.push(files);
+        let parse = super::ParsedFile {
+            series,
+            facts: w.facts,
+        };
+        out.push((super::alike_key(&ctx), (parse, parsed)));
     }
     Ok(out)
+}
+
+/// The campaign with the runs its records detect, as [`super::runs::with_detected_runs`],
+/// and the records' files as parsed for it (spilled to `scratch`), for the ingest of those
+/// runs: a record is read once.
+pub(crate) fn with_detected_runs_parsed(
+    c: Campaign,
+    scratch: &Path,
+) -> Result<(Campaign, BTreeMap<String, super::SpilledParse>), super::IngestError> {
+    let mut extra = String::new();
+    let mut parsed = BTreeMap::new();
+    for (ri, rec) in c.manifest.records.iter().enumerate() {
+        if rec.detect.is_none() {
+            continue;
+        }
+        let files = spill_record(&c, ri, scratch)?;
+        let dets = detect_in_files(&c, rec, &files)?;
+        extra.push_str(&super::runs::detected_run_tables(
+            &c.manifest,
+            rec,
+            &dets,
+            1,
+        ));
+        parsed.extend(files);
+    }
+    Ok((super::runs::with_run_tables(c, extra)?, parsed))
 }
 
 /// The finished record's crossings by its `[record.detect]`, in one streaming pass over its
@@ -337,31 +377,41 @@ fn spill_record(
 /// [`super::runs::Finality::Finished`] on the series read whole.
 pub fn detect_in_record(
     c: &Campaign,
-    rec: &Record,
+    ri: usize,
     scratch: &Path,
+) -> Result<Vec<Detection>, super::IngestError> {
+    let files = spill_record(c, ri, scratch)?;
+    detect_in_files(c, &c.manifest.records[ri], &files)
+}
+
+/// The crossings of record `rec` whose files are `files`.
+fn detect_in_files(
+    c: &Campaign,
+    rec: &Record,
+    files: &[RecordFile],
 ) -> Result<Vec<Detection>, super::IngestError> {
     let Some(d) = &rec.detect else {
         return Ok(Vec::new());
     };
-    let files = spill_record(c, rec, scratch)?;
     let m = &c.manifest;
+    let series = |k: usize| &(files[k].1).0.series;
     // As runs::detection_series: the channel's first series, or the first file's series
     // (those as long as the first: detect sums by index).
     let chosen: Vec<&SpillFile> = if d.channel == "sum" {
-        let first = files.first().map(|f| f.as_slice()).unwrap_or_default();
-        let n = first.first().map(|(_, s)| s.len());
+        let first: &[(usize, (Arc<SpillFile>, String))] =
+            if files.is_empty() { &[] } else { series(0) };
+        let n = first.first().map(|(_, s)| s.0.len());
         first
             .iter()
-            .filter(|(_, s)| Some(s.len()) == n)
-            .map(|(_, s)| s)
+            .filter(|(_, s)| Some(s.0.len()) == n)
+            .map(|(_, s)| &*s.0)
             .collect()
     } else {
         let slot = m.sensors.iter().position(|s| s.id == d.channel);
-        files
-            .iter()
-            .flat_map(|f| f.iter())
+        (0..files.len())
+            .flat_map(|k| series(k).iter())
             .filter(|(k, _)| Some(*k) == slot)
-            .map(|(_, s)| s)
+            .map(|(_, s)| &*s.0)
             .take(1)
             .collect()
     };

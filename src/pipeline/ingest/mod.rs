@@ -181,9 +181,9 @@ struct Task<'a> {
 
 /// One raw file's samples per sensor (`P`: in memory or spilled), as its reader gave them.
 #[derive(Clone)]
-struct ParsedFile<P> {
-    series: Vec<(usize, P)>,
-    facts: BTreeMap<String, String>,
+pub(crate) struct ParsedFile<P> {
+    pub(crate) series: Vec<(usize, P)>,
+    pub(crate) facts: BTreeMap<String, String>,
 }
 
 /// The parses of the raw files and the uses left of each: a parse used by several runs (a
@@ -802,6 +802,17 @@ pub fn read_campaign_spilled<'a>(
     scratch: &Path,
     progress: &mut ProgressFn<'_>,
 ) -> Result<IngestedCampaign<'a>, IngestError> {
+    read_spilled_with(c, scratch, BTreeMap::new(), progress)
+}
+
+/// [`read_campaign_spilled`] with some files already parsed into `scratch` (by the
+/// detection of a record's runs), by the key of how they were read ([`alike_key`]).
+fn read_spilled_with<'a>(
+    c: &'a Campaign,
+    scratch: &Path,
+    mut pre: BTreeMap<String, SpilledParse>,
+    progress: &mut ProgressFn<'_>,
+) -> Result<IngestedCampaign<'a>, IngestError> {
     let m = &c.manifest;
     let files = model_files(c)?;
     let first_of = first_uses(c);
@@ -817,19 +828,25 @@ pub fn read_campaign_spilled<'a>(
             })
         })
         .collect::<Result<_, _>>()?;
-    let (parse_of, reps) = alike_parses(c, &keys);
-    let total_bytes = reps.iter().map(|&i| sizes[i]).sum();
+    let (parse_of, reps, rep_keys) = alike_parses(c, &keys);
+    let todo: Vec<usize> = (0..reps.len())
+        .filter(|&k| !pre.contains_key(&rep_keys[k]))
+        .collect();
+    let total_bytes = todo.iter().map(|&k| sizes[reps[k]]).sum();
     progress("read", 0, total_bytes);
-    let results = run_parallel(reps.len(), progress, |k| {
-        let i = reps[k];
+    let mut done = run_parallel(todo.len(), progress, |j| {
+        let i = reps[todo[j]];
         let (ri, fi) = keys[i];
         (parse_spilled(c, ri, fi, i, scratch), sizes[i], total_bytes)
-    });
+    })
+    .into_iter();
     let mut parsed = BTreeMap::new();
-    let results: Vec<Result<ParsedFile<(Arc<SpillFile>, String)>, IngestError>> = results
-        .into_iter()
-        .enumerate()
-        .map(|(k, r)| {
+    let results: Vec<Result<ParsedFile<(Arc<SpillFile>, String)>, IngestError>> = (0..reps.len())
+        .map(|k| {
+            let r = match pre.remove(&rep_keys[k]) {
+                Some(p) => Ok(p),
+                None => done.next().expect("one parse per file to read"),
+            };
             r.map(|(p, facts)| {
                 let key = keys[reps[k]];
                 if first_of.values().any(|&f| f == key) {
@@ -862,28 +879,35 @@ pub fn read_campaign_spilled<'a>(
     )
 }
 
-/// Which parse each task uses (`parse_of[task]`) and the task that makes each parse
-/// (`reps`, the first of the tasks that read one file alike: same path, entry, time origin
-/// and UTC offset).
-fn alike_parses(c: &Campaign, keys: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>) {
+/// How a file is read (path and entry, time origin, UTC offset): files read alike give the
+/// same samples.
+pub(crate) fn alike_key(ctx: &table::FileContext<'_>) -> String {
+    format!("{:?}|{}|{}", ctx.spec, ctx.run_start_ns, ctx.utc_offset.0)
+}
+
+/// Which parse each task uses (`parse_of[task]`), the task that makes each parse (`reps`,
+/// the first of the tasks that read one file alike) and each parse's [`alike_key`].
+fn alike_parses(c: &Campaign, keys: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>, Vec<String>) {
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
-    let mut reps = Vec::new();
+    let (mut reps, mut rep_keys) = (Vec::new(), Vec::new());
     let parse_of = keys
         .iter()
         .enumerate()
         .map(|(i, &(ri, fi))| {
-            let ctx = file_context(c, ri, fi);
-            let how = format!("{:?}|{}|{}", ctx.spec, ctx.run_start_ns, ctx.utc_offset.0);
-            *seen.entry(how).or_insert_with(|| {
+            let how = alike_key(&file_context(c, ri, fi));
+            *seen.entry(how.clone()).or_insert_with(|| {
                 reps.push(i);
+                rep_keys.push(how);
                 reps.len() - 1
             })
         })
         .collect();
-    (parse_of, reps)
+    (parse_of, reps, rep_keys)
 }
 
-type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32));
+/// A file parsed into spill files (per sensor slot, with the file's name for messages) and
+/// its `(size, CRC-32)`.
+pub(crate) type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32));
 
 /// Parses file `fi` of run `ri` (task `task`) into spill files in `scratch`; returns them
 /// with the file's `(size, CRC-32)`.
@@ -1020,8 +1044,9 @@ pub fn ingest(
         other => StoreError::Output(other),
     })?;
     let scratch = crate::output::ScratchDir::beside(output).map_err(StoreError::Output)?;
-    let c = runs::with_detected_runs(c, scratch.path())?;
-    let data = read_campaign_spilled(&c, scratch.path(), progress)?;
+    // A record's detection parses its files once; its runs take their windows of that.
+    let (c, pre) = detect::with_detected_runs_parsed(c, scratch.path())?;
+    let data = read_spilled_with(&c, scratch.path(), pre, progress)?;
     let mut quality = QualityCounts::default();
     let mut sensor_samples = 0;
     for s in data.sensor_summaries() {

@@ -426,10 +426,18 @@ fn toml_value(v: &toml::Value) -> String {
 /// its samples spilled to `scratch` (a directory the caller removes) and released.
 pub fn with_detected_runs(c: Campaign, scratch: &Path) -> Result<Campaign, super::IngestError> {
     let mut extra = String::new();
-    for rec in c.manifest.records.iter().filter(|r| r.detect.is_some()) {
-        let dets = super::detect::detect_in_record(&c, rec, scratch)?;
-        extra.push_str(&detected_run_tables(&c.manifest, rec, &dets, 1));
+    for (ri, rec) in c.manifest.records.iter().enumerate() {
+        if rec.detect.is_some() {
+            let dets = super::detect::detect_in_record(&c, ri, scratch)?;
+            extra.push_str(&detected_run_tables(&c.manifest, rec, &dets, 1));
+        }
     }
+    with_run_tables(c, extra)
+}
+
+/// The campaign with the detected runs' tables `extra` appended to its manifest text; an
+/// error when it then has no run at all.
+pub(crate) fn with_run_tables(c: Campaign, extra: String) -> Result<Campaign, super::IngestError> {
     if extra.is_empty() {
         if c.manifest.runs.is_empty() {
             return Err(super::IngestError::Format {

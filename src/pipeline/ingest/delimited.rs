@@ -3,8 +3,9 @@
 //! delimiter, columns by 1-based position), and the data section of LabVIEW LVM and HBM
 //! catman exports, whose own headers are parsed in [`super::lvm`] and [`super::catman`].
 //!
-//! A file is read line by line from its bytes, one reused list of field ranges, no
-//! allocation per sample. A space or tab delimiter takes any run of blanks as one and
+//! A file is read line by line, from its bytes or from disk ([`Text`]: each pass reads the
+//! file again from its start through a 64 KiB buffer, never holding it whole), one reused
+//! list of field ranges, no allocation per sample; the samples go to a sink per column. A space or tab delimiter takes any run of blanks as one and
 //! ignores leading and trailing blanks; a trailing delimiter (`1,2,3,`) is accepted; cells
 //! may be quoted. Comment lines are skipped anywhere; without a `comment_prefix` a comment
 //! inside the data is an error that says which prefix to declare. When a wrong delimiter

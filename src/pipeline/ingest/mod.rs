@@ -15,12 +15,14 @@
 //!
 //! Files are parsed in parallel (one thread per core) with one reused CSV record and no
 //! allocation per sample. [`ingest`] bounds memory by buffers, not by the recording
-//! ([`read_campaign_spilled`]): wide CSV and TOA5 files are read line by line from disk
-//! (never held whole; a message's line is found by reading the file again), other formats
-//! are parsed from their bytes and released, and every file's samples are spilled per
-//! sensor to a scratch directory beside the output ([`crate::output::ScratchDir`]); a run's
-//! share of a sensor is a segment of its file's spill (its window), with gaps flagged as it
-//! is read. [`read_campaign`] does the same in memory (every raw file read whole, samples
+//! ([`read_campaign_spilled`]): every raw file is read from disk through a bounded buffer
+//! (text and CSV line by line, TOB1 a chunk of whole records at a time; never held whole; a
+//! message's line is found by reading the file again), a file that runs read alike (a
+//! record cut by windows) once, and every file's samples are spilled per sensor to a
+//! scratch directory beside the output ([`crate::output::ScratchDir`]); a run's share of a
+//! sensor is a segment of its file's spill (its window), with gaps flagged as it is read.
+//! The runs a `[record.detect]` finds come from one streaming pass over the record
+//! ([`detect`]), whose parse the ingest of those runs reuses. [`read_campaign`] does the same in memory (every raw file read whole, samples
 //! held) for callers that want the samples (`watch`, tests); both share the assembly
 //! ([`SeriesStore`]) and give byte-identical MCAP files (`tests/ingest_streaming.rs`).
 //! Throughput: `cargo run --release --example bench_ingest`.

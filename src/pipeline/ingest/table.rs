@@ -4,11 +4,12 @@
 //! checking the header against the manifest (missing and extra columns are errors), and
 //! time for strict monotonicity (an error naming the file and line). Missing, NaN and INF
 //! values and values outside `valid_range` are kept and flagged. Parsing uses one reused
-//! record (no allocation per sample), over the file's bytes ([`read_table`]) or, for wide
-//! CSV and TOA5, over the file itself through a bounded buffer ([`read_wide_streamed`],
-//! which `ingest` uses): the samples then go to a [`SampleSink`] per column (a spill file),
-//! and the line of a message is found by reading the file again up to the record. Both give
-//! the same samples and the same messages. This module must not know the MCAP layout.
+//! record (no allocation per sample), over the file's bytes ([`read_table`]) or over the
+//! file itself through a bounded buffer ([`read_streamed`], which `ingest` uses, for every
+//! raw format: wide and long CSV and TOA5 here, the others in their modules): the samples
+//! go to a [`SampleSink`] per column (a series in memory, a spill file), and the line of a
+//! message is found by reading the file again up to the record. Both give the same samples
+//! and the same messages. This module must not know the MCAP layout.
 
 use super::IngestError;
 use crate::campaign::time::{parse_datetime_fast, parse_decimal_time, UtcOffset};
@@ -1110,6 +1111,55 @@ fn long_slot<'s, R: std::io::Read, S>(
     Ok(slots[slot].as_mut().expect("just made"))
 }
 
+/// The time of the current record of a long file, checked to increase after its sensor's
+/// previous sample (`prev`: its time and record byte) and to be after 1970.
+fn long_time<R: std::io::Read>(
+    ctx: &FileContext<'_>,
+    r: &WideRecords<'_, R>,
+    h: &LongHeader<'_>,
+    tp: &TimeParser,
+    prev: Option<(i128, u64)>,
+) -> Result<i128, IngestError> {
+    let (shown, rec) = (ctx.shown, &r.rec);
+    let name = crate::campaign::time::trim_ascii(&rec[h.sensor_field]);
+    let tcell = &rec[h.time_field];
+    let t = tp.parse(tcell).ok_or_else(|| {
+        IngestError::format(
+            shown,
+            Some(r.line()),
+            format!(
+                "column \"{}\": expected {}; found \"{}\"",
+                h.time_name,
+                tp.expected(),
+                show(tcell)
+            ),
+        )
+    })?;
+    if let Some((pt, pbyte)) = prev {
+        if t <= pt {
+            return Err(IngestError::format(
+                shown,
+                Some(r.line()),
+                format!(
+                    "time is not increasing for sensor \"{}\": \"{}\" is {} its previous sample (line {})",
+                    show(name),
+                    show(tcell),
+                    if t == pt { "equal to" } else { "before" },
+                    r.loc.line_at(pbyte)
+                ),
+            ));
+        }
+    }
+    if !(0..=u64::MAX as i128).contains(&t) {
+        return Err(IngestError::format(
+            shown,
+            Some(r.line()),
+            format!("time \"{}\" is before 1970", show(tcell)),
+        ));
+    }
+    Ok(t)
+}
+
 /// One data record of a long file into its sensor's sink; false for a blank line.
 fn long_row<R: std::io::Read, S: SampleSink>(
     ctx: &FileContext<'_>,
@@ -1140,42 +1190,7 @@ fn long_row<R: std::io::Read, S: SampleSink>(
         ));
     }
     let entry = long_slot(ctx, r, h, slots, sink)?;
-    let name = crate::campaign::time::trim_ascii(&rec[h.sensor_field]);
-    let tcell = &rec[h.time_field];
-    let t = tp.parse(tcell).ok_or_else(|| {
-        IngestError::format(
-            shown,
-            Some(r.line()),
-            format!(
-                "column \"{}\": expected {}; found \"{}\"",
-                h.time_name,
-                tp.expected(),
-                show(tcell)
-            ),
-        )
-    })?;
-    if let Some((pt, pbyte)) = entry.prev {
-        if t <= pt {
-            return Err(IngestError::format(
-                shown,
-                Some(r.line()),
-                format!(
-                    "time is not increasing for sensor \"{}\": \"{}\" is {} its previous sample (line {})",
-                    show(name),
-                    show(tcell),
-                    if t == pt { "equal to" } else { "before" },
-                    r.loc.line_at(pbyte)
-                ),
-            ));
-        }
-    }
-    if !(0..=u64::MAX as i128).contains(&t) {
-        return Err(IngestError::format(
-            shown,
-            Some(r.line()),
-            format!("time \"{}\" is before 1970", show(tcell)),
-        ));
-    }
+    let t = long_time(ctx, r, h, tp, entry.prev)?;
     entry.prev = Some((t, record_byte(rec)));
     let cell = &rec[h.value_field];
     let (v, f) = entry.col.convert(cell).map_err(|_| {

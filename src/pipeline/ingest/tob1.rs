@@ -13,8 +13,10 @@
 //! since 1990-01-01 00:00:00 in the logger's clock, which is local time: `utc_offset` turns
 //! it into UTC. `RECORD` becomes the sample sequence. A wrong magic, a header cell count
 //! that differs between lines, an unknown type, or a file whose data are not a whole number
-//! of records is an error naming the byte offset. This module knows the TOB1 layout; it
-//! must not know the MCAP layout or any physics.
+//! of records is an error naming the byte offset. The file is read from disk in chunks of
+//! whole records ([`read_tob1_streamed`]) or from its bytes ([`read_tob1`]), the same
+//! decoder for both. This module knows the TOB1 layout; it must not know the MCAP layout or
+//! any physics.
 
 use super::table::{Col, FileContext, FileData, Parsed, SampleSink, Sinks, WideData};
 use super::IngestError;
@@ -454,6 +456,56 @@ fn read_up_to(r: &mut impl std::io::Read, buf: &mut [u8]) -> std::io::Result<usi
 /// Bytes of records decoded at a time (whole records, at least one).
 const CHUNK_BYTES: usize = 1 << 16;
 
+/// Decodes the records: those already read (`pending`, from the file's byte `data_at`),
+/// then the rest of the `body_len` bytes of records from `r`, a chunk of whole records at a
+/// time. Returns the records decoded.
+#[allow(clippy::too_many_arguments)]
+fn decode_chunks<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    r: &mut impl std::io::Read,
+    mut pending: Vec<u8>,
+    data_at: usize,
+    body_len: usize,
+    layout: &Layout<'_>,
+    cols: &[Col],
+    out: &mut [S],
+) -> Result<usize, IngestError> {
+    let size = layout.size;
+    let io = |source| IngestError::Io {
+        path: ctx.shown.to_string(),
+        source,
+    };
+    let chunk = (CHUNK_BYTES / size).max(1) * size;
+    pending.drain(..data_at);
+    let (mut done, mut prev) = (0usize, None);
+    let mut remaining = body_len - pending.len();
+    loop {
+        let whole = pending.len() / size * size;
+        let first = done;
+        decode(
+            ctx,
+            &pending[..whole],
+            data_at,
+            first,
+            &mut prev,
+            layout,
+            cols,
+            out,
+        )?;
+        done += whole / size;
+        pending.drain(..whole);
+        if remaining == 0 {
+            break;
+        }
+        let want = remaining.min(chunk);
+        let old = pending.len();
+        pending.resize(old + want, 0);
+        r.read_exact(&mut pending[old..]).map_err(io)?;
+        remaining -= want;
+    }
+    Ok(done)
+}
+
 /// The header from the first bytes of `r`, then the records, a chunk at a time.
 fn read_records<S: SampleSink>(
     ctx: &FileContext<'_>,
@@ -505,34 +557,7 @@ fn read_records<S: SampleSink>(
         time: &time,
         record,
     };
-    let chunk = (CHUNK_BYTES / size).max(1) * size;
-    pending.drain(..data_at);
-    let (mut done, mut prev) = (0usize, None);
-    let mut remaining = body_len - pending.len();
-    loop {
-        let whole = pending.len() / size * size;
-        let first = done;
-        decode(
-            ctx,
-            &pending[..whole],
-            data_at,
-            first,
-            &mut prev,
-            &layout,
-            &cols,
-            &mut out,
-        )?;
-        done += whole / size;
-        pending.drain(..whole);
-        if remaining == 0 {
-            break;
-        }
-        let want = remaining.min(chunk);
-        let old = pending.len();
-        pending.resize(old + want, 0);
-        r.read_exact(&mut pending[old..]).map_err(io)?;
-        remaining -= want;
-    }
+    let done = decode_chunks(ctx, r, pending, data_at, body_len, &layout, &cols, &mut out)?;
     debug_assert_eq!(done, nrec);
     facts.insert("rows".into(), nrec.to_string());
     Ok(WideData {

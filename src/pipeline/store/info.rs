@@ -3,7 +3,7 @@
 //! metadata records; and, for a campaign file, each run's rate of every sensor and bounds
 //! channel ([`run_rates`]), since a rate over the whole file spans the gaps between runs.
 
-use super::source::{read_vec, FileSource, RandomAccess, SliceSource};
+use super::source::{read_vec, RandomAccess, SliceSource};
 use super::{guard, mcap_err, StoreError};
 use crate::campaign::time::format_ns_utc;
 use std::collections::BTreeMap;
@@ -57,12 +57,7 @@ impl FileInfo {
     /// the summary, not by the file). Fails on a file without a summary (unfinished or
     /// truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
-        let shown = path.display().to_string();
-        let src = FileSource::open(path).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "read",
-            source,
-        })?;
+        let (shown, src) = super::reader::open_source(path)?;
         guard(&shown, || Self::from_source(&src, &shown))
     }
 
@@ -115,11 +110,7 @@ impl FileInfo {
                 log_time: a.log_time,
             })
             .collect();
-        let mut metadata = Vec::new();
-        for idx in &summary.metadata_indexes {
-            let m = super::reader::read_metadata(src, shown, idx)?;
-            metadata.push((m.name, m.metadata));
-        }
+        let metadata = super::reader::read_all_metadata(src, shown, &summary)?;
         Ok(FileInfo {
             path: shown.to_string(),
             file_size: src.len(),

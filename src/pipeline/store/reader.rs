@@ -155,12 +155,7 @@ impl CampaignReader {
     /// Opens a campaign file written by `ingest` (or by a later stage through
     /// [`super::CampaignWriter`]), reading its summary, metadata, manifest and runs.
     pub fn open(path: &Path) -> Result<CampaignReader, StoreError> {
-        let shown = path.display().to_string();
-        let src = FileSource::open(path).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "read",
-            source,
-        })?;
+        let (_, src) = open_source(path)?;
         Self::from_source(path, Arc::new(src))
     }
 
@@ -187,11 +182,7 @@ impl CampaignReader {
         let st =
             super::structure::check_structure_in(&*src, &shown, super::structure::Crcs::Required)?;
         let summary = read_summary(&*src, &shown, &st)?;
-        let mut metadata = Vec::new();
-        for idx in &summary.metadata_indexes {
-            let m = read_metadata(&*src, &shown, idx)?;
-            metadata.push((m.name, m.metadata));
-        }
+        let metadata = read_all_metadata(&*src, &shown, &summary)?;
         let layout = metadata
             .iter()
             .find(|(n, _)| n == "ingest")
@@ -862,6 +853,31 @@ fn index_record(
     length: u64,
 ) -> Result<Vec<u8>, StoreError> {
     read_vec(src, shown, offset..offset.saturating_add(length))
+}
+
+/// Every metadata record the summary indexes: `(name, key → value)`, in index order.
+pub(crate) fn read_all_metadata(
+    src: &dyn RandomAccess,
+    shown: &str,
+    summary: &mcap::Summary,
+) -> Result<Vec<(String, BTreeMap<String, String>)>, StoreError> {
+    let mut metadata = Vec::new();
+    for idx in &summary.metadata_indexes {
+        let m = read_metadata(src, shown, idx)?;
+        metadata.push((m.name, m.metadata));
+    }
+    Ok(metadata)
+}
+
+/// Opens `path` for positioned reads; returns its name for messages with it.
+pub(crate) fn open_source(path: &Path) -> Result<(String, FileSource), StoreError> {
+    let shown = path.display().to_string();
+    let src = FileSource::open(path).map_err(|source| StoreError::Io {
+        path: shown.clone(),
+        action: "read",
+        source,
+    })?;
+    Ok((shown, src))
 }
 
 pub(crate) fn read_metadata(

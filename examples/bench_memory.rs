@@ -15,12 +15,16 @@
 //! the other streamed formats instead: `csv-long`, delimited text with text options
 //! (semicolons, decimal commas, a units row, comments), LabVIEW LVM, HBM catman, Campbell
 //! TOB1, and a space-separated day-long record whose runs `[record.detect]` finds (a
-//! crossing every 20 minutes); each generated here (seeded), 3 channels at 100 Hz.
+//! crossing every 20 minutes); each generated here (seeded), 3 channels at 100 Hz. Each
+//! is also written by the in-memory path (`read_campaign` + `write_ingested`: the files
+//! read whole and the samples held, as `ingest` read these formats before they were
+//! streamed) in a child of its own, for its peak RSS, and the two MCAP files compared.
 //!
 //! ```text
 //! cargo build --release && cargo run --release --example bench_memory      # ~200 MB
 //! cargo run --release --example bench_memory -- 50      # a 50 MB recording
 //! cargo run --release --example bench_memory -- --formats 200
+//! cargo run --release --example bench_memory -- --formats 200 tob1 detect   # only those
 //! ```
 //!
 //! The binary is `target/release/bridgebounds` beside this example (or `BRIDGEBOUNDS_BIN`).
@@ -274,7 +278,14 @@ fn bench_formats(bin: &Path, mb: f64) {
         std::env::temp_dir().join(format!("bridgebounds-bench-formats-{}", std::process::id()));
     let mut over = false;
     let mut lines = Vec::new();
+    // Format names among the arguments: only those.
+    let only: Vec<String> = std::env::args()
+        .filter(|a| formats().iter().any(|f| f.0 == a))
+        .collect();
     for (name, file, generate) in formats() {
+        if !only.is_empty() && !only.iter().any(|o| o == name) {
+            continue;
+        }
         let _ = std::fs::remove_dir_all(&tmp);
         let dir = tmp.join("campaign");
         std::fs::create_dir_all(dir.join("raw")).expect("campaign directory");
@@ -311,6 +322,29 @@ fn bench_formats(bin: &Path, mb: f64) {
             if ok { "met" } else { "NOT met" }
         );
         lines.push(format!("peak_rss_mb_ingest_{name}={rss:.1}"));
+        // For comparison: the in-memory path (every raw file read whole, samples held; how
+        // ingest read these formats before they were streamed), in a child of its own.
+        let me = std::env::current_exe().expect("current exe");
+        let mem_out = tmp.join("in-memory.mcap");
+        let args = [
+            "--in-memory",
+            dir.to_str().unwrap(),
+            mem_out.to_str().unwrap(),
+        ];
+        let (code, mem_rss, mem_secs, stderr, _) = measure(&me, &args);
+        if code != 0 {
+            eprintln!("{name}: the in-memory path failed with exit {code}:\n{stderr}");
+            std::process::exit(2);
+        }
+        // Compared a buffer at a time: the children's peak RSS from wait4 counts this
+        // process's own high-water mark (a spawned child starts from its memory map).
+        let same = same_bytes(&out, &mem_out).expect("compare the MCAP files");
+        println!(
+            "          in memory (read_campaign + write_ingested): peak RSS {mem_rss:6.1} MB in {mem_secs:.1} s; MCAP files {}",
+            if same { "identical" } else { "DIFFER" }
+        );
+        lines.push(format!("peak_rss_mb_in_memory_{name}={mem_rss:.1}"));
+        over |= !same;
     }
     let _ = std::fs::remove_dir_all(&tmp);
     for l in lines {
@@ -321,7 +355,43 @@ fn bench_formats(bin: &Path, mb: f64) {
     }
 }
 
+/// True when the files at `a` and `b` hold the same bytes (read a buffer at a time).
+fn same_bytes(a: &Path, b: &Path) -> std::io::Result<bool> {
+    use std::io::Read;
+    let (mut fa, mut fb) = (std::fs::File::open(a)?, std::fs::File::open(b)?);
+    if fa.metadata()?.len() != fb.metadata()?.len() {
+        return Ok(false);
+    }
+    let (mut ba, mut bb) = (vec![0u8; 1 << 16], vec![0u8; 1 << 16]);
+    loop {
+        let n = fa.read(&mut ba)?;
+        if n == 0 {
+            return Ok(true);
+        }
+        fb.read_exact(&mut bb[..n])?;
+        if ba[..n] != bb[..n] {
+            return Ok(false);
+        }
+    }
+}
+
+/// `--in-memory DIR OUT`: the in-memory path on the campaign at DIR (run as a child, so
+/// that its peak RSS is its own), with the runs its records detect.
+fn in_memory(dir: &Path, out: &Path) {
+    let c = bridgebounds::campaign::Campaign::load(dir).expect("manifest");
+    let scratch = out.with_extension("detect-scratch");
+    std::fs::create_dir_all(&scratch).expect("scratch");
+    let c = bridgebounds::ingest::runs::with_detected_runs(c, &scratch).expect("detect");
+    let _ = std::fs::remove_dir_all(&scratch);
+    let data = bridgebounds::ingest::read_campaign(&c, &mut |_, _, _| {}).expect("read");
+    bridgebounds::store::write_ingested(out, &data, &mut |_, _| {}).expect("write");
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() == 4 && args[1] == "--in-memory" {
+        return in_memory(Path::new(&args[2]), Path::new(&args[3]));
+    }
     let formats_mode = std::env::args().any(|a| a == "--formats");
     let mb: f64 = std::env::args()
         .skip(1)

@@ -323,7 +323,13 @@ fn bench_formats(bin: &Path, mb: f64) {
         );
         lines.push(format!("peak_rss_mb_ingest_{name}={rss:.1}"));
         // For comparison: the in-memory path (every raw file read whole, samples held; how
-        // ingest read these formats before they were streamed), in a child of its own.
+        // ingest read these formats before they were streamed), in a child of its own. Not
+        // for the detected record: `read_campaign` parses it once per run and holds every
+        // parse (57 runs of 200 MB went past 17 GB).
+        if detect {
+            println!("          in memory: not run (one parse of the record per run)");
+            continue;
+        }
         let me = std::env::current_exe().expect("current exe");
         let mem_out = tmp.join("in-memory.mcap");
         let args = [

@@ -710,13 +710,9 @@ pub fn read_campaign<'a>(
             raw.insert(path, read_file(c, path)?.1);
         }
     }
-    // A file that runs read alike (a record cut by windows) is parsed once, as in
-    // `read_campaign_spilled`; each run takes its window of a copy.
-    let (parse_of, reps, _) = alike_parses(c, &keys);
-    let tasks: Vec<Task<'_>> = reps
+    let tasks: Vec<Task<'_>> = keys
         .iter()
-        .map(|&i| {
-            let (ri, fi) = keys[i];
+        .map(|&(ri, fi)| {
             let shown = m.runs[ri].files[fi].path.as_str();
             Task {
                 run: ri,
@@ -740,11 +736,7 @@ pub fn read_campaign<'a>(
     // The raw bytes are released once parsed: the attachments are streamed from the files
     // at write time and must have the size and CRC of what was parsed.
     drop(raw);
-    let task_of = keys
-        .iter()
-        .zip(&parse_of)
-        .map(|(&key, &k)| (key, k))
-        .collect();
+    let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
     let results: Vec<_> = results
         .into_iter()
         .map(|r| {
@@ -754,7 +746,7 @@ pub fn read_campaign<'a>(
             })
         })
         .collect();
-    let results = Parses::new(results, &parse_of);
+    let results = Parses::new(results, &(0..keys.len()).collect::<Vec<_>>());
     let mut store = MemoryStore(empty_campaign_series(c));
     let assembled = assemble(c, &mut store, results, &task_of)?;
     finish_campaign(

@@ -3,7 +3,7 @@
 //! metadata records; and, for a campaign file, each run's rate of every sensor and bounds
 //! channel ([`run_rates`]), since a rate over the whole file spans the gaps between runs.
 
-use super::source::{read_vec, FileSource, RandomAccess, SliceSource};
+use super::source::{read_vec, RandomAccess, SliceSource};
 use super::{guard, mcap_err, StoreError};
 use crate::campaign::time::format_ns_utc;
 use std::collections::BTreeMap;
@@ -57,12 +57,7 @@ impl FileInfo {
     /// the summary, not by the file). Fails on a file without a summary (unfinished or
     /// truncated) or that is not MCAP.
     pub fn read(path: &Path) -> Result<FileInfo, StoreError> {
-        let shown = path.display().to_string();
-        let src = FileSource::open(path).map_err(|source| StoreError::Io {
-            path: shown.clone(),
-            action: "read",
-            source,
-        })?;
+        let (shown, src) = super::reader::open_source(path)?;
         guard(&shown, || Self::from_source(&src, &shown))
     }
 
@@ -115,11 +110,7 @@ impl FileInfo {
                 log_time: a.log_time,
             })
             .collect();
-        let mut metadata = Vec::new();
-        for idx in &summary.metadata_indexes {
-            let m = super::reader::read_metadata(src, shown, idx)?;
-            metadata.push((m.name, m.metadata));
-        }
+        let metadata = super::reader::read_all_metadata(src, shown, &summary)?;
         Ok(FileInfo {
             path: shown.to_string(),
             file_size: src.len(),
@@ -246,6 +237,24 @@ impl FileInfo {
     }
 
     fn write(&self, f: &mut fmt::Formatter<'_>, full: bool) -> fmt::Result {
+        self.write_file(f)?;
+        self.write_compression(f)?;
+        self.write_channels(f)?;
+        writeln!(f, "attachments:  {}", self.attachments.len())?;
+        for a in &self.attachments {
+            writeln!(
+                f,
+                "  {}  [{}]  {}",
+                a.name,
+                a.media_type,
+                human_bytes(a.size)
+            )?;
+        }
+        self.write_metadata(f, full)
+    }
+
+    /// File, library, profile, messages, duration, start, end and chunks.
+    fn write_file(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
             "file:         {} ({})",
@@ -283,25 +292,35 @@ impl FileInfo {
             }
             _ => writeln!(f, "duration:     (no messages)")?,
         }
-        writeln!(f, "chunks:       {}", self.chunks)?;
-        if !self.compression.is_empty() {
-            writeln!(f, "compression:")?;
-            for (name, (n, c, u)) in &self.compression {
-                let name = if name.is_empty() { "none" } else { name };
-                let ratio = if *u > 0 {
-                    100.0 * *c as f64 / *u as f64
-                } else {
-                    0.0
-                };
-                writeln!(
-                    f,
-                    "  {name}: [{n}/{} chunks] [{}/{} ({ratio:.2}%)]",
-                    self.chunks,
-                    human_bytes(*c),
-                    human_bytes(*u)
-                )?;
-            }
+        writeln!(f, "chunks:       {}", self.chunks)
+    }
+
+    /// Chunks and bytes per compression.
+    fn write_compression(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.compression.is_empty() {
+            return Ok(());
         }
+        writeln!(f, "compression:")?;
+        for (name, (n, c, u)) in &self.compression {
+            let name = if name.is_empty() { "none" } else { name };
+            let ratio = if *u > 0 {
+                100.0 * *c as f64 / *u as f64
+            } else {
+                0.0
+            };
+            writeln!(
+                f,
+                "  {name}: [{n}/{} chunks] [{}/{} ({ratio:.2}%)]",
+                self.chunks,
+                human_bytes(*c),
+                human_bytes(*u)
+            )?;
+        }
+        Ok(())
+    }
+
+    /// One line per channel: id, topic, messages, rate, schema, encoding, unit.
+    fn write_channels(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "channels:     {}", self.channels.len())?;
         let w = self
             .channels
@@ -335,16 +354,12 @@ impl FileInfo {
                 c.id, c.topic, c.messages, c.message_encoding
             )?;
         }
-        writeln!(f, "attachments:  {}", self.attachments.len())?;
-        for a in &self.attachments {
-            writeln!(
-                f,
-                "  {}  [{}]  {}",
-                a.name,
-                a.media_type,
-                human_bytes(a.size)
-            )?;
-        }
+        Ok(())
+    }
+
+    /// The metadata records and their keys (the first 12 per record and values cut at 70
+    /// characters unless `full`).
+    fn write_metadata(&self, f: &mut fmt::Formatter<'_>, full: bool) -> fmt::Result {
         writeln!(f, "metadata:     {}", self.metadata.len())?;
         for (name, m) in &self.metadata {
             writeln!(f, "  {name}: {} keys", m.len())?;

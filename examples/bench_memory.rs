@@ -391,7 +391,8 @@ fn in_memory(dir: &Path, out: &Path) {
     let _ = std::fs::remove_dir_all(&scratch);
     let data =
         bridgebounds::ingest::read_campaign(&c, &bridgebounds::progress::Silent).expect("read");
-    bridgebounds::store::write_ingested(out, &data, &mut |_, _| {}).expect("write");
+    bridgebounds::store::write_ingested(out, &data, &bridgebounds::progress::Silent)
+        .expect("write");
 }
 
 fn main() {

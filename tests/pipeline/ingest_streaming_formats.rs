@@ -631,13 +631,13 @@ fn runs_detected_in_one_streaming_pass_are_those_of_the_whole_record() {
         // detection made: the record is not read again (nothing left to read).
         assert_same_mcap(&tmp, &dir, tag);
         let (_, b) = out_dirs(&tmp, &format!("{tag}-read"));
-        let mut to_read = Vec::new();
-        bridgebounds::ingest::ingest(&dir, &b, &mut |stage, _, total| {
-            if stage == "read" {
-                to_read.push(total)
-            }
-        })
-        .unwrap();
+        let recorder = bridgebounds::progress::Recorder::default();
+        bridgebounds::ingest::ingest(&dir, &b, &recorder).unwrap();
+        let to_read: Vec<u64> = (recorder.recorded().stages.iter())
+            .filter(|s| s.label == bridgebounds::ingest::READ_STAGE)
+            .map(|s| s.total)
+            .collect();
+        assert!(!to_read.is_empty(), "{tag}: no read stage");
         assert!(to_read.iter().all(|&t| t == 0), "{tag}: {to_read:?}");
         assert_eq!(samples(&b, "S1").len(), 3, "{tag}");
     }

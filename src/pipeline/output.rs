@@ -180,11 +180,25 @@ pub fn remove_registered_temps() {
 
 fn remove_temps(items: Vec<(u64, PathBuf, bool)>) {
     for (_, p, is_dir) in items {
-        let _ = if is_dir {
-            std::fs::remove_dir_all(&p)
+        if is_dir {
+            remove_dir_racing(&p);
         } else {
-            std::fs::remove_file(&p)
-        };
+            let _ = std::fs::remove_file(&p);
+        }
+    }
+}
+
+/// Removes a scratch directory that other threads may still be writing into (the signal
+/// handler runs while ingest's workers spill samples): `remove_dir_all` fails when a file
+/// is created between its listing and the final `rmdir`, so it is tried again, a bounded
+/// number of times, until the directory is gone.
+fn remove_dir_racing(p: &Path) {
+    for _ in 0..200 {
+        match std::fs::remove_dir_all(p) {
+            Ok(()) => return,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return,
+            Err(_) => std::thread::sleep(std::time::Duration::from_millis(1)),
+        }
     }
 }
 
@@ -438,14 +452,17 @@ impl ScratchDir {
         let mut k = 0u32;
         loop {
             let tmp = temp_name(&dir, dest, k);
+            // Registered before it exists: a signal between the two cannot leave it behind.
+            let id = register(&tmp, true);
             match std::fs::create_dir(&tmp) {
-                Ok(()) => {
-                    let id = register(&tmp, true);
-                    return Ok(ScratchDir { path: tmp, id });
+                Ok(()) => return Ok(ScratchDir { path: tmp, id }),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => {
+                    unregister(id);
+                    k += 1
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 1000 => k += 1,
                 Err(e) => {
-                    return Err(io_err(dest, "create a scratch directory beside the output")(e))
+                    unregister(id);
+                    return Err(io_err(dest, "create a scratch directory beside the output")(e));
                 }
             }
         }

@@ -241,17 +241,36 @@ fn complete_csv_keys(
     t: &mut toml::Table,
     notes: &mut Vec<String>,
 ) -> Result<()> {
-    let s = text;
+    let x_col = distance_column(shown, header, t)?;
+    if !t.contains_key("x_unit") {
+        if let Some(u) = unit_in_name(&x_col) {
+            t.insert("x_unit".into(), text(u.symbol()));
+        }
+    }
+    if !t.contains_key("track") {
+        let tracks = header_tracks(shown, header, &x_col, notes)?;
+        t.insert("track".into(), toml::Value::Array(tracks));
+    }
+    if !t.contains_key("unit") {
+        let unit = elevation_unit(shown, t, notes)?;
+        t.insert("unit".into(), text(unit));
+    }
+    Ok(())
+}
+
+/// The distance column: the one given (which must be in the header), else the first of the
+/// usual names, recorded in `t`.
+fn distance_column(shown: &str, header: &[String], t: &mut toml::Table) -> Result<String> {
     let listed = header.join(", ");
     let given = t
         .get("x_column")
         .and_then(|v| v.as_str())
         .map(str::to_string);
-    let x_col = match given {
+    match given {
         Some(x) if !header.contains(&x) => {
             bail!("{shown}: line 1: no distance column \"{x}\"; found columns: {listed}")
         }
-        Some(x) => x,
+        Some(x) => Ok(x),
         None => {
             let found = ["x", "distance_m", "distance", "station", "chainage"]
                 .iter()
@@ -260,72 +279,74 @@ fn complete_csv_keys(
                     anyhow!("{shown}: line 1: no distance column among {listed}; name it with --profile-x-column")
                 })?
                 .clone();
-            t.insert("x_column".into(), s(&found));
-            found
-        }
-    };
-    if !t.contains_key("x_unit") {
-        if let Some(u) = unit_in_name(&x_col) {
-            t.insert("x_unit".into(), s(u.symbol()));
+            t.insert("x_column".into(), text(&found));
+            Ok(found)
         }
     }
+}
+
+/// The tracks from the header's other columns: `y=<offset>` columns at their offsets, or a
+/// single column on the centre line; several other columns need --profile-track.
+fn header_tracks(
+    shown: &str,
+    header: &[String],
+    x_col: &str,
+    notes: &mut Vec<String>,
+) -> Result<Vec<toml::Value>> {
+    let track = |name: &str, y: f64| {
+        let mut tr = toml::Table::new();
+        tr.insert("name".into(), text(name));
+        tr.insert("y".into(), toml::Value::Float(y));
+        toml::Value::Table(tr)
+    };
     let others: Vec<&String> = header.iter().filter(|h| **h != x_col).collect();
     let legacy = !others.is_empty() && others.iter().all(|h| legacy_offset(h).is_some());
-    if !t.contains_key("track") {
-        let tracks: Vec<toml::Value> = match others.as_slice() {
-            _ if legacy => others
-                .iter()
-                .map(|h| {
-                    let mut tr = toml::Table::new();
-                    tr.insert("name".into(), s(h));
-                    tr.insert("y".into(), toml::Value::Float(legacy_offset(h).unwrap_or(0.0)));
-                    toml::Value::Table(tr)
-                })
-                .collect(),
-            [one] => {
-                notes.push(format!(
-                    "track `{one}` taken at lateral offset 0 (the vehicle's centre line)"
-                ));
-                let mut tr = toml::Table::new();
-                tr.insert("name".into(), s(one));
-                tr.insert("y".into(), toml::Value::Float(0.0));
-                vec![toml::Value::Table(tr)]
-            }
-            _ => bail!(
-                "{shown}: line 1: {} elevation columns ({}) and no tracks chosen; give --profile-track COLUMN=Y for each wheel track",
-                others.len(),
-                others.iter().map(|h| h.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        };
-        t.insert("track".into(), toml::Value::Array(tracks));
-    }
-    if !t.contains_key("unit") {
-        let columns = track_columns(t);
-        let hints: Vec<Option<LengthUnit>> = columns.iter().map(|c| unit_in_name(c)).collect();
-        let all_legacy = columns.iter().all(|c| legacy_offset(c).is_some());
-        if let Some(Some(u)) = hints
-            .first()
-            .filter(|_| hints.windows(2).all(|w| w[0] == w[1]))
-        {
+    Ok(match others.as_slice() {
+        _ if legacy => others
+            .iter()
+            .map(|h| track(h, legacy_offset(h).unwrap_or(0.0)))
+            .collect(),
+        [one] => {
             notes.push(format!(
-                "elevations in {} (from the column name `{}`)",
-                u.symbol(),
-                columns[0]
+                "track `{one}` taken at lateral offset 0 (the vehicle's centre line)"
             ));
-            t.insert("unit".into(), s(u.symbol()));
-        } else if all_legacy {
-            notes.push(
-                "elevations read as m (`y=<offset>` columns, as `road synth` writes them); --profile-unit says otherwise".into(),
-            );
-            t.insert("unit".into(), s("m"));
-        } else {
-            bail!(
-                "{shown}: the elevation unit of {} is not known: give --profile-unit (m, cm, mm, in, ft) or `unit` in a --profile-spec file",
-                columns.join(", ")
-            );
+            vec![track(one, 0.0)]
         }
+        _ => bail!(
+            "{shown}: line 1: {} elevation columns ({}) and no tracks chosen; give --profile-track COLUMN=Y for each wheel track",
+            others.len(),
+            others.iter().map(|h| h.as_str()).collect::<Vec<_>>().join(", ")
+        ),
+    })
+}
+
+/// The elevation unit from the tracks' column names (all naming the same unit), or m for
+/// `y=<offset>` columns; refuses to guess otherwise.
+fn elevation_unit(shown: &str, t: &toml::Table, notes: &mut Vec<String>) -> Result<&'static str> {
+    let columns = track_columns(t);
+    let hints: Vec<Option<LengthUnit>> = columns.iter().map(|c| unit_in_name(c)).collect();
+    let all_legacy = columns.iter().all(|c| legacy_offset(c).is_some());
+    if let Some(Some(u)) = hints
+        .first()
+        .filter(|_| hints.windows(2).all(|w| w[0] == w[1]))
+    {
+        notes.push(format!(
+            "elevations in {} (from the column name `{}`)",
+            u.symbol(),
+            columns[0]
+        ));
+        Ok(u.symbol())
+    } else if all_legacy {
+        notes.push(
+            "elevations read as m (`y=<offset>` columns, as `road synth` writes them); --profile-unit says otherwise".into(),
+        );
+        Ok("m")
+    } else {
+        bail!(
+            "{shown}: the elevation unit of {} is not known: give --profile-unit (m, cm, mm, in, ft) or `unit` in a --profile-spec file",
+            columns.join(", ")
+        );
     }
-    Ok(())
 }
 
 /// The columns the tracks of a `[[road_profile]]` table read (`column`, else `name`).

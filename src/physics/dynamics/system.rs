@@ -12,7 +12,7 @@
 //! static part, at the price of one banded solve per response, done once.
 
 use crate::model::banded::{BandCholesky, SymBand};
-use crate::model::bridge::Bridge;
+use crate::model::bridge::{Bridge, Span};
 use crate::model::fe::DofMap;
 use crate::model::modes::{modes_below, rayleigh_coefficients, Modes, ModesError};
 use nalgebra::DVector;
@@ -186,6 +186,39 @@ pub struct BridgeSystem {
     pub options: ModalOptions,
 }
 
+/// Half waves along the span's girder line with the largest vertical motion.
+fn longitudinal_half_waves(span: &Span, uz: &dyn Fn(usize) -> f64, tol: f64) -> usize {
+    let gline = span
+        .girders
+        .iter()
+        .max_by(|a, b| {
+            let sa: f64 = a.nodes.iter().map(|&n| uz(n).powi(2)).sum();
+            let sb: f64 = b.nodes.iter().map(|&n| uz(n).powi(2)).sum();
+            sa.total_cmp(&sb)
+        })
+        .expect("a span has at least one girder line");
+    let along: Vec<f64> = gline.nodes.iter().map(|&n| uz(n)).collect();
+    sign_changes(&along, tol) + 1
+}
+
+/// Nodal lines across the span's cross-section with the largest vertical motion (0 for a
+/// single girder line).
+fn transverse_nodal_lines(span: &Span, uz: &dyn Fn(usize) -> f64, tol: f64) -> usize {
+    if span.girders.len() < 2 {
+        return 0;
+    }
+    let (mut bi, mut bv) = (0, -1.0);
+    for i in 0..span.girders[0].nodes.len() {
+        let s: f64 = span.girders.iter().map(|g| uz(g.nodes[i]).powi(2)).sum();
+        if s > bv {
+            bv = s;
+            bi = i;
+        }
+    }
+    let across: Vec<f64> = span.girders.iter().map(|g| uz(g.nodes[bi])).collect();
+    sign_changes(&across, tol)
+}
+
 /// Counts sign changes of a sequence, ignoring entries below `tol`.
 fn sign_changes(v: &[f64], tol: f64) -> usize {
     let mut last = 0.0f64;
@@ -322,7 +355,9 @@ impl BridgeSystem {
         }
     }
 
-    /// Classifies each mode by its vertical shape.
+    /// Classifies each mode by its vertical shape: in the span that moves most, the half
+    /// waves along its most moving girder line and the nodal lines across its most moving
+    /// cross-section.
     pub fn describe_modes(&self, modes: &Modes) -> Vec<ModeDescription> {
         (0..modes.len())
             .map(|m| {
@@ -332,20 +367,13 @@ impl BridgeSystem {
                         .map(|e| modes.shapes[(e, m)])
                         .unwrap_or(0.0)
                 };
-                // Span with the largest vertical motion.
-                let mut best = (0usize, -1.0f64);
-                for (si, span) in self.bridge.spans.iter().enumerate() {
-                    let a: f64 = span
-                        .girders
-                        .iter()
-                        .flat_map(|g| g.nodes.iter())
-                        .map(|&n| uz(n).powi(2))
-                        .sum();
-                    if a > best.1 {
-                        best = (si, a);
-                    }
-                }
-                let span = &self.bridge.spans[best.0];
+                let span = self.most_moving_span(&uz);
+                let vertical: f64 = span
+                    .girders
+                    .iter()
+                    .flat_map(|g| g.nodes.iter())
+                    .map(|&n| uz(n).powi(2))
+                    .sum();
                 let max_abs = span
                     .girders
                     .iter()
@@ -353,42 +381,11 @@ impl BridgeSystem {
                     .map(|&n| uz(n).abs())
                     .fold(0.0, f64::max);
                 let tol = 1e-3 * max_abs;
-                // Longitudinal: the girder line with the largest motion.
-                let gline = span
-                    .girders
-                    .iter()
-                    .max_by(|a, b| {
-                        let sa: f64 = a.nodes.iter().map(|&n| uz(n).powi(2)).sum();
-                        let sb: f64 = b.nodes.iter().map(|&n| uz(n).powi(2)).sum();
-                        sa.total_cmp(&sb)
-                    })
-                    .unwrap();
-                let along: Vec<f64> = gline.nodes.iter().map(|&n| uz(n)).collect();
-                let long = sign_changes(&along, tol) + 1;
-                // Transverse: the cross-section with the largest motion.
-                let nl = span.girders[0].nodes.len();
-                let mut trans = 0;
-                if span.girders.len() > 1 {
-                    let (mut bi, mut bv) = (0, -1.0);
-                    for i in 0..nl {
-                        let s: f64 = span.girders.iter().map(|g| uz(g.nodes[i]).powi(2)).sum();
-                        if s > bv {
-                            bv = s;
-                            bi = i;
-                        }
-                    }
-                    let across: Vec<f64> = span.girders.iter().map(|g| uz(g.nodes[bi])).collect();
-                    trans = sign_changes(&across, tol);
-                }
+                let long = longitudinal_half_waves(span, &uz, tol);
+                let trans = transverse_nodal_lines(span, &uz, tol);
                 // A mode whose vertical girder motion is a negligible part of its shape is
                 // pure rotation (torsion of a single girder line).
                 let total: f64 = modes.shapes.column(m).iter().map(|v| v * v).sum();
-                let vertical: f64 = span
-                    .girders
-                    .iter()
-                    .flat_map(|g| g.nodes.iter())
-                    .map(|&n| uz(n).powi(2))
-                    .sum();
                 let family = if vertical <= 1e-10 * total {
                     "rotation only"
                 } else {
@@ -407,6 +404,23 @@ impl BridgeSystem {
                 }
             })
             .collect()
+    }
+
+    /// The span with the largest vertical motion Σ uz² (the first of equals).
+    fn most_moving_span(&self, uz: &dyn Fn(usize) -> f64) -> &Span {
+        let mut best = (0usize, -1.0f64);
+        for (si, span) in self.bridge.spans.iter().enumerate() {
+            let a: f64 = span
+                .girders
+                .iter()
+                .flat_map(|g| g.nodes.iter())
+                .map(|&n| uz(n).powi(2))
+                .sum();
+            if a > best.1 {
+                best = (si, a);
+            }
+        }
+        &self.bridge.spans[best.0]
     }
 
     /// Vertical-displacement shape at deck point (x, y); None when (x, y) is not on a span.

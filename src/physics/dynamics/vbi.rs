@@ -437,72 +437,105 @@ impl<'a> Stepper<'a> {
         }
     }
 
-    /// Advances `st` by one step to the prepared time under the forcing (fq, fv) at that time.
+    /// Advances `st` by one step to the prepared time under the forcing (fq, fv) at that time:
+    /// the Newmark histories, the vehicle condensed onto the contacts, the contact forces,
+    /// then the new bridge and vehicle states.
     pub fn advance(&mut self, st: &mut State, fq: &[f64], fv: &DVector<f64>) {
+        self.bridge_history(st, fq);
+        if self.nv > 0 {
+            self.vehicle_history(st, fv);
+            if !self.on.is_empty() {
+                self.solve_contacts();
+            }
+        }
+        self.update_bridge(st);
+        if self.nv > 0 {
+            self.update_vehicle(st);
+        }
+    }
+
+    /// The bridge's right-hand side b_q = f_q + h_m + C_q h_c from the Newmark histories.
+    #[inline]
+    fn bridge_history(&mut self, st: &State, fq: &[f64]) {
         let [a0, a1, a2, a3, a4, a5] = self.a;
-        let (nm, nv) = (self.nm, self.nv);
-        let dt = self.crossing.dt;
-        let gamma = self.crossing.newmark.gamma;
         let cq = &self.sys.modal_damping;
-        for j in 0..nm {
+        for j in 0..self.nm {
             let hm = a0 * st.q[j] + a2 * st.qd[j] + a3 * st.qa[j];
             self.hqc[j] = a1 * st.q[j] + a4 * st.qd[j] + a5 * st.qa[j];
             self.bq[j] = fq[j] + hm + cq[j] * self.hqc[j];
         }
+    }
+
+    /// The vehicle's right-hand side with the coupling damping of the history, its free
+    /// response w_v = V̂⁻¹ b_v, and b̃_q = b_q + P Ŝ h with h_i = L_iᵀ w_v.
+    #[inline]
+    fn vehicle_history(&mut self, st: &State, fv: &DVector<f64>) {
+        let [a0, a1, a2, a3, a4, a5] = self.a;
+        let nm = self.nm;
         let veh = self.vehicle;
-        let no = self.on.len();
-        if nv > 0 {
-            for k in 0..nv {
-                self.hum[k] = a0 * st.u[k] + a2 * st.ud[k] + a3 * st.ua[k];
-                self.huc[k] = a1 * st.u[k] + a4 * st.ud[k] + a5 * st.ua[k];
+        for k in 0..self.nv {
+            self.hum[k] = a0 * st.u[k] + a2 * st.ud[k] + a3 * st.ua[k];
+            self.huc[k] = a1 * st.u[k] + a4 * st.ud[k] + a5 * st.ua[k];
+        }
+        self.bv.copy_from(fv);
+        self.bv.gemv(1.0, &veh.mass, &self.hum, 1.0);
+        self.bv.gemv(1.0, &veh.damping, &self.huc, 1.0);
+        for &i in &self.on {
+            let c = &veh.contacts[i];
+            let pi = &self.p[i * nm..(i + 1) * nm];
+            let phq = dot(pi, &self.hqc);
+            let lhu = c.selection.dot(&self.huc);
+            // coupling damping of the history: bridge c_i p_i (p_iᵀh_q − L_iᵀh_u),
+            // vehicle −c_i L_i p_iᵀ h_q
+            let coef = c.c * (phq - lhu);
+            for j in 0..nm {
+                self.bq[j] += coef * pi[j];
             }
-            self.bv.copy_from(fv);
-            self.bv.gemv(1.0, &veh.mass, &self.hum, 1.0);
-            self.bv.gemv(1.0, &veh.damping, &self.huc, 1.0);
-            for &i in &self.on {
-                let c = &veh.contacts[i];
-                let pi = &self.p[i * nm..(i + 1) * nm];
-                let phq = dot(pi, &self.hqc);
-                let lhu = c.selection.dot(&self.huc);
-                // coupling damping of the history: bridge c_i p_i (p_iᵀh_q − L_iᵀh_u),
-                // vehicle −c_i L_i p_iᵀ h_q
-                let coef = c.c * (phq - lhu);
-                for j in 0..nm {
-                    self.bq[j] += coef * pi[j];
-                }
-                self.bv.axpy(-c.c * phq, &c.selection, 1.0);
-            }
-            self.wv.gemv(1.0, &self.vhat_inv, &self.bv, 0.0);
-            // b̃_q = b_q + P Ŝ h, h_i = L_iᵀ w_v
-            for &i in &self.on {
-                let s = self.shat[i] * veh.contacts[i].selection.dot(&self.wv);
-                let pi = &self.p[i * nm..(i + 1) * nm];
-                for j in 0..nm {
-                    self.bq[j] += s * pi[j];
-                }
-            }
-            if no > 0 {
-                for (ai, &i) in self.on.iter().enumerate() {
-                    let pi = &self.p[i * nm..(i + 1) * nm];
-                    let mut acc = 0.0;
-                    for j in 0..nm {
-                        acc += pi[j] * self.dq_inv[j] * self.bq[j];
-                    }
-                    self.rhs[ai] = acc;
-                }
-                lu_solve(
-                    &self.lu[..no * no],
-                    &self.piv[..no],
-                    &mut self.rhs[..no],
-                    no,
-                );
-                for ai in 0..no {
-                    self.wy[ai] = (0..no)
-                        .map(|bi| self.wmat[ai * no + bi] * self.rhs[bi])
-                        .sum();
-                }
+            self.bv.axpy(-c.c * phq, &c.selection, 1.0);
+        }
+        self.wv.gemv(1.0, &self.vhat_inv, &self.bv, 0.0);
+        for &i in &self.on {
+            let s = self.shat[i] * veh.contacts[i].selection.dot(&self.wv);
+            let pi = &self.p[i * nm..(i + 1) * nm];
+            for j in 0..nm {
+                self.bq[j] += s * pi[j];
             }
         }
+    }
+
+    /// The contact unknowns of the wheels on the bridge: y from the condensed system
+    /// (LU-factored at `prepare`), and w_y = W y.
+    #[inline]
+    fn solve_contacts(&mut self) {
+        let (nm, no) = (self.nm, self.on.len());
+        for (ai, &i) in self.on.iter().enumerate() {
+            let pi = &self.p[i * nm..(i + 1) * nm];
+            let mut acc = 0.0;
+            for j in 0..nm {
+                acc += pi[j] * self.dq_inv[j] * self.bq[j];
+            }
+            self.rhs[ai] = acc;
+        }
+        lu_solve(
+            &self.lu[..no * no],
+            &self.piv[..no],
+            &mut self.rhs[..no],
+            no,
+        );
+        for ai in 0..no {
+            self.wy[ai] = (0..no)
+                .map(|bi| self.wmat[ai * no + bi] * self.rhs[bi])
+                .sum();
+        }
+    }
+
+    /// The new modal displacements q = D_q⁻¹ (b̃_q − P w_y), then velocities and accelerations.
+    #[inline]
+    fn update_bridge(&mut self, st: &mut State) {
+        let [a0, _, a2, a3, _, _] = self.a;
+        let (nm, nv) = (self.nm, self.nv);
+        let dt = self.crossing.dt;
+        let gamma = self.crossing.newmark.gamma;
         for j in 0..nm {
             let mut s = self.bq[j];
             if nv > 0 {
@@ -516,17 +549,23 @@ impl<'a> Stepper<'a> {
             st.qa[j] = an;
             st.q[j] = qn;
         }
-        if nv > 0 {
-            // u = w_v + Σ Z_i Ŝ_i y_i
-            for (ai, &i) in self.on.iter().enumerate() {
-                self.wv.axpy(self.shat[i] * self.rhs[ai], &self.z[i], 1.0);
-            }
-            for k in 0..nv {
-                let an = a0 * (self.wv[k] - st.u[k]) - a2 * st.ud[k] - a3 * st.ua[k];
-                st.ud[k] += dt * ((1.0 - gamma) * st.ua[k] + gamma * an);
-                st.ua[k] = an;
-                st.u[k] = self.wv[k];
-            }
+    }
+
+    /// The new vehicle displacements u = w_v + Σ Z_i Ŝ_i y_i, then velocities and
+    /// accelerations.
+    #[inline]
+    fn update_vehicle(&mut self, st: &mut State) {
+        let [a0, _, a2, a3, _, _] = self.a;
+        let dt = self.crossing.dt;
+        let gamma = self.crossing.newmark.gamma;
+        for (ai, &i) in self.on.iter().enumerate() {
+            self.wv.axpy(self.shat[i] * self.rhs[ai], &self.z[i], 1.0);
+        }
+        for k in 0..self.nv {
+            let an = a0 * (self.wv[k] - st.u[k]) - a2 * st.ud[k] - a3 * st.ua[k];
+            st.ud[k] += dt * ((1.0 - gamma) * st.ua[k] + gamma * an);
+            st.ua[k] = an;
+            st.u[k] = self.wv[k];
         }
     }
 

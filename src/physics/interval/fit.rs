@@ -728,7 +728,6 @@ fn run_system(
     let np = lay.np;
     for (k, full) in run.channels.iter().enumerate() {
         let ch = &covered(full, &pred, t0, c);
-        let w = ch.weight();
         let pj = Proj::new(ch);
         let n = ch.t.len();
         let mut resid = vec![0.0; n];
@@ -751,15 +750,7 @@ fn run_system(
             if with_jacobian {
                 let u = t / run.scenario.dt;
                 for i in 0..np {
-                    let h = &sens[i][k];
-                    let v = if u >= 0.0 && u <= (h.len() - 1) as f64 {
-                        let j = (u.floor() as usize).min(h.len().saturating_sub(2));
-                        let f = u - j as f64;
-                        h[j] + f * (h[(j + 1).min(h.len() - 1)] - h[j])
-                    } else {
-                        0.0
-                    };
-                    cols[i].1[s] = v * res.radius[i];
+                    cols[i].1[s] = interpolated(&sens[i][k], u) * res.radius[i];
                 }
                 let dp = pred.slope(k, t);
                 cols[np].1[s] = -c * dp;
@@ -770,24 +761,43 @@ fn run_system(
         for (_, col) in cols.iter_mut() {
             project(col, &ch.t, &pj);
         }
-        out.cost += w * dot(&resid, &resid);
-        out.nobs += n as f64;
-        for s in 1..n {
-            out.rho_num += resid[s] * resid[s - 1];
+        out.add_channel(ch.weight(), &resid, &cols);
+    }
+    out
+}
+
+/// A sampled history at fractional index `u`, linearly interpolated; zero outside it.
+fn interpolated(h: &[f64], u: f64) -> f64 {
+    if u >= 0.0 && u <= (h.len() - 1) as f64 {
+        let j = (u.floor() as usize).min(h.len().saturating_sub(2));
+        let f = u - j as f64;
+        h[j] + f * (h[(j + 1).min(h.len() - 1)] - h[j])
+    } else {
+        0.0
+    }
+}
+
+impl RunSystem {
+    /// Adds one channel's projected residuals and Jacobian columns (global index, values)
+    /// with its weight: cost, lag-1 autocorrelation sums, JᵀJ and Jᵀr.
+    fn add_channel(&mut self, w: f64, resid: &[f64], cols: &[(usize, Vec<f64>)]) {
+        self.cost += w * dot(resid, resid);
+        self.nobs += resid.len() as f64;
+        for s in 1..resid.len() {
+            self.rho_num += resid[s] * resid[s - 1];
         }
-        out.rho_den += dot(&resid, &resid);
+        self.rho_den += dot(resid, resid);
         for (a, (ga, ca)) in cols.iter().enumerate() {
-            out.jtr[*ga] += w * dot(ca, &resid);
+            self.jtr[*ga] += w * dot(ca, resid);
             for (gb, cb) in cols.iter().skip(a) {
                 let v = w * dot(ca, cb);
-                out.jtj[(*ga, *gb)] += v;
+                self.jtj[(*ga, *gb)] += v;
                 if gb != ga {
-                    out.jtj[(*gb, *ga)] += v;
+                    self.jtj[(*gb, *ga)] += v;
                 }
             }
         }
     }
-    out
 }
 
 /// Bounds of every global unknown.

@@ -349,61 +349,68 @@ pub fn parse_subintervals(
                 "`{s}`: the number of subintervals must be at least 1"
             ));
         }
-        // Rank parameters by their contribution to every response's peak, each response
-        // normalised by its own peak.
-        let np = model.params.len();
-        let mut score = vec![0.0; np];
-        for kk in 0..iam.midpoint.len() {
-            let x = expansion(iam, kk);
-            let (t, peak) = x
-                .midpoint
-                .iter()
-                .enumerate()
-                .fold(
-                    (0, 0.0f64),
-                    |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
-                );
-            if peak <= 0.0 {
-                continue;
-            }
-            for (i, c) in crate::interval::bounds::contributions(&x, t) {
-                score[i] += c / peak;
-            }
-        }
-        let mut idx: Vec<usize> = (0..np).collect();
+        let score = peak_contribution_scores(model, iam);
+        let mut idx: Vec<usize> = (0..model.params.len()).collect();
         idx.sort_by(|a, b| score[*b].total_cmp(&score[*a]));
         return Ok(idx.into_iter().take(k).map(|i| (i, l)).collect());
     }
     s.split(',')
-        .map(|part| {
-            let (name, l) = part
-                .trim()
-                .rsplit_once(':')
-                .ok_or_else(|| format!("`{part}`: expected NAME:L"))?;
-            let l: usize = l
-                .parse()
-                .map_err(|_| format!("`{part}`: `{l}` is not a number"))?;
-            if l == 0 {
-                return Err(format!(
-                    "`{part}`: the number of subintervals must be at least 1"
-                ));
-            }
-            let i = model
-                .params
-                .iter()
-                .position(|p| p.name == name || p.label == name)
-                .ok_or_else(|| {
-                    format!(
-                        "`{name}` is not one of the interval parameters ({})",
-                        model
-                            .params
-                            .iter()
-                            .map(|p| p.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                })?;
-            Ok((i, l))
-        })
+        .map(|part| named_subintervals(part, model))
         .collect()
+}
+
+/// Each parameter's contribution to every response's peak, each response normalised by its
+/// own peak: the ranking of `auto:K:L`.
+fn peak_contribution_scores(model: &ParametricModel, iam: &IamResult) -> Vec<f64> {
+    let mut score = vec![0.0; model.params.len()];
+    for kk in 0..iam.midpoint.len() {
+        let x = expansion(iam, kk);
+        let (t, peak) = x
+            .midpoint
+            .iter()
+            .enumerate()
+            .fold(
+                (0, 0.0f64),
+                |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
+            );
+        if peak <= 0.0 {
+            continue;
+        }
+        for (i, c) in crate::interval::bounds::contributions(&x, t) {
+            score[i] += c / peak;
+        }
+    }
+    score
+}
+
+/// One `NAME:L` of a subinterval request: the parameter (by name or label) and L ≥ 1.
+fn named_subintervals(part: &str, model: &ParametricModel) -> Result<(usize, usize), String> {
+    let (name, l) = part
+        .trim()
+        .rsplit_once(':')
+        .ok_or_else(|| format!("`{part}`: expected NAME:L"))?;
+    let l: usize = l
+        .parse()
+        .map_err(|_| format!("`{part}`: `{l}` is not a number"))?;
+    if l == 0 {
+        return Err(format!(
+            "`{part}`: the number of subintervals must be at least 1"
+        ));
+    }
+    let i = model
+        .params
+        .iter()
+        .position(|p| p.name == name || p.label == name)
+        .ok_or_else(|| {
+            format!(
+                "`{name}` is not one of the interval parameters ({})",
+                model
+                    .params
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })?;
+    Ok((i, l))
 }

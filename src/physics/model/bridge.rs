@@ -389,70 +389,13 @@ fn resolve_section(
         }
     };
     let e = need("E", s.e)?;
-    let g = match (s.g, s.poisson) {
-        (Some(g), None) => {
-            positive(path, &format!("{name}.G"), g)?;
-            g
-        }
-        (None, Some(nu)) => {
-            if !(nu > -1.0 && nu < 0.5) {
-                return Err(BridgeError::Field {
-                    file: path.to_path_buf(),
-                    field: format!("{name}.poisson"),
-                    message: format!("expected Poisson's ratio in (-1, 0.5), found {nu}"),
-                });
-            }
-            e / (2.0 * (1.0 + nu))
-        }
-        (None, None) => e / 2.4, // ν = 0.2, concrete
-        (Some(_), Some(_)) => {
-            return Err(BridgeError::Field {
-                file: path.to_path_buf(),
-                field: format!("{name}.G"),
-                message: "give either G or poisson, not both".into(),
-            })
-        }
-    };
+    let g = shear_modulus(path, name, s, e)?;
     let a = need("A", s.a)?;
     let iy = need("Iy", s.iy)?;
     let iz = need("Iz", s.iz)?;
     let j = need("J", s.j)?;
-    let m = match (s.weight_per_length, s.mass_per_length) {
-        (Some(w), None) => {
-            non_negative(path, &format!("{name}.weight_per_length"), w)?;
-            w / GRAVITY
-        }
-        (None, Some(m)) => {
-            non_negative(path, &format!("{name}.mass_per_length"), m)?;
-            m
-        }
-        (None, None) => {
-            return Err(BridgeError::Field {
-                file: path.to_path_buf(),
-                field: format!("{name}.weight_per_length"),
-                message: "missing; give weight_per_length (N/m) or mass_per_length (kg/m)".into(),
-            })
-        }
-        (Some(_), Some(_)) => {
-            return Err(BridgeError::Field {
-                file: path.to_path_buf(),
-                field: format!("{name}.mass_per_length"),
-                message: "give either weight_per_length or mass_per_length, not both".into(),
-            })
-        }
-    };
-    let depth = s.depth;
-    if let Some(d) = depth {
-        positive(path, &format!("{name}.depth"), d)?;
-    }
-    let na = match (s.neutral_axis_height, depth) {
-        (Some(h), _) => {
-            positive(path, &format!("{name}.neutral_axis_height"), h)?;
-            h
-        }
-        (None, Some(d)) => d / 2.0,
-        (None, None) => (12.0 * iy / a).sqrt() * 0.5 * 3f64.sqrt(), // rectangle of the same A and Iy: h/2
-    };
+    let m = mass_per_length(path, name, s)?;
+    let na = neutral_axis_height(path, name, s, a, iy)?;
     Ok(ResolvedSection {
         section: Section {
             e,
@@ -467,6 +410,78 @@ fn resolve_section(
         },
         neutral_axis_height: na,
     })
+}
+
+/// G as given, or from Poisson's ratio, or for concrete (ν = 0.2) when neither is given.
+fn shear_modulus(path: &Path, name: &str, s: &SectionSpec, e: f64) -> Result<f64, BridgeError> {
+    match (s.g, s.poisson) {
+        (Some(g), None) => {
+            positive(path, &format!("{name}.G"), g)?;
+            Ok(g)
+        }
+        (None, Some(nu)) => {
+            if !(nu > -1.0 && nu < 0.5) {
+                return Err(BridgeError::Field {
+                    file: path.to_path_buf(),
+                    field: format!("{name}.poisson"),
+                    message: format!("expected Poisson's ratio in (-1, 0.5), found {nu}"),
+                });
+            }
+            Ok(e / (2.0 * (1.0 + nu)))
+        }
+        (None, None) => Ok(e / 2.4), // ν = 0.2, concrete
+        (Some(_), Some(_)) => Err(BridgeError::Field {
+            file: path.to_path_buf(),
+            field: format!("{name}.G"),
+            message: "give either G or poisson, not both".into(),
+        }),
+    }
+}
+
+/// Mass per metre from exactly one of weight_per_length (N/m) and mass_per_length (kg/m).
+fn mass_per_length(path: &Path, name: &str, s: &SectionSpec) -> Result<f64, BridgeError> {
+    match (s.weight_per_length, s.mass_per_length) {
+        (Some(w), None) => {
+            non_negative(path, &format!("{name}.weight_per_length"), w)?;
+            Ok(w / GRAVITY)
+        }
+        (None, Some(m)) => {
+            non_negative(path, &format!("{name}.mass_per_length"), m)?;
+            Ok(m)
+        }
+        (None, None) => Err(BridgeError::Field {
+            file: path.to_path_buf(),
+            field: format!("{name}.weight_per_length"),
+            message: "missing; give weight_per_length (N/m) or mass_per_length (kg/m)".into(),
+        }),
+        (Some(_), Some(_)) => Err(BridgeError::Field {
+            file: path.to_path_buf(),
+            field: format!("{name}.mass_per_length"),
+            message: "give either weight_per_length or mass_per_length, not both".into(),
+        }),
+    }
+}
+
+/// The neutral axis above the soffit, for strain recovery: as given, half the depth, or the
+/// half-height of the rectangle of the same A and Iy.
+fn neutral_axis_height(
+    path: &Path,
+    name: &str,
+    s: &SectionSpec,
+    a: f64,
+    iy: f64,
+) -> Result<f64, BridgeError> {
+    if let Some(d) = s.depth {
+        positive(path, &format!("{name}.depth"), d)?;
+    }
+    match (s.neutral_axis_height, s.depth) {
+        (Some(h), _) => {
+            positive(path, &format!("{name}.neutral_axis_height"), h)?;
+            Ok(h)
+        }
+        (None, Some(d)) => Ok(d / 2.0),
+        (None, None) => Ok((12.0 * iy / a).sqrt() * 0.5 * 3f64.sqrt()),
+    }
 }
 
 fn deck_strip(deck: &DeckSpec, width: f64) -> Section {
@@ -912,71 +927,9 @@ fn explicit_bridge(
     ex: &ExplicitSpec,
     path: &Path,
 ) -> Result<Bridge, BridgeError> {
-    let ferr = |field: &str, message: String| BridgeError::Field {
-        file: path.to_path_buf(),
-        field: field.to_string(),
-        message,
-    };
     let fe_path = path.parent().unwrap_or(Path::new(".")).join(&ex.fe_model);
-    let text = crate::input::read_text(&fe_path).map_err(|source| BridgeError::Io {
-        file: fe_path.clone(),
-        source,
-    })?;
-    let export: FeExport = serde_json::from_str(&text).map_err(|e| BridgeError::Parse {
-        file: fe_path.clone(),
-        message: format!("line {}, column {}: {e}", e.line(), e.column()),
-    })?;
-    if export.format != crate::model::fe::EXPORT_FORMAT {
-        return Err(BridgeError::Parse {
-            file: fe_path,
-            message: format!(
-                "field `format`: expected \"{}\", found \"{}\"",
-                crate::model::fe::EXPORT_FORMAT,
-                export.format
-            ),
-        });
-    }
-    let fe = FeModel::from_export(&export);
-    fe.validate().map_err(|e| BridgeError::Parse {
-        file: fe_path.clone(),
-        message: e.to_string(),
-    })?;
-    if ex.girder_lines.is_empty() {
-        return Err(ferr(
-            "explicit.girder_lines",
-            "expected at least one line of node ids".into(),
-        ));
-    }
-    let mut girders = Vec::new();
-    for (g, line) in ex.girder_lines.iter().enumerate() {
-        if line.len() < 2 {
-            return Err(ferr(
-                &format!("explicit.girder_lines[{g}]"),
-                "expected at least two node ids".into(),
-            ));
-        }
-        for &n in line {
-            if n >= fe.nodes.len() {
-                return Err(ferr(
-                    &format!("explicit.girder_lines[{g}]"),
-                    format!("node {n} does not exist in {}", fe_path.display()),
-                ));
-            }
-        }
-        let xs: Vec<f64> = line.iter().map(|&n| fe.nodes[n].xyz[0]).collect();
-        if xs.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(ferr(
-                &format!("explicit.girder_lines[{g}]"),
-                "node x coordinates must increase along the line".into(),
-            ));
-        }
-        girders.push(GirderLine {
-            number: g + 1,
-            y: fe.nodes[line[0]].xyz[1],
-            nodes: line.clone(),
-            neutral_axis_height: ex.neutral_axis_heights.get(g).copied().unwrap_or(0.5),
-        });
-    }
+    let fe = read_fe_model(&fe_path)?;
+    let girders = explicit_girder_lines(ex, &fe, path, &fe_path)?;
     let x0 = girders
         .iter()
         .map(|g| fe.nodes[g.nodes[0]].xyz[0])
@@ -1000,4 +953,79 @@ fn explicit_bridge(
         damping: spec.damping.clone(),
         spec: None,
     })
+}
+
+/// The FE model an explicit bridge points to, in the export format, validated.
+fn read_fe_model(fe_path: &Path) -> Result<FeModel, BridgeError> {
+    let text = crate::input::read_text(fe_path).map_err(|source| BridgeError::Io {
+        file: fe_path.to_path_buf(),
+        source,
+    })?;
+    let export: FeExport = serde_json::from_str(&text).map_err(|e| BridgeError::Parse {
+        file: fe_path.to_path_buf(),
+        message: format!("line {}, column {}: {e}", e.line(), e.column()),
+    })?;
+    if export.format != crate::model::fe::EXPORT_FORMAT {
+        return Err(BridgeError::Parse {
+            file: fe_path.to_path_buf(),
+            message: format!(
+                "field `format`: expected \"{}\", found \"{}\"",
+                crate::model::fe::EXPORT_FORMAT,
+                export.format
+            ),
+        });
+    }
+    let fe = FeModel::from_export(&export);
+    fe.validate().map_err(|e| BridgeError::Parse {
+        file: fe_path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(fe)
+}
+
+/// The girder lines of an explicit bridge: node ids that exist, with x increasing along each.
+fn explicit_girder_lines(
+    ex: &ExplicitSpec,
+    fe: &FeModel,
+    path: &Path,
+    fe_path: &Path,
+) -> Result<Vec<GirderLine>, BridgeError> {
+    let ferr = |field: &str, message: String| BridgeError::Field {
+        file: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    if ex.girder_lines.is_empty() {
+        return Err(ferr(
+            "explicit.girder_lines",
+            "expected at least one line of node ids".into(),
+        ));
+    }
+    let mut girders = Vec::new();
+    for (g, line) in ex.girder_lines.iter().enumerate() {
+        let field = format!("explicit.girder_lines[{g}]");
+        if line.len() < 2 {
+            return Err(ferr(&field, "expected at least two node ids".into()));
+        }
+        if let Some(&n) = line.iter().find(|&&n| n >= fe.nodes.len()) {
+            return Err(ferr(
+                &field,
+                format!("node {n} does not exist in {}", fe_path.display()),
+            ));
+        }
+        let xs: Vec<f64> = line.iter().map(|&n| fe.nodes[n].xyz[0]).collect();
+        if xs.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(ferr(
+                &field,
+                "node x coordinates must increase along the line".into(),
+            ));
+        }
+        girders.push(GirderLine {
+            number: g + 1,
+            y: fe.nodes[line[0]].xyz[1],
+            nodes: line.clone(),
+            neutral_axis_height: ex.neutral_axis_heights.get(g).copied().unwrap_or(0.5),
+        });
+    }
+    Ok(girders)
 }

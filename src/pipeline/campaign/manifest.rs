@@ -722,6 +722,34 @@ pub struct IntervalSpec {
     pub description: Option<String>,
 }
 
+/// The lane, direction and speed a detected run would take, each parsed as a run's own
+/// field would be (`field` is the prefix of their names in messages).
+fn check_vehicle_fields(
+    field: &str,
+    lane: Option<&toml::Value>,
+    dir: Option<&toml::Value>,
+    speed: Option<&toml::Value>,
+    bad: &dyn Fn(String, String) -> CampaignError,
+) -> Result<(), CampaignError> {
+    let msg = |e: toml::de::Error| e.to_string().trim_end().to_string();
+    if let Some(v) = lane {
+        v.clone()
+            .try_into::<LaneRef>()
+            .map_err(|e| bad(format!("{field}lane"), msg(e)))?;
+    }
+    if let Some(v) = dir {
+        v.clone()
+            .try_into::<Direction>()
+            .map_err(|e| bad(format!("{field}direction"), msg(e)))?;
+    }
+    if let Some(v) = speed {
+        v.clone()
+            .try_into::<Speed>()
+            .map_err(|e| bad(format!("{field}speed"), msg(e)))?;
+    }
+    Ok(())
+}
+
 /// True for identifiers usable as a topic segment.
 pub fn is_topic_safe(id: &str) -> bool {
     !id.is_empty()
@@ -945,35 +973,20 @@ impl Manifest {
                 ));
             }
         }
-        let vehicle = |field: String,
-                       lane: Option<&toml::Value>,
-                       dir: Option<&toml::Value>,
-                       speed: Option<&toml::Value>| {
-            let msg = |e: toml::de::Error| e.to_string().trim_end().to_string();
-            if let Some(v) = lane {
-                v.clone()
-                    .try_into::<LaneRef>()
-                    .map_err(|e| bad(format!("{field}lane"), msg(e)))?;
-            }
-            if let Some(v) = dir {
-                v.clone()
-                    .try_into::<Direction>()
-                    .map_err(|e| bad(format!("{field}direction"), msg(e)))?;
-            }
-            if let Some(v) = speed {
-                v.clone()
-                    .try_into::<Speed>()
-                    .map_err(|e| bad(format!("{field}speed"), msg(e)))?;
-            }
-            Ok::<(), CampaignError>(())
-        };
-        vehicle(f(""), Some(&d.lane), Some(&d.direction), Some(&d.speed))?;
+        check_vehicle_fields(
+            &f(""),
+            Some(&d.lane),
+            Some(&d.direction),
+            Some(&d.speed),
+            bad,
+        )?;
         for (k, p) in d.plan.iter().enumerate() {
-            vehicle(
-                f(&format!("plan[{k}].")),
+            check_vehicle_fields(
+                &f(&format!("plan[{k}].")),
                 p.lane.as_ref(),
                 p.direction.as_ref(),
                 p.speed.as_ref(),
+                bad,
             )?;
             if let Some(id) = &p.id {
                 if !is_topic_safe(id) {
@@ -989,6 +1002,57 @@ impl Manifest {
 
     /// Checks the reading options of one raw file (`field` names it in messages).
     fn validate_file_options(
+        file: &RawFile,
+        ff: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        let fmt = file.format;
+        Self::validate_column_positions(file, ff, bad)?;
+        let text_only = file.header.is_some() || file.comment_prefix.is_some() || file.units_row;
+        if text_only && fmt != RawFormat::CsvWide {
+            return Err(bad(ff("header"), format!(
+                "header, comment_prefix and units_row are options of csv-wide files; a {} file has its own header",
+                fmt.as_str()
+            )));
+        }
+        if matches!(fmt, RawFormat::Lvm | RawFormat::Catman | RawFormat::Tob1)
+            && (file.delimiter.is_some() || file.skip_lines > 0)
+        {
+            return Err(bad(
+                ff("delimiter"),
+                format!(
+                    "a {} file declares its own layout; expected no delimiter or skip_lines",
+                    fmt.as_str()
+                ),
+            ));
+        }
+        if fmt == RawFormat::Tob1 && (file.time_column.is_some() || file.time_format.is_some()) {
+            return Err(bad(ff("time_column"), "TOB1 time is always its SECONDS and NANOSECONDS fields; expected no time_column or time_format".into()));
+        }
+        if file.header == Some(false) {
+            Self::validate_headerless(file, ff, bad)?;
+        }
+        match file.decimal {
+            None | Some('.') => {}
+            Some(',') if file.delimiter.unwrap_or(',') == ',' => {
+                return Err(bad(ff("decimal"), "a decimal comma needs another delimiter: expected delimiter = \";\" (or a tab or space) with decimal = \",\"".into()))
+            }
+            Some(',') => {}
+            Some(c) => return Err(bad(ff("decimal"), format!("expected \".\" or \",\"; found '{c}'"))),
+        }
+        if let Some(p) = &file.comment_prefix {
+            if p.trim().is_empty() {
+                return Err(bad(
+                    ff("comment_prefix"),
+                    "expected a non-blank prefix like \"#\"".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Columns by position are numbered from 1 and only for the text formats that have them.
+    fn validate_column_positions(
         file: &RawFile,
         ff: &dyn Fn(&str) -> String,
         bad: &dyn Fn(String, String) -> CampaignError,
@@ -1018,57 +1082,27 @@ impl Manifest {
                 fmt.as_str()
             )));
         }
-        let text_only = file.header.is_some() || file.comment_prefix.is_some() || file.units_row;
-        if text_only && fmt != RawFormat::CsvWide {
-            return Err(bad(ff("header"), format!(
-                "header, comment_prefix and units_row are options of csv-wide files; a {} file has its own header",
-                fmt.as_str()
+        Ok(())
+    }
+
+    /// A file without a header row names its time and every sensor by position.
+    fn validate_headerless(
+        file: &RawFile,
+        ff: &dyn Fn(&str) -> String,
+        bad: &dyn Fn(String, String) -> CampaignError,
+    ) -> Result<(), CampaignError> {
+        let time_ok = matches!(file.time_column, Some(ColumnRef::Index(_)));
+        let names: Vec<_> = file
+            .columns
+            .iter()
+            .filter(|(_, c)| c.as_name().is_some())
+            .map(|(k, _)| k.as_str())
+            .collect();
+        if !time_ok || file.columns.is_empty() || !names.is_empty() {
+            return Err(bad(ff("columns"), format!(
+                "a file without a header row has no column names: give time_column = <position> and every sensor as [run.file.columns] \"<sensor>\" = <position> (1-based){}",
+                if names.is_empty() { String::new() } else { format!("; given by name: {}", names.join(", ")) }
             )));
-        }
-        if matches!(fmt, RawFormat::Lvm | RawFormat::Catman | RawFormat::Tob1)
-            && (file.delimiter.is_some() || file.skip_lines > 0)
-        {
-            return Err(bad(
-                ff("delimiter"),
-                format!(
-                    "a {} file declares its own layout; expected no delimiter or skip_lines",
-                    fmt.as_str()
-                ),
-            ));
-        }
-        if fmt == RawFormat::Tob1 && (file.time_column.is_some() || file.time_format.is_some()) {
-            return Err(bad(ff("time_column"), "TOB1 time is always its SECONDS and NANOSECONDS fields; expected no time_column or time_format".into()));
-        }
-        if file.header == Some(false) {
-            let time_ok = matches!(file.time_column, Some(ColumnRef::Index(_)));
-            let names: Vec<_> = file
-                .columns
-                .iter()
-                .filter(|(_, c)| c.as_name().is_some())
-                .map(|(k, _)| k.as_str())
-                .collect();
-            if !time_ok || file.columns.is_empty() || !names.is_empty() {
-                return Err(bad(ff("columns"), format!(
-                    "a file without a header row has no column names: give time_column = <position> and every sensor as [run.file.columns] \"<sensor>\" = <position> (1-based){}",
-                    if names.is_empty() { String::new() } else { format!("; given by name: {}", names.join(", ")) }
-                )));
-            }
-        }
-        match file.decimal {
-            None | Some('.') => {}
-            Some(',') if file.delimiter.unwrap_or(',') == ',' => {
-                return Err(bad(ff("decimal"), "a decimal comma needs another delimiter: expected delimiter = \";\" (or a tab or space) with decimal = \",\"".into()))
-            }
-            Some(',') => {}
-            Some(c) => return Err(bad(ff("decimal"), format!("expected \".\" or \",\"; found '{c}'"))),
-        }
-        if let Some(p) = &file.comment_prefix {
-            if p.trim().is_empty() {
-                return Err(bad(
-                    ff("comment_prefix"),
-                    "expected a non-blank prefix like \"#\"".into(),
-                ));
-            }
         }
         Ok(())
     }

@@ -413,29 +413,7 @@ fn judge_run(
             c.verdict = Verdict::CannotJudge.as_str().into();
         }
         if let Some(f) = &rec.fit_in_box {
-            if let (Some(&r), Some(&q)) = (f.max_residual.get(k), f.quasi_static_residual.get(k)) {
-                if q.is_finite() && c.samples > 0 {
-                    // As the model error's floor (half the largest peak of the quantity), its
-                    // scale is that of the quantity's most smoothing-resistant channel.
-                    let scale = (0..m.sensors.len())
-                        .filter(|&j| m.sensors[j].kind.quantity() == sensor.kind.quantity())
-                        .filter_map(|j| f.quasi_static_scale.get(j).copied())
-                        .filter(|v| v.is_finite())
-                        .fold(f64::NAN, f64::max);
-                    let scale = if scale.is_finite() { scale } else { 1.0 };
-                    let n = f
-                        .window_samples
-                        .get(k)
-                        .copied()
-                        .filter(|v| v.is_finite())
-                        .unwrap_or(1.0);
-                    c.fit_residual = Some(r);
-                    c.fit_quasi_static_residual = Some(q);
-                    c.fit_tolerance =
-                        Some(c.model_error * scale + z * c.noise_sigma / n.max(1.0).sqrt());
-                    c.fit_explains = c.fit_tolerance.map(|t| q <= t);
-                }
-            }
+            fit_evidence(&mut c, f, m, k, z);
         }
         sensor_verdict(&mut c, opts);
         sensors.push(c);
@@ -469,6 +447,36 @@ fn judge_run(
         notes: rec.notes.clone(),
         sensors,
     }
+}
+
+/// What the in-box fit says of sensor `k`: its residuals and whether the fit explains the
+/// record within the model error and the noise (`fit_explains`).
+fn fit_evidence(c: &mut SensorCheck, f: &FitRecord, m: &Manifest, k: usize, z: f64) {
+    let (Some(&r), Some(&q)) = (f.max_residual.get(k), f.quasi_static_residual.get(k)) else {
+        return;
+    };
+    if !(q.is_finite() && c.samples > 0) {
+        return;
+    }
+    let quantity = m.sensors[k].kind.quantity();
+    // As the model error's floor (half the largest peak of the quantity), its scale is that
+    // of the quantity's most smoothing-resistant channel.
+    let scale = (0..m.sensors.len())
+        .filter(|&j| m.sensors[j].kind.quantity() == quantity)
+        .filter_map(|j| f.quasi_static_scale.get(j).copied())
+        .filter(|v| v.is_finite())
+        .fold(f64::NAN, f64::max);
+    let scale = if scale.is_finite() { scale } else { 1.0 };
+    let n = f
+        .window_samples
+        .get(k)
+        .copied()
+        .filter(|v| v.is_finite())
+        .unwrap_or(1.0);
+    c.fit_residual = Some(r);
+    c.fit_quasi_static_residual = Some(q);
+    c.fit_tolerance = Some(c.model_error * scale + z * c.noise_sigma / n.max(1.0).sqrt());
+    c.fit_explains = c.fit_tolerance.map(|t| q <= t);
 }
 
 fn new_sensor_check(
@@ -760,6 +768,12 @@ fn run_table(o: &mut String, r: &RunCheck) {
     for n in &r.notes {
         let _ = writeln!(o, "  note: {n}");
     }
+    sensor_rows(o, &r.sensors);
+}
+
+/// The run's sensors as fixed-width rows: samples inside, tolerance, peak change and its
+/// bounds, peak inside, the fit's quasi-static residual, the worst exceedance, the verdict.
+fn sensor_rows(o: &mut String, sensors: &[SensorCheck]) {
     let _ = writeln!(
         o,
         "  {:<10} {:<10} {:>8} {:>11} {:>12} {:>25} {:>6} {:>11} {:>12}  verdict",
@@ -773,7 +787,7 @@ fn run_table(o: &mut String, r: &RunCheck) {
         "fit q-s",
         "worst exc."
     );
-    for s in &r.sensors {
+    for s in sensors {
         let peak = s
             .measured_peak_change
             .map(|p| fmt_si(p, &s.unit))

@@ -233,13 +233,22 @@ impl PredictOptions {
             o.road = road_choice(m, &toml::Table::new(), file)?;
             return Ok(o);
         };
+        for (k, v) in t {
+            o.set_option(k, v, file)?;
+        }
+        o.road = road_choice(m, t, file)?;
+        Ok(o)
+    }
+
+    /// One `[predict]` option (`road` and `road_seed` are read together by `road_choice`).
+    fn set_option(&mut self, k: &str, v: &toml::Value, file: &str) -> Result<(), PredictError> {
         let bad = |field: &str, message: String| PredictError::Manifest {
             file: file.to_string(),
             field: format!("predict.{field}"),
             message,
         };
-        for (k, v) in t {
-            match k.as_str() {
+        let o = self;
+        match k {
                 "subintervals" => {
                     o.subintervals = Some(match v {
                         toml::Value::String(s) => s.clone(),
@@ -302,9 +311,7 @@ impl PredictOptions {
                     ))
                 }
             }
-        }
-        o.road = road_choice(m, t, file)?;
-        Ok(o)
+        Ok(())
     }
 }
 
@@ -1388,28 +1395,7 @@ fn run_bounds(
     };
     let opts = ctx.opts;
     if opts.method == BoundsMethod::Iam {
-        let mut bounds = iam_bounds(iam, &opts.pso);
-        let mut method = String::from("iam");
-        if let Some(s) = &opts.subintervals {
-            let split = crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(
-                |msg| PredictError::Manifest {
-                    file: ctx.manifest_file.to_string(),
-                    field: "predict.subintervals".into(),
-                    message: msg,
-                },
-            )?;
-            let names = refine::describe_split(an, &split);
-            progress.note(&format!("predict: run {}: subintervals {names}", run.id));
-            bounds = subinterval_bounds(an, sc, &split, &opts.pso).map_err(ierr)?;
-            method = format!("iam+subintervals ({names})");
-        }
-        let outer: Vec<(f64, f64, f64)> = bounds
-            .peak
-            .iter()
-            .map(|p| (p.lower, p.upper, 0.0))
-            .collect();
-        let solves = bounds.solves;
-        return Ok((bounds, method, solves, "none".into(), false, outer));
+        return expansion_bounds(ctx, an, sc, iam, run, progress);
     }
     if let Some(s) = &opts.subintervals {
         // Validated here too: with the refinement the split is adaptive, but a bad request
@@ -1454,6 +1440,41 @@ fn run_bounds(
         r.exact,
         outer,
     ))
+}
+
+/// The bounds of method `iam`: the expansion, over the subintervals the manifest asks for.
+fn expansion_bounds(
+    ctx: &RunContext,
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    run: &RunRecord,
+    progress: &dyn Progress,
+) -> Result<(BoundsSet, String, usize, String, bool, Vec<(f64, f64, f64)>), PredictError> {
+    let opts = ctx.opts;
+    let mut bounds = iam_bounds(iam, &opts.pso);
+    let mut method = String::from("iam");
+    if let Some(s) = &opts.subintervals {
+        let split =
+            crate::interval::reference::parse_subintervals(s, &an.model, iam).map_err(|msg| {
+                PredictError::Manifest {
+                    file: ctx.manifest_file.to_string(),
+                    field: "predict.subintervals".into(),
+                    message: msg,
+                }
+            })?;
+        let names = refine::describe_split(an, &split);
+        progress.note(&format!("predict: run {}: subintervals {names}", run.id));
+        bounds = subinterval_bounds(an, sc, &split, &opts.pso).map_err(|e| interval_err(ctx, e))?;
+        method = format!("iam+subintervals ({names})");
+    }
+    let outer: Vec<(f64, f64, f64)> = bounds
+        .peak
+        .iter()
+        .map(|p| (p.lower, p.upper, 0.0))
+        .collect();
+    let solves = bounds.solves;
+    Ok((bounds, method, solves, "none".into(), false, outer))
 }
 
 /// The frame every solve of one run shares: its time step, lane, road and extent.
@@ -1829,6 +1850,29 @@ fn predict_run(
         .cannot_judge
         .is_empty()
         .then(|| campaign_input(rf.fit_run, decreasing, t0, c_fit));
+    let fits = (fit_in_box, fit_free);
+    let (record, bounds) = prediction_record(ctx, run, al, b, placed, fits, notes, rc);
+    Ok(RunOutcome {
+        record,
+        bounds,
+        fitted,
+        fit_input,
+    })
+}
+
+/// The typed record of one run's prediction (its times in ns of the store) and the bounds
+/// series placed on the sensors' times.
+#[allow(clippy::too_many_arguments)]
+fn prediction_record(
+    ctx: &RunContext,
+    run: &RunRecord,
+    al: Aligned,
+    b: RunBounds,
+    placed: Placed,
+    (fit_in_box, fit_free): (Option<FitRecord>, Option<FitRecord>),
+    notes: Vec<String>,
+    rc: RunCrossing,
+) -> (PredictionRecord, Vec<BoundsSeries>) {
     let to_ns = |s: f64| (run.start_ns as f64 + s * 1e9).max(0.0) as u64;
     let record = PredictionRecord {
         run_id: run.id.clone(),
@@ -1850,12 +1894,7 @@ fn predict_run(
         road: rc.road_text,
         time_step: rc.time_step_text,
     };
-    Ok(RunOutcome {
-        record,
-        bounds: placed.series,
-        fitted,
-        fit_input,
-    })
+    (record, placed.series)
 }
 
 /// The sensors' outputs of one run placed in time (step 4 of [`predict_run`]).

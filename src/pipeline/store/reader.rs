@@ -183,27 +183,7 @@ impl CampaignReader {
             super::structure::check_structure_in(&*src, &shown, super::structure::Crcs::Required)?;
         let summary = read_summary(&*src, &shown, &st)?;
         let metadata = read_all_metadata(&*src, &shown, &summary)?;
-        let layout = metadata
-            .iter()
-            .find(|(n, _)| n == "ingest")
-            .and_then(|(_, m)| m.get("layout").cloned());
-        match layout.as_deref() {
-            Some(LAYOUT_VERSION) => {}
-            Some(other) => {
-                return Err(StoreError::NotCampaign {
-                    path: shown,
-                    detail: format!(
-                        "store layout {other}, this version reads layout {LAYOUT_VERSION}"
-                    ),
-                })
-            }
-            None => {
-                return Err(StoreError::NotCampaign {
-                    path: shown,
-                    detail: "no `ingest` metadata record with a `layout` key".into(),
-                })
-            }
-        }
+        check_layout(&metadata, &shown)?;
         let idx = summary
             .attachment_indexes
             .iter()
@@ -235,25 +215,30 @@ impl CampaignReader {
             runs: Vec::new(),
             topic_ids,
         };
+        r.runs = r.read_runs()?;
+        Ok(r)
+    }
+
+    /// The run description of every run of the manifest (the first message on its topic).
+    fn read_runs(&self) -> Result<Vec<RunRecord>, StoreError> {
         let mut runs = Vec::new();
-        for run in &r.manifest.runs {
+        for run in &self.manifest.runs {
             let topic = super::run_topic(&run.id);
-            let msgs = r.raw_messages(&topic)?;
+            let msgs = self.raw_messages(&topic)?;
             let first = msgs.first().ok_or_else(|| StoreError::Missing {
-                path: r.shown.clone(),
+                path: self.shown.clone(),
                 what: format!("no run description on {topic}"),
             })?;
             let rec: RunRecord =
                 serde_json::from_slice(&first.data).map_err(|e| StoreError::BadMessage {
-                    path: r.shown.clone(),
+                    path: self.shown.clone(),
                     topic: topic.clone(),
                     sequence: first.sequence,
                     detail: format!("not a Run: {e}"),
                 })?;
             runs.push(rec);
         }
-        r.runs = runs;
-        Ok(r)
+        Ok(runs)
     }
 
     /// The file's path.
@@ -796,6 +781,28 @@ pub(crate) fn chunk_records(
         }
     }
     Ok(())
+}
+
+/// The store layout the `ingest` metadata names must be the one this version reads.
+fn check_layout(
+    metadata: &[(String, BTreeMap<String, String>)],
+    shown: &str,
+) -> Result<(), StoreError> {
+    let layout = metadata
+        .iter()
+        .find(|(n, _)| n == "ingest")
+        .and_then(|(_, m)| m.get("layout").cloned());
+    match layout.as_deref() {
+        Some(LAYOUT_VERSION) => Ok(()),
+        Some(other) => Err(StoreError::NotCampaign {
+            path: shown.to_string(),
+            detail: format!("store layout {other}, this version reads layout {LAYOUT_VERSION}"),
+        }),
+        None => Err(StoreError::NotCampaign {
+            path: shown.to_string(),
+            detail: "no `ingest` metadata record with a `layout` key".into(),
+        }),
+    }
 }
 
 /// The summary section, read from the source (only the footer and the summary: the

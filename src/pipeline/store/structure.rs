@@ -97,63 +97,16 @@ pub fn check_structure_in(
     shown: &str,
     crcs: Crcs,
 ) -> Result<Structure, StoreError> {
-    let corrupt = |detail: String| StoreError::Corrupt {
-        path: shown.to_string(),
-        detail,
-    };
-    let n = src.len();
-    if n < (2 * MAGIC.len() + FOOTER_RECORD + DATA_END_RECORD) as u64 {
-        return Err(corrupt(format!("{n} bytes is too short for an MCAP file")));
-    }
-    if &read_fixed::<8>(src, shown, 0)? != MAGIC {
-        return Err(corrupt("does not start with the MCAP magic".into()));
-    }
-    if &read_fixed::<8>(src, shown, n - 8)? != MAGIC {
-        return Err(corrupt(
-            "does not end with the MCAP magic (truncated or unfinished file)".into(),
-        ));
-    }
-    let footer_at = n - 8 - FOOTER_RECORD as u64;
-    let footer = read_fixed::<FOOTER_RECORD>(src, shown, footer_at)?;
-    if footer[0] != OP_FOOTER || u64_at(&footer, 1) != Some(20) {
-        return Err(corrupt(format!("no footer record at byte {footer_at}")));
-    }
-    let summary_start = u64_at(&footer, 9).expect("in bounds");
-    let summary_offset_start = u64_at(&footer, 17).expect("in bounds");
-    let summary_crc = u32_at(&footer, 25).expect("in bounds");
-    if summary_start == 0 {
-        return Err(corrupt(
-            "no summary section (the file was not finished)".into(),
-        ));
-    }
-    let lowest = (8 + DATA_END_RECORD) as u64;
-    if summary_start < lowest || summary_start > footer_at {
-        return Err(corrupt(format!(
-            "footer: summary_start {summary_start} is outside the file ({lowest}..{footer_at})"
-        )));
-    }
-    if summary_offset_start != 0
-        && (summary_offset_start < summary_start || summary_offset_start > footer_at)
-    {
-        return Err(corrupt(format!(
-            "footer: summary_offset_start {summary_offset_start} is outside the summary section"
-        )));
-    }
+    check_magic(src, shown)?;
+    let footer = read_footer(src, shown)?;
     check_crc(
-        summary_crc,
-        crc_of(src, shown, summary_start..footer_at + 25)?,
+        footer.summary_crc,
+        crc_of(src, shown, footer.summary_start..footer.at + 25)?,
         "summary",
         crcs,
         shown,
     )?;
-    let data_end_at = summary_start - DATA_END_RECORD as u64;
-    let data_end = read_fixed::<DATA_END_RECORD>(src, shown, data_end_at)?;
-    if data_end[0] != OP_DATA_END || u64_at(&data_end, 1) != Some(4) {
-        return Err(corrupt(format!(
-            "no DataEnd record just before the summary (byte {data_end_at})"
-        )));
-    }
-    let data_crc = u32_at(&data_end, 9).expect("in bounds");
+    let (data_end_at, data_crc) = read_data_end(src, shown, footer.summary_start)?;
     check_crc(
         data_crc,
         crc_of(src, shown, 0..data_end_at)?,
@@ -162,10 +115,10 @@ pub fn check_structure_in(
         shown,
     )?;
     let mut s = Structure {
-        summary_start,
+        summary_start: footer.summary_start,
         data_end_at,
-        footer_at,
-        summary_crc,
+        footer_at: footer.at,
+        summary_crc: footer.summary_crc,
         data_crc,
         ..Default::default()
     };
@@ -180,11 +133,102 @@ pub fn check_structure_in(
     let summary = Span {
         src,
         shown,
-        from: summary_start,
-        to: footer_at,
+        from: footer.summary_start,
+        to: footer.at,
     };
     walk(&summary, crcs, &mut s, Section::Summary(&targets))?;
     Ok(s)
+}
+
+fn corrupt(shown: &str, detail: String) -> StoreError {
+    StoreError::Corrupt {
+        path: shown.to_string(),
+        detail,
+    }
+}
+
+/// Long enough for an MCAP file, with the magic at both ends.
+fn check_magic(src: &dyn RandomAccess, shown: &str) -> Result<(), StoreError> {
+    let n = src.len();
+    if n < (2 * MAGIC.len() + FOOTER_RECORD + DATA_END_RECORD) as u64 {
+        return Err(corrupt(
+            shown,
+            format!("{n} bytes is too short for an MCAP file"),
+        ));
+    }
+    if &read_fixed::<8>(src, shown, 0)? != MAGIC {
+        return Err(corrupt(shown, "does not start with the MCAP magic".into()));
+    }
+    if &read_fixed::<8>(src, shown, n - 8)? != MAGIC {
+        return Err(corrupt(
+            shown,
+            "does not end with the MCAP magic (truncated or unfinished file)".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// The footer record's fields, each checked against the file before it is used.
+struct Footer {
+    at: u64,
+    summary_start: u64,
+    summary_crc: u32,
+}
+
+fn read_footer(src: &dyn RandomAccess, shown: &str) -> Result<Footer, StoreError> {
+    let at = src.len() - 8 - FOOTER_RECORD as u64;
+    let footer = read_fixed::<FOOTER_RECORD>(src, shown, at)?;
+    if footer[0] != OP_FOOTER || u64_at(&footer, 1) != Some(20) {
+        return Err(corrupt(shown, format!("no footer record at byte {at}")));
+    }
+    let summary_start = u64_at(&footer, 9).expect("in bounds");
+    let summary_offset_start = u64_at(&footer, 17).expect("in bounds");
+    let summary_crc = u32_at(&footer, 25).expect("in bounds");
+    if summary_start == 0 {
+        return Err(corrupt(
+            shown,
+            "no summary section (the file was not finished)".into(),
+        ));
+    }
+    let lowest = (8 + DATA_END_RECORD) as u64;
+    if summary_start < lowest || summary_start > at {
+        return Err(corrupt(
+            shown,
+            format!("footer: summary_start {summary_start} is outside the file ({lowest}..{at})"),
+        ));
+    }
+    if summary_offset_start != 0
+        && (summary_offset_start < summary_start || summary_offset_start > at)
+    {
+        return Err(corrupt(
+            shown,
+            format!(
+                "footer: summary_offset_start {summary_offset_start} is outside the summary section"
+            ),
+        ));
+    }
+    Ok(Footer {
+        at,
+        summary_start,
+        summary_crc,
+    })
+}
+
+/// The DataEnd record just before the summary: its offset and the data section's CRC.
+fn read_data_end(
+    src: &dyn RandomAccess,
+    shown: &str,
+    summary_start: u64,
+) -> Result<(u64, u32), StoreError> {
+    let data_end_at = summary_start - DATA_END_RECORD as u64;
+    let data_end = read_fixed::<DATA_END_RECORD>(src, shown, data_end_at)?;
+    if data_end[0] != OP_DATA_END || u64_at(&data_end, 1) != Some(4) {
+        return Err(corrupt(
+            shown,
+            format!("no DataEnd record just before the summary (byte {data_end_at})"),
+        ));
+    }
+    Ok((data_end_at, u32_at(&data_end, 9).expect("in bounds")))
 }
 
 fn read_fixed<const N: usize>(

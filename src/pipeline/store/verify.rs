@@ -10,6 +10,7 @@
 
 use super::reader::{chunk_records, read_summary};
 use super::source::{crc_of, read_at, read_vec, FileSource, RandomAccess, SliceSource};
+use super::structure::Structure;
 use super::{guard, mcap_err, StoreError};
 use mcap::records::op;
 use std::path::Path;
@@ -63,19 +64,33 @@ pub(crate) fn verify_source(
 
 fn verify_inner(src: &dyn RandomAccess, shown: &str) -> Result<VerifyReport, StoreError> {
     let st = super::structure::check_structure_in(src, shown, super::structure::Crcs::Required)?;
-    let corrupt = |detail: String| StoreError::Corrupt {
-        path: shown.to_string(),
-        detail,
-    };
     let mut report = VerifyReport {
         summary_crc: st.summary_crc != 0,
         data_section_crc: st.data_crc != 0,
         ..Default::default()
     };
-    // Every record from the header to the footer, in file order (the structure check has
-    // bounded each length to its section): chunks decompressed with their CRC checked and
-    // their records parsed, attachments' CRCs computed in pieces, every other record parsed
-    // so malformed bodies are caught.
+    verify_records(src, shown, &st, &mut report)?;
+    verify_summary(src, shown, &st, &mut report)?;
+    Ok(report)
+}
+
+fn corrupt(shown: &str, detail: String) -> StoreError {
+    StoreError::Corrupt {
+        path: shown.to_string(),
+        detail,
+    }
+}
+
+/// Every record from the header to the footer, in file order (the structure check has
+/// bounded each length to its section): chunks decompressed with their CRC checked and
+/// their records parsed, attachments' CRCs computed in pieces, every other record parsed
+/// so malformed bodies are caught.
+fn verify_records(
+    src: &dyn RandomAccess,
+    shown: &str,
+    st: &Structure,
+    report: &mut VerifyReport,
+) -> Result<(), StoreError> {
     let mut past_data_end = false;
     let mut at = 8u64;
     let end = st.footer_at + FOOTER_RECORD;
@@ -88,9 +103,10 @@ fn verify_inner(src: &dyn RandomAccess, shown: &str) -> Result<VerifyReport, Sto
             .checked_add(len)
             .filter(|&n| n <= end)
             .ok_or_else(|| {
-                corrupt(format!(
-                    "record 0x{opcode:02X} at byte {at} leaves the file"
-                ))
+                corrupt(
+                    shown,
+                    format!("record 0x{opcode:02X} at byte {at} leaves the file"),
+                )
             })?;
         match opcode {
             op::CHUNK if !past_data_end => {
@@ -129,8 +145,18 @@ fn verify_inner(src: &dyn RandomAccess, shown: &str) -> Result<VerifyReport, Sto
         }
         at = next;
     }
-    // Chunk count and CRC presence from the summary (each chunk's CRC was checked above).
-    let summary = read_summary(src, shown, &st)?;
+    Ok(())
+}
+
+/// Chunk count and CRC presence from the summary (each chunk's CRC was checked by
+/// [`verify_records`]), and the statistics' message count against the messages found.
+fn verify_summary(
+    src: &dyn RandomAccess,
+    shown: &str,
+    st: &Structure,
+    report: &mut VerifyReport,
+) -> Result<(), StoreError> {
+    let summary = read_summary(src, shown, st)?;
     report.chunks = summary.chunk_indexes.len() as u64;
     for ci in &summary.chunk_indexes {
         let mut crc = [0u8; 4];
@@ -144,13 +170,16 @@ fn verify_inner(src: &dyn RandomAccess, shown: &str) -> Result<VerifyReport, Sto
     }
     if let Some(stats) = &summary.stats {
         if stats.message_count != report.messages {
-            return Err(corrupt(format!(
-                "statistics count {} messages but the data section holds {}",
-                stats.message_count, report.messages
-            )));
+            return Err(corrupt(
+                shown,
+                format!(
+                    "statistics count {} messages but the data section holds {}",
+                    stats.message_count, report.messages
+                ),
+            ));
         }
     }
-    Ok(report)
+    Ok(())
 }
 
 /// Checks an attachment record's CRC (over its body but the last 4 bytes, which hold it),

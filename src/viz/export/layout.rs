@@ -83,57 +83,11 @@ pub fn legend_markdown() -> String {
     )
 }
 
+/// One run's tab: the sensors' panels on the left, the 3D deck, the peak overviews and the
+/// verdict log on the right.
 fn run_tab(r: &RunLayout, props: &mut Props) -> ContainerLike {
-    let legend_off = bpa::PlotLegend::new().with_visible(false);
-    let mut grids: Vec<ContainerLike> = Vec::new();
-    for (_q, panels) in &r.groups {
-        let views: Vec<ContainerLike> = panels
-            .iter()
-            .map(|p| {
-                let v: ContainerLike = TimeSeriesView::new(p.title.clone())
-                    .with_origin(p.origin.clone())
-                    .into();
-                prop(props, &v, "PlotLegend", &legend_off);
-                v
-            })
-            .collect();
-        let cols = (views.len() as f64).sqrt().ceil().max(1.0) as u32;
-        let cols = if views.len() > 4 { cols.max(4) } else { cols };
-        grids.push(Grid::new(views).with_grid_columns(cols).into());
-    }
-    let legend: ContainerLike = TextDocumentView::new("colours")
-        .with_origin("/legend")
-        .into();
-    let mut left = vec![legend];
-    left.extend(grids);
-    let n = left.len() - 1;
-    let mut shares = vec![0.07f32];
-    shares.extend(std::iter::repeat_n(0.93 / n.max(1) as f32, n));
-    let left = Vertical::new(left).with_row_shares(shares);
-
-    let v3: ContainerLike = Spatial3DView::new(format!(
-        "{} deck: midpoint dynamic deflection ×{:.0} (blue), measured (white)",
-        r.run, r.exaggeration
-    ))
-    .with_origin("/world")
-    .with_contents([
-        "+ /world/bridge/**".to_string(),
-        format!("+ /world/{}/**", r.run),
-    ])
-    .into();
-    let (pos, target) = r.eye;
-    let eye = bpa::EyeControls3D::new()
-        .with_kind(Eye3DKind::Orbital)
-        .with_position(pos)
-        .with_look_target(target)
-        .with_eye_up([0.0f32, 0.0, 1.0]);
-    prop(props, &v3, "EyeControls3D", &eye);
-    prop(
-        props,
-        &v3,
-        "LineGrid3D",
-        &bpa::LineGrid3D::new().with_visible(false),
-    );
+    let left = sensor_panels(r, props);
+    let v3 = deck_view(r, props);
     let overviews: Vec<ContainerLike> = r
         .overviews
         .iter()
@@ -163,6 +117,65 @@ fn run_tab(r: &RunLayout, props: &mut Props) -> ContainerLike {
         .with_column_shares([0.64f32, 0.36])
         .with_name(r.run.clone())
         .into()
+}
+
+/// The colour legend above one grid of time-series panels per quantity (legends off: the
+/// panel titles name the sensors).
+fn sensor_panels(r: &RunLayout, props: &mut Props) -> Vertical {
+    let legend_off = bpa::PlotLegend::new().with_visible(false);
+    let mut grids: Vec<ContainerLike> = Vec::new();
+    for (_q, panels) in &r.groups {
+        let views: Vec<ContainerLike> = panels
+            .iter()
+            .map(|p| {
+                let v: ContainerLike = TimeSeriesView::new(p.title.clone())
+                    .with_origin(p.origin.clone())
+                    .into();
+                prop(props, &v, "PlotLegend", &legend_off);
+                v
+            })
+            .collect();
+        let cols = (views.len() as f64).sqrt().ceil().max(1.0) as u32;
+        let cols = if views.len() > 4 { cols.max(4) } else { cols };
+        grids.push(Grid::new(views).with_grid_columns(cols).into());
+    }
+    let legend: ContainerLike = TextDocumentView::new("colours")
+        .with_origin("/legend")
+        .into();
+    let mut left = vec![legend];
+    left.extend(grids);
+    let n = left.len() - 1;
+    let mut shares = vec![0.07f32];
+    shares.extend(std::iter::repeat_n(0.93 / n.max(1) as f32, n));
+    Vertical::new(left).with_row_shares(shares)
+}
+
+/// The 3D deck of the run, seen from the run's eye, without the line grid.
+fn deck_view(r: &RunLayout, props: &mut Props) -> ContainerLike {
+    let v3: ContainerLike = Spatial3DView::new(format!(
+        "{} deck: midpoint dynamic deflection ×{:.0} (blue), measured (white)",
+        r.run, r.exaggeration
+    ))
+    .with_origin("/world")
+    .with_contents([
+        "+ /world/bridge/**".to_string(),
+        format!("+ /world/{}/**", r.run),
+    ])
+    .into();
+    let (pos, target) = r.eye;
+    let eye = bpa::EyeControls3D::new()
+        .with_kind(Eye3DKind::Orbital)
+        .with_position(pos)
+        .with_look_target(target)
+        .with_eye_up([0.0f32, 0.0, 1.0]);
+    prop(props, &v3, "EyeControls3D", &eye);
+    prop(
+        props,
+        &v3,
+        "LineGrid3D",
+        &bpa::LineGrid3D::new().with_visible(false),
+    );
+    v3
 }
 
 /// The whole layout with its view properties, ready for [`send`]; it opens on the tab of

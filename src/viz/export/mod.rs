@@ -296,25 +296,7 @@ pub fn export(
             .any(|c| &c.run == id && c.verdict == "fail")
     });
     let (bp, props) = layout::build(&layouts, active);
-    let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
-        .recording_id(manifest.campaign.name.to_string());
-    // A file is written to a temporary file beside it and renamed into place at the end
-    // (crate::output), so a killed export leaves the old .rrd or the new one.
-    let mut atomic = None;
-    let rec = match &sink {
-        Sink::File(p) => {
-            let f = crate::output::AtomicFile::create(p, &[path.to_path_buf()], true)
-                .map_err(|e| ExportError::Input(e.to_string()))?;
-            let rec = builder.save(f.temp_path()).map_err(rr)?;
-            atomic = Some(f);
-            rec
-        }
-        Sink::Connect(url) => {
-            probe(url)?;
-            builder.connect_grpc_opts(url.clone()).map_err(rr)?
-        }
-        Sink::Spawn => builder.spawn().map_err(rr)?,
-    };
+    let (rec, atomic) = open_stream(&sink, &manifest, path)?;
     layout::send(&rec, bp, props)?;
     rec.log_static(
         "legend",
@@ -332,15 +314,16 @@ pub fn export(
         eprintln!("note: {} has no /bounds channels (run `bridgebounds predict` first); exported the measured channels only", path.display());
     }
     log_road(&rec, &reader)?;
-    let (depth, _) = scene::depths(&bridge);
-    let truck = (vehicle.length(), vehicle.half_width());
-    for (m, meas) in motions.iter().zip(&measured) {
-        for k in 0..m.times_ns.len() {
-            clock.set(&rec, m.times_ns[k], None);
-            scene::log_frame(&rec, &m.run, m, k, exaggeration, depth, &meas[k], truck)?;
-            summary.frames += 1;
-        }
-    }
+    log_frames(
+        &rec,
+        &clock,
+        &motions,
+        &measured,
+        &bridge,
+        &vehicle,
+        exaggeration,
+        &mut summary,
+    )?;
     // A viewer that stops answering must not hang the export.
     rec.flush_with_timeout(std::time::Duration::from_secs(30))
         .map_err(|e| {
@@ -351,6 +334,56 @@ pub fn export(
         f.commit().map_err(|e| ExportError::Input(e.to_string()))?;
     }
     Ok(summary)
+}
+
+/// The recording stream to the sink. A file is written to a temporary file beside it and
+/// renamed into place at the end (crate::output), so a killed export leaves the old .rrd or
+/// the new one: the returned `AtomicFile` is committed once the stream is flushed.
+fn open_stream(
+    sink: &Sink,
+    manifest: &crate::campaign::Manifest,
+    input: &Path,
+) -> Result<(rerun::RecordingStream, Option<crate::output::AtomicFile>), ExportError> {
+    let builder = rerun::RecordingStreamBuilder::new("bridgebounds")
+        .recording_id(manifest.campaign.name.to_string());
+    Ok(match sink {
+        Sink::File(p) => {
+            let f = crate::output::AtomicFile::create(p, &[input.to_path_buf()], true)
+                .map_err(|e| ExportError::Input(e.to_string()))?;
+            let rec = builder.save(f.temp_path()).map_err(rr)?;
+            (rec, Some(f))
+        }
+        Sink::Connect(url) => {
+            probe(url)?;
+            (builder.connect_grpc_opts(url.clone()).map_err(rr)?, None)
+        }
+        Sink::Spawn => (builder.spawn().map_err(rr)?, None),
+    })
+}
+
+/// The 3D frames of every run: the deck deflected by the midpoint dynamic solution, the
+/// measured deflections and the truck, at FPS.
+#[allow(clippy::too_many_arguments)]
+fn log_frames(
+    rec: &rerun::RecordingStream,
+    clock: &Clock,
+    motions: &[DeckMotion],
+    measured: &FrameMeasurements,
+    bridge: &Bridge,
+    vehicle: &Vehicle,
+    exaggeration: f64,
+    summary: &mut ExportSummary,
+) -> Result<(), ExportError> {
+    let (depth, _) = scene::depths(bridge);
+    let truck = (vehicle.length(), vehicle.half_width());
+    for (m, meas) in motions.iter().zip(measured) {
+        for k in 0..m.times_ns.len() {
+            clock.set(rec, m.times_ns[k], None);
+            scene::log_frame(rec, &m.run, m, k, exaggeration, depth, &meas[k], truck)?;
+            summary.frames += 1;
+        }
+    }
+    Ok(())
 }
 
 /// One run's tab: panels by quantity and girder, overview ranges, the 3D eye.
@@ -510,18 +543,7 @@ fn log_sensor_run(
     }
     // Samples outside [lower − tol, upper + tol] (the check's tolerance for this run).
     let tol = check.map(|c| c.tolerance).unwrap_or(0.0);
-    let mut vt = Vec::new();
-    let mut vv = Vec::new();
-    for k in window(&s.log_time) {
-        let t = s.log_time[k];
-        if let Ok(j) = b.log_time.binary_search(&t) {
-            let v = s.value[k];
-            if v.is_finite() && (v < b.lower[j] - tol || v > b.upper[j] + tol) {
-                vt.push(t);
-                vv.push(v);
-            }
-        }
-    }
+    let (vt, vv) = outside_samples(s, b, tol, &window(&s.log_time));
     let path = format!("{base}/outside");
     rec.log_static(
         path.as_str(),
@@ -545,6 +567,29 @@ fn log_sensor_run(
     Ok(vt.len())
 }
 
+/// The measured samples (of those at `indices`) outside [lower − tol, upper + tol] at a time
+/// the bounds have: their times and values.
+fn outside_samples(
+    s: &crate::campaign::SensorSeries,
+    b: &crate::store::BoundsSeries,
+    tol: f64,
+    indices: &[usize],
+) -> (Vec<u64>, Vec<f64>) {
+    let mut vt = Vec::new();
+    let mut vv = Vec::new();
+    for &k in indices {
+        let t = s.log_time[k];
+        if let Ok(j) = b.log_time.binary_search(&t) {
+            let v = s.value[k];
+            if v.is_finite() && (v < b.lower[j] - tol || v > b.upper[j] + tol) {
+                vt.push(t);
+                vv.push(v);
+            }
+        }
+    }
+    (vt, vv)
+}
+
 /// The verdicts as text-log entries: every verdict at the start of the timeline (the
 /// earliest time since entry of any run, at the run's first sample), and each sensor's
 /// again at its worst exceedance (or its measured peak).
@@ -554,20 +599,6 @@ fn log_verdicts(
     clock: &Clock,
     check_runs: &[RunCheck],
 ) -> Result<(), ExportError> {
-    let level = |v: &str| {
-        if v == "pass" {
-            rerun::TextLogLevel::INFO
-        } else {
-            rerun::TextLogLevel::ERROR
-        }
-    };
-    let text = |path: String, body: String, lvl: &str| {
-        rec.log(
-            path.as_str(),
-            &rerun::TextLog::new(body).with_level(level(lvl)),
-        )
-        .map_err(rr)
-    };
     for run in check_runs {
         let Some(r) = reader.runs().iter().find(|r| r.id == run.run) else {
             continue;
@@ -578,61 +609,83 @@ fn log_verdicts(
         } else {
             format!(" — {}", run.reasons.join("; "))
         };
-        text(
-            format!("verdicts/{}", run.run),
+        log_text(
+            rec,
+            &format!("verdicts/{}", run.run),
             format!("run {}: {}{why}", run.run, run.verdict.to_uppercase()),
             &run.verdict,
         )?;
         for c in &run.sensors {
-            clock.set(rec, r.start_ns, Some(clock.first_since));
-            let (unit, scale) = unit_label(&c.unit, &c.quantity);
-            let path = format!("verdicts/{}/{}", run.run, c.sensor);
-            let msg = if c.message.is_empty() {
-                String::new()
-            } else {
-                format!(" — {}", c.message)
-            };
-            text(
-                path.clone(),
-                format!(
-                    "{} {}: {}{msg}",
-                    run.run,
-                    c.sensor,
-                    c.verdict.to_uppercase()
-                ),
-                &c.verdict,
-            )?;
-            let at = c
-                .worst_exceedance_time
-                .as_deref()
-                .or(c.measured_peak_time.as_deref())
-                .and_then(parse_ns);
-            let Some(ns) = at.filter(|&n| n >= 0) else {
-                continue;
-            };
-            clock.set(rec, ns as u64, None);
-            let what = if c.worst_exceedance > 0.0 {
-                format!(
-                    "worst exceedance {:.3} {unit} outside the bounds",
-                    c.worst_exceedance * scale
-                )
-            } else {
-                "measured peak (inside the bounds)".to_string()
-            };
-            text(
-                path,
-                format!(
-                    "{} {}: {}, {what}",
-                    run.run,
-                    c.sensor,
-                    c.verdict.to_uppercase()
-                ),
-                &c.verdict,
-            )?;
+            log_sensor_verdict(rec, clock, r.start_ns, &run.run, c)?;
         }
     }
     rec.reset_time();
     Ok(())
+}
+
+/// A text-log entry of the verdict level ("pass" is INFO, anything else ERROR).
+fn log_text(
+    rec: &rerun::RecordingStream,
+    path: &str,
+    body: String,
+    verdict: &str,
+) -> Result<(), ExportError> {
+    let level = if verdict == "pass" {
+        rerun::TextLogLevel::INFO
+    } else {
+        rerun::TextLogLevel::ERROR
+    };
+    rec.log(path, &rerun::TextLog::new(body).with_level(level))
+        .map_err(rr)
+}
+
+/// One sensor's verdict at the start of the timeline, and again at its worst exceedance
+/// (or its measured peak).
+fn log_sensor_verdict(
+    rec: &rerun::RecordingStream,
+    clock: &Clock,
+    run_start_ns: u64,
+    run: &str,
+    c: &SensorCheck,
+) -> Result<(), ExportError> {
+    clock.set(rec, run_start_ns, Some(clock.first_since));
+    let (unit, scale) = unit_label(&c.unit, &c.quantity);
+    let path = format!("verdicts/{run}/{}", c.sensor);
+    let msg = if c.message.is_empty() {
+        String::new()
+    } else {
+        format!(" — {}", c.message)
+    };
+    let verdict = c.verdict.to_uppercase();
+    log_text(
+        rec,
+        &path,
+        format!("{run} {}: {verdict}{msg}", c.sensor),
+        &c.verdict,
+    )?;
+    let at = c
+        .worst_exceedance_time
+        .as_deref()
+        .or(c.measured_peak_time.as_deref())
+        .and_then(parse_ns);
+    let Some(ns) = at.filter(|&n| n >= 0) else {
+        return Ok(());
+    };
+    clock.set(rec, ns as u64, None);
+    let what = if c.worst_exceedance > 0.0 {
+        format!(
+            "worst exceedance {:.3} {unit} outside the bounds",
+            c.worst_exceedance * scale
+        )
+    } else {
+        "measured peak (inside the bounds)".to_string()
+    };
+    log_text(
+        rec,
+        &path,
+        format!("{run} {}: {verdict}, {what}", c.sensor),
+        &c.verdict,
+    )
 }
 
 /// Road profile under each wheel track against distance.

@@ -129,7 +129,6 @@ pub fn spectral_grid(
 ///
 /// Cost: O(M log M) per pair of tracks plus O(lines · tracks²) for the coherence; 200 m
 /// at 0.01 m with two tracks takes about 2 ms in a release build.
-#[allow(clippy::needless_range_loop)] // one index runs over several parallel arrays
 pub fn synthesize(
     psd: &RoughnessPsd,
     band: Band,
@@ -140,6 +139,26 @@ pub fn synthesize(
     seed: u64,
 ) -> Result<RoadProfile, RoadError> {
     check_finite("x0", x0)?;
+    check_offsets(lateral_offsets)?;
+    let grid = spectral_grid(psd, band, length, dx)?;
+    let n_samples = sample_count(length, dx);
+    let phasors = source_phasors(lateral_offsets.len(), grid.bins.len(), seed);
+    let buffers = coherent_spectra(&grid, lateral_offsets, &phasors);
+    let elevations = inverse_transforms(buffers, lateral_offsets.len(), grid.fft_len, n_samples);
+    let tracks = elevations
+        .into_iter()
+        .zip(lateral_offsets)
+        .map(|(elevation, &y)| Track {
+            name: format!("y{y:+.3}"),
+            lateral_offset: y,
+            elevation,
+        })
+        .collect();
+    Ok(RoadProfile { x0, dx, tracks })
+}
+
+/// At least one lateral offset, all finite and distinct.
+fn check_offsets(lateral_offsets: &[f64]) -> Result<(), RoadError> {
     if lateral_offsets.is_empty() {
         return Err(invalid("lateral_offsets", "at least one offset", "none"));
     }
@@ -153,31 +172,40 @@ pub fn synthesize(
             });
         }
     }
-    let grid = spectral_grid(psd, band, length, dx)?;
-    let n_samples = sample_count(length, dx);
-    let nt = lateral_offsets.len();
-    let nb = grid.bins.len();
+    Ok(())
+}
 
-    // Unit phasors e^{iθ} of each independent source, one ChaCha stream per source.
-    let phasors: Vec<Vec<Complex64>> = (0..nt)
+/// Unit phasors e^{iθ} of each independent source, one ChaCha stream per source, so that
+/// adding tracks does not change the phases of the first ones.
+fn source_phasors(sources: usize, bins: usize, seed: u64) -> Vec<Vec<Complex64>> {
+    (0..sources)
         .map(|m| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             rng.set_stream(m as u64);
-            (0..nb)
+            (0..bins)
                 .map(|_| Complex64::from_polar(1.0, TAU * rng.random::<f64>()))
                 .collect()
         })
-        .collect();
+        .collect()
+}
 
-    // Tracks go two per complex FFT: with Hermitian spectra D_a, D_b (each the one-sided
-    // C spread as C/2 at bin k and conj(C)/2 at M − k), IFFT(D_a + i·D_b) has track a in
-    // its real part and track b in its imaginary part.
+/// The tracks' Hermitian spectra, correlated across tracks by the Cholesky factor of the
+/// coherence matrix at each frequency. Tracks go two per complex FFT: with Hermitian spectra
+/// D_a, D_b (each the one-sided C spread as C/2 at bin k and conj(C)/2 at M − k),
+/// IFFT(D_a + i·D_b) has track a in its real part and track b in its imaginary part.
+#[allow(clippy::needless_range_loop)] // one index runs over several parallel arrays
+fn coherent_spectra(
+    grid: &SpectralGrid,
+    lateral_offsets: &[f64],
+    phasors: &[Vec<Complex64>],
+) -> Vec<Vec<Complex64>> {
+    let nt = lateral_offsets.len();
     let m = grid.fft_len;
     let mut buffers = vec![vec![Complex64::new(0.0, 0.0); m]; nt.div_ceil(2)];
     let mut gamma = vec![0.0; nt * nt];
     let mut chol = vec![0.0; nt * nt];
     let i_unit = Complex64::new(0.0, 1.0);
-    for b in 0..nb {
+    for b in 0..grid.bins.len() {
         let n = grid.frequency[b];
         for i in 0..nt {
             gamma[i * nt + i] = 1.0;
@@ -206,27 +234,28 @@ pub fn synthesize(
             }
         }
     }
+    buffers
+}
 
-    let fft = plan_fft(m, true);
+/// The elevations of the tracks: the first `n_samples` of each inverse FFT, real part then
+/// imaginary part.
+fn inverse_transforms(
+    buffers: Vec<Vec<Complex64>>,
+    tracks: usize,
+    fft_len: usize,
+    n_samples: usize,
+) -> Vec<Vec<f64>> {
+    let fft = plan_fft(fft_len, true);
     let mut scratch = vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-    let mut elevations: Vec<Vec<f64>> = Vec::with_capacity(nt);
+    let mut elevations: Vec<Vec<f64>> = Vec::with_capacity(tracks);
     for (p, mut buf) in buffers.into_iter().enumerate() {
         fft.process_with_scratch(&mut buf, &mut scratch);
         elevations.push(buf[..n_samples].iter().map(|c| c.re).collect());
-        if 2 * p + 1 < nt {
+        if 2 * p + 1 < tracks {
             elevations.push(buf[..n_samples].iter().map(|c| c.im).collect());
         }
     }
-    let tracks = elevations
-        .into_iter()
-        .zip(lateral_offsets)
-        .map(|(elevation, &y)| Track {
-            name: format!("y{y:+.3}"),
-            lateral_offset: y,
-            elevation,
-        })
-        .collect();
-    Ok(RoadProfile { x0, dx, tracks })
+    elevations
 }
 
 thread_local! {

@@ -11,7 +11,7 @@
 
 use anyhow::{bail, Result};
 use bridgebounds::check::{check, CheckError, CheckOptions, CheckReport};
-use bridgebounds::predict::{predict, PredictError};
+use bridgebounds::predict::{predict_as, PredictError};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -117,10 +117,17 @@ fn check_err(input: &Path, e: CheckError) -> anyhow::Error {
 }
 
 /// Runs predict; `shown` is the output path to name in messages.
-fn do_predict(input: &Path, output: &Path, shown: &Path, quiet: bool) -> Result<()> {
+/// Predicts `input` into `output`; `input_shown` and `shown` are the names the files go by
+/// (`run` works in a temporary directory and names the final one).
+fn do_predict(
+    input: &Path,
+    output: &Path,
+    (input_shown, shown): (&Path, &Path),
+    quiet: bool,
+) -> Result<()> {
     let t0 = std::time::Instant::now();
     let progress = super::progress::Bars::stderr(quiet).timed();
-    let r = predict(input, output, &progress).map_err(|e| predict_err(input, e))?;
+    let r = predict_as(input, input_shown, output, &progress).map_err(|e| predict_err(input, e))?;
     drop(progress);
     if !quiet {
         for run in &r.runs {
@@ -174,7 +181,7 @@ pub fn run_predict(a: PredictArgs) -> Result<ExitCode> {
         std::slice::from_ref(&a.input),
         a.force,
     )?;
-    do_predict(&a.input, &a.output, &a.output, a.quiet)?;
+    do_predict(&a.input, &a.output, (&a.input, &a.output), a.quiet)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -247,7 +254,11 @@ impl Visual<'_> {
         }
         let t0 = std::time::Instant::now();
         let reader = bridgebounds::store::CampaignReader::open(input)?;
-        let data = bridgebounds::report::ReportData::from_reader(&reader, report, no_check)?;
+        let mut data = bridgebounds::report::ReportData::from_reader(&reader, report, no_check)?;
+        if let Some(r) = report {
+            // The file as the check names it (`run`'s final directory, not its temporary one).
+            data.source = r.file.display().to_string();
+        }
         if let Some(p) = self.html {
             let html = bridgebounds::report::render_html(&data);
             super::write_output(p, html.as_bytes(), self.inputs, self.force)?;
@@ -345,7 +356,13 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
         t0.elapsed().as_secs_f64()
     );
     eprintln!("[2/3] predict → {}", shown("campaign.bounds.mcap"));
-    do_predict(&mcap, &bounds, &out.join("campaign.bounds.mcap"), false)?;
+    let bounds_shown = out.join("campaign.bounds.mcap");
+    do_predict(
+        &mcap,
+        &bounds,
+        (&out.join("campaign.mcap"), &bounds_shown),
+        false,
+    )?;
     let json = work.join("check.json");
     let junit = work.join("check.junit.xml");
     eprintln!(
@@ -358,7 +375,9 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
         noise_sigmas: a.noise_sigmas,
         min_inside: a.min_inside,
     };
-    let report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
+    let mut report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
+    // The report names the file as it will be once the directory is in place.
+    report.file = bounds_shown.clone();
     print!("{}", report.table());
     write_reports(&report, Some(&json), Some(&junit), &[bounds.clone()], false)?;
     let html = work.join("report.html");

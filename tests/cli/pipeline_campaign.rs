@@ -266,6 +266,45 @@ fn bounds_file_holds_inputs_and_metadata() {
     }
 }
 
+/// `run` works in a temporary directory renamed into place at the end; what it writes must
+/// name the final files, never the temporary directory.
+#[test]
+fn run_outputs_name_the_final_directory() {
+    let r = full_run();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(r.out.join("check.json")).unwrap()).unwrap();
+    assert_eq!(
+        json["file"].as_str(),
+        Some(s(&r.out.join("campaign.bounds.mcap")))
+    );
+    let html = std::fs::read_to_string(r.out.join("report.html")).unwrap();
+    assert!(html.contains(&format!(
+        "check of <code>{}</code>",
+        r.out.join("campaign.bounds.mcap").display()
+    )));
+    let o = bridgebounds(&["info", s(&r.out.join("campaign.bounds.mcap")), "--full"]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        info.contains(&format!(
+            "input = {}",
+            r.out.join("campaign.mcap").display()
+        )),
+        "the predict metadata does not name the final campaign.mcap:\n{info}"
+    );
+    for name in [
+        "check.json",
+        "report.html",
+        "check.junit.xml",
+        "campaign.bounds.mcap",
+    ] {
+        let bytes = std::fs::read(r.out.join(name)).unwrap();
+        assert!(
+            !bytes.windows(5).any(|w| w == b".tmp-"),
+            "{name} names the temporary directory"
+        );
+    }
+}
+
 #[test]
 fn corrupted_bounds_file_is_invalid_data() {
     let r = full_run();

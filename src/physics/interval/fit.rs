@@ -909,86 +909,124 @@ fn initial(
 
 fn fit_from(
     runs: &[FitRun],
-    mut x: Vec<f64>,
+    x: Vec<f64>,
     lim: Vec<(f64, f64)>,
     lay: Layout,
     opts: &FitOptions,
 ) -> Result<FitResult, IntervalError> {
-    let mut solves = 0usize;
-    let mut res = solve_runs(runs, &lay, &x, true)?;
-    solves += res.iter().map(|r| r.solves).sum::<usize>();
-    let mut sys = assemble(runs, &res, &lay, &x, true);
-    let mut mu = 1e-3;
+    let res = solve_runs(runs, &lay, &x, true)?;
+    let solves = res.iter().map(|r| r.solves).sum::<usize>();
+    let sys = assemble(runs, &res, &lay, &x, true);
+    let mut lm = Levenberg {
+        x,
+        res,
+        sys,
+        mu: 1e-3,
+        solves,
+    };
     let mut iterations = 0;
     let mut converged = false;
     while iterations < opts.max_iterations {
         iterations += 1;
-        let Some(step) = damped_step(&sys.0, &sys.1, mu, &x, &lim) else {
-            break;
-        };
-        let trial: Vec<f64> = x
-            .iter()
-            .zip(&step)
-            .zip(&lim)
-            .map(|((v, d), l)| (v + d).clamp(l.0, l.1))
-            .collect();
-        // A trial costs one solve; the sensitivities only when it is accepted.
-        // A model the solver refuses (e.g. a vehicle mode beyond the time step) is a
-        // rejected step, not an error.
-        let tres = match solve_runs(runs, &lay, &trial, false) {
-            Ok(r) => r,
-            Err(_) => {
-                mu *= 8.0;
-                if mu > 1e8 {
-                    break;
-                }
-                continue;
-            }
-        };
-        solves += tres.len();
-        let tcost = assemble(runs, &tres, &lay, &trial, false).2;
-        if tcost < sys.2 {
-            let rel = (sys.2 - tcost) / sys.2.max(1e-300);
-            let Ok(tres) = solve_runs(runs, &lay, &trial, true) else {
-                mu *= 8.0;
-                continue;
-            };
-            solves += tres.iter().map(|r| r.solves).sum::<usize>();
-            let tsys = assemble(runs, &tres, &lay, &trial, true);
-            x = trial;
-            res = tres;
-            sys = tsys;
-            mu = (mu / 3.0).max(1e-9);
-            // A small gain from a heavily damped step is not a minimum: converged only when
-            // the undamped (Gauss–Newton) step also promises almost nothing.
-            // (0.1 % of the cost: far below what moves a verdict or a fitted ratio.)
-            if rel < 1e-3 && newton_decrement(&sys.0, &sys.1, &x, &lim) < 1e-2 * sys.2 {
+        match lm.iterate(runs, &lay, &lim) {
+            Iteration::Go => {}
+            Iteration::Stuck => break,
+            Iteration::Converged => {
                 converged = true;
-                break;
-            }
-            if rel < 1e-3 {
-                mu = (mu / 100.0).max(1e-9);
-            }
-        } else {
-            mu *= 8.0;
-            if mu > 1e8 {
-                converged = true; // no step improves: a (constrained) minimum
                 break;
             }
         }
     }
     Ok(finish(
         runs,
-        &res,
+        &lm.res,
         &lay,
-        &x,
-        &sys,
+        &lm.x,
+        &lm.sys,
         &lim,
         iterations,
         converged,
-        solves,
+        lm.solves,
         opts.smoothing_s,
     ))
+}
+
+/// The state of the Levenberg–Marquardt iteration: the point, its solves and normal
+/// equations, the damping and the solves spent.
+struct Levenberg {
+    x: Vec<f64>,
+    res: Vec<IamResult>,
+    sys: (DMatrix<f64>, DVector<f64>, f64, f64, f64),
+    mu: f64,
+    solves: usize,
+}
+
+/// What one iteration leaves: go on, no step possible, or a (constrained) minimum.
+enum Iteration {
+    Go,
+    Stuck,
+    Converged,
+}
+
+impl Levenberg {
+    /// One damped step: tried with one solve, accepted (and the sensitivities solved) when
+    /// it lowers the cost, else the damping raised.
+    fn iterate(&mut self, runs: &[FitRun], lay: &Layout, lim: &[(f64, f64)]) -> Iteration {
+        let Some(step) = damped_step(&self.sys.0, &self.sys.1, self.mu, &self.x, lim) else {
+            return Iteration::Stuck;
+        };
+        let trial: Vec<f64> = self
+            .x
+            .iter()
+            .zip(&step)
+            .zip(lim)
+            .map(|((v, d), l)| (v + d).clamp(l.0, l.1))
+            .collect();
+        // A trial costs one solve; the sensitivities only when it is accepted.
+        // A model the solver refuses (e.g. a vehicle mode beyond the time step) is a
+        // rejected step, not an error.
+        let Ok(tres) = solve_runs(runs, lay, &trial, false) else {
+            self.mu *= 8.0;
+            return if self.mu > 1e8 {
+                Iteration::Stuck
+            } else {
+                Iteration::Go
+            };
+        };
+        self.solves += tres.len();
+        let tcost = assemble(runs, &tres, lay, &trial, false).2;
+        if tcost >= self.sys.2 {
+            self.mu *= 8.0;
+            // no step improves: a (constrained) minimum
+            return if self.mu > 1e8 {
+                Iteration::Converged
+            } else {
+                Iteration::Go
+            };
+        }
+        let rel = (self.sys.2 - tcost) / self.sys.2.max(1e-300);
+        let Ok(tres) = solve_runs(runs, lay, &trial, true) else {
+            self.mu *= 8.0;
+            return Iteration::Go;
+        };
+        self.solves += tres.iter().map(|r| r.solves).sum::<usize>();
+        self.sys = assemble(runs, &tres, lay, &trial, true);
+        self.x = trial;
+        self.res = tres;
+        self.mu = (self.mu / 3.0).max(1e-9);
+        // A small gain from a heavily damped step is not a minimum: converged only when
+        // the undamped (Gauss–Newton) step also promises almost nothing.
+        // (0.1 % of the cost: far below what moves a verdict or a fitted ratio.)
+        if rel < 1e-3
+            && newton_decrement(&self.sys.0, &self.sys.1, &self.x, lim) < 1e-2 * self.sys.2
+        {
+            return Iteration::Converged;
+        }
+        if rel < 1e-3 {
+            self.mu = (self.mu / 100.0).max(1e-9);
+        }
+        Iteration::Go
+    }
 }
 
 /// Sums every run's normal equations: (JᵀWJ, JᵀWr, cost, samples, lag-1 correlation).

@@ -769,11 +769,23 @@ pub fn predict(
     output: &Path,
     progress: &(dyn Progress + Sync),
 ) -> Result<PredictReport, PredictError> {
+    predict_as(input, input, output, progress)
+}
+
+/// [`predict`], with the input named `input_shown` in the output's metadata and in messages:
+/// `run` predicts from its temporary directory, and the file must name the final one.
+pub fn predict_as(
+    input: &Path,
+    input_shown: &Path,
+    output: &Path,
+    progress: &(dyn Progress + Sync),
+) -> Result<PredictReport, PredictError> {
     // Refuse early, before any work, to overwrite the input.
     let writer_check = CampaignWriter::create(output, &[input.to_path_buf()]);
     drop(writer_check?);
     let (reader, _) = CampaignReader::open_verified(input)?;
-    let predictor = Predictor::from_reader(&reader)?;
+    let mut predictor = Predictor::from_reader(&reader)?;
+    predictor.shown = input_shown.display().to_string();
     // Each run's window of every sensor, read in one pass (samples outside every run are
     // never held; the same samples as windows of all_sensor_series).
     let run_series_all = reader.sensor_windows(&run_windows(reader.runs()))?;
@@ -1112,7 +1124,7 @@ impl Predictor {
             &self.opts,
             &self.bname,
             &self.vname,
-            &input.display().to_string(),
+            &self.shown,
             &method_of(outcomes),
             &self.parameters(),
             outcomes,

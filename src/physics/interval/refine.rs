@@ -30,7 +30,15 @@
 //! is exact for a monotone response, and [`RefinedBounds::exact`] says so; the adaptive split
 //! of the outer estimate is then skipped (it could only tighten an estimate no longer needed).
 //!
-//! This module knows boxes and solves; it does not know campaigns, files or sensors.
+//! [`refine_with_progress`] reports where it is, one unit per full solve, in three stages
+//! one after the other: "refinement: enumeration" (the vertices, grid or sign patterns and
+//! the expansion's optima: a known count), "refinement: interior search" (small box) or
+//! "refinement: flip search" (large box), whose totals are the search's budget (an estimate:
+//! a search ends when no move improves), and "refinement: split" (the sub-box expansions,
+//! out of the solve budget left; skipped when the attained bounds are exact).
+//!
+//! This module knows boxes and solves; it does not know campaigns, files, sensors or how
+//! progress is shown.
 
 use crate::interval::bounds::contributions;
 use crate::interval::pso::PsoOptions;
@@ -38,6 +46,7 @@ use crate::interval::reference::{
     expansion, iam_bounds, signed_peak, subinterval_bounds, BoundsSet,
 };
 use crate::interval::{Analysis, IamResult, IntervalError, Scenario};
+use crate::progress::{self, Progress};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -185,6 +194,17 @@ impl<'a> Union<'a> {
         }
     }
 
+    /// How many distinct vectors of `lists` are not solved yet.
+    fn unsolved(&self, lists: &[Vec<Vec<f64>>]) -> usize {
+        lists
+            .iter()
+            .flatten()
+            .map(|l| key(l))
+            .filter(|k| !self.solved.contains_key(k))
+            .collect::<BTreeSet<_>>()
+            .len()
+    }
+
     /// Solves the not yet solved vectors among `cands` (in parallel) and folds them in.
     fn add(&mut self, cands: Vec<Vec<f64>>) -> Result<(), IntervalError> {
         let fresh: Vec<Vec<f64>> = cands
@@ -280,7 +300,8 @@ fn key(l: &[f64]) -> Vec<i64> {
 
 /// Refines the expansion `iam` of the whole box (computed by `an.iam(sc)`): the attained
 /// (inner) bounds from full solves where the bounds are attained, then the outer bound split
-/// where the gap between the two exceeds the tolerance.
+/// where the gap between the two exceeds the tolerance. Shows no progress
+/// ([`refine_with_progress`] does).
 pub fn refine(
     an: &Analysis,
     sc: &Scenario,
@@ -288,22 +309,41 @@ pub fn refine(
     pso: &PsoOptions,
     opts: &RefineOptions,
 ) -> Result<RefinedBounds, IntervalError> {
+    refine_with_progress(an, sc, iam, pso, opts, &progress::SILENT)
+}
+
+/// [`refine`], reporting its stages to `progress` (one unit per full solve; see the module's
+/// documentation). The results do not depend on the progress.
+pub fn refine_with_progress(
+    an: &Analysis,
+    sc: &Scenario,
+    iam: &IamResult,
+    pso: &PsoOptions,
+    opts: &RefineOptions,
+    progress: &(dyn Progress + Sync),
+) -> Result<RefinedBounds, IntervalError> {
     let n = iam.radius.len();
     let mut notes = Vec::new();
     let whole_box = iam_bounds(iam, pso);
     let signs: Vec<f64> = whole_box.peak.iter().map(|p| p.sign).collect();
     let active = active_parameters(an, iam, &mut notes);
-    let solve = |l: &[f64]| an.solve_at(sc, &an.model.at_lambda(l));
+    // Every solve of the union goes through here (in parallel too): one unit each.
+    let solve = |l: &[f64]| {
+        let r = an.solve_at(sc, &an.model.at_lambda(l));
+        progress.advance(1);
+        r
+    };
     let mut u = Union::new(&solve, &iam.midpoint, n, signs);
-    let attained = attain(&mut u, iam, &whole_box, pso, &active, opts, &mut notes)?;
-    let ctx = SplitContext {
+    let ctx = RefineContext {
         an,
         sc,
         iam,
         pso,
         opts,
         active: &active,
+        progress,
     };
+    let attained = attain(&ctx, &mut u, &whole_box, &mut notes)?;
     let (mut outer, split, expansion_solves) =
         split_outer(&ctx, whole_box, &u, &attained, &mut notes)?;
     expansion_failures(an, &mut outer, &u, &mut notes);
@@ -348,26 +388,32 @@ struct Attained {
 /// vertex (and the 3-level grid) and an interior search, for a large one the linearisation's
 /// sign patterns and a vertex-flip search; in both the optima of the expansion's peaks.
 fn attain(
+    ctx: &RefineContext,
     u: &mut Union,
-    iam: &IamResult,
     whole_box: &BoundsSet,
-    pso: &PsoOptions,
-    active: &[usize],
-    opts: &RefineOptions,
     notes: &mut Vec<String>,
 ) -> Result<Attained, IntervalError> {
+    let (iam, active, opts) = (ctx.iam, ctx.active, ctx.opts);
     let n = iam.radius.len();
     let small = active.len() <= opts.vertex_limit;
-    if small {
-        u.add(vertices(n, active))?;
-        if active.len() <= opts.grid_limit {
-            u.add(grid3(n, active))?;
-        }
+    let mut lists = if small && active.len() <= opts.grid_limit {
+        vec![vertices(n, active), grid3(n, active)]
+    } else if small {
+        vec![vertices(n, active)]
     } else {
-        u.add(sign_patterns(iam, active, opts.max_patterns))?;
+        vec![sign_patterns(iam, active, opts.max_patterns)]
+    };
+    // The expansion's optima do not depend on the solves: listed first, solved last.
+    lists.push(peak_optima(iam, whole_box, ctx.pso));
+    let enumeration = u.unsolved(&lists) as u64;
+    let stage = progress::stage(ctx.progress, "refinement: enumeration", enumeration);
+    for l in lists {
+        u.add(l)?;
     }
-    u.add(peak_optima(iam, whole_box, pso))?;
+    drop(stage);
     if small {
+        let estimate = interior_estimate(u.peak.len(), active.len(), opts);
+        let _stage = progress::stage(ctx.progress, "refinement: interior search", estimate);
         let monotone = interior_search(u, active, opts)?;
         return Ok(Attained {
             exact: monotone,
@@ -376,6 +422,11 @@ fn attain(
     }
     let before_search = u.solves;
     let budget = u.solves + opts.search_solves;
+    let _stage = progress::stage(
+        ctx.progress,
+        "refinement: flip search",
+        opts.search_solves as u64,
+    );
     if !flip_search(u, active, budget)? {
         notes.push(format!(
             "the vertex-flip search of the peaks' optima spent its {} solves before every flip stopped improving: the attained bounds may lie inside the model's range",
@@ -388,14 +439,25 @@ fn attain(
     })
 }
 
-/// What the outer bound's adaptive split works with.
-struct SplitContext<'a> {
+/// Most solves of [`interior_search`] on a box of `active` parameters with `peaks` peaks:
+/// per peak and direction a monotonicity line through its optimum (one fresh solve per
+/// parameter, the vertices are known) and compass searches of 16 solves each, started while
+/// a quarter of `max_solves` lasts. An upper bound: most lines are shared or cut short.
+fn interior_estimate(peaks: usize, active: usize, opts: &RefineOptions) -> u64 {
+    let searches = 2 * peaks;
+    let compass = (searches * 16).min(opts.max_solves / 4 + 16);
+    (searches * active + compass) as u64
+}
+
+/// What the refinement's steps work with.
+struct RefineContext<'a> {
     an: &'a Analysis,
     sc: &'a Scenario,
     iam: &'a IamResult,
     pso: &'a PsoOptions,
     opts: &'a RefineOptions,
     active: &'a [usize],
+    progress: &'a (dyn Progress + Sync),
 }
 
 /// The outer bound: the expansion over the whole box, split (Eq. 16's union over
@@ -403,7 +465,7 @@ struct SplitContext<'a> {
 /// exceeds the tolerance, splitting helps and the solve budget allows. Returns the bound,
 /// the split and the expansions' solves.
 fn split_outer(
-    ctx: &SplitContext,
+    ctx: &RefineContext,
     whole_box: BoundsSet,
     u: &Union,
     attained: &Attained,
@@ -425,6 +487,11 @@ fn split_outer(
         }
         return Ok((outer, split, expansion_solves));
     }
+    // The split may spend what the enumeration left of `max_solves`.
+    let left = opts
+        .max_solves
+        .saturating_sub(u.solves - attained.search_solves + expansion_solves);
+    let _stage = progress::stage(ctx.progress, "refinement: split", left as u64);
     loop {
         let gap = gaps(&outer, u);
         let worst = (0..gap.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]));
@@ -450,6 +517,7 @@ fn split_outer(
         }
         let sub = subinterval_bounds(an, ctx.sc, &trial, ctx.pso)?;
         expansion_solves += sub.solves;
+        ctx.progress.advance(sub.solves as u64);
         let before = gap[k];
         let after = gaps(&sub, u).into_iter().fold(0.0f64, f64::max);
         if after <= before {

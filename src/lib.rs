@@ -9,7 +9,7 @@
 
 pub use bridgebounds_physics::{dynamics, input, interval, model, progress};
 pub use bridgebounds_pipeline::{
-    campaign, check, ingest, output, plot, predict, report, store, testbench, watch,
+    campaign, check, ingest, output, predict, report, store, testbench, watch,
 };
 #[cfg(feature = "viz")]
 pub use bridgebounds_viz::export;

@@ -1,7 +1,9 @@
 //! `bridgebounds reproduce --table 2|3|4`: the paper's Tables 2–4 with our implementation,
 //! beside the published values (examples/paper/published.csv), and beside them the bounds
-//! refined with full solves (`interval::refine`: attained and outer). The set-up (models,
-//! response, lane, roads) is `interval::paper`'s, shared with the benchmarks.
+//! refined with full solves (`interval::refine`: attained and outer), and the paper's
+//! Figs. 8 and 11 (bounds against time, one panel per η) as SVG and PNG on the report's plot
+//! model (`report::figure`). The set-up (models, response, lane, roads) is
+//! `interval::paper`'s, shared with the benchmarks.
 
 use anyhow::{bail, Context, Result};
 use bridgebounds::interval::paper;
@@ -9,9 +11,10 @@ use bridgebounds::interval::pso::PsoOptions;
 use bridgebounds::interval::reference::{
     iam_bounds, monte_carlo, subinterval_bounds, BoundsSet, McOptions, McResult,
 };
-use bridgebounds::interval::refine::{refine, RefineOptions};
+use bridgebounds::interval::refine::{refine_with_progress, RefineOptions};
 use bridgebounds::interval::{Analysis, IamResult};
 use bridgebounds::progress::{self, Progress};
+use bridgebounds::report::figure::{Figure, Series, SeriesPlot, Style, BAND_COLOR};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -56,12 +59,21 @@ fn outputs_of(a: &ReproduceArgs) -> Vec<std::path::PathBuf> {
         a.out.join(format!("table{t}.csv")),
         a.out.join(format!("table{t}.md")),
     ];
-    match t {
-        2 => v.push(a.out.join("fig8_deflection_bounds.png")),
-        3 => v.push(a.out.join("fig11_moment_bounds.png")),
-        _ => {}
+    if let Some(stem) = figure_stem(t) {
+        v.push(a.out.join(format!("{stem}.svg")));
+        v.push(a.out.join(format!("{stem}.png")));
     }
     v
+}
+
+/// The file name (without extension) of a table's figure: the paper's Fig. 8 (deflection)
+/// or Fig. 11 (moment); Table 4 has none.
+fn figure_stem(table: u8) -> Option<&'static str> {
+    match table {
+        2 => Some("fig8_deflection_bounds"),
+        3 => Some("fig11_moment_bounds"),
+        _ => None,
+    }
 }
 
 /// A row of examples/paper/published.csv (an empty cell: the paper gives no value).
@@ -182,7 +194,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     super::precheck(&outputs_of(&a), &[], a.force)?;
     let mut rows: Vec<(f64, f64, CaseResult)> = Vec::new();
     // Time histories of the first profile at the figure's speed, one panel per η.
-    let mut panels: Vec<bridgebounds::plot::Panel> = Vec::new();
+    let mut panels: Vec<Figure> = Vec::new();
     let progress = super::progress::Bars::stderr(false);
     let cases = (plan.etas.len() * plan.speeds.len()) as u64;
     let all = progress::stage(&progress, &format!("table {}: cases", a.table), cases);
@@ -241,7 +253,7 @@ fn case_result(
     a: &ReproduceArgs,
     plan: &Plan,
     case: &Case<'_>,
-    panels: &mut Vec<bridgebounds::plot::Panel>,
+    panels: &mut Vec<Figure>,
     progress: &(dyn Progress + Sync),
 ) -> Result<CaseResult> {
     let Case {
@@ -263,7 +275,7 @@ fn case_result(
         acc.iam_s += t.elapsed().as_secs_f64();
         acc.iam_solves = iam.solves;
         let t = Instant::now();
-        let rf = refine(an, &sc, &iam, pso, &RefineOptions::default())?;
+        let rf = refine_with_progress(an, &sc, &iam, pso, &RefineOptions::default(), progress)?;
         acc.refined_s += t.elapsed().as_secs_f64();
         acc.refined_solves = acc.refined_solves.max(rf.solves);
         acc.refined_gap = acc.refined_gap.max(rf.gap[0]);
@@ -289,7 +301,7 @@ fn case_result(
         )?;
         acc.mcm_s += t.elapsed().as_secs_f64();
         if speed == plan.fig_speed && prof == 0 && a.table != 4 {
-            panels.push(figure_panel(a.table, eta, &iam, &b, &mc));
+            panels.push(figure_panel(a.table, case, &iam, &b, &mc, plan.samples));
         }
         acc.iam.0 += b.peak[0].lower;
         acc.iam.1 += b.peak[0].upper;
@@ -314,39 +326,86 @@ fn case_result(
     Ok(acc)
 }
 
-/// The figure's panel of one η: midpoint, IAM and Monte Carlo bounds against time.
+/// Size of one panel of the figure, px (two panels side by side fit an A4 page's width at
+/// 96 dpi in landscape; the PNG is twice as large).
+const PANEL_SIZE: (f64, f64) = (560.0, 320.0);
+
+/// The figure's panel of one case: the nominal (midpoint) response, the IAM's bounds (its
+/// band shaded) and the Monte Carlo envelope of `samples` full solves, against time.
 fn figure_panel(
     table: u8,
-    eta: f64,
+    case: &Case<'_>,
     iam: &IamResult,
     b: &BoundsSet,
     mc: &McResult,
-) -> bridgebounds::plot::Panel {
-    use bridgebounds::plot::{Panel, Series};
-    let s = if table == 3 { 1e-5 } else { 1e3 };
-    let ser = |label: &str, y: &[f64], color: [u8; 3], dashed: bool| Series {
-        label: label.into(),
-        x: iam.time.clone(),
-        y: y.iter().map(|v| v * s).collect(),
-        color,
-        dashed,
+    samples: usize,
+) -> Figure {
+    let (scale, quantity, y_label) = if table == 3 {
+        (1e-5, "bending moment", "bending moment (10⁵ N·m)")
+    } else {
+        (1e3, "deflection", "deflection (mm)")
     };
-    Panel {
-        title: format!("ETA = {eta}"),
-        xlabel: "TIME (S)".into(),
-        ylabel: if table == 3 {
-            "MOMENT (1E5 N M)".into()
-        } else {
-            "DEFLECTION (MM)".into()
-        },
+    let shown = |v: &[f64]| v.iter().map(|v| v * scale).collect::<Vec<f64>>();
+    let (mid, lo, up) = (
+        shown(&iam.midpoint[0]),
+        shown(&b.lower[0]),
+        shown(&b.upper[0]),
+    );
+    let (mc_lo, mc_up) = (shown(&mc.lower[0]), shown(&mc.upper[0]));
+    let style = |color, width, dash, label: String, class: &str| Style {
+        color,
+        width,
+        dash,
+        label,
+        class: class.into(),
+        dots: false,
+    };
+    let iam_style = style(BAND_COLOR, 2.0, None, "IAM bounds".into(), "iam");
+    let mc_style = style(
+        [0xd8, 0x43, 0x15],
+        1.5,
+        Some((6.0, 3.0)),
+        format!("Monte Carlo, {samples} samples"),
+        "mcm",
+    );
+    let t = iam.time.as_slice();
+    let plot = SeriesPlot {
+        title: format!(
+            "{quantity} at midspan of girder 4 · {} m/s · η = {}",
+            case.speed, case.eta
+        ),
+        x_label: "time (s)".into(),
+        y_label: y_label.into(),
         series: vec![
-            ser("MIDPOINT", &iam.midpoint[0], [0, 0, 0], false),
-            ser("IAM LOWER", &b.lower[0], [200, 30, 30], false),
-            ser("IAM UPPER", &b.upper[0], [200, 30, 30], false),
-            ser("MCM LOWER", &mc.lower[0], [30, 60, 200], true),
-            ser("MCM UPPER", &mc.upper[0], [30, 60, 200], true),
+            Series {
+                x: t,
+                y: &lo,
+                style: iam_style.clone(),
+            },
+            Series {
+                x: t,
+                y: &up,
+                style: iam_style,
+            },
+            Series {
+                x: t,
+                y: &mc_lo,
+                style: mc_style.clone(),
+            },
+            Series {
+                x: t,
+                y: &mc_up,
+                style: mc_style,
+            },
+            Series {
+                x: t,
+                y: &mid,
+                style: style([0x22; 3], 1.2, None, "nominal (midpoint)".into(), "mid"),
+            },
         ],
-    }
+        band: Some((0, 1)),
+    };
+    Figure::series(&plot, PANEL_SIZE.0, PANEL_SIZE.1)
 }
 
 /// Table 4: the cost of each method on the first case.
@@ -440,53 +499,98 @@ fn write_table(
     a: &ReproduceArgs,
     plan: &Plan,
     rows: &[(f64, f64, CaseResult)],
-    panels: &[bridgebounds::plot::Panel],
+    panels: &[Figure],
 ) -> Result<ExitCode> {
-    let (profiles, samples) = (plan.profiles, plan.samples);
     let pubs = published()?;
-    let find = |speed: f64, eta: f64| {
-        pubs.iter()
-            .find(|p| p.table == a.table && p.speed == speed && (p.eta - eta).abs() < 1e-9)
-    };
-    let (scale, unit) = if a.table == 3 {
+    let paper = |speed: f64, eta: f64| published_row(&pubs, a.table, speed, eta);
+    let csv = table_csv(a.table, plan, rows, &paper)?;
+    let md = table_markdown(a.table, plan, rows, &paper);
+    write_figure(a, panels)?;
+    let name = format!("table{}", a.table);
+    let (csv_path, md_path) = (
+        a.out.join(format!("{name}.csv")),
+        a.out.join(format!("{name}.md")),
+    );
+    super::write_output(&csv_path, &csv, &[], a.force)?;
+    super::write_output(&md_path, md.as_bytes(), &[], a.force)?;
+    println!("{md}");
+    eprintln!("wrote {} and {}", csv_path.display(), md_path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The published row of `table` at (speed, η), if the paper gives one.
+fn published_row(pubs: &[Published], table: u8, speed: f64, eta: f64) -> Option<&Published> {
+    pubs.iter()
+        .find(|p| p.table == table && p.speed == speed && (p.eta - eta).abs() < 1e-9)
+}
+
+/// The published values' unit in SI (the paper gives mm and 10⁵ N·m) and its name.
+fn paper_unit(table: u8) -> (f64, &'static str) {
+    if table == 3 {
         (1e5, "1e5 N·m")
     } else {
         (1e-3, "mm")
-    };
-    let rel = |x: f64, r: f64| 100.0 * (x - r) / r.abs();
+    }
+}
+
+/// table2.csv / table3.csv: one record per case, SI units, the paper's values converted.
+fn table_csv<'p>(
+    table: u8,
+    plan: &Plan,
+    rows: &[(f64, f64, CaseResult)],
+    paper: &dyn Fn(f64, f64) -> Option<&'p Published>,
+) -> Result<Vec<u8>> {
+    let (scale, _) = paper_unit(table);
+    let opt = |v: Option<f64>| v.map(|x| format!("{:.6e}", x * scale)).unwrap_or_default();
+    let e6 = |x: f64| format!("{x:.6e}");
     let mut csv = super::csv_out::CsvOut::new();
     csv.record(TABLE_COLUMNS)?;
-    let mut md = format!(
-        "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {profiles} good-road profiles, MCM with {samples} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|; refined: attained by full solves [outer bound], largest gap of any profile.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % | refined upper [outer] | refined lower [outer] | gap % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-        a.table,
-        if a.table == 3 { "bending moment" } else { "deflection" }
-    );
-    let opt = |v: Option<f64>, s: f64| v.map(|x| format!("{:.6e}", x * s)).unwrap_or_default();
     for (speed, eta, r) in rows {
-        let p = find(*speed, *eta);
-        let pv = |i: usize| p.and_then(|p| p.v[i]);
-        let e6 = |x: f64| format!("{x:.6e}");
+        let pv = |i: usize| paper(*speed, *eta).and_then(|p| p.v[i]);
         csv.record([
             speed.to_string(),
             eta.to_string(),
             e6(r.iam.1),
             e6(r.sub.1),
             e6(r.mcm.1),
-            opt(pv(0), scale),
-            opt(pv(2), scale),
+            opt(pv(0)),
+            opt(pv(2)),
             e6(r.iam.0),
             e6(r.sub.0),
             e6(r.mcm.0),
-            opt(pv(3), scale),
-            opt(pv(5), scale),
+            opt(pv(3)),
+            opt(pv(5)),
             e6(r.refined.1),
             e6(r.refined_outer.1),
             e6(r.refined.0),
             e6(r.refined_outer.0),
             format!("{:.6}", r.refined_gap),
             r.refined_solves.to_string(),
-            format!("{:.4}", r.refined_s / profiles as f64),
+            format!("{:.4}", r.refined_s / plan.profiles as f64),
         ])?;
+    }
+    csv.into_bytes()
+}
+
+/// table2.md / table3.md: the caption and one row per case in the paper's units, the
+/// published values in parentheses.
+fn table_markdown<'p>(
+    table: u8,
+    plan: &Plan,
+    rows: &[(f64, f64, CaseResult)],
+    paper: &dyn Fn(f64, f64) -> Option<&'p Published>,
+) -> String {
+    let (scale, unit) = paper_unit(table);
+    let rel = |x: f64, r: f64| 100.0 * (x - r) / r.abs();
+    let mut md = format!(
+        "Table {} — bounds of the maximum {} of girder 4 at midspan ({unit}); ours averaged over {} good-road profiles, MCM with {} samples; paper values in parentheses; relative difference (IAM − MCM)/|MCM|; refined: attained by full solves [outer bound], largest gap of any profile.\n\n| Speed (m/s) | η | IAM upper | IAM+sub upper | MCM upper | rel. diff. % | IAM lower | IAM+sub lower | MCM lower | rel. diff. % | refined upper [outer] | refined lower [outer] | gap % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        table,
+        if table == 3 { "bending moment" } else { "deflection" },
+        plan.profiles,
+        plan.samples
+    );
+    for (speed, eta, r) in rows {
+        let pv = |i: usize| paper(*speed, *eta).and_then(|p| p.v[i]);
         let pp = |i: usize| pv(i).map(|v| format!(" ({v:.2})")).unwrap_or_default();
         let prel = |a: usize, b: usize| match (pv(a), pv(b)) {
             (Some(x), Some(y)) => format!(" ({:.2})", rel(x, y)),
@@ -500,33 +604,20 @@ fn write_table(
             r.refined.1 / scale, r.refined_outer.1 / scale, r.refined.0 / scale, r.refined_outer.0 / scale, 100.0 * r.refined_gap
         );
     }
-    let name = format!("table{}", a.table);
-    if !panels.is_empty() {
-        let fig = a.out.join(if a.table == 3 {
-            "fig11_moment_bounds.png"
-        } else {
-            "fig8_deflection_bounds.png"
-        });
-        bridgebounds::plot::render_png(panels, 2, 640, 420, &fig)?;
-        eprintln!("wrote {}", fig.display());
-    }
-    super::write_output(
-        &a.out.join(format!("{name}.csv")),
-        &csv.into_bytes()?,
-        &[],
-        a.force,
-    )?;
-    super::write_output(
-        &a.out.join(format!("{name}.md")),
-        md.as_bytes(),
-        &[],
-        a.force,
-    )?;
-    println!("{md}");
-    eprintln!(
-        "wrote {} and {}",
-        a.out.join(format!("{name}.csv")).display(),
-        a.out.join(format!("{name}.md")).display()
-    );
-    Ok(ExitCode::SUCCESS)
+    md
+}
+
+/// The figure's panels, two per row, as SVG and as PNG (twice the size) beside the tables.
+fn write_figure(a: &ReproduceArgs, panels: &[Figure]) -> Result<()> {
+    let Some(stem) = figure_stem(a.table).filter(|_| !panels.is_empty()) else {
+        return Ok(());
+    };
+    let svg = a.out.join(format!("{stem}.svg"));
+    let png = a.out.join(format!("{stem}.png"));
+    let svg_text = bridgebounds::report::svg::sheet(panels, 2);
+    super::write_output(&svg, svg_text.as_bytes(), &[], a.force)?;
+    let png_bytes = bridgebounds::report::raster::render_sheet_png(panels, 2);
+    super::write_output(&png, &png_bytes, &[], a.force)?;
+    eprintln!("wrote {} and {}", svg.display(), png.display());
+    Ok(())
 }

@@ -16,7 +16,6 @@ pub mod campaign;
 pub mod check;
 pub mod ingest;
 pub mod output;
-pub mod plot;
 pub mod predict;
 pub mod report;
 pub mod store;

@@ -1,6 +1,9 @@
-//! The plot model of one channel in one run: everything already in pixels (axes, ticks,
-//! decimated polylines, markers, labels), so that the SVG writer and the PNG rasteriser draw
-//! the same figure and neither knows about sensors or units.
+//! The plot model: everything already in pixels (axes, ticks, decimated polylines, markers,
+//! labels), so that the SVG writer and the PNG rasteriser draw the same figure and neither
+//! knows about sensors, units or methods. Two kinds are built here: the plot of one channel
+//! in one run ([`Figure::channel`], the check report's) and a plot of labelled series
+//! ([`Figure::series`]: `reproduce`'s bounds against time, one panel per η), each line
+//! carrying its [`Style`].
 
 use super::{Channel, ChannelBounds};
 use crate::check::SensorCheck;
@@ -34,16 +37,18 @@ pub enum Role {
     Outside,
 }
 
-/// How a [`Role`] is drawn.
-#[derive(Clone, Copy, Debug)]
+/// How a line is drawn and what the legend calls it.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Style {
     pub color: [u8; 3],
     pub width: f64,
     /// Dash and gap lengths, px.
     pub dash: Option<(f64, f64)>,
-    pub label: &'static str,
-    /// Short CSS class of the SVG element.
-    pub class: &'static str,
+    pub label: String,
+    /// Short CSS class of the SVG element (one class per style of a document).
+    pub class: String,
+    /// Drawn as round dots, one per point (the legend shows one dot), not as a line.
+    pub dots: bool,
 }
 
 /// Colour of the band between lower and upper (drawn at [`BAND_ALPHA`]).
@@ -56,12 +61,13 @@ pub const GRID_COLOR: [u8; 3] = [0xe3, 0xe3, 0xe3];
 
 impl Role {
     pub fn style(self) -> Style {
-        let s = |color, width, dash, label, class| Style {
+        let s = |color, width, dash, label: &str, class: &str| Style {
             color,
             width,
             dash,
-            label,
-            class,
+            label: label.into(),
+            class: class.into(),
+            dots: false,
         };
         match self {
             Role::Measured => s([0x22, 0x22, 0x22], 1.0, None, "measured", "m"),
@@ -76,7 +82,10 @@ impl Role {
                 "judged envelope",
                 "env",
             ),
-            Role::Outside => s([0xd5, 0x00, 0x00], 4.0, None, "outside", "out"),
+            Role::Outside => Style {
+                dots: true,
+                ..s([0xd5, 0x00, 0x00], 4.0, None, "outside", "out")
+            },
         }
     }
 }
@@ -84,7 +93,7 @@ impl Role {
 /// One polyline, split where the data has gaps.
 #[derive(Clone, Debug)]
 pub struct Line {
-    pub role: Role,
+    pub style: Style,
     pub segments: Vec<Vec<(f64, f64)>>,
 }
 
@@ -97,7 +106,7 @@ pub struct Label {
     pub anchor: &'static str,
 }
 
-/// One channel plot, in pixels.
+/// One plot, in pixels.
 #[derive(Clone, Debug)]
 pub struct Figure {
     pub width: f64,
@@ -109,7 +118,7 @@ pub struct Figure {
     /// Tick positions (px along the axis) and labels.
     pub x_ticks: Vec<(f64, String)>,
     pub y_ticks: Vec<(f64, String)>,
-    /// Polygon between lower and upper.
+    /// Polygon between lower and upper (filled in [`BAND_COLOR`]).
     pub band: Vec<(f64, f64)>,
     pub lines: Vec<Line>,
     /// Samples the check counted outside the envelope.
@@ -118,7 +127,8 @@ pub struct Figure {
     pub worst: Option<((f64, f64), Label)>,
     /// Shown in the middle of the plot area when there is nothing to plot.
     pub note: Option<String>,
-    pub legend: Vec<Role>,
+    /// The legend's entries, left to right.
+    pub legend: Vec<Style>,
     /// Data → pixel map of the y axis (`None` when there is no finite value).
     pub y_scale: Option<Scale>,
 }
@@ -279,18 +289,46 @@ const LEGEND_ORDER: [Role; 7] = [
     Role::Outside,
 ];
 
+/// The plot area of a `width` × `height` plot: room for the tick labels and the rotated y
+/// label on the left, the title and legend rows above, the x label below.
+fn plot_area(width: f64, height: f64) -> Rect {
+    // Half-pixel edges: the 1 px frame falls on whole pixels (crisp in a browser).
+    Rect {
+        x: 64.5,
+        y: 42.5,
+        w: width - 64.0 - 14.0,
+        h: height - 42.0 - 44.0,
+    }
+}
+
+/// One series of a [`SeriesPlot`]: values against x (a NaN splits the line) and how they
+/// are drawn. Series of the same label share one legend entry (a lower and an upper bound).
+#[derive(Clone, Debug)]
+pub struct Series<'a> {
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub style: Style,
+}
+
+/// What a plot of labelled series shows, in data units; [`Figure::series`] maps it to
+/// pixels.
+#[derive(Clone, Debug)]
+pub struct SeriesPlot<'a> {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    /// Drawn in order (the last on top).
+    pub series: Vec<Series<'a>>,
+    /// Indices of two series (lower, upper) whose band is shaded.
+    pub band: Option<(usize, usize)>,
+}
+
 impl Figure {
     /// The plot of one channel: measured, the band and lines of the bounds, the best fit,
     /// the samples outside and the worst exceedance, against seconds since entry.
     pub fn channel(ch: &Channel, check: Option<&SensorCheck>, title: &str) -> Figure {
         let (k, unit) = display_unit(&ch.unit);
-        // Half-pixel edges: the 1 px frame falls on whole pixels (crisp in a browser).
-        let area = Rect {
-            x: 64.5,
-            y: 42.5,
-            w: WIDTH - 64.0 - 14.0,
-            h: HEIGHT - 42.0 - 44.0,
-        };
+        let (size, area) = ((WIDTH, HEIGHT), plot_area(WIDTH, HEIGHT));
         let (x0, x1) = ch.window_s;
         let b = ch.bounds.as_ref();
         let e = ch.envelope.as_ref();
@@ -300,13 +338,12 @@ impl Figure {
                 .chain(b.iter().chain(e.iter()).map(|b| b.lower.as_slice()))
                 .chain(b.iter().chain(e.iter()).map(|b| b.upper.as_slice())),
         );
-        let mut fig = Figure::frame(
-            area,
-            title,
-            (&ch.quantity, unit),
-            (x0, x1),
-            (lo * k, hi * k),
-        );
+        let y_label = if unit.is_empty() {
+            ch.quantity.to_string()
+        } else {
+            format!("{} ({unit})", ch.quantity)
+        };
+        let mut fig = Figure::frame(size, area, title, y_label, (x0, x1), (lo * k, hi * k));
         if ch.from_start {
             fig.x_label = "time since the run's start (s)".into();
         }
@@ -320,46 +357,87 @@ impl Figure {
         let py = |v: &[f64]| v.iter().map(|&v| sy.px(v * k)).collect::<Vec<_>>();
         if let Some(e) = e {
             let ex = px(&e.t);
-            fig.add_line(Role::Envelope, &ex, &py(&e.upper));
-            fig.add_line(Role::Envelope, &ex, &py(&e.lower));
+            fig.add_line(Role::Envelope.style(), &ex, &py(&e.upper));
+            fig.add_line(Role::Envelope.style(), &ex, &py(&e.lower));
         }
         if let Some(b) = b {
             fig.add_bounds(b, &px(&b.t), &py);
         }
         if !ch.fit_t.is_empty() {
-            fig.add_line(Role::Fit, &px(&ch.fit_t), &py(&ch.fit_value));
+            fig.add_line(Role::Fit.style(), &px(&ch.fit_t), &py(&ch.fit_value));
         }
         let (mx, my) = (px(&ch.t), py(&ch.measured));
-        fig.add_line(Role::Measured, &mx, &my);
+        fig.add_line(Role::Measured.style(), &mx, &my);
         fig.add_outside(ch, &sx, &sy, k);
         if let Some(c) = check {
             fig.add_worst(ch, c, (&sx, &sy), (k, unit));
         }
-        fig.legend
-            .sort_by_key(|r| LEGEND_ORDER.iter().position(|o| o == r));
+        let rank = |s: &Style| LEGEND_ORDER.iter().position(|r| r.style().class == s.class);
+        fig.legend.sort_by_key(rank);
         fig.legend.dedup();
         fig
     }
 
-    /// Axes, ticks and labels, no data.
+    /// A plot of labelled series of `width` × `height` px: the series against x, the band
+    /// between two of them shaded, one legend entry per label in the order first drawn.
+    /// The axes span every finite value (y padded by 6 %).
+    pub fn series(plot: &SeriesPlot, width: f64, height: f64) -> Figure {
+        let area = plot_area(width, height);
+        let (x0, x1) = extent(plot.series.iter().map(|s| s.x));
+        let (lo, hi) = extent(plot.series.iter().map(|s| s.y));
+        let x = if x0.is_finite() { (x0, x1) } else { (0.0, 1.0) };
+        let mut fig = Figure::frame(
+            (width, height),
+            area,
+            &plot.title,
+            plot.y_label.clone(),
+            x,
+            (lo, hi),
+        );
+        fig.x_label = plot.x_label.clone();
+        let Some(sy) = fig.y_scale else {
+            fig.note = Some("no finite value to plot".into());
+            return fig;
+        };
+        let sx = fig.x_scale(x.0, x.1);
+        let pixels = |s: &Series| -> (Vec<f64>, Vec<f64>) {
+            (
+                s.x.iter().map(|&v| sx.px(v)).collect(),
+                s.y.iter().map(|&v| sy.px(v)).collect(),
+            )
+        };
+        if let Some((l, u)) = plot.band {
+            let ((xl, yl), (xu, yu)) = (pixels(&plot.series[l]), pixels(&plot.series[u]));
+            if xl == xu {
+                fig.band = band_between(&xl, &yl, &yu);
+            }
+        }
+        for s in &plot.series {
+            let (xs, ys) = pixels(s);
+            fig.add_line(s.style.clone(), &xs, &ys);
+        }
+        let mut seen = std::collections::HashSet::new();
+        fig.legend.retain(|s| seen.insert(s.label.clone()));
+        fig
+    }
+
+    /// Axes, ticks and labels of a `size` plot with the plot area `area`, no data; the x
+    /// label says seconds since entry until the caller says otherwise.
     fn frame(
+        size: (f64, f64),
         area: Rect,
         title: &str,
-        (q, unit): (&str, &str),
+        y_label: String,
         x: (f64, f64),
         y: (f64, f64),
     ) -> Figure {
         let mut fig = Figure {
-            width: WIDTH,
-            height: HEIGHT,
+            width: size.0,
+            height: size.1,
             area,
             title: title.to_string(),
             x_label: "time since entry (s)".into(),
-            y_label: if unit.is_empty() {
-                q.to_string()
-            } else {
-                format!("{q} ({unit})")
-            },
+            y_label,
             x_ticks: vec![],
             y_ticks: vec![],
             band: vec![],
@@ -398,26 +476,20 @@ impl Figure {
         }
     }
 
-    fn add_line(&mut self, role: Role, xs: &[f64], ys: &[f64]) {
+    fn add_line(&mut self, style: Style, xs: &[f64], ys: &[f64]) {
         let segments = decimate(xs, ys, DECIMATE_EPS);
         if segments.iter().any(|s| !s.is_empty()) {
-            self.lines.push(Line { role, segments });
-            self.legend.push(role);
+            self.legend.push(style.clone());
+            self.lines.push(Line { style, segments });
         }
     }
 
     fn add_bounds(&mut self, b: &ChannelBounds, xs: &[f64], py: &dyn Fn(&[f64]) -> Vec<f64>) {
         let (lo, mid, up) = (py(&b.lower), py(&b.midpoint), py(&b.upper));
-        let upper = decimate(xs, &up, DECIMATE_EPS);
-        let lower = decimate(xs, &lo, DECIMATE_EPS);
-        if let (Some(u), Some(l)) = (upper.first(), lower.first()) {
-            if upper.len() == 1 && lower.len() == 1 {
-                self.band = u.iter().chain(l.iter().rev()).copied().collect();
-            }
-        }
-        self.add_line(Role::Upper, xs, &up);
-        self.add_line(Role::Midpoint, xs, &mid);
-        self.add_line(Role::Lower, xs, &lo);
+        self.band = band_between(xs, &lo, &up);
+        self.add_line(Role::Upper.style(), xs, &up);
+        self.add_line(Role::Midpoint.style(), xs, &mid);
+        self.add_line(Role::Lower.style(), xs, &lo);
     }
 
     /// One marker per pixel of the samples the check counted outside.
@@ -436,7 +508,7 @@ impl Figure {
             }
         }
         if !self.outside.is_empty() {
-            self.legend.push(Role::Outside);
+            self.legend.push(Role::Outside.style());
         }
     }
 
@@ -464,6 +536,18 @@ impl Figure {
             anchor: "start",
         };
         self.worst = Some((p, label));
+    }
+}
+
+/// The polygon between a lower and an upper line of the same x pixels (upper left to
+/// right, then lower back), empty when either has a gap: a band is shaded only where it is
+/// whole.
+fn band_between(xs: &[f64], lower: &[f64], upper: &[f64]) -> Vec<(f64, f64)> {
+    let upper = decimate(xs, upper, DECIMATE_EPS);
+    let lower = decimate(xs, lower, DECIMATE_EPS);
+    match (upper.as_slice(), lower.as_slice()) {
+        ([u], [l]) => u.iter().chain(l.iter().rev()).copied().collect(),
+        _ => vec![],
     }
 }
 
@@ -500,6 +584,109 @@ mod tests {
         let t = nice_ticks(-1.7, 0.4, 5);
         assert_eq!(t, vec![-1.5, -1.0, -0.5, 0.0]);
         assert_eq!(tick_label(-1.5, &t), "−1.5");
+    }
+
+    fn style(label: &str, class: &str) -> Style {
+        Style {
+            color: [0, 0, 0],
+            width: 1.0,
+            dash: None,
+            label: label.into(),
+            class: class.into(),
+            dots: false,
+        }
+    }
+
+    #[test]
+    fn a_series_point_maps_to_its_pixel() {
+        // y over [0, 1], padded by 6 % to [−0.06, 1.06]; a 560 × 340 plot has its area at
+        // x 64.5 + 482 px and y 42.5 + 254 px (y downwards)
+        let x = [0.0, 5.0, 10.0];
+        let (peak, top, floor) = ([0.0, 0.5, 0.0], [1.0; 3], [0.0; 3]);
+        let plot = SeriesPlot {
+            title: "t".into(),
+            x_label: "time (s)".into(),
+            y_label: "deflection (mm)".into(),
+            series: vec![
+                Series {
+                    x: &x,
+                    y: &floor,
+                    style: style("bounds", "b"),
+                },
+                Series {
+                    x: &x,
+                    y: &top,
+                    style: style("bounds", "b"),
+                },
+                Series {
+                    x: &x,
+                    y: &peak,
+                    style: style("nominal", "n"),
+                },
+            ],
+            band: Some((0, 1)),
+        };
+        let f = Figure::series(&plot, 560.0, 340.0);
+        assert_eq!(
+            f.area,
+            Rect {
+                x: 64.5,
+                y: 42.5,
+                w: 482.0,
+                h: 254.0
+            }
+        );
+        let want = (64.5 + 0.5 * 482.0, 42.5 + 254.0 * (1.06 - 0.5) / 1.12);
+        assert!((want.1 - 169.5).abs() < 1e-12);
+        let near =
+            |p: (f64, f64), q: (f64, f64)| (p.0 - q.0).abs() < 1e-9 && (p.1 - q.1).abs() < 1e-9;
+        let nominal = &f.lines[2];
+        assert_eq!(nominal.style.label, "nominal");
+        assert!(
+            nominal.segments[0].iter().any(|&p| near(p, want)),
+            "{:?}",
+            nominal.segments
+        );
+        // the upper bound at the top of the padded range, the lower at its bottom
+        let y_of = |v: f64| 42.5 + 254.0 * (1.06 - v) / 1.12;
+        assert!(f.lines[1].segments[0]
+            .iter()
+            .all(|p| (p.1 - y_of(1.0)).abs() < 1e-9));
+        assert!(f.lines[0].segments[0]
+            .iter()
+            .all(|p| (p.1 - y_of(0.0)).abs() < 1e-9));
+        // x spans the data exactly: the first and last points at the area's edges
+        assert!(near(f.lines[0].segments[0][0], (64.5, y_of(0.0))));
+        assert!(near(
+            *f.lines[0].segments[0].last().unwrap(),
+            (546.5, y_of(0.0))
+        ));
+        // one legend entry per label, in the order drawn; the band between the two bounds
+        let labels: Vec<&str> = f.legend.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["bounds", "nominal"]);
+        assert_eq!(f.band.len(), 4, "{:?}", f.band);
+        assert_eq!(f.x_label, "time (s)");
+        assert_eq!(f.x_ticks.first().map(|t| t.1.as_str()), Some("0"));
+        assert_eq!(f.x_ticks.last().map(|t| t.1.as_str()), Some("10"));
+    }
+
+    #[test]
+    fn a_series_plot_without_finite_values_says_so() {
+        let x = [0.0, 1.0];
+        let y = [f64::NAN; 2];
+        let plot = SeriesPlot {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![Series {
+                x: &x,
+                y: &y,
+                style: style("a", "a"),
+            }],
+            band: None,
+        };
+        let f = Figure::series(&plot, 400.0, 300.0);
+        assert!(f.lines.is_empty() && f.note.is_some());
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! A [`Figure`] as a PNG image, at twice the SVG's size for print: lines stamped as
 //! anti-aliased discs along each segment, the band filled by scanlines, text from the DejaVu
-//! Sans bitmaps generated at 2 × 11 px into [`super::font`]. Nothing here knows about
-//! sensors or units.
+//! Sans bitmaps generated at 2 × 11 px into [`super::font`]. [`render_sheet_png`] lays
+//! figures out in a grid as one image. Nothing here knows about sensors or units.
 
 use super::figure::{
     Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
@@ -186,6 +186,31 @@ fn glyph(ch: char) -> (char, u8, i8, u8, &'static str) {
 
 /// The figure as PNG bytes, at twice the SVG's pixel size.
 pub fn render_png(f: &Figure) -> Vec<u8> {
+    draw(f).png()
+}
+
+/// `figs` in a grid of `cols` columns (each cell as large as the largest figure, white
+/// around smaller ones) as PNG bytes, at twice the SVG's pixel size.
+pub fn render_sheet_png(figs: &[Figure], cols: usize) -> Vec<u8> {
+    let cols = cols.max(1);
+    let drawn: Vec<Canvas> = figs.iter().map(draw).collect();
+    let cw = drawn.iter().map(|c| c.w).max().unwrap_or(1);
+    let ch = drawn.iter().map(|c| c.h).max().unwrap_or(1);
+    let rows = figs.len().div_ceil(cols).max(1);
+    let mut sheet = Canvas::new(cw * cols.min(figs.len().max(1)), ch * rows);
+    for (i, c) in drawn.iter().enumerate() {
+        let (x0, y0) = ((i % cols) * cw, (i / cols) * ch);
+        for y in 0..c.h {
+            let row = &c.px[y * c.w..(y + 1) * c.w];
+            let at = (y0 + y) * sheet.w + x0;
+            sheet.px[at..at + c.w].copy_from_slice(row);
+        }
+    }
+    sheet.png()
+}
+
+/// The figure drawn on a canvas of twice its pixel size.
+fn draw(f: &Figure) -> Canvas {
     let mut c = Canvas::new((f.width * SCALE) as usize, (f.height * SCALE) as usize);
     let s = |p: (f64, f64)| (p.0 * SCALE, p.1 * SCALE);
     let a = f.area;
@@ -208,7 +233,7 @@ pub fn render_png(f: &Figure) -> Vec<u8> {
         c.fill(&poly, BAND_COLOR, BAND_ALPHA);
     }
     for l in &f.lines {
-        let st = l.role.style();
+        let st = &l.style;
         for seg in &l.segments {
             let pts: Vec<_> = seg.iter().map(|&p| s(p)).collect();
             c.polyline(
@@ -242,22 +267,21 @@ pub fn render_png(f: &Figure) -> Vec<u8> {
     c.text(26.0, (y0 + y1) / 2.0, &f.y_label, "middle", true);
     c.text(x0, TITLE_Y * SCALE, &f.title, "start", false);
     legend(&mut c, f);
-    c.png()
+    c
 }
 
 fn legend(c: &mut Canvas, f: &Figure) {
     let mut x = f.area.x * SCALE;
     let y = LEGEND_Y * SCALE;
-    for r in &f.legend {
-        let st = r.style();
-        let pts = if *r == Role::Outside {
+    for st in &f.legend {
+        let pts = if st.dots {
             vec![(x + 18.0, y - 8.0)]
         } else {
             vec![(x, y - 8.0), (x + 36.0, y - 8.0)]
         };
         let dash = st.dash.map(|(d, g)| (d * SCALE, g * SCALE));
         c.polyline(&pts, st.width * SCALE, st.color, dash);
-        c.text(x + 44.0, y, st.label, "start", false);
+        c.text(x + 44.0, y, &st.label, "start", false);
         let w: f64 = st.label.chars().map(|ch| glyph(ch).1 as f64).sum();
         x += 44.0 + w + 32.0;
     }

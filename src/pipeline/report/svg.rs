@@ -1,9 +1,10 @@
-//! A [`Figure`] as inline SVG. Styles are CSS classes ([`CSS`], put once in the page's
+//! A [`Figure`] as inline SVG. Styles are CSS classes ([`css`], put once in the page's
 //! `<style>`) so that each plot carries only its coordinates; text uses the reader's
-//! sans-serif font (no font is embedded or fetched).
+//! sans-serif font (no font is embedded or fetched). [`sheet`] lays figures out in a grid
+//! as one standalone SVG file with its own `<style>`.
 
 use super::figure::{
-    Figure, Role, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
+    Figure, Role, Style, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
 };
 use std::fmt::Write as _;
 
@@ -11,8 +12,25 @@ fn hex(c: [u8; 3]) -> String {
     format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }
 
-/// The classes every plot uses.
+/// The classes every plot of the check report uses.
 pub fn css() -> String {
+    let mut o = base_css();
+    for r in [
+        Role::Measured,
+        Role::Lower,
+        Role::Midpoint,
+        Role::Upper,
+        Role::Fit,
+        Role::Envelope,
+        Role::Outside,
+    ] {
+        o.push_str(&line_css(&r.style()));
+    }
+    o
+}
+
+/// The classes of the frame, grid, band and text of every plot.
+fn base_css() -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
@@ -24,33 +42,63 @@ pub fn css() -> String {
         hex(GRID_COLOR),
         hex(BAND_COLOR)
     );
-    for r in [
-        Role::Measured,
-        Role::Lower,
-        Role::Midpoint,
-        Role::Upper,
-        Role::Fit,
-        Role::Envelope,
-        Role::Outside,
-    ] {
-        let s = r.style();
-        let dash = s
-            .dash
-            .map(|(a, b)| format!(";stroke-dasharray:{a} {b}"))
-            .unwrap_or_default();
-        let cap = if r == Role::Outside {
-            ";stroke-linecap:round"
-        } else {
-            ";stroke-linejoin:round"
-        };
+    o
+}
+
+/// The class of one line style (dots are zero-length strokes with round caps).
+fn line_css(s: &Style) -> String {
+    let dash = s
+        .dash
+        .map(|(a, b)| format!(";stroke-dasharray:{a} {b}"))
+        .unwrap_or_default();
+    let cap = if s.dots {
+        ";stroke-linecap:round"
+    } else {
+        ";stroke-linejoin:round"
+    };
+    format!(
+        ".{}{{fill:none;stroke:{};stroke-width:{}{dash}{cap}}}\n",
+        s.class,
+        hex(s.color),
+        s.width
+    )
+}
+
+/// `figs` in a grid of `cols` columns (each cell as large as the largest figure) as one
+/// standalone SVG document: white background, the classes of the lines drawn in its own
+/// `<style>`.
+pub fn sheet(figs: &[Figure], cols: usize) -> String {
+    let cols = cols.max(1);
+    let cw = figs.iter().map(|f| f.width).fold(0.0, f64::max);
+    let ch = figs.iter().map(|f| f.height).fold(0.0, f64::max);
+    let (w, h) = (
+        cw * cols.min(figs.len().max(1)) as f64,
+        ch * figs.len().div_ceil(cols).max(1) as f64,
+    );
+    let mut style = base_css();
+    let mut classes = std::collections::BTreeSet::new();
+    for s in figs
+        .iter()
+        .flat_map(|f| f.lines.iter().map(|l| &l.style).chain(&f.legend))
+    {
+        if classes.insert(s.class.clone()) {
+            style.push_str(&line_css(s));
+        }
+    }
+    let mut o = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\">\n<style>\n{style}</style>\n<rect width=\"100%\" height=\"100%\" fill=\"#fff\"/>\n"
+    );
+    for (i, f) in figs.iter().enumerate() {
+        let (x, y) = ((i % cols) as f64 * cw, (i / cols) as f64 * ch);
         let _ = writeln!(
             o,
-            ".{}{{fill:none;stroke:{};stroke-width:{}{dash}{cap}}}",
-            s.class,
-            hex(s.color),
-            s.width
+            "<g transform=\"translate({} {})\">{}</g>",
+            n(x),
+            n(y),
+            render(f)
         );
     }
+    o.push_str("</svg>\n");
     o
 }
 
@@ -101,7 +149,7 @@ pub fn render(f: &Figure) -> String {
         let _ = write!(
             o,
             "<path class=\"{}\" d=\"{}\"/>",
-            l.role.style().class,
+            l.style.class,
             d.join("")
         );
     }
@@ -201,9 +249,8 @@ fn axes(o: &mut String, f: &Figure) {
 fn legend(o: &mut String, f: &Figure) {
     let mut x = f.area.x;
     let y = LEGEND_Y;
-    for r in &f.legend {
-        let s = r.style();
-        let d = if *r == Role::Outside {
+    for s in &f.legend {
+        let d = if s.dots {
             format!("M{} {}h0", n(x + 9.0), n(y - 4.0))
         } else {
             format!("M{} {}h18", n(x), n(y - 4.0))
@@ -214,7 +261,7 @@ fn legend(o: &mut String, f: &Figure) {
             "<text x=\"{}\" y=\"{}\">{}</text>",
             n(x + 22.0),
             n(y),
-            s.label
+            escape(&s.label)
         );
         x += 22.0 + 5.8 * s.label.chars().count() as f64 + 16.0;
     }

@@ -11,13 +11,14 @@ use bridgebounds::interval::reference::{
     expansion, global_peak_bounds, iam_bounds, monte_carlo, subinterval_bounds, BoundsSet,
     McOptions, McResult,
 };
-use bridgebounds::interval::refine::{describe_split, refine, RefineOptions, RefinedBounds};
+use bridgebounds::interval::refine::{
+    describe_split, refine_with_progress, RefineOptions, RefinedBounds,
+};
 use bridgebounds::interval::{Analysis, IamResult, Scenario};
 use bridgebounds::model::bridge::{describe_toml_error, Bridge, BridgeSpec};
 use bridgebounds::model::vehicle::{VehicleSpec, PRESETS};
 use bridgebounds::progress::Progress;
 use clap::Args;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -146,8 +147,8 @@ pub fn run(a: BoundsArgs) -> Result<ExitCode> {
     warn_inert_parameters(&an, &iam, names.len());
     let sub = subintervals(&a, &an, &sc, &iam, &pso)?;
     let signs: Vec<f64> = bounds.peak.iter().map(|p| p.sign).collect();
-    let refined = refinement(&a, &an, &sc, &iam, &pso)?;
     let bars = super::progress::Bars::stderr(false);
+    let refined = refinement(&a, &an, &sc, &iam, &pso, &bars)?;
     let mc = monte_carlo_peaks(&a, &an, &sc, &signs, &bars)?;
     let global = global_peaks(&a, &an, &sc, &signs, &bars)?;
     let res = Results {
@@ -377,13 +378,15 @@ fn subintervals(
     Ok(Some(subinterval_bounds(an, sc, &split, pso)?))
 }
 
-/// The refinement with full solves and its wall time (s), unless `--method iam`.
+/// The refinement with full solves and its wall time (s), unless `--method iam`; its stages
+/// reported to `progress`.
 fn refinement(
     a: &BoundsArgs,
     an: &Analysis,
     sc: &Scenario,
     iam: &IamResult,
     pso: &PsoOptions,
+    progress: &(dyn Progress + Sync),
 ) -> Result<Option<(RefinedBounds, f64)>> {
     if a.method != "refined" {
         return Ok(None);
@@ -396,7 +399,7 @@ fn refinement(
         ..RefineOptions::default()
     };
     let t = std::time::Instant::now();
-    let r = refine(an, sc, iam, pso, &opts)?;
+    let r = refine_with_progress(an, sc, iam, pso, &opts, progress)?;
     Ok(Some((r, t.elapsed().as_secs_f64())))
 }
 
@@ -599,54 +602,62 @@ fn print_contributions(an: &Analysis, r: &Results) {
 }
 
 /// bounds.csv: per step the midpoint and the bounds of every method that ran.
-fn bounds_csv(r: &Results) -> String {
-    let mut csv = String::from("time [s],front_axle_x [m]");
+fn bounds_csv(r: &Results) -> Result<Vec<u8>> {
+    let mut csv = super::csv_out::CsvOut::new();
+    csv.record(bounds_csv_header(r))?;
     let rf = r.refined.as_ref().map(|(x, _)| x);
-    for n in &r.names {
-        let _ = write!(csv, ",{n} midpoint,{n} iam_lower,{n} iam_upper");
-        if r.sub.is_some() {
-            let _ = write!(csv, ",{n} iam_sub_lower,{n} iam_sub_upper");
-        }
-        if rf.is_some() {
-            let _ = write!(
-                csv,
-                ",{n} refined_lower,{n} refined_upper,{n} refined_outer_lower,{n} refined_outer_upper"
-            );
-        }
-        if r.mc.is_some() {
-            let _ = write!(csv, ",{n} mcm_lower,{n} mcm_upper");
-        }
-    }
-    csv.push('\n');
     let (iam, b) = (r.iam, &r.bounds);
+    let e9 = |csv: &mut super::csv_out::CsvOut, vs: &[f64]| -> Result<()> {
+        vs.iter()
+            .try_for_each(|v| csv.field(format_args!("{v:.9e}")))
+    };
     for t in 0..iam.time.len() {
-        let _ = write!(csv, "{:.6},{:.6}", iam.time[t], iam.front_axle_x[t]);
+        csv.field(format_args!("{:.6}", iam.time[t]))?;
+        csv.field(format_args!("{:.6}", iam.front_axle_x[t]))?;
         for k in 0..r.names.len() {
-            let _ = write!(
-                csv,
-                ",{:.9e},{:.9e},{:.9e}",
-                iam.midpoint[k][t], b.lower[k][t], b.upper[k][t]
-            );
+            e9(
+                &mut csv,
+                &[iam.midpoint[k][t], b.lower[k][t], b.upper[k][t]],
+            )?;
             if let Some(s) = &r.sub {
-                let _ = write!(csv, ",{:.9e},{:.9e}", s.lower[k][t], s.upper[k][t]);
+                e9(&mut csv, &[s.lower[k][t], s.upper[k][t]])?;
             }
             if let Some(x) = rf {
-                let _ = write!(
-                    csv,
-                    ",{:.9e},{:.9e},{:.9e},{:.9e}",
-                    x.inner_lower[k][t],
-                    x.inner_upper[k][t],
-                    x.outer.lower[k][t],
-                    x.outer.upper[k][t]
-                );
+                let (o, i) = (&x.outer, (&x.inner_lower[k], &x.inner_upper[k]));
+                e9(&mut csv, &[i.0[t], i.1[t], o.lower[k][t], o.upper[k][t]])?;
             }
             if let Some(m) = &r.mc {
-                let _ = write!(csv, ",{:.9e},{:.9e}", m.lower[k][t], m.upper[k][t]);
+                e9(&mut csv, &[m.lower[k][t], m.upper[k][t]])?;
             }
         }
-        csv.push('\n');
+        csv.end()?;
     }
-    csv
+    csv.into_bytes()
+}
+
+/// The columns of bounds.csv: time and front axle, then per response its midpoint and
+/// bounds of every method that ran.
+fn bounds_csv_header(r: &Results) -> Vec<String> {
+    let mut cols = vec!["time [s]".to_string(), "front_axle_x [m]".to_string()];
+    for n in &r.names {
+        let mut add = |what: &[&str]| cols.extend(what.iter().map(|w| format!("{n} {w}")));
+        add(&["midpoint", "iam_lower", "iam_upper"]);
+        if r.sub.is_some() {
+            add(&["iam_sub_lower", "iam_sub_upper"]);
+        }
+        if r.refined.is_some() {
+            add(&[
+                "refined_lower",
+                "refined_upper",
+                "refined_outer_lower",
+                "refined_outer_upper",
+            ]);
+        }
+        if r.mc.is_some() {
+            add(&["mcm_lower", "mcm_upper"]);
+        }
+    }
+    cols
 }
 
 /// summary.json: parameters, the peak bounds of every method, the refinement's record.
@@ -695,8 +706,8 @@ fn write_outputs(
     inputs: &[PathBuf],
     force: bool,
 ) -> Result<()> {
-    let csv = bounds_csv(r);
-    super::write_output(&dir.join("bounds.csv"), csv.as_bytes(), inputs, force)?;
+    let csv = bounds_csv(r)?;
+    super::write_output(&dir.join("bounds.csv"), &csv, inputs, force)?;
     let summary = summary_json(an, r, iam_time);
     super::write_output(
         &dir.join("summary.json"),

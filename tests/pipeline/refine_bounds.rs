@@ -1,15 +1,17 @@
 //! The refinement's bounds against full solves: on a short crossing of the test bench's 21 m
 //! span with the Table 5 dump truck and its four intervals, the refined (attained) peak
 //! bounds contain a seeded Monte Carlo sample of full solves, they are attained (a full solve
-//! at the recorded λ gives the bound back), and they lie inside the outer bound.
+//! at the recorded λ gives the bound back), and they lie inside the outer bound; the
+//! refinement reports its stages to a progress and its results do not depend on it.
 
 use bridgebounds::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use bridgebounds::dynamics::vbi::Crossing;
 use bridgebounds::interval::pso::PsoOptions;
 use bridgebounds::interval::reference::{monte_carlo, signed_peak, McOptions};
-use bridgebounds::interval::refine::{refine, RefineOptions};
+use bridgebounds::interval::refine::{refine, refine_with_progress, RefineOptions};
 use bridgebounds::interval::{Analysis, Scenario};
 use bridgebounds::model::road::{synthesize, Band, RoughnessPsd};
+use bridgebounds::progress::Recorder;
 use bridgebounds::testbench::models::{nominal_specs, parametric};
 use bridgebounds::testbench::{BridgeCase, TruckCase};
 
@@ -162,4 +164,85 @@ fn vertex_flip_search_reaches_the_enumerated_extremes() {
     // point; the search must stay within its own budget beside the enumeration's
     let opts = RefineOptions::default();
     assert!(searched.solves <= opts.max_solves + opts.search_solves);
+}
+
+/// Every stage the refinement reports to a [`Recorder`], and its results against the
+/// refinement without a progress: the same bounds, λ, solves and notes to the bit.
+fn refine_recorded(
+    an: &Analysis,
+    sc: &Scenario,
+    opts: &RefineOptions,
+) -> (bridgebounds::progress::Recorded, usize) {
+    let pso = PsoOptions::default();
+    let iam = an.iam(sc).unwrap();
+    let silent = refine(an, sc, &iam, &pso, opts).unwrap();
+    let recorder = Recorder::default();
+    let shown = refine_with_progress(an, sc, &iam, &pso, opts, &recorder).unwrap();
+    assert_eq!(shown.solves, silent.solves);
+    assert_eq!(shown.exact, silent.exact);
+    assert_eq!(shown.split, silent.split);
+    assert_eq!(shown.notes, silent.notes);
+    assert_eq!(shown.gap, silent.gap);
+    assert_eq!(shown.inner_lower, silent.inner_lower);
+    assert_eq!(shown.inner_upper, silent.inner_upper);
+    assert_eq!(shown.outer.lower, silent.outer.lower);
+    assert_eq!(shown.outer.upper, silent.outer.upper);
+    for (a, b) in shown.inner_peak.iter().zip(&silent.inner_peak) {
+        assert_eq!((a.lower, a.upper), (b.lower, b.upper));
+        assert_eq!(
+            (&a.lambda_lower, &a.lambda_upper),
+            (&b.lambda_lower, &b.lambda_upper)
+        );
+    }
+    for (a, b) in shown.outer.peak.iter().zip(&silent.outer.peak) {
+        assert_eq!((a.lower, a.upper), (b.lower, b.upper));
+    }
+    let got = recorder.recorded();
+    // one unit per full solve: every solve but the whole box's expansion (made before)
+    let done: u64 = got.stages.iter().map(|s| s.done).sum();
+    assert_eq!(done as usize, shown.solves - iam.solves, "{got:?}");
+    assert_eq!(got.stray, 0, "{got:?}");
+    for s in &got.stages {
+        // one after the other, each closed, never past its total
+        assert!(s.finished && s.depth == 0, "{s:?}");
+        assert!(s.total > 0 && s.done <= s.total, "{s:?}");
+    }
+    // the enumeration's count is known in advance
+    assert_eq!(got.stages[0].label, "refinement: enumeration");
+    assert_eq!(got.stages[0].done, got.stages[0].total, "{got:?}");
+    (got, shown.solves)
+}
+
+#[test]
+fn the_refinement_reports_its_stages_and_its_results_do_not_depend_on_it() {
+    let (an, sc) = setup(15.0);
+    // four parameters: every vertex, then the interior search; exact, so no split
+    let (small, _) = refine_recorded(&an, &sc, &RefineOptions::default());
+    let labels: Vec<&str> = small.stages.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["refinement: enumeration", "refinement: interior search"]
+    );
+    assert!(small.stages[0].done >= 16, "{small:?}");
+    // the large-box path with a tolerance no split meets: sign patterns, the vertex-flip
+    // search within its budget, then the split until the solve budget is spent
+    let opts = RefineOptions {
+        vertex_limit: 0,
+        max_patterns: 2,
+        tolerance: 0.0,
+        search_solves: 60,
+        ..RefineOptions::default()
+    };
+    let (large, _) = refine_recorded(&an, &sc, &opts);
+    let labels: Vec<&str> = large.stages.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "refinement: enumeration",
+            "refinement: flip search",
+            "refinement: split"
+        ]
+    );
+    assert_eq!(large.stages[1].total, 60);
+    assert!(large.stages.iter().all(|s| s.done > 0), "{large:?}");
 }

@@ -1,5 +1,6 @@
 //! `bridgebounds bounds` and `reproduce` as a user meets them: a full run with subintervals,
-//! the refinement and Monte Carlo, `--method iam` without the refinement, and the bad inputs
+//! the refinement and Monte Carlo (bounds.csv read back with the `csv` crate), `--method iam`
+//! without the refinement, `reproduce`'s tables and figure (SVG and PNG), and the bad inputs
 //! of the interval method (exit code 2 or a warning).
 
 use crate::support::{fails_with, root, stderr, tmpdir};
@@ -71,6 +72,7 @@ fn bounds_with_subintervals_and_monte_carlo() {
     assert_eq!(v["iam_solves"], 28);
     let csv = std::fs::read_to_string(out.join("bounds.csv")).unwrap();
     assert!(csv.lines().next().unwrap().contains("iam_sub_lower"));
+    read_bounds_csv(&out.join("bounds.csv"), lo);
     // the refinement runs by default: printed beside the others, in both files
     for col in [
         "refined [lower, upper]",
@@ -113,6 +115,150 @@ fn bounds_with_subintervals_and_monte_carlo() {
     // the enumeration and the split within `max_solves` (160), the vertex-flip search of a
     // large box (ascents and kicked restarts) within its own 480
     assert!((30..=640).contains(&solves), "{solves} solves");
+}
+
+/// bounds.csv read back with the `csv` crate: one response's 13 columns (midpoint, IAM,
+/// subintervals, refined attained and outer, Monte Carlo) after time and axle position, every
+/// record as long as the header, numbers throughout, time increasing, the midpoint inside
+/// the IAM's bounds at every step, and the IAM's lowest value the peak's lower bound
+/// `iam_lower` (m) of summary.json.
+fn read_bounds_csv(path: &Path, iam_lower: f64) {
+    let mut rd = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let r = "deflection span1 girder4 x=0.500";
+    let want: Vec<String> = ["time [s]".to_string(), "front_axle_x [m]".to_string()]
+        .into_iter()
+        .chain(
+            [
+                "midpoint",
+                "iam_lower",
+                "iam_upper",
+                "iam_sub_lower",
+                "iam_sub_upper",
+                "refined_lower",
+                "refined_upper",
+                "refined_outer_lower",
+                "refined_outer_upper",
+                "mcm_lower",
+                "mcm_upper",
+            ]
+            .iter()
+            .map(|c| format!("{r} {c}")),
+        )
+        .collect();
+    assert_eq!(header, want);
+    let rows: Vec<Vec<f64>> = rd
+        .records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            assert_eq!(rec.len(), header.len());
+            rec.iter().map(|f| f.parse::<f64>().unwrap()).collect()
+        })
+        .collect();
+    assert!(rows.len() > 100, "{} rows", rows.len());
+    assert!(
+        rows.windows(2).all(|w| w[1][0] > w[0][0]),
+        "time not increasing"
+    );
+    for row in &rows {
+        let (mid, lo, hi) = (row[2], row[3], row[4]);
+        assert!(lo <= mid && mid <= hi, "{row:?}");
+    }
+    // the peak's far bound is the extreme of the per-step bounds (a deflection: downwards)
+    let min_lower = rows.iter().map(|r| r[3]).fold(f64::INFINITY, f64::min);
+    assert!(
+        (min_lower - iam_lower).abs() <= 1e-6 * iam_lower.abs(),
+        "{min_lower} vs {iam_lower}"
+    );
+}
+
+/// A tiny check that `text` is well-formed XML as an SVG writer makes it: every tag closed
+/// in order, quotes balanced, no stray `<` or `&`.
+fn assert_well_formed(text: &str) {
+    let mut open: Vec<&str> = Vec::new();
+    let mut rest = text;
+    while let Some(i) = rest.find('<') {
+        let body = &rest[..i];
+        assert!(!body.contains('>'), "stray '>' in {body:?}");
+        for (j, _) in body.match_indices('&') {
+            let ent = &body[j..body[j..].find(';').map(|e| j + e + 1).unwrap_or(body.len())];
+            assert!(
+                ["&amp;", "&lt;", "&gt;", "&quot;"].contains(&ent),
+                "bad entity {ent:?}"
+            );
+        }
+        let end = rest[i..].find('>').expect("unclosed tag") + i;
+        let tag = &rest[i + 1..end];
+        assert_eq!(tag.matches('"').count() % 2, 0, "quotes in <{tag}>");
+        if let Some(name) = tag.strip_prefix('/') {
+            assert_eq!(open.pop(), Some(name), "</{name}> closes the wrong tag");
+        } else if !tag.starts_with('?') && !tag.ends_with('/') {
+            open.push(tag.split_whitespace().next().unwrap());
+        }
+        rest = &rest[end + 1..];
+    }
+    assert!(open.is_empty(), "unclosed: {open:?}");
+}
+
+#[test]
+fn reproduce_writes_its_figure_as_svg_and_png() {
+    let dir = tmpdir("repro-fig");
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+        .args(["reproduce", "--table", "2", "--quick", "--profiles", "1"])
+        .args(["--samples", "20", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["table2.csv", "table2.md"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let svg = std::fs::read_to_string(out.join("fig8_deflection_bounds.svg")).unwrap();
+    assert!(svg.starts_with("<?xml") && svg.trim_end().ends_with("</svg>"));
+    assert_well_formed(&svg);
+    // four panels (one per η), each with its title, axes and legend in lower case
+    assert_eq!(svg.matches("<svg class=\"plot\"").count(), 4);
+    for eta in ["0.01", "0.05", "0.1", "0.15"] {
+        let title = format!("deflection at midspan of girder 4 · 20 m/s · η = {eta}<");
+        assert!(svg.contains(&title), "no panel titled {title:?}");
+    }
+    for text in [
+        ">IAM bounds<",
+        ">Monte Carlo, 20 samples<",
+        ">nominal (midpoint)<",
+        ">time (s)<",
+        ">deflection (mm)<",
+    ] {
+        assert_eq!(svg.matches(text).count(), 4, "{text} not in every panel");
+    }
+    // every series drawn: per panel the two IAM and two Monte Carlo lines, the midpoint and
+    // one legend sample of each
+    for class in ["iam", "mcm", "mid"] {
+        assert!(
+            svg.contains(&format!(".{class}{{")),
+            "no style for .{class}"
+        );
+    }
+    assert_eq!(svg.matches("<path class=\"iam\" d=\"M").count(), 12);
+    assert_eq!(svg.matches("<path class=\"mcm\" d=\"M").count(), 12);
+    assert_eq!(svg.matches("<path class=\"mid\" d=\"M").count(), 8);
+    assert_eq!(svg.matches("<path class=\"band\"").count(), 4);
+    // the PNG: 2 × 2 panels of 560 × 320 px at twice the size, with the lines' colours
+    let dec =
+        png::Decoder::new(std::fs::File::open(out.join("fig8_deflection_bounds.png")).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    assert_eq!((reader.info().width, reader.info().height), (2240, 1280));
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    let count = |c: [u8; 3]| buf.chunks(3).filter(|p| *p == c).count();
+    let iam = bridgebounds::report::figure::BAND_COLOR;
+    assert!(count(iam) > 2000, "IAM lines: {} px", count(iam));
+    assert!(
+        count([0xd8, 0x43, 0x15]) > 1000,
+        "Monte Carlo lines: {} px",
+        count([0xd8, 0x43, 0x15])
+    );
 }
 
 #[test]

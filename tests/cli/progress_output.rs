@@ -1,11 +1,13 @@
-//! Progress bars as a user meets them: drawn on a terminal (Monte Carlo of `bounds`, under
-//! `script`'s pseudo-terminal), and absent when stderr is a pipe or a file, where only the
-//! commands' lines remain (no bar, no carriage return, no escape sequence).
+//! Progress bars as a user meets them: drawn on a terminal (the refinement's stages and the
+//! Monte Carlo of `bounds`, under `script`'s pseudo-terminal), and absent when stderr is a
+//! pipe or a file, where only the commands' lines remain (no bar, no carriage return, no
+//! escape sequence).
 
 use crate::support::{bin, fixture_dir, root, stderr, tmpdir};
 use std::process::Command;
 
-/// `bounds` with 60 Monte Carlo samples and no refinement (a few seconds).
+/// `bounds` with the refinement (27 parameters: sign patterns, the vertex-flip search of 480
+/// solves, the split) and 60 Monte Carlo samples (a few seconds).
 fn bounds_args() -> Vec<String> {
     let p = |rel: &str| root().join(rel).display().to_string();
     [
@@ -22,8 +24,6 @@ fn bounds_args() -> Vec<String> {
         "right",
         "--response",
         "deflection:4",
-        "--method",
-        "iam",
         "--mc",
         "60",
     ]
@@ -47,6 +47,7 @@ fn no_progress_is_drawn_when_stderr_is_not_a_terminal() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_no_bar("bounds --mc", &stderr(&o));
     assert!(!stderr(&o).contains("Monte Carlo"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("refinement:"), "{}", stderr(&o));
 
     let tmp = tmpdir("progress");
     let out = tmp.join("f.mcap");
@@ -87,5 +88,13 @@ fn progress_is_drawn_on_a_terminal() {
     assert!(
         drawn.contains(" left"),
         "no estimate of the rest: {drawn:?}"
+    );
+    // inside the refinement: where it is and how many solves of how many
+    for stage in ["refinement: enumeration [", "refinement: flip search ["] {
+        assert!(drawn.contains(stage), "no {stage:?} bar: {drawn:?}");
+    }
+    assert!(
+        drawn.contains("/480"),
+        "no count of the flip search's solves: {drawn:?}"
     );
 }

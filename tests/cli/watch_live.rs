@@ -385,12 +385,58 @@ fn rrd_check(rrd: &Path, runs: &[&str], args: &[String]) {
     );
 }
 
-/// The bundled campaign as one continuous record: both loggers append to one file each
-/// all day (run 1's rows, then run 2's 900 s later), the runs cut by windows.
-fn record_campaign(dir: &Path) -> (String, Vec<(PathBuf, Vec<u8>)>, [usize; 2]) {
+/// The bundled campaign's manifest with its runs replaced by one `[[record]] day` of two
+/// files (deflection TOA5, strain CSV, both loggers' seven channels) and the bundled run 1
+/// and run 2 cut from it by windows: run 1 from 0 s to `run1_end` (entry time recorded),
+/// run 2 over `run2` (times after the record's start, `"900 s"`).
+fn day_record_manifest(run1_end: &str, run2: (&str, &str)) -> String {
     let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
     let head = &text[..text.find("[[run]]").unwrap()];
     let tail = &text[text.find("[[road_profile]]").unwrap()..];
+    let cols = (1..=7)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect::<String>();
+    let (run2_start, run2_end) = run2;
+    let record = format!(
+        r#"[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV"]
+[record.file.columns]
+{cols}[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-wide"
+time_format = "relative-s"
+ignore_columns = ["temp_C"]
+
+[[run]]
+id = "run1"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["0 s", "{run1_end}"]
+entry_time = "3.678 s"
+
+[[run]]
+id = "run2"
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+record = "day"
+window = ["{run2_start}", "{run2_end}"]
+
+"#
+    );
+    format!("{head}{record}{tail}")
+}
+
+/// The bundled campaign as one continuous record: both loggers append to one file each
+/// all day (run 1's rows, then run 2's 900 s later), the runs cut by windows.
+fn record_campaign(dir: &Path) -> (String, Vec<(PathBuf, Vec<u8>)>, [usize; 2]) {
     // Deflection (TOA5, absolute times): run 1's header and rows, then run 2's rows.
     let d1 = raw("run1_deflection.dat");
     let d2 = raw("run2_deflection.dat");
@@ -422,44 +468,7 @@ fn record_campaign(dir: &Path) -> (String, Vec<(PathBuf, Vec<u8>)>, [usize; 2]) 
     // The deflection logger's last rows: 10:15:09.77 and 10:30:10.37.
     let end1 = last1.min(9.77);
     let end2 = last2.min(910.37);
-    let cols = (1..=7)
-        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
-        .collect::<String>();
-    let record = format!(
-        r#"[[record]]
-id = "day"
-start = "2026-05-03T10:15:00-05:00"
-[[record.file]]
-path = "raw/day_deflection.dat"
-format = "toa5"
-ignore_columns = ["BattV"]
-[record.file.columns]
-{cols}[[record.file]]
-path = "raw/day_strain.csv"
-format = "csv-wide"
-time_format = "relative-s"
-ignore_columns = ["temp_C"]
-
-[[run]]
-id = "run1"
-lane = "lane1"
-direction = "increasing-x"
-speed = "17.88 m/s"
-record = "day"
-window = ["0 s", "{end1} s"]
-entry_time = "3.678 s"
-
-[[run]]
-id = "run2"
-lane = "lane1"
-direction = "increasing-x"
-speed = "17.88 m/s"
-record = "day"
-window = ["900 s", "{end2} s"]
-
-"#
-    );
-    let manifest = format!("{head}{record}{tail}");
+    let manifest = day_record_manifest(&format!("{end1} s"), ("900 s", &format!("{end2} s")));
     empty_campaign(dir, &manifest);
     (
         manifest,
@@ -585,53 +594,16 @@ impl GrowingDay {
 
 /// The manifest of the growing day: its record and its two runs cut by windows.
 fn growing_day_campaign(dir: &Path, day: &GrowingDay) -> [PathBuf; 2] {
-    let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
-    let head = &text[..text.find("[[run]]").unwrap()];
-    let tail = &text[text.find("[[road_profile]]").unwrap()..];
     let end = |run: usize| {
         let cs = day.end_cs(run, 0).min(day.end_cs(run, 1));
         format!("{}.{:02}", cs / 100, cs % 100)
     };
-    let cols = (1..=7)
-        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
-        .collect::<String>();
-    let record = format!(
-        r#"[[record]]
-id = "day"
-start = "2026-05-03T10:15:00-05:00"
-[[record.file]]
-path = "raw/day_deflection.dat"
-format = "toa5"
-ignore_columns = ["BattV"]
-[record.file.columns]
-{cols}[[record.file]]
-path = "raw/day_strain.csv"
-format = "csv-wide"
-time_format = "relative-s"
-ignore_columns = ["temp_C"]
-
-[[run]]
-id = "run1"
-lane = "lane1"
-direction = "increasing-x"
-speed = "17.88 m/s"
-record = "day"
-window = ["0 s", "{} s"]
-entry_time = "3.678 s"
-
-[[run]]
-id = "run2"
-lane = "lane1"
-direction = "increasing-x"
-speed = "17.88 m/s"
-record = "day"
-window = ["{GROWING_GAP_S} s", "{} s"]
-
-"#,
-        end(0),
-        end(1)
+    let run2_start = format!("{GROWING_GAP_S} s");
+    let manifest = day_record_manifest(
+        &format!("{} s", end(0)),
+        (&run2_start, &format!("{} s", end(1))),
     );
-    empty_campaign(dir, &format!("{head}{record}{tail}"));
+    empty_campaign(dir, &manifest);
     let paths = [
         dir.join("raw/day_deflection.dat"),
         dir.join("raw/day_strain.csv"),
@@ -845,15 +817,34 @@ fn a_viewer_that_goes_away_does_not_stop_the_judging() {
 /// Seconds between the crossings of the detected day.
 const DAY_STEP_S: u64 = 120;
 
-/// A day of four crossings (the bundled run 1, run 2, run 1, run 2, one every 120 s, then
-/// 3 s at rest) in one record that the manifest does not cut: `[record.detect]` finds them on G1-D. Gives
-/// the manifest and, per crossing, the rows of each of the two files (the deflection
-/// file's first piece starts with its header).
+/// Seconds of the detected day at rest before its first crossing: the detection's window
+/// is fixed by the logger's rate once 5 001 intervals are in (50 s at 100 Hz), so every
+/// crossing after is taken while the record grows.
+const DAY_REST_S: u64 = 60;
+
+/// A day of four crossings (the bundled run 1, run 2, run 1, run 2, one every 120 s after
+/// [`DAY_REST_S`] at rest, then 3 s at rest) in one record that the manifest does not cut:
+/// `[record.detect]` finds them on G1-D. Gives the manifest and, per crossing, the rows of
+/// each of the two files (the first piece starts with the headers and the rest).
 fn detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
     let text = std::fs::read_to_string(bundled().join("campaign.toml")).unwrap();
     let head = &text[..text.find("[[run]]").unwrap()];
     let tail = &text[text.find("[[road_profile]]").unwrap()..];
     let mut pieces = Vec::new();
+    // The logger at rest: run 1's first 3 s, repeated, RECORD counting up to the first
+    // crossing's 10 000.
+    let rest = [
+        rows_by_cs("run1_deflection.dat"),
+        rows_by_cs("run1_strain.csv"),
+    ];
+    let rest_rows = DAY_REST_S * 100;
+    let mut at_rest = [String::new(), String::new()];
+    for cs in 0..rest_rows {
+        let rec = 10_000 - rest_rows + cs;
+        let [d, s] = [&rest[0][&(cs % 300)], &rest[1][&(cs % 300)]];
+        at_rest[0].push_str(&format!("{},{rec},{d}\r\n", toa5_stamp(cs)));
+        at_rest[1].push_str(&format!("{}.{:02},{s}\n", cs / 100, cs % 100));
+    }
     // Four crossings, then 3 s of the logger running on at rest (run 1's approach).
     for k in 0..5u64 {
         let src = if k % 2 == 0 { "run1" } else { "run2" };
@@ -865,6 +856,9 @@ fn detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
                 if k == 0 {
                     d.push_str(l);
                     d.push_str("\r\n");
+                    if i == 3 {
+                        d.push_str(&at_rest[0]);
+                    }
                 }
                 continue;
             }
@@ -875,7 +869,7 @@ fn detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
             if secs >= upto {
                 break;
             }
-            let t = 15.0 * 60.0 + (k * DAY_STEP_S) as f64 + secs;
+            let t = 15.0 * 60.0 + (DAY_REST_S + k * DAY_STEP_S) as f64 + secs;
             let (m, s) = ((t / 60.0).floor(), t - 60.0 * (t / 60.0).floor());
             let rec = 10_000 + k * 1_000 + (i as u64 - 4);
             d.push_str(&format!(
@@ -889,10 +883,11 @@ fn detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
             if t.parse::<f64>().unwrap() >= upto {
                 break;
             }
-            let t: f64 = t.parse::<f64>().unwrap() + (k * DAY_STEP_S) as f64;
+            let t: f64 = t.parse::<f64>().unwrap() + (DAY_REST_S + k * DAY_STEP_S) as f64;
             s.push_str(&format!("{t:.2},{rest}\n"));
         }
         if k == 0 {
+            s.insert_str(0, &at_rest[1]);
             s.insert_str(0, &format!("{}\n", strain.lines().next().unwrap()));
         }
         pieces.push([d.into_bytes(), s.into_bytes()]);

@@ -1,32 +1,91 @@
-//! Threshold detection of crossings as one streaming pass over a finished record, with
-//! memory bounded by the detector's baseline, not by the record.
+//! Threshold detection of crossings as one streaming pass, with memory bounded by the
+//! detector's baseline, not by the record.
 //!
 //! [`StreamDetector`] takes the samples of the detection channels in time order and gives
 //! exactly what [`super::runs::final_detections`] with [`super::runs::Finality::Finished`]
 //! gives on the whole series: the same moving baseline (the same running prefix sums, so
 //! the same floating-point values), the same noise weights of the summed response, the same
-//! merging, pre- and post-trigger widening and end of window at a sample. It holds the
-//! first samples until the rate (the median of the first 10 000 intervals), the baseline
-//! window and, for the summed response, the noise prefix are known (a record shorter than
-//! that is judged whole, as before), then a window of the baseline's length.
+//! merging, pre- and post-trigger widening and end of window at a sample. It is used two
+//! ways: over a finished record at ingest ([`StreamDetector::finish`]), and fed a growing
+//! record's new samples look after look by `watch` ([`StreamDetector::settled`]: the
+//! crossings that more samples can no longer change; [`StreamDetector::finished`]: the
+//! record taken as finished, the detector going on), so the work per look is what was added.
+//!
+//! **What it holds**: a head of the first samples until the baseline window is fixed — the
+//! rate (the median of the first 10 000 intervals) is fixed once more than half of those
+//! intervals are in and every median the rest could give yields the same window
+//! ([`pinned_window`]); at the latest at 10 001 samples — and, for the summed response, the
+//! noise prefix (the first `baseline_s`) and half a window after it; then a ring of one
+//! baseline window (2·h + 2 samples, h half the window) of times, values and prefix sums
+//! per channel, and one small group per crossing found. So it is bounded by
+//! max(10 001, `baseline_s` + half of it, in samples) × channels, not by the record; a
+//! record shorter than the head is judged whole from the head.
 //!
 //! [`detect_in_record`] runs it over a record's files, parsed from disk into spill files
 //! (every file, so that a malformed one is reported as before). This module knows the
 //! detection rule and samples; it must not know raw formats (files are read through
 //! [`super::table::read_streamed`]), the MCAP layout or any physics.
 
-use super::runs::{median_interval_ns, noise_sigma, spec_of, DetectSpec, Detection};
+use super::runs::{noise_sigma, spec_of, DetectSpec, Detection};
 use crate::campaign::{Campaign, Record, SensorSeries};
 use crate::store::spill::{SpillFile, SpillWriter};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 use std::sync::Arc;
 
-/// Samples the rate is measured on (as [`median_interval_ns`]).
+/// Samples the rate is measured on (as [`super::runs::median_interval_ns`]).
 const RATE_SAMPLES: usize = 10_001;
+
+/// Half the intervals the rate is the median of: with more than this many known, the
+/// median is bounded by them ([`pinned_window`]).
+const HALF_INTERVALS: usize = (RATE_SAMPLES - 1) / 2;
+
+/// How often (in samples of the head) fixing the window early is tried.
+const PIN_EVERY: usize = 1024;
+
+/// The baseline window `(w, h)` for a sample interval of `dt` ns, as [`super::runs::detect`]
+/// takes it (before clamping to the record, which a record as long as `w` does not need).
+fn window_of(baseline_s: f64, dt: f64) -> (usize, usize) {
+    let w = ((baseline_s * 1e9 / dt) as usize).max(3);
+    (w, (w / 2).max(1))
+}
+
+/// The baseline window of a record whose first samples are at `times`, when no later
+/// sample can change it. The rate is the median of the record's first (up to) 10 000
+/// intervals, taken at rank ⌊N/2⌋ of N sorted intervals. With m ≥ 5 001 of them known
+/// (sorted, ranks from 0) and u = N − m unknown, N ≤ 10 000, that median is at least the
+/// known one of rank ⌊N/2⌋ − u ≥ m − 5 000 and at most the known one of rank
+/// ⌊N/2⌋ ≤ 5 000, wherever the unknown ones fall and however many there will be: when
+/// both bounds give the same window, it is the finished record's.
+pub(crate) fn pinned_window(times: &[u64], baseline_s: f64) -> Option<(usize, usize)> {
+    let n = times.len().min(RATE_SAMPLES);
+    let m = n.checked_sub(1)?;
+    if m <= HALF_INTERVALS {
+        return None;
+    }
+    let mut d: Vec<u64> = times[..n]
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .collect();
+    d.sort_unstable();
+    let lo = window_of(baseline_s, d[m - HALF_INTERVALS] as f64);
+    let hi = window_of(baseline_s, d[HALF_INTERVALS] as f64);
+    (lo == hi).then_some(lo)
+}
+
+/// The merge gap of a spec, ns: detections closer than this are one.
+fn gap_ns(spec: &DetectSpec) -> u64 {
+    let min_gap = if spec.min_gap_s > 0.0 {
+        spec.min_gap_s
+    } else {
+        spec.pre_s + spec.post_s
+    };
+    (min_gap * 1e9) as u64
+}
 
 /// A group of samples above the threshold: first and last time, peak, and the latest
 /// sample time within the post-trigger time of its last.
+#[derive(Clone)]
 struct Group {
     first: u64,
     last: u64,
@@ -37,6 +96,7 @@ struct Group {
 /// The detector once the window is known. The window's samples are kept flat: per sample
 /// its time, and per channel its value and the prefix sum and count of the finite values
 /// before it (the running sums of [`super::runs::departure`], in the same order).
+#[derive(Clone)]
 struct Running {
     channels: usize,
     h: usize,
@@ -51,6 +111,8 @@ struct Running {
     /// Samples pushed, and the index whose departure is next.
     pushed: usize,
     next: usize,
+    /// Time of the last sample whose departure is known (`next - 1`).
+    emitted: Option<u64>,
     pre: Vec<f64>,
     cnt: Vec<u32>,
     groups: Vec<Group>,
@@ -61,8 +123,11 @@ pub struct StreamDetector {
     spec: DetectSpec,
     post_ns: u64,
     channels: usize,
-    head: Vec<(u64, Vec<f64>)>,
-    /// The baseline window `(w, h)` once the rate is known.
+    /// The first samples, until the window is fixed and (summed response) the noise
+    /// prefix is in: their times, and their values (`channels` per sample).
+    head_t: Vec<u64>,
+    head_x: Vec<f64>,
+    /// The baseline window `(w, h)` once the rate is fixed.
     window: Option<(usize, usize)>,
     running: Option<Running>,
     first: Option<u64>,
@@ -78,7 +143,8 @@ impl StreamDetector {
             spec,
             post_ns: (post_s * 1e9) as u64,
             channels,
-            head: Vec::new(),
+            head_t: Vec::new(),
+            head_x: Vec::new(),
             window: None,
             running: None,
             first: None,
@@ -86,7 +152,7 @@ impl StreamDetector {
         }
     }
 
-    /// The next sample: its time and one value per channel.
+    /// The next sample: its time (after the last one's) and one value per channel.
     pub fn push(&mut self, t: u64, x: &[f64]) {
         debug_assert_eq!(x.len(), self.channels);
         self.first.get_or_insert(t);
@@ -94,42 +160,53 @@ impl StreamDetector {
         match &mut self.running {
             Some(r) => r.push(&self.spec, t, x),
             None => {
-                self.head.push((t, x.to_vec()));
-                self.try_start();
+                self.head_t.push(t);
+                self.head_x.extend_from_slice(x);
+                let n = self.head_t.len();
+                // Fixing the window sorts the head's intervals: tried now and then (the
+                // result does not depend on when), at the latest when the rate is known.
+                if self.window.is_some()
+                    || n == RATE_SAMPLES
+                    || (n > HALF_INTERVALS && n % PIN_EVERY == 0)
+                {
+                    self.try_start();
+                }
             }
         }
+    }
+
+    /// Channels per sample.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Samples held (the head, or the ring of the window): what the detector's memory
+    /// grows with.
+    pub fn held(&self) -> usize {
+        self.running
+            .as_ref()
+            .map_or(self.head_t.len(), |r| r.ts.len())
     }
 
     /// Starts the window once the head holds what the rate, the window and the noise
     /// prefix need.
     fn try_start(&mut self) {
-        let n = self.head.len();
-        if n < RATE_SAMPLES {
+        if self.window.is_none() {
+            self.window = pinned_window(&self.head_t, self.spec.baseline_s);
+        }
+        let Some((w, h)) = self.window else {
+            return;
+        };
+        if self.head_t.len() < w {
             return;
         }
-        let (w, h) = *self.window.get_or_insert_with(|| {
-            let times: Vec<u64> = self.head[..RATE_SAMPLES].iter().map(|e| e.0).collect();
-            let dt = median_interval_ns(&times).unwrap_or(1e9);
-            let w = ((self.spec.baseline_s * 1e9 / dt) as usize).max(3);
-            (w, (w / 2).max(1))
-        });
-        if n < w {
-            return;
-        }
-        let mut sigma = Vec::new();
-        if self.spec.channel.is_none() {
-            let noise_end = self.head[0]
-                .0
-                .saturating_add((self.spec.baseline_s * 1e9) as u64);
-            let k = self.head.partition_point(|e| e.0 < noise_end);
-            if k == n || n < k.max(1) + h {
-                return; // the noise prefix (and its window) is not in the head yet
-            }
-            for c in 0..self.channels {
-                let x: Vec<f64> = self.head.iter().map(|e| e.1[c]).collect();
-                sigma.push(noise_sigma(&super::runs::departure(&x, w), k));
-            }
-        }
+        let sigma = match self.spec.channel {
+            Some(_) => Vec::new(),
+            None => match self.noise_weights(w, h) {
+                Some(s) => s,
+                None => return, // the noise prefix (and its window) is not in the head yet
+            },
+        };
         let ch = self.channels;
         let mut r = Running {
             channels: ch,
@@ -142,49 +219,117 @@ impl StreamDetector {
             ring_start: 0,
             pushed: 0,
             next: 0,
+            emitted: None,
             pre: vec![0.0; ch],
             cnt: vec![0; ch],
             groups: Vec::new(),
         };
-        for (t, x) in std::mem::take(&mut self.head) {
-            r.push(&self.spec, t, &x);
+        let (ts, xs) = (
+            std::mem::take(&mut self.head_t),
+            std::mem::take(&mut self.head_x),
+        );
+        for (i, &t) in ts.iter().enumerate() {
+            r.push(&self.spec, t, &xs[i * ch..(i + 1) * ch]);
         }
         self.running = Some(r);
     }
 
-    /// The detections of the whole record, in time order.
-    pub fn finish(mut self) -> Vec<Detection> {
-        let (Some(t0), t1) = (self.first, self.last) else {
+    /// The summed response's noise σ per channel, over the record's first `baseline_s`
+    /// (`None` until that prefix and half a window after it are in the head).
+    fn noise_weights(&self, w: usize, h: usize) -> Option<Vec<f64>> {
+        let n = self.head_t.len();
+        let noise_end = self
+            .head_t
+            .first()?
+            .saturating_add((self.spec.baseline_s * 1e9) as u64);
+        let k = self.head_t.partition_point(|&t| t < noise_end);
+        if k == n || n < k.max(1) + h {
+            return None;
+        }
+        let ch = self.channels;
+        let sigma = (0..ch)
+            .map(|c| {
+                let x: Vec<f64> = (0..n).map(|i| self.head_x[i * ch + c]).collect();
+                noise_sigma(&super::runs::departure(&x, w), k)
+            })
+            .collect();
+        Some(sigma)
+    }
+
+    /// The crossings of a record that goes on growing which more samples can no longer
+    /// change, in time order: the window fixed, and past the last sample above the
+    /// threshold, more than the merge gap and the post-trigger time of samples whose
+    /// departure is known (those with half a window after them). Exactly the first ones
+    /// [`Self::finished`] gives on the finished record, whatever follows.
+    pub fn settled(&mut self) -> Vec<Detection> {
+        if self.running.is_none() {
+            self.try_start();
+        }
+        let (Some(t0), Some(r)) = (self.first, &self.running) else {
             return Vec::new();
         };
-        let Some(mut r) = self.running.take() else {
-            return self.judge_head();
+        let Some(upto) = r.emitted else {
+            return Vec::new();
         };
-        while r.next < r.pushed {
-            r.emit(&self.spec, r.pushed);
-        }
-        let (pre_ns, post_ns) = ((self.spec.pre_s * 1e9) as u64, self.post_ns);
+        let reach = gap_ns(&self.spec).max(self.post_ns);
         r.groups
-            .into_iter()
+            .iter()
+            .take_while(|g| upto > g.last.saturating_add(reach))
             .filter(|g| g.last > g.first) // a lone sample above the threshold is a spike
-            .filter(|g| (g.last + post_ns).min(t1) == g.last.saturating_add(post_ns))
-            .map(|g| Detection {
-                from_ns: g.first.saturating_sub(pre_ns).max(t0),
-                to_ns: g.tail.max(g.last),
-                first_above_ns: g.first,
-                last_above_ns: g.last,
-                peak: g.peak,
-            })
+            .map(|g| self.detection(g, t0))
             .collect()
     }
 
+    /// The detections of the record as if it ended with the last sample pushed, in time
+    /// order; the detector itself goes on (the record may grow after all).
+    pub fn finished(&self) -> Vec<Detection> {
+        let (Some(t0), t1) = (self.first, self.last) else {
+            return Vec::new();
+        };
+        let Some(r) = &self.running else {
+            return self.judge_head();
+        };
+        let mut r = r.clone();
+        while r.next < r.pushed {
+            r.emit(&self.spec, r.pushed);
+        }
+        let post_ns = self.post_ns;
+        r.groups
+            .iter()
+            .filter(|g| g.last > g.first) // a lone sample above the threshold is a spike
+            .filter(|g| (g.last + post_ns).min(t1) == g.last.saturating_add(post_ns))
+            .map(|g| self.detection(g, t0))
+            .collect()
+    }
+
+    /// The detections of the whole record, in time order.
+    pub fn finish(self) -> Vec<Detection> {
+        self.finished()
+    }
+
+    /// A group's crossing: widened by the pre-trigger time (not before the record's first
+    /// sample `t0`), ending at its last sample within the post-trigger time.
+    fn detection(&self, g: &Group, t0: u64) -> Detection {
+        Detection {
+            from_ns: g
+                .first
+                .saturating_sub((self.spec.pre_s * 1e9) as u64)
+                .max(t0),
+            to_ns: g.tail.max(g.last),
+            first_above_ns: g.first,
+            last_above_ns: g.last,
+            peak: g.peak,
+        }
+    }
+
     /// A record too short to fill the head: judged whole, as [`super::runs::detect`] does.
-    fn judge_head(self) -> Vec<Detection> {
-        let series: Vec<SensorSeries> = (0..self.channels)
+    fn judge_head(&self) -> Vec<Detection> {
+        let ch = self.channels;
+        let series: Vec<SensorSeries> = (0..ch)
             .map(|c| {
                 let mut s = SensorSeries::new("", "", "");
-                for (i, (t, x)) in self.head.iter().enumerate() {
-                    s.push(*t, x[c], 0, i as u32);
+                for (i, &t) in self.head_t.iter().enumerate() {
+                    s.push(t, self.head_x[i * ch + c], 0, i as u32);
                 }
                 s
             })
@@ -244,6 +389,7 @@ impl Running {
         }
         self.group(spec, t, v);
         self.next += 1;
+        self.emitted = Some(t);
         while self.ring_start + self.h < self.next {
             self.ts.pop_front();
             for _ in 0..self.channels {
@@ -259,14 +405,8 @@ impl Running {
     /// of groups whose post-trigger time reaches `t` move to it.
     fn group(&mut self, spec: &DetectSpec, t: u64, v: f64) {
         if v > spec.threshold {
-            let min_gap = if spec.min_gap_s > 0.0 {
-                spec.min_gap_s
-            } else {
-                spec.pre_s + spec.post_s
-            };
-            let gap_ns = (min_gap * 1e9) as u64;
             match self.groups.last_mut() {
-                Some(g) if t - g.last <= gap_ns => {
+                Some(g) if t - g.last <= gap_ns(spec) => {
                     g.last = t;
                     g.peak = g.peak.max(v);
                 }

@@ -9,11 +9,13 @@
 //! listed for the engineer to name (`bridgebounds init`).
 //!
 //! A `[[record]]` with `[record.detect]` has its runs detected at ingest
-//! ([`with_detected_runs`]) and, while it grows, by `watch` ([`final_detections`] with
-//! [`Finality::Growing`]: only crossings that more data can no longer change); both write
-//! them as `[[run]]` tables cut by their windows ([`detected_run_tables`]), so `run` on the
-//! finished folder and `watch` during the day judge the same windows; at ingest the record
-//! is read in one streaming pass ([`super::detect`]), not whole. This module knows samples,
+//! ([`with_detected_runs`]) and, while it grows, by `watch` (the streaming detector of
+//! [`super::detect`] fed each look's new samples; [`final_detections`] with
+//! [`Finality::Growing`] is the same rule over a series read whole: only crossings that more
+//! data can no longer change); both write them as `[[run]]` tables cut by their windows
+//! ([`detected_run_tables`]), so `run` on the finished folder and `watch` during the day
+//! judge the same windows; at ingest the record is read in one streaming pass
+//! ([`super::detect`]), not whole. This module knows samples,
 //! times and the manifest's run tables; it must not know file formats, the MCAP layout or
 //! any physics.
 
@@ -209,9 +211,10 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
 pub enum Finality {
     /// The record is finished: every crossing whose post-trigger time is in the data.
     Finished,
-    /// The record is growing: only crossings that more data cannot change (the merge gap,
-    /// the post-trigger time and half the baseline past their last sample above the
-    /// threshold, and for the summed response the noise prefix, are in the data).
+    /// The record is growing: only crossings that more data cannot change (the baseline
+    /// window fixed by the rate, and past their last sample above the threshold the merge
+    /// gap, the post-trigger time and half the baseline in the data;
+    /// [`super::detect::StreamDetector::settled`]).
     Growing,
 }
 
@@ -268,12 +271,21 @@ pub fn final_detections(
     match finality {
         Finality::Finished => finished_detections(&spec, post, series),
         Finality::Growing => {
-            let settled = settled_through(t, &spec);
-            let found = detect(series, &spec);
-            let taken = found
-                .into_iter()
-                .take_while(|x| settled.is_some_and(|s| x.last_above_ns <= s));
-            end_at_samples(t, taken)
+            // Only series as long as the first are summed (as `detect` does).
+            let series: Vec<&SensorSeries> = series
+                .iter()
+                .copied()
+                .filter(|s| s.len() == t.len())
+                .collect();
+            let mut det = super::detect::StreamDetector::new(spec, series.len(), d.post_s);
+            let mut x = vec![0.0; series.len()];
+            for (i, &ti) in t.iter().enumerate() {
+                for (v, s) in x.iter_mut().zip(&series) {
+                    *v = s.value[i];
+                }
+                det.push(ti, &x);
+            }
+            det.settled()
         }
     }
 }
@@ -301,36 +313,6 @@ fn end_at_samples(t: &[u64], found: impl Iterator<Item = Detection>) -> Vec<Dete
             x
         })
         .collect()
-}
-
-/// The latest time of a growing record's samples above the threshold whose detection more
-/// samples cannot change: its departure has its whole baseline (half of it in samples on
-/// either side), every sample that could still merge with it (the merge gap after it) has
-/// its own, and its post-trigger time is in the data. `None` while the record is shorter
-/// than the baseline (which is then clamped to the record) or than the noise prefix.
-fn settled_through(t: &[u64], spec: &DetectSpec) -> Option<u64> {
-    let (&t0, &end) = (t.first()?, t.last()?);
-    let dt = median_interval_ns(t)?;
-    let w = (spec.baseline_s * 1e9 / dt) as usize;
-    let h = (w.max(3) / 2).max(1);
-    if t.len() < w.max(3) + 2 {
-        return None;
-    }
-    let noise_end = t0.saturating_add((spec.baseline_s * 1e9) as u64);
-    if t.partition_point(|&x| x < noise_end) + h + 2 > t.len() {
-        return None;
-    }
-    let min_gap = if spec.min_gap_s > 0.0 {
-        spec.min_gap_s
-    } else {
-        spec.pre_s + spec.post_s
-    };
-    let tail = ((min_gap.max(spec.post_s)) * 1e9) as u64;
-    // The last sample with h samples after it, then back by the merge gap and the
-    // post-trigger time.
-    let full = t[t.len() - h - 2];
-    let limit = full.min(end).saturating_sub(tail);
-    (limit > t0).then_some(limit)
 }
 
 /// Seconds after `origin` as a run time (`"-1.5 s"`), exact to the nanosecond.
@@ -521,12 +503,14 @@ mod tests {
                 0.0
             }
         };
-        let whole = series(3000, 100_000_000, |t| {
+        // At 10 Hz the window is fixed once 5 001 intervals are in (500.1 s): the
+        // crossings come after.
+        let whole = series(9000, 100_000_000, |t| {
             0.01 * (t * 37.0).sin()
-                + bump(t, 40.0)
-                + bump(t, 43.0)
-                + bump(t, 120.0)
-                + bump(t, 250.0)
+                + bump(t, 640.0)
+                + bump(t, 643.0)
+                + bump(t, 720.0)
+                + bump(t, 850.0)
         });
         let m = crate::campaign::Manifest::from_toml_str(
             r#"

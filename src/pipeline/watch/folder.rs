@@ -31,7 +31,13 @@ pub struct Seen {
 impl Seen {
     /// True when the file has not changed for `settle`.
     pub fn settled(&self, settle: Duration) -> bool {
-        self.changed.elapsed() >= settle
+        self.settled_at(Instant::now(), settle)
+    }
+
+    /// True when, at `now`, the file has not changed for `settle` (the clock given, so the
+    /// rule can be checked without waiting).
+    pub fn settled_at(&self, now: Instant, settle: Duration) -> bool {
+        now.saturating_duration_since(self.changed) >= settle
     }
 }
 
@@ -100,8 +106,12 @@ impl Folder {
 
     /// Looks at `path` now: `None` when it is not a regular file (yet).
     pub fn look(&mut self, path: &Path) -> Option<Seen> {
+        self.look_at(path, Instant::now())
+    }
+
+    /// Looks at `path`, taking `now` as the time of the look (the times of [`Seen`]).
+    pub fn look_at(&mut self, path: &Path, now: Instant) -> Option<Seen> {
         let meta = std::fs::metadata(path).ok().filter(|m| m.is_file())?;
-        let now = Instant::now();
         let (len, modified) = (meta.len(), meta.modified().ok());
         let e = self.files.entry(path.to_path_buf()).or_insert(Seen {
             len,
@@ -135,24 +145,41 @@ fn notifications(dir: &Path) -> Result<(notify::RecommendedWatcher, Receiver<()>
 mod tests {
     use super::*;
 
+    /// The settle rule on a clock given to the looks: no waiting, no timing in the test.
     #[test]
     fn a_file_settles_when_it_stops_changing() {
         let dir = std::env::temp_dir().join(format!("bb-folder-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("a.csv");
         let mut f = Folder::new(&dir, Some(Duration::from_millis(10)));
-        assert!(f.look(&p).is_none(), "not there yet");
+        let t0 = Instant::now();
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        let settle = Duration::from_secs(5);
+        assert!(f.look_at(&p, at(0)).is_none(), "not there yet");
         std::fs::write(&p, b"1\n").unwrap();
-        let s0 = f.look(&p).unwrap();
-        std::thread::sleep(Duration::from_millis(30));
+        let s0 = f.look_at(&p, at(1)).unwrap();
+        assert_eq!((s0.first, s0.changed, s0.len), (at(1), at(1), 2));
         std::fs::write(&p, b"1\n2\n").unwrap();
-        let s1 = f.look(&p).unwrap();
-        assert!(s1.changed > s0.changed && s1.len == 4);
-        assert!(!s1.settled(Duration::from_secs(5)));
-        std::thread::sleep(Duration::from_millis(30));
-        let s2 = f.look(&p).unwrap();
-        assert_eq!(s2.changed, s1.changed, "unchanged file keeps its time");
-        assert!(s2.settled(Duration::from_millis(20)));
+        let s1 = f.look_at(&p, at(2)).unwrap();
+        assert_eq!(
+            (s1.first, s1.changed, s1.len),
+            (at(1), at(2), 4),
+            "grew: changed now"
+        );
+        assert!(!s1.settled_at(at(6), settle), "4 s after its change");
+        let s2 = f.look_at(&p, at(9)).unwrap();
+        assert_eq!(s2.changed, at(2), "an unchanged file keeps its time");
+        assert!(s2.settled_at(at(7), settle) && s2.settled_at(at(9), settle));
+        assert!(
+            !s2.settled_at(at(1), settle),
+            "a clock before the change: not settled"
+        );
+        std::fs::write(&p, b"3\n").unwrap();
+        let s3 = f.look_at(&p, at(20)).unwrap();
+        assert_eq!((s3.changed, s3.len), (at(20), 2), "shrank: changed now");
+        assert!(!s3.settled_at(at(24), settle) && s3.settled_at(at(25), settle));
+        std::fs::remove_file(&p).unwrap();
+        assert!(f.look_at(&p, at(30)).is_none(), "gone");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

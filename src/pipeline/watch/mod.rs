@@ -30,6 +30,7 @@
 //! rule. It prints nothing (everything goes to the caller as an [`Event`]) and knows
 //! nothing of Rerun: the caller streams what it is given.
 
+mod detection;
 pub mod folder;
 pub mod growing;
 mod sources;
@@ -39,7 +40,7 @@ pub use folder::{Folder, Seen};
 
 use crate::campaign::{Campaign, CampaignError, Manifest, RawFormat, Record, Run, SensorSeries};
 use crate::check::{check, CheckOptions, CheckReport, RunCheck};
-use crate::ingest::runs::{detected_run_tables, detection_series, final_detections, Finality};
+use crate::ingest::runs::{detected_run_tables, Finality};
 use crate::ingest::Parsed;
 use crate::predict::{run_windows, Predictor, RunOutcome};
 use crate::store::{CampaignReader, RunRecord};
@@ -186,14 +187,14 @@ struct RunState {
 type Signature = Vec<Option<(u64, Option<SystemTime>)>>;
 
 /// A record whose runs are detected: the crossings taken (its files are read as they grow
-/// in [`sources::Sources`]).
+/// in [`sources::Sources`]) and the detector, fed what each look added.
 #[derive(Default)]
 struct RecordWatch {
     /// The files' signature and the rule at the last detection.
     seen: Option<(Signature, Finality)>,
-    /// Crossings taken as runs, the end of the last one's window, and their tables.
+    detection: Option<detection::RecordDetection>,
+    /// Crossings taken as runs (the first ones the detector gives), and their tables.
     taken: usize,
-    last_to: u64,
     tables: String,
     /// Samples of the record given live, per slot: time of the last one.
     sent: BTreeMap<usize, u64>,
@@ -485,7 +486,7 @@ impl Watch<'_> {
         finishing: bool,
         on: &mut dyn FnMut(Event<'_>),
     ) -> Option<String> {
-        let d = rec.detect.as_ref()?;
+        rec.detect.as_ref()?;
         let looks: Vec<Option<Seen>> = rec
             .files
             .iter()
@@ -526,10 +527,25 @@ impl Watch<'_> {
         if self.opts.live {
             give_live(&rec.id, &files, &mut rw.sent, on);
         }
-        let series = detection_series(&self.base, d, &files);
-        let new: Vec<_> = final_detections(&self.base, d, &series, finality)
+        let epochs = rec
+            .files
+            .iter()
+            .map(|f| self.sources.epoch(&f.path))
+            .collect();
+        let found = detection::RecordDetection::look(
+            &mut rw.detection,
+            &self.base,
+            rec,
+            &files,
+            epochs,
+            finality,
+        );
+        let new: Vec<_> = found
             .into_iter()
-            .filter(|x| rw.taken == 0 || x.from_ns > rw.last_to)
+            // The detector's list only grows at its end: the crossings after those taken
+            // (by count, not by time: with a merge gap shorter than the pre- and
+            // post-trigger times, `run` gives windows that overlap).
+            .skip(rw.taken)
             .collect();
         let last = new.last()?;
         let tables = detected_run_tables(&self.base, rec, &new, rw.taken + 1);
@@ -541,7 +557,6 @@ impl Watch<'_> {
             crate::campaign::time::format_ns(new[0].from_ns, offset),
             crate::campaign::time::format_ns(last.to_ns, offset)
         );
-        rw.last_to = last.to_ns;
         rw.taken += new.len();
         rw.tables.push_str(&tables);
         Some(what)

@@ -27,6 +27,10 @@ pub(super) struct Sources {
     files: BTreeMap<String, (String, Growing)>,
     /// The error of a file's last update, when it failed.
     errors: BTreeMap<String, String>,
+    /// By path: changed each time the file is read whole (its samples so far may not be
+    /// those read before), so that what was derived from them is derived again.
+    epochs: BTreeMap<String, u64>,
+    reads: u64,
 }
 
 impl Sources {
@@ -35,6 +39,8 @@ impl Sources {
             dir,
             files: BTreeMap::new(),
             errors: BTreeMap::new(),
+            epochs: BTreeMap::new(),
+            reads: 0,
         }
     }
 
@@ -70,6 +76,10 @@ impl Sources {
         match slot.1.update(&ctx) {
             Ok(u) => {
                 self.errors.remove(&spec.path);
+                if u == Update::Reread {
+                    self.reads += 1;
+                    self.epochs.insert(spec.path.clone(), self.reads);
+                }
                 Ok(u)
             }
             Err(e) => {
@@ -85,6 +95,12 @@ impl Sources {
         self.files
             .get(path)
             .map_or(&[], |(_, g)| g.series.as_slice())
+    }
+
+    /// Which whole read of `path` its samples so far continue (0: never read): the same
+    /// value at two looks means the second look's samples extend the first's.
+    pub(super) fn epoch(&self, path: &str) -> u64 {
+        self.epochs.get(path).copied().unwrap_or(0)
     }
 
     /// The error of the last update of `path`, when it failed.

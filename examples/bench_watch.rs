@@ -25,8 +25,9 @@
 //! A long day (`--detect --prefill-s 3600`): the record already holds that much of the
 //! logger at rest when the watch starts (written at once), so every crossing is cut from a
 //! long record; with `--runs 10` the summary gives the first and the last crossing's
-//! figures and each run's ingest time (the `watch: run …: ingest` lines), which must not
-//! grow with the record.
+//! figures and, per run, the `watch: run …` lines: the ingest, predict and check of the run
+//! alone (before its verdict), which must grow neither with the record nor with the runs
+//! judged, then the outputs of all the runs judged (after the verdict).
 
 use bridgebounds::watch::{watch, Event, WatchOptions};
 use std::collections::BTreeMap;

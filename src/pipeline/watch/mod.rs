@@ -2,15 +2,17 @@
 //!
 //! [`watch`] watches the campaign directory ([`folder`]: file-system notifications, polling
 //! as the fallback) and, for every run of the manifest whose files are complete, ingests
-//! the runs judged so far plus this one from what was read of their files ([`sources`]:
-//! every raw file read once as it grows, by [`growing`]; a record as read at this look,
-//! however fast it grows, attached as the excerpt of the runs' windows, so a run costs its
-//! window, not the record), predicts it with the model set up once
-//! ([`Predictor`], the code path of `predict`, so the verdict is the one `run` gives),
-//! checks it and rewrites the outputs (the campaign's MCAP files, `check.json`,
-//! `check.junit.xml`, `report.html`) as one directory swapped into place
+//! it alone from what was read of its files ([`sources`]: every raw file read once as it
+//! grows, by [`growing`]; a record as read at this look, however fast it grows, attached
+//! as the excerpt of the run's window, so a run costs its window, not the record), predicts
+//! it with the model set up once ([`Predictor`], the code path of `predict`, so the verdict
+//! is the one `run` gives) and checks it: the verdict costs the run, not the runs judged
+//! before it. Then it rewrites the outputs of the runs judged so far (the campaign's MCAP
+//! files, `check.json`, `check.junit.xml`, `report.html`: each holds every run, so they are
+//! written whole, the predictions kept) as one directory swapped into place
 //! ([`crate::output::AtomicDir`]): at any moment the directory holds the runs judged so far,
-//! consistently.
+//! consistently. Crossings found in a growing record by its `[record.detect]` are found by
+//! a detector kept between looks ([`detection`]).
 //!
 //! **Complete** means: every file of the run exists and ends with a complete line (text
 //! formats); a run's own file has not changed for the settle time; the data reach past the
@@ -56,6 +58,10 @@ pub const OUTPUTS: [&str; 5] = [
     "check.junit.xml",
     "report.html",
 ];
+
+/// The scratch directory, inside the fresh output directory, where a run is judged alone
+/// (removed before the directory is swapped into place).
+const ALONE: &str = ".run-alone";
 
 /// Time after the last axle leaves the bridge that a run's record must reach (predict's
 /// post-crossing baseline window starts 1 s after).
@@ -688,13 +694,14 @@ impl Watch<'_> {
         Ok(())
     }
 
-    /// The manifest text listing the runs judged so far and `run`, with their ids.
-    fn subset(&self, run: &Run) -> (String, Vec<String>) {
+    /// The manifest text listing `run` and, unless `alone`, the runs judged so far, with
+    /// their ids.
+    fn subset(&self, run: &Run, alone: bool) -> (String, Vec<String>) {
         let keep: Vec<bool> = self
             .manifest
             .runs
             .iter()
-            .map(|r| r.id == run.id || self.is_judged(&r.id))
+            .map(|r| r.id == run.id || (!alone && self.is_judged(&r.id)))
             .collect();
         let ids = self
             .manifest
@@ -710,8 +717,12 @@ impl Watch<'_> {
         (tables::filter_tables(&self.text, "run", |i| keep[i]), ids)
     }
 
-    /// Ingests the runs judged so far and `run` into a fresh output directory, predicts and
-    /// checks `run`, writes the reports and swaps the directory into place.
+    /// Judges `run` and writes the outputs of every run judged so far into a fresh output
+    /// directory swapped into place. The verdict first, from the run alone (its ingest, its
+    /// prediction, a bounds file of its own and its check, in a scratch directory inside
+    /// the fresh one: what it costs does not grow with the runs judged that day); then the
+    /// outputs of all ([`Self::outputs_of_all`]). The first run of the day is judged and
+    /// written in one go.
     fn judge(
         &mut self,
         run: &Run,
@@ -734,15 +745,34 @@ impl Watch<'_> {
         let work = dir.path().to_path_buf();
         let out = self.out.clone();
         let named = |e: &dyn std::fmt::Display| shown_as_out(e, &work, &out);
+        let alone = self
+            .manifest
+            .runs
+            .iter()
+            .any(|r| r.id != run.id && self.is_judged(&r.id));
+        let first = if alone {
+            work.join(ALONE)
+        } else {
+            work.clone()
+        };
+        if alone {
+            std::fs::create_dir(&first).map_err(|e| NotYet::Failed(named(&e)))?;
+        }
         let t0 = Instant::now();
-        let (reader, todo) = self.ingest_and_set_up(run, &work, &fail)?;
+        let (reader, todo) = self.ingest_and_set_up(run, &first, &fail, alone)?;
         let t1 = Instant::now();
         self.predict_runs(&reader, &todo, on)
             .map_err(|e| fail(named(&e)))?;
+        if !alone {
+            self.order_outcomes(&reader);
+        }
         let t2 = Instant::now();
-        let report = self
-            .write_and_check(&reader, &work.join("campaign.bounds.mcap"), None)
-            .map_err(|e| NotYet::Failed(named(&e)))?;
+        let bounds = first.join("campaign.bounds.mcap");
+        let report = match alone {
+            true => self.check_alone(&reader, &bounds, &run.id),
+            false => self.write_and_check(&reader, &bounds, None),
+        }
+        .map_err(|e| NotYet::Failed(named(&e)))?;
         on(Event::Progress(&format!(
             "watch: run {}: ingest {:.2} s, predict {:.2} s, bounds file and check {:.2} s",
             run.id,
@@ -750,20 +780,94 @@ impl Watch<'_> {
             (t2 - t1).as_secs_f64(),
             t2.elapsed().as_secs_f64()
         )));
-        let t3 = Instant::now();
         give_verdicts(&todo, &report, last_write, on);
-        let report = self
-            .finish_outputs(&reader, &work, report, on)
-            .map_err(|e| NotYet::Failed(named(&e)))?;
+        let t3 = Instant::now();
+        let (reader, report, todo) = match alone {
+            false => {
+                let report = self
+                    .finish_outputs(&reader, &work, Some(report), on)
+                    .map_err(|e| NotYet::Failed(named(&e)))?;
+                (reader, report, todo)
+            }
+            true => {
+                drop(reader);
+                let _ = std::fs::remove_dir_all(&first);
+                self.outputs_of_all(run, &work, &report, &todo, on)
+                    .map_err(|e| NotYet::Failed(named(&e)))?
+            }
+        };
         drop(reader);
         dir.commit().map_err(|e| NotYet::Failed(e.to_string()))?;
         on(Event::Progress(&format!(
-            "watch: run {}: campaign fit and reports {:.2} s",
+            "watch: run {}: outputs of the {} runs judged (ingest, campaign fit, bounds file, check, reports) {:.2} s",
             run.id,
+            report.runs.len(),
             t3.elapsed().as_secs_f64()
         )));
         self.record_judged(run, &todo, report, on);
         Ok(())
+    }
+
+    /// The bounds file of the run alone (its outcome only, no campaign fit) and its check.
+    fn check_alone(
+        &self,
+        reader: &CampaignReader,
+        bounds: &Path,
+        id: &str,
+    ) -> Result<CheckReport, WatchError> {
+        let Some((_, p)) = &self.predictor else {
+            return Err(WatchError::Other("the model is not set up".into()));
+        };
+        let Some(o) = self.outcomes.iter().find(|o| o.record.run_id == id) else {
+            return Err(WatchError::Other(format!("run \"{id}\" was not predicted")));
+        };
+        p.write(reader, bounds, std::slice::from_ref(o), None)?;
+        Ok(check(bounds, &self.opts.check)?)
+    }
+
+    /// The outputs of every run judged so far and `run` (judged alone: `verdict`, its runs
+    /// `alone`) into `work`: their ingest, the predictions kept (a run without one — after
+    /// a change of the set-up — is predicted and its verdict given now; a run whose
+    /// description differs from the one it was judged alone by is predicted again), the
+    /// campaign fit, one bounds file and its check, the reports. Gives the reader, the
+    /// check and the runs judged by it.
+    fn outputs_of_all(
+        &mut self,
+        run: &Run,
+        work: &Path,
+        verdict: &CheckReport,
+        alone: &[RunRecord],
+        on: &mut dyn FnMut(Event<'_>),
+    ) -> Result<(CampaignReader, CheckReport, Vec<RunRecord>), WatchError> {
+        let as_error = |e: NotYet| match e {
+            NotYet::Waiting(m) | NotYet::Failed(m) => WatchError::Other(m),
+        };
+        let (reader, mut todo) = self
+            .ingest_and_set_up(run, work, &NotYet::Failed, false)
+            .map_err(as_error)?;
+        // The run itself was predicted alone: again only if its description differs here.
+        todo.retain(|r| r.id != run.id || !alone.iter().any(|a| a == r));
+        self.predict_runs(&reader, &todo, on)?;
+        self.order_outcomes(&reader);
+        let report = self.finish_outputs(&reader, work, None, on)?;
+        give_verdicts(&todo, &report, None, on);
+        let before = verdict.runs.iter().find(|c| c.run == run.id);
+        let now = report.runs.iter().find(|c| c.run == run.id);
+        if before.map(|c| &c.verdict) != now.map(|c| &c.verdict) {
+            on(Event::Progress(&format!(
+                "watch: run {}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",
+                run.id,
+                now.map_or("nothing", |c| c.verdict.as_str()),
+                before.map_or("nothing", |c| c.verdict.as_str())
+            )));
+        }
+        let judged_alone: Vec<RunRecord> = alone
+            .iter()
+            .filter(|a| !todo.iter().any(|r| r.id == a.id))
+            .cloned()
+            .collect();
+        todo.extend(judged_alone);
+        Ok((reader, report, todo))
     }
 
     /// A fresh output directory beside the output (replacing it needs `--force` the first
@@ -778,17 +882,18 @@ impl Watch<'_> {
         .map_err(|e| NotYet::Failed(e.to_string()))
     }
 
-    /// Ingests into `work`, sets the model up for the run, and gives the reader and the
-    /// runs to predict: this one, and every run judged before whose prediction is not kept
-    /// (all of them after a change of the set-up). A run of its own whose data end before
-    /// the crossing does waits.
+    /// Ingests into `work` (the run `alone`, or with the runs judged so far), sets the
+    /// model up for the run, and gives the reader and the runs to predict: this one, and
+    /// every run judged before whose prediction is not kept (all of them after a change of
+    /// the set-up). A run of its own whose data end before the crossing does waits.
     fn ingest_and_set_up(
         &mut self,
         run: &Run,
         work: &Path,
         fail: &dyn Fn(String) -> NotYet,
+        alone: bool,
     ) -> Result<(CampaignReader, Vec<RunRecord>), NotYet> {
-        let reader = self.ingest(run, work).map_err(|e| match e {
+        let reader = self.ingest(run, work, alone).map_err(|e| match e {
             NotYet::Waiting(m) => NotYet::Waiting(m),
             NotYet::Failed(m) => fail(m),
         })?;
@@ -932,9 +1037,9 @@ impl Watch<'_> {
     /// Reads the runs judged so far and `run` into `work/campaign.mcap` and opens it, from
     /// the snapshots of their files ([`Self::snapshots`]); a run cut from a record whose
     /// data do not reach the end of its window is not ingested.
-    fn ingest(&mut self, run: &Run, work: &Path) -> Result<CampaignReader, NotYet> {
+    fn ingest(&mut self, run: &Run, work: &Path, alone: bool) -> Result<CampaignReader, NotYet> {
         self.window_reached(run)?;
-        let (text, ids) = self.subset(run);
+        let (text, ids) = self.subset(run, alone);
         let campaign = Campaign::from_text(self.dir.clone(), self.manifest_path.clone(), text)
             .map_err(|e| NotYet::Failed(e.to_string()))?;
         let got: Vec<&str> = campaign
@@ -1011,7 +1116,7 @@ impl Watch<'_> {
         })
     }
 
-    /// Predicts `runs` of `reader` and keeps their outcomes (manifest order).
+    /// Predicts `runs` of `reader` and keeps their outcomes.
     fn predict_runs(
         &mut self,
         reader: &CampaignReader,
@@ -1029,6 +1134,12 @@ impl Watch<'_> {
             self.outcomes.retain(|x| x.record.run_id != rec.id);
             self.outcomes.push(o);
         }
+        Ok(())
+    }
+
+    /// Keeps the outcomes of the runs of `reader` (the runs judged so far), in its order
+    /// (the manifest's).
+    fn order_outcomes(&mut self, reader: &CampaignReader) {
         let order: Vec<String> = reader.runs().iter().map(|r| r.id.clone()).collect();
         self.outcomes
             .retain(|o| order.iter().any(|id| *id == o.record.run_id));
@@ -1038,7 +1149,6 @@ impl Watch<'_> {
                 .position(|id| *id == o.record.run_id)
                 .unwrap_or(usize::MAX)
         });
-        Ok(())
     }
 
     /// Writes the bounds file of every outcome and checks it.
@@ -1055,24 +1165,28 @@ impl Watch<'_> {
         Ok(check(bounds, &self.opts.check)?)
     }
 
-    /// The campaign fit (with two runs or more, after the verdict), then the reports.
+    /// The campaign fit (with two runs or more, after the verdict), the bounds file of
+    /// every outcome with it and its check (unless `report` checked it already and there
+    /// is no fit), then the reports.
     fn finish_outputs(
         &self,
         reader: &CampaignReader,
         work: &Path,
-        mut report: CheckReport,
+        report: Option<CheckReport>,
         on: &mut dyn FnMut(Event<'_>),
     ) -> Result<CheckReport, WatchError> {
         let bounds = work.join("campaign.bounds.mcap");
+        let mut fit = None;
         if self.outcomes.len() >= 2 {
             if let Some((_, p)) = &self.predictor {
                 let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
-                let fit = p.campaign_fit(&self.outcomes, &lines)?;
-                if fit.is_some() {
-                    report = self.write_and_check(reader, &bounds, fit.as_ref())?;
-                }
+                fit = p.campaign_fit(&self.outcomes, &lines)?;
             }
         }
+        let mut report = match (report, &fit) {
+            (Some(r), None) => r,
+            _ => self.write_and_check(reader, &bounds, fit.as_ref())?,
+        };
         report.file = self.out.join("campaign.bounds.mcap");
         let inputs = [bounds.clone()];
         let json = serde_json::to_string_pretty(&report.to_json())

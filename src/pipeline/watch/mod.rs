@@ -1141,8 +1141,7 @@ impl Watch<'_> {
     /// (the manifest's).
     fn order_outcomes(&mut self, reader: &CampaignReader) {
         let order: Vec<String> = reader.runs().iter().map(|r| r.id.clone()).collect();
-        self.outcomes
-            .retain(|o| order.iter().any(|id| *id == o.record.run_id));
+        self.outcomes.retain(|o| order.contains(&o.record.run_id));
         self.outcomes.sort_by_key(|o| {
             order
                 .iter()

@@ -18,13 +18,17 @@
 //! ([`read_campaign_spilled`]): every raw file is read from disk through a bounded buffer
 //! (text and CSV line by line, TOB1 a chunk of whole records at a time; never held whole; a
 //! message's line is found by reading the file again), a file that runs read alike (a
-//! record cut by windows) once, and every file's samples are spilled per sensor to a
+//! record cut by windows) once, keeping only the samples inside those runs' windows
+//! ([`table::Windowed`]: every row is still read and checked, so a fault outside the
+//! windows is reported as before), and every file's samples are spilled per sensor to a
 //! scratch directory beside the output ([`crate::output::ScratchDir`]); a run's share of a
 //! sensor is a segment of its file's spill (its window), with gaps flagged as it is read.
 //! The runs a `[record.detect]` finds come from one streaming pass over the record
-//! ([`detect`]), whose parse the ingest of those runs reuses. [`read_campaign`] does the same in memory (every raw file read whole, samples
-//! held) for callers that want the samples (`watch`, tests); both share the assembly
-//! ([`SeriesStore`]) and give byte-identical MCAP files (`tests/ingest_streaming.rs`).
+//! ([`detect`]), whose parse the ingest of those runs reuses. [`read_campaign`] does the
+//! same in memory (every raw file read whole, a shared record parsed once into the samples
+//! of its runs' windows, each run copying its own window) for callers that want the
+//! samples (`watch`, tests); both share the assembly ([`SeriesStore`]) and give
+//! byte-identical MCAP files (`tests/ingest_streaming.rs`).
 //! Throughput: `cargo run --release --example bench_ingest`.
 
 pub mod catman;
@@ -176,6 +180,8 @@ struct Task<'a> {
     file: usize,
     shown: &'a str,
     bytes: &'a [u8],
+    /// The windows of the runs that share this parse (`None`: every sample is used).
+    windows: Option<Arc<[(u64, u64)]>>,
 }
 
 /// One raw file's samples per sensor (`P`: in memory or spilled), as its reader gave them.
@@ -239,16 +245,22 @@ trait SeriesStore {
     fn append(&mut self, slot: usize, t: Self::Taken, q: &QualityCounts, first: u64, last: u64);
 }
 
-/// The in-memory store: one [`SensorSeries`] per sensor.
+/// The in-memory store: one [`SensorSeries`] per sensor. A file's series are shared by
+/// the runs that read it alike; each run copies its window (a run of its own file takes
+/// the series, copied only if another run still holds it).
 struct MemoryStore(Vec<SensorSeries>);
 
 impl SeriesStore for MemoryStore {
-    type Part = SensorSeries;
+    type Part = Arc<SensorSeries>;
     type Taken = SensorSeries;
-    fn take(&self, s: SensorSeries, w: Option<(u64, u64)>) -> Result<SensorSeries, IngestError> {
+    fn take(
+        &self,
+        s: Arc<SensorSeries>,
+        w: Option<(u64, u64)>,
+    ) -> Result<SensorSeries, IngestError> {
         Ok(match w {
             Some((a, b)) => s.window(a, b.saturating_add(1)),
-            None => s,
+            None => Arc::try_unwrap(s).unwrap_or_else(|s| (*s).clone()),
         })
     }
     fn len(t: &SensorSeries) -> u64 {
@@ -726,7 +738,7 @@ pub enum Attach {
 
 /// A run's share of a parsed file: its window of every series (the whole series for a run
 /// of its own file).
-fn parsed_share(p: &Parsed<'_>, window: Option<(u64, u64)>) -> ParsedFile<SensorSeries> {
+fn parsed_share(p: &Parsed<'_>, window: Option<(u64, u64)>) -> ParsedFile<Arc<SensorSeries>> {
     let series = p
         .series
         .iter()
@@ -735,7 +747,7 @@ fn parsed_share(p: &Parsed<'_>, window: Option<(u64, u64)>) -> ParsedFile<Sensor
                 Some((a, b)) => s.window(a, b.saturating_add(1)),
                 None => s.clone(),
             };
-            (*slot, s)
+            (*slot, Arc::new(s))
         })
         .collect();
     ParsedFile {
@@ -761,26 +773,48 @@ fn attach_as_parsed(files: &mut [InputFile], parsed: &BTreeMap<String, Parsed<'_
     }
 }
 
-/// Each `(run, file)` of `keys`, in order: its share of a file given parsed, or its parse.
+/// The parses the runs' files use and which one each `(run, file)` of `keys` uses: a run's
+/// share of a file given parsed (one per use), then the parses of the files read here
+/// (`done`, one per group of uses that read a file alike, `parse_of_read[j]` the group of
+/// the `j`-th key not given parsed).
+type Shares = (
+    Vec<Result<ParsedFile<Arc<SensorSeries>>, IngestError>>,
+    Vec<usize>,
+);
 fn file_results(
     c: &Campaign,
     keys: &[(usize, usize)],
     parsed: &BTreeMap<String, Parsed<'_>>,
-    mut done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>>,
-) -> Vec<Result<ParsedFile<SensorSeries>, IngestError>> {
+    (done, parse_of_read): (Vec<Result<table::FileData, IngestError>>, Vec<usize>),
+) -> Shares {
     let m = &c.manifest;
-    keys.iter()
-        .map(|&(ri, fi)| match parsed.get(&m.runs[ri].files[fi].path) {
-            Some(p) => Ok(parsed_share(p, m.runs[ri].window_ns)),
-            None => done
-                .remove(&(ri, fi))
-                .expect("every file not given parsed is parsed")
-                .map(|d| ParsedFile {
-                    series: d.series,
-                    facts: d.facts,
-                }),
+    let mut results = Vec::new();
+    let mut parse_of = Vec::with_capacity(keys.len());
+    let mut read = parse_of_read.into_iter();
+    let given = keys
+        .iter()
+        .filter(|&&(ri, fi)| parsed.contains_key(&m.runs[ri].files[fi].path));
+    let base = given.count();
+    for &(ri, fi) in keys {
+        match parsed.get(&m.runs[ri].files[fi].path) {
+            Some(p) => {
+                parse_of.push(results.len());
+                results.push(Ok(parsed_share(p, m.runs[ri].window_ns)));
+            }
+            None => parse_of.push(base + read.next().expect("one group per key read")),
+        }
+    }
+    results.extend(done.into_iter().map(|r| {
+        r.map(|d| ParsedFile {
+            series: d
+                .series
+                .into_iter()
+                .map(|(k, s)| (k, Arc::new(s)))
+                .collect(),
+            facts: d.facts,
         })
-        .collect()
+    }));
+    (results, parse_of)
 }
 
 /// [`read_campaign`] with the files of `parsed` (by manifest path) taken as they were
@@ -808,25 +842,28 @@ pub fn read_campaign_parsed<'a>(
         .copied()
         .filter(|k| !parsed.contains_key(path_of(k)))
         .collect();
-    let tasks: Vec<Task<'_>> = to_parse
+    // A file that runs read alike (a record cut by windows) is parsed once, keeping the
+    // samples of their windows; each run copies its window of that.
+    let (parse_of_read, reps, _) = alike_parses(c, &to_parse);
+    let windows = parse_windows(c, &to_parse, &parse_of_read, reps.len());
+    let tasks: Vec<Task<'_>> = reps
         .iter()
-        .map(|&(ri, fi)| {
+        .zip(windows)
+        .map(|(&i, windows)| {
+            let (ri, fi) = to_parse[i];
             let shown = m.runs[ri].files[fi].path.as_str();
             Task {
                 run: ri,
                 file: fi,
                 shown,
                 bytes: &raw[shown],
+                windows,
             }
         })
         .collect();
     let total_bytes: u64 = tasks.iter().map(|t| t.bytes.len() as u64).sum();
     let stage = progress::stage(progress, READ_STAGE, total_bytes);
-    let done: BTreeMap<(usize, usize), Result<table::FileData, IngestError>> = to_parse
-        .iter()
-        .copied()
-        .zip(parse_parallel(c, &tasks, &stage))
-        .collect();
+    let done = parse_parallel(c, &tasks, &stage);
     drop(stage);
     drop(tasks);
     // (A file given parsed is attached as its `attach` says, in `finish_campaign`.)
@@ -840,9 +877,9 @@ pub fn read_campaign_parsed<'a>(
     // The raw bytes are released once parsed: the attachments are streamed from the files
     // at write time and must have the size and CRC of what was parsed.
     drop(raw);
-    let task_of = keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
-    let results = file_results(c, &keys, parsed, done);
-    let results = Parses::new(results, &(0..keys.len()).collect::<Vec<_>>());
+    let (results, parse_of) = file_results(c, &keys, parsed, (done, parse_of_read));
+    let task_of = keys.iter().copied().zip(parse_of.iter().copied()).collect();
+    let results = Parses::new(results, &parse_of);
     let mut store = MemoryStore(empty_campaign_series(c));
     let assembled = assemble(c, &mut store, results, &task_of)?;
     finish_campaign(
@@ -894,8 +931,8 @@ fn empty_campaign_series(c: &Campaign) -> Vec<SensorSeries> {
 /// never whole, and its samples are spilled per sensor into `scratch` (a directory the
 /// caller removes); the campaign's series are segments of those files
 /// ([`IngestedCampaign::spilled`]), merged by the writer. A file that several runs read
-/// alike (a continuous record cut by windows) is parsed once; each run takes its window of
-/// the spill files.
+/// alike (a continuous record cut by windows) is parsed once, only its runs' windows
+/// spilled; each run takes its window of the spill files.
 pub fn read_campaign_spilled<'a>(
     c: &'a Campaign,
     scratch: &Path,
@@ -928,6 +965,7 @@ fn read_spilled_with<'a>(
         })
         .collect::<Result<_, _>>()?;
     let (parse_of, reps, rep_keys) = alike_parses(c, &keys);
+    let windows = parse_windows(c, &keys, &parse_of, reps.len());
     let todo: Vec<usize> = (0..reps.len())
         .filter(|&k| !pre.contains_key(&rep_keys[k]))
         .collect();
@@ -936,7 +974,8 @@ fn read_spilled_with<'a>(
     let done = run_parallel(todo.len(), &stage, |j| {
         let i = reps[todo[j]];
         let (ri, fi) = keys[i];
-        (parse_spilled(c, ri, fi, i, scratch), sizes[i])
+        let windows = windows[todo[j]].clone();
+        (parse_spilled(c, (ri, fi, i), windows, scratch), sizes[i])
     });
     drop(stage);
     let mut done = done.into_iter();
@@ -985,6 +1024,22 @@ pub(crate) fn alike_key(ctx: &table::FileContext<'_>) -> String {
     format!("{:?}|{}|{}", ctx.spec, ctx.run_start_ns, ctx.utc_offset.0)
 }
 
+/// The windows each parse keeps (`parse_of[task]` the parse of `keys[task]`): the union of
+/// its runs' windows, or `None` (every sample) when a run of its own file uses it.
+fn parse_windows(
+    c: &Campaign,
+    keys: &[(usize, usize)],
+    parse_of: &[usize],
+    parses: usize,
+) -> Vec<Option<Arc<[(u64, u64)]>>> {
+    (0..parses)
+        .map(|k| {
+            let uses = keys.iter().zip(parse_of).filter(|(_, &p)| p == k);
+            table::window_union(uses.map(|(&(ri, _), _)| c.manifest.runs[ri].window_ns))
+        })
+        .collect()
+}
+
 /// Which parse each task uses (`parse_of[task]`), the task that makes each parse (`reps`,
 /// the first of the tasks that read one file alike) and each parse's [`alike_key`].
 fn alike_parses(c: &Campaign, keys: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>, Vec<String>) {
@@ -1009,13 +1064,12 @@ fn alike_parses(c: &Campaign, keys: &[(usize, usize)]) -> (Vec<usize>, Vec<usize
 /// its `(size, CRC-32)`.
 pub(crate) type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32));
 
-/// Parses file `fi` of run `ri` (task `task`) into spill files in `scratch`; returns them
-/// with the file's `(size, CRC-32)`.
+/// Parses file `fi` of run `ri` (task `task`) into spill files in `scratch`, keeping the
+/// samples inside `windows` (all for `None`); returns them with the file's `(size, CRC-32)`.
 fn parse_spilled(
     c: &Campaign,
-    ri: usize,
-    fi: usize,
-    task: usize,
+    (ri, fi, task): (usize, usize, usize),
+    windows: Option<Arc<[(u64, u64)]>>,
     scratch: &Path,
 ) -> Result<SpilledParse, IngestError> {
     let ctx = file_context(c, ri, fi);
@@ -1027,14 +1081,15 @@ fn parse_spilled(
     let spill_path = |slot: usize| scratch.join(format!("task{task}-sensor{slot}.samples"));
     let opened = crate::input::open_regular(&path, crate::input::MAX_DATA_BYTES).map_err(io)?;
     let mut sink = |col: &table::Col| {
-        SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))
+        let spill = SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))?;
+        Ok(table::Windowed::new(spill, windows.clone()))
     };
     let (w, parsed) = table::read_streamed(&ctx, &path, opened, &mut sink)?;
     let series = w
         .series
         .into_iter()
         .map(|(slot, w)| {
-            let f = w.finish().map_err(scratch_err(ctx.shown))?;
+            let f = w.inner.finish().map_err(scratch_err(ctx.shown))?;
             Ok((slot, (Arc::new(f), ctx.shown.to_string())))
         })
         .collect::<Result<_, IngestError>>()?;
@@ -1056,7 +1111,16 @@ fn parse_parallel(
         let t = &tasks[i];
         let ctx = file_context(c, t.run, t.file);
         debug_assert_eq!(ctx.shown, t.shown);
-        (table::read_table(&ctx, t.bytes), t.bytes.len() as u64)
+        let mut memory = table::memory_sink(&c.manifest);
+        let mut sink = |col: &table::Col| Ok(table::Windowed::new(memory(col)?, t.windows.clone()));
+        let read = table::read_bytes(&ctx, t.bytes, &mut sink).map(|w| table::FileData {
+            series: (w.series.into_iter())
+                .map(|(slot, s)| (slot, s.inner))
+                .collect(),
+            rows: w.rows,
+            facts: w.facts,
+        });
+        (read, t.bytes.len() as u64)
     })
 }
 

@@ -8,11 +8,16 @@
 //!
 //! Files are read with the ingest readers themselves, through a probe manifest that maps
 //! every column as a generic channel (raw values, no calibration), so what `init` reports is
-//! what `ingest` will read. This module knows file layouts and the manifest's text; it must
-//! not know the MCAP layout or any physics.
+//! what `ingest` will read. Memory is bounded by a prefix, not by the file: the layout is
+//! sniffed from the first [`HEAD_BYTES`] (a TOB1 header from the first [`PREFIX_BYTES`]),
+//! and the whole file is then streamed from disk through the ingest reader (every row is
+//! checked, as `ingest` will) into a summary per column — its first 10 001 times (the
+//! rate's median), its count and its first and last time. Only a search for crossings
+//! (`--detect`) holds the samples. This module knows file layouts and the manifest's text;
+//! it must not know the MCAP layout or any physics.
 
 use super::runs::{detect, median_interval_ns, show_rate, DetectSpec, Detection};
-use super::table::{read_table, FileContext};
+use super::table::{FileContext, SampleSink};
 use super::IngestError;
 use crate::campaign::{time::format_ns, Manifest, RawFormat, SensorSeries};
 use std::fmt::Write as _;
@@ -20,6 +25,12 @@ use std::path::{Path, PathBuf};
 
 /// Most files looked at.
 pub const MAX_FILES: usize = 200;
+
+/// Bytes of a file's start its layout is sniffed from.
+pub const HEAD_BYTES: usize = 64 << 10;
+
+/// Bytes of a file's start read to sniff it (a TOB1 header may be this long).
+pub const PREFIX_BYTES: usize = 1 << 20;
 
 /// How the columns of a text file are laid out (what the manifest must say).
 #[derive(Debug, Clone, Default)]
@@ -293,8 +304,66 @@ fn probe_manifest(f: &Sniffed) -> String {
     m
 }
 
-/// Reads `bytes` through the probe manifest; fills rate, span and rows; returns the series.
-fn probe(f: &mut Sniffed, bytes: &[u8]) -> Result<Vec<SensorSeries>, IngestError> {
+/// What the probe keeps of a column's times: the first [`RATE_TIMES`] (the rate's median
+/// interval), the count, the first and the last.
+#[derive(Debug, Default, Clone, PartialEq)]
+struct TimeSummary {
+    head: Vec<u64>,
+    n: u64,
+    last: u64,
+}
+
+/// Times the median interval is taken over (as [`median_interval_ns`]).
+const RATE_TIMES: usize = 10_001;
+
+impl SampleSink for TimeSummary {
+    fn push_sample(&mut self, t: u64, _: f64, _: u8, _: u32) -> std::io::Result<()> {
+        if self.head.len() < RATE_TIMES {
+            self.head.push(t);
+        }
+        self.n += 1;
+        self.last = t;
+        Ok(())
+    }
+}
+
+impl TimeSummary {
+    fn of(s: &SensorSeries) -> Self {
+        TimeSummary {
+            head: s.log_time[..s.len().min(RATE_TIMES)].to_vec(),
+            n: s.len() as u64,
+            last: s.log_time.last().copied().unwrap_or(0),
+        }
+    }
+
+    /// Fills `f`'s rate and span: the mean rate over the file where it agrees with the
+    /// median interval (times written with few decimals jitter by one digit), else the
+    /// median's.
+    fn describe(&self, f: &mut Sniffed) {
+        let median = median_interval_ns(&self.head).map(|dt| 1e9 / dt);
+        let first = self.head.first().copied();
+        let mean = match first {
+            Some(a) if self.last > a => Some((self.n - 1) as f64 * 1e9 / (self.last - a) as f64),
+            _ => None,
+        };
+        f.rate_hz = match (median, mean) {
+            (Some(md), Some(mn)) if (mn / md - 1.0).abs() < 0.01 => Some(mn),
+            (md, _) => md,
+        };
+        f.first_ns = first.unwrap_or(0);
+        f.last_ns = self.last;
+    }
+}
+
+/// Reads the file at `path` (`opened`) through the probe manifest, streamed from disk;
+/// fills rate, span and rows. Returns the series when `keep` asks for them (to search for
+/// crossings), else none: only each column's [`TimeSummary`] is held.
+fn probe(
+    f: &mut Sniffed,
+    path: &Path,
+    opened: (std::fs::File, u64),
+    keep: bool,
+) -> Result<Vec<SensorSeries>, IngestError> {
     let text = probe_manifest(f);
     let m = Manifest::from_toml_str(&text, &format!("{} (probe manifest of init)", f.rel))?;
     let ctx = FileContext {
@@ -304,25 +373,32 @@ fn probe(f: &mut Sniffed, bytes: &[u8]) -> Result<Vec<SensorSeries>, IngestError
         run_start_ns: 0,
         utc_offset: crate::campaign::time::UtcOffset(0),
     };
-    let data = read_table(&ctx, bytes)?;
-    let series: Vec<SensorSeries> = data.series.into_iter().map(|(_, s)| s).collect();
-    if let Some(s) = series.first() {
-        // The mean rate over the file where it agrees with the median interval (times
-        // written with few decimals jitter by one digit), else the median's.
-        let median = median_interval_ns(&s.log_time).map(|dt| 1e9 / dt);
-        let mean = match (s.log_time.first(), s.log_time.last()) {
-            (Some(&a), Some(&b)) if b > a => Some((s.len() - 1) as f64 * 1e9 / (b - a) as f64),
-            _ => None,
-        };
-        f.rate_hz = match (median, mean) {
-            (Some(md), Some(mn)) if (mn / md - 1.0).abs() < 0.01 => Some(mn),
-            (md, _) => md,
-        };
-        f.first_ns = s.log_time.first().copied().unwrap_or(0);
-        f.last_ns = s.log_time.last().copied().unwrap_or(0);
+    use super::table::read_streamed as read;
+    let (summary, series, rows) = if keep {
+        let (w, _) = read(&ctx, path, opened, &mut super::table::memory_sink(&m))?;
+        let series: Vec<SensorSeries> = w.series.into_iter().map(|(_, s)| s).collect();
+        (series.first().map(TimeSummary::of), series, w.rows)
+    } else {
+        let mut sink = |_: &super::table::Col| Ok(TimeSummary::default());
+        let (w, _) = read(&ctx, path, opened, &mut sink)?;
+        let first = w.series.into_iter().next().map(|(_, s)| s);
+        (first, Vec::new(), w.rows)
+    };
+    if let Some(s) = summary {
+        s.describe(f);
     }
-    f.rows = data.rows;
+    f.rows = rows;
     Ok(series)
+}
+
+/// The first `max` bytes of the file at `path` (all of a shorter one), and the file's
+/// size.
+fn read_prefix(path: &Path, max: usize) -> std::io::Result<(Vec<u8>, u64)> {
+    use std::io::Read;
+    let (file, size) = crate::input::open_regular(path, crate::input::MAX_DATA_BYTES)?;
+    let mut prefix = Vec::with_capacity(max.min(size as usize));
+    file.take(max as u64).read_to_end(&mut prefix)?;
+    Ok((prefix, size))
 }
 
 /// Sniffs one file; `Ok(None)` for files that are not raw data (models, notes).
@@ -336,13 +412,28 @@ pub fn sniff_file(
         .unwrap_or(path)
         .to_string_lossy()
         .replace('\\', "/");
-    let bytes = crate::input::read_file(path, crate::input::MAX_DATA_BYTES).map_err(|source| {
-        IngestError::Io {
-            path: rel.clone(),
-            source,
-        }
-    })?;
-    let head_bytes = &bytes[..bytes.len().min(64 << 10)];
+    let shown = rel.clone();
+    let io = move |source| IngestError::Io {
+        path: shown.clone(),
+        source,
+    };
+    let (prefix, size) = read_prefix(path, PREFIX_BYTES).map_err(&io)?;
+    let Some(mut f) = sniff_head(rel, &prefix, size)? else {
+        return Ok(None);
+    };
+    let opened = crate::input::open_regular(path, crate::input::MAX_DATA_BYTES).map_err(io)?;
+    let series = probe(&mut f, path, opened, req.is_some())?;
+    if let Some(r) = req {
+        f.detections = detect_in(&f, &series, r)?;
+    }
+    Ok(Some(f))
+}
+
+/// The format, layout and channels of file `rel` (of `size` bytes) from its first bytes
+/// `bytes` (at least [`PREFIX_BYTES`] of a longer file); `Ok(None)` when it is not raw
+/// data. Rate, span and rows are left for [`probe`].
+fn sniff_head(rel: String, bytes: &[u8], size: u64) -> Result<Option<Sniffed>, IngestError> {
+    let head_bytes = &bytes[..bytes.len().min(HEAD_BYTES)];
     let mut f = Sniffed {
         rel,
         format: RawFormat::CsvWide,
@@ -359,7 +450,7 @@ pub fn sniff_file(
         detections: Vec::new(),
     };
     if bytes.starts_with(b"\"TOB1\"") {
-        let (h, _) = super::tob1::header(&f.rel, &bytes, bytes.len() as u64)?;
+        let (h, _) = super::tob1::header(&f.rel, bytes, size)?;
         f.format = RawFormat::Tob1;
         f.relative = false;
         f.channels = named(&h[1], &["SECONDS", "NANOSECONDS", "RECORD"], Some(&h[2]));
@@ -376,14 +467,7 @@ pub fn sniff_file(
     } else if !sniff_text(&mut f, head_bytes) {
         return Ok(None);
     }
-    if f.channels.is_empty() {
-        return Ok(None);
-    }
-    let series = probe(&mut f, &bytes)?;
-    if let Some(r) = req {
-        f.detections = detect_in(&f, &series, r)?;
-    }
-    Ok(Some(f))
+    Ok((!f.channels.is_empty()).then_some(f))
 }
 
 /// A TOA5 file: its field names (less the time and RECORD) with their units.
@@ -818,4 +902,214 @@ pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> S
     s.push_str(&sensors_block(files));
     s.push_str(&runs_block(files));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sniff of a file read whole, as `init` did before it read a prefix and streamed
+    /// the rest: the head sniffed from all of `bytes`, the rate, span and rows from the
+    /// series read whole (the former `probe`), the crossings searched in those series.
+    fn sniff_whole(
+        rel: &str,
+        bytes: &[u8],
+        req: Option<&DetectRequest>,
+    ) -> Result<Option<Sniffed>, IngestError> {
+        let Some(mut f) = sniff_head(rel.to_string(), bytes, bytes.len() as u64)? else {
+            return Ok(None);
+        };
+        let m = Manifest::from_toml_str(&probe_manifest(&f), "probe")?;
+        let ctx = FileContext {
+            manifest: &m,
+            shown: &f.rel,
+            spec: &m.runs[0].files[0],
+            run_start_ns: 0,
+            utc_offset: crate::campaign::time::UtcOffset(0),
+        };
+        let data = super::super::table::read_table(&ctx, bytes)?;
+        let series: Vec<SensorSeries> = data.series.into_iter().map(|(_, s)| s).collect();
+        if let Some(s) = series.first() {
+            let median = median_interval_ns(&s.log_time).map(|dt| 1e9 / dt);
+            let mean = match (s.log_time.first(), s.log_time.last()) {
+                (Some(&a), Some(&b)) if b > a => Some((s.len() - 1) as f64 * 1e9 / (b - a) as f64),
+                _ => None,
+            };
+            f.rate_hz = match (median, mean) {
+                (Some(md), Some(mn)) if (mn / md - 1.0).abs() < 0.01 => Some(mn),
+                (md, _) => md,
+            };
+            f.first_ns = s.log_time.first().copied().unwrap_or(0);
+            f.last_ns = s.log_time.last().copied().unwrap_or(0);
+        }
+        f.rows = data.rows;
+        if let Some(r) = req {
+            f.detections = detect_in(&f, &series, r)?;
+        }
+        Ok(Some(f))
+    }
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn noise(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        }
+    }
+
+    /// Readings of row `i` at 100 Hz: noise, and a crossing every 200 s.
+    fn reading(i: usize, r: &mut Lcg) -> (f64, [f64; 2]) {
+        let t = i as f64 / 100.0;
+        let c = (t / 200.0).round() * 200.0 + 60.0;
+        let bump = (1.0 - ((t - c) / 3.0).powi(2)).max(0.0);
+        (t, [80.0 * bump + r.noise(), -0.9 * bump + 0.01 * r.noise()])
+    }
+
+    /// Rows after `head`, written by `row` until the file passes `bytes`.
+    fn rows(head: &str, bytes: usize, row: &dyn Fn(usize, f64, [f64; 2]) -> String) -> Vec<u8> {
+        let mut s = head.to_string();
+        let mut r = Lcg(11);
+        let mut i = 0;
+        while s.len() < bytes {
+            let (t, x) = reading(i, &mut r);
+            s.push_str(&row(i, t, x));
+            i += 1;
+        }
+        s.into_bytes()
+    }
+
+    /// A TOB1 file of `n` records (SECONDS, NANOSECONDS, RECORD, two IEEE4 values).
+    fn tob1(n: usize) -> Vec<u8> {
+        let mut b = b"\"TOB1\",\"B\",\"CR1000X\",\"1\",\"os\",\"prog\",\"1\",\"Fast\"\r\n\"SECONDS\",\"NANOSECONDS\",\"RECORD\",\"S1\",\"D1\"\r\n\"SECONDS\",\"NANOSECONDS\",\"RN\",\"ue\",\"mm\"\r\n\"\",\"\",\"\",\"Smp\",\"Smp\"\r\n\"ULONG\",\"ULONG\",\"ULONG\",\"IEEE4\",\"IEEE4\"\r\n".to_vec();
+        let mut r = Lcg(13);
+        for i in 0..n {
+            let (_, x) = reading(i, &mut r);
+            b.extend((1_146_000_000 + i as u32 / 100).to_le_bytes());
+            b.extend(((i as u32 % 100) * 10_000_000).to_le_bytes());
+            b.extend((i as u32).to_le_bytes());
+            for v in x {
+                b.extend((v as f32).to_le_bytes());
+            }
+        }
+        b
+    }
+
+    /// Generated files of every format init sniffs, each larger than the prefix it reads.
+    fn large_files() -> Vec<(&'static str, Vec<u8>)> {
+        let big = PREFIX_BYTES + PREFIX_BYTES / 2;
+        let lvm = "LabVIEW Measurement\t\nWriter_Version\t2\nReader_Version\t2\nSeparator\tTab\nDecimal_Separator\t.\nMulti_Headings\tNo\nX_Columns\tOne\nTime_Pref\tRelative\nOperator\tt\nDate\t2026/05/03\nTime\t10:00:00.000000\n***End_of_Header***\t\n\t\nChannels\t2\t\nDelta_X\t0.010000\t0.010000\t\n***End_of_Header***\t\t\t\nX_Value\tS1\tD1\tComment\n";
+        let catman = "catman Easy/AP export\nFile\tC:\\data\\b.bin\n\nTime  1 - default sample rate\tSG_1\tLVDT_1\ns\tµm/m\tmm\n";
+        let toa5 = "\"TOA5\",\"B\",\"CR1000X\",\"1\",\"os\",\"prog\",\"1\",\"Fast\"\n\"TIMESTAMP\",\"RECORD\",\"S1\",\"D1\"\n\"TS\",\"RN\",\"ue\",\"mm\"\n\"\",\"\",\"Smp\",\"Smp\"\n";
+        let stamp = |t: f64| {
+            let cs = (t * 100.0).round() as u64;
+            let (m, s, c) = (cs / 6000, cs / 100 % 60, cs % 100);
+            format!(
+                "\"2026-05-03 {:02}:{:02}:{s:02}.{c:02}\"",
+                10 + m / 60,
+                m % 60
+            )
+        };
+        vec![
+            (
+                "spaces.txt",
+                rows("time S1 D1\n", big, &|_, t, x| {
+                    format!("{t:.2} {:.3} {:.4}\n", x[0], x[1])
+                }),
+            ),
+            (
+                "semicolon.csv",
+                rows("# export\ntime;S1;D1\ns;ue;mm\n", big, &|i, t, x| {
+                    let note = if i % 7001 == 5 { "# marker\n" } else { "" };
+                    format!("{note}{t:.2};{:.3};{:.4}\n", x[0], x[1]).replace('.', ",")
+                }),
+            ),
+            (
+                "log.dat",
+                rows(toa5, big, &|i, t, x| {
+                    format!("{},{i},{:.3},{:.4}\n", stamp(t), x[0], x[1])
+                }),
+            ),
+            (
+                "rec.lvm",
+                rows(lvm, big, &|_, t, x| {
+                    format!("{t:.6}\t{:.3}\t{:.4}\n", x[0], x[1])
+                }),
+            ),
+            (
+                "cat.txt",
+                rows(catman, big, &|_, t, x| {
+                    format!("{t:.6}\t{:.3}\t{:.4}\n", x[0], x[1]).replace('.', ",")
+                }),
+            ),
+            ("fast.dat", tob1(big / 20)),
+        ]
+    }
+
+    /// Sniffs `path` both ways (with and without a search for crossings) and compares.
+    fn same_both_ways(dir: &Path, path: &Path) -> usize {
+        let bytes = std::fs::read(path).unwrap();
+        let rel = path
+            .strip_prefix(dir)
+            .unwrap()
+            .to_string_lossy()
+            .to_string();
+        let req = DetectRequest {
+            channel: None,
+            threshold: 10.0,
+            pre_s: 5.0,
+            post_s: 5.0,
+        };
+        let mut found = 0;
+        for req in [None, Some(&req)] {
+            let streamed = sniff_file(dir, path, req).map_err(|e| e.to_string());
+            let whole = sniff_whole(&rel, &bytes, req).map_err(|e| e.to_string());
+            assert_eq!(format!("{streamed:?}"), format!("{whole:?}"), "{rel}");
+            found += streamed.map_or(0, |f| f.map_or(0, |f| f.detections.len()));
+        }
+        found
+    }
+
+    #[test]
+    fn a_file_larger_than_the_prefix_sniffs_as_when_read_whole() {
+        let dir = std::env::temp_dir().join(format!("bridgebounds-sniff-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = large_files();
+        for (name, bytes) in &files {
+            assert!(bytes.len() > PREFIX_BYTES, "{name}: larger than the prefix");
+            std::fs::write(dir.join(name), bytes).unwrap();
+            let f = sniff_file(&dir, &dir.join(name), None)
+                .unwrap()
+                .expect(name);
+            assert!(f.rows > 10_001, "{name}: more rows than the rate's head");
+            assert!(
+                same_both_ways(&dir, &dir.join(name)) > 0,
+                "{name}: crossings found"
+            );
+        }
+        // A fault after the prefix is still found, with the same message.
+        let (name, bytes) = &files[0];
+        let mut bad = bytes.clone();
+        bad.extend_from_slice(b"99999.00 1.0 x\n");
+        std::fs::write(dir.join(name), &bad).unwrap();
+        let e = sniff_file(&dir, &dir.join(name), None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("expected a number"), "{e}");
+        same_both_ways(&dir, &dir.join(name));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_bundled_and_fixture_files_sniff_as_when_read_whole() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        for d in ["recordings/cypress-bayou", "tests/fixtures/campaign"] {
+            let dir = root.join(d);
+            for p in candidate_files(&dir).unwrap() {
+                same_both_ways(&dir, &p);
+            }
+        }
+    }
 }

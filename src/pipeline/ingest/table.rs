@@ -224,17 +224,28 @@ fn check_toa5_header(
 
 /// Reads one raw data file.
 pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    match ctx.spec.format {
+    Ok(read_bytes(ctx, bytes, &mut memory_sink(ctx.manifest))?.into())
+}
+
+/// One raw data file held in memory, of any format, into sinks made by `sink` (as
+/// [`read_streamed`] reads one from disk; the same results and messages).
+pub(crate) fn read_bytes<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    bytes: &[u8],
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
+    use super::delimited::Text;
+    Ok(match ctx.spec.format {
         RawFormat::CsvWide if ctx.spec.uses_text_options() => {
-            super::delimited::read_text(ctx, bytes)
+            super::delimited::read_text_from(ctx, Text::Bytes(bytes), sink)?.0
         }
-        RawFormat::CsvWide => read_wide(ctx, bytes, false),
-        RawFormat::Toa5 => read_wide(ctx, bytes, true),
-        RawFormat::CsvLong => read_long(ctx, bytes),
-        RawFormat::Lvm => super::lvm::read_lvm(ctx, bytes),
-        RawFormat::Catman => super::catman::read_catman(ctx, bytes),
-        RawFormat::Tob1 => super::tob1::read_tob1(ctx, bytes),
-    }
+        RawFormat::CsvWide => read_wide(ctx, bytes, false, sink)?,
+        RawFormat::Toa5 => read_wide(ctx, bytes, true, sink)?,
+        RawFormat::CsvLong => read_long(ctx, bytes, sink)?,
+        RawFormat::Lvm => super::lvm::read_lvm_from(ctx, Text::Bytes(bytes), sink)?.0,
+        RawFormat::Catman => super::catman::read_catman_from(ctx, Text::Bytes(bytes), sink)?.0,
+        RawFormat::Tob1 => super::tob1::read_tob1_bytes(ctx, bytes, sink)?,
+    })
 }
 
 /// 1-based line of a byte offset into `data`, plus `line_offset` skipped lines. Computed
@@ -377,6 +388,58 @@ impl SampleSink for crate::store::spill::SpillWriter {
     fn push_sample(&mut self, t: u64, v: f64, flags: u8, seq: u32) -> std::io::Result<()> {
         self.push(crate::store::spill::Sample { t, v, flags, seq })
     }
+}
+
+/// A sink that keeps only the samples inside its windows (`[from, to]` in ns, inclusive,
+/// sorted and disjoint): a record that runs are cut from by windows is still read whole,
+/// so a fault anywhere in it is reported, but only the windows' samples are held. A
+/// column's times increase (the readers refuse a file where they do not before its sample
+/// reaches the sink), so one cursor over the windows suffices.
+pub(crate) struct Windowed<S> {
+    pub(crate) inner: S,
+    windows: std::sync::Arc<[(u64, u64)]>,
+    next: usize,
+}
+
+impl<S> Windowed<S> {
+    /// `inner` fed the samples inside `windows` (every sample for `None`).
+    pub(crate) fn new(inner: S, windows: Option<std::sync::Arc<[(u64, u64)]>>) -> Self {
+        Windowed {
+            inner,
+            windows: windows.unwrap_or_else(|| std::sync::Arc::from([(0, u64::MAX)])),
+            next: 0,
+        }
+    }
+}
+
+impl<S: SampleSink> SampleSink for Windowed<S> {
+    #[inline]
+    fn push_sample(&mut self, t: u64, v: f64, f: u8, seq: u32) -> std::io::Result<()> {
+        while self.windows.get(self.next).is_some_and(|w| w.1 < t) {
+            self.next += 1;
+        }
+        match self.windows.get(self.next) {
+            Some(&(from, _)) if from <= t => self.inner.push_sample(t, v, f, seq),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The union of inclusive windows `[from, to]`, sorted and disjoint (as [`Windowed`] takes
+/// them); `None` (every sample) when any is `None`.
+pub(crate) fn window_union(
+    windows: impl IntoIterator<Item = Option<(u64, u64)>>,
+) -> Option<std::sync::Arc<[(u64, u64)]>> {
+    let mut w: Vec<(u64, u64)> = windows.into_iter().collect::<Option<_>>()?;
+    w.sort_unstable();
+    let mut out: Vec<(u64, u64)> = Vec::with_capacity(w.len());
+    for (a, b) in w {
+        match out.last_mut() {
+            Some(last) if a <= last.1.saturating_add(1) => last.1 = last.1.max(b),
+            _ => out.push((a, b)),
+        }
+    }
+    Some(out.into())
 }
 
 /// The header of a wide file: its columns and what each one is.
@@ -806,7 +869,12 @@ fn read_wide_records<R: std::io::Read, S: SampleSink>(
     })
 }
 
-fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData, IngestError> {
+fn read_wide<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    bytes: &[u8],
+    toa5: bool,
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
     let (start, line_offset, delim) = if toa5 {
         (0, 0, b',')
     } else {
@@ -823,17 +891,8 @@ fn read_wide(ctx: &FileContext<'_>, bytes: &[u8], toa5: bool) -> Result<FileData
         delim,
         toa5,
     };
-    let m = ctx.manifest;
-    let mut sink = |c: &Col| -> Result<SensorSeries, IngestError> {
-        Ok(empty_series(m, std::slice::from_ref(c), 0).remove(0))
-    };
     let mut records = records;
-    let w = read_wide_records(ctx, &mut records, line_offset, &mut sink)?;
-    Ok(FileData {
-        series: w.series,
-        rows: w.rows,
-        facts: w.facts,
-    })
+    read_wide_records(ctx, &mut records, line_offset, sink)
 }
 
 /// Counts the bytes read through it and their CRC-32 (the attachment must match them).
@@ -1268,7 +1327,11 @@ fn read_long_records<R: std::io::Read, S: SampleSink>(
     })
 }
 
-fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
+fn read_long<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    bytes: &[u8],
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
     let n = ctx.spec.skip_lines;
     let line_offset = n as u64;
     let data = &bytes[skip_lines(bytes, n)..];
@@ -1282,8 +1345,7 @@ fn read_long(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestErro
         delim,
         toa5: false,
     };
-    let mut sink = memory_sink(ctx.manifest);
-    Ok(read_long_records(ctx, &mut records, line_offset, &mut sink)?.into())
+    read_long_records(ctx, &mut records, line_offset, sink)
 }
 
 #[cfg(test)]
@@ -1298,5 +1360,33 @@ mod tests {
         assert_eq!(parse_value(b"-INF").unwrap().1, flags::INF);
         assert_eq!(parse_value(b"").unwrap().1, flags::NAN);
         assert!(parse_value(b"1.2.3").is_err());
+    }
+
+    #[test]
+    fn windows_are_merged_and_keep_only_their_samples() {
+        let u = window_union([
+            Some((50, 60)),
+            Some((10, 20)),
+            Some((21, 30)),
+            Some((55, 70)),
+        ]);
+        assert_eq!(u.as_deref(), Some(&[(10, 30), (50, 70)][..]));
+        assert_eq!(window_union([Some((1, 2)), None]), None);
+        let mut w = Windowed::new(SensorSeries::new("s", "", ""), u);
+        for t in 0..100 {
+            w.push_sample(t, t as f64, 0, t as u32).unwrap();
+        }
+        let kept: Vec<u64> = (10..=30).chain(50..=70).collect();
+        assert_eq!(
+            w.inner.log_time, kept,
+            "both ends of each window, inclusive"
+        );
+        assert_eq!(
+            w.inner.sequence,
+            kept.iter().map(|&t| t as u32).collect::<Vec<_>>()
+        );
+        let mut all = Windowed::new(SensorSeries::new("s", "", ""), None);
+        all.push_sample(u64::MAX, 1.0, 0, 0).unwrap();
+        assert_eq!(all.inner.len(), 1, "no windows: every sample");
     }
 }

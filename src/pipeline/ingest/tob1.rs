@@ -420,8 +420,17 @@ fn time_fields(shown: &str, names: &[String], types: &[Ty]) -> Result<TimeAt, In
 /// Reads a TOB1 file.
 pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     let mut sink = super::table::memory_sink(ctx.manifest);
+    Ok(read_tob1_bytes(ctx, bytes, &mut sink)?.into())
+}
+
+/// A TOB1 file held in memory into sinks made by `sink`.
+pub(crate) fn read_tob1_bytes<S: SampleSink>(
+    ctx: &FileContext<'_>,
+    bytes: &[u8],
+    sink: &mut Sinks<'_, S>,
+) -> Result<WideData<S>, IngestError> {
     let mut r = bytes;
-    Ok(read_records(ctx, &mut r, bytes.len() as u64, &mut sink)?.into())
+    read_records(ctx, &mut r, bytes.len() as u64, sink)
 }
 
 /// A TOB1 file read from `file` (of `total` bytes) in chunks of whole records, into sinks

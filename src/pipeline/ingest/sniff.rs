@@ -960,9 +960,11 @@ mod tests {
         }
     }
 
-    /// Readings of row `i` at 100 Hz: noise, and a crossing every 200 s.
+    /// Readings of row `i` at 100 Hz, a row skipped after every 1000 (the mean rate, 99.9
+    /// Hz, is the one reported, so the count of rows matters): noise, and a crossing every
+    /// 200 s.
     fn reading(i: usize, r: &mut Lcg) -> (f64, [f64; 2]) {
-        let t = i as f64 / 100.0;
+        let t = (i + i / 1000) as f64 / 100.0;
         let c = (t / 200.0).round() * 200.0 + 60.0;
         let bump = (1.0 - ((t - c) / 3.0).powi(2)).max(0.0);
         (t, [80.0 * bump + r.noise(), -0.9 * bump + 0.01 * r.noise()])
@@ -986,9 +988,10 @@ mod tests {
         let mut b = b"\"TOB1\",\"B\",\"CR1000X\",\"1\",\"os\",\"prog\",\"1\",\"Fast\"\r\n\"SECONDS\",\"NANOSECONDS\",\"RECORD\",\"S1\",\"D1\"\r\n\"SECONDS\",\"NANOSECONDS\",\"RN\",\"ue\",\"mm\"\r\n\"\",\"\",\"\",\"Smp\",\"Smp\"\r\n\"ULONG\",\"ULONG\",\"ULONG\",\"IEEE4\",\"IEEE4\"\r\n".to_vec();
         let mut r = Lcg(13);
         for i in 0..n {
-            let (_, x) = reading(i, &mut r);
-            b.extend((1_146_000_000 + i as u32 / 100).to_le_bytes());
-            b.extend(((i as u32 % 100) * 10_000_000).to_le_bytes());
+            let (t, x) = reading(i, &mut r);
+            let cs = (t * 100.0).round() as u32;
+            b.extend((1_146_000_000 + cs / 100).to_le_bytes());
+            b.extend(((cs % 100) * 10_000_000).to_le_bytes());
             b.extend((i as u32).to_le_bytes());
             for v in x {
                 b.extend((v as f32).to_le_bytes());
@@ -1084,6 +1087,11 @@ mod tests {
                 .unwrap()
                 .expect(name);
             assert!(f.rows > 10_001, "{name}: more rows than the rate's head");
+            let rate = f.rate_hz.unwrap();
+            assert!(
+                (rate - 99.9).abs() < 0.01,
+                "{name}: the mean rate, {rate} Hz"
+            );
             assert!(
                 same_both_ways(&dir, &dir.join(name)) > 0,
                 "{name}: crossings found"

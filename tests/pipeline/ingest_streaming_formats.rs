@@ -218,12 +218,14 @@ fn samples(out: &Path, sensor: &str) -> Vec<u64> {
     r.runs().iter().map(|x| x.sensors[sensor].samples).collect()
 }
 
+/// A fixture: tag, rate in Hz, file, its `[[run.file]]` lines, its bytes, its rows.
+type Case = (&'static str, f64, &'static str, &'static str, Vec<u8>, u64);
+
 #[test]
 fn every_format_streams_to_the_same_mcap_as_in_memory() {
     let tmp = TempDir::new("stream-formats");
-    // (tag, rate in Hz, file, its [[run.file]] lines, its bytes, its rows)
     let lvm_spec = "format = \"lvm\"\n";
-    let cases: [(&str, f64, &str, &str, Vec<u8>, u64); 7] = [
+    let cases: [Case; 7] = [
         ("long", 100.0, "raw/t.csv", LONG, long(6000), 6000),
         (
             "semicolon",

@@ -181,7 +181,7 @@ struct Task<'a> {
     shown: &'a str,
     bytes: &'a [u8],
     /// The windows of the runs that share this parse (`None`: every sample is used).
-    windows: Option<Arc<[(u64, u64)]>>,
+    windows: table::Windows,
 }
 
 /// One raw file's samples per sensor (`P`: in memory or spilled), as its reader gave them.
@@ -1031,7 +1031,7 @@ fn parse_windows(
     keys: &[(usize, usize)],
     parse_of: &[usize],
     parses: usize,
-) -> Vec<Option<Arc<[(u64, u64)]>>> {
+) -> Vec<table::Windows> {
     (0..parses)
         .map(|k| {
             let uses = keys.iter().zip(parse_of).filter(|(_, &p)| p == k);
@@ -1069,7 +1069,7 @@ pub(crate) type SpilledParse = (ParsedFile<(Arc<SpillFile>, String)>, (u64, u32)
 fn parse_spilled(
     c: &Campaign,
     (ri, fi, task): (usize, usize, usize),
-    windows: Option<Arc<[(u64, u64)]>>,
+    windows: table::Windows,
     scratch: &Path,
 ) -> Result<SpilledParse, IngestError> {
     let ctx = file_context(c, ri, fi);

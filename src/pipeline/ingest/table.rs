@@ -390,6 +390,10 @@ impl SampleSink for crate::store::spill::SpillWriter {
     }
 }
 
+/// The windows a parse keeps (`[from, to]` in ns, inclusive, sorted and disjoint), or
+/// `None`: every sample.
+pub(crate) type Windows = Option<std::sync::Arc<[(u64, u64)]>>;
+
 /// A sink that keeps only the samples inside its windows (`[from, to]` in ns, inclusive,
 /// sorted and disjoint): a record that runs are cut from by windows is still read whole,
 /// so a fault anywhere in it is reported, but only the windows' samples are held. A
@@ -403,7 +407,7 @@ pub(crate) struct Windowed<S> {
 
 impl<S> Windowed<S> {
     /// `inner` fed the samples inside `windows` (every sample for `None`).
-    pub(crate) fn new(inner: S, windows: Option<std::sync::Arc<[(u64, u64)]>>) -> Self {
+    pub(crate) fn new(inner: S, windows: Windows) -> Self {
         Windowed {
             inner,
             windows: windows.unwrap_or_else(|| std::sync::Arc::from([(0, u64::MAX)])),
@@ -427,9 +431,7 @@ impl<S: SampleSink> SampleSink for Windowed<S> {
 
 /// The union of inclusive windows `[from, to]`, sorted and disjoint (as [`Windowed`] takes
 /// them); `None` (every sample) when any is `None`.
-pub(crate) fn window_union(
-    windows: impl IntoIterator<Item = Option<(u64, u64)>>,
-) -> Option<std::sync::Arc<[(u64, u64)]>> {
+pub(crate) fn window_union(windows: impl IntoIterator<Item = Option<(u64, u64)>>) -> Windows {
     let mut w: Vec<(u64, u64)> = windows.into_iter().collect::<Option<_>>()?;
     w.sort_unstable();
     let mut out: Vec<(u64, u64)> = Vec::with_capacity(w.len());

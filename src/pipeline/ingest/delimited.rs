@@ -586,86 +586,13 @@ fn sensor_columns(
     time_field: Option<usize>,
     first_data: &[u8],
 ) -> Result<Vec<Col>, IngestError> {
-    let m = ctx.manifest;
-    let mut cols: Vec<Col> = Vec::new();
-    if ctx.spec.columns.is_empty() {
-        let Some(h) = &t.header else {
-            return Err(IngestError::format(
-                ctx.shown,
-                None,
-                "no header row and no [run.file.columns]: give each sensor's 1-based column".into(),
-            ));
-        };
-        for (j, name) in h.iter().enumerate() {
-            if Some(j) == time_field || ctx.spec.ignore_columns.iter().any(|c| c == name) {
-                continue;
-            }
-            let Some(slot) = m.sensors.iter().position(|s| &s.id == name) else {
-                return Err(IngestError::format(
-                    ctx.shown,
-                    Some(t.header_line),
-                    format!(
-                        "column \"{name}\" is not a sensor in the manifest (map it in [run.file.columns] or list it in ignore_columns)"
-                    ),
-                ));
-            };
-            cols.push(Col::for_sensor(m, slot, j));
-        }
+    let mut cols = if ctx.spec.columns.is_empty() {
+        columns_by_header(ctx, t, time_field)?
     } else {
-        for (sid, c) in &ctx.spec.columns {
-            let slot = m
-                .sensors
-                .iter()
-                .position(|s| &s.id == sid)
-                .expect("validated");
-            let field = field_of(
-                ctx,
-                t,
-                &format!("the column of sensor \"{sid}\""),
-                c,
-                first_data,
-            )?;
-            if Some(field) == time_field {
-                return Err(IngestError::format(
-                    ctx.shown,
-                    None,
-                    format!("sensor \"{sid}\" is mapped to the time column ({c})"),
-                ));
-            }
-            if let Some(other) = cols.iter().find(|x| x.field == field) {
-                return Err(IngestError::format(
-                    ctx.shown,
-                    None,
-                    format!(
-                        "sensors \"{}\" and \"{sid}\" are both mapped to column {}",
-                        m.sensors[other.slot].id,
-                        field + 1
-                    ),
-                ));
-            }
-            cols.push(Col::for_sensor(m, slot, field));
-        }
-        for j in 0..t.nfields {
-            let name = t.header.as_ref().and_then(|h| h.get(j)).cloned();
-            let ignored = ctx
-                .spec
-                .ignore_columns
-                .iter()
-                .any(|c| Some(c) == name.as_ref() || c.parse::<usize>().ok() == Some(j + 1));
-            if Some(j) != time_field && !ignored && !cols.iter().any(|c| c.field == j) {
-                return Err(IngestError::format(
-                    ctx.shown,
-                    Some(if t.header.is_some() { t.header_line } else { t.data_line }),
-                    format!(
-                        "column {}{} is neither the time nor a sensor: map it in [run.file.columns] or list it in ignore_columns (by name{})",
-                        j + 1,
-                        name.as_ref().map(|n| format!(" (\"{n}\")")).unwrap_or_default(),
-                        if t.header.is_some() { "" } else { ", or its position as text: \"4\"" }
-                    ),
-                ));
-            }
-        }
-    }
+        let cols = mapped_columns(ctx, t, time_field, first_data)?;
+        check_every_column_used(ctx, t, time_field, &cols)?;
+        cols
+    };
     if cols.is_empty() {
         return Err(IngestError::format(
             ctx.shown,
@@ -675,6 +602,117 @@ fn sensor_columns(
     }
     cols.sort_by_key(|c| c.field);
     Ok(cols)
+}
+
+/// Without [run.file.columns]: every header name but the time and the ignored ones is a
+/// sensor id of the manifest.
+fn columns_by_header(
+    ctx: &FileContext<'_>,
+    t: &TextTable,
+    time_field: Option<usize>,
+) -> Result<Vec<Col>, IngestError> {
+    let m = ctx.manifest;
+    let Some(h) = &t.header else {
+        return Err(IngestError::format(
+            ctx.shown,
+            None,
+            "no header row and no [run.file.columns]: give each sensor's 1-based column".into(),
+        ));
+    };
+    let mut cols = Vec::new();
+    for (j, name) in h.iter().enumerate() {
+        if Some(j) == time_field || ctx.spec.ignore_columns.iter().any(|c| c == name) {
+            continue;
+        }
+        let Some(slot) = m.sensors.iter().position(|s| &s.id == name) else {
+            return Err(IngestError::format(
+                ctx.shown,
+                Some(t.header_line),
+                format!(
+                    "column \"{name}\" is not a sensor in the manifest (map it in [run.file.columns] or list it in ignore_columns)"
+                ),
+            ));
+        };
+        cols.push(Col::for_sensor(m, slot, j));
+    }
+    Ok(cols)
+}
+
+/// With [run.file.columns]: each mapped sensor's column, none of them the time column and no
+/// column mapped twice.
+fn mapped_columns(
+    ctx: &FileContext<'_>,
+    t: &TextTable,
+    time_field: Option<usize>,
+    first_data: &[u8],
+) -> Result<Vec<Col>, IngestError> {
+    let m = ctx.manifest;
+    let mut cols: Vec<Col> = Vec::new();
+    for (sid, c) in &ctx.spec.columns {
+        let slot = m
+            .sensors
+            .iter()
+            .position(|s| &s.id == sid)
+            .expect("validated");
+        let field = field_of(
+            ctx,
+            t,
+            &format!("the column of sensor \"{sid}\""),
+            c,
+            first_data,
+        )?;
+        if Some(field) == time_field {
+            return Err(IngestError::format(
+                ctx.shown,
+                None,
+                format!("sensor \"{sid}\" is mapped to the time column ({c})"),
+            ));
+        }
+        if let Some(other) = cols.iter().find(|x| x.field == field) {
+            return Err(IngestError::format(
+                ctx.shown,
+                None,
+                format!(
+                    "sensors \"{}\" and \"{sid}\" are both mapped to column {}",
+                    m.sensors[other.slot].id,
+                    field + 1
+                ),
+            ));
+        }
+        cols.push(Col::for_sensor(m, slot, field));
+    }
+    Ok(cols)
+}
+
+/// Every column of a mapped table is the time, a sensor or listed in ignore_columns (by name,
+/// or by position as text).
+fn check_every_column_used(
+    ctx: &FileContext<'_>,
+    t: &TextTable,
+    time_field: Option<usize>,
+    cols: &[Col],
+) -> Result<(), IngestError> {
+    for j in 0..t.nfields {
+        let name = t.header.as_ref().and_then(|h| h.get(j)).cloned();
+        let ignored = ctx
+            .spec
+            .ignore_columns
+            .iter()
+            .any(|c| Some(c) == name.as_ref() || c.parse::<usize>().ok() == Some(j + 1));
+        if Some(j) != time_field && !ignored && !cols.iter().any(|c| c.field == j) {
+            return Err(IngestError::format(
+                ctx.shown,
+                Some(if t.header.is_some() { t.header_line } else { t.data_line }),
+                format!(
+                    "column {}{} is neither the time nor a sensor: map it in [run.file.columns] or list it in ignore_columns (by name{})",
+                    j + 1,
+                    name.as_ref().map(|n| format!(" (\"{n}\")")).unwrap_or_default(),
+                    if t.header.is_some() { "" } else { ", or its position as text: \"4\"" }
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The first data row that is neither blank nor a comment (for the hints of messages).

@@ -491,29 +491,8 @@ mod tests {
         assert_eq!(detect(&[&s], &sum).len(), 3);
     }
 
-    /// A growing record never gives a detection the finished one does not give: at every
-    /// length, the growing rule's detections are the first ones of the finished record,
-    /// equal to the sample, and each crossing is taken once the record runs on past it.
-    #[test]
-    fn a_growing_record_takes_exactly_the_finished_records_crossings() {
-        let bump = |t: f64, c: f64| {
-            if (t - c).abs() < 1.0 {
-                3.0 * (1.0 - (t - c).powi(2))
-            } else {
-                0.0
-            }
-        };
-        // At 10 Hz the window is fixed once 5 001 intervals are in (500.1 s): the
-        // crossings come after.
-        let whole = series(9000, 100_000_000, |t| {
-            0.01 * (t * 37.0).sin()
-                + bump(t, 640.0)
-                + bump(t, 643.0)
-                + bump(t, 720.0)
-                + bump(t, 850.0)
-        });
-        let m = crate::campaign::Manifest::from_toml_str(
-            r#"
+    /// A record `day` of one strain gauge at 10 Hz whose runs are detected on it.
+    const ONE_SENSOR_DAY: &str = r#"
 [campaign]
 name = "t"
 start = "2026-05-03T10:00:00-05:00"
@@ -546,10 +525,30 @@ post_s = 2
 lane = "3 m"
 direction = "increasing-x"
 speed = "10 m/s"
-"#,
-            "m.toml",
-        )
-        .unwrap();
+"#;
+
+    /// A growing record never gives a detection the finished one does not give: at every
+    /// length, the growing rule's detections are the first ones of the finished record,
+    /// equal to the sample, and each crossing is taken once the record runs on past it.
+    #[test]
+    fn a_growing_record_takes_exactly_the_finished_records_crossings() {
+        let bump = |t: f64, c: f64| {
+            if (t - c).abs() < 1.0 {
+                3.0 * (1.0 - (t - c).powi(2))
+            } else {
+                0.0
+            }
+        };
+        // At 10 Hz the window is fixed once 5 001 intervals are in (500.1 s): the
+        // crossings come after.
+        let whole = series(9000, 100_000_000, |t| {
+            0.01 * (t * 37.0).sin()
+                + bump(t, 640.0)
+                + bump(t, 643.0)
+                + bump(t, 720.0)
+                + bump(t, 850.0)
+        });
+        let m = crate::campaign::Manifest::from_toml_str(ONE_SENSOR_DAY, "m.toml").unwrap();
         for channel in ["s", "sum"] {
             let d: RecordDetect = toml::from_str(&format!(
                 "channel = \"{channel}\"\nthreshold = {}\npre_s = 5\npost_s = 2\nbaseline_s = 20\nlane = \"l\"\ndirection = \"increasing-x\"\nspeed = \"10 m/s\"",

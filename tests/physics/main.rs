@@ -18,5 +18,6 @@ mod reference;
 mod engine_verification;
 mod interval_sensitivity;
 mod model_modes;
+mod modes_capped;
 mod reference_selfcheck;
 mod verdict_numerics;

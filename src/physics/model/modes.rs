@@ -1,19 +1,24 @@
 //! Natural frequencies and mass-normalised mode shapes of K φ = ω² M φ.
 //!
 //! Small models (up to 700 DOFs) are solved densely (Cholesky of M, symmetric
-//! eigen-decomposition). Larger ones by faer's Krylov–Schur partial eigen solver (a restarted
+//! eigen-decomposition, eigenvalues as the Rayleigh quotients of their vectors). Larger ones by faer's Krylov–Schur partial eigen solver (a restarted
 //! Lanczos with full re-orthogonalisation) on the shift-invert operator C = Lᵀ K⁻¹ L, where
 //! M = L Lᵀ (banded Cholesky) and K⁻¹ is faer's sparse supernodal Cholesky with a
 //! fill-reducing ordering: the largest eigenvalues 1/ω² of C are the lowest modes, and the
-//! vectors z = Lᵀ φ are orthonormal. The result is proved complete by a Sturm sequence count:
-//! the number of negative pivots of an LDLᵀ of K − σM (banded, `SymBand::count_below`) is the
-//! number of eigenvalues below σ (Sylvester's law of inertia). A mode the Krylov space missed
-//! (an exactly repeated eigenvalue, a start vector without a component along it) is searched
-//! for again on C deflated by the modes found, with another seeded start vector; one still
-//! missing after that is an error, never a silent gap. When `max_count` rather than the
-//! cut-off bounds the count (and for `lowest_modes`), the subspace iteration that served
-//! before (`subspace_iteration`, also the reference of the tests) still computes the modes,
-//! unchecked: see `krylov_modes`.
+//! vectors z = Lᵀ φ are orthonormal. A Ritz pair is kept only when its residual is small and
+//! its shape M-orthogonal to those kept before: faer 0.24 can return one eigenvector twice
+//! within a cluster of equal eigenvalues (see `new_modes`). The result is proved complete by a
+//! Sturm sequence count: the number of negative pivots of an LDLᵀ of K − σM (banded,
+//! `SymBand::count_below`) is the number of eigenvalues below σ (Sylvester's law of inertia),
+//! at the cut-off when it bounds the number of modes. A mode the Krylov space missed (an
+//! exactly repeated eigenvalue, a start vector without a component along it, a copy returned
+//! in its place) is searched for again on C deflated by the modes found, with another seeded
+//! start vector; one still missing after that is an error, never a silent gap. When
+//! `max_count` rather than the cut-off bounds the count (and for `lowest_modes`), the subspace
+//! iteration (`subspace_iteration`, also the tests' reference) computes a few more modes than
+//! kept, and the Sturm count in the first gap after the last one kept proves them: faer's
+//! Krylov–Schur can hang on clusters of equal eigenvalues (see
+//! `lowest_by_subspace_iteration`).
 //!
 //! The solver only sees matrices: which DOF is which is the caller's business.
 
@@ -81,6 +86,14 @@ impl Modes {
 }
 
 /// Solves the small dense generalised problem A x = λ B x (B SPD); ascending, B-normalised.
+///
+/// The eigenvalues are nalgebra's, sorted; the vectors are put in the order of their Rayleigh
+/// quotients yᵀCy (C = L⁻¹AL⁻ᵀ, B = LLᵀ), not in that of the values nalgebra's
+/// `SymmetricEigen` returns beside them: nalgebra 0.33 can pair an eigenvalue with another
+/// one's eigenvector (its issue #1109, open). On the bundled three-span bridge (1,869 DOFs) it
+/// swapped the vectors of the 1st and 5th eigenvalues (relative residuals ‖Ax − λBx‖/‖Ax‖ of
+/// 0.19 and 0.23, every other pair below 3e-8; the vectors were right, each one's Rayleigh
+/// quotient the other's eigenvalue), a silent error for any model on the dense path.
 pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>, DMatrix<f64>)> {
     let chol = b.clone().cholesky()?;
     let l = chol.l();
@@ -89,10 +102,15 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
     // symmetrise against round-off
     let ct = c.transpose();
     c = (c + ct) * 0.5;
-    let eig = nalgebra::SymmetricEigen::new(c);
-    let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
-    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-    let vals: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let eig = nalgebra::SymmetricEigen::new(c.clone());
+    let cy = &c * &eig.eigenvectors;
+    let mut vals: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+    vals.sort_by(f64::total_cmp);
+    let rayleigh: Vec<f64> = (0..vals.len())
+        .map(|j| eig.eigenvectors.column(j).dot(&cy.column(j)))
+        .collect();
+    let mut order: Vec<usize> = (0..vals.len()).collect();
+    order.sort_by(|&i, &j| rayleigh[i].total_cmp(&rayleigh[j]));
     let y = DMatrix::from_fn(a.nrows(), order.len(), |r, c| {
         eig.eigenvectors[(r, order[c])]
     });
@@ -115,6 +133,13 @@ const EXTRA_PAIRS: usize = 4;
 /// eigenvalue, K − σM is nearly singular and the signs of the pivots of an LDLᵀ without
 /// pivoting are less reliable.
 const CLUSTER_GAP: f64 = 1e-3;
+/// Largest relative residual ‖Kφ − λMφ‖ / ‖Kφ‖ of a Ritz pair that is kept (measured on the
+/// bundled bridge: up to 6e-9).
+const RESIDUAL_TOLERANCE: f64 = 1e-6;
+/// Largest |φᵢᵀ M φⱼ| between two modes kept. A Ritz vector nearer than this to one kept before
+/// is (partly) a copy of it (measured on the bundled bridge: copies 3.5e-3 to 1.0, distinct
+/// modes below 5e-13).
+const ORTHOGONALITY_TOLERANCE: f64 = 1e-9;
 /// Seed of the start vectors (the result is deterministic).
 const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
@@ -302,14 +327,55 @@ fn krylov_modes(
 ) -> Result<Modes, ModesError> {
     let target = target(k, m, max_eigenvalue, max_count)?;
     if let Target::Lowest { count } = target {
-        // Capped by the count, not by the cut-off: the subspace iteration, unchecked. On the
-        // bundled three-span bridge (1,869 DOFs, more than 80 modes below 100 Hz) the
-        // Krylov–Schur found 80 eigenvalues below the shift where the Sturm count gave 78, a
-        // contradiction not yet understood.
-        return subspace_iteration(k, m, count);
+        return lowest_by_subspace_iteration(k, m, count);
     }
     let mut op = ShiftInvert::new(k, m)?;
     search_until_complete(k, m, target, &mut op, searches)
+}
+
+/// The lowest `count` modes when the count, not the cut-off, bounds them: the subspace
+/// iteration for `count` + `EXTRA_PAIRS` (twice as many extra while a cluster of equal
+/// eigenvalues straddles the end), the pairs filtered like the Krylov–Schur's (`new_modes`),
+/// proved by the Sturm count in the first gap after the `count`-th.
+///
+/// Not faer's Krylov–Schur: on the bundled bridge (every eigenvalue three times), asked for the
+/// lowest 34 it did not return in five minutes (80 + 4 took seconds). Its restart copies a
+/// locked Ritz vector over a retained one (see `new_modes`); with two near-equal columns in
+/// its basis, its re-orthogonalisation loop, which repeats until every projection is below
+/// max(j, 8)·ε of the vector, need not end.
+fn lowest_by_subspace_iteration(
+    k: &SymBand,
+    m: &SymBand,
+    count: usize,
+) -> Result<Modes, ModesError> {
+    let n = k.size();
+    let none = Modes {
+        eigenvalues: vec![],
+        shapes: DMatrix::zeros(n, 0),
+    };
+    let mut extra = EXTRA_PAIRS;
+    loop {
+        let wanted = (count + extra).min(n / 2);
+        let found = new_modes(k, m, &none, &subspace_iteration(k, m, wanted)?);
+        let Some(shift) = separating_shift(&found.eigenvalues, count) else {
+            if wanted == n / 2 {
+                let top = found.eigenvalues.last().copied().unwrap_or(0.0);
+                return Err(ModesError::SturmShift { hz: hz(top) });
+            }
+            extra *= 2;
+            continue;
+        };
+        let (sigma, sturm) = sturm_count_near(k, m, shift)?;
+        let below = found.eigenvalues.iter().filter(|l| **l < sigma).count();
+        if below != sturm || below < count {
+            return Err(ModesError::Missed {
+                below_hz: hz(sigma),
+                found: below,
+                sturm,
+            });
+        }
+        return Ok(found.truncated(count));
+    }
 }
 
 /// Searches `op` for the target's modes; while the Sturm check says some are missing, deflates
@@ -328,7 +394,7 @@ fn search_until_complete(
     let mut request = target.first_request();
     for search in 0..=searches {
         let found = op.search(request, START_SEED.wrapping_add(search as u64))?;
-        modes = merged(&modes, &found);
+        modes = merged(&modes, &new_modes(k, m, &modes, &found));
         match check_complete(k, m, &modes.eigenvalues, target)? {
             Completeness::Complete { keep } => return Ok(modes.truncated(keep)),
             Completeness::Missing {
@@ -349,6 +415,68 @@ fn search_until_complete(
         }
     }
     unreachable!("the last search returns")
+}
+
+/// The pairs of `found` that are modes not yet in `known`: converged (relative residual
+/// ‖Kφ − λMφ‖ / ‖Kφ‖ within `RESIDUAL_TOLERANCE`) and M-orthogonal, within
+/// `ORTHOGONALITY_TOLERANCE`, to every mode of `known` and to those of `found` kept before them.
+///
+/// Why: faer 0.24.4's Krylov–Schur (`partial_self_adjoint_eigen_imp`) can return one Ritz
+/// vector twice and lose another. After each restart it compacts the locked (converged) Ritz
+/// vectors to the front and the retained ones behind them in one pass; a locked vector that
+/// follows a retained one in the ordering by |θ| is copied into the column `lo`, which by then
+/// holds a retained vector (`mi` > `lo`), and its old column stays among the retained. Within
+/// a cluster of equal eigenvalues, whose members converge in no particular order, this is
+/// common: on the bundled three-span bridge (three identical simple spans, every eigenvalue
+/// three times to 1e-12) 84 pairs asked for held four and five vectors of three-dimensional
+/// eigenspaces, M-inner products up to 1.0 between them, so that 79 eigenvalues came out below
+/// a shift with 78 below it (the Sturm count, exact there: checked against the dense solution
+/// at every gap of the spectrum). Rejected copies leave the Sturm count short, and the
+/// deflated search finds the modes they displaced.
+fn new_modes(k: &SymBand, m: &SymBand, known: &Modes, found: &Modes) -> Modes {
+    let n = k.size();
+    let mass_times = |phi: &[f64]| {
+        let mut mphi = vec![0.0; n];
+        m.mul_vec(phi, &mut mphi);
+        mphi
+    };
+    // M φ of every mode kept so far, to test the candidates against
+    let mut kept_mass: Vec<Vec<f64>> = (0..known.len())
+        .map(|c| mass_times(known.shapes.column(c).as_slice()))
+        .collect();
+    let mut keep = Vec::new();
+    for c in 0..found.len() {
+        let phi = found.shapes.column(c);
+        let mphi = mass_times(phi.as_slice());
+        let converged =
+            relative_residual(k, phi.as_slice(), &mphi, found.eigenvalues[c]) <= RESIDUAL_TOLERANCE;
+        let orthogonal = kept_mass.iter().all(|mk| {
+            let d: f64 = mk.iter().zip(phi.iter()).map(|(a, b)| a * b).sum();
+            d.abs() <= ORTHOGONALITY_TOLERANCE
+        });
+        if converged && orthogonal {
+            keep.push(c);
+            kept_mass.push(mphi);
+        }
+    }
+    Modes {
+        eigenvalues: keep.iter().map(|&c| found.eigenvalues[c]).collect(),
+        shapes: found.shapes.select_columns(&keep),
+    }
+}
+
+/// ‖Kφ − λ Mφ‖ / ‖Kφ‖, given Mφ.
+fn relative_residual(k: &SymBand, phi: &[f64], mphi: &[f64], lambda: f64) -> f64 {
+    let mut kphi = vec![0.0; phi.len()];
+    k.mul_vec(phi, &mut kphi);
+    let norm = kphi.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let residual = kphi
+        .iter()
+        .zip(mphi)
+        .map(|(a, b)| (a - lambda * b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    residual / norm
 }
 
 /// The modes of two searches together, ascending. Those of a deflated search are orthogonal
@@ -915,6 +1043,46 @@ mod tests {
                 assert!((d - want).abs() < 1e-9, "φ{i}ᵀMφ{j} = {d}");
             }
         }
+    }
+
+    #[test]
+    fn copies_and_unconverged_ritz_pairs_are_not_kept() {
+        // Modes of a bar, as a search might return them: the second twice (a copy, as faer's
+        // Krylov–Schur returns within a cluster), the third perturbed (not converged).
+        let n = 800;
+        let (k, m) = consistent_bars(n, 1);
+        let exact = modes_below(
+            &k,
+            &m,
+            0.5 * (bar_eigenvalue(4, n) + bar_eigenvalue(5, n)),
+            80,
+        )
+        .unwrap();
+        assert_eq!(exact.len(), 4);
+        let mut shapes = exact.shapes.clone().insert_column(2, 0.0);
+        shapes.set_column(2, &exact.shapes.column(1));
+        shapes[(n / 3, 3)] += 1e-3;
+        let mut eigenvalues = exact.eigenvalues.clone();
+        eigenvalues.insert(2, exact.eigenvalues[1]);
+        let found = Modes {
+            eigenvalues,
+            shapes,
+        };
+        let none = Modes {
+            eigenvalues: vec![],
+            shapes: DMatrix::zeros(n, 0),
+        };
+        let kept = new_modes(&k, &m, &none, &found);
+        assert_eq!(
+            kept.eigenvalues,
+            vec![
+                exact.eigenvalues[0],
+                exact.eigenvalues[1],
+                exact.eigenvalues[3]
+            ]
+        );
+        // and none of them again once they are known
+        assert!(new_modes(&k, &m, &kept, &found).is_empty());
     }
 
     #[test]

@@ -133,9 +133,10 @@ const EXTRA_PAIRS: usize = 4;
 /// eigenvalue, K − σM is nearly singular and the signs of the pivots of an LDLᵀ without
 /// pivoting are less reliable.
 const CLUSTER_GAP: f64 = 1e-3;
-/// Largest relative residual ‖Kφ − λMφ‖ / ‖Kφ‖ of a Ritz pair that is kept (measured on the
-/// bundled bridge: up to 6e-9).
-const RESIDUAL_TOLERANCE: f64 = 1e-6;
+/// Largest backward error ‖Kφ − λMφ‖ / ((‖K‖ + |λ|‖M‖)‖φ‖) of a Ritz pair that is kept. Not
+/// ‖Kφ − λMφ‖ / ‖Kφ‖: on an ill-conditioned K (a beam of 300 elements of 83 mm) the round-off
+/// of Kφ alone makes that up to 1.7e-5 for converged pairs.
+const RESIDUAL_TOLERANCE: f64 = 1e-10;
 /// Largest |φᵢᵀ M φⱼ| between two modes kept. A Ritz vector nearer than this to one kept before
 /// is (partly) a copy of it (measured on the bundled bridge: copies 3.5e-3 to 1.0, distinct
 /// modes below 5e-13).
@@ -417,8 +418,8 @@ fn search_until_complete(
     unreachable!("the last search returns")
 }
 
-/// The pairs of `found` that are modes not yet in `known`: converged (relative residual
-/// ‖Kφ − λMφ‖ / ‖Kφ‖ within `RESIDUAL_TOLERANCE`) and M-orthogonal, within
+/// The pairs of `found` that are modes not yet in `known`: converged (backward error within
+/// `RESIDUAL_TOLERANCE`) and M-orthogonal, within
 /// `ORTHOGONALITY_TOLERANCE`, to every mode of `known` and to those of `found` kept before them.
 ///
 /// Why: faer 0.24.4's Krylov–Schur (`partial_self_adjoint_eigen_imp`) can return one Ritz
@@ -444,12 +445,15 @@ fn new_modes(k: &SymBand, m: &SymBand, known: &Modes, found: &Modes) -> Modes {
     let mut kept_mass: Vec<Vec<f64>> = (0..known.len())
         .map(|c| mass_times(known.shapes.column(c).as_slice()))
         .collect();
+    let (k_norm, m_norm) = (row_sum_norm(k), row_sum_norm(m));
     let mut keep = Vec::new();
     for c in 0..found.len() {
         let phi = found.shapes.column(c);
         let mphi = mass_times(phi.as_slice());
+        let lambda = found.eigenvalues[c];
+        let scale = (k_norm + lambda.abs() * m_norm) * phi.norm();
         let converged =
-            relative_residual(k, phi.as_slice(), &mphi, found.eigenvalues[c]) <= RESIDUAL_TOLERANCE;
+            residual_norm(k, phi.as_slice(), &mphi, lambda) <= RESIDUAL_TOLERANCE * scale;
         let orthogonal = kept_mass.iter().all(|mk| {
             let d: f64 = mk.iter().zip(phi.iter()).map(|(a, b)| a * b).sum();
             d.abs() <= ORTHOGONALITY_TOLERANCE
@@ -465,18 +469,27 @@ fn new_modes(k: &SymBand, m: &SymBand, known: &Modes, found: &Modes) -> Modes {
     }
 }
 
-/// ‖Kφ − λ Mφ‖ / ‖Kφ‖, given Mφ.
-fn relative_residual(k: &SymBand, phi: &[f64], mphi: &[f64], lambda: f64) -> f64 {
+/// ‖Kφ − λ Mφ‖, given Mφ.
+fn residual_norm(k: &SymBand, phi: &[f64], mphi: &[f64], lambda: f64) -> f64 {
     let mut kphi = vec![0.0; phi.len()];
     k.mul_vec(phi, &mut kphi);
-    let norm = kphi.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let residual = kphi
-        .iter()
+    kphi.iter()
         .zip(mphi)
         .map(|(a, b)| (a - lambda * b).powi(2))
         .sum::<f64>()
-        .sqrt();
-    residual / norm
+        .sqrt()
+}
+
+/// The largest absolute row sum of a symmetric band matrix (its ∞-norm, at least its 2-norm).
+fn row_sum_norm(a: &SymBand) -> f64 {
+    let (n, bw) = (a.size(), a.bandwidth());
+    (0..n)
+        .map(|i| {
+            (i.saturating_sub(bw)..(i + bw + 1).min(n))
+                .map(|j| a.get(i, j).abs())
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The modes of two searches together, ascending. Those of a deflated search are orthogonal

@@ -340,10 +340,10 @@ fn krylov_modes(
 /// proved by the Sturm count in the first gap after the `count`-th.
 ///
 /// Not faer's Krylov–Schur: on the bundled bridge (every eigenvalue three times), asked for the
-/// lowest 34 it did not return in five minutes (80 + 4 took seconds). Its restart copies a
-/// locked Ritz vector over a retained one (see `new_modes`); with two near-equal columns in
-/// its basis, its re-orthogonalisation loop, which repeats until every projection is below
-/// max(j, 8)·ε of the vector, need not end.
+/// lowest 34 it did not return within 4½ minutes (80 + 4 took seconds). Its restart copies a
+/// locked Ritz vector over a retained one (see `new_modes`); the suspected cause of the hang is
+/// its re-orthogonalisation loop, which repeats until every projection is below max(j, 8)·ε of
+/// the vector and need not end with two near-equal columns in its basis.
 fn lowest_by_subspace_iteration(
     k: &SymBand,
     m: &SymBand,

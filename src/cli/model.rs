@@ -3,7 +3,6 @@
 use anyhow::{bail, Context, Result};
 use bridgebounds::dynamics::system::{BridgeSystem, ModalOptions};
 use bridgebounds::model::bridge::Bridge;
-use bridgebounds::model::modes::lowest_modes;
 use bridgebounds::model::opensees::opensees_script;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
@@ -80,9 +79,9 @@ fn modes(a: ModesArgs) -> Result<ExitCode> {
         max_modes: a.count,
         static_correction: true,
     };
+    // The system keeps exactly the lowest `count` modes (no cut-off), proved by the Sturm count.
     let sys = BridgeSystem::new(bridge, opts)?;
-    let modes = lowest_modes(&sys.stiffness, &sys.mass, a.count)?;
-    let desc = sys.describe_modes(&modes);
+    let desc = sys.describe_modes(&sys.modes);
     if a.json {
         let out = serde_json::json!({
             "bridge": sys.bridge.name,

@@ -72,7 +72,7 @@ impl FileInfo {
         // its lengths (and the CRCs it has) are checked.
         let st =
             super::structure::check_structure_in(src, shown, super::structure::Crcs::IfPresent)?;
-        let summary = super::reader::read_summary(src, shown, &st)?;
+        let summary = super::structure::read_summary(src, shown, &st)?;
         let (library, profile) = read_header(src, shown, &st)?;
         let stats = summary.stats.clone().unwrap_or_default();
         let (start_ns, end_ns, messages) = time_range(&summary);

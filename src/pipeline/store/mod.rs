@@ -73,12 +73,12 @@ pub use codec::{BoundsSample, ProfileSampleMsg, SensorSampleMsg};
 pub use info::{
     render_run_rates, run_rates, AttachmentInfo, ChannelInfo, FileInfo, RunChannelRate, RunRates,
 };
-pub use reader::{BoundsSeries, CampaignReader, RawChannelMessage};
+pub use reader::{CampaignReader, RawChannelMessage};
+pub use records::{BoundsSeries, RunFileRecord, RunRecord, RunSensorQuality};
 pub use source::{FileSource, MemSource, RandomAccess};
 pub use verify::{verify_bytes, verify_file, VerifyReport};
 pub use writer::{
-    write_ingested, CampaignWriter, ChannelId, IngestedCampaign, InputFile, RunFileRecord,
-    RunRecord, RunSensorQuality, WriteSummary,
+    write_ingested, CampaignWriter, ChannelId, IngestedCampaign, InputFile, WriteSummary,
 };
 
 pub use crate::campaign::{ProfileTrack, RoadProfile, SensorSeries};

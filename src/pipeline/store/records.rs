@@ -3,6 +3,10 @@
 //! [`CampaignFitRecord`] for the campaign, stored as JSON in the metadata records
 //! `predict.<run>` and `predict.campaign` under the key `record`.
 //!
+//! Also the run description of each run (`/run/<id>`, [`RunRecord`]) and the bounds series
+//! of a sensor ([`BoundsSeries`]), so that the reader and the writer depend on this module and
+//! not on each other.
+//!
 //! Reader and writer both use these types, so nothing travels as `format!`ed keys. Values are
 //! SI; times are ns since the Unix epoch unless a field says seconds. This module knows the
 //! layout of the records, not how they are computed.
@@ -280,6 +284,86 @@ fn nans_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::E
         .into_iter()
         .map(|v| v.unwrap_or(f64::NAN))
         .collect())
+}
+
+/// One raw file of a run, as recorded in the run description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFileRecord {
+    pub path: String,
+    pub format: String,
+}
+
+/// Sample and flag counts of one sensor in one run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSensorQuality {
+    pub samples: u64,
+    pub gaps: u64,
+    pub nan: u64,
+    pub inf: u64,
+    pub out_of_range: u64,
+    pub first_ns: u64,
+    pub last_ns: u64,
+}
+
+/// A run description (`/run/<id>`, `schemas/run.json`). Times are ns since the Unix epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    pub id: String,
+    /// Lane name, or empty when the manifest gave a position.
+    pub lane: String,
+    /// Deck y of the lane centreline, m.
+    pub lane_y: f64,
+    /// `increasing-x` or `decreasing-x`.
+    pub direction: String,
+    /// m/s.
+    pub speed: f64,
+    /// RFC 3339.
+    pub start: String,
+    pub start_ns: u64,
+    /// Time of the last sample of the run.
+    pub end_ns: u64,
+    /// Recorded bridge entry time, if given.
+    pub entry_time_ns: Option<u64>,
+    #[serde(default)]
+    pub description: Option<String>,
+    pub files: Vec<RunFileRecord>,
+    pub missing_sensors: Vec<String>,
+    pub sensors: BTreeMap<String, RunSensorQuality>,
+}
+
+/// Predicted bounds of one sensor (`/bounds/<id>/<quantity>`), SI.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BoundsSeries {
+    pub sensor_id: String,
+    pub quantity: String,
+    pub unit: String,
+    pub log_time: Vec<u64>,
+    pub midpoint: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
+impl BoundsSeries {
+    /// An empty series.
+    pub fn new(sensor_id: &str, quantity: &str, unit: &str) -> Self {
+        BoundsSeries {
+            sensor_id: sensor_id.into(),
+            quantity: quantity.into(),
+            unit: unit.into(),
+            ..Default::default()
+        }
+    }
+
+    /// Appends one sample.
+    pub fn push(&mut self, t: u64, midpoint: f64, lower: f64, upper: f64) {
+        self.log_time.push(t);
+        self.midpoint.push(midpoint);
+        self.lower.push(lower);
+        self.upper.push(upper);
+    }
 }
 
 #[cfg(test)]

@@ -29,8 +29,9 @@
 //! size to the file's own size, so even such a file cannot make the reader allocate without
 //! bound.
 
-use super::source::{crc_of, read_at, RandomAccess, SliceSource};
-use super::StoreError;
+use super::source::{crc_of, read_at, read_vec, RandomAccess, SliceSource};
+use super::{guard, mcap_err, StoreError};
+use std::ops::Range;
 
 /// Magic bytes at both ends of an MCAP file.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -479,6 +480,92 @@ fn check_attachment(body: &Body<'_>, at: u64) -> Result<(), StoreError> {
         Ok((end == Some(body.len)).then_some(()))
     })()?;
     fits.ok_or_else(|| corrupt("its length fields do not match its size".into()))
+}
+
+/// Reads the records of the chunk record at `range` (the whole record, opcode and length
+/// included) and calls `f(opcode, body)` for each record inside it, with the record length
+/// held to the chunk's own decompressed size (the MCAP library's own chunk iterator has no
+/// limit: a corrupt record length inside a chunk would make it allocate without bound) and
+/// the chunk's CRC checked. `range` must have been checked against the file's structure
+/// (a chunk index of a checked file, or a record of a checked section).
+pub(crate) fn chunk_records(
+    src: &dyn RandomAccess,
+    shown: &str,
+    range: Range<u64>,
+    uncompressed_size: u64,
+    mut f: impl FnMut(u8, &[u8]) -> Result<(), StoreError>,
+) -> Result<(), StoreError> {
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let bytes = read_vec(src, shown, range)?;
+    let limit = usize::try_from(uncompressed_size)
+        .unwrap_or(usize::MAX)
+        .max(64);
+    let opts = LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_emit_chunks(false)
+        .with_validate_chunk_crcs(true)
+        .with_record_length_limit(limit);
+    let mut reader = LinearReader::new_with_options(opts);
+    let mut pos = 0usize;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(mcap_err(shown))? {
+            LinearReadEvent::ReadRequest(n) => {
+                let n = n.min(bytes.len() - pos);
+                reader.insert(n).copy_from_slice(&bytes[pos..pos + n]);
+                reader.notify_read(n);
+                pos += n;
+            }
+            LinearReadEvent::Record { data, opcode } => f(opcode, data)?,
+        }
+    }
+    Ok(())
+}
+
+/// The summary section, read from the source (only the footer and the summary: the
+/// structure check has bounded every record in it to the section).
+pub(crate) fn read_summary(
+    src: &dyn RandomAccess,
+    shown: &str,
+    st: &Structure,
+) -> Result<mcap::Summary, StoreError> {
+    use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    let section = usize::try_from(st.footer_at - st.summary_start).unwrap_or(usize::MAX);
+    let opts = SummaryReaderOptions::default()
+        .with_file_size(src.len())
+        .with_record_length_limit(section.max(64));
+    let summary = guard(shown, || {
+        let mut reader = SummaryReader::new_with_options(opts);
+        let mut pos = 0u64;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(mcap_err(shown))? {
+                SummaryReadEvent::SeekRequest(to) => {
+                    pos = match to {
+                        std::io::SeekFrom::Start(p) => Some(p),
+                        std::io::SeekFrom::End(d) => src.len().checked_add_signed(d),
+                        std::io::SeekFrom::Current(d) => pos.checked_add_signed(d),
+                    }
+                    .filter(|&p| p <= src.len())
+                    .ok_or_else(|| StoreError::Corrupt {
+                        path: shown.to_string(),
+                        detail: "summary reader asked for a position outside the file".into(),
+                    })?;
+                    reader.notify_seeked(pos);
+                }
+                SummaryReadEvent::ReadRequest(n) => {
+                    let n = (n as u64).min(src.len() - pos) as usize;
+                    read_at(src, shown, reader.insert(n), pos)?;
+                    reader.notify_read(n);
+                    pos += n as u64;
+                }
+            }
+        }
+        Ok(reader.finish())
+    })?;
+    summary.ok_or_else(|| StoreError::Corrupt {
+        path: shown.to_string(),
+        detail: "no summary section (the file was not finished)".into(),
+    })
 }
 
 #[cfg(test)]

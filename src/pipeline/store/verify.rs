@@ -8,9 +8,8 @@
 //! (exit code 2), never a pass. The Python `mcap` reader checks only chunk CRCs (and, when
 //! not seeking, the data-section CRC); this check is stricter.
 
-use super::reader::{chunk_records, read_summary};
 use super::source::{crc_of, read_at, read_vec, FileSource, RandomAccess, SliceSource};
-use super::structure::Structure;
+use super::structure::{chunk_records, read_summary, Structure};
 use super::{guard, mcap_err, StoreError};
 use mcap::records::op;
 use std::path::Path;

@@ -11,14 +11,15 @@
 //! copied from a reader one chunk at a time.
 
 use super::codec::{encode_bounds, encode_profile, encode_sensor, BoundsSample};
-use super::reader::{AttachmentSource, BoundsSeries, CampaignReader};
+use super::reader::{AttachmentSource, CampaignReader};
+use super::records::{BoundsSeries, RunRecord};
 use super::schemas::MessageSchema;
 use super::spill::{Sample, SeriesCursor, SpilledSeries};
 use super::{mcap_err, profile_topic, run_topic, StoreError, LAYOUT_VERSION, MANIFEST_ATTACHMENT};
 use crate::campaign::time::format_ns;
 use crate::campaign::{Manifest, ProfileTrack, RoadProfile, Sensor, SensorSeries};
 use crate::progress::{self, Progress};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::borrow::Cow;
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
@@ -683,54 +684,6 @@ pub fn sensor_channel_metadata(s: &Sensor) -> BTreeMap<String, String> {
         m.insert("description".into(), d.clone());
     }
     m
-}
-
-/// One raw file of a run, as recorded in the run description.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunFileRecord {
-    pub path: String,
-    pub format: String,
-}
-
-/// Sample and flag counts of one sensor in one run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunSensorQuality {
-    pub samples: u64,
-    pub gaps: u64,
-    pub nan: u64,
-    pub inf: u64,
-    pub out_of_range: u64,
-    pub first_ns: u64,
-    pub last_ns: u64,
-}
-
-/// A run description (`/run/<id>`, `schemas/run.json`). Times are ns since the Unix epoch.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunRecord {
-    pub id: String,
-    /// Lane name, or empty when the manifest gave a position.
-    pub lane: String,
-    /// Deck y of the lane centreline, m.
-    pub lane_y: f64,
-    /// `increasing-x` or `decreasing-x`.
-    pub direction: String,
-    /// m/s.
-    pub speed: f64,
-    /// RFC 3339.
-    pub start: String,
-    pub start_ns: u64,
-    /// Time of the last sample of the run.
-    pub end_ns: u64,
-    /// Recorded bridge entry time, if given.
-    pub entry_time_ns: Option<u64>,
-    #[serde(default)]
-    pub description: Option<String>,
-    pub files: Vec<RunFileRecord>,
-    pub missing_sensors: Vec<String>,
-    pub sensors: BTreeMap<String, RunSensorQuality>,
 }
 
 /// A file to attach verbatim.

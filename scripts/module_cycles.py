@@ -12,6 +12,8 @@ for root in sys.argv[1:]:
     for m, f in mods.items():
         src = open(f).read()
         src = re.sub(r'(?s)#\[cfg\(test\)\]\s*mod tests.*', '', src)
+        # comments (doc links name modules without using them)
+        src = re.sub(r'//[^\n]*', '', src)
         deps = set()
         for mm in re.finditer(r'\b(crate|super)((?:::[a-z_][a-z0-9_]*)+)', src):
             parts = mm.group(2).split('::')[1:]

@@ -26,14 +26,14 @@
 //! detection rule and samples; it must not know raw formats (files are read through
 //! [`super::table::read_streamed`]), the MCAP layout or any physics.
 
-use super::runs::{noise_sigma, spec_of, DetectSpec, Detection};
+use super::threshold::{noise_sigma, spec_of, DetectSpec, Detection};
 use crate::campaign::{Campaign, Record, SensorSeries};
 use crate::store::spill::{SpillFile, SpillWriter};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::Arc;
 
-/// Samples the rate is measured on (as [`super::runs::median_interval_ns`]).
+/// Samples the rate is measured on (as [`super::threshold::median_interval_ns`]).
 const RATE_SAMPLES: usize = 10_001;
 
 /// Half the intervals the rate is the median of: with more than this many known, the
@@ -43,7 +43,7 @@ const HALF_INTERVALS: usize = (RATE_SAMPLES - 1) / 2;
 /// How often (in samples of the head) fixing the window early is tried.
 const PIN_EVERY: usize = 1024;
 
-/// The baseline window `(w, h)` for a sample interval of `dt` ns, as [`super::runs::detect`]
+/// The baseline window `(w, h)` for a sample interval of `dt` ns, as [`super::threshold::detect`]
 /// takes it (before clamping to the record, which a record as long as `w` does not need).
 fn window_of(baseline_s: f64, dt: f64) -> (usize, usize) {
     let w = ((baseline_s * 1e9 / dt) as usize).max(3);
@@ -95,7 +95,7 @@ struct Group {
 
 /// The detector once the window is known. The window's samples are kept flat: per sample
 /// its time, and per channel its value and the prefix sum and count of the finite values
-/// before it (the running sums of [`super::runs::departure`], in the same order).
+/// before it (the running sums of [`super::threshold::departure`], in the same order).
 #[derive(Clone)]
 struct Running {
     channels: usize,
@@ -250,7 +250,7 @@ impl StreamDetector {
         let sigma = (0..ch)
             .map(|c| {
                 let x: Vec<f64> = (0..n).map(|i| self.head_x[i * ch + c]).collect();
-                noise_sigma(&super::runs::departure(&x, w), k)
+                noise_sigma(&super::threshold::departure(&x, w), k)
             })
             .collect();
         Some(sigma)
@@ -322,7 +322,7 @@ impl StreamDetector {
         }
     }
 
-    /// A record too short to fill the head: judged whole, as [`super::runs::detect`] does.
+    /// A record too short to fill the head: judged whole, as [`super::threshold::detect`] does.
     fn judge_head(&self) -> Vec<Detection> {
         let ch = self.channels;
         let series: Vec<SensorSeries> = (0..ch)
@@ -335,7 +335,7 @@ impl StreamDetector {
             })
             .collect();
         let refs: Vec<&SensorSeries> = series.iter().collect();
-        super::runs::finished_detections(&self.spec, self.post_ns, &refs)
+        super::threshold::finished_detections(&self.spec, self.post_ns, &refs)
     }
 }
 
@@ -434,7 +434,7 @@ pub(crate) type RecordFile = (String, super::SpilledParse);
 
 /// Parses every file of record `ri` from disk into spill files in `scratch` (per file, per
 /// sensor slot, in the order the file gives them).
-fn spill_record(
+pub(crate) fn spill_record(
     c: &Campaign,
     ri: usize,
     scratch: &Path,
@@ -486,32 +486,6 @@ fn spill_record(
     Ok(out)
 }
 
-/// The campaign with the runs its records detect, as [`super::runs::with_detected_runs`],
-/// and the records' files as parsed for it (spilled to `scratch`), for the ingest of those
-/// runs: a record is read once.
-pub(crate) fn with_detected_runs_parsed(
-    c: Campaign,
-    scratch: &Path,
-) -> Result<(Campaign, BTreeMap<String, super::SpilledParse>), super::IngestError> {
-    let mut extra = String::new();
-    let mut parsed = BTreeMap::new();
-    for (ri, rec) in c.manifest.records.iter().enumerate() {
-        if rec.detect.is_none() {
-            continue;
-        }
-        let files = spill_record(&c, ri, scratch)?;
-        let dets = detect_in_files(&c, rec, &files)?;
-        extra.push_str(&super::runs::detected_run_tables(
-            &c.manifest,
-            rec,
-            &dets,
-            1,
-        ));
-        parsed.extend(files);
-    }
-    Ok((super::runs::with_run_tables(c, extra)?, parsed))
-}
-
 /// The finished record's crossings by its `[record.detect]`, in one streaming pass over its
 /// files spilled to `scratch`: the same as [`super::runs::final_detections`] with
 /// [`super::runs::Finality::Finished`] on the series read whole.
@@ -525,7 +499,7 @@ pub fn detect_in_record(
 }
 
 /// The crossings of record `rec` whose files are `files`.
-fn detect_in_files(
+pub(crate) fn detect_in_files(
     c: &Campaign,
     rec: &Record,
     files: &[RecordFile],
@@ -671,7 +645,7 @@ mod tests {
                         let want = if n < 3 {
                             Vec::new()
                         } else {
-                            super::super::runs::finished_detections(&spec, post, series)
+                            super::super::threshold::finished_detections(&spec, post, series)
                         };
                         let got = streamed(series, &spec, post);
                         assert_eq!(got, want, "n {n}, {spec:?}");

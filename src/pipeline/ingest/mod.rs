@@ -39,6 +39,7 @@ pub mod profile;
 pub mod runs;
 pub mod sniff;
 pub mod table;
+pub mod threshold;
 pub mod tob1;
 
 use crate::campaign::{
@@ -1201,7 +1202,7 @@ pub fn ingest(
     })?;
     let scratch = crate::output::ScratchDir::beside(output).map_err(StoreError::Output)?;
     // A record's detection parses its files once; its runs take their windows of that.
-    let (c, pre) = detect::with_detected_runs_parsed(c, scratch.path())?;
+    let (c, pre) = runs::with_detected_runs_parsed(c, scratch.path())?;
     let data = read_spilled_with(&c, scratch.path(), pre, progress)?;
     let mut quality = QualityCounts::default();
     let mut sensor_samples = 0;

@@ -138,7 +138,7 @@ impl RecordDetection {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ingest::runs::finished_detections;
+    use crate::ingest::threshold::finished_detections;
 
     /// A seeded generator of uniform numbers in [-0.5, 0.5).
     struct Lcg(u64);

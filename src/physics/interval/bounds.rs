@@ -148,18 +148,20 @@ pub struct PeakBounds {
     pub midpoint_step: usize,
 }
 
+/// The step of a history's largest excursion |v| and its size (the first of equals; (0, 0)
+/// for a history that never leaves zero).
+pub(crate) fn largest_excursion(h: &[f64]) -> (usize, f64) {
+    h.iter().enumerate().fold(
+        (0, 0.0f64),
+        |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
+    )
+}
+
 /// The peak bounds of an expansion. The peak is max_t of s·value (s = sign of the midpoint's
 /// largest excursion), reported back in the response's own sign.
 pub fn peak_bounds(x: &Expansion, opts: &PsoOptions) -> PeakBounds {
     let nt = x.midpoint.len();
-    let (t_mid, _) = x
-        .midpoint
-        .iter()
-        .enumerate()
-        .fold(
-            (0, 0.0f64),
-            |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
-        );
+    let (t_mid, _) = largest_excursion(&x.midpoint);
     let s = if x.midpoint[t_mid] < 0.0 { -1.0 } else { 1.0 };
     let (lo, hi) = x.time_bounds();
     // In the peak's own direction: per-step interval [a_t, b_t] of s·value.

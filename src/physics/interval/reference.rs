@@ -365,14 +365,7 @@ fn peak_contribution_scores(model: &ParametricModel, iam: &IamResult) -> Vec<f64
     let mut score = vec![0.0; model.params.len()];
     for kk in 0..iam.midpoint.len() {
         let x = expansion(iam, kk);
-        let (t, peak) = x
-            .midpoint
-            .iter()
-            .enumerate()
-            .fold(
-                (0, 0.0f64),
-                |a, (t, v)| if v.abs() > a.1 { (t, v.abs()) } else { a },
-            );
+        let (t, peak) = crate::interval::bounds::largest_excursion(&x.midpoint);
         if peak <= 0.0 {
             continue;
         }

@@ -279,7 +279,8 @@ fn extent<'a>(vs: impl Iterator<Item = &'a [f64]>) -> (f64, f64) {
 }
 
 const DECIMATE_EPS: f64 = 0.3;
-const LEGEND_ORDER: [Role; 7] = [
+/// Every role of the check report's plots, in the order of their legend entries.
+pub(crate) const LEGEND_ORDER: [Role; 7] = [
     Role::Measured,
     Role::Lower,
     Role::Midpoint,

@@ -4,7 +4,7 @@
 //! as one standalone SVG file with its own `<style>`.
 
 use super::figure::{
-    Figure, Role, Style, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_Y, TITLE_Y,
+    Figure, Style, BAND_ALPHA, BAND_COLOR, FRAME_COLOR, GRID_COLOR, LEGEND_ORDER, LEGEND_Y, TITLE_Y,
 };
 use std::fmt::Write as _;
 
@@ -15,15 +15,7 @@ fn hex(c: [u8; 3]) -> String {
 /// The classes every plot of the check report uses.
 pub fn css() -> String {
     let mut o = base_css();
-    for r in [
-        Role::Measured,
-        Role::Lower,
-        Role::Midpoint,
-        Role::Upper,
-        Role::Fit,
-        Role::Envelope,
-        Role::Outside,
-    ] {
+    for r in LEGEND_ORDER {
         o.push_str(&line_css(&r.style()));
     }
     o

@@ -167,6 +167,14 @@ pub enum StoreError {
 }
 
 impl StoreError {
+    /// A damaged file `path` (shown as in messages), with what is wrong with it.
+    pub(crate) fn corrupt(path: &str, detail: String) -> StoreError {
+        StoreError::Corrupt {
+            path: path.to_string(),
+            detail,
+        }
+    }
+
     /// True when the file itself is damaged or not MCAP (the `check` stage reports this as
     /// invalid data, exit code 2), as opposed to an I/O or usage problem.
     pub fn is_invalid_data(&self) -> bool {

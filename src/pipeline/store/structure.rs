@@ -141,27 +141,23 @@ pub fn check_structure_in(
     Ok(s)
 }
 
-fn corrupt(shown: &str, detail: String) -> StoreError {
-    StoreError::Corrupt {
-        path: shown.to_string(),
-        detail,
-    }
-}
-
 /// Long enough for an MCAP file, with the magic at both ends.
 fn check_magic(src: &dyn RandomAccess, shown: &str) -> Result<(), StoreError> {
     let n = src.len();
     if n < (2 * MAGIC.len() + FOOTER_RECORD + DATA_END_RECORD) as u64 {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             format!("{n} bytes is too short for an MCAP file"),
         ));
     }
     if &read_fixed::<8>(src, shown, 0)? != MAGIC {
-        return Err(corrupt(shown, "does not start with the MCAP magic".into()));
+        return Err(StoreError::corrupt(
+            shown,
+            "does not start with the MCAP magic".into(),
+        ));
     }
     if &read_fixed::<8>(src, shown, n - 8)? != MAGIC {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             "does not end with the MCAP magic (truncated or unfinished file)".into(),
         ));
@@ -180,20 +176,23 @@ fn read_footer(src: &dyn RandomAccess, shown: &str) -> Result<Footer, StoreError
     let at = src.len() - 8 - FOOTER_RECORD as u64;
     let footer = read_fixed::<FOOTER_RECORD>(src, shown, at)?;
     if footer[0] != OP_FOOTER || u64_at(&footer, 1) != Some(20) {
-        return Err(corrupt(shown, format!("no footer record at byte {at}")));
+        return Err(StoreError::corrupt(
+            shown,
+            format!("no footer record at byte {at}"),
+        ));
     }
     let summary_start = u64_at(&footer, 9).expect("in bounds");
     let summary_offset_start = u64_at(&footer, 17).expect("in bounds");
     let summary_crc = u32_at(&footer, 25).expect("in bounds");
     if summary_start == 0 {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             "no summary section (the file was not finished)".into(),
         ));
     }
     let lowest = (8 + DATA_END_RECORD) as u64;
     if summary_start < lowest || summary_start > at {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             format!("footer: summary_start {summary_start} is outside the file ({lowest}..{at})"),
         ));
@@ -201,7 +200,7 @@ fn read_footer(src: &dyn RandomAccess, shown: &str) -> Result<Footer, StoreError
     if summary_offset_start != 0
         && (summary_offset_start < summary_start || summary_offset_start > at)
     {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             format!(
                 "footer: summary_offset_start {summary_offset_start} is outside the summary section"
@@ -224,7 +223,7 @@ fn read_data_end(
     let data_end_at = summary_start - DATA_END_RECORD as u64;
     let data_end = read_fixed::<DATA_END_RECORD>(src, shown, data_end_at)?;
     if data_end[0] != OP_DATA_END || u64_at(&data_end, 1) != Some(4) {
-        return Err(corrupt(
+        return Err(StoreError::corrupt(
             shown,
             format!("no DataEnd record just before the summary (byte {data_end_at})"),
         ));

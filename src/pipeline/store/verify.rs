@@ -73,13 +73,6 @@ fn verify_inner(src: &dyn RandomAccess, shown: &str) -> Result<VerifyReport, Sto
     Ok(report)
 }
 
-fn corrupt(shown: &str, detail: String) -> StoreError {
-    StoreError::Corrupt {
-        path: shown.to_string(),
-        detail,
-    }
-}
-
 /// Every record from the header to the footer, in file order (the structure check has
 /// bounded each length to its section): chunks decompressed with their CRC checked and
 /// their records parsed, attachments' CRCs computed in pieces, every other record parsed
@@ -102,7 +95,7 @@ fn verify_records(
             .checked_add(len)
             .filter(|&n| n <= end)
             .ok_or_else(|| {
-                corrupt(
+                StoreError::corrupt(
                     shown,
                     format!("record 0x{opcode:02X} at byte {at} leaves the file"),
                 )
@@ -169,7 +162,7 @@ fn verify_summary(
     }
     if let Some(stats) = &summary.stats {
         if stats.message_count != report.messages {
-            return Err(corrupt(
+            return Err(StoreError::corrupt(
                 shown,
                 format!(
                     "statistics count {} messages but the data section holds {}",

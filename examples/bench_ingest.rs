@@ -383,7 +383,7 @@ fn bench_reader(
         utc_offset: c.manifest.utc_offset(),
     };
     let t = Instant::now();
-    let data = ingest::table::read_table(&ctx, &bytes).expect("parse");
+    let data = ingest::read::read_table(&ctx, &bytes).expect("parse");
     let samples: usize = data.series.iter().map(|(_, s)| s.len()).sum();
     Ok((whole, samples as f64 / t.elapsed().as_secs_f64()))
 }

@@ -587,7 +587,7 @@ fn runs_detected_in_one_streaming_pass_are_those_of_the_whole_record() {
             utc_offset: c0.manifest.utc_offset(),
         };
         let bytes = std::fs::read(dir.join("raw/day.txt")).unwrap();
-        let data = bridgebounds::ingest::table::read_table(&ctx, &bytes).unwrap();
+        let data = bridgebounds::ingest::read::read_table(&ctx, &bytes).unwrap();
         let d = rec.detect.as_ref().unwrap();
         let series = runs::detection_series(&c0.manifest, d, &[&data.series[..]]);
         let whole: Vec<(u64, u64)> =

@@ -14,7 +14,8 @@
 //!
 //! This module knows text layouts; it must not know the MCAP layout or any physics.
 
-use super::table::{show, Col, FileContext, FileData, Parsed, SampleSink, Sinks, TimeParser};
+use super::hints::{decimal_comma_hint, delimiter_hint, show};
+use super::table::{Col, FileContext, FileData, Parsed, SampleSink, Sinks, TimeParser};
 use super::IngestError;
 use crate::campaign::ColumnRef;
 use std::collections::BTreeMap;
@@ -131,70 +132,6 @@ fn number_cell<'b>(c: &'b [u8], comma: bool, buf: &'b mut [u8; 64]) -> &'b [u8] 
         buf[i] = if b == b',' { b'.' } else { b };
     }
     &buf[..c.len()]
-}
-
-/// What to say when a wrong delimiter is the likely cause: `line` split into
-/// `found_fields` with `delim`; names the delimiter that would split it, if any.
-pub fn delimiter_hint(line: &[u8], delim: u8, found_fields: usize) -> String {
-    if found_fields > 1 {
-        return String::new();
-    }
-    let line = crate::campaign::time::trim_ascii(line);
-    let count = |b: u8| line.iter().filter(|&&c| c == b).count();
-    let suggestion = if delim != b'\t' && count(b'\t') > 0 {
-        Some("delimiter = \"\\t\"")
-    } else if delim != b';' && count(b';') > 0 {
-        Some("delimiter = \";\"")
-    } else if delim != b' ' && count(b' ') > 0 {
-        Some("delimiter = \" \" (runs of spaces count as one)")
-    } else if delim != b',' && count(b',') > 0 {
-        Some("delimiter = \",\"")
-    } else {
-        None
-    };
-    match suggestion {
-        Some(s) => format!(
-            " (the line has one field with delimiter '{}': is the file separated otherwise? try {s})",
-            (delim as char).escape_default()
-        ),
-        None => String::new(),
-    }
-}
-
-/// Hint for a row with more fields than expected in a comma-separated file holding
-/// numbers like `1,5`: a decimal comma.
-fn decimal_comma_hint(layout: &Layout, line: &[u8], expected: usize, found: usize) -> &'static str {
-    if layout.delim == Delim::Byte(b',') && found > expected {
-        let digits_around = line
-            .windows(3)
-            .any(|w| w[0].is_ascii_digit() && w[1] == b',' && w[2].is_ascii_digit());
-        if digits_around {
-            return " (numbers with a decimal comma in a comma-separated file? a file written with decimal = \",\" needs another delimiter, e.g. delimiter = \";\" — or the row is ragged)";
-        }
-    }
-    ""
-}
-
-/// What to add to a "wrong number of fields" error about `line` (comma-separated CSV read
-/// by the csv crate): a decimal comma, a comment line, or another delimiter.
-pub fn ragged_hint(line: &[u8], delim: u8, expected: usize, found: usize) -> String {
-    let layout = Layout {
-        delim: Delim::Byte(delim),
-        decimal_comma: false,
-        comment: None,
-    };
-    let h = decimal_comma_hint(&layout, line, expected, found);
-    if !h.is_empty() {
-        return h.to_string();
-    }
-    let t = crate::campaign::time::trim_ascii(line);
-    if t.first().is_some_and(|b| matches!(b, b'#' | b'%' | b'/')) {
-        return format!(
-            " (a comment line? declare comment_prefix = \"{}\")",
-            show(&t[..1])
-        );
-    }
-    delimiter_hint(line, delim, found)
 }
 
 /// Lines of `bytes` from byte `start`: `(1-based line number, line without its end)`.
@@ -881,7 +818,7 @@ fn row_time(
 fn ragged(ctx: &FileContext<'_>, t: &TextTable, l: &[u8], n: u64, found: usize) -> IngestError {
     let hint = match t.layout.delim {
         Delim::Byte(d) => {
-            let h = decimal_comma_hint(&t.layout, l, t.nfields, found);
+            let h = decimal_comma_hint(t.layout.delim == Delim::Byte(b','), l, t.nfields, found);
             if h.is_empty() {
                 delimiter_hint(l, d, found)
             } else {
@@ -1061,19 +998,5 @@ mod tests {
         assert_eq!(f.len(), 3);
         let mut buf = [0u8; 64];
         assert_eq!(number_cell(cell(line, f[2]), true, &mut buf), b"3.25");
-    }
-
-    #[test]
-    fn hints_name_the_likely_delimiter() {
-        assert!(delimiter_hint(b"0.0 1.0 2.0", b',', 1).contains("delimiter = \" \""));
-        assert!(delimiter_hint(b"0.0\t1.0", b',', 1).contains("\\t"));
-        assert!(delimiter_hint(b"0,0;1,0", b',', 1).contains("\";\""));
-        assert_eq!(delimiter_hint(b"0.0,1.0", b',', 2), "");
-        let l = Layout {
-            delim: Delim::Byte(b','),
-            decimal_comma: false,
-            comment: None,
-        };
-        assert!(decimal_comma_hint(&l, b"0,1,5,2,5", 3, 5).contains("decimal comma"));
     }
 }

@@ -468,7 +468,7 @@ pub(crate) fn spill_record(
             |slot: usize| scratch.join(format!("detect-record{ri}-file{k}-sensor{slot}.samples"));
         let mut sink =
             |col: &super::table::Col| SpillWriter::create(&name(col.slot)).map_err(scratch_err);
-        let (w, parsed) = super::table::read_streamed(&ctx, &path, opened, &mut sink)?;
+        let (w, parsed) = super::read::read_streamed(&ctx, &path, opened, &mut sink)?;
         let series = w
             .series
             .into_iter()

@@ -56,7 +56,7 @@ fn headers<'a>(
             1,
             format!(
                 "expected an LVM file (first line \"LabVIEW Measurement\"); found \"{}\"",
-                super::table::show(first)
+                super::hints::show(first)
             ),
         ));
     }

@@ -34,8 +34,10 @@
 pub mod catman;
 pub mod delimited;
 pub mod detect;
+pub mod hints;
 pub mod lvm;
 pub mod profile;
+pub mod read;
 pub mod runs;
 pub mod sniff;
 pub mod table;
@@ -1085,7 +1087,7 @@ fn parse_spilled(
         let spill = SpillWriter::create(&spill_path(col.slot)).map_err(scratch_err(ctx.shown))?;
         Ok(table::Windowed::new(spill, windows.clone()))
     };
-    let (w, parsed) = table::read_streamed(&ctx, &path, opened, &mut sink)?;
+    let (w, parsed) = read::read_streamed(&ctx, &path, opened, &mut sink)?;
     let series = w
         .series
         .into_iter()
@@ -1114,7 +1116,7 @@ fn parse_parallel(
         debug_assert_eq!(ctx.shown, t.shown);
         let mut memory = table::memory_sink(&c.manifest);
         let mut sink = |col: &table::Col| Ok(table::Windowed::new(memory(col)?, t.windows.clone()));
-        let read = table::read_bytes(&ctx, t.bytes, &mut sink).map(|w| table::FileData {
+        let read = read::read_bytes(&ctx, t.bytes, &mut sink).map(|w| table::FileData {
             series: (w.series.into_iter())
                 .map(|(slot, s)| (slot, s.inner))
                 .collect(),

@@ -373,7 +373,7 @@ fn probe(
         run_start_ns: 0,
         utc_offset: crate::campaign::time::UtcOffset(0),
     };
-    use super::table::read_streamed as read;
+    use super::read::read_streamed as read;
     let (summary, series, rows) = if keep {
         let (w, _) = read(&ctx, path, opened, &mut super::table::memory_sink(&m))?;
         let series: Vec<SensorSeries> = w.series.into_iter().map(|(_, s)| s).collect();
@@ -927,7 +927,7 @@ mod tests {
             run_start_ns: 0,
             utc_offset: crate::campaign::time::UtcOffset(0),
         };
-        let data = super::super::table::read_table(&ctx, bytes)?;
+        let data = super::super::read::read_table(&ctx, bytes)?;
         let series: Vec<SensorSeries> = data.series.into_iter().map(|(_, s)| s).collect();
         if let Some(s) = series.first() {
             let median = median_interval_ns(&s.log_time).map(|dt| 1e9 / dt);

@@ -4,13 +4,14 @@
 //! checking the header against the manifest (missing and extra columns are errors), and
 //! time for strict monotonicity (an error naming the file and line). Missing, NaN and INF
 //! values and values outside `valid_range` are kept and flagged. Parsing uses one reused
-//! record (no allocation per sample), over the file's bytes ([`read_table`]) or over the
-//! file itself through a bounded buffer ([`read_streamed`], which `ingest` uses, for every
-//! raw format: wide and long CSV and TOA5 here, the others in their modules): the samples
+//! record (no allocation per sample), over the file's bytes or over the file itself through a
+//! bounded buffer (`read_wide_streamed`, `read_long_streamed`; `read` chooses the reader of a
+//! format, the other formats' readers live in their modules): the samples
 //! go to a [`SampleSink`] per column (a series in memory, a spill file), and the line of a
 //! message is found by reading the file again up to the record. Both give the same samples
 //! and the same messages. This module must not know the MCAP layout.
 
+use super::hints::show;
 use super::IngestError;
 use crate::campaign::time::{parse_datetime_fast, parse_decimal_time, UtcOffset};
 use crate::campaign::{flags, Manifest, RawFile, RawFormat, SensorSeries, TimeFormat};
@@ -156,15 +157,6 @@ impl TimeParser {
     }
 }
 
-pub(crate) fn show(cell: &[u8]) -> String {
-    let s = String::from_utf8_lossy(cell);
-    if s.chars().count() > 40 {
-        format!("{}…", s.chars().take(40).collect::<String>())
-    } else {
-        s.into_owned()
-    }
-}
-
 /// Byte offset just after the first `n` lines.
 fn skip_lines(bytes: &[u8], n: usize) -> usize {
     let mut pos = 0;
@@ -220,32 +212,6 @@ fn check_toa5_header(
         }
     }
     Ok(())
-}
-
-/// Reads one raw data file.
-pub fn read_table(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
-    Ok(read_bytes(ctx, bytes, &mut memory_sink(ctx.manifest))?.into())
-}
-
-/// One raw data file held in memory, of any format, into sinks made by `sink` (as
-/// [`read_streamed`] reads one from disk; the same results and messages).
-pub(crate) fn read_bytes<S: SampleSink>(
-    ctx: &FileContext<'_>,
-    bytes: &[u8],
-    sink: &mut Sinks<'_, S>,
-) -> Result<WideData<S>, IngestError> {
-    use super::delimited::Text;
-    Ok(match ctx.spec.format {
-        RawFormat::CsvWide if ctx.spec.uses_text_options() => {
-            super::delimited::read_text_from(ctx, Text::Bytes(bytes), sink)?.0
-        }
-        RawFormat::CsvWide => read_wide(ctx, bytes, false, sink)?,
-        RawFormat::Toa5 => read_wide(ctx, bytes, true, sink)?,
-        RawFormat::CsvLong => read_long(ctx, bytes, sink)?,
-        RawFormat::Lvm => super::lvm::read_lvm_from(ctx, Text::Bytes(bytes), sink)?.0,
-        RawFormat::Catman => super::catman::read_catman_from(ctx, Text::Bytes(bytes), sink)?.0,
-        RawFormat::Tob1 => super::tob1::read_tob1_bytes(ctx, bytes, sink)?,
-    })
 }
 
 /// 1-based line of a byte offset into `data`, plus `line_offset` skipped lines. Computed
@@ -599,7 +565,7 @@ fn read_wide_header<R: std::io::Read>(
             String::new()
         } else {
             let raw = r.loc.raw_line(header_byte);
-            super::delimited::delimiter_hint(&raw, r.delim, header.len())
+            super::hints::delimiter_hint(&raw, r.delim, header.len())
         };
         return Err(IngestError::format(
             ctx.shown,
@@ -759,7 +725,7 @@ fn row_shape<R: std::io::Read>(
                 "expected {nfields} fields as in the header (line {}); found {}{}",
                 h.header_line,
                 rec.len(),
-                super::delimited::ragged_hint(&raw_line, r.delim, nfields, rec.len())
+                super::hints::ragged_hint(&raw_line, r.delim, nfields, rec.len())
             ),
         ));
     }
@@ -871,7 +837,7 @@ fn read_wide_records<R: std::io::Read, S: SampleSink>(
     })
 }
 
-fn read_wide<S: SampleSink>(
+pub(crate) fn read_wide<S: SampleSink>(
     ctx: &FileContext<'_>,
     bytes: &[u8],
     toa5: bool,
@@ -1011,36 +977,17 @@ fn stream_records<S>(
     Ok((w, rest.into_inner().finish()))
 }
 
-/// A raw file of any format read from disk through a bounded buffer or chunk (never held
-/// whole) into sinks made by `sink`; also returns its `(size, CRC-32)`. `file` is `path`
-/// opened, of `size` bytes. Same results and messages as [`read_table`] on its bytes.
-pub(crate) fn read_streamed<S: SampleSink>(
+/// A long-format CSV file read from disk through a bounded buffer (as [`read_wide_streamed`]
+/// reads a wide one); also returns its `(size, CRC-32)`.
+pub(crate) fn read_long_streamed<S: SampleSink>(
     ctx: &FileContext<'_>,
     path: &Path,
-    (file, size): (std::fs::File, u64),
+    file: std::fs::File,
     sink: &mut Sinks<'_, S>,
 ) -> Result<(WideData<S>, (u64, u32)), IngestError> {
-    use super::delimited::Text;
-    let text = Text::File(path);
-    let (w, parsed) = match ctx.spec.format {
-        RawFormat::CsvWide if ctx.spec.uses_text_options() => {
-            super::delimited::read_text_from(ctx, text, sink)?
-        }
-        RawFormat::CsvWide | RawFormat::Toa5 => {
-            let (w, p) = read_wide_streamed(ctx, path, file, sink)?;
-            (w, Some(p))
-        }
-        RawFormat::CsvLong => {
-            let (w, p) = stream_records(ctx, path, file, &mut |r, n| {
-                read_long_records(ctx, r, n, sink)
-            })?;
-            (w, Some(p))
-        }
-        RawFormat::Lvm => super::lvm::read_lvm_from(ctx, text, sink)?,
-        RawFormat::Catman => super::catman::read_catman_from(ctx, text, sink)?,
-        RawFormat::Tob1 => super::tob1::read_tob1_streamed(ctx, file, size, sink)?,
-    };
-    Ok((w, parsed.expect("a file read from disk is hashed")))
+    stream_records(ctx, path, file, &mut |r, n| {
+        read_long_records(ctx, r, n, sink)
+    })
 }
 
 /// The columns of a long file: time, sensor and value, and the sensors' names.
@@ -1329,7 +1276,7 @@ fn read_long_records<R: std::io::Read, S: SampleSink>(
     })
 }
 
-fn read_long<S: SampleSink>(
+pub(crate) fn read_long<S: SampleSink>(
     ctx: &FileContext<'_>,
     bytes: &[u8],
     sink: &mut Sinks<'_, S>,

@@ -23,7 +23,8 @@
 //! nothing of runs, detection or the watch's loop.
 
 use crate::campaign::{RawFormat, SensorSeries};
-use crate::ingest::table::{read_table, FileContext};
+use crate::ingest::read::read_table;
+use crate::ingest::table::FileContext;
 use crate::ingest::IngestError;
 use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};

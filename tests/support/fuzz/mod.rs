@@ -15,7 +15,7 @@
 pub mod args;
 
 use bridgebounds::campaign::{Manifest, RawFile, RoadProfileFile};
-use bridgebounds::ingest::{profile, table};
+use bridgebounds::ingest::{profile, read, table};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -208,11 +208,11 @@ fn table_target(fx: &Fixture, name: &'static str, path: &str, seed: u64, cases: 
             .unwrap_or_else(|| fx.manifest.utc_offset()),
     };
     assert!(
-        table::read_table(&ctx, &base).is_ok(),
+        read::read_table(&ctx, &base).is_ok(),
         "{path}: the unmutated file must parse"
     );
     run_target(name, seed, cases, &base, |d| {
-        Ok(table::read_table(&ctx, d).is_ok())
+        Ok(read::read_table(&ctx, d).is_ok())
     })
 }
 

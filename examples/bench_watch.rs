@@ -388,7 +388,7 @@ fn main() {
                 );
                 lat.lock()
                     .unwrap()
-                    .push((check.run.clone(), check.verdict.clone(), s));
+                    .push((check.run.clone(), check.verdict.to_string(), s));
             }
             Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
             Event::Stalled { run, why } => eprintln!("{run}: waiting: {why}"),

@@ -409,7 +409,7 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     eprintln!(
         "done in {:.1} s: {}",
         t0.elapsed().as_secs_f64(),
-        report.verdict.to_uppercase()
+        report.verdict.as_str().to_uppercase()
     );
     Ok(exit_of(&report))
 }

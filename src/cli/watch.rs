@@ -10,7 +10,7 @@
 //! This file maps arguments and events to the library and the terminal; no logic of its own.
 
 use anyhow::{bail, Result};
-use bridgebounds::check::CheckOptions;
+use bridgebounds::check::{CheckOptions, Verdict};
 use bridgebounds::watch::{watch, Event, WatchOptions, WatchSummary};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -111,9 +111,9 @@ pub fn run(a: WatchArgs) -> Result<ExitCode> {
 }
 
 fn exit_of(s: &WatchSummary) -> ExitCode {
-    if s.judged.iter().any(|(_, v)| v == "fail") {
+    if s.judged.iter().any(|(_, v)| *v == Verdict::Fail) {
         ExitCode::from(1)
-    } else if s.judged.iter().any(|(_, v)| v != "pass") {
+    } else if s.judged.iter().any(|(_, v)| *v != Verdict::Pass) {
         ExitCode::from(2)
     } else {
         ExitCode::SUCCESS
@@ -140,7 +140,7 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             println!(
                 "run {}: {}{why} ({:.1} s after the last write of its files)",
                 check.run,
-                check.verdict.to_uppercase(),
+                check.verdict.as_str().to_uppercase(),
                 latency.as_secs_f64()
             );
         }
@@ -153,7 +153,7 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
                 "watch: {} holds {} run(s), overall {}",
                 out.display(),
                 report.runs.len(),
-                report.verdict.to_uppercase()
+                report.verdict.as_str().to_uppercase()
             );
             viewer.judged(bounds, report, run);
         }

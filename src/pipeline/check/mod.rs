@@ -74,13 +74,23 @@ impl Default for CheckOptions {
     }
 }
 
-/// The verdict of a sensor or a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
+/// The verdict of a sensor, a run or a campaign (written "pass", "fail", "cannot judge").
+/// Nothing judged yet cannot be judged: the default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub enum Verdict {
+    #[serde(rename = "pass")]
     Pass,
+    #[serde(rename = "fail")]
     Fail,
+    #[default]
+    #[serde(rename = "cannot judge")]
     CannotJudge,
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl Verdict {
@@ -94,13 +104,12 @@ impl Verdict {
 }
 
 /// The evaluation of one sensor in one run (SI values; `unit` names their unit).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct SensorCheck {
     pub sensor: String,
     pub quantity: String,
     pub unit: String,
-    /// "pass", "fail" or "cannot judge".
-    pub verdict: String,
+    pub verdict: Verdict,
     /// Why it failed (empty on a pass).
     pub message: String,
     /// Valid samples evaluated in the crossing window.
@@ -159,16 +168,15 @@ pub struct JudgedEnvelope {
 
 impl SensorCheck {
     pub fn passed(&self) -> bool {
-        self.verdict == "pass"
+        self.verdict == Verdict::Pass
     }
 }
 
 /// The evaluation of one run.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct RunCheck {
     pub run: String,
-    /// "pass", "fail" or "cannot judge".
-    pub verdict: String,
+    pub verdict: Verdict,
     /// Why (empty on a pass).
     pub reasons: Vec<String>,
     pub entry_time: Option<String>,
@@ -200,12 +208,12 @@ pub struct RunCheck {
 }
 
 /// The whole check.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct CheckReport {
     pub file: PathBuf,
     pub campaign: String,
     pub synthetic: bool,
-    pub verdict: String,
+    pub verdict: Verdict,
     pub options: CheckOptions,
     pub model_error: Option<f64>,
     pub campaign_fit: Option<CampaignFitRecord>,
@@ -337,9 +345,9 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
     let campaign_fit = reader
         .metadata(CAMPAIGN_RECORD)
         .and_then(|md| from_metadata(md).ok());
-    let verdict = if runs.iter().any(|r| r.verdict == "fail") {
+    let verdict = if runs.iter().any(|r| r.verdict == Verdict::Fail) {
         Verdict::Fail
-    } else if runs.iter().any(|r| r.verdict != "pass") {
+    } else if runs.iter().any(|r| r.verdict != Verdict::Pass) {
         Verdict::CannotJudge
     } else {
         Verdict::Pass
@@ -348,7 +356,7 @@ pub fn check(path: &Path, opts: &CheckOptions) -> Result<CheckReport, CheckError
         file: path.to_path_buf(),
         campaign: m.campaign.name.clone(),
         synthetic: m.campaign.synthetic,
-        verdict: verdict.as_str().into(),
+        verdict,
         options: *opts,
         model_error,
         campaign_fit,
@@ -401,7 +409,7 @@ fn judge_run(
         let sp = rec.sensors.get(k);
         let mut c = new_sensor_check(sensor, sp, z);
         if run.missing_sensors.contains(&sensor.id) {
-            c.verdict = "pass".into();
+            c.verdict = Verdict::Pass;
             c.message = "declared missing in this run; not evaluated".into();
             sensors.push(c);
             continue;
@@ -410,7 +418,7 @@ fn judge_run(
             envelope(&mut c, b, &series[k], (w0, w1), dt_ns, sp, entry_ns, offset);
         } else {
             c.message = "no predicted bounds for this sensor".into();
-            c.verdict = Verdict::CannotJudge.as_str().into();
+            c.verdict = Verdict::CannotJudge;
         }
         if let Some(f) = &rec.fit_in_box {
             fit_evidence(&mut c, f, m, k, z);
@@ -421,7 +429,7 @@ fn judge_run(
     let (verdict, reasons) = run_verdict(rec, &sensors);
     RunCheck {
         run: run.id.clone(),
-        verdict: verdict.as_str().into(),
+        verdict,
         reasons,
         entry_time: Some(format_ns(entry_ns, offset)),
         alignment: Some(
@@ -492,7 +500,7 @@ fn new_sensor_check(
         sensor: sensor.id.clone(),
         quantity: sensor.kind.quantity().to_string(),
         unit: sensor.kind.si_unit().to_string(),
-        verdict: "fail".into(),
+        verdict: Verdict::Fail,
         message: String::new(),
         samples: 0,
         inside: 0,
@@ -577,7 +585,7 @@ fn envelope(
     }
     if c.samples == 0 {
         c.message = "no valid measured samples in the crossing window".into();
-        c.verdict = Verdict::CannotJudge.as_str().into();
+        c.verdict = Verdict::CannotJudge;
         return;
     }
     c.fraction_inside = c.inside as f64 / c.samples as f64;
@@ -595,7 +603,7 @@ fn envelope(
 }
 
 fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
-    if c.verdict == Verdict::CannotJudge.as_str() {
+    if c.verdict == Verdict::CannotJudge {
         return;
     }
     let unit = c.unit.clone();
@@ -634,7 +642,7 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
         ));
     }
     if why.is_empty() {
-        c.verdict = "pass".into();
+        c.verdict = Verdict::Pass;
     } else {
         if c.worst_exceedance > 0.0 {
             why.push(format!(
@@ -643,7 +651,7 @@ fn sensor_verdict(c: &mut SensorCheck, opts: &CheckOptions) {
                 c.worst_exceedance_s.unwrap_or(f64::NAN)
             ));
         }
-        c.verdict = "fail".into();
+        c.verdict = Verdict::Fail;
         c.message = why.join("; ");
     }
 }
@@ -687,7 +695,7 @@ fn run_verdict(rec: &PredictionRecord, sensors: &[SensorCheck]) -> (Verdict, Vec
     }
     let undetermined: Vec<&str> = sensors
         .iter()
-        .filter(|s| s.verdict == Verdict::CannotJudge.as_str())
+        .filter(|s| s.verdict == Verdict::CannotJudge)
         .map(|s| s.sensor.as_str())
         .collect();
     if reasons.is_empty() && !undetermined.is_empty() && undetermined.len() == sensors.len() {
@@ -735,7 +743,7 @@ fn run_table(o: &mut String, r: &RunCheck) {
         o,
         "\nrun {}: {}   entry {} ({})",
         r.run,
-        r.verdict.to_uppercase(),
+        r.verdict.as_str().to_uppercase(),
         r.entry_time.as_deref().unwrap_or("?"),
         r.alignment.as_deref().unwrap_or("?"),
     );
@@ -810,7 +818,7 @@ fn sensor_rows(o: &mut String, sensors: &[SensorCheck]) {
                 .map(|v| fmt_si(v, &s.unit))
                 .unwrap_or_else(|| "-".into()),
             fmt_si(s.worst_exceedance, &s.unit),
-            s.verdict.to_uppercase()
+            s.verdict.as_str().to_uppercase()
         );
     }
 }
@@ -818,13 +826,13 @@ fn sensor_rows(o: &mut String, sensors: &[SensorCheck]) {
 impl CheckReport {
     /// True when every sensor of every run passes.
     pub fn passed(&self) -> bool {
-        self.verdict == "pass"
+        self.verdict == Verdict::Pass
     }
 
     /// True when some run failed (exit code 1); a campaign with runs that cannot be judged
     /// and none failed exits with 2.
     pub fn failed(&self) -> bool {
-        self.verdict == "fail"
+        self.verdict == Verdict::Fail
     }
 
     /// A readable table, one line per run and sensor; values relative to the baseline.
@@ -871,7 +879,7 @@ impl CheckReport {
         let _ = writeln!(
             o,
             "\noverall: {} ({} of {} sensor checks did not pass)",
-            self.verdict.to_uppercase(),
+            self.verdict.as_str().to_uppercase(),
             failed,
             n
         );

@@ -2,7 +2,7 @@
 
 use super::figure::{display_unit, fmt_value, Figure};
 use super::{svg, ReportData, RunData};
-use crate::check::{RunCheck, SensorCheck};
+use crate::check::{RunCheck, SensorCheck, Verdict};
 use crate::store::records::FitRecord;
 use std::fmt::Write as _;
 
@@ -115,7 +115,7 @@ fn header(o: &mut String, data: &ReportData) {
     }
     match (&data.check, &data.no_check) {
         (Some(c), _) => {
-            let _ = write!(o, "<p>Overall verdict: {}</p>", badge(&c.verdict));
+            let _ = write!(o, "<p>Overall verdict: {}</p>", badge(c.verdict.as_str()));
         }
         (None, why) => {
             let _ = write!(
@@ -137,18 +137,18 @@ fn cell(data: &ReportData, run: &RunData, k: usize) -> (String, &'static str) {
         return ("missing (declared)".into(), "none");
     }
     if ch.no_samples() {
-        let cls = c.map(|c| class_of(&c.verdict)).unwrap_or("none");
+        let cls = c.map(|c| class_of(c.verdict.as_str())).unwrap_or("none");
         return ("no samples".into(), cls);
     }
     match c {
-        Some(c) if c.verdict == "pass" => {
+        Some(c) if c.verdict == Verdict::Pass => {
             (format!("pass {:.0} %", 100.0 * c.fraction_inside), "pass")
         }
-        Some(c) if c.verdict == "fail" => (
+        Some(c) if c.verdict == Verdict::Fail => (
             format!("fail {:.0} % in", 100.0 * c.fraction_inside),
             "fail",
         ),
-        Some(c) => (c.verdict.clone(), class_of(&c.verdict)),
+        Some(c) => (c.verdict.to_string(), class_of(c.verdict.as_str())),
         None if ch.bounds.is_none() => ("measured, no bounds".into(), "none"),
         None => ("–".into(), "none"),
     }
@@ -398,7 +398,7 @@ fn run_facts(o: &mut String, r: &RunCheck) {
             o.push_str("</ul>");
         }
     };
-    if r.reasons.is_empty() && r.verdict == "pass" {
+    if r.reasons.is_empty() && r.verdict == Verdict::Pass {
         o.push_str("<p>Every channel lies inside its envelope and the best in-box fit explains the run.</p>");
     }
     list(o, "Why", &r.reasons);
@@ -479,7 +479,12 @@ fn caption(o: &mut String, ch: &super::Channel, c: Option<&SensorCheck>) {
         let _ = write!(o, "<b>{}</b>: {}", esc(&ch.sensor), esc(&what));
         return;
     };
-    let _ = write!(o, "<b>{}</b> {} ", esc(&ch.sensor), badge(&c.verdict));
+    let _ = write!(
+        o,
+        "<b>{}</b> {} ",
+        esc(&ch.sensor),
+        badge(c.verdict.as_str())
+    );
     if !c.message.is_empty() {
         let _ = write!(o, "{}. ", esc(&c.message));
     }

@@ -41,7 +41,7 @@ mod tables;
 pub use folder::{Folder, Seen};
 
 use crate::campaign::{Campaign, CampaignError, Manifest, RawFormat, Record, Run, SensorSeries};
-use crate::check::{check, CheckOptions, CheckReport, RunCheck};
+use crate::check::{check, CheckOptions, CheckReport, RunCheck, Verdict};
 use crate::ingest::runs::{detected_run_tables, Finality};
 use crate::ingest::Parsed;
 use crate::predict::{run_windows, Predictor, RunOutcome};
@@ -167,7 +167,7 @@ pub enum Event<'a> {
 #[derive(Debug, Default)]
 pub struct WatchSummary {
     /// (run, verdict) in the order judged.
-    pub judged: Vec<(String, String)>,
+    pub judged: Vec<(String, Verdict)>,
     /// The check of the outputs as last written.
     pub report: Option<CheckReport>,
     /// True when it ended on a stop request (Ctrl-C).
@@ -243,7 +243,7 @@ struct Watch<'o> {
     rejected: Option<String>,
     runs: BTreeMap<String, RunState>,
     /// Runs judged, in the order judged, with their verdicts.
-    judged: Vec<(String, String)>,
+    judged: Vec<(String, Verdict)>,
     /// Their predictions, in manifest order.
     outcomes: Vec<RunOutcome>,
     /// The model set-up and the manifest part and models it was built from.

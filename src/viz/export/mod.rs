@@ -22,7 +22,7 @@ mod scene;
 
 pub use live::{Link, Live};
 
-use crate::check::{CheckReport, RunCheck, SensorCheck};
+use crate::check::{CheckReport, RunCheck, SensorCheck, Verdict};
 use crate::model::bridge::{Bridge, BridgeSpec};
 use crate::model::vehicle::Vehicle;
 use crate::predict::DeckMotion;
@@ -186,11 +186,11 @@ fn check_of<'a>(runs: &'a [RunCheck], run: &str, id: &str) -> Option<&'a SensorC
 fn panel_title(id: &str, c: Option<&SensorCheck>, unit: &str, scale: f64) -> String {
     match c {
         None => format!("{id} [{unit}]"),
-        Some(c) if c.verdict == "fail" && c.worst_exceedance > 0.0 => {
+        Some(c) if c.verdict == Verdict::Fail && c.worst_exceedance > 0.0 => {
             format!("{id} FAIL {:.2} {unit}", c.worst_exceedance * scale)
         }
         // Inside the envelope, but no parameter set in the box explains the record.
-        Some(c) if c.verdict == "fail" => format!("{id} FAIL (fit) [{unit}]"),
+        Some(c) if c.verdict == Verdict::Fail => format!("{id} FAIL (fit) [{unit}]"),
         Some(c) => format!("{id} {} [{unit}]", c.verdict),
     }
 }
@@ -293,7 +293,7 @@ pub fn export(
     let active = run_ids.iter().position(|id| {
         check_runs
             .iter()
-            .any(|c| &c.run == id && c.verdict == "fail")
+            .any(|c| &c.run == id && c.verdict == Verdict::Fail)
     });
     let (bp, props) = layout::build(&layouts, active);
     let (rec, atomic) = open_stream(&sink, &manifest, path)?;
@@ -612,8 +612,12 @@ fn log_verdicts(
         log_text(
             rec,
             &format!("verdicts/{}", run.run),
-            format!("run {}: {}{why}", run.run, run.verdict.to_uppercase()),
-            &run.verdict,
+            format!(
+                "run {}: {}{why}",
+                run.run,
+                run.verdict.as_str().to_uppercase()
+            ),
+            run.verdict,
         )?;
         for c in &run.sensors {
             log_sensor_verdict(rec, clock, r.start_ns, &run.run, c)?;
@@ -623,14 +627,14 @@ fn log_verdicts(
     Ok(())
 }
 
-/// A text-log entry of the verdict level ("pass" is INFO, anything else ERROR).
+/// A text-log entry of the verdict level (a pass is INFO, anything else ERROR).
 fn log_text(
     rec: &rerun::RecordingStream,
     path: &str,
     body: String,
-    verdict: &str,
+    verdict: Verdict,
 ) -> Result<(), ExportError> {
-    let level = if verdict == "pass" {
+    let level = if verdict == Verdict::Pass {
         rerun::TextLogLevel::INFO
     } else {
         rerun::TextLogLevel::ERROR
@@ -656,12 +660,12 @@ fn log_sensor_verdict(
     } else {
         format!(" — {}", c.message)
     };
-    let verdict = c.verdict.to_uppercase();
+    let verdict = c.verdict.as_str().to_uppercase();
     log_text(
         rec,
         &path,
         format!("{run} {}: {verdict}{msg}", c.sensor),
-        &c.verdict,
+        c.verdict,
     )?;
     let at = c
         .worst_exceedance_time
@@ -684,7 +688,7 @@ fn log_sensor_verdict(
         rec,
         &path,
         format!("{run} {}: {verdict}, {what}", c.sensor),
-        &c.verdict,
+        c.verdict,
     )
 }
 
@@ -726,7 +730,7 @@ fn log_scene(
     scene::log_bridge(rec, bridge)?;
     let groups = sensor_groups(reader.manifest());
     for run in reader.runs() {
-        let verdict = |id: &str| check_of(check_runs, &run.id, id).map(|c| c.verdict.clone());
+        let verdict = |id: &str| check_of(check_runs, &run.id, id).map(|c| c.verdict);
         scene::log_sensors(rec, &run.id, marks, &verdict)?;
         for (q, ids) in &groups {
             let (unit, scale) = unit_label("", q);

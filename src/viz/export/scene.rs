@@ -7,7 +7,7 @@
 //! response (the deflected shape comes from `predict::midpoint_motions`).
 
 use super::{col, rr, ExportError, FAIL, MEASURED, MIDPOINT, PASS};
-use crate::check::SensorCheck;
+use crate::check::{SensorCheck, Verdict};
 use crate::model::bridge::Bridge;
 use crate::predict::DeckMotion;
 
@@ -84,13 +84,13 @@ pub fn log_sensors(
     rec: &rerun::RecordingStream,
     run: &str,
     marks: &[SensorMark],
-    verdict: &dyn Fn(&str) -> Option<String>,
+    verdict: &dyn Fn(&str) -> Option<Verdict>,
 ) -> Result<(), ExportError> {
     let colors: Vec<rerun::Color> = marks
         .iter()
-        .map(|m| match verdict(&m.id).as_deref() {
-            Some("fail") => col(FAIL),
-            Some("pass") => col(PASS),
+        .map(|m| match verdict(&m.id) {
+            Some(Verdict::Fail) => col(FAIL),
+            Some(Verdict::Pass) => col(PASS),
             _ => col([200, 200, 0, 255]),
         })
         .collect();

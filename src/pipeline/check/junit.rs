@@ -106,7 +106,11 @@ mod tests {
             xml.contains("name=\"bridgebounds check: c&lt;1&gt;\""),
             "{xml}"
         );
-        assert!(xml.contains("tests=\"2\" failures=\"1\""), "{xml}");
+        assert!(
+            xml.contains("<testsuites name=\"bridgebounds check: c&lt;1&gt;\" tests=\"2\""),
+            "{xml}"
+        );
+        assert_eq!(xml.matches("failures=\"1\"").count(), 2, "{xml}");
         assert!(xml.contains("name=\"run &quot;1&quot;\""), "{xml}");
         assert!(xml.contains("name=\"G1&amp;D/"), "{xml}");
         assert!(xml.contains("type=\"outside-bounds\""), "{xml}");

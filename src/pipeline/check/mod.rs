@@ -181,7 +181,7 @@ pub struct RunCheck {
     pub reasons: Vec<String>,
     pub entry_time: Option<String>,
     /// How the entry was fixed (`estimated`, `recorded-verified`, `recorded`, `none`).
-    pub alignment: Option<String>,
+    pub alignment: Option<AlignmentSource>,
     pub alignment_sigma_s: Option<f64>,
     pub alignment_explained: Option<f64>,
     pub entry_shift_from_recorded_s: Option<f64>,
@@ -432,12 +432,7 @@ fn judge_run(
         verdict,
         reasons,
         entry_time: Some(format_ns(entry_ns, offset)),
-        alignment: Some(
-            serde_json::to_value(rec.alignment.source)
-                .ok()
-                .and_then(|v| v.as_str().map(String::from))
-                .unwrap_or_default(),
-        ),
+        alignment: Some(rec.alignment.source),
         alignment_sigma_s: Some(rec.alignment.sigma_entry_s).filter(|v| v.is_finite()),
         alignment_explained: Some(rec.alignment.explained),
         entry_shift_from_recorded_s: rec.alignment.shift_s,
@@ -745,7 +740,7 @@ fn run_table(o: &mut String, r: &RunCheck) {
         r.run,
         r.verdict.as_str().to_uppercase(),
         r.entry_time.as_deref().unwrap_or("?"),
-        r.alignment.as_deref().unwrap_or("?"),
+        r.alignment.map_or("?", |a| a.as_str()),
     );
     let _ = writeln!(
         o,
@@ -895,6 +890,14 @@ impl CheckReport {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn verdict_names_are_the_serialised_ones() {
+        for v in [Verdict::Pass, Verdict::Fail, Verdict::CannotJudge] {
+            assert_eq!(serde_json::to_value(v).unwrap(), v.as_str());
+            assert_eq!(v.to_string(), v.as_str());
+        }
+    }
+
     use super::*;
 
     #[test]

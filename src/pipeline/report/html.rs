@@ -407,7 +407,7 @@ fn run_facts(o: &mut String, r: &RunCheck) {
         o,
         "<p><b>Alignment</b>: entry {} ({}), σ {} s, the alignment explains {} of the signal, {}speed × {}, time tolerance ± {} s.</p>",
         esc(r.entry_time.as_deref().unwrap_or("?")),
-        esc(r.alignment.as_deref().unwrap_or("?")),
+        esc(r.alignment.map_or("?", |a| a.as_str())),
         opt(r.alignment_sigma_s, |v| format!("{v:.3}")),
         opt(r.alignment_explained, |v| format!("{:.1} %", 100.0 * v)),
         r.entry_shift_from_recorded_s

@@ -39,6 +39,18 @@ pub enum AlignmentSource {
     None,
 }
 
+impl AlignmentSource {
+    /// The name written in the check report (as serialised).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AlignmentSource::Estimated => "estimated",
+            AlignmentSource::RecordedVerified => "recorded-verified",
+            AlignmentSource::Recorded => "recorded",
+            AlignmentSource::None => "none",
+        }
+    }
+}
+
 /// The alignment of a run's record with the prediction.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AlignmentRecord {
@@ -369,6 +381,14 @@ impl BoundsSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn alignment_names_are_the_serialised_ones() {
+        use AlignmentSource::*;
+        for a in [Estimated, RecordedVerified, Recorded, None] {
+            assert_eq!(serde_json::to_value(a).unwrap(), a.as_str());
+        }
+    }
 
     #[test]
     fn non_finite_values_survive_the_round_trip_as_nan() {

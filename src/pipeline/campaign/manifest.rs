@@ -11,7 +11,7 @@ use super::quantity::{
 use super::time::UtcOffset;
 use super::units::DataUnit;
 use super::CampaignError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Latest entry time after a run's start accepted (one hour).
@@ -321,7 +321,7 @@ impl Sensor {
 }
 
 /// Travel direction of a run along the bridge x axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Direction {
     IncreasingX,

@@ -551,7 +551,7 @@ fn run_record(c: &Campaign, ri: usize, sensors: BTreeMap<String, RunSensorQualit
             crate::campaign::quantity::LaneRef::Position(_) => String::new(),
         },
         lane_y: m.lane_y(run),
-        direction: run.direction.as_str().into(),
+        direction: run.direction,
         speed: run.speed.0,
         start: run.start.to_rfc3339(),
         start_ns,

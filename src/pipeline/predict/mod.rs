@@ -51,7 +51,7 @@ mod motion;
 
 pub use motion::{midpoint_motions, DeckMotion};
 
-use crate::campaign::{Manifest, Sensor, SensorKind, SensorSeries};
+use crate::campaign::{Direction, Manifest, Sensor, SensorKind, SensorSeries};
 use crate::dynamics::system::{ModalOptions, ResponseKind, ResponseLocation};
 use crate::interval::fit;
 use crate::interval::params::{ParamError, ParamFile, ParamSpec, ParametricModel};
@@ -1347,13 +1347,7 @@ fn run_direction(ctx: &RunContext, run: &RunRecord) -> Result<bool, PredictError
             "field `lane`: the lane has no lateral position".into(),
         ));
     }
-    match run.direction.as_str() {
-        "increasing-x" => Ok(false),
-        "decreasing-x" => Ok(true),
-        other => Err(run_err(format!(
-            "field `direction`: unknown direction \"{other}\""
-        ))),
-    }
+    Ok(run.direction == Direction::DecreasingX)
 }
 
 /// Response locations in the analysis frame (mirrored for a run in −x).
@@ -2639,7 +2633,7 @@ mod tests {
             id: "r".into(),
             lane: String::new(),
             lane_y: 0.0,
-            direction: "increasing-x".into(),
+            direction: Direction::IncreasingX,
             speed: 17.88,
             start: String::new(),
             start_ns: 0,

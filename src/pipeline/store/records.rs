@@ -11,6 +11,7 @@
 //! SI; times are ns since the Unix epoch unless a field says seconds. This module knows the
 //! layout of the records, not how they are computed.
 
+use crate::campaign::Direction;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -328,8 +329,8 @@ pub struct RunRecord {
     pub lane: String,
     /// Deck y of the lane centreline, m.
     pub lane_y: f64,
-    /// `increasing-x` or `decreasing-x`.
-    pub direction: String,
+    /// Written `increasing-x` or `decreasing-x`.
+    pub direction: Direction,
     /// m/s.
     pub speed: f64,
     /// RFC 3339.

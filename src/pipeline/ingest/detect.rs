@@ -5,11 +5,14 @@
 //! exactly what [`super::runs::final_detections`] with [`super::runs::Finality::Finished`]
 //! gives on the whole series: the same moving baseline (the same running prefix sums, so
 //! the same floating-point values), the same noise weights of the summed response, the same
-//! merging, pre- and post-trigger widening and end of window at a sample. It is used two
-//! ways: over a finished record at ingest ([`StreamDetector::finish`]), and fed a growing
+//! merging, pre- and post-trigger widening and end of window at a sample. It is used three
+//! ways: over a finished record at ingest ([`StreamDetector::finish`]); fed a growing
 //! record's new samples look after look by `watch` ([`StreamDetector::settled`]: the
 //! crossings that more samples can no longer change; [`StreamDetector::finished`]: the
-//! record taken as finished, the detector going on), so the work per look is what was added.
+//! record taken as finished, the detector going on), so the work per look is what was
+//! added; and fed a file's rows as they are read by `init --detect`
+//! ([`StreamDetector::crossings`]: what [`super::threshold::detect`] gives on the series
+//! read whole, a crossing cut off by the record's end included).
 //!
 //! **What it holds**: a head of the first samples until the baseline window is fixed — the
 //! rate (the median of the first 10 000 intervals) is fixed once more than half of those
@@ -286,20 +289,52 @@ impl StreamDetector {
         let (Some(t0), t1) = (self.first, self.last) else {
             return Vec::new();
         };
-        let Some(r) = &self.running else {
+        let Some(groups) = self.final_groups() else {
             return self.judge_head();
         };
-        let mut r = r.clone();
-        while r.next < r.pushed {
-            r.emit(&self.spec, r.pushed);
-        }
         let post_ns = self.post_ns;
-        r.groups
+        groups
             .iter()
             .filter(|g| g.last > g.first) // a lone sample above the threshold is a spike
             .filter(|g| (g.last + post_ns).min(t1) == g.last.saturating_add(post_ns))
             .map(|g| self.detection(g, t0))
             .collect()
+    }
+
+    /// Every crossing of the record as if it ended with the last sample pushed, as
+    /// [`super::threshold::detect`] gives them on the series read whole: a crossing whose
+    /// post-trigger time reaches past the record's end is kept, its window cut at the last
+    /// sample, and a window ends at the post-trigger time, not at a sample (what `init`
+    /// lists for the engineer, who may cut the window by hand).
+    pub fn crossings(&self) -> Vec<Detection> {
+        let (Some(t0), t1) = (self.first, self.last) else {
+            return Vec::new();
+        };
+        let Some(groups) = self.final_groups() else {
+            let series = self.head_series();
+            let refs: Vec<&SensorSeries> = series.iter().collect();
+            return super::threshold::detect(&refs, &self.spec);
+        };
+        let post = (self.spec.post_s * 1e9) as u64;
+        groups
+            .iter()
+            .filter(|g| g.last > g.first) // a lone sample above the threshold is a spike
+            .map(|g| Detection {
+                to_ns: (g.last + post).min(t1),
+                ..self.detection(g, t0)
+            })
+            .collect()
+    }
+
+    /// The groups of the record as if it ended with the last sample pushed (the
+    /// departures of its last half window taken with the window cut at its end), or
+    /// `None` while the record is all in the head.
+    fn final_groups(&self) -> Option<Vec<Group>> {
+        let mut r = self.running.clone()?;
+        while r.next < r.pushed {
+            r.emit(&self.spec, r.pushed);
+        }
+        Some(r.groups)
     }
 
     /// The detections of the whole record, in time order.
@@ -324,8 +359,15 @@ impl StreamDetector {
 
     /// A record too short to fill the head: judged whole, as [`super::threshold::detect`] does.
     fn judge_head(&self) -> Vec<Detection> {
+        let series = self.head_series();
+        let refs: Vec<&SensorSeries> = series.iter().collect();
+        super::threshold::finished_detections(&self.spec, self.post_ns, &refs)
+    }
+
+    /// The head's samples as one series per channel.
+    fn head_series(&self) -> Vec<SensorSeries> {
         let ch = self.channels;
-        let series: Vec<SensorSeries> = (0..ch)
+        (0..ch)
             .map(|c| {
                 let mut s = SensorSeries::new("", "", "");
                 for (i, &t) in self.head_t.iter().enumerate() {
@@ -333,9 +375,7 @@ impl StreamDetector {
                 }
                 s
             })
-            .collect();
-        let refs: Vec<&SensorSeries> = series.iter().collect();
-        super::threshold::finished_detections(&self.spec, self.post_ns, &refs)
+            .collect()
     }
 }
 
@@ -656,5 +696,70 @@ mod tests {
         }
         // The comparison is not vacuous: crossings were found (and merged, and cut).
         assert!(compared > 100, "{compared} detections compared");
+    }
+
+    /// `crossings` is the whole-series rule itself (every crossing, one cut off by the
+    /// record's end included, its window cut at the last sample): the record ended at every
+    /// sample from before a crossing to past its post-trigger time, at every 97th sample
+    /// elsewhere (the head filling, the window pinned, the noise prefix in), and begun
+    /// inside a crossing.
+    #[test]
+    fn streamed_crossings_equal_detect_wherever_the_record_ends() {
+        let all = channels(34_000, 7);
+        let (mut compared, mut cut) = (0, 0);
+        // Sample 3 950 is at 39.5 s, inside the crossing at 40 s.
+        for start in [0, 3_950] {
+            let part: Vec<SensorSeries> = all
+                .iter()
+                .map(|s| s.window(s.log_time[start], u64::MAX))
+                .collect();
+            for (channel, threshold, from) in
+                [(Some(0), 1.5, 0), (None, 40.0, 0), (Some(0), 0.3, 1)]
+            {
+                let series: Vec<&SensorSeries> = match channel {
+                    Some(_) => vec![&part[from]],
+                    None => part.iter().collect(),
+                };
+                let spec = DetectSpec {
+                    channel,
+                    threshold,
+                    pre_s: 3.0,
+                    post_s: 2.0,
+                    min_gap_s: 0.0,
+                    baseline_s: 30.0,
+                };
+                let mut d = StreamDetector::new(spec.clone(), series.len(), spec.post_s);
+                let mut x = vec![0.0; series.len()];
+                // The crossing at 330 s is sample 30 000 of the record (a 30 s pause at 250 s).
+                let end_of_crossing = |n: usize| (29_700..30_500).contains(&(n + start));
+                for n in 1..=series[0].len() {
+                    for (k, s) in series.iter().enumerate() {
+                        x[k] = s.value[n - 1];
+                    }
+                    d.push(series[0].log_time[n - 1], &x);
+                    if !(end_of_crossing(n) || n % 97 == 0 || n == series[0].len()) {
+                        continue;
+                    }
+                    let whole: Vec<SensorSeries> = series
+                        .iter()
+                        .map(|s| s.window(0, s.log_time[n - 1] + 1))
+                        .collect();
+                    let refs: Vec<&SensorSeries> = whole.iter().collect();
+                    let want = super::super::threshold::detect(&refs, &spec);
+                    assert_eq!(d.crossings(), want, "start {start}, {n} samples, {spec:?}");
+                    compared += want.len();
+                    let t1 = series[0].log_time[n - 1];
+                    cut += want
+                        .iter()
+                        .filter(|w| w.to_ns == t1 && w.last_above_ns + 2_000_000_000 > t1)
+                        .count();
+                }
+            }
+        }
+        // Not vacuous: crossings were compared, hundreds of them cut off by the end.
+        assert!(
+            compared > 1000 && cut > 300,
+            "{compared} compared, {cut} cut off"
+        );
     }
 }

@@ -12,16 +12,22 @@
 //! sniffed from the first [`HEAD_BYTES`] (a TOB1 header from the first [`PREFIX_BYTES`]),
 //! and the whole file is then streamed from disk through the ingest reader (every row is
 //! checked, as `ingest` will) into a summary per column — its first 10 001 times (the
-//! rate's median), its count and its first and last time. Only a search for crossings
-//! (`--detect`) holds the samples. This module knows file layouts and the manifest's text;
-//! it must not know the MCAP layout or any physics.
+//! rate's median), its count and its first and last time. A search for crossings
+//! (`--detect`) is fed the rows as they are read: the streaming detector of
+//! [`super::detect`] gives what [`super::runs::detect`] gives on the series read whole
+//! (a crossing cut off by the file's end included), holding one baseline window, not the
+//! file. This module knows file layouts and the manifest's text; it must not know the MCAP
+//! layout or any physics.
 
-use super::runs::{detect, median_interval_ns, show_rate, DetectSpec, Detection};
+use super::detect::StreamDetector;
+use super::runs::{median_interval_ns, show_rate, DetectSpec, Detection};
 use super::table::{FileContext, SampleSink};
 use super::IngestError;
-use crate::campaign::{time::format_ns, Manifest, RawFormat, SensorSeries};
+use crate::campaign::{time::format_ns, Manifest, RawFormat};
+use std::cell::RefCell;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 /// Most files looked at.
 pub const MAX_FILES: usize = 200;
@@ -328,14 +334,6 @@ impl SampleSink for TimeSummary {
 }
 
 impl TimeSummary {
-    fn of(s: &SensorSeries) -> Self {
-        TimeSummary {
-            head: s.log_time[..s.len().min(RATE_TIMES)].to_vec(),
-            n: s.len() as u64,
-            last: s.log_time.last().copied().unwrap_or(0),
-        }
-    }
-
     /// Fills `f`'s rate and span: the mean rate over the file where it agrees with the
     /// median interval (times written with few decimals jitter by one digit), else the
     /// median's.
@@ -356,14 +354,15 @@ impl TimeSummary {
 }
 
 /// Reads the file at `path` (`opened`) through the probe manifest, streamed from disk;
-/// fills rate, span and rows. Returns the series when `keep` asks for them (to search for
-/// crossings), else none: only each column's [`TimeSummary`] is held.
+/// fills rate, span and rows. With `spec` (a search for crossings) the rows are fed to a
+/// [`StreamDetector`] as they are read and its crossings returned; either way only each
+/// column's [`TimeSummary`] and the detector's window are held, not the samples.
 fn probe(
     f: &mut Sniffed,
     path: &Path,
     opened: (std::fs::File, u64),
-    keep: bool,
-) -> Result<Vec<SensorSeries>, IngestError> {
+    spec: Option<DetectSpec>,
+) -> Result<Vec<Detection>, IngestError> {
     let text = probe_manifest(f);
     let m = Manifest::from_toml_str(&text, &format!("{} (probe manifest of init)", f.rel))?;
     let ctx = FileContext {
@@ -374,21 +373,153 @@ fn probe(
         utc_offset: crate::campaign::time::UtcOffset(0),
     };
     use super::table::read_streamed as read;
-    let (summary, series, rows) = if keep {
-        let (w, _) = read(&ctx, path, opened, &mut super::table::memory_sink(&m))?;
-        let series: Vec<SensorSeries> = w.series.into_iter().map(|(_, s)| s).collect();
-        (series.first().map(TimeSummary::of), series, w.rows)
-    } else {
-        let mut sink = |_: &super::table::Col| Ok(TimeSummary::default());
-        let (w, _) = read(&ctx, path, opened, &mut sink)?;
-        let first = w.series.into_iter().next().map(|(_, s)| s);
-        (first, Vec::new(), w.rows)
+    let (summary, rows, found) = match spec {
+        None => {
+            let mut sink = |_: &super::table::Col| Ok(TimeSummary::default());
+            let (w, _) = read(&ctx, path, opened, &mut sink)?;
+            let first = w.series.into_iter().next().map(|(_, s)| s);
+            (first, w.rows, Vec::new())
+        }
+        Some(spec) => {
+            let feed = Rc::new(RefCell::new(RowFeed::new(spec)));
+            let mut sink = |_: &super::table::Col| Ok(feed.borrow_mut().column(&feed));
+            let (w, _) = read(&ctx, path, opened, &mut sink)?;
+            let first = w.series.into_iter().next().map(|(_, s)| s.times);
+            let found = feed
+                .borrow_mut()
+                .crossings()
+                .map_err(|e| IngestError::Format {
+                    path: f.rel.clone(),
+                    line: None,
+                    message: e,
+                })?;
+            (first, w.rows, found)
+        }
     };
     if let Some(s) = summary {
         s.describe(f);
     }
     f.rows = rows;
-    Ok(series)
+    Ok(found)
+}
+
+/// The rows of a file, which the reader gives a column at a time, assembled and fed to a
+/// detector: every column (the summed response) or the one searched (a channel). The
+/// readers give each row's columns one after the other, at the row's time, which
+/// increases from row to row; a row is complete when the next one starts (or the file
+/// ends).
+struct RowFeed {
+    spec: DetectSpec,
+    /// Columns the reader made sinks for (the series `detect` would be given, in order).
+    columns: usize,
+    detector: Option<StreamDetector>,
+    /// The row being assembled: its time, the values for the detector, columns seen.
+    t: Option<u64>,
+    x: Vec<f64>,
+    seen: usize,
+    /// A row that lacked a column (the readers never give one): the error at the end.
+    ragged: Option<String>,
+}
+
+impl RowFeed {
+    fn new(spec: DetectSpec) -> Self {
+        RowFeed {
+            spec,
+            columns: 0,
+            detector: None,
+            t: None,
+            x: Vec::new(),
+            seen: 0,
+            ragged: None,
+        }
+    }
+
+    /// The sink of the reader's next column.
+    fn column(&mut self, me: &Rc<RefCell<RowFeed>>) -> ColumnFeed {
+        self.columns += 1;
+        ColumnFeed {
+            k: self.columns - 1,
+            times: TimeSummary::default(),
+            feed: Rc::clone(me),
+        }
+    }
+
+    /// Column `k`'s sample of the row at `t`.
+    fn push(&mut self, k: usize, t: u64, v: f64) {
+        if self.t != Some(t) {
+            self.end_row();
+            self.t = Some(t);
+        }
+        match self.spec.channel {
+            None => {
+                self.x.resize(self.columns, 0.0);
+                self.x[k] = v;
+            }
+            Some(c) if c == k => {
+                self.x.resize(1, 0.0);
+                self.x[0] = v;
+            }
+            Some(_) => {}
+        }
+        self.seen += 1;
+    }
+
+    /// Feeds the assembled row to the detector (made at the first row, when the columns
+    /// are known).
+    fn end_row(&mut self) {
+        let Some(t) = self.t.take() else {
+            return;
+        };
+        if self.seen != self.columns || self.spec.channel.is_some_and(|c| c >= self.columns) {
+            self.ragged.get_or_insert(format!(
+                "init --detect: the row at {t} ns gave {} of {} columns",
+                self.seen, self.columns
+            ));
+        }
+        self.seen = 0;
+        let spec = &self.spec;
+        let x = &self.x;
+        self.detector
+            .get_or_insert_with(|| {
+                let channels = if spec.channel.is_some() { 1 } else { x.len() };
+                // A channel's index is into the series given; the detector is given one.
+                let one = DetectSpec {
+                    channel: spec.channel.map(|_| 0),
+                    ..spec.clone()
+                };
+                StreamDetector::new(one, channels, spec.post_s)
+            })
+            .push(t, x);
+    }
+
+    /// The crossings of the whole file, as [`super::threshold::detect`] gives them on
+    /// its series read whole.
+    fn crossings(&mut self) -> Result<Vec<Detection>, String> {
+        self.end_row();
+        if let Some(e) = self.ragged.take() {
+            return Err(e);
+        }
+        Ok(self
+            .detector
+            .as_ref()
+            .map_or_else(Vec::new, StreamDetector::crossings))
+    }
+}
+
+/// The reader's sink for column `k` of a file searched for crossings: the column's
+/// [`TimeSummary`], its samples to the shared [`RowFeed`].
+struct ColumnFeed {
+    k: usize,
+    times: TimeSummary,
+    feed: Rc<RefCell<RowFeed>>,
+}
+
+impl SampleSink for ColumnFeed {
+    fn push_sample(&mut self, t: u64, v: f64, f: u8, seq: u32) -> std::io::Result<()> {
+        self.times.push_sample(t, v, f, seq)?;
+        self.feed.borrow_mut().push(self.k, t, v);
+        Ok(())
+    }
 }
 
 /// The first `max` bytes of the file at `path` (all of a shorter one), and the file's
@@ -422,10 +553,8 @@ pub fn sniff_file(
         return Ok(None);
     };
     let opened = crate::input::open_regular(path, crate::input::MAX_DATA_BYTES).map_err(io)?;
-    let series = probe(&mut f, path, opened, req.is_some())?;
-    if let Some(r) = req {
-        f.detections = detect_in(&f, &series, r)?;
-    }
+    let spec = req.and_then(|r| detect_spec(&f, r));
+    f.detections = probe(&mut f, path, opened, spec)?;
     Ok(Some(f))
 }
 
@@ -603,34 +732,24 @@ fn catman_width(head: &[u8]) -> usize {
         .unwrap_or(0)
 }
 
-fn detect_in(
-    f: &Sniffed,
-    series: &[SensorSeries],
-    r: &DetectRequest,
-) -> Result<Vec<Detection>, IngestError> {
+/// The detection spec of request `r` on file `f`: the channel as its index among the
+/// file's columns; `None` when the file has no column of that name (nothing to search).
+fn detect_spec(f: &Sniffed, r: &DetectRequest) -> Option<DetectSpec> {
     let channel = match &r.channel {
         None => None,
-        Some(c) => {
-            let k = f.channels.iter().position(|(name, _)| {
-                let bare = name.trim_matches('"');
-                bare == c || sensor_id(bare, "") == *c || *name == *c
-            });
-            match k {
-                Some(k) => Some(k),
-                None => return Ok(Vec::new()),
-            }
-        }
+        Some(c) => Some(f.channels.iter().position(|(name, _)| {
+            let bare = name.trim_matches('"');
+            bare == c || sensor_id(bare, "") == *c || *name == *c
+        })?),
     };
-    let spec = DetectSpec {
+    Some(DetectSpec {
         channel,
         threshold: r.threshold,
         pre_s: r.pre_s,
         post_s: r.post_s,
         min_gap_s: 0.0,
         baseline_s: 60.0,
-    };
-    let refs: Vec<&SensorSeries> = series.iter().collect();
-    Ok(detect(&refs, &spec))
+    })
 }
 
 /// The raw files of a directory and its subdirectories (one level), sorted.
@@ -907,6 +1026,21 @@ pub fn skeleton(name: &str, files: &[Sniffed], req: Option<&DetectRequest>) -> S
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::campaign::SensorSeries;
+
+    /// The crossings in a file's series read whole, as `init --detect` searched them
+    /// before it streamed: the whole-series rule.
+    fn detect_in(
+        f: &Sniffed,
+        series: &[SensorSeries],
+        r: &DetectRequest,
+    ) -> Result<Vec<Detection>, IngestError> {
+        let Some(spec) = detect_spec(f, r) else {
+            return Ok(Vec::new());
+        };
+        let refs: Vec<&SensorSeries> = series.iter().collect();
+        Ok(super::super::runs::detect(&refs, &spec))
+    }
 
     /// The sniff of a file read whole, as `init` did before it read a prefix and streamed
     /// the rest: the head sniffed from all of `bytes`, the rate, span and rows from the

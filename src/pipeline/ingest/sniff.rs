@@ -1244,6 +1244,128 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// A space-separated record of rows `from..to` at 100 Hz (row i at i/100 s): seeded
+    /// noise, and crossings centred at `centres` (s), each above a threshold of 20 on S1
+    /// for about 4 s.
+    fn record(from: usize, to: usize, centres: &[f64]) -> Vec<u8> {
+        let mut s = String::from("time S1 D1\n");
+        let mut r = Lcg(17);
+        for i in from..to {
+            let t = i as f64 / 100.0;
+            let bump: f64 = centres
+                .iter()
+                .map(|c| (1.0 - ((t - c) / 3.0).powi(2)).max(0.0))
+                .sum();
+            let (a, b) = (80.0 * bump + r.noise(), -0.9 * bump + 0.01 * r.noise());
+            let _ = writeln!(s, "{t:.2} {a:.3} {b:.4}");
+        }
+        s.into_bytes()
+    }
+
+    /// The manifest `init` writes for the files of `dir`, streamed (as the binary does) and
+    /// from the series read whole (the whole-series rule, as before it streamed).
+    fn skeletons(dir: &Path, req: &DetectRequest) -> (String, String, Vec<Sniffed>) {
+        let streamed = sniff_dir(dir, Some(req)).unwrap();
+        let whole: Vec<Sniffed> = candidate_files(dir)
+            .unwrap()
+            .iter()
+            .map(|p| {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().to_string();
+                sniff_whole(&rel, &std::fs::read(p).unwrap(), Some(req))
+                    .unwrap()
+                    .unwrap()
+            })
+            .collect();
+        (
+            skeleton("c", &streamed, Some(req)),
+            skeleton("c", &whole, Some(req)),
+            streamed,
+        )
+    }
+
+    /// `init --detect` streamed writes the manifest of the whole-series rule byte for byte:
+    /// crossings in the middle of a record, one the record begins inside, noise alone, and
+    /// a record ending inside a crossing and at one sample before, at and after the end of
+    /// its post-trigger time (an off-by-one in the rows fed, the first or the last, moves a
+    /// window by 10 ms: a different manifest); for the summed response and a channel.
+    #[test]
+    fn init_detect_streamed_writes_the_whole_series_manifest() {
+        let root =
+            std::env::temp_dir().join(format!("bridgebounds-init-detect-{}", std::process::id()));
+        let centres = [100.0, 250.0, 400.0];
+        // Thresholds above the moving mean's rise near a crossing (its 60 s window holds
+        // the bump): only the bump's own samples are above them, wherever the record ends.
+        let sum = DetectRequest {
+            channel: None,
+            threshold: 100.0,
+            pre_s: 5.0,
+            post_s: 5.0,
+        };
+        let s1 = DetectRequest {
+            channel: Some("S1".into()),
+            threshold: 20.0,
+            ..sum.clone()
+        };
+        // The summed response weighs channels by their noise over the first 60 s: a record
+        // that begins inside a crossing is searched at a lower threshold.
+        let low = DetectRequest {
+            threshold: 10.0,
+            ..sum.clone()
+        };
+        let post_ns = 5_000_000_000;
+        let cases = [
+            (&sum, vec![3, 3, 3, 3, 3, 0, 0]),
+            (&s1, vec![3, 3, 3, 3, 3, 2, 0]),
+            (&low, vec![2, 0]),
+        ];
+        for (k, (req, runs)) in cases.into_iter().enumerate() {
+            let dir = root.join(k.to_string());
+            std::fs::create_dir_all(&dir).unwrap();
+            let write = |name: &str, from, to, centres: &[f64]| {
+                std::fs::write(dir.join(name), record(from, to, centres)).unwrap()
+            };
+            let ends = runs.len() > 2;
+            if ends {
+                write("a-middle.txt", 0, 50_000, &centres);
+                write("b-inside.txt", 0, 40_050, &centres);
+                // The record that ends exactly at its last crossing's post-trigger time (its
+                // last sample above the threshold moves as the end moves the baseline:
+                // searched), and one sample shorter and longer.
+                let at_post = (40_500..41_000)
+                    .find(|&to| {
+                        let f = sniff_whole("t.txt", &record(0, to, &centres), Some(req));
+                        let f = f.unwrap().unwrap();
+                        f.detections.len() == 3
+                            && f.detections[2].last_above_ns + post_ns == f.last_ns
+                    })
+                    .expect("a record ending at its post-trigger time");
+                write("c-post-less-one.txt", 0, at_post - 1, &centres);
+                write("d-post.txt", 0, at_post, &centres);
+                write("e-post-and-one.txt", 0, at_post + 1, &centres);
+            }
+            // Begins 1 s before the peak of the crossing at 100 s, above the threshold.
+            write("f-start.txt", 9_900, 35_000, &centres);
+            write("g-noise.txt", 0, 30_000, &[]);
+            let (a, b, files) = skeletons(&dir, req);
+            assert_eq!(a, b, "{req:?}");
+            let found: Vec<usize> = files.iter().map(|f| f.detections.len()).collect();
+            assert_eq!(found, runs, "{req:?}");
+            if ends {
+                // The cut windows end at the file's last sample.
+                let x = files[1].detections[2];
+                assert!(x.to_ns == files[1].last_ns && x.last_above_ns + post_ns > x.to_ns);
+                let x = files[3].detections[2];
+                assert!(x.to_ns == files[3].last_ns && x.last_above_ns + post_ns == x.to_ns);
+            }
+            // The one begun inside a crossing, at its first sample.
+            let start = &files[files.len() - 2];
+            if let Some(x) = start.detections.first() {
+                assert!(x.from_ns == start.first_ns && x.first_above_ns == start.first_ns);
+            }
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
     #[test]
     fn the_bundled_and_fixture_files_sniff_as_when_read_whole() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

@@ -20,13 +20,17 @@
 //! written by the in-memory path (`read_campaign` + `write_ingested`: the files read whole
 //! and the samples held, as `ingest` read these formats before they were streamed; a
 //! record shared by runs parsed once, keeping the runs' windows) in a child of its own,
-//! for its peak RSS, and the two MCAP files compared.
+//! for its peak RSS, and the two MCAP files compared. On the day-long record it also
+//! measures `init --detect sum` and `init` (the manifest `init` writes for the directory;
+//! with `INIT_BASE_BIN=<a binary built before>`, that binary's too, and the manifests
+//! compared).
 //!
 //! ```text
 //! cargo build --release && cargo run --release --example bench_memory      # ~200 MB
 //! cargo run --release --example bench_memory -- 50      # a 50 MB recording
 //! cargo run --release --example bench_memory -- --formats 200
 //! cargo run --release --example bench_memory -- --formats 200 tob1 detect window   # only those
+//! INIT_BASE_BIN=/tmp/base/bridgebounds cargo run --release --example bench_memory -- --formats 200 detect
 //! ```
 //!
 //! The binary is `target/release/bridgebounds` beside this example (or `BRIDGEBOUNDS_BIN`).
@@ -357,6 +361,9 @@ fn bench_formats(bin: &Path, mb: f64) {
         );
         lines.push(format!("peak_rss_mb_in_memory_{name}={mem_rss:.1}"));
         over |= !same;
+        if name == "detect" {
+            over |= !bench_init(bin, &dir, &tmp, &mut lines);
+        }
     }
     let _ = std::fs::remove_dir_all(&tmp);
     for l in lines {
@@ -365,6 +372,56 @@ fn bench_formats(bin: &Path, mb: f64) {
     if over {
         std::process::exit(1);
     }
+}
+
+/// `init --detect sum` (and `init` alone) on the directory of the day-long record `dir`:
+/// peak RSS and time; with `INIT_BASE_BIN` (a binary built before) that one's too, and the
+/// two manifests compared. False when a target is missed or the manifests differ.
+fn bench_init(bin: &Path, dir: &Path, tmp: &Path, lines: &mut Vec<String>) -> bool {
+    let base = std::env::var_os("INIT_BASE_BIN").map(PathBuf::from);
+    let mut ok = true;
+    for (what, detect) in [("init_detect", true), ("init", false)] {
+        let mut outs = Vec::new();
+        for (who, b) in [("", Some(bin.to_path_buf())), ("base ", base.clone())] {
+            let Some(b) = b else { continue };
+            let out = tmp.join(format!("{who}{what}.toml").replace(' ', "-"));
+            let mut args = vec!["init", dir.to_str().unwrap(), "-o", out.to_str().unwrap()];
+            if detect {
+                args.extend(["--detect", "sum"]);
+            }
+            let (code, rss, secs, stderr, stdout) = measure(&b, &args);
+            if code != 0 {
+                eprintln!("{who}{what} failed with exit {code}:\n{stderr}");
+                std::process::exit(2);
+            }
+            let words: Vec<&str> = stdout.split_whitespace().collect();
+            let runs = (words.windows(2))
+                .find(|w| w[1] == "run(s)")
+                .map_or(String::new(), |w| format!(", {} run(s) detected", w[0]));
+            let met = rss <= TARGET_MB;
+            // The target is this build's; the base binary's figure is for comparison.
+            ok &= met || !who.is_empty();
+            println!(
+                "          {who}init DIR{}: peak RSS {rss:6.1} MB (target {TARGET_MB} MB: {}) in {secs:.1} s{runs}",
+                if detect { " --detect sum" } else { "" },
+                if met { "met" } else { "NOT met" }
+            );
+            lines.push(format!(
+                "peak_rss_mb_{}{what}={rss:.1}",
+                who.replace(' ', "_")
+            ));
+            outs.push(out);
+        }
+        if let [a, b] = &outs[..] {
+            let same = same_bytes(a, b).expect("compare the manifests");
+            println!(
+                "          {what}: manifests of the two binaries {}",
+                if same { "identical" } else { "DIFFER" }
+            );
+            ok &= same;
+        }
+    }
+    ok
 }
 
 /// True when the files at `a` and `b` hold the same bytes (read a buffer at a time).

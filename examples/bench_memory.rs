@@ -360,10 +360,7 @@ fn bench_formats(bin: &Path, mb: f64) {
             if same { "identical" } else { "DIFFER" }
         );
         lines.push(format!("peak_rss_mb_in_memory_{name}={mem_rss:.1}"));
-        over |= !same;
-        if name == "detect" {
-            over |= !bench_init(bin, &dir, &tmp, &mut lines);
-        }
+        over |= (name == "detect" && !bench_init(bin, &dir, &tmp, &mut lines)) || !same;
     }
     let _ = std::fs::remove_dir_all(&tmp);
     for l in lines {

@@ -721,7 +721,7 @@ pub fn read_campaign<'a>(
 }
 
 /// A raw file its caller has already read and parsed (`watch`: a file read as it grows):
-/// its samples per manifest slot (as [`table::read_table`] gives them), its facts and what
+/// its samples per manifest slot (as [`read::read_table`] gives them), its facts and what
 /// the campaign file attaches of it.
 pub struct Parsed<'p> {
     pub series: &'p [(usize, SensorSeries)],
@@ -930,7 +930,7 @@ fn empty_campaign_series(c: &Campaign) -> Vec<SensorSeries> {
 }
 
 /// Like [`read_campaign`], with memory bounded by buffers, not by the recording: every raw
-/// file is read from disk through a bounded buffer or chunk ([`table::read_streamed`]),
+/// file is read from disk through a bounded buffer or chunk ([`read::read_streamed`]),
 /// never whole, and its samples are spilled per sensor into `scratch` (a directory the
 /// caller removes); the campaign's series are segments of those files
 /// ([`IngestedCampaign::spilled`]), merged by the writer. A file that several runs read

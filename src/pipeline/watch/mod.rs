@@ -842,9 +842,14 @@ impl Watch<'_> {
         let as_error = |e: NotYet| match e {
             NotYet::Waiting(m) | NotYet::Failed(m) => WatchError::Other(m),
         };
+        let t0 = Instant::now();
         let (reader, mut todo) = self
             .ingest_and_set_up(run, work, &NotYet::Failed, false)
             .map_err(as_error)?;
+        on(Event::Progress(&format!(
+            "watch: outputs: ingest of the runs judged {:.2} s",
+            t0.elapsed().as_secs_f64()
+        )));
         // The run itself was predicted alone: again only if its description differs here.
         todo.retain(|r| r.id != run.id || !alone.iter().any(|a| a == r));
         self.predict_runs(&reader, &todo, on)?;
@@ -1175,6 +1180,7 @@ impl Watch<'_> {
         on: &mut dyn FnMut(Event<'_>),
     ) -> Result<CheckReport, WatchError> {
         let bounds = work.join("campaign.bounds.mcap");
+        let t0 = Instant::now();
         let mut fit = None;
         if self.outcomes.len() >= 2 {
             if let Some((_, p)) = &self.predictor {
@@ -1182,10 +1188,12 @@ impl Watch<'_> {
                 fit = p.campaign_fit(&self.outcomes, &lines)?;
             }
         }
+        let t1 = Instant::now();
         let mut report = match (report, &fit) {
             (Some(r), None) => r,
             _ => self.write_and_check(reader, &bounds, fit.as_ref())?,
         };
+        let t2 = Instant::now();
         report.file = self.out.join("campaign.bounds.mcap");
         let inputs = [bounds.clone()];
         let json = serde_json::to_string_pretty(&report.to_json())
@@ -1202,6 +1210,13 @@ impl Watch<'_> {
         let data = crate::report::ReportData::from_reader(&bounds_reader, Some(&report), None)?;
         let html = crate::report::render_html(&data);
         crate::output::write_file(&work.join("report.html"), html.as_bytes(), &inputs, false)?;
+        on(Event::Progress(&format!(
+            "watch: outputs of {} runs: campaign fit {:.2} s, bounds file and check {:.2} s, reports {:.2} s",
+            self.outcomes.len(),
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            t2.elapsed().as_secs_f64()
+        )));
         Ok(report)
     }
 

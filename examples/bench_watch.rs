@@ -268,6 +268,11 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
                     .unwrap()
                     .push((format!("verdict {}", check.run), Instant::now()));
             }
+            Event::Written { run, .. } => {
+                ev.lock()
+                    .unwrap()
+                    .push((format!("written {run}"), Instant::now()));
+            }
             Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
             Event::Progress(line) if line.starts_with("watch:") => eprintln!("{line}"),
             _ => {}
@@ -301,7 +306,9 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
         let id = format!("day-{}", k + 1);
         if let (Some(d), Some(v)) = (at(format!("detected {id}")), at(format!("verdict {id}"))) {
             let (a, b) = ((d - *end).as_secs_f64(), (v - d).as_secs_f64());
-            println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that");
+            let written = at(format!("written {id}")).map(|w| (w - v).as_secs_f64());
+            let written = written.map_or("never".into(), |w| format!("{w:.2} s"));
+            println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that, the outputs holding it written {written} after the verdict");
             to_detect.push(a);
             to_verdict.push(b);
         }
@@ -389,6 +396,11 @@ fn main() {
                 lat.lock()
                     .unwrap()
                     .push((check.run.clone(), check.verdict.clone(), s));
+            }
+            Event::Written { run, .. } => {
+                let t = lw.lock().unwrap().get(run).copied();
+                let s = t.map(|t| t.elapsed().as_secs_f64()).unwrap_or(f64::NAN);
+                println!("{run}: the outputs holding it written {s:.2} s after its last write");
             }
             Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
             Event::Stalled { run, why } => eprintln!("{run}: waiting: {why}"),

@@ -301,7 +301,7 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
     watcher.join().expect("watch thread");
     let ev = events.lock().unwrap();
     let at = |what: String| ev.iter().find(|(w, _)| *w == what).map(|(_, t)| *t);
-    let (mut to_detect, mut to_verdict) = (Vec::new(), Vec::new());
+    let (mut to_detect, mut to_verdict, mut total) = (Vec::new(), Vec::new(), Vec::new());
     for (k, end) in ends.iter().enumerate() {
         let id = format!("day-{}", k + 1);
         if let (Some(d), Some(v)) = (at(format!("detected {id}")), at(format!("verdict {id}"))) {
@@ -311,6 +311,7 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
             println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that, the outputs holding it written {written} after the verdict");
             to_detect.push(a);
             to_verdict.push(b);
+            total.push(a + b);
         }
     }
     let med = |v: &mut Vec<f64>| {
@@ -329,8 +330,9 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
         );
     }
     let ((d50, dmax), (v50, vmax)) = (med(&mut to_detect), med(&mut to_verdict));
+    let (t50, tmax) = med(&mut total);
     println!(
-        "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s",
+        "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s; verdict after the crossing's last row median {t50:.2} s, largest {tmax:.2} s",
         to_detect.len()
     );
     let _ = std::fs::remove_dir_all(&root);

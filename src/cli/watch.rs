@@ -157,6 +157,9 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             );
             viewer.judged(bounds, report, run);
         }
+        Event::NotWritten { run, message } => eprintln!(
+            "watch: the outputs after run {run} could not be written: {message} (the output directory keeps the last set written)"
+        ),
         Event::Progress(line) if verbose => eprintln!("  {line}"),
         Event::Progress(_) => {}
         Event::Stalled { run, why } => eprintln!("watch: run {run} not judged yet: {why}"),

@@ -877,7 +877,9 @@ impl ModelSpecs {
     }
 }
 
-/// A run's prediction with what the campaign fit and the writer need.
+/// A run's prediction with what the campaign fit and the writer need (cloned for `watch`'s
+/// writer of the outputs, which works beside the next run's prediction).
+#[derive(Clone)]
 pub struct RunOutcome {
     pub record: PredictionRecord,
     /// Per sensor (manifest order), baseline added.

@@ -37,6 +37,7 @@ pub mod folder;
 pub mod growing;
 mod sources;
 mod tables;
+mod writer;
 
 pub use folder::{Folder, Seen};
 
@@ -48,6 +49,7 @@ use crate::predict::{run_windows, Predictor, RunOutcome};
 use crate::store::{CampaignReader, RunRecord};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 
 /// What `watch` writes into its output directory.
@@ -138,13 +140,17 @@ pub enum Event<'a> {
         check: &'a RunCheck,
         latency: Duration,
     },
-    /// The output directory now holds the runs judged so far; `bounds` is the final path of
-    /// the bounds file (to stream from), `report` its check.
+    /// The output directory now holds the runs judged so far (written after `run`'s
+    /// verdict, in the background); `bounds` is the final path of the bounds file (to stream
+    /// from), `report` its check.
     Written {
         report: &'a CheckReport,
         bounds: &'a Path,
         run: &'a str,
     },
+    /// The outputs wanted after `run`'s verdict could not be written (the output directory
+    /// keeps the last set written); those of the next run are tried anew.
+    NotWritten { run: &'a str, message: &'a str },
     /// A progress line of the stages.
     Progress(&'a str),
     /// A started run whose files have not completed within the timeout, and why.
@@ -246,8 +252,18 @@ struct Watch<'o> {
     judged: Vec<(String, String)>,
     /// Their predictions, in manifest order.
     outcomes: Vec<RunOutcome>,
-    /// The model set-up and the manifest part and models it was built from.
-    predictor: Option<(Vec<u8>, Predictor)>,
+    /// The model set-up and the manifest part and models it was built from (shared with
+    /// the writer's thread while it writes).
+    predictor: Option<(Vec<u8>, Arc<Predictor>)>,
+    /// How many times the model was set up (a prediction made with an older set-up is not
+    /// kept).
+    setups: u64,
+    /// The writer of the outputs of all the runs judged, and what it finished that was not
+    /// said yet.
+    writer: writer::Writer,
+    done: Vec<writer::Done>,
+    /// Runs whose outputs were skipped for a newer set (said written with the next one).
+    skipped: Vec<String>,
     written: bool,
     report: Option<CheckReport>,
 }
@@ -297,7 +313,11 @@ pub fn watch(
         runs: BTreeMap::new(),
         judged: Vec::new(),
         outcomes: Vec::new(),
-        predictor: Some(predictor),
+        predictor: Some((predictor.0, Arc::new(predictor.1))),
+        setups: 1,
+        writer: writer::Writer::start(),
+        done: Vec::new(),
+        skipped: Vec::new(),
         written: false,
         report: None,
     };
@@ -311,6 +331,7 @@ pub fn watch(
     let tick = (opts.settle / 4).clamp(Duration::from_millis(20), Duration::from_millis(250));
     let mut stopped = false;
     loop {
+        w.say_written(on);
         if crate::output::stop_requested() {
             stopped = true;
             break;
@@ -323,6 +344,10 @@ pub fn watch(
         }
         w.folder.wait(tick);
     }
+    // The outputs of the last run judged are written before the watch ends.
+    let last = w.writer.finish();
+    w.done.extend(last);
+    w.say_written(on);
     Ok(WatchSummary {
         judged: w.judged,
         report: w.report,
@@ -792,6 +817,18 @@ impl Watch<'_> {
             true => {
                 drop(reader);
                 let _ = std::fs::remove_dir_all(&first);
+                if self.others_predicted(run) {
+                    // The usual case: the outputs of all are written in the background.
+                    let job = self.outputs_job(run, dir, &report, &todo)?;
+                    self.record_verdicts(&todo, &report);
+                    let done = self.writer.send(job);
+                    self.done.extend(done);
+                    return Ok(());
+                }
+                // After a change of the set-up the runs judged before are predicted again,
+                // here; no older outputs may be swapped in after these.
+                let done = self.writer.settle();
+                self.done.extend(done);
                 self.outputs_of_all(run, &work, &report, &todo, on)
                     .map_err(|e| NotYet::Failed(named(&e)))?
             }
@@ -931,20 +968,103 @@ impl Watch<'_> {
         report: CheckReport,
         on: &mut dyn FnMut(Event<'_>),
     ) {
-        self.written = true;
+        self.record_verdicts(todo, &report);
+        self.record_written(&run.id, report, on);
+    }
+
+    /// Keeps the verdicts in `report` of the runs just judged, in the order judged.
+    fn record_verdicts(&mut self, todo: &[RunRecord], report: &CheckReport) {
         for r in todo {
             if let Some(c) = report.runs.iter().find(|c| c.run == r.id) {
                 self.judged.retain(|(j, _)| j != &r.id);
                 self.judged.push((r.id.clone(), c.verdict.clone()));
             }
         }
+    }
+
+    /// Says that the outputs now hold the runs of `report` (written after `run`'s verdict).
+    fn record_written(&mut self, run: &str, report: CheckReport, on: &mut dyn FnMut(Event<'_>)) {
+        self.written = true;
         let final_bounds = self.out.join("campaign.bounds.mcap");
         on(Event::Written {
             report: &report,
             bounds: &final_bounds,
-            run: &run.id,
+            run,
         });
         self.report = Some(report);
+    }
+
+    /// Says what the writer of the outputs finished since the last look: the outputs
+    /// written, or why they could not be (the next run's outputs are tried anew).
+    fn say_written(&mut self, on: &mut dyn FnMut(Event<'_>)) {
+        let mut done = std::mem::take(&mut self.done);
+        done.extend(self.writer.finished());
+        for d in done {
+            for line in &d.lines {
+                on(Event::Progress(line));
+            }
+            if let Some((_, o)) = d.again.filter(|(k, _)| *k == self.setups) {
+                self.outcomes.retain(|x| x.record.run_id != o.record.run_id);
+                self.outcomes.push(o);
+            }
+            match d.written {
+                // A newer set was wanted before this one was started: it holds the run.
+                None => self.skipped.push(d.run),
+                Some(Ok(report)) => {
+                    for run in std::mem::take(&mut self.skipped) {
+                        if report.runs.iter().any(|c| c.run == run) {
+                            self.record_written(&run, report.clone(), on);
+                        }
+                    }
+                    self.record_written(&d.run, report, on)
+                }
+                Some(Err(message)) => on(Event::NotWritten {
+                    run: &d.run,
+                    message: &message,
+                }),
+            }
+        }
+    }
+
+    /// True when every run judged before `run` has its prediction kept (none was lost to a
+    /// change of the set-up).
+    fn others_predicted(&self, run: &Run) -> bool {
+        self.judged.iter().all(|(id, _)| {
+            *id == run.id || self.outcomes.iter().any(|o| o.record.run_id == *id)
+        })
+    }
+
+    /// The outputs of every run judged so far and `run` (judged alone: `verdict`, its runs
+    /// `alone`), to be written into `dir` by the writer's thread: their ingest (in memory,
+    /// here, from the snapshots read at this look), the model and the predictions kept.
+    fn outputs_job(
+        &mut self,
+        run: &Run,
+        dir: crate::output::AtomicDir,
+        verdict: &CheckReport,
+        alone: &[RunRecord],
+    ) -> Result<writer::Job, NotYet> {
+        let (campaign, ingested) = self.ingest_in_memory(run, false)?;
+        let Some((_, p)) = &self.predictor else {
+            return Err(NotYet::Failed("the model is not set up".into()));
+        };
+        Ok(writer::Job {
+            dir,
+            campaign,
+            ingested,
+            predictor: Arc::clone(p),
+            setup: self.setups,
+            outcomes: self.outcomes.clone(),
+            run: run.id.clone(),
+            alone: alone.iter().find(|r| r.id == run.id).cloned(),
+            verdict: verdict
+                .runs
+                .iter()
+                .find(|c| c.run == run.id)
+                .map(|c| c.verdict.clone()),
+            check: self.opts.check.clone(),
+            out: self.out.clone(),
+        })
     }
 
     /// For a run cut from a record: waits while the record's data (as read at this look) do
@@ -1039,10 +1159,29 @@ impl Watch<'_> {
         }
     }
 
-    /// Reads the runs judged so far and `run` into `work/campaign.mcap` and opens it, from
-    /// the snapshots of their files ([`Self::snapshots`]); a run cut from a record whose
-    /// data do not reach the end of its window is not ingested.
+    /// Reads `run` (and, unless `alone`, the runs judged so far) into `work/campaign.mcap`
+    /// and opens it ([`Self::ingest_in_memory`]).
     fn ingest(&mut self, run: &Run, work: &Path, alone: bool) -> Result<CampaignReader, NotYet> {
+        let (campaign, ingested) = self.ingest_in_memory(run, alone)?;
+        let data = ingested.borrowing(&campaign);
+        let mcap = work.join("campaign.mcap");
+        crate::store::write_ingested(&mcap, &data, &crate::progress::Silent)
+            .map_err(|e| NotYet::Failed(e.to_string()))?;
+        drop(data);
+        CampaignReader::open_verified(&mcap)
+            .map(|(r, _)| r)
+            .map_err(|e| NotYet::Failed(e.to_string()))
+    }
+
+    /// Ingests `run` (and, unless `alone`, the runs judged so far) in memory, from the
+    /// snapshots of their files ([`Self::snapshots`]): the campaign of those runs and what
+    /// the campaign file will hold. A run cut from a record whose data do not reach the end
+    /// of its window is not ingested.
+    fn ingest_in_memory(
+        &mut self,
+        run: &Run,
+        alone: bool,
+    ) -> Result<(Campaign, writer::Ingested), NotYet> {
         self.window_reached(run)?;
         let (text, ids) = self.subset(run, alone);
         let campaign = Campaign::from_text(self.dir.clone(), self.manifest_path.clone(), text)
@@ -1071,13 +1210,8 @@ impl Watch<'_> {
         let data =
             crate::ingest::read_campaign_parsed(&campaign, &parsed, &crate::progress::Silent)
                 .map_err(|e| NotYet::Failed(e.to_string()))?;
-        let mcap = work.join("campaign.mcap");
-        crate::store::write_ingested(&mcap, &data, &crate::progress::Silent)
-            .map_err(|e| NotYet::Failed(e.to_string()))?;
-        drop(data);
-        CampaignReader::open_verified(&mcap)
-            .map(|(r, _)| r)
-            .map_err(|e| NotYet::Failed(e.to_string()))
+        let ingested = writer::Ingested::from(data);
+        Ok((campaign, ingested))
     }
 
     /// Builds the model on first use or when the set-up changed (the predictions kept are
@@ -1085,17 +1219,32 @@ impl Watch<'_> {
     /// travel if it is new.
     fn set_up(&mut self, reader: &CampaignReader, id: &str) -> Result<(), WatchError> {
         let key = setup_key(reader)?;
-        if let Some((k, p)) = &mut self.predictor {
-            if *k == key {
-                if let Some(rec) = reader.run(id) {
-                    p.prepare(rec)?;
-                }
+        if !matches!(&self.predictor, Some((k, _)) if *k == key) {
+            let p = Predictor::from_reader(reader)?;
+            self.predictor = Some((key, Arc::new(p)));
+            self.setups += 1;
+            self.outcomes.clear();
+            return Ok(());
+        }
+        let Some(rec) = reader.run(id) else {
+            return Ok(());
+        };
+        // Its direction of travel is set up when the model can say when the truck leaves.
+        if let Some((_, p)) = &self.predictor {
+            if p.exit_ns(rec).is_some() {
                 return Ok(());
             }
         }
-        let p = Predictor::from_reader(reader)?;
-        self.predictor = Some((key, p));
-        self.outcomes.clear();
+        // A new direction (or a run the model refuses, which `prepare` says why): the
+        // writer's thread lets go of the model first.
+        let done = self.writer.settle();
+        self.done.extend(done);
+        let Some(p) = self.predictor.as_mut().and_then(|(_, p)| Arc::get_mut(p)) else {
+            return Err(WatchError::Other(
+                "the model is still held by the writer of the outputs".into(),
+            ));
+        };
+        p.prepare(rec)?;
         Ok(())
     }
 
@@ -1145,14 +1294,7 @@ impl Watch<'_> {
     /// Keeps the outcomes of the runs of `reader` (the runs judged so far), in its order
     /// (the manifest's).
     fn order_outcomes(&mut self, reader: &CampaignReader) {
-        let order: Vec<String> = reader.runs().iter().map(|r| r.id.clone()).collect();
-        self.outcomes.retain(|o| order.contains(&o.record.run_id));
-        self.outcomes.sort_by_key(|o| {
-            order
-                .iter()
-                .position(|id| *id == o.record.run_id)
-                .unwrap_or(usize::MAX)
-        });
+        writer::order(&mut self.outcomes, reader);
     }
 
     /// Writes the bounds file of every outcome and checks it.
@@ -1171,7 +1313,7 @@ impl Watch<'_> {
 
     /// The campaign fit (with two runs or more, after the verdict), the bounds file of
     /// every outcome with it and its check (unless `report` checked it already and there
-    /// is no fit), then the reports.
+    /// is no fit), then the reports, in this thread ([`writer::finish`]).
     fn finish_outputs(
         &self,
         reader: &CampaignReader,
@@ -1179,45 +1321,28 @@ impl Watch<'_> {
         report: Option<CheckReport>,
         on: &mut dyn FnMut(Event<'_>),
     ) -> Result<CheckReport, WatchError> {
-        let bounds = work.join("campaign.bounds.mcap");
-        let t0 = Instant::now();
-        let mut fit = None;
-        if self.outcomes.len() >= 2 {
-            if let Some((_, p)) = &self.predictor {
-                let lines = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
-                fit = p.campaign_fit(&self.outcomes, &lines)?;
-            }
-        }
-        let t1 = Instant::now();
-        let mut report = match (report, &fit) {
-            (Some(r), None) => r,
-            _ => self.write_and_check(reader, &bounds, fit.as_ref())?,
+        let Some((_, p)) = &self.predictor else {
+            return Err(WatchError::Other("the model is not set up".into()));
         };
-        let t2 = Instant::now();
-        report.file = self.out.join("campaign.bounds.mcap");
-        let inputs = [bounds.clone()];
-        let json = serde_json::to_string_pretty(&report.to_json())
-            .map_err(|e| WatchError::Other(e.to_string()))?
-            + "\n";
-        crate::output::write_file(&work.join("check.json"), json.as_bytes(), &inputs, false)?;
-        crate::output::write_file(
-            &work.join("check.junit.xml"),
-            report.to_junit().as_bytes(),
-            &inputs,
-            false,
-        )?;
-        let (bounds_reader, _) = CampaignReader::open_verified(&bounds)?;
-        let data = crate::report::ReportData::from_reader(&bounds_reader, Some(&report), None)?;
-        let html = crate::report::render_html(&data);
-        crate::output::write_file(&work.join("report.html"), html.as_bytes(), &inputs, false)?;
-        on(Event::Progress(&format!(
-            "watch: outputs of {} runs: campaign fit {:.2} s, bounds file and check {:.2} s, reports {:.2} s",
-            self.outcomes.len(),
-            (t1 - t0).as_secs_f64(),
-            (t2 - t1).as_secs_f64(),
-            t2.elapsed().as_secs_f64()
-        )));
-        Ok(report)
+        let mut lines = Vec::new();
+        let report = {
+            let progress = crate::progress::Lines::new(|line: &str| on(Event::Progress(line)));
+            writer::finish(
+                p,
+                reader,
+                work,
+                &self.out,
+                &self.outcomes,
+                &self.opts.check,
+                report,
+                &progress,
+                &mut lines,
+            )
+        };
+        for l in &lines {
+            on(Event::Progress(l));
+        }
+        report
     }
 
     /// Gives the samples of a run being recorded that were not given yet: its own files read

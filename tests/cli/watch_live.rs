@@ -178,9 +178,16 @@ fn write_chunked(files: &[(PathBuf, Vec<u8>)], chunks: usize, upto: &[(usize, us
                 .collect()
         })
         .collect();
+    let paths: Vec<&Path> = files.iter().map(|(p, _)| p.as_path()).collect();
+    append_interleaved(&paths, &pieces);
+}
+
+/// Appends each file's pieces in turn (the first of each, then the second…), one round
+/// every 10 ms.
+fn append_interleaved(paths: &[&Path], pieces: &[Vec<&[u8]>]) {
     let most = pieces.iter().map(Vec::len).max().unwrap_or(0);
     for k in 0..most {
-        for ((path, _), p) in files.iter().zip(&pieces) {
+        for (path, p) in paths.iter().zip(pieces) {
             if let Some(chunk) = p.get(k) {
                 let mut f = std::fs::OpenOptions::new()
                     .create(true)
@@ -335,7 +342,7 @@ fn runs_written_chunk_by_chunk_are_judged_once_in_order_as_run_judges_them() {
         "check.json as `run`'s"
     );
     assert_eq!(code, 1, "run2 fails by design\n{}", stderr.join("\n"));
-    assert!(out.join("report.html").is_file() && out.join("check.junit.xml").is_file());
+    same_outputs_as_run(&out, &t.join("ref"));
     no_temporaries(&t.0);
     no_temporaries(&out);
     #[cfg(feature = "viz")]
@@ -513,6 +520,168 @@ fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
     );
     assert_eq!(code, 1);
     no_temporaries(&t.0);
+}
+
+/// The watch's outputs hold what `run`'s on the finished folder hold: the same check
+/// (every run's verdict, reasons, fits and the campaign fit; only the bounds file's path
+/// differs), the same runs in the bounds file, the same JUnit test cases.
+fn same_outputs_as_run(watch_out: &Path, run_out: &Path) {
+    let check = |dir: &Path| {
+        let text = std::fs::read_to_string(dir.join("check.json")).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v.as_object_mut().unwrap().remove("file");
+        v
+    };
+    let (w, r) = (check(watch_out), check(run_out));
+    assert_eq!(w["verdict"], r["verdict"]);
+    assert_eq!(w["runs"], r["runs"], "the runs' checks as `run`'s");
+    assert_eq!(w, r, "check.json as `run`'s (but the bounds file's path)");
+    let ids = |dir: &Path| {
+        let b = bridgebounds::store::CampaignReader::open(&dir.join("campaign.bounds.mcap"));
+        let ids: Vec<String> = b.unwrap().runs().iter().map(|r| r.id.clone()).collect();
+        ids
+    };
+    assert_eq!(ids(watch_out), ids(run_out));
+    let cases = |dir: &Path| {
+        let x = std::fs::read_to_string(dir.join("check.junit.xml")).unwrap();
+        x.matches("<testcase").count()
+    };
+    assert_eq!(cases(watch_out), cases(run_out));
+    assert!(watch_out.join("report.html").is_file());
+}
+
+/// Seconds since 1990-01-01 on the logger's clock of a TOA5 time `"2026-05-03 HH:MM:SS.ss"`,
+/// and its nanoseconds.
+fn campbell_time(stamp: &str) -> (u32, u32) {
+    let t = stamp.trim_matches('"');
+    assert!(t.starts_with("2026-05-03 "), "{t}");
+    let hms: Vec<&str> = t[11..].split(':').collect();
+    let (h, m): (u32, u32) = (hms[0].parse().unwrap(), hms[1].parse().unwrap());
+    let (s, cs) = hms[2].split_once('.').unwrap();
+    let (s, cs): (u32, u32) = (s.parse().unwrap(), cs.parse().unwrap());
+    // 2026-05-03T00:00:00 is 1 777 766 400 s after 1970; the Campbell epoch 631 152 000.
+    let midnight = 1_777_766_400u32 - 631_152_000;
+    (midnight + h * 3600 + m * 60 + s, cs * 10_000_000)
+}
+
+/// A TOA5 file's rows as TOB1 records (SECONDS, NANOSECONDS, RECORD, the seven deflections
+/// as IEEE8, so the values are the ones the text gives, and BattV as IEEE4): the file's
+/// header and its records.
+fn toa5_as_tob1(toa5: &[u8]) -> (Vec<u8>, Vec<Vec<u8>>) {
+    let mut head = Vec::new();
+    head.extend_from_slice(b"\"TOB1\",\"CypressBayou\",\"CR6\",\"7319\",\"CR6.Std.12.01\",\"CPU:bridge_test.CR6\",\"28815\",\"Defl100Hz\"\r\n");
+    let defl: Vec<String> = (1..=7).map(|i| format!("\"Defl({i})\"")).collect();
+    head.extend(
+        format!(
+            "\"SECONDS\",\"NANOSECONDS\",\"RECORD\",{},\"BattV\"\r\n",
+            defl.join(",")
+        )
+        .bytes(),
+    );
+    head.extend(
+        format!(
+            "\"SECONDS\",\"NANOSECONDS\",\"RN\",{}\"Volts\"\r\n",
+            "\"V\",".repeat(7)
+        )
+        .bytes(),
+    );
+    head.extend(format!("\"\",\"\",\"\",{}\"Smp\"\r\n", "\"Smp\",".repeat(7)).bytes());
+    head.extend(
+        format!(
+            "\"ULONG\",\"ULONG\",\"ULONG\",{}\"IEEE4\"\r\n",
+            "\"IEEE8\",".repeat(7)
+        )
+        .bytes(),
+    );
+    let text = String::from_utf8(toa5.to_vec()).unwrap();
+    let records = text
+        .lines()
+        .skip(4)
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            assert_eq!(cells.len(), 10, "{l}");
+            let (s, ns) = campbell_time(cells[0]);
+            let mut r = Vec::with_capacity(72);
+            r.extend_from_slice(&s.to_le_bytes());
+            r.extend_from_slice(&ns.to_le_bytes());
+            r.extend_from_slice(&cells[1].parse::<u32>().unwrap().to_le_bytes());
+            for c in &cells[2..9] {
+                r.extend_from_slice(&c.parse::<f64>().unwrap().to_le_bytes());
+            }
+            r.extend_from_slice(&cells[9].parse::<f32>().unwrap().to_le_bytes());
+            r
+        })
+        .collect();
+    (head, records)
+}
+
+#[test]
+fn a_tob1_record_growing_by_appends_cut_mid_record_is_judged_as_the_finished_file() {
+    let t = TempDir::new("tob1-record");
+    let c = t.join("campaign");
+    let (manifest, files, run1_lines) = record_campaign(&c);
+    // The deflection logger writes TOB1: the same rows as binary records.
+    let manifest = manifest.replace(
+        "path = \"raw/day_deflection.dat\"\nformat = \"toa5\"",
+        "path = \"raw/day_deflection.tob\"\nformat = \"tob1\"",
+    );
+    assert!(manifest.contains("format = \"tob1\""));
+    std::fs::write(c.join("campaign.toml"), &manifest).unwrap();
+    let (head, records) = toa5_as_tob1(&files[0].1);
+    let run1_records = run1_lines[0] - 4;
+    let tob: Vec<u8> = head
+        .iter()
+        .copied()
+        .chain(records.iter().flatten().copied())
+        .collect();
+    let run1_end = head.len() + run1_records * records[0].len();
+    let tob_path = c.join("raw/day_deflection.tob");
+    let strain = &files[1];
+    // Pieces of 997 bytes (records are 72): nearly every write ends inside a record, the
+    // first inside the header.
+    let cut = |from: usize, to: usize| -> Vec<&[u8]> { tob[from..to].chunks(997).collect() };
+    let lines = |from: usize, to: usize| -> Vec<&[u8]> {
+        let all: Vec<&[u8]> = strain.1.split_inclusive(|&b| b == b'\n').collect();
+        all[from..to]
+            .chunks(20)
+            .map(|c| {
+                let start = c[0].as_ptr() as usize - strain.1.as_ptr() as usize;
+                &strain.1[start..start + c.iter().map(|l| l.len()).sum::<usize>()]
+            })
+            .collect()
+    };
+    let out = t.join("out");
+    let mut w = Watcher::start(&c, &out, &["--until-complete"]);
+    let paths = [tob_path.as_path(), strain.0.as_path()];
+    append_interleaved(&paths, &[cut(0, run1_end + 500), lines(0, run1_lines[1])]);
+    w.wait_for(true, "run run1:", LONG);
+    assert_eq!(w.verdict_lines().len(), 1);
+    let n = lines_of(&strain.1);
+    append_interleaved(
+        &paths,
+        &[cut(run1_end + 500, tob.len()), lines(run1_lines[1], n)],
+    );
+    w.wait_for(true, "run run2:", LONG);
+    let (code, stdout, stderr) = w.finish();
+    let got: Vec<(String, String)> = stdout
+        .iter()
+        .filter(|l| l.starts_with("run "))
+        .map(|l| verdict_of(l))
+        .collect();
+    let reference = run_verdicts(&c, &t.join("ref"));
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(
+        reference,
+        vec![
+            ("run1".into(), "pass".into()),
+            ("run2".into(), "fail".into())
+        ],
+        "the TOB1 records hold the TOA5 rows' values"
+    );
+    same_outputs_as_run(&out, &t.join("ref"));
+    assert_eq!(code, 1);
+    no_temporaries(&t.0);
+    no_temporaries(&out);
 }
 
 /// Seconds of record between the two crossings of [`growing_day`].

@@ -417,6 +417,22 @@ fn time_fields(shown: &str, names: &[String], types: &[Ty]) -> Result<TimeAt, In
     })
 }
 
+/// Where the records of a TOB1 file begin (the byte after its five header lines) and how
+/// many bytes each holds, from the file's first bytes: what reading a growing file by
+/// whole records needs (a partial last record waits for the rest of its bytes).
+pub fn record_span(shown: &str, bytes: &[u8]) -> Result<(usize, usize), IngestError> {
+    let (h, data_at) = header(shown, bytes, bytes.len() as u64)?;
+    let (_, _, size) = record_layout(shown, &h)?;
+    if size == 0 {
+        return Err(IngestError::format(
+            shown,
+            None,
+            format!("byte offset {data_at}: records of zero bytes"),
+        ));
+    }
+    Ok((data_at, size))
+}
+
 /// Reads a TOB1 file.
 pub fn read_tob1(ctx: &FileContext<'_>, bytes: &[u8]) -> Result<FileData, IngestError> {
     let mut sink = super::table::memory_sink(ctx.manifest);

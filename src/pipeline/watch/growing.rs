@@ -6,10 +6,12 @@
 //! file is read whole again when it shrank, was replaced (another device or inode: a copy
 //! renamed over it), or when the new rows do not continue the old ones in time (a format
 //! whose times count from the file's first row, or a rewritten file of the same length or
-//! longer). Binary files (TOB1) are read whole at each change.
+//! longer). A binary file (TOB1) is read the same way by whole records: its five header
+//! lines are the header (parsed once, with the record size they give), the records after
+//! them the rows; a partial last record waits for the rest of its bytes.
 //!
 //! What was read is a **snapshot** ([`Growing::snapshot`]): the file's first `offset` bytes
-//! (whole lines), their CRC-32 (kept up to date as appends are read) and the samples parsed
+//! (whole lines or records), their CRC-32 (kept up to date as appends are read) and the samples parsed
 //! from them, the same samples a whole read of those bytes gives (sequence numbers that
 //! count rows go on counting across appends). `watch` ingests runs from it, so a file that
 //! goes on growing while a run is judged never makes the run wait.
@@ -46,6 +48,41 @@ pub enum Update {
     Reread,
 }
 
+/// How the bytes after the header divide into rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Grain {
+    /// Text: lines ended by a line feed.
+    Lines,
+    /// TOB1: binary records of this many bytes.
+    Records(usize),
+}
+
+impl Grain {
+    /// The whole rows at the start of `bytes` (which start at a row).
+    fn whole(self, bytes: &[u8]) -> &[u8] {
+        match self {
+            Grain::Lines => whole_lines(bytes),
+            Grain::Records(size) => &bytes[..bytes.len() / size * size],
+        }
+    }
+
+    /// The last row of whole rows.
+    fn last(self, data: &[u8]) -> &[u8] {
+        match self {
+            Grain::Lines => last_line(data),
+            Grain::Records(size) => &data[data.len().saturating_sub(size)..],
+        }
+    }
+
+    /// Whole rows cut into pieces of at most [`BLOCK`] bytes (a longer row is a piece alone).
+    fn pieces(self, rows: &[u8]) -> Vec<&[u8]> {
+        match self {
+            Grain::Lines => pieces(rows),
+            Grain::Records(size) => rows.chunks((BLOCK / size).max(1) * size).collect(),
+        }
+    }
+}
+
 /// Whole lines parsed in one piece: where they are, the span of their samples' times and
 /// their CRC-32.
 #[derive(Clone)]
@@ -66,7 +103,9 @@ pub struct Growing {
     offset: u64,
     /// The lines before the first data row; `None` when not found (read whole each time).
     head: Option<Vec<u8>>,
-    /// The last whole line parsed: a file rewritten in place is one where it changed.
+    /// Lines, or a TOB1 file's records.
+    grain: Grain,
+    /// The last whole line (record) parsed: a file rewritten in place is one where it changed.
     last_line: Vec<u8>,
     /// The samples so far, by manifest slot (as [`read_table`] gives them).
     pub series: Vec<(usize, SensorSeries)>,
@@ -152,6 +191,7 @@ impl Growing {
             id: None,
             offset: 0,
             head: None,
+            grain: Grain::Lines,
             last_line: Vec::new(),
             series: Vec::new(),
             facts: BTreeMap::new(),
@@ -213,7 +253,7 @@ impl Growing {
         let incremental = self.head.is_some()
             && self.id == id
             && meta.len() >= self.offset
-            && ctx.spec.format != RawFormat::Tob1;
+            && (self.grain == Grain::Lines) == (ctx.spec.format != RawFormat::Tob1);
         if !incremental {
             return self.reread(ctx);
         }
@@ -225,11 +265,11 @@ impl Growing {
         if new.get(..back as usize) != Some(&self.last_line[..]) {
             return self.reread(ctx); // rewritten in place
         }
-        let chunk = whole_lines(&new[back as usize..]);
+        let chunk = self.grain.whole(&new[back as usize..]);
         if chunk.is_empty() {
             return Ok(Update::Unchanged);
         }
-        for piece in pieces(chunk) {
+        for piece in self.grain.pieces(chunk) {
             // A piece that does not parse on its own (a format the header trick does not
             // fit) or does not continue the rows before: the whole file says what is wrong,
             // or reads.
@@ -268,7 +308,7 @@ impl Growing {
         self.push_block(piece.len() as u64, span, crc);
         self.crc.update(piece);
         self.offset += piece.len() as u64;
-        self.last_line = last_line(piece).to_vec();
+        self.last_line = self.grain.last(piece).to_vec();
         true
     }
 
@@ -338,36 +378,35 @@ impl Growing {
         Ok(buf)
     }
 
-    /// Reads the whole file (through its last whole line), finds its header lines and
-    /// parses the lines after them in blocks; in one piece when that does not give what a
+    /// Reads the whole file (through its last whole line or record), finds its header and
+    /// parses the rows after it in blocks; in one piece when that does not give what a
     /// whole read gives (no header found, a block that does not parse alone or continue).
     /// On error nothing is changed: the last good snapshot stays.
     fn reread(&mut self, ctx: &FileContext<'_>) -> Result<Update, IngestError> {
         let meta = std::fs::metadata(&self.path).map_err(|e| io_error(&self.path, e))?;
         let bytes = crate::input::read_file(&self.path, crate::input::MAX_DATA_BYTES)
             .map_err(|e| io_error(&self.path, e))?;
-        let binary = ctx.spec.format == RawFormat::Tob1;
-        let data = if binary {
-            &bytes[..]
-        } else {
-            whole_lines(&bytes)
-        };
-        let head = if binary {
-            None
-        } else {
-            header_lines(ctx, data)
+        let (grain, data, head) = match ctx.spec.format {
+            RawFormat::Tob1 => tob1_rows(ctx, &bytes),
+            _ => {
+                let data = whole_lines(&bytes);
+                (Grain::Lines, data, header_lines(ctx, data))
+            }
         };
         let mut fresh = Growing::new(self.path.clone());
         fresh.id = file_id(&meta);
         fresh.rereads = self.rereads + 1;
+        fresh.grain = grain;
         if let Some(head) = &head {
             let mut blocks = Growing::new(self.path.clone());
             blocks.id = fresh.id;
             blocks.rereads = fresh.rereads;
+            blocks.grain = grain;
             blocks.crc.update(head);
             blocks.offset = head.len() as u64;
             blocks.head = Some(head.clone());
-            if pieces(&data[head.len()..])
+            if grain
+                .pieces(&data[head.len()..])
                 .into_iter()
                 .all(|p| blocks.append(ctx, p))
             {
@@ -380,7 +419,7 @@ impl Growing {
         fresh.facts = parsed.facts;
         fresh.crc.update(data);
         fresh.offset = data.len() as u64;
-        fresh.last_line = last_line(data).to_vec();
+        fresh.last_line = grain.last(data).to_vec();
         if let Some(head) = head {
             // One block of every line after the header.
             let body = &data[head.len()..];
@@ -421,6 +460,19 @@ fn last_line(data: &[u8]) -> &[u8] {
     let body = &data[..data.len().saturating_sub(1)];
     let start = body.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
     &data[start..]
+}
+
+/// A TOB1 file's bytes through its last whole record, and its header (the five lines) when
+/// at least one record follows it: a partial last record is left for a later look. The
+/// whole bytes, without a header, when the header does not parse (the read says why).
+fn tob1_rows<'b>(ctx: &FileContext<'_>, bytes: &'b [u8]) -> (Grain, &'b [u8], Option<Vec<u8>>) {
+    let Ok((data_at, size)) = crate::ingest::tob1::record_span(ctx.shown, bytes) else {
+        return (Grain::Lines, bytes, None);
+    };
+    let grain = Grain::Records(size);
+    let data = &bytes[..data_at + grain.whole(&bytes[data_at..]).len()];
+    let head = (data.len() > data_at).then(|| bytes[..data_at].to_vec());
+    (grain, data, head)
 }
 
 /// The lines before the first data row: the shortest run of first lines that parses to a
@@ -630,6 +682,113 @@ comment_prefix = "#"
         let late = [(t0 + 4_400_000_000_000, t0 + 4_410_000_000_000)];
         let e = g.excerpt(&late).unwrap_err().to_string();
         assert!(e.contains("changed since they were read"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A TOB1 file of `n` records (SECONDS, NANOSECONDS, RECORD, then the two sensors' IEEE4
+    /// and FP2 fields) at 10 Hz from the manifest's start, logger clock at UTC−5.
+    fn tob1(n: u32) -> Vec<u8> {
+        let mut b = Vec::new();
+        b.extend_from_slice(b"\"TOB1\",\"B\",\"CR6\",\"1\",\"OS\",\"CPU:t\",\"2\",\"Fast\"\r\n");
+        b.extend_from_slice(b"\"SECONDS\",\"NANOSECONDS\",\"RECORD\",\"a\",\"b\"\r\n");
+        b.extend_from_slice(b"\"SECONDS\",\"NANOSECONDS\",\"RN\",\"mm\",\"ue\"\r\n");
+        b.extend_from_slice(b"\"\",\"\",\"\",\"Smp\",\"Smp\"\r\n");
+        b.extend_from_slice(b"\"ULONG\",\"ULONG\",\"ULONG\",\"IEEE4\",\"FP2\"\r\n");
+        // 2026-05-03T10:00:00 on the logger's clock, in seconds since 1990-01-01.
+        let t0 = (1_777_820_400i64 - 5 * 3600 - crate::ingest::tob1::CAMPBELL_EPOCH_S) as u32;
+        for i in 0..n {
+            b.extend_from_slice(&(t0 + i / 10).to_le_bytes());
+            b.extend_from_slice(&((i % 10) * 100_000_000).to_le_bytes());
+            b.extend_from_slice(&(500 + i).to_le_bytes());
+            b.extend_from_slice(&((i % 13) as f32 * 0.25).to_le_bytes());
+            let v = crate::ingest::tob1::to_fp2((i % 7) as f64 - 3.0);
+            b.extend_from_slice(&v.to_be_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn a_tob1_file_is_read_by_whole_records_as_it_grows_and_gives_what_a_whole_read_gives() {
+        let dir = std::env::temp_dir().join(format!("bb-growing-tob1-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.dat");
+        let text = MANIFEST.replace(
+            "path = \"x.csv\"\nformat = \"csv-wide\"\ntime_format = \"relative-s\"\ncomment_prefix = \"#\"",
+            "path = \"x.dat\"\nformat = \"tob1\"",
+        );
+        let m = Manifest::from_toml_str(&text, "campaign.toml").unwrap();
+        let spec = &m.runs[0].files[0];
+        assert_eq!(spec.format, RawFormat::Tob1);
+        let ctx = FileContext {
+            manifest: &m,
+            shown: "x.dat",
+            spec,
+            run_start_ns: m.runs[0].start.unix_ns(),
+            utc_offset: m.utc_offset(),
+        };
+        let full = tob1(30_000);
+        let head = tob1(0).len();
+        let size = 4 + 4 + 4 + 4 + 2;
+        // The header and two records and a half, then appends cut anywhere (mid-record),
+        // more than a block in one of them.
+        let mut cuts = vec![
+            head + 2 * size + 7,
+            head + 2 * size + 9,
+            head + 40 * size + 3,
+        ];
+        cuts.extend([70_001, 70_002, 400_123, 400_124 + size, full.len()]);
+        std::fs::write(&path, &full[..cuts[0]]).unwrap();
+        let mut g = Growing::new(path.clone());
+        assert_eq!(g.update(&ctx).unwrap(), Update::Reread);
+        let mut done = cuts[0];
+        for &cut in &cuts[1..] {
+            let mut f = std::fs::OpenOptions::new()
+                .append(true)
+                .open(&path)
+                .unwrap();
+            f.write_all(&full[done..cut]).unwrap();
+            done = cut;
+            let u = g.update(&ctx).unwrap();
+            assert_ne!(u, Update::Reread, "appends are not read whole (at {cut})");
+            // Through the last whole record: a partial one waits.
+            let whole = head + (cut - head) / size * size;
+            let snap = g.snapshot().unwrap();
+            assert_eq!(snap.len, whole as u64, "at {cut}");
+            assert_eq!(snap.crc, crc32fast::hash(&full[..whole]));
+            let expect = read_table(&ctx, &full[..whole]).unwrap();
+            same(&g.series, &expect.series);
+            assert_eq!(g.facts, expect.facts, "the facts a whole read gives");
+        }
+        assert_eq!(g.rereads, 1);
+        assert_eq!(g.series[0].1.len(), 30_000);
+        assert!(g.blocks.len() >= 2, "{} blocks", g.blocks.len());
+        // The excerpt of a window is a TOB1 file holding the window's samples.
+        let t0 = m.runs[0].start.unix_ns();
+        let w = (t0 + 1_000_000_000_000, t0 + 1_010_000_000_000);
+        let x = g.excerpt(&[w]).unwrap().unwrap();
+        assert!(x.len() < 3 * BLOCK, "an excerpt of {} bytes", x.len());
+        let part = read_table(&ctx, &x).unwrap().series;
+        for ((_, a), (_, b)) in part.iter().zip(&g.series) {
+            let (wa, wb) = (a.window(w.0, w.1 + 1), b.window(w.0, w.1 + 1));
+            assert_eq!(wa.len(), 101);
+            assert_eq!(wa.log_time, wb.log_time);
+            assert_eq!(wa.value, wb.value);
+            assert_eq!(wa.sequence, wb.sequence);
+        }
+        // A record rewritten in place: read whole again, as a whole read gives it.
+        let mut bytes = full.clone();
+        let at = bytes.len() - 3;
+        bytes[at] ^= 0x40;
+        std::fs::write(&path, &bytes).unwrap();
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap()
+            .write_all(&tob1(30_001)[full.len()..])
+            .unwrap();
+        assert_eq!(g.update(&ctx).unwrap(), Update::Reread);
+        let now = std::fs::read(&path).unwrap();
+        same(&g.series, &read_table(&ctx, &now).unwrap().series);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

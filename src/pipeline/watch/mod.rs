@@ -820,6 +820,11 @@ impl Watch<'_> {
                 if self.others_predicted(run) {
                     // The usual case: the outputs of all are written in the background.
                     let job = self.outputs_job(run, dir, &report, &todo)?;
+                    on(Event::Progress(&format!(
+                        "watch: run {}: the runs judged ingested for the outputs in {:.2} s; written in the background",
+                        run.id,
+                        t3.elapsed().as_secs_f64()
+                    )));
                     self.record_verdicts(&todo, &report);
                     let done = self.writer.send(job);
                     self.done.extend(done);
@@ -1029,9 +1034,9 @@ impl Watch<'_> {
     /// True when every run judged before `run` has its prediction kept (none was lost to a
     /// change of the set-up).
     fn others_predicted(&self, run: &Run) -> bool {
-        self.judged.iter().all(|(id, _)| {
-            *id == run.id || self.outcomes.iter().any(|o| o.record.run_id == *id)
-        })
+        self.judged
+            .iter()
+            .all(|(id, _)| *id == run.id || self.outcomes.iter().any(|o| o.record.run_id == *id))
     }
 
     /// The outputs of every run judged so far and `run` (judged alone: `verdict`, its runs
@@ -1101,8 +1106,13 @@ impl Watch<'_> {
                     .map_err(NotYet::Failed)?;
                 let now = std::fs::metadata(self.dir.join(&f.path)).map(|x| x.len());
                 if now.ok() != self.sources.offset(&f.path) {
+                    // A TOB1 file is read through its last whole record.
+                    let how = match f.format {
+                        RawFormat::Tob1 => "it ends inside a record, or changed while it was read",
+                        _ => "it changed while it was read",
+                    };
                     return Err(NotYet::Waiting(format!(
-                        "{}: still being written (it changed while it was read)",
+                        "{}: still being written ({how})",
                         f.path
                     )));
                 }

@@ -8,7 +8,11 @@
 //! the directory and swaps it into place ([`AtomicDir::commit`]): the output directory
 //! always holds one consistent set. Each job holds every run judged so far, so only the
 //! newest one waiting matters: older ones are dropped unwritten (their directories
-//! removed) — under a burst of runs the outputs skip straight to the newest set. A job that
+//! removed) — under a burst of runs the outputs skip straight to the newest set. The
+//! verdict comes first: the writer works on a thread pool of its own, one thread at a lower
+//! priority (nice 10 on Linux), so the campaign fit's parallel solves neither queue in the
+//! pool the next run's prediction uses nor take the cores from it; the outputs take what
+//! the prediction leaves. A job that
 //! finishes, written, dropped or failed, gives a [`Done`]; the watch collects them between
 //! looks and says so ([`super::Event::Written`]). Ending the watch waits for the job in
 //! progress and the newest one waiting ([`Writer::finish`]), so a Ctrl-C leaves the outputs
@@ -195,8 +199,30 @@ impl Drop for Writer {
     }
 }
 
+/// Nice value of the writer's thread: below the watch's own, which judges the runs.
+#[cfg(target_os = "linux")]
+const NICE: libc::c_int = 10;
+
+/// Lowers the priority of the calling thread (Linux: a thread's own nice value).
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: gettid and setpriority on the calling thread only; failure leaves it as is.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, NICE);
+    }
+}
+
 /// The writer's thread: the newest job waiting, one at a time, until the watch ends.
 fn serve(jobs: Receiver<Job>, done: Sender<Done>) {
+    lower_priority();
+    // The campaign fit's parallel parts run here, not in the pool of the next prediction.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "watch-writer-pool".into())
+        .start_handler(|_| lower_priority())
+        .build()
+        .ok();
     while let Ok(mut job) = jobs.recv() {
         // Only the newest job matters: each holds every run judged so far.
         while let Ok(newer) = jobs.try_recv() {
@@ -210,7 +236,11 @@ fn serve(jobs: Receiver<Job>, done: Sender<Done>) {
                 return;
             }
         }
-        if done.send(write(job)).is_err() {
+        let written = match &pool {
+            Some(pool) => pool.install(|| write(job)),
+            None => write(job),
+        };
+        if done.send(written).is_err() {
             return;
         }
     }
@@ -274,8 +304,12 @@ fn outputs(
     let report = finish(
         &predictor, &reader, &work, &out, &outcomes, &opts, None, &silent, lines,
     )
-        .map_err(|e| named(&e))?;
-    let now = report.runs.iter().find(|c| c.run == run).map(|c| &c.verdict);
+    .map_err(|e| named(&e))?;
+    let now = report
+        .runs
+        .iter()
+        .find(|c| c.run == run)
+        .map(|c| &c.verdict);
     if again.is_some() && now != verdict.as_ref() {
         lines.push(format!(
             "watch: run {run}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",

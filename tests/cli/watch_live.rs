@@ -518,6 +518,7 @@ fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
             ("run2".into(), "fail".into())
         ]
     );
+    same_outputs_as_run(&out, &t.join("ref"));
     assert_eq!(code, 1);
     no_temporaries(&t.0);
 }
@@ -637,8 +638,8 @@ fn a_tob1_record_growing_by_appends_cut_mid_record_is_judged_as_the_finished_fil
     let run1_end = head.len() + run1_records * records[0].len();
     let tob_path = c.join("raw/day_deflection.tob");
     let strain = &files[1];
-    // Pieces of 997 bytes (records are 72): nearly every write ends inside a record, the
-    // first inside the header.
+    // Pieces of 997 bytes (records are 72): nearly every write ends inside a record; run 1's
+    // last piece brings the first of run 2's records (the logger runs on).
     let cut = |from: usize, to: usize| -> Vec<&[u8]> { tob[from..to].chunks(997).collect() };
     let lines = |from: usize, to: usize| -> Vec<&[u8]> {
         let all: Vec<&[u8]> = strain.1.split_inclusive(|&b| b == b'\n').collect();

@@ -619,12 +619,17 @@ impl Watch<'_> {
             if self.opts.live && !self.is_detected(&run) {
                 self.stream_live(&run, &files, on);
             }
-            // A record's runs are judged from what was read of it: tried again when that grew.
+            // A record's runs are judged from what was read of it: tried again when that grew
+            // or when the record settled (its last samples are then taken as the end).
+            let settled = files
+                .iter()
+                .all(|s| s.is_some_and(|s| s.settled(self.opts.settle)));
+            let mark = settled.then_some(SystemTime::UNIX_EPOCH);
             let sig = match run.record {
                 Some(_) => run
                     .files
                     .iter()
-                    .map(|f| self.sources.offset(&f.path).map(|o| (o, None)))
+                    .map(|f| self.sources.offset(&f.path).map(|o| (o, mark)))
                     .collect(),
                 None => signature(&files),
             };
@@ -1074,8 +1079,19 @@ impl Watch<'_> {
 
     /// For a run cut from a record: waits while the record's data (as read at this look) do
     /// not reach the end of its window, saying why (and a file's error, when its last
-    /// update failed).
-    fn window_reached(&self, run: &Run) -> Result<(), NotYet> {
+    /// update failed). While the record's files change, a sample at or past the end is
+    /// waited for (the window then holds every sample `run` finds in it on the finished
+    /// record); once they have settled (a logger that stopped), data that end within one and
+    /// a half sample intervals of it are taken as they are.
+    fn window_reached(&mut self, run: &Run) -> Result<(), NotYet> {
+        if run.window_ns.is_none() {
+            return Ok(());
+        }
+        let settle = self.opts.settle;
+        let settled = run.files.iter().all(|f| {
+            let seen = self.folder.look(&self.dir.join(&f.path));
+            seen.is_some_and(|s| s.settled(settle))
+        });
         let last = |slot: usize| {
             run.files
                 .iter()
@@ -1085,7 +1101,7 @@ impl Watch<'_> {
                 .max()
                 .unwrap_or(0)
         };
-        let Some(why) = record_short(&self.manifest, run, &last) else {
+        let Some(why) = record_short(&self.manifest, run, &last, settled) else {
             return Ok(());
         };
         let errors = run
@@ -1463,9 +1479,15 @@ fn ends_with_newline(path: &Path) -> bool {
 }
 
 /// A reason to wait when a run cut from a record has data that do not reach the end of its
-/// window yet (one and a half sample intervals of slack); `last(slot)` is the time of the
-/// record's last sample of the manifest's sensor `slot` (0 when none).
-fn record_short(m: &Manifest, run: &Run, last: &dyn Fn(usize) -> u64) -> Option<String> {
+/// window yet (with one and a half sample intervals of slack when the record has
+/// `settled`: the samples that come next would be in the window); `last(slot)` is the time
+/// of the record's last sample of the manifest's sensor `slot` (0 when none).
+fn record_short(
+    m: &Manifest,
+    run: &Run,
+    last: &dyn Fn(usize) -> u64,
+    settled: bool,
+) -> Option<String> {
     let (_, end) = run.window_ns?;
     let offset = m.utc_offset();
     m.sensors
@@ -1474,7 +1496,11 @@ fn record_short(m: &Manifest, run: &Run, last: &dyn Fn(usize) -> u64) -> Option<
         .filter(|(_, s)| !run.missing_sensors.contains(&s.id))
         .find_map(|(slot, s)| {
             let last = last(slot);
-            let slack = (1.5 * s.nominal_dt_ns()) as u64;
+            let slack = if settled {
+                (1.5 * s.nominal_dt_ns()) as u64
+            } else {
+                0
+            };
             (last.saturating_add(slack) < end).then(|| {
                 format!(
                     "run \"{}\": the record reaches {} for {}, its window ends at {}",

@@ -10,7 +10,9 @@
 //! (`bridgebounds::watch::watch`), with the default settle time (2 s) unless `--settle-ms`.
 //!
 //! Prints, per run, the time from the last write of its files to its verdict (the figure of
-//! the target: ≤ 5 s on 2 cores, refinement included), then the median and the largest.
+//! the target: ≤ 5 s on 2 cores, refinement included) and to the outputs holding it (the
+//! `Written` event: they are written in the background), then the verdict's median and
+//! the largest.
 //!
 //!     cargo run --release --example bench_watch [-- --runs 6 --settle-ms 2000 --gap-s 20]
 //!
@@ -20,7 +22,9 @@
 //! (`--gap-s`: seconds of record at rest before each crossing, default 60, 6 s at ×10). It
 //! prints, per crossing, the time from the last write of its own rows to its detection (the
 //! record must run on past it: the merge gap, the post-trigger time and half the baseline,
-//! 9.3 s of record here, 0.93 s at ×10) and from the detection to its verdict.
+//! 9.3 s of record here, 0.93 s at ×10), from the detection to its verdict and from the
+//! verdict to the outputs holding it; the summary adds the verdict after the crossing's last
+//! row (where crossings queue, the detection waits too).
 //!
 //! A long day (`--detect --prefill-s 3600`): the record already holds that much of the
 //! logger at rest when the watch starts (written at once), so every crossing is cut from a

@@ -7,11 +7,12 @@
 //! as the excerpt of the run's window, so a run costs its window, not the record), predicts
 //! it with the model set up once ([`Predictor`], the code path of `predict`, so the verdict
 //! is the one `run` gives) and checks it: the verdict costs the run, not the runs judged
-//! before it. Then it rewrites the outputs of the runs judged so far (the campaign's MCAP
-//! files, `check.json`, `check.junit.xml`, `report.html`: each holds every run, so they are
-//! written whole, the predictions kept) as one directory swapped into place
-//! ([`crate::output::AtomicDir`]): at any moment the directory holds the runs judged so far,
-//! consistently. Crossings found in a growing record by its `[record.detect]` are found by
+//! before it. Then the outputs of the runs judged so far (the campaign's MCAP files,
+//! `check.json`, `check.junit.xml`, `report.html`: each holds every run, so they are
+//! written whole, the predictions kept) are rewritten as one directory swapped into place
+//! ([`crate::output::AtomicDir`]), from the second run on by a writer thread ([`writer`])
+//! while the next run is judged: at any moment the directory holds a consistent set of the
+//! runs judged, the newest one written. Crossings found in a growing record by its `[record.detect]` are found by
 //! a detector kept between looks ([`detection`]).
 //!
 //! **Complete** means: every file of the run exists and ends with a complete line (text
@@ -751,8 +752,9 @@ impl Watch<'_> {
     /// directory swapped into place. The verdict first, from the run alone (its ingest, its
     /// prediction, a bounds file of its own and its check, in a scratch directory inside
     /// the fresh one: what it costs does not grow with the runs judged that day); then the
-    /// outputs of all ([`Self::outputs_of_all`]). The first run of the day is judged and
-    /// written in one go.
+    /// outputs of all, handed to the writer's thread ([`Self::write_in_background`]; here
+    /// after a change of the set-up, [`Self::outputs_of_all`]). The first run of the day is
+    /// judged and written in one go.
     fn judge(
         &mut self,
         run: &Run,
@@ -824,21 +826,8 @@ impl Watch<'_> {
                 let _ = std::fs::remove_dir_all(&first);
                 if self.others_predicted(run) {
                     // The usual case: the outputs of all are written in the background.
-                    let job = self.outputs_job(run, dir, &report, &todo)?;
-                    on(Event::Progress(&format!(
-                        "watch: run {}: the runs judged ingested for the outputs in {:.2} s; written in the background",
-                        run.id,
-                        t3.elapsed().as_secs_f64()
-                    )));
-                    self.record_verdicts(&todo, &report);
-                    let done = self.writer.send(job);
-                    self.done.extend(done);
-                    return Ok(());
+                    return self.write_in_background(run, dir, &report, &todo, on);
                 }
-                // After a change of the set-up the runs judged before are predicted again,
-                // here; no older outputs may be swapped in after these.
-                let done = self.writer.settle();
-                self.done.extend(done);
                 self.outputs_of_all(run, &work, &report, &todo, on)
                     .map_err(|e| NotYet::Failed(named(&e)))?
             }
@@ -876,8 +865,9 @@ impl Watch<'_> {
     /// `alone`) into `work`: their ingest, the predictions kept (a run without one — after
     /// a change of the set-up — is predicted and its verdict given now; a run whose
     /// description differs from the one it was judged alone by is predicted again), the
-    /// campaign fit, one bounds file and its check, the reports. Gives the reader, the
-    /// check and the runs judged by it.
+    /// campaign fit, one bounds file and its check, the reports; in this thread, once the
+    /// writer's is idle (the usual case, every prediction kept, is
+    /// [`Self::write_in_background`]). Gives the reader, the check and the runs judged by it.
     fn outputs_of_all(
         &mut self,
         run: &Run,
@@ -889,6 +879,9 @@ impl Watch<'_> {
         let as_error = |e: NotYet| match e {
             NotYet::Waiting(m) | NotYet::Failed(m) => WatchError::Other(m),
         };
+        // Written here (after a change of the set-up): no older set may be swapped in after.
+        let done = self.writer.settle();
+        self.done.extend(done);
         let t0 = Instant::now();
         let (reader, mut todo) = self
             .ingest_and_set_up(run, work, &NotYet::Failed, false)
@@ -1034,6 +1027,29 @@ impl Watch<'_> {
                 }),
             }
         }
+    }
+
+    /// Hands the outputs of every run judged so far and `run` (judged alone: `verdict`, its
+    /// runs `alone`) to the writer's thread ([`Self::outputs_job`]) and keeps the verdicts.
+    fn write_in_background(
+        &mut self,
+        run: &Run,
+        dir: crate::output::AtomicDir,
+        verdict: &CheckReport,
+        alone: &[RunRecord],
+        on: &mut dyn FnMut(Event<'_>),
+    ) -> Result<(), NotYet> {
+        let t0 = Instant::now();
+        let job = self.outputs_job(run, dir, verdict, alone)?;
+        on(Event::Progress(&format!(
+            "watch: run {}: the runs judged ingested for the outputs in {:.2} s; written in the background",
+            run.id,
+            t0.elapsed().as_secs_f64()
+        )));
+        self.record_verdicts(alone, verdict);
+        let done = self.writer.send(job);
+        self.done.extend(done);
+        Ok(())
     }
 
     /// True when every run judged before `run` has its prediction kept (none was lost to a

@@ -10,7 +10,9 @@
 //! (`bridgebounds::watch::watch`), with the default settle time (2 s) unless `--settle-ms`.
 //!
 //! Prints, per run, the time from the last write of its files to its verdict (the figure of
-//! the target: ≤ 5 s on 2 cores, refinement included), then the median and the largest.
+//! the target: ≤ 5 s on 2 cores, refinement included) and to the outputs holding it (the
+//! `Written` event: they are written in the background), then the verdict's median and
+//! the largest.
 //!
 //!     cargo run --release --example bench_watch [-- --runs 6 --settle-ms 2000 --gap-s 20]
 //!
@@ -20,7 +22,9 @@
 //! (`--gap-s`: seconds of record at rest before each crossing, default 60, 6 s at ×10). It
 //! prints, per crossing, the time from the last write of its own rows to its detection (the
 //! record must run on past it: the merge gap, the post-trigger time and half the baseline,
-//! 9.3 s of record here, 0.93 s at ×10) and from the detection to its verdict.
+//! 9.3 s of record here, 0.93 s at ×10), from the detection to its verdict and from the
+//! verdict to the outputs holding it; the summary adds the verdict after the crossing's last
+//! row (where crossings queue, the detection waits too).
 //!
 //! A long day (`--detect --prefill-s 3600`): the record already holds that much of the
 //! logger at rest when the watch starts (written at once), so every crossing is cut from a
@@ -268,6 +272,11 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
                     .unwrap()
                     .push((format!("verdict {}", check.run), Instant::now()));
             }
+            Event::Written { run, .. } => {
+                ev.lock()
+                    .unwrap()
+                    .push((format!("written {run}"), Instant::now()));
+            }
             Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
             Event::Progress(line) if line.starts_with("watch:") => eprintln!("{line}"),
             _ => {}
@@ -296,14 +305,17 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
     watcher.join().expect("watch thread");
     let ev = events.lock().unwrap();
     let at = |what: String| ev.iter().find(|(w, _)| *w == what).map(|(_, t)| *t);
-    let (mut to_detect, mut to_verdict) = (Vec::new(), Vec::new());
+    let (mut to_detect, mut to_verdict, mut total) = (Vec::new(), Vec::new(), Vec::new());
     for (k, end) in ends.iter().enumerate() {
         let id = format!("day-{}", k + 1);
         if let (Some(d), Some(v)) = (at(format!("detected {id}")), at(format!("verdict {id}"))) {
             let (a, b) = ((d - *end).as_secs_f64(), (v - d).as_secs_f64());
-            println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that");
+            let written = at(format!("written {id}")).map(|w| (w - v).as_secs_f64());
+            let written = written.map_or("never".into(), |w| format!("{w:.2} s"));
+            println!("{id}: detected {a:.2} s after its last row, verdict {b:.2} s after that, the outputs holding it written {written} after the verdict");
             to_detect.push(a);
             to_verdict.push(b);
+            total.push(a + b);
         }
     }
     let med = |v: &mut Vec<f64>| {
@@ -322,8 +334,9 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
         );
     }
     let ((d50, dmax), (v50, vmax)) = (med(&mut to_detect), med(&mut to_verdict));
+    let (t50, tmax) = med(&mut total);
     println!(
-        "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s",
+        "watch bench --detect: {} of {runs} crossings detected and judged, 6 sensors, at ×10: detection after the crossing's last row median {d50:.2} s, largest {dmax:.2} s; verdict after the detection median {v50:.2} s, largest {vmax:.2} s; verdict after the crossing's last row median {t50:.2} s, largest {tmax:.2} s",
         to_detect.len()
     );
     let _ = std::fs::remove_dir_all(&root);
@@ -389,6 +402,11 @@ fn main() {
                 lat.lock()
                     .unwrap()
                     .push((check.run.clone(), check.verdict.to_string(), s));
+            }
+            Event::Written { run, .. } => {
+                let t = lw.lock().unwrap().get(run).copied();
+                let s = t.map(|t| t.elapsed().as_secs_f64()).unwrap_or(f64::NAN);
+                println!("{run}: the outputs holding it written {s:.2} s after its last write");
             }
             Event::Failed { run, message } => eprintln!("{run}: cannot be judged: {message}"),
             Event::Stalled { run, why } => eprintln!("{run}: waiting: {why}"),

@@ -1087,7 +1087,7 @@ impl Watch<'_> {
                 .runs
                 .iter()
                 .find(|c| c.run == run.id)
-                .map(|c| c.verdict.clone()),
+                .map(|c| c.verdict),
             check: self.opts.check.clone(),
             out: self.out.clone(),
         })

@@ -24,7 +24,7 @@
 //! reading. It gives nothing to the caller directly: progress lines travel in [`Done`].
 
 use crate::campaign::Campaign;
-use crate::check::{check, CheckOptions, CheckReport};
+use crate::check::{check, CheckOptions, CheckReport, Verdict};
 use crate::output::AtomicDir;
 use crate::predict::{run_windows, Predictor, RunOutcome};
 use crate::store::spill::SpilledSeries;
@@ -94,7 +94,7 @@ pub(super) struct Job {
     /// The run whose verdict asked for the job, its record and verdict as judged alone.
     pub run: String,
     pub alone: Option<RunRecord>,
-    pub verdict: Option<String>,
+    pub verdict: Option<Verdict>,
     pub check: CheckOptions,
     /// The output directory (the path the report names).
     pub out: PathBuf,
@@ -305,16 +305,12 @@ fn outputs(
         &predictor, &reader, &work, &out, &outcomes, &opts, None, &silent, lines,
     )
     .map_err(|e| named(&e))?;
-    let now = report
-        .runs
-        .iter()
-        .find(|c| c.run == run)
-        .map(|c| &c.verdict);
-    if again.is_some() && now != verdict.as_ref() {
+    let now = report.runs.iter().find(|c| c.run == run).map(|c| c.verdict);
+    if again.is_some() && now != verdict {
         lines.push(format!(
             "watch: run {run}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",
             now.map_or("nothing", |v| v.as_str()),
-            verdict.as_deref().unwrap_or("nothing")
+            verdict.map_or("nothing", |v| v.as_str())
         ));
     }
     drop((reader, predictor));

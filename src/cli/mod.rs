@@ -30,10 +30,58 @@ pub fn write_output(path: &Path, bytes: &[u8], inputs: &[PathBuf], force: bool) 
 }
 
 /// Checks every output a command will write before it starts work (so a long computation is
-/// not thrown away at the end because an output exists).
+/// not thrown away at the end because an output exists), and that no two of them are one
+/// file (one would silently replace the other).
 pub fn precheck(outputs: &[PathBuf], inputs: &[PathBuf], force: bool) -> Result<()> {
     for o in outputs {
         bridgebounds::output::check_output(o, inputs, force)?;
     }
+    for (i, a) in outputs.iter().enumerate() {
+        if let Some(b) = outputs[..i].iter().find(|b| same_path(a, b)) {
+            anyhow::bail!(
+                "outputs {} and {} are the same file: give each output a path of its own",
+                b.display(),
+                a.display()
+            );
+        }
+    }
     Ok(())
+}
+
+/// True when `a` and `b` name one file: the same file name in directories that resolve to
+/// the same directory (`./x`, `d/../x`, a symlinked directory), or hard links of one file.
+fn same_path(a: &Path, b: &Path) -> bool {
+    if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt;
+            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
+        }
+        #[cfg(not(unix))]
+        let _ = (ma, mb);
+    }
+    let resolved = |p: &Path| {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        (
+            std::fs::canonicalize(&dir).unwrap_or(dir),
+            p.file_name().map(|n| n.to_owned()),
+        )
+    };
+    resolved(a) == resolved(b)
+}
+
+/// Writes `text` to standard output. A closed standard output (EPIPE: the reader, e.g.
+/// `head`, has all it wanted) is not an error here: the command goes on writing its files,
+/// and its exit code stays the verdict's, so that `check … | head` cannot turn a FAIL into
+/// a 0 (exit code of a pass).
+pub fn print_out(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
 }

@@ -217,9 +217,9 @@ pub fn run_check(a: CheckArgs) -> Result<ExitCode> {
         Err(e) => return Err(check_err(&a.input, e)),
     };
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&report.to_json())?);
+        super::print_out(&(serde_json::to_string_pretty(&report.to_json())? + "\n"))?;
     } else {
-        print!("{}", report.table());
+        super::print_out(&report.table())?;
     }
     write_reports(&report, None, a.junit.as_deref(), &inputs, a.force)?;
     visual.write(&a.input, Some(&report), None)?;
@@ -378,7 +378,7 @@ fn run_stages(a: &RunArgs, work: &Path, out: &Path) -> Result<ExitCode> {
     let mut report = check(&bounds, &opts).map_err(|e| check_err(&bounds, e))?;
     // The report names the file as it will be once the directory is in place.
     report.file = bounds_shown.clone();
-    print!("{}", report.table());
+    super::print_out(&report.table())?;
     write_reports(&report, Some(&json), Some(&junit), &[bounds.clone()], false)?;
     let html = work.join("report.html");
     Visual {

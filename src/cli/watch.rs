@@ -137,12 +137,13 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             } else {
                 format!(": {}", check.reasons.join("; "))
             };
-            println!(
-                "run {}: {}{why} ({:.1} s after the last write of its files)",
+            // A closed stdout does not stop the watch (nor its outputs).
+            let _ = super::print_out(&format!(
+                "run {}: {}{why} ({:.1} s after the last write of its files)\n",
                 check.run,
                 check.verdict.as_str().to_uppercase(),
                 latency.as_secs_f64()
-            );
+            ));
         }
         Event::Written {
             report,

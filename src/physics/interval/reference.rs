@@ -195,6 +195,53 @@ pub fn signed_peak(h: &[f64], sign: f64) -> f64 {
     sign * h.iter().map(|v| sign * v).fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// Samples solved side by side before their histories are folded into the envelope.
+const MC_CHUNK: usize = 256;
+
+/// The error for a sample count whose bookkeeping does not fit in memory.
+fn out_of_memory(samples: usize, what: &str) -> IntervalError {
+    IntervalError::Input(format!(
+        "{samples} Monte Carlo samples: not enough memory to keep {what}; use fewer samples"
+    ))
+}
+
+/// One seeded random permutation of the sample indices per parameter (the Latin hypercube's
+/// strata), or none for plain sampling.
+fn latin_permutations(opts: &McOptions, np: usize) -> Result<Vec<Vec<usize>>, IntervalError> {
+    if !opts.latin_hypercube {
+        return Ok(vec![]);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5EED_1A7E);
+    (0..np)
+        .map(|_| {
+            let mut p: Vec<usize> = Vec::new();
+            p.try_reserve_exact(opts.samples)
+                .map_err(|_| out_of_memory(opts.samples, "the Latin hypercube's strata"))?;
+            p.extend(0..opts.samples);
+            for i in (1..p.len()).rev() {
+                let j = rng.random_range(0..=i);
+                p.swap(i, j);
+            }
+            Ok(p)
+        })
+        .collect()
+}
+
+/// Widens the envelope (`lower`, `upper`) by one sample's histories `r` (the first sample
+/// sets it).
+fn fold_envelope(lower: &mut Vec<Vec<f64>>, upper: &mut Vec<Vec<f64>>, r: &[Vec<f64>]) {
+    if lower.is_empty() {
+        *lower = r.to_vec();
+        *upper = r.to_vec();
+    }
+    for k in 0..r.len() {
+        for t in 0..r[k].len().min(lower[k].len()) {
+            lower[k][t] = lower[k][t].min(r[k][t]);
+            upper[k][t] = upper[k][t].max(r[k][t]);
+        }
+    }
+}
+
 /// Monte Carlo over the box. `signs` gives the direction of each response's peak. Reports
 /// one stage, "Monte Carlo", of one unit per sample to `progress`.
 pub fn monte_carlo(
@@ -210,54 +257,42 @@ pub fn monte_carlo(
         ));
     }
     let np = an.model.params.len();
-    let perms: Vec<Vec<usize>> = if opts.latin_hypercube {
-        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5EED_1A7E);
-        (0..np)
-            .map(|_| {
-                let mut p: Vec<usize> = (0..opts.samples).collect();
-                for i in (1..p.len()).rev() {
-                    let j = rng.random_range(0..=i);
-                    p.swap(i, j);
-                }
-                p
-            })
-            .collect()
-    } else {
-        vec![]
-    };
+    let perms = latin_permutations(opts, np)?;
+    let mut peaks: Vec<Vec<f64>> = Vec::new();
+    peaks
+        .try_reserve_exact(opts.samples)
+        .map_err(|_| out_of_memory(opts.samples, "each sample's peak"))?;
     let stage = progress::stage(progress, "Monte Carlo", opts.samples as u64);
-    let results: Vec<Result<Vec<Vec<f64>>, IntervalError>> = (0..opts.samples)
-        .into_par_iter()
-        .map(|i| {
-            let lambda = sample_lambda(opts, np, i, &perms);
-            let r = an.solve_at(sc, &an.model.at_lambda(&lambda));
-            progress.advance(1);
-            r
-        })
-        .collect();
-    drop(stage);
     let mut lower: Vec<Vec<f64>> = vec![];
     let mut upper: Vec<Vec<f64>> = vec![];
-    let mut peaks = Vec::with_capacity(opts.samples);
-    for r in results {
-        let r = r?;
-        if lower.is_empty() {
-            lower = r.clone();
-            upper = r.clone();
+    // In chunks: the time histories of one chunk are held at a time, not those of every
+    // sample (2,000 samples of 3 responses over 3,715 steps would take 178 MB). The envelope
+    // is a min/max, so the order of the folding does not change it.
+    let mut start = 0;
+    while start < opts.samples {
+        let end = (start + MC_CHUNK).min(opts.samples);
+        let results: Vec<Result<Vec<Vec<f64>>, IntervalError>> = (start..end)
+            .into_par_iter()
+            .map(|i| {
+                let lambda = sample_lambda(opts, np, i, &perms);
+                let r = an.solve_at(sc, &an.model.at_lambda(&lambda));
+                progress.advance(1);
+                r
+            })
+            .collect();
+        for r in results {
+            let r = r?;
+            fold_envelope(&mut lower, &mut upper, &r);
+            peaks.push(
+                r.iter()
+                    .zip(signs)
+                    .map(|(h, &s)| signed_peak(h, s))
+                    .collect::<Vec<f64>>(),
+            );
         }
-        for k in 0..r.len() {
-            for t in 0..r[k].len().min(lower[k].len()) {
-                lower[k][t] = lower[k][t].min(r[k][t]);
-                upper[k][t] = upper[k][t].max(r[k][t]);
-            }
-        }
-        peaks.push(
-            r.iter()
-                .zip(signs)
-                .map(|(h, &s)| signed_peak(h, s))
-                .collect::<Vec<f64>>(),
-        );
+        start = end;
     }
+    drop(stage);
     let nr = lower.len();
     let peak_bounds = (0..nr)
         .map(|k| {

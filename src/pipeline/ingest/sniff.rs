@@ -578,6 +578,10 @@ fn sniff_head(rel: String, bytes: &[u8], size: u64) -> Result<Option<Sniffed>, I
         relative: true,
         detections: Vec::new(),
     };
+    if bytes.starts_with(ERD_MAGIC) {
+        // A road profile (see `road_profile_block`), not a logger's data.
+        return Ok(None);
+    }
     if bytes.starts_with(b"\"TOB1\"") {
         let (h, _) = super::tob1::header(&f.rel, bytes, size)?;
         f.format = RawFormat::Tob1;
@@ -780,6 +784,40 @@ pub fn candidate_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     out.sort();
     out.truncate(MAX_FILES);
     Ok(out)
+}
+
+/// The first bytes of an ERD road-profile file.
+const ERD_MAGIC: &[u8] = b"ERDFILE";
+
+/// The ERD road profiles among the files of `dir` (paths relative to it, sorted).
+pub fn road_profiles(dir: &Path) -> std::io::Result<Vec<String>> {
+    let mut out = Vec::new();
+    for p in candidate_files(dir)? {
+        let (head, _) = read_prefix(&p, ERD_MAGIC.len())?;
+        if head.starts_with(ERD_MAGIC) {
+            let rel = p
+                .strip_prefix(dir)
+                .unwrap_or(&p)
+                .to_string_lossy()
+                .replace('\\', "/");
+            out.push(rel);
+        }
+    }
+    Ok(out)
+}
+
+/// The manifest's `[[road_profile]]` entries for the ERD files found (commented TODOs: the
+/// profile's position on the deck and its wheel-path tracks are the engineer's to say).
+pub fn road_profile_block(profiles: &[String]) -> String {
+    let mut s = String::new();
+    for p in profiles {
+        let _ = writeln!(
+            s,
+            "\n[[road_profile]]\npath = {}\nformat = \"erd\"\nx_start = \"TODO m\"   # deck x of the profile's first sample\nfiltered = \"none\"\n[[road_profile.track]]\nname = \"TODO-left\"\nchannel = 1\ny = \"TODO m\"   # deck y of the wheel path\n",
+            q(p)
+        );
+    }
+    s
 }
 
 /// Sniffs every raw file of `dir`.

@@ -9,7 +9,9 @@
 
 use bridgebounds::model::banded::SymBand;
 use bridgebounds::model::bridge::Bridge;
-use bridgebounds::model::modes::{dense_generalized, lowest_modes, modes_below, Modes};
+use bridgebounds::model::modes::{
+    dense_generalized, lowest_modes, modes_below_with_solver, Modes, Solver,
+};
 use nalgebra::DMatrix;
 use std::sync::OnceLock;
 
@@ -85,15 +87,21 @@ fn capped_modes_of_the_bundled_bridge_match_the_dense_solution() {
     assert_eq!(below, 126, "modes below 100 Hz");
     // The set-up's default (100 Hz, at most 80), predict's 30, and caps that end a cluster of
     // three (78), take one or two of the next (79, 80) or all of it (81).
+    // Each through faer's Krylov–Schur, not its fallback (30 is the request of 34 on which
+    // faer's self-adjoint Krylov–Schur hung).
     for cap in [80, 30, 78, 79, 81] {
-        let modes = modes_below(&b.k, &b.m, cut, cap).unwrap();
+        let (modes, solver) = modes_below_with_solver(&b.k, &b.m, cut, cap).unwrap();
+        assert_eq!(solver, Solver::KrylovSchur, "cap {cap}");
         assert_eq!(modes.len(), cap);
         assert_matches(&b.m, &modes, &b.values, &b.vectors, &format!("cap {cap}"));
     }
     // `bridgebounds model modes --count 10`: no cut-off
-    let lowest = lowest_modes(&b.k, &b.m, 10).unwrap();
+    let (lowest, solver) = modes_below_with_solver(&b.k, &b.m, f64::INFINITY, 10).unwrap();
+    assert_eq!(solver, Solver::KrylovSchur, "lowest 10");
     assert_eq!(lowest.len(), 10);
     assert_matches(&b.m, &lowest, &b.values, &b.vectors, "lowest 10");
+    let same = lowest_modes(&b.k, &b.m, 10).unwrap();
+    assert_eq!(same.eigenvalues, lowest.eigenvalues);
 }
 
 #[test]
@@ -199,13 +207,15 @@ fn an_exactly_repeated_eigenvalue_straddling_the_cap() {
     let (k, m) = identical_bars(nodes, copies);
     let (values, vectors) = bars_closed_form(nodes, copies, 9);
     for cap in [4, 5, 6] {
-        let modes = lowest_modes(&k, &m, cap).unwrap();
+        let (modes, solver) = modes_below_with_solver(&k, &m, f64::INFINITY, cap).unwrap();
+        assert_eq!(solver, Solver::KrylovSchur, "cap {cap}");
         assert_eq!(modes.len(), cap);
         assert_matches(&m, &modes, &values, &vectors, &format!("bars, cap {cap}"));
     }
     // capped by the count, with nine eigenvalues below the cut-off
     let cut = 0.5 * (bar_eigenvalue(3, nodes) + bar_eigenvalue(4, nodes));
-    let modes = modes_below(&k, &m, cut, 5).unwrap();
+    let (modes, solver) = modes_below_with_solver(&k, &m, cut, 5).unwrap();
+    assert_eq!(solver, Solver::KrylovSchur, "cut-off and cap 5");
     assert_eq!(modes.len(), 5);
     assert_matches(&m, &modes, &values, &vectors, "bars, cut-off and cap 5");
 }

@@ -102,8 +102,17 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
     // symmetrise against round-off
     let ct = c.transpose();
     c = (c + ct) * 0.5;
+    let (vals, y) = symmetric_eigen(&c);
+    let x = linv.transpose() * y;
+    Some((vals, x))
+}
+
+/// The eigenvalues of the symmetric `c`, ascending, and its orthonormal eigenvectors, each
+/// beside its own eigenvalue: in the order of their Rayleigh quotients (see
+/// `dense_generalized`).
+fn symmetric_eigen(c: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
     let eig = nalgebra::SymmetricEigen::new(c.clone());
-    let cy = &c * &eig.eigenvectors;
+    let cy = c * &eig.eigenvectors;
     let mut vals: Vec<f64> = eig.eigenvalues.iter().copied().collect();
     vals.sort_by(f64::total_cmp);
     let rayleigh: Vec<f64> = (0..vals.len())
@@ -111,11 +120,10 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
         .collect();
     let mut order: Vec<usize> = (0..vals.len()).collect();
     order.sort_by(|&i, &j| rayleigh[i].total_cmp(&rayleigh[j]));
-    let y = DMatrix::from_fn(a.nrows(), order.len(), |r, c| {
-        eig.eigenvectors[(r, order[c])]
+    let y = DMatrix::from_fn(c.nrows(), order.len(), |r, col| {
+        eig.eigenvectors[(r, order[col])]
     });
-    let x = linv.transpose() * y;
-    Some((vals, x))
+    (vals, y)
 }
 
 /// Krylov–Schur residual tolerance, absolute, on the operator scaled to a largest eigenvalue
@@ -141,6 +149,9 @@ const RESIDUAL_TOLERANCE: f64 = 1e-10;
 /// is (partly) a copy of it (measured on the bundled bridge: copies 3.5e-3 to 1.0, distinct
 /// modes below 5e-13).
 const ORTHOGONALITY_TOLERANCE: f64 = 1e-9;
+/// Share of its norm that a vector returned by the Krylov–Schur must keep, orthogonalised
+/// against those before it, to add a direction to the subspace they span.
+const SPAN_DROP: f64 = 1e-6;
 /// Seed of the start vectors (the result is deterministic).
 const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
@@ -157,13 +168,38 @@ pub fn modes_below(
     max_eigenvalue: f64,
     max_count: usize,
 ) -> Result<Modes, ModesError> {
+    modes_below_with_solver(k, m, max_eigenvalue, max_count).map(|(modes, _)| modes)
+}
+
+/// Which solver produced a set of modes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Solver {
+    /// The dense generalised eigen-decomposition (small models).
+    Dense,
+    /// faer's Krylov–Schur on the shift-invert operator, proved by the Sturm count.
+    KrylovSchur,
+    /// The subspace iteration, proved by the Sturm count: the fallback when the Krylov–Schur
+    /// searches do not prove a complete set.
+    SubspaceIteration,
+}
+
+/// `modes_below`, and which solver found the modes.
+pub fn modes_below_with_solver(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+) -> Result<(Modes, Solver), ModesError> {
     let n = k.size();
     let max_count = max_count.clamp(1, n.max(1));
     // Krylov–Schur needs a search space of 2 × (pairs) below n; otherwise dense.
     if n <= DENSE_LIMIT || 2 * (max_count + EXTRA_PAIRS) + 2 >= n {
-        return dense_modes(k, m, max_eigenvalue, max_count);
+        let modes = dense_modes(k, m, max_eigenvalue, max_count)?;
+        return Ok((modes, Solver::Dense));
     }
-    krylov_modes(k, m, max_eigenvalue, max_count, DEFLATED_SEARCHES)
+    let target = target(k, m, max_eigenvalue, max_count)?;
+    let mut op = ShiftInvert::new(k, m)?;
+    solve(k, m, target, &mut op, DEFLATED_SEARCHES)
 }
 
 /// The modes of the dense generalised problem, selected like `modes_below`.
@@ -318,32 +354,31 @@ fn separating_shift(eigenvalues: &[f64], count: usize) -> Option<f64> {
     })
 }
 
-/// The modes by Krylov–Schur on the shift-invert operator, proved complete by the Sturm count.
-fn krylov_modes(
+/// The target's modes by Krylov–Schur searches on `op` (`search_until_complete`); when they
+/// do not prove a complete set (a search that does not converge, a mode still missing after
+/// `searches` deflated searches), by the subspace iteration, proved by the Sturm count too.
+fn solve(
     k: &SymBand,
     m: &SymBand,
-    max_eigenvalue: f64,
-    max_count: usize,
+    target: Target,
+    op: &mut ShiftInvert,
     searches: usize,
-) -> Result<Modes, ModesError> {
-    let target = target(k, m, max_eigenvalue, max_count)?;
-    if let Target::Lowest { count } = target {
-        return lowest_by_subspace_iteration(k, m, count);
+) -> Result<(Modes, Solver), ModesError> {
+    match search_until_complete(k, m, target, op, searches) {
+        Ok(modes) => Ok((modes, Solver::KrylovSchur)),
+        Err(ModesError::Missed { .. } | ModesError::KrylovNoConvergence { .. }) => {
+            // Below the cut-off, the `count` lowest are the modes below it (the Sturm count).
+            let modes = lowest_by_subspace_iteration(k, m, target.wanted())?;
+            Ok((modes, Solver::SubspaceIteration))
+        }
+        Err(other) => Err(other),
     }
-    let mut op = ShiftInvert::new(k, m)?;
-    search_until_complete(k, m, target, &mut op, searches)
 }
 
-/// The lowest `count` modes when the count, not the cut-off, bounds them: the subspace
-/// iteration for `count` + `EXTRA_PAIRS` (twice as many extra while a cluster of equal
-/// eigenvalues straddles the end), the pairs filtered like the Krylov–Schur's (`new_modes`),
-/// proved by the Sturm count in the first gap after the `count`-th.
-///
-/// Not faer's Krylov–Schur: on the bundled bridge (every eigenvalue three times), asked for the
-/// lowest 34 it did not return within 4½ minutes (80 + 4 took seconds). Its restart copies a
-/// locked Ritz vector over a retained one (see `new_modes`); the suspected cause of the hang is
-/// its re-orthogonalisation loop, which repeats until every projection is below max(j, 8)·ε of
-/// the vector and need not end with two near-equal columns in its basis.
+/// The lowest `count` modes by the subspace iteration for `count` + `EXTRA_PAIRS` (twice as
+/// many extra while a cluster of equal eigenvalues straddles the end), the pairs filtered like
+/// the Krylov–Schur's (`new_modes`), proved by the Sturm count in the first gap after the
+/// `count`-th: the fallback of `solve`.
 fn lowest_by_subspace_iteration(
     k: &SymBand,
     m: &SymBand,
@@ -613,9 +648,31 @@ impl ShiftInvert {
     /// values θ, not from Rayleigh quotients φᵀKφ: those lose digits to the cancellation in
     /// Kφ when K is ill-conditioned (up to 1e-8 on a 300-element beam), θ does not.
     fn search(&self, count: usize, seed: u64) -> Result<Modes, ModesError> {
-        use faer::matrix_free::eigen::{
-            partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
-        };
+        let basis = self.converged_subspace(count, seed)?;
+        Ok(self.rayleigh_ritz(&basis))
+    }
+
+    /// An orthonormal basis of the invariant subspace of the `count` eigenvalues of largest
+    /// magnitude, from faer's Krylov–Schur: the real and imaginary parts of its eigenvectors.
+    ///
+    /// faer's general `partial_eigen`, not its `partial_self_adjoint_eigen`: the latter hangs
+    /// on clusters of equal eigenvalues. Its restart compacts the locked and retained Ritz
+    /// vectors by copying columns of the small eigenvector matrix Q; a locked one behind a
+    /// retained one is copied over it (`new_modes`), so the restarted basis V = V Q has two
+    /// equal columns and is no longer orthonormal. Its Lanczos step then re-orthogonalises each
+    /// new vector against V in a loop that ends only when every projection is below
+    /// max(j, 8)·ε of the vector, which against a non-orthonormal V it need not reach, and
+    /// that loop never calls the operator. Measured on the bundled three-span bridge, lowest
+    /// 34 asked for: after the first restart max |VᵀV − I| = 1.0 (two equal columns), and the
+    /// 103rd application's vector was still not orthogonal after 2,000 passes (2 to 5 before),
+    /// its projections on five mutually overlapping columns stuck at 1.4e-14 to 4.6e-14 of it
+    /// against a bound of 1.2e-14. The general Krylov–Schur reorders its Schur form with
+    /// orthogonal swaps (`reorder_schur`), so its V stays orthonormal and the same loop ends
+    /// as in a plain Lanczos step. Its eigenvectors within a cluster need not be orthogonal,
+    /// and an eigenvalue may come out as a complex pair ±ε·i: both parts span the subspace, and
+    /// `rayleigh_ritz` takes its eigenbasis.
+    fn converged_subspace(&self, count: usize, seed: u64) -> Result<DMatrix<f64>, ModesError> {
+        use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
         let n = self.m.size();
         let params = PartialEigenParams {
             max_restarts: KRYLOV_RESTARTS,
@@ -624,15 +681,15 @@ impl ShiftInvert {
         let mut start = start_vector(n, seed);
         self.project_out(&mut start);
         let v0 = faer::Col::<f64>::from_fn(n, |i| start[i]);
-        let mut vecs = faer::Mat::<f64>::zeros(n, count);
-        let mut vals = vec![0.0; count];
-        let mut mem = faer::dyn_stack::MemBuffer::new(partial_self_adjoint_eigen_scratch(
+        let mut vecs = faer::Mat::<faer::c64>::zeros(n, count);
+        let mut vals = vec![faer::c64::new(0.0, 0.0); count];
+        let mut mem = faer::dyn_stack::MemBuffer::new(partial_eigen_scratch(
             self,
             count,
             faer::Par::Seq,
             params,
         ));
-        let info = partial_self_adjoint_eigen(
+        let info = partial_eigen(
             vecs.as_mut(),
             &mut vals,
             self,
@@ -648,30 +705,72 @@ impl ShiftInvert {
                 wanted: count,
             });
         }
-        // faer returns the largest θ first: ascending ω²
-        let mut shapes = DMatrix::zeros(n, count);
-        let mut eigenvalues = Vec::with_capacity(count);
-        for c in 0..count {
-            if !(vals[c] > 0.0) {
+        let parts = (0..count).flat_map(|c| {
+            let re: Vec<f64> = (0..n).map(|i| vecs[(i, c)].re).collect();
+            let im: Vec<f64> = (0..n).map(|i| vecs[(i, c)].im).collect();
+            [re, im]
+        });
+        Ok(self.orthonormal(parts))
+    }
+
+    /// Orthonormal columns spanning `parts`, each orthogonalised twice against the deflated
+    /// modes and the columns before it. A part left with less than `SPAN_DROP` of its norm lies
+    /// in their span already (the imaginary part of a real eigenvector, zero; the conjugate of
+    /// a pair; an eigenvector of a cluster that repeats another) and is dropped.
+    fn orthonormal(&self, parts: impl Iterator<Item = Vec<f64>>) -> DMatrix<f64> {
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        for mut v in parts {
+            let before = norm(&v);
+            for _ in 0..2 {
+                self.project_out(&mut v);
+                for c in &cols {
+                    let d: f64 = c.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(c).for_each(|(x, ci)| *x -= d * ci);
+                }
+            }
+            let after = norm(&v);
+            if after > SPAN_DROP * before {
+                v.iter_mut().for_each(|x| *x /= after);
+                cols.push(v);
+            }
+        }
+        let n = self.m.size();
+        DMatrix::from_fn(n, cols.len(), |i, c| cols[c][i])
+    }
+
+    /// The Ritz pairs of the operator on the span of the orthonormal columns `w` (its
+    /// eigenpairs when that span is invariant), as modes: ω² = s/θ and mass-normalised shapes
+    /// φ = L⁻ᵀ z (zᵀz = φᵀMφ), ascending.
+    fn rayleigh_ritz(&self, w: &DMatrix<f64>) -> Modes {
+        let (n, r) = w.shape();
+        let mut cw = DMatrix::zeros(n, r);
+        let mut col = vec![0.0; n];
+        for c in 0..r {
+            self.apply_col(w.column(c).as_slice(), &mut col);
+            cw.column_mut(c).copy_from_slice(&col);
+        }
+        let projected = w.transpose() * cw;
+        let projected = (&projected + projected.transpose()) * 0.5;
+        let (thetas, y) = symmetric_eigen(&projected);
+        let z = w * y;
+        let mut shapes = DMatrix::zeros(n, r);
+        let mut eigenvalues = Vec::with_capacity(r);
+        // the largest θ first: ascending ω²
+        for c in (0..r).rev() {
+            if !(thetas[c] > 0.0) {
                 // a deflated direction (θ = 0): not a mode
                 continue;
             }
-            let mut phi: Vec<f64> = (0..n).map(|i| vecs[(i, c)]).collect();
+            let mut phi: Vec<f64> = z.column(c).iter().copied().collect();
             self.m.solve_lt_in_place(&mut phi);
             shapes.column_mut(eigenvalues.len()).copy_from_slice(&phi);
-            eigenvalues.push(self.scale / vals[c]);
+            eigenvalues.push(self.scale / thetas[c]);
         }
-        let shapes = shapes.columns(0, eigenvalues.len()).into_owned();
-        Ok(merged(
-            &Modes {
-                eigenvalues,
-                shapes,
-            },
-            &Modes {
-                eigenvalues: vec![],
-                shapes: DMatrix::zeros(n, 0),
-            },
-        ))
+        Modes {
+            shapes: shapes.columns(0, eigenvalues.len()).into_owned(),
+            eigenvalues,
+        }
     }
 }
 
@@ -1029,6 +1128,112 @@ mod tests {
                 ((modes.eigenvalues[j] - exact) / exact).abs() < 1e-9,
                 "mode {j}"
             );
+        }
+    }
+
+    #[test]
+    fn searches_that_prove_no_complete_set_fall_back_to_the_subspace_iteration() {
+        // The third mode is deflated out of the operator and no further search is allowed, so
+        // the Krylov–Schur cannot find it; the fallback must, for either target.
+        let n = 800;
+        let (k, m) = consistent_bars(n, 1);
+        let th = 3.0 * std::f64::consts::PI / (n + 1) as f64;
+        let shape: Vec<f64> = (0..n).map(|i| ((i + 1) as f64 * th).sin()).collect();
+        let scale = m_dot(&m, &shape, &shape).sqrt();
+        let hidden = DMatrix::from_fn(n, 1, |i, _| shape[i] / scale);
+        let cut = 0.5 * (bar_eigenvalue(6, n) + bar_eigenvalue(7, n));
+        let below_cut = target(&k, &m, cut, 80).unwrap();
+        for (target, count) in [(below_cut, 6), (Target::Lowest { count: 4 }, 4)] {
+            let mut op = ShiftInvert::new(&k, &m).unwrap();
+            op.deflate(&hidden);
+            let (modes, solver) = solve(&k, &m, target, &mut op, 0).unwrap();
+            assert_eq!(solver, Solver::SubspaceIteration, "{target:?}");
+            assert_eq!(modes.len(), count);
+            for j in 0..count {
+                let exact = bar_eigenvalue(j + 1, n);
+                let got = modes.eigenvalues[j];
+                assert!(((got - exact) / exact).abs() < 1e-9, "mode {j}: {got}");
+            }
+            // with one deflated search allowed, the Krylov–Schur finds the hidden mode itself
+            let mut op = ShiftInvert::new(&k, &m).unwrap();
+            op.deflate(&hidden);
+            let (again, solver) = solve(&k, &m, target, &mut op, 1).unwrap();
+            assert_eq!(solver, Solver::KrylovSchur, "{target:?}");
+            for j in 0..count {
+                let d = m_dot(
+                    &m,
+                    modes.shapes.column(j).as_slice(),
+                    again.shapes.column(j).as_slice(),
+                );
+                assert!(d * d > 1.0 - 1e-9, "mode {j}: MAC {}", d * d);
+            }
+        }
+    }
+
+    #[test]
+    fn the_rayleigh_ritz_step_separates_a_mixed_basis_of_two_clusters() {
+        // Two identical bars: the first eigenvalue twice, the second twice. A basis of those
+        // four eigenvectors mixed across both clusters, one direction given twice and one
+        // with an imaginary-part-like zero vector, must give the four exact eigenpairs.
+        let nodes = 500;
+        let (k, m) = consistent_bars(nodes, 2);
+        let n = 2 * nodes;
+        let op = ShiftInvert::new(&k, &m).unwrap();
+        let z_of = |j: usize, bar: usize| {
+            let th = j as f64 * std::f64::consts::PI / (nodes + 1) as f64;
+            let mut phi = vec![0.0; n];
+            for i in 0..nodes {
+                phi[bar * nodes + i] = ((i + 1) as f64 * th).sin();
+            }
+            let mut z = vec![0.0; n];
+            op.m.mul_lt(&phi, &mut z);
+            let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt();
+            z.iter().map(|x| x / norm).collect::<Vec<f64>>()
+        };
+        let e = [z_of(1, 0), z_of(1, 1), z_of(2, 0), z_of(2, 1)];
+        let mix = |c: [f64; 4]| -> Vec<f64> {
+            (0..n)
+                .map(|i| (0..4).map(|j| c[j] * e[j][i]).sum())
+                .collect()
+        };
+        let parts = vec![
+            mix([1.0, 0.5, 0.3, 0.0]),
+            vec![0.0; n],
+            mix([0.2, -1.0, 0.0, 0.7]),
+            mix([2.0, 1.0, 0.6, 0.0]),
+            mix([0.0, 0.3, 1.0, 1.0]),
+            mix([0.5, 0.0, -1.0, 0.4]),
+        ];
+        let basis = op.orthonormal(parts.into_iter());
+        assert_eq!(basis.ncols(), 4, "the copy and the zero vector are dropped");
+        let modes = op.rayleigh_ritz(&basis);
+        assert_eq!(modes.len(), 4);
+        for j in 0..4 {
+            let exact = bar_eigenvalue(j / 2 + 1, nodes);
+            let got = modes.eigenvalues[j];
+            assert!(
+                ((got - exact) / exact).abs() < 1e-12,
+                "mode {j}: {got} vs {exact}"
+            );
+            // an eigenvector, not a mixture across the clusters
+            let phi = modes.shapes.column(j);
+            let (mut kphi, mut mphi) = (vec![0.0; n], vec![0.0; n]);
+            k.mul_vec(phi.as_slice(), &mut kphi);
+            m.mul_vec(phi.as_slice(), &mut mphi);
+            let residual: f64 = kphi
+                .iter()
+                .zip(&mphi)
+                .map(|(a, b)| (a - got * b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let scale = kphi.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(residual < 1e-10 * scale, "mode {j}: residual {residual:e}");
+            for i in 0..=j {
+                let (a, b) = (modes.shapes.column(i), modes.shapes.column(j));
+                let d = m_dot(&m, a.as_slice(), b.as_slice());
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((d - want).abs() < 1e-12, "φ{i}ᵀMφ{j} = {d}");
+            }
         }
     }
 

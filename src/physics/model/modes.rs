@@ -1211,8 +1211,9 @@ mod tests {
         for j in 0..4 {
             let exact = bar_eigenvalue(j / 2 + 1, nodes);
             let got = modes.eigenvalues[j];
+            // 1e-10: the closed form's 1 − cos θ loses 6e-12 to cancellation itself
             assert!(
-                ((got - exact) / exact).abs() < 1e-12,
+                ((got - exact) / exact).abs() < 1e-10,
                 "mode {j}: {got} vs {exact}"
             );
             // an eigenvector, not a mixture across the clusters

@@ -152,6 +152,11 @@ const ORTHOGONALITY_TOLERANCE: f64 = 1e-9;
 /// Share of its norm that a vector returned by the Krylov–Schur must keep, orthogonalised
 /// against those before it, to add a direction to the subspace they span.
 const SPAN_DROP: f64 = 1e-6;
+/// Ritz values θ nearer than this (relative to the largest of a search) are taken as one
+/// cluster, whose eigenvectors from faer need not be orthogonal: faer computes them by
+/// back-substitution in the Schur form, with errors of about ε‖C‖/gap, 1e-10 at this gap,
+/// within `ORTHOGONALITY_TOLERANCE`.
+const RITZ_CLUSTER: f64 = 1e-6;
 /// Seed of the start vectors (the result is deterministic).
 const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
@@ -647,13 +652,39 @@ impl ShiftInvert {
     /// and mass-normalised shapes φ = L⁻ᵀ z, ascending. The eigenvalues come from the Ritz
     /// values θ, not from Rayleigh quotients φᵀKφ: those lose digits to the cancellation in
     /// Kφ when K is ill-conditioned (up to 1e-8 on a 300-element beam), θ does not.
+    ///
+    /// A pair apart from the others is faer's as it stands. Within a cluster of (nearly) equal
+    /// θ faer's eigenvectors need not be orthogonal, and an eigenvalue may come out as a
+    /// complex pair ±ε·i: the real and imaginary parts of the cluster's vectors span its
+    /// subspace, and a Rayleigh–Ritz step on that span gives an orthonormal eigenbasis.
     fn search(&self, count: usize, seed: u64) -> Result<Modes, ModesError> {
-        let basis = self.converged_subspace(count, seed)?;
-        Ok(self.rayleigh_ritz(&basis))
+        let (vals, vecs) = self.krylov_schur(count, seed)?;
+        let n = self.m.size();
+        let part = |c: usize, imaginary: bool| -> Vec<f64> {
+            (0..n)
+                .map(|i| match imaginary {
+                    false => vecs[(i, c)].re,
+                    true => vecs[(i, c)].im,
+                })
+                .collect()
+        };
+        let mut pairs: Vec<(f64, Vec<f64>)> = Vec::with_capacity(count);
+        for group in ritz_clusters(&vals) {
+            if group.len() == 1 && vals[group.start].im == 0.0 {
+                let mut z = part(group.start, false);
+                let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt();
+                z.iter_mut().for_each(|x| *x /= norm);
+                pairs.push((vals[group.start].re, z));
+            } else {
+                let parts = group.flat_map(|c| [part(c, false), part(c, true)]);
+                pairs.extend(self.rayleigh_ritz(&self.orthonormal(parts)));
+            }
+        }
+        Ok(self.as_modes(pairs))
     }
 
-    /// An orthonormal basis of the invariant subspace of the `count` eigenvalues of largest
-    /// magnitude, from faer's Krylov–Schur: the real and imaginary parts of its eigenvectors.
+    /// faer's Krylov–Schur for the `count` eigenvalues of largest magnitude: its eigenvalues
+    /// (largest first) and unit eigenvectors, complex in general.
     ///
     /// faer's general `partial_eigen`, not its `partial_self_adjoint_eigen`: the latter hangs
     /// on clusters of equal eigenvalues. Its restart compacts the locked and retained Ritz
@@ -667,11 +698,13 @@ impl ShiftInvert {
     /// 103rd application's vector was still not orthogonal after 2,000 passes (2 to 5 before),
     /// its projections on five mutually overlapping columns stuck at 1.4e-14 to 4.6e-14 of it
     /// against a bound of 1.2e-14. The general Krylov–Schur reorders its Schur form with
-    /// orthogonal swaps (`reorder_schur`), so its V stays orthonormal and the same loop ends
-    /// as in a plain Lanczos step. Its eigenvectors within a cluster need not be orthogonal,
-    /// and an eigenvalue may come out as a complex pair ±ε·i: both parts span the subspace, and
-    /// `rayleigh_ritz` takes its eigenbasis.
-    fn converged_subspace(&self, count: usize, seed: u64) -> Result<DMatrix<f64>, ModesError> {
+    /// orthogonal swaps (`reorder_schur`) and copies no column, so its V stays orthonormal and
+    /// the same loop ends as in a plain Lanczos step.
+    fn krylov_schur(
+        &self,
+        count: usize,
+        seed: u64,
+    ) -> Result<(Vec<faer::c64>, faer::Mat<faer::c64>), ModesError> {
         use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
         let n = self.m.size();
         let params = PartialEigenParams {
@@ -705,12 +738,7 @@ impl ShiftInvert {
                 wanted: count,
             });
         }
-        let parts = (0..count).flat_map(|c| {
-            let re: Vec<f64> = (0..n).map(|i| vecs[(i, c)].re).collect();
-            let im: Vec<f64> = (0..n).map(|i| vecs[(i, c)].im).collect();
-            [re, im]
-        });
-        Ok(self.orthonormal(parts))
+        Ok((vals, vecs))
     }
 
     /// Orthonormal columns spanning `parts`, each orthogonalised twice against the deflated
@@ -722,6 +750,9 @@ impl ShiftInvert {
         let mut cols: Vec<Vec<f64>> = Vec::new();
         for mut v in parts {
             let before = norm(&v);
+            if before == 0.0 {
+                continue;
+            }
             for _ in 0..2 {
                 self.project_out(&mut v);
                 for c in &cols {
@@ -739,10 +770,9 @@ impl ShiftInvert {
         DMatrix::from_fn(n, cols.len(), |i, c| cols[c][i])
     }
 
-    /// The Ritz pairs of the operator on the span of the orthonormal columns `w` (its
-    /// eigenpairs when that span is invariant), as modes: ω² = s/θ and mass-normalised shapes
-    /// φ = L⁻ᵀ z (zᵀz = φᵀMφ), ascending.
-    fn rayleigh_ritz(&self, w: &DMatrix<f64>) -> Modes {
+    /// The Ritz pairs (θ, z) of the operator on the span of the orthonormal columns `w` (its
+    /// eigenpairs when that span is invariant), z orthonormal.
+    fn rayleigh_ritz(&self, w: &DMatrix<f64>) -> Vec<(f64, Vec<f64>)> {
         let (n, r) = w.shape();
         let mut cw = DMatrix::zeros(n, r);
         let mut col = vec![0.0; n];
@@ -754,24 +784,43 @@ impl ShiftInvert {
         let projected = (&projected + projected.transpose()) * 0.5;
         let (thetas, y) = symmetric_eigen(&projected);
         let z = w * y;
-        let mut shapes = DMatrix::zeros(n, r);
-        let mut eigenvalues = Vec::with_capacity(r);
+        (0..r)
+            .map(|c| (thetas[c], z.column(c).iter().copied().collect()))
+            .collect()
+    }
+
+    /// Eigenpairs (θ, z) of the operator, z of unit length, as modes: ω² = s/θ and φ = L⁻ᵀ z
+    /// (mass-normalised: zᵀz = φᵀMφ), ascending; θ = 0 is a deflated direction, not a mode.
+    fn as_modes(&self, mut pairs: Vec<(f64, Vec<f64>)>) -> Modes {
+        pairs.retain(|(theta, _)| *theta > 0.0);
         // the largest θ first: ascending ω²
-        for c in (0..r).rev() {
-            if !(thetas[c] > 0.0) {
-                // a deflated direction (θ = 0): not a mode
-                continue;
-            }
-            let mut phi: Vec<f64> = z.column(c).iter().copied().collect();
-            self.m.solve_lt_in_place(&mut phi);
-            shapes.column_mut(eigenvalues.len()).copy_from_slice(&phi);
-            eigenvalues.push(self.scale / thetas[c]);
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let n = self.m.size();
+        let mut shapes = DMatrix::zeros(n, pairs.len());
+        for (c, (_, z)) in pairs.iter_mut().enumerate() {
+            self.m.solve_lt_in_place(z);
+            shapes.column_mut(c).copy_from_slice(z);
         }
         Modes {
-            shapes: shapes.columns(0, eigenvalues.len()).into_owned(),
-            eigenvalues,
+            eigenvalues: pairs.iter().map(|(theta, _)| self.scale / theta).collect(),
+            shapes,
         }
     }
+}
+
+/// Runs of consecutive Ritz values (largest first) whose real parts lie within
+/// `RITZ_CLUSTER` of the largest of them apart: a cluster of equal eigenvalues, a complex
+/// pair with its conjugate.
+fn ritz_clusters(vals: &[faer::c64]) -> Vec<std::ops::Range<usize>> {
+    let top = vals.iter().map(|v| v.re.abs()).fold(0.0, f64::max);
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, v) in vals.iter().enumerate() {
+        match runs.last_mut() {
+            Some(run) if (vals[i - 1].re - v.re).abs() <= RITZ_CLUSTER * top => run.end = i + 1,
+            _ => runs.push(i..i + 1),
+        }
+    }
+    runs
 }
 
 impl faer::matrix_free::LinOp<f64> for ShiftInvert {
@@ -1206,7 +1255,7 @@ mod tests {
         ];
         let basis = op.orthonormal(parts.into_iter());
         assert_eq!(basis.ncols(), 4, "the copy and the zero vector are dropped");
-        let modes = op.rayleigh_ritz(&basis);
+        let modes = op.as_modes(op.rayleigh_ritz(&basis));
         assert_eq!(modes.len(), 4);
         for j in 0..4 {
             let exact = bar_eigenvalue(j / 2 + 1, nodes);

@@ -1,24 +1,26 @@
 //! Natural frequencies and mass-normalised mode shapes of K φ = ω² M φ.
 //!
 //! Small models (up to 700 DOFs) are solved densely (Cholesky of M, symmetric
-//! eigen-decomposition, eigenvalues as the Rayleigh quotients of their vectors). Larger ones by faer's Krylov–Schur partial eigen solver (a restarted
-//! Lanczos with full re-orthogonalisation) on the shift-invert operator C = Lᵀ K⁻¹ L, where
+//! eigen-decomposition, eigenvalues as the Rayleigh quotients of their vectors). Larger ones by
+//! faer's Krylov–Schur partial eigen solver on the shift-invert operator C = Lᵀ K⁻¹ L, where
 //! M = L Lᵀ (banded Cholesky) and K⁻¹ is faer's sparse supernodal Cholesky with a
 //! fill-reducing ordering: the largest eigenvalues 1/ω² of C are the lowest modes, and the
-//! vectors z = Lᵀ φ are orthonormal. A Ritz pair is kept only when its residual is small and
-//! its shape M-orthogonal to those kept before: faer 0.24 can return one eigenvector twice
-//! within a cluster of equal eigenvalues (see `new_modes`). The result is proved complete by a
-//! Sturm sequence count: the number of negative pivots of an LDLᵀ of K − σM (banded,
-//! `SymBand::count_below`) is the number of eigenvalues below σ (Sylvester's law of inertia),
-//! at the cut-off when it bounds the number of modes. A mode the Krylov space missed (an
-//! exactly repeated eigenvalue, a start vector without a component along it, a copy returned
-//! in its place) is searched for again on C deflated by the modes found, with another seeded
-//! start vector; one still missing after that is an error, never a silent gap. When
-//! `max_count` rather than the cut-off bounds the count (and for `lowest_modes`), the subspace
-//! iteration (`subspace_iteration`, also the tests' reference) computes a few more modes than
-//! kept, and the Sturm count in the first gap after the last one kept proves them: faer's
-//! Krylov–Schur can hang on clusters of equal eigenvalues (see
-//! `lowest_by_subspace_iteration`).
+//! vectors z = Lᵀ φ are orthonormal. It is faer's general Krylov–Schur (`partial_eigen`, an
+//! Arnoldi process with full re-orthogonalisation), not its self-adjoint one, which hangs on
+//! clusters of equal eigenvalues (see `ShiftInvert::krylov_schur`); within a cluster its
+//! eigenvectors are replaced by a Rayleigh–Ritz eigenbasis of their span. A Ritz pair is kept
+//! only when its residual is small and its shape M-orthogonal to those kept before (see
+//! `new_modes`). The result is proved complete by a Sturm sequence count: the number of
+//! negative pivots of an LDLᵀ of K − σM (banded, `SymBand::count_below`) is the number of
+//! eigenvalues below σ (Sylvester's law of inertia), at the cut-off when it bounds the number
+//! of modes, and otherwise (`max_count` bounds it, or `lowest_modes`) in the first gap after
+//! the last one kept, a few more pairs being computed than kept. A mode the Krylov space
+//! missed (an exactly repeated eigenvalue, a start vector without a component along it, a
+//! pair rejected) is searched for again on C deflated by the modes found, with another seeded
+//! start vector. When those searches still do not prove a complete set, the subspace
+//! iteration (`subspace_iteration`, also the tests' reference) computes the modes, proved by
+//! the Sturm count the same way (`modes_below_with_solver` says which solver served); a mode
+//! missing after that is an error, never a silent gap.
 //!
 //! The solver only sees matrices: which DOF is which is the caller's business.
 
@@ -462,18 +464,16 @@ fn search_until_complete(
 /// `RESIDUAL_TOLERANCE`) and M-orthogonal, within
 /// `ORTHOGONALITY_TOLERANCE`, to every mode of `known` and to those of `found` kept before them.
 ///
-/// Why: faer 0.24.4's Krylov–Schur (`partial_self_adjoint_eigen_imp`) can return one Ritz
-/// vector twice and lose another. After each restart it compacts the locked (converged) Ritz
-/// vectors to the front and the retained ones behind them in one pass; a locked vector that
-/// follows a retained one in the ordering by |θ| is copied into the column `lo`, which by then
-/// holds a retained vector (`mi` > `lo`), and its old column stays among the retained. Within
-/// a cluster of equal eigenvalues, whose members converge in no particular order, this is
-/// common: on the bundled three-span bridge (three identical simple spans, every eigenvalue
-/// three times to 1e-12) 84 pairs asked for held four and five vectors of three-dimensional
-/// eigenspaces, M-inner products up to 1.0 between them, so that 79 eigenvalues came out below
-/// a shift with 78 below it (the Sturm count, exact there: checked against the dense solution
-/// at every gap of the spectrum). Rejected copies leave the Sturm count short, and the
-/// deflated search finds the modes they displaced.
+/// Why: faer 0.24.4's self-adjoint Krylov–Schur (`partial_self_adjoint_eigen_imp`), used
+/// before, returned one Ritz vector twice and lost another. After each restart it compacts the
+/// locked (converged) Ritz vectors to the front and the retained ones behind them in one pass;
+/// a locked vector that follows a retained one in the ordering by |θ| is copied into the column
+/// `lo`, which by then holds a retained vector (`mi` > `lo`), and its old column stays among the
+/// retained. On the bundled three-span bridge (every eigenvalue three times to 1e-12) 84 pairs
+/// asked for held four and five vectors of three-dimensional eigenspaces. The general
+/// Krylov–Schur used now has no such copy, but its eigenvectors within a cluster need not be
+/// orthogonal and those the Rayleigh–Ritz step makes of them are checked like any other pair:
+/// one rejected leaves the Sturm count short, and the deflated search finds the mode.
 fn new_modes(k: &SymBand, m: &SymBand, known: &Modes, found: &Modes) -> Modes {
     let n = k.size();
     let mass_times = |phi: &[f64]| {
@@ -897,8 +897,9 @@ fn sparse_lower(k: &SymBand) -> Result<faer::sparse::SparseColMat<usize, f64>, M
 
 /// The subspace iteration of Bathe on the banded factor of K: the lowest `count` modes. The
 /// solver of the set-up before faer's Krylov–Schur, slower (p = 2·count trial vectors, a
-/// dense p × p eigenproblem per iteration) and without a completeness check; kept as the
-/// independent reference the tests compare the Krylov–Schur modes with.
+/// dense p × p eigenproblem per iteration) and without a completeness check of its own; kept
+/// as the independent reference the tests compare the Krylov–Schur modes with, and as the
+/// fallback of `solve` (`lowest_by_subspace_iteration` adds the check).
 pub fn subspace_iteration(k: &SymBand, m: &SymBand, count: usize) -> Result<Modes, ModesError> {
     let n = k.size();
     let p = (2 * count).max(count + 8).min(n);
@@ -1316,7 +1317,7 @@ mod tests {
     #[test]
     fn copies_and_unconverged_ritz_pairs_are_not_kept() {
         // Modes of a bar, as a search might return them: the second twice (a copy, as faer's
-        // Krylov–Schur returns within a cluster), the third perturbed (not converged).
+        // self-adjoint Krylov–Schur returned within a cluster), the third perturbed (not converged).
         let n = 800;
         let (k, m) = consistent_bars(n, 1);
         let exact = modes_below(

@@ -1317,7 +1317,8 @@ mod tests {
     #[test]
     fn copies_and_unconverged_ritz_pairs_are_not_kept() {
         // Modes of a bar, as a search might return them: the second twice (a copy, as faer's
-        // self-adjoint Krylov–Schur returned within a cluster), the third perturbed (not converged).
+        // self-adjoint Krylov–Schur returned within a cluster), the third perturbed (not
+        // converged).
         let n = 800;
         let (k, m) = consistent_bars(n, 1);
         let exact = modes_below(

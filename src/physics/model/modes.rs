@@ -695,7 +695,7 @@ impl ShiftInvert {
     /// max(j, 8)·ε of the vector, which against a non-orthonormal V it need not reach, and
     /// that loop never calls the operator. Measured on the bundled three-span bridge, lowest
     /// 34 asked for: after the first restart max |VᵀV − I| = 1.0 (two equal columns), and the
-    /// 103rd application's vector was still not orthogonal after 2,000 passes (2 to 5 before),
+    /// 104th application's vector was still not orthogonal after 2,000 passes (2 to 5 before),
     /// its projections on five mutually overlapping columns stuck at 1.4e-14 to 4.6e-14 of it
     /// against a bound of 1.2e-14. The general Krylov–Schur reorders its Schur form with
     /// orthogonal swaps (`reorder_schur`) and copies no column, so its V stays orthonormal and

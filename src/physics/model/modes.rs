@@ -673,8 +673,10 @@ impl ShiftInvert {
             if group.len() == 1 && vals[group.start].im == 0.0 {
                 let mut z = part(group.start, false);
                 let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt();
-                z.iter_mut().for_each(|x| *x /= norm);
-                pairs.push((vals[group.start].re, z));
+                if norm > 0.0 {
+                    z.iter_mut().for_each(|x| *x /= norm);
+                    pairs.push((vals[group.start].re, z));
+                }
             } else {
                 let parts = group.flat_map(|c| [part(c, false), part(c, true)]);
                 pairs.extend(self.rayleigh_ritz(&self.orthonormal(parts)));

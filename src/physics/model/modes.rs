@@ -1,24 +1,26 @@
 //! Natural frequencies and mass-normalised mode shapes of K φ = ω² M φ.
 //!
 //! Small models (up to 700 DOFs) are solved densely (Cholesky of M, symmetric
-//! eigen-decomposition, eigenvalues as the Rayleigh quotients of their vectors). Larger ones by faer's Krylov–Schur partial eigen solver (a restarted
-//! Lanczos with full re-orthogonalisation) on the shift-invert operator C = Lᵀ K⁻¹ L, where
+//! eigen-decomposition, eigenvalues as the Rayleigh quotients of their vectors). Larger ones by
+//! faer's Krylov–Schur partial eigen solver on the shift-invert operator C = Lᵀ K⁻¹ L, where
 //! M = L Lᵀ (banded Cholesky) and K⁻¹ is faer's sparse supernodal Cholesky with a
 //! fill-reducing ordering: the largest eigenvalues 1/ω² of C are the lowest modes, and the
-//! vectors z = Lᵀ φ are orthonormal. A Ritz pair is kept only when its residual is small and
-//! its shape M-orthogonal to those kept before: faer 0.24 can return one eigenvector twice
-//! within a cluster of equal eigenvalues (see `new_modes`). The result is proved complete by a
-//! Sturm sequence count: the number of negative pivots of an LDLᵀ of K − σM (banded,
-//! `SymBand::count_below`) is the number of eigenvalues below σ (Sylvester's law of inertia),
-//! at the cut-off when it bounds the number of modes. A mode the Krylov space missed (an
-//! exactly repeated eigenvalue, a start vector without a component along it, a copy returned
-//! in its place) is searched for again on C deflated by the modes found, with another seeded
-//! start vector; one still missing after that is an error, never a silent gap. When
-//! `max_count` rather than the cut-off bounds the count (and for `lowest_modes`), the subspace
-//! iteration (`subspace_iteration`, also the tests' reference) computes a few more modes than
-//! kept, and the Sturm count in the first gap after the last one kept proves them: faer's
-//! Krylov–Schur can hang on clusters of equal eigenvalues (see
-//! `lowest_by_subspace_iteration`).
+//! vectors z = Lᵀ φ are orthonormal. It is faer's general Krylov–Schur (`partial_eigen`, an
+//! Arnoldi process with full re-orthogonalisation), not its self-adjoint one, which hangs on
+//! clusters of equal eigenvalues (see `ShiftInvert::krylov_schur`); within a cluster its
+//! eigenvectors are replaced by a Rayleigh–Ritz eigenbasis of their span. A Ritz pair is kept
+//! only when its residual is small and its shape M-orthogonal to those kept before (see
+//! `new_modes`). The result is proved complete by a Sturm sequence count: the number of
+//! negative pivots of an LDLᵀ of K − σM (banded, `SymBand::count_below`) is the number of
+//! eigenvalues below σ (Sylvester's law of inertia), at the cut-off when it bounds the number
+//! of modes, and otherwise (`max_count` bounds it, or `lowest_modes`) in the first gap after
+//! the last one kept, a few more pairs being computed than kept. A mode the Krylov space
+//! missed (an exactly repeated eigenvalue, a start vector without a component along it, a
+//! pair rejected) is searched for again on C deflated by the modes found, with another seeded
+//! start vector. When those searches still do not prove a complete set, the subspace
+//! iteration (`subspace_iteration`, also the tests' reference) computes the modes, proved by
+//! the Sturm count the same way (`modes_below_with_solver` says which solver served); a mode
+//! missing after that is an error, never a silent gap.
 //!
 //! The solver only sees matrices: which DOF is which is the caller's business.
 
@@ -102,8 +104,17 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
     // symmetrise against round-off
     let ct = c.transpose();
     c = (c + ct) * 0.5;
+    let (vals, y) = symmetric_eigen(&c);
+    let x = linv.transpose() * y;
+    Some((vals, x))
+}
+
+/// The eigenvalues of the symmetric `c`, ascending, and its orthonormal eigenvectors, each
+/// beside its own eigenvalue: in the order of their Rayleigh quotients (see
+/// `dense_generalized`).
+fn symmetric_eigen(c: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
     let eig = nalgebra::SymmetricEigen::new(c.clone());
-    let cy = &c * &eig.eigenvectors;
+    let cy = c * &eig.eigenvectors;
     let mut vals: Vec<f64> = eig.eigenvalues.iter().copied().collect();
     vals.sort_by(f64::total_cmp);
     let rayleigh: Vec<f64> = (0..vals.len())
@@ -111,11 +122,10 @@ pub fn dense_generalized(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<(Vec<f64>
         .collect();
     let mut order: Vec<usize> = (0..vals.len()).collect();
     order.sort_by(|&i, &j| rayleigh[i].total_cmp(&rayleigh[j]));
-    let y = DMatrix::from_fn(a.nrows(), order.len(), |r, c| {
-        eig.eigenvectors[(r, order[c])]
+    let y = DMatrix::from_fn(c.nrows(), order.len(), |r, col| {
+        eig.eigenvectors[(r, order[col])]
     });
-    let x = linv.transpose() * y;
-    Some((vals, x))
+    (vals, y)
 }
 
 /// Krylov–Schur residual tolerance, absolute, on the operator scaled to a largest eigenvalue
@@ -141,6 +151,14 @@ const RESIDUAL_TOLERANCE: f64 = 1e-10;
 /// is (partly) a copy of it (measured on the bundled bridge: copies 3.5e-3 to 1.0, distinct
 /// modes below 5e-13).
 const ORTHOGONALITY_TOLERANCE: f64 = 1e-9;
+/// Share of its norm that a vector returned by the Krylov–Schur must keep, orthogonalised
+/// against those before it, to add a direction to the subspace they span.
+const SPAN_DROP: f64 = 1e-6;
+/// Ritz values θ nearer than this (relative to the largest of a search) are taken as one
+/// cluster, whose eigenvectors from faer need not be orthogonal: faer computes them by
+/// back-substitution in the Schur form, with errors of about ε‖C‖/gap, 1e-10 at this gap,
+/// within `ORTHOGONALITY_TOLERANCE`.
+const RITZ_CLUSTER: f64 = 1e-6;
 /// Seed of the start vectors (the result is deterministic).
 const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
@@ -157,13 +175,38 @@ pub fn modes_below(
     max_eigenvalue: f64,
     max_count: usize,
 ) -> Result<Modes, ModesError> {
+    modes_below_with_solver(k, m, max_eigenvalue, max_count).map(|(modes, _)| modes)
+}
+
+/// Which solver produced a set of modes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Solver {
+    /// The dense generalised eigen-decomposition (small models).
+    Dense,
+    /// faer's Krylov–Schur on the shift-invert operator, proved by the Sturm count.
+    KrylovSchur,
+    /// The subspace iteration, proved by the Sturm count: the fallback when the Krylov–Schur
+    /// searches do not prove a complete set.
+    SubspaceIteration,
+}
+
+/// `modes_below`, and which solver found the modes.
+pub fn modes_below_with_solver(
+    k: &SymBand,
+    m: &SymBand,
+    max_eigenvalue: f64,
+    max_count: usize,
+) -> Result<(Modes, Solver), ModesError> {
     let n = k.size();
     let max_count = max_count.clamp(1, n.max(1));
     // Krylov–Schur needs a search space of 2 × (pairs) below n; otherwise dense.
     if n <= DENSE_LIMIT || 2 * (max_count + EXTRA_PAIRS) + 2 >= n {
-        return dense_modes(k, m, max_eigenvalue, max_count);
+        let modes = dense_modes(k, m, max_eigenvalue, max_count)?;
+        return Ok((modes, Solver::Dense));
     }
-    krylov_modes(k, m, max_eigenvalue, max_count, DEFLATED_SEARCHES)
+    let target = target(k, m, max_eigenvalue, max_count)?;
+    let mut op = ShiftInvert::new(k, m)?;
+    solve(k, m, target, &mut op, DEFLATED_SEARCHES)
 }
 
 /// The modes of the dense generalised problem, selected like `modes_below`.
@@ -318,32 +361,31 @@ fn separating_shift(eigenvalues: &[f64], count: usize) -> Option<f64> {
     })
 }
 
-/// The modes by Krylov–Schur on the shift-invert operator, proved complete by the Sturm count.
-fn krylov_modes(
+/// The target's modes by Krylov–Schur searches on `op` (`search_until_complete`); when they
+/// do not prove a complete set (a search that does not converge, a mode still missing after
+/// `searches` deflated searches), by the subspace iteration, proved by the Sturm count too.
+fn solve(
     k: &SymBand,
     m: &SymBand,
-    max_eigenvalue: f64,
-    max_count: usize,
+    target: Target,
+    op: &mut ShiftInvert,
     searches: usize,
-) -> Result<Modes, ModesError> {
-    let target = target(k, m, max_eigenvalue, max_count)?;
-    if let Target::Lowest { count } = target {
-        return lowest_by_subspace_iteration(k, m, count);
+) -> Result<(Modes, Solver), ModesError> {
+    match search_until_complete(k, m, target, op, searches) {
+        Ok(modes) => Ok((modes, Solver::KrylovSchur)),
+        Err(ModesError::Missed { .. } | ModesError::KrylovNoConvergence { .. }) => {
+            // Below the cut-off, the `count` lowest are the modes below it (the Sturm count).
+            let modes = lowest_by_subspace_iteration(k, m, target.wanted())?;
+            Ok((modes, Solver::SubspaceIteration))
+        }
+        Err(other) => Err(other),
     }
-    let mut op = ShiftInvert::new(k, m)?;
-    search_until_complete(k, m, target, &mut op, searches)
 }
 
-/// The lowest `count` modes when the count, not the cut-off, bounds them: the subspace
-/// iteration for `count` + `EXTRA_PAIRS` (twice as many extra while a cluster of equal
-/// eigenvalues straddles the end), the pairs filtered like the Krylov–Schur's (`new_modes`),
-/// proved by the Sturm count in the first gap after the `count`-th.
-///
-/// Not faer's Krylov–Schur: on the bundled bridge (every eigenvalue three times), asked for the
-/// lowest 34 it did not return within 4½ minutes (80 + 4 took seconds). Its restart copies a
-/// locked Ritz vector over a retained one (see `new_modes`); the suspected cause of the hang is
-/// its re-orthogonalisation loop, which repeats until every projection is below max(j, 8)·ε of
-/// the vector and need not end with two near-equal columns in its basis.
+/// The lowest `count` modes by the subspace iteration for `count` + `EXTRA_PAIRS` (twice as
+/// many extra while a cluster of equal eigenvalues straddles the end), the pairs filtered like
+/// the Krylov–Schur's (`new_modes`), proved by the Sturm count in the first gap after the
+/// `count`-th: the fallback of `solve`.
 fn lowest_by_subspace_iteration(
     k: &SymBand,
     m: &SymBand,
@@ -422,18 +464,16 @@ fn search_until_complete(
 /// `RESIDUAL_TOLERANCE`) and M-orthogonal, within
 /// `ORTHOGONALITY_TOLERANCE`, to every mode of `known` and to those of `found` kept before them.
 ///
-/// Why: faer 0.24.4's Krylov–Schur (`partial_self_adjoint_eigen_imp`) can return one Ritz
-/// vector twice and lose another. After each restart it compacts the locked (converged) Ritz
-/// vectors to the front and the retained ones behind them in one pass; a locked vector that
-/// follows a retained one in the ordering by |θ| is copied into the column `lo`, which by then
-/// holds a retained vector (`mi` > `lo`), and its old column stays among the retained. Within
-/// a cluster of equal eigenvalues, whose members converge in no particular order, this is
-/// common: on the bundled three-span bridge (three identical simple spans, every eigenvalue
-/// three times to 1e-12) 84 pairs asked for held four and five vectors of three-dimensional
-/// eigenspaces, M-inner products up to 1.0 between them, so that 79 eigenvalues came out below
-/// a shift with 78 below it (the Sturm count, exact there: checked against the dense solution
-/// at every gap of the spectrum). Rejected copies leave the Sturm count short, and the
-/// deflated search finds the modes they displaced.
+/// Why: faer 0.24.4's self-adjoint Krylov–Schur (`partial_self_adjoint_eigen_imp`), used
+/// before, returned one Ritz vector twice and lost another. After each restart it compacts the
+/// locked (converged) Ritz vectors to the front and the retained ones behind them in one pass;
+/// a locked vector that follows a retained one in the ordering by |θ| is copied into the column
+/// `lo`, which by then holds a retained vector (`mi` > `lo`), and its old column stays among the
+/// retained. On the bundled three-span bridge (every eigenvalue three times to 1e-12) 84 pairs
+/// asked for held four and five vectors of three-dimensional eigenspaces. The general
+/// Krylov–Schur used now has no such copy, but its eigenvectors within a cluster need not be
+/// orthogonal and those the Rayleigh–Ritz step makes of them are checked like any other pair:
+/// one rejected leaves the Sturm count short, and the deflated search finds the mode.
 fn new_modes(k: &SymBand, m: &SymBand, known: &Modes, found: &Modes) -> Modes {
     let n = k.size();
     let mass_times = |phi: &[f64]| {
@@ -612,10 +652,62 @@ impl ShiftInvert {
     /// and mass-normalised shapes φ = L⁻ᵀ z, ascending. The eigenvalues come from the Ritz
     /// values θ, not from Rayleigh quotients φᵀKφ: those lose digits to the cancellation in
     /// Kφ when K is ill-conditioned (up to 1e-8 on a 300-element beam), θ does not.
+    ///
+    /// A pair apart from the others is faer's as it stands. Within a cluster of (nearly) equal
+    /// θ faer's eigenvectors need not be orthogonal, and an eigenvalue may come out as a
+    /// complex pair ±ε·i: the real and imaginary parts of the cluster's vectors span its
+    /// subspace, and a Rayleigh–Ritz step on that span gives an orthonormal eigenbasis.
     fn search(&self, count: usize, seed: u64) -> Result<Modes, ModesError> {
-        use faer::matrix_free::eigen::{
-            partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
+        let (vals, vecs) = self.krylov_schur(count, seed)?;
+        let n = self.m.size();
+        let part = |c: usize, imaginary: bool| -> Vec<f64> {
+            (0..n)
+                .map(|i| match imaginary {
+                    false => vecs[(i, c)].re,
+                    true => vecs[(i, c)].im,
+                })
+                .collect()
         };
+        let mut pairs: Vec<(f64, Vec<f64>)> = Vec::with_capacity(count);
+        for group in ritz_clusters(&vals) {
+            if group.len() == 1 && vals[group.start].im == 0.0 {
+                let mut z = part(group.start, false);
+                let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if norm > 0.0 {
+                    z.iter_mut().for_each(|x| *x /= norm);
+                    pairs.push((vals[group.start].re, z));
+                }
+            } else {
+                let parts = group.flat_map(|c| [part(c, false), part(c, true)]);
+                pairs.extend(self.rayleigh_ritz(&self.orthonormal(parts)));
+            }
+        }
+        Ok(self.as_modes(pairs))
+    }
+
+    /// faer's Krylov–Schur for the `count` eigenvalues of largest magnitude: its eigenvalues
+    /// (largest first) and unit eigenvectors, complex in general.
+    ///
+    /// faer's general `partial_eigen`, not its `partial_self_adjoint_eigen`: the latter hangs
+    /// on clusters of equal eigenvalues. Its restart compacts the locked and retained Ritz
+    /// vectors by copying columns of the small eigenvector matrix Q; a locked one behind a
+    /// retained one is copied over it (`new_modes`), so the restarted basis V = V Q has two
+    /// equal columns and is no longer orthonormal. Its Lanczos step then re-orthogonalises each
+    /// new vector against V in a loop that ends only when every projection is below
+    /// max(j, 8)·ε of the vector, which against a non-orthonormal V it need not reach, and
+    /// that loop never calls the operator. Measured on the bundled three-span bridge, lowest
+    /// 34 asked for: after the first restart max |VᵀV − I| = 1.0 (two equal columns), and the
+    /// 104th application's vector was still not orthogonal after 2,000 passes (2 to 5 before),
+    /// its projections on five mutually overlapping columns stuck at 1.4e-14 to 4.6e-14 of it
+    /// against a bound of 1.2e-14. The general Krylov–Schur reorders its Schur form with
+    /// orthogonal swaps (`reorder_schur`) and copies no column, so its V stays orthonormal and
+    /// the same loop ends as in a plain Lanczos step.
+    fn krylov_schur(
+        &self,
+        count: usize,
+        seed: u64,
+    ) -> Result<(Vec<faer::c64>, faer::Mat<faer::c64>), ModesError> {
+        use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
         let n = self.m.size();
         let params = PartialEigenParams {
             max_restarts: KRYLOV_RESTARTS,
@@ -624,15 +716,15 @@ impl ShiftInvert {
         let mut start = start_vector(n, seed);
         self.project_out(&mut start);
         let v0 = faer::Col::<f64>::from_fn(n, |i| start[i]);
-        let mut vecs = faer::Mat::<f64>::zeros(n, count);
-        let mut vals = vec![0.0; count];
-        let mut mem = faer::dyn_stack::MemBuffer::new(partial_self_adjoint_eigen_scratch(
+        let mut vecs = faer::Mat::<faer::c64>::zeros(n, count);
+        let mut vals = vec![faer::c64::new(0.0, 0.0); count];
+        let mut mem = faer::dyn_stack::MemBuffer::new(partial_eigen_scratch(
             self,
             count,
             faer::Par::Seq,
             params,
         ));
-        let info = partial_self_adjoint_eigen(
+        let info = partial_eigen(
             vecs.as_mut(),
             &mut vals,
             self,
@@ -648,31 +740,89 @@ impl ShiftInvert {
                 wanted: count,
             });
         }
-        // faer returns the largest θ first: ascending ω²
-        let mut shapes = DMatrix::zeros(n, count);
-        let mut eigenvalues = Vec::with_capacity(count);
-        for c in 0..count {
-            if !(vals[c] > 0.0) {
-                // a deflated direction (θ = 0): not a mode
+        Ok((vals, vecs))
+    }
+
+    /// Orthonormal columns spanning `parts`, each orthogonalised twice against the deflated
+    /// modes and the columns before it. A part left with less than `SPAN_DROP` of its norm lies
+    /// in their span already (the imaginary part of a real eigenvector, zero; the conjugate of
+    /// a pair; an eigenvector of a cluster that repeats another) and is dropped.
+    fn orthonormal(&self, parts: impl Iterator<Item = Vec<f64>>) -> DMatrix<f64> {
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        for mut v in parts {
+            let before = norm(&v);
+            if before == 0.0 {
                 continue;
             }
-            let mut phi: Vec<f64> = (0..n).map(|i| vecs[(i, c)]).collect();
-            self.m.solve_lt_in_place(&mut phi);
-            shapes.column_mut(eigenvalues.len()).copy_from_slice(&phi);
-            eigenvalues.push(self.scale / vals[c]);
+            for _ in 0..2 {
+                self.project_out(&mut v);
+                for c in &cols {
+                    let d: f64 = c.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(c).for_each(|(x, ci)| *x -= d * ci);
+                }
+            }
+            let after = norm(&v);
+            if after > SPAN_DROP * before {
+                v.iter_mut().for_each(|x| *x /= after);
+                cols.push(v);
+            }
         }
-        let shapes = shapes.columns(0, eigenvalues.len()).into_owned();
-        Ok(merged(
-            &Modes {
-                eigenvalues,
-                shapes,
-            },
-            &Modes {
-                eigenvalues: vec![],
-                shapes: DMatrix::zeros(n, 0),
-            },
-        ))
+        let n = self.m.size();
+        DMatrix::from_fn(n, cols.len(), |i, c| cols[c][i])
     }
+
+    /// The Ritz pairs (θ, z) of the operator on the span of the orthonormal columns `w` (its
+    /// eigenpairs when that span is invariant), z orthonormal.
+    fn rayleigh_ritz(&self, w: &DMatrix<f64>) -> Vec<(f64, Vec<f64>)> {
+        let (n, r) = w.shape();
+        let mut cw = DMatrix::zeros(n, r);
+        let mut col = vec![0.0; n];
+        for c in 0..r {
+            self.apply_col(w.column(c).as_slice(), &mut col);
+            cw.column_mut(c).copy_from_slice(&col);
+        }
+        let projected = w.transpose() * cw;
+        let projected = (&projected + projected.transpose()) * 0.5;
+        let (thetas, y) = symmetric_eigen(&projected);
+        let z = w * y;
+        (0..r)
+            .map(|c| (thetas[c], z.column(c).iter().copied().collect()))
+            .collect()
+    }
+
+    /// Eigenpairs (θ, z) of the operator, z of unit length, as modes: ω² = s/θ and φ = L⁻ᵀ z
+    /// (mass-normalised: zᵀz = φᵀMφ), ascending; θ = 0 is a deflated direction, not a mode.
+    fn as_modes(&self, mut pairs: Vec<(f64, Vec<f64>)>) -> Modes {
+        pairs.retain(|(theta, _)| *theta > 0.0);
+        // the largest θ first: ascending ω²
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let n = self.m.size();
+        let mut shapes = DMatrix::zeros(n, pairs.len());
+        for (c, (_, z)) in pairs.iter_mut().enumerate() {
+            self.m.solve_lt_in_place(z);
+            shapes.column_mut(c).copy_from_slice(z);
+        }
+        Modes {
+            eigenvalues: pairs.iter().map(|(theta, _)| self.scale / theta).collect(),
+            shapes,
+        }
+    }
+}
+
+/// Runs of consecutive Ritz values (largest first) whose real parts lie within
+/// `RITZ_CLUSTER` of the largest of them apart: a cluster of equal eigenvalues, a complex
+/// pair with its conjugate.
+fn ritz_clusters(vals: &[faer::c64]) -> Vec<std::ops::Range<usize>> {
+    let top = vals.iter().map(|v| v.re.abs()).fold(0.0, f64::max);
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, v) in vals.iter().enumerate() {
+        match runs.last_mut() {
+            Some(run) if (vals[i - 1].re - v.re).abs() <= RITZ_CLUSTER * top => run.end = i + 1,
+            _ => runs.push(i..i + 1),
+        }
+    }
+    runs
 }
 
 impl faer::matrix_free::LinOp<f64> for ShiftInvert {
@@ -749,8 +899,9 @@ fn sparse_lower(k: &SymBand) -> Result<faer::sparse::SparseColMat<usize, f64>, M
 
 /// The subspace iteration of Bathe on the banded factor of K: the lowest `count` modes. The
 /// solver of the set-up before faer's Krylov–Schur, slower (p = 2·count trial vectors, a
-/// dense p × p eigenproblem per iteration) and without a completeness check; kept as the
-/// independent reference the tests compare the Krylov–Schur modes with.
+/// dense p × p eigenproblem per iteration) and without a completeness check of its own; kept
+/// as the independent reference the tests compare the Krylov–Schur modes with, and as the
+/// fallback of `solve` (`lowest_by_subspace_iteration` adds the check).
 pub fn subspace_iteration(k: &SymBand, m: &SymBand, count: usize) -> Result<Modes, ModesError> {
     let n = k.size();
     let p = (2 * count).max(count + 8).min(n);
@@ -1033,6 +1184,113 @@ mod tests {
     }
 
     #[test]
+    fn searches_that_prove_no_complete_set_fall_back_to_the_subspace_iteration() {
+        // The third mode is deflated out of the operator and no further search is allowed, so
+        // the Krylov–Schur cannot find it; the fallback must, for either target.
+        let n = 800;
+        let (k, m) = consistent_bars(n, 1);
+        let th = 3.0 * std::f64::consts::PI / (n + 1) as f64;
+        let shape: Vec<f64> = (0..n).map(|i| ((i + 1) as f64 * th).sin()).collect();
+        let scale = m_dot(&m, &shape, &shape).sqrt();
+        let hidden = DMatrix::from_fn(n, 1, |i, _| shape[i] / scale);
+        let cut = 0.5 * (bar_eigenvalue(6, n) + bar_eigenvalue(7, n));
+        let below_cut = target(&k, &m, cut, 80).unwrap();
+        for (target, count) in [(below_cut, 6), (Target::Lowest { count: 4 }, 4)] {
+            let mut op = ShiftInvert::new(&k, &m).unwrap();
+            op.deflate(&hidden);
+            let (modes, solver) = solve(&k, &m, target, &mut op, 0).unwrap();
+            assert_eq!(solver, Solver::SubspaceIteration, "{target:?}");
+            assert_eq!(modes.len(), count);
+            for j in 0..count {
+                let exact = bar_eigenvalue(j + 1, n);
+                let got = modes.eigenvalues[j];
+                assert!(((got - exact) / exact).abs() < 1e-9, "mode {j}: {got}");
+            }
+            // with one deflated search allowed, the Krylov–Schur finds the hidden mode itself
+            let mut op = ShiftInvert::new(&k, &m).unwrap();
+            op.deflate(&hidden);
+            let (again, solver) = solve(&k, &m, target, &mut op, 1).unwrap();
+            assert_eq!(solver, Solver::KrylovSchur, "{target:?}");
+            for j in 0..count {
+                let d = m_dot(
+                    &m,
+                    modes.shapes.column(j).as_slice(),
+                    again.shapes.column(j).as_slice(),
+                );
+                assert!(d * d > 1.0 - 1e-9, "mode {j}: MAC {}", d * d);
+            }
+        }
+    }
+
+    #[test]
+    fn the_rayleigh_ritz_step_separates_a_mixed_basis_of_two_clusters() {
+        // Two identical bars: the first eigenvalue twice, the second twice. A basis of those
+        // four eigenvectors mixed across both clusters, one direction given twice and one
+        // with an imaginary-part-like zero vector, must give the four exact eigenpairs.
+        let nodes = 500;
+        let (k, m) = consistent_bars(nodes, 2);
+        let n = 2 * nodes;
+        let op = ShiftInvert::new(&k, &m).unwrap();
+        let z_of = |j: usize, bar: usize| {
+            let th = j as f64 * std::f64::consts::PI / (nodes + 1) as f64;
+            let mut phi = vec![0.0; n];
+            for i in 0..nodes {
+                phi[bar * nodes + i] = ((i + 1) as f64 * th).sin();
+            }
+            let mut z = vec![0.0; n];
+            op.m.mul_lt(&phi, &mut z);
+            let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt();
+            z.iter().map(|x| x / norm).collect::<Vec<f64>>()
+        };
+        let e = [z_of(1, 0), z_of(1, 1), z_of(2, 0), z_of(2, 1)];
+        let mix = |c: [f64; 4]| -> Vec<f64> {
+            (0..n)
+                .map(|i| (0..4).map(|j| c[j] * e[j][i]).sum())
+                .collect()
+        };
+        let parts = vec![
+            mix([1.0, 0.5, 0.3, 0.0]),
+            vec![0.0; n],
+            mix([0.2, -1.0, 0.0, 0.7]),
+            mix([2.0, 1.0, 0.6, 0.0]),
+            mix([0.0, 0.3, 1.0, 1.0]),
+            mix([0.5, 0.0, -1.0, 0.4]),
+        ];
+        let basis = op.orthonormal(parts.into_iter());
+        assert_eq!(basis.ncols(), 4, "the copy and the zero vector are dropped");
+        let modes = op.as_modes(op.rayleigh_ritz(&basis));
+        assert_eq!(modes.len(), 4);
+        for j in 0..4 {
+            let exact = bar_eigenvalue(j / 2 + 1, nodes);
+            let got = modes.eigenvalues[j];
+            // 1e-10: the closed form's 1 − cos θ loses 6e-12 to cancellation itself
+            assert!(
+                ((got - exact) / exact).abs() < 1e-10,
+                "mode {j}: {got} vs {exact}"
+            );
+            // an eigenvector, not a mixture across the clusters
+            let phi = modes.shapes.column(j);
+            let (mut kphi, mut mphi) = (vec![0.0; n], vec![0.0; n]);
+            k.mul_vec(phi.as_slice(), &mut kphi);
+            m.mul_vec(phi.as_slice(), &mut mphi);
+            let residual: f64 = kphi
+                .iter()
+                .zip(&mphi)
+                .map(|(a, b)| (a - got * b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let scale = kphi.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(residual < 1e-10 * scale, "mode {j}: residual {residual:e}");
+            for i in 0..=j {
+                let (a, b) = (modes.shapes.column(i), modes.shapes.column(j));
+                let d = m_dot(&m, a.as_slice(), b.as_slice());
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((d - want).abs() < 1e-12, "φ{i}ᵀMφ{j} = {d}");
+            }
+        }
+    }
+
+    #[test]
     fn repeated_eigenvalues_are_all_found() {
         // Two identical uncoupled bars: every eigenvalue twice. A Krylov space holds one
         // vector of each two-dimensional eigenspace in exact arithmetic; round-off or the
@@ -1061,7 +1319,8 @@ mod tests {
     #[test]
     fn copies_and_unconverged_ritz_pairs_are_not_kept() {
         // Modes of a bar, as a search might return them: the second twice (a copy, as faer's
-        // Krylov–Schur returns within a cluster), the third perturbed (not converged).
+        // self-adjoint Krylov–Schur returned within a cluster), the third perturbed (not
+        // converged).
         let n = 800;
         let (k, m) = consistent_bars(n, 1);
         let exact = modes_below(

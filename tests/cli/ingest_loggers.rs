@@ -560,6 +560,30 @@ fn a_day_long_record_with_five_crossings_gives_five_runs() {
     );
 }
 
+/// The bundled campaign's directory holds an ERD road profile beside the loggers' files:
+/// `init` must not read it as data (it failed on its header), and names it in a
+/// `[[road_profile]]` entry.
+#[test]
+fn init_leaves_road_profiles_to_the_road_profile_table() {
+    let tmp = TempDir::new("init-erd");
+    let dir = tmp.join("c");
+    crate::support::copy_dir(
+        &crate::support::root().join("recordings/cypress-bayou"),
+        &dir,
+    );
+    std::fs::remove_file(dir.join("campaign.toml")).unwrap();
+    let o = bridgebounds(&["init", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = std::fs::read_to_string(dir.join("campaign.toml")).unwrap();
+    assert_eq!(s.matches("[[run]]").count(), 4, "{s}");
+    assert!(!s.contains("lane1.erd\"\nformat = \"csv"), "{s}");
+    assert!(
+        s.contains("[[road_profile]]\npath = \"profile/lane1.erd\"\nformat = \"erd\""),
+        "{s}"
+    );
+    toml::from_str::<toml::Value>(&s).expect("the skeleton is TOML");
+}
+
 #[test]
 fn init_sniffs_the_cdaq_layout_and_refuses_to_overwrite() {
     let tmp = TempDir::new("init-cdaq");

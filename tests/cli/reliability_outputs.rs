@@ -54,24 +54,78 @@ fn campaign_run() -> &'static (PathBuf, PathBuf) {
     })
 }
 
-#[test]
-fn closed_stdout_ends_quietly() {
-    let dir = TempDir::new("epipe");
-    let mcap = crate::support::ingest_fixture(&dir);
+/// Runs the binary with `args` and a standard output whose reader has gone (every write
+/// gets EPIPE).
+fn with_closed_stdout(args: &[&str]) -> Output {
     let mut fds = [0i32; 2];
     // SAFETY: a fresh pipe; the read end is closed at once, so every write gets EPIPE.
     assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
     unsafe { libc::close(fds[0]) };
     use std::os::fd::FromRawFd;
     let write_end = unsafe { std::os::fd::OwnedFd::from_raw_fd(fds[1]) };
-    let o = Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
-        .args(["info", mcap.to_str().unwrap(), "--full"])
+    Command::new(env!("CARGO_BIN_EXE_bridgebounds"))
+        .args(args)
         .stdout(Stdio::from(write_end))
         .stderr(Stdio::piped())
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn closed_stdout_ends_quietly() {
+    let dir = TempDir::new("epipe");
+    let mcap = crate::support::ingest_fixture(&dir);
+    let o = with_closed_stdout(&["info", mcap.to_str().unwrap(), "--full"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(o.stderr.is_empty(), "{}", stderr(&o));
+}
+
+/// `check --json … | head` must not make a failing campaign exit 0 (the code of a pass), nor
+/// leave its files unwritten.
+#[test]
+fn closed_stdout_keeps_the_verdict_and_the_outputs() {
+    let (_, out) = campaign_run();
+    let dir = TempDir::new("epipe-check");
+    let b = out.join("campaign.bounds.mcap");
+    let junit = dir.join("j.xml");
+    for json in [true, false] {
+        let mut args = vec![
+            "check",
+            b.to_str().unwrap(),
+            "--junit",
+            junit.to_str().unwrap(),
+        ];
+        args.extend(["--force"]);
+        if json {
+            args.push("--json");
+        }
+        let o = with_closed_stdout(&args);
+        assert_eq!(o.status.code(), Some(1), "json {json}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+        let written = std::fs::read_to_string(&junit).unwrap();
+        assert!(written.contains("<failure"), "{written}");
+        std::fs::remove_file(&junit).unwrap();
+    }
+}
+
+/// Two outputs of one command naming one file: the second would silently replace the first.
+#[test]
+fn two_outputs_on_one_file_are_refused() {
+    let (_, out) = campaign_run();
+    let dir = TempDir::new("same-outputs");
+    let b = out.join("campaign.bounds.mcap");
+    let x = dir.join("r.x");
+    let alias = dir.join(".").join("r.x");
+    let o = bridgebounds(&[
+        "check",
+        b.to_str().unwrap(),
+        "--html",
+        x.to_str().unwrap(),
+        "--junit",
+        alias.to_str().unwrap(),
+    ]);
+    refused(&o, &["the same file", "r.x"]);
+    assert!(!x.exists(), "an output was written");
 }
 
 #[test]

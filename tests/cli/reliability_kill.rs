@@ -33,13 +33,15 @@ fn temps_in(dir: &Path) -> Vec<String> {
 }
 
 /// Kills `args` `rounds` times at random points with `signal`; `read` returns the output's
-/// bytes. Returns how many kills landed before the child finished.
+/// bytes, `whole` tells a complete output of a writer killed after its rename from a torn
+/// one (for outputs whose bytes differ from run to run; `|_| false` where they do not).
+/// Returns how many kills landed before the child finished.
 fn kill_rounds(
     dir: &Path,
     args: &[&str],
     signal: i32,
     rounds: usize,
-    read: &dyn Fn() -> Vec<u8>,
+    (read, whole): (&dyn Fn() -> Vec<u8>, &dyn Fn(&[u8]) -> bool),
 ) -> usize {
     let t0 = Instant::now();
     let st = spawn(args).wait().unwrap();
@@ -58,9 +60,10 @@ fn kill_rounds(
         if st.signal() == Some(signal) || st.code() == Some(128 + signal) {
             killed += 1;
             assert!(
-                now == previous,
+                now == previous || whole(&now),
                 "{args:?}: the output changed under a killed writer"
             );
+            previous = now;
             if signal != libc::SIGKILL {
                 assert!(
                     temps_in(dir).is_empty(),
@@ -98,8 +101,8 @@ fn killed_ingest_leaves_the_old_output() {
         "-q",
     ];
     let read = || std::fs::read(&out).unwrap();
-    let k9 = kill_rounds(tmp.path(), &args, libc::SIGKILL, 6, &read);
-    let k15 = kill_rounds(tmp.path(), &args, libc::SIGTERM, 6, &read);
+    let k9 = kill_rounds(tmp.path(), &args, libc::SIGKILL, 6, (&read, &|_| false));
+    let k15 = kill_rounds(tmp.path(), &args, libc::SIGTERM, 6, (&read, &|_| false));
     assert!(k9 + k15 > 0, "no kill landed while ingest ran");
 }
 
@@ -122,8 +125,8 @@ fn killed_run_leaves_the_old_directory() {
         v
     };
     // Few rounds: each is a whole run (ingest, predict, check).
-    let killed = kill_rounds(tmp.path(), &args, libc::SIGKILL, 2, &read)
-        + kill_rounds(tmp.path(), &args, libc::SIGTERM, 1, &read);
+    let killed = kill_rounds(tmp.path(), &args, libc::SIGKILL, 2, (&read, &|_| false))
+        + kill_rounds(tmp.path(), &args, libc::SIGTERM, 1, (&read, &|_| false));
     assert!(killed > 0);
 }
 
@@ -147,7 +150,11 @@ fn killed_export_leaves_the_old_rrd() {
         "--force",
     ];
     let read = || std::fs::read(&rrd).unwrap();
-    let killed = kill_rounds(tmp.path(), &args, libc::SIGKILL, 4, &read)
-        + kill_rounds(tmp.path(), &args, libc::SIGTERM, 4, &read);
+    // Two exports differ (the recording's id and times); a whole .rrd ends with the footer
+    // Rerun writes last, a torn one does not.
+    let whole = |b: &[u8]| b.ends_with(b"RRF2FOOT\x01\x00\x00\x00");
+    assert!(whole(&std::fs::read(out.join("campaign.rrd")).unwrap()));
+    let killed = kill_rounds(tmp.path(), &args, libc::SIGKILL, 4, (&read, &whole))
+        + kill_rounds(tmp.path(), &args, libc::SIGTERM, 4, (&read, &whole));
     assert!(killed > 0);
 }

@@ -252,6 +252,15 @@ fn raw(name: &str) -> Vec<u8> {
 }
 
 /// The verdict in a line `run ID: VERDICT…`.
+/// The (run, verdict) of every verdict line of a watch's standard output, in order.
+fn verdict_lines_of(stdout: &[String]) -> Vec<(String, String)> {
+    stdout
+        .iter()
+        .filter(|l| l.starts_with("run "))
+        .map(|l| verdict_of(l))
+        .collect()
+}
+
 fn verdict_of(line: &str) -> (String, String) {
     let rest = line.strip_prefix("run ").unwrap();
     let (id, tail) = rest.split_once(": ").unwrap();
@@ -503,11 +512,7 @@ fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
     write_chunked(&files, 25, &[(run1_lines[0], n[0]), (run1_lines[1], n[1])]);
     w.wait_for(true, "run run2:", LONG);
     let (code, stdout, stderr) = w.finish();
-    let got: Vec<(String, String)> = stdout
-        .iter()
-        .filter(|l| l.starts_with("run "))
-        .map(|l| verdict_of(l))
-        .collect();
+    let got = verdict_lines_of(&stdout);
     // `run` on the finished folder.
     let reference = run_verdicts(&c, &t.join("ref"));
     assert_eq!(got, reference, "{}", stderr.join("\n"));
@@ -664,11 +669,7 @@ fn a_tob1_record_growing_by_appends_cut_mid_record_is_judged_as_the_finished_fil
     );
     w.wait_for(true, "run run2:", LONG);
     let (code, stdout, stderr) = w.finish();
-    let got: Vec<(String, String)> = stdout
-        .iter()
-        .filter(|l| l.starts_with("run "))
-        .map(|l| verdict_of(l))
-        .collect();
+    let got = verdict_lines_of(&stdout);
     let reference = run_verdicts(&c, &t.join("ref"));
     assert_eq!(got, reference, "{}", stderr.join("\n"));
     assert_eq!(
@@ -855,11 +856,7 @@ fn a_record_growing_faster_than_an_ingest_never_holds_a_run_back() {
         "{rows} rows: the logger went on past run 2"
     );
     let (code, stdout, stderr) = w.finish();
-    let got: Vec<(String, String)> = stdout
-        .iter()
-        .filter(|l| l.starts_with("run "))
-        .map(|l| verdict_of(l))
-        .collect();
+    let got = verdict_lines_of(&stdout);
     // `run` on the finished folder: the same verdicts, each run judged once, in order.
     let reference = run_verdicts(&c, &t.join("ref"));
     assert_eq!(
@@ -1159,11 +1156,7 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
     // once the record has settled at the end of the watch.
     w.wait_for(true, "run day-4:", LONG);
     let (code, stdout, stderr) = w.finish();
-    let got: Vec<(String, String)> = stdout
-        .iter()
-        .filter(|l| l.starts_with("run "))
-        .map(|l| verdict_of(l))
-        .collect();
+    let got = verdict_lines_of(&stdout);
     let ids: Vec<&str> = got.iter().map(|(id, _)| id.as_str()).collect();
     assert_eq!(
         ids,

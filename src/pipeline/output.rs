@@ -37,6 +37,8 @@ pub enum OutputError {
     SameAsInput { output: String, input: String },
     #[error("refusing to write {path}: it exists and is {what}, not a regular file")]
     NotRegular { path: String, what: &'static str },
+    #[error("refusing to write the directory {path}: it exists and is {what}, not a directory")]
+    NotDirectory { path: String, what: &'static str },
     #[error("{path} exists; pass --force to overwrite it")]
     Exists { path: String },
     #[error("cannot write {path}: the directory {dir} does not exist")]
@@ -506,8 +508,12 @@ impl AtomicDir {
         let shown = dest.display().to_string();
         if let Ok(m) = std::fs::symlink_metadata(dest) {
             if !m.is_dir() {
-                let what = non_regular_kind(&m.file_type()).unwrap_or("a file");
-                return Err(OutputError::NotRegular { path: shown, what });
+                let what = if m.file_type().is_symlink() {
+                    "a symbolic link"
+                } else {
+                    non_regular_kind(&m.file_type()).unwrap_or("a file")
+                };
+                return Err(OutputError::NotDirectory { path: shown, what });
             }
             check_holds_no_input(dest, inputs)?;
             if !force {
@@ -659,6 +665,20 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn a_directory_output_that_is_a_file_says_so() {
+        let d = tmpdir("not-dir");
+        let f = d.join("in.mcap");
+        std::fs::write(&f, b"x").unwrap();
+        let Err(e) = AtomicDir::create(&f, &[], &[], true) else {
+            panic!("a file was taken for an output directory");
+        };
+        assert!(matches!(e, OutputError::NotDirectory { .. }), "{e}");
+        assert!(e.to_string().contains("is a file, not a directory"), "{e}");
+        assert_eq!(std::fs::read(&f).unwrap(), b"x");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]

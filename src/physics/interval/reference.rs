@@ -373,12 +373,8 @@ pub fn parse_subintervals(
         let (k, l) = rest
             .split_once(':')
             .ok_or_else(|| format!("`{s}`: expected auto:K:L"))?;
-        let k: usize = k
-            .parse()
-            .map_err(|_| format!("`{s}`: K `{k}` is not a number"))?;
-        let l: usize = l
-            .parse()
-            .map_err(|_| format!("`{s}`: L `{l}` is not a number"))?;
+        let k = whole_count(k, s, "K")?;
+        let l = whole_count(l, s, "L")?;
         if l == 0 {
             return Err(format!(
                 "`{s}`: the number of subintervals must be at least 1"
@@ -411,15 +407,24 @@ fn peak_contribution_scores(model: &ParametricModel, iam: &IamResult) -> Vec<f64
     score
 }
 
+/// A count of a subinterval request (`what` of `request`): a whole number, said so when it is
+/// negative, fractional or past what a count can hold.
+fn whole_count(text: &str, request: &str, what: &str) -> Result<usize, String> {
+    text.trim().parse::<usize>().map_err(|e| match e.kind() {
+        std::num::IntErrorKind::PosOverflow => {
+            format!("`{request}`: {what} `{text}` is too large")
+        }
+        _ => format!("`{request}`: {what} `{text}` is not a whole number (1, 2, 3, …)"),
+    })
+}
+
 /// One `NAME:L` of a subinterval request: the parameter (by name or label) and L ≥ 1.
 fn named_subintervals(part: &str, model: &ParametricModel) -> Result<(usize, usize), String> {
     let (name, l) = part
         .trim()
         .rsplit_once(':')
         .ok_or_else(|| format!("`{part}`: expected NAME:L"))?;
-    let l: usize = l
-        .parse()
-        .map_err(|_| format!("`{part}`: `{l}` is not a number"))?;
+    let l = whole_count(l, part, "L")?;
     if l == 0 {
         return Err(format!(
             "`{part}`: the number of subintervals must be at least 1"
@@ -441,4 +446,20 @@ fn named_subintervals(part: &str, model: &ParametricModel) -> Result<(usize, usi
             )
         })?;
     Ok((i, l))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subinterval_counts_say_what_is_wrong_with_them() {
+        assert_eq!(whole_count(" 3", "auto:3:2", "K"), Ok(3));
+        let e = whole_count("-1", "auto:-1:2", "K").unwrap_err();
+        assert!(e.contains("K `-1` is not a whole number"), "{e}");
+        let e = whole_count("2.5", "girder.E:2.5", "L").unwrap_err();
+        assert!(e.contains("not a whole number"), "{e}");
+        let e = whole_count("99999999999999999999", "auto:99999999999999999999:2", "K");
+        assert!(e.unwrap_err().contains("is too large"));
+    }
 }

@@ -85,7 +85,7 @@ pub fn run(args: InitArgs) -> Result<ExitCode> {
         .ok()
         .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
         .unwrap_or_else(|| "campaign".into());
-    let profiles = sniff::road_profiles(&args.dir)?;
+    let profiles = sniff::road_profiles(&args.dir, &inputs)?;
     let text = sniff::skeleton(&name, &files, req.as_ref()) + &sniff::road_profile_block(&profiles);
     super::write_output(&out, text.as_bytes(), &inputs, args.force)?;
     for f in &files {

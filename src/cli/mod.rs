@@ -37,7 +37,10 @@ pub fn precheck(outputs: &[PathBuf], inputs: &[PathBuf], force: bool) -> Result<
         bridgebounds::output::check_output(o, inputs, force)?;
     }
     for (i, a) in outputs.iter().enumerate() {
-        if let Some(b) = outputs[..i].iter().find(|b| same_path(a, b)) {
+        if let Some(b) = outputs[..i]
+            .iter()
+            .find(|b| bridgebounds::output::same_destination(a, b))
+        {
             anyhow::bail!(
                 "outputs {} and {} are the same file: give each output a path of its own",
                 b.display(),
@@ -46,31 +49,6 @@ pub fn precheck(outputs: &[PathBuf], inputs: &[PathBuf], force: bool) -> Result<
         }
     }
     Ok(())
-}
-
-/// True when `a` and `b` name one file: the same file name in directories that resolve to
-/// the same directory (`./x`, `d/../x`, a symlinked directory), or hard links of one file.
-fn same_path(a: &Path, b: &Path) -> bool {
-    if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::MetadataExt;
-            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
-        }
-        #[cfg(not(unix))]
-        let _ = (ma, mb);
-    }
-    let resolved = |p: &Path| {
-        let dir = match p.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        (
-            std::fs::canonicalize(&dir).unwrap_or(dir),
-            p.file_name().map(|n| n.to_owned()),
-        )
-    };
-    resolved(a) == resolved(b)
 }
 
 /// Writes `text` to standard output. A closed standard output (EPIPE: the reader, e.g.

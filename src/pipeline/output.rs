@@ -108,6 +108,20 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// True when the outputs `a` and `b` are one destination: the same file ([`same_file`]),
+/// or, for paths not created yet, the same name in directories that resolve to one (`./x`,
+/// `d/../x`, a symlinked directory).
+pub fn same_destination(a: &Path, b: &Path) -> bool {
+    let resolved = |p: &Path| {
+        let dir = parent_dir(p);
+        (
+            dir.canonicalize().unwrap_or(dir),
+            p.file_name().map(|n| n.to_owned()),
+        )
+    };
+    same_file(a, b) || resolved(a) == resolved(b)
+}
+
 /// The directory an output goes into (`.` for a bare file name).
 pub fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {

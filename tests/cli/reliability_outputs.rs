@@ -94,8 +94,8 @@ fn closed_stdout_keeps_the_verdict_and_the_outputs() {
             b.to_str().unwrap(),
             "--junit",
             junit.to_str().unwrap(),
+            "--force",
         ];
-        args.extend(["--force"]);
         if json {
             args.push("--json");
         }

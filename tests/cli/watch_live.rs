@@ -252,6 +252,26 @@ fn raw(name: &str) -> Vec<u8> {
 }
 
 /// The verdict in a line `run ID: VERDICT…`.
+/// `run` on the finished folder `campaign` (into `ref_dir`): its verdicts, which must be the
+/// bundled campaign's (run 1 passes, run 2 fails: `why` says why they are), and the watch's
+/// verdict lines `got` equal to them.
+fn judged_as_run(
+    got: &[(String, String)],
+    campaign: &Path,
+    ref_dir: &Path,
+    stderr: &[String],
+    why: &str,
+) -> Vec<(String, String)> {
+    let reference = run_verdicts(campaign, ref_dir);
+    let bundled: Vec<(String, String)> = vec![
+        ("run1".into(), "pass".into()),
+        ("run2".into(), "fail".into()),
+    ];
+    assert_eq!(reference, bundled, "{why}");
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    reference
+}
+
 /// The (run, verdict) of every verdict line of a watch's standard output, in order.
 fn verdict_lines_of(stdout: &[String]) -> Vec<(String, String)> {
     stdout
@@ -513,16 +533,7 @@ fn a_continuous_record_growing_by_appends_is_cut_into_its_runs_as_they_end() {
     w.wait_for(true, "run run2:", LONG);
     let (code, stdout, stderr) = w.finish();
     let got = verdict_lines_of(&stdout);
-    // `run` on the finished folder.
-    let reference = run_verdicts(&c, &t.join("ref"));
-    assert_eq!(got, reference, "{}", stderr.join("\n"));
-    assert_eq!(
-        reference,
-        vec![
-            ("run1".into(), "pass".into()),
-            ("run2".into(), "fail".into())
-        ]
-    );
+    judged_as_run(&got, &c, &t.join("ref"), &stderr, "the bundled verdicts");
     same_outputs_as_run(&out, &t.join("ref"));
     assert_eq!(code, 1);
     no_temporaries(&t.0);
@@ -670,15 +681,12 @@ fn a_tob1_record_growing_by_appends_cut_mid_record_is_judged_as_the_finished_fil
     w.wait_for(true, "run run2:", LONG);
     let (code, stdout, stderr) = w.finish();
     let got = verdict_lines_of(&stdout);
-    let reference = run_verdicts(&c, &t.join("ref"));
-    assert_eq!(got, reference, "{}", stderr.join("\n"));
-    assert_eq!(
-        reference,
-        vec![
-            ("run1".into(), "pass".into()),
-            ("run2".into(), "fail".into())
-        ],
-        "the TOB1 records hold the TOA5 rows' values"
+    judged_as_run(
+        &got,
+        &c,
+        &t.join("ref"),
+        &stderr,
+        "the TOB1 records hold the TOA5 rows' values",
     );
     same_outputs_as_run(&out, &t.join("ref"));
     assert_eq!(code, 1);
@@ -858,15 +866,7 @@ fn a_record_growing_faster_than_an_ingest_never_holds_a_run_back() {
     let (code, stdout, stderr) = w.finish();
     let got = verdict_lines_of(&stdout);
     // `run` on the finished folder: the same verdicts, each run judged once, in order.
-    let reference = run_verdicts(&c, &t.join("ref"));
-    assert_eq!(
-        reference,
-        vec![
-            ("run1".into(), "pass".into()),
-            ("run2".into(), "fail".into())
-        ]
-    );
-    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    let reference = judged_as_run(&got, &c, &t.join("ref"), &stderr, "the bundled verdicts");
     assert_eq!(verdicts(&out.join("check.json")), reference);
     assert!(
         !stderr.iter().any(|l| l.contains("changed while it was")),

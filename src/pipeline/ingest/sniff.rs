@@ -789,15 +789,16 @@ pub fn candidate_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 /// The first bytes of an ERD road-profile file.
 const ERD_MAGIC: &[u8] = b"ERDFILE";
 
-/// The ERD road profiles among the files of `dir` (paths relative to it, sorted).
-pub fn road_profiles(dir: &Path) -> std::io::Result<Vec<String>> {
+/// The ERD road profiles among `files` ([`candidate_files`] of `dir`), as paths relative
+/// to `dir`.
+pub fn road_profiles(dir: &Path, files: &[PathBuf]) -> std::io::Result<Vec<String>> {
     let mut out = Vec::new();
-    for p in candidate_files(dir)? {
-        let (head, _) = read_prefix(&p, ERD_MAGIC.len())?;
+    for p in files {
+        let (head, _) = read_prefix(p, ERD_MAGIC.len())?;
         if head.starts_with(ERD_MAGIC) {
             let rel = p
                 .strip_prefix(dir)
-                .unwrap_or(&p)
+                .unwrap_or(p)
                 .to_string_lossy()
                 .replace('\\', "/");
             out.push(rel);

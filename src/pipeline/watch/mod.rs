@@ -896,15 +896,11 @@ impl Watch<'_> {
         self.order_outcomes(&reader);
         let report = self.finish_outputs(&reader, work, None, on)?;
         give_verdicts(&todo, &report, None, on);
-        let before = verdict.runs.iter().find(|c| c.run == run.id);
-        let now = report.runs.iter().find(|c| c.run == run.id);
-        if before.map(|c| &c.verdict) != now.map(|c| &c.verdict) {
-            on(Event::Progress(&format!(
-                "watch: run {}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",
-                run.id,
-                now.map_or("nothing", |c| c.verdict.as_str()),
-                before.map_or("nothing", |c| c.verdict.as_str())
-            )));
+        let verdict_in =
+            |r: &CheckReport| r.runs.iter().find(|c| c.run == run.id).map(|c| c.verdict);
+        if let Some(line) = writer::disagreement(&run.id, verdict_in(verdict), verdict_in(&report))
+        {
+            on(Event::Progress(&line));
         }
         let judged_alone: Vec<RunRecord> = alone
             .iter()

@@ -306,12 +306,8 @@ fn outputs(
     )
     .map_err(|e| named(&e))?;
     let now = report.runs.iter().find(|c| c.run == run).map(|c| c.verdict);
-    if again.is_some() && now != verdict {
-        lines.push(format!(
-            "watch: run {run}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",
-            now.map_or("nothing", |v| v.as_str()),
-            verdict.map_or("nothing", |v| v.as_str())
-        ));
+    if again.is_some() {
+        lines.extend(disagreement(&run, verdict, now));
     }
     drop((reader, predictor));
     dir.commit().map_err(|e| e.to_string())?;
@@ -351,6 +347,22 @@ fn predict_again(
     outcomes.retain(|x| x.record.run_id != rec.id);
     outcomes.push(o.clone());
     Ok(Some(o))
+}
+
+/// The line saying that the check of the outputs of all the runs judged gives `run` another
+/// verdict (`all`) than the run judged alone did (`alone`), or `None` when they agree.
+pub(super) fn disagreement(
+    run: &str,
+    alone: Option<Verdict>,
+    all: Option<Verdict>,
+) -> Option<String> {
+    (alone != all).then(|| {
+        format!(
+            "watch: run {run}: the check of the outputs gives {} where the run alone gave {} (check.json holds the former)",
+            all.map_or("nothing", |v| v.as_str()),
+            alone.map_or("nothing", |v| v.as_str())
+        )
+    })
 }
 
 /// Puts `outcomes` in the order of the runs of `reader` (the manifest's), without the runs

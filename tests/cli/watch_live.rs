@@ -1097,8 +1097,16 @@ plan = [{{ id = "first", description = "the first crossing of the plan" }}]
 /// Appends crossing `k`'s rows to the day's two files in 40 chunks, one every 60 ms (the
 /// files never rest for the settle time while the day goes on).
 fn append_crossing(dir: &Path, pieces: &[[Vec<u8>; 2]], k: usize) {
-    let files = ["raw/day_deflection.dat", "raw/day_strain.csv"];
-    let lines: Vec<Vec<&[u8]>> = pieces[k]
+    append_pieces(
+        dir,
+        ["raw/day_deflection.dat", "raw/day_strain.csv"],
+        &pieces[k],
+    );
+}
+
+/// Appends `pieces` to `files` in 40 chunks, one every 60 ms.
+fn append_pieces(dir: &Path, files: [&str; 2], pieces: &[Vec<u8>; 2]) {
+    let lines: Vec<Vec<&[u8]>> = pieces
         .iter()
         .map(|b| b.split_inclusive(|&c| c == b'\n').collect())
         .collect();
@@ -1189,4 +1197,126 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
         ];
         rrd_check(&t.join("live.rrd"), &ids, &live);
     }
+}
+
+/// The detected day with its strain file in long format (`time,sensor,value`, a line per
+/// sample, in time order) as the record's first file, searched by the summed response of
+/// its seven channels: G3-S misses one sample in 13 and 2 s in its second crossing, and
+/// G5-S is stamped 3 ms after the others, so no two channels have the same length and
+/// only G1-S, G2-S, G4-S, G6-S and G7-S share their instants. Gives the manifest and the
+/// pieces (strain, deflection) per crossing.
+fn long_detected_day(dir: &Path) -> (String, Vec<[Vec<u8>; 2]>) {
+    let (manifest, pieces) = detected_day(dir);
+    let mut sample = 0usize;
+    let long: Vec<[Vec<u8>; 2]> = pieces
+        .iter()
+        .enumerate()
+        .map(|(k, [defl, strain])| {
+            let mut out = String::new();
+            if k == 0 {
+                out.push_str("time,sensor,value\n");
+            }
+            let text = std::str::from_utf8(strain).unwrap();
+            for line in text.lines().filter(|l| !l.starts_with("time")) {
+                let cells: Vec<&str> = line.split(',').collect();
+                let t: f64 = cells[0].parse().unwrap();
+                for g in 1..=7 {
+                    let gap = k == 1 && (6.0..8.0).contains(&(t % DAY_STEP_S as f64));
+                    if g == 3 && (sample % 13 == 5 || gap) {
+                        continue;
+                    }
+                    let stamp = if g == 5 { t + 0.003 } else { t };
+                    out.push_str(&format!("{stamp:.3},G{g}-S,{}\n", cells[g]));
+                }
+                sample += 1;
+            }
+            [out.into_bytes(), defl.clone()]
+        })
+        .collect();
+    let old = manifest[manifest.find("[[record]]").unwrap()..]
+        .split("[[road_profile]]")
+        .next()
+        .unwrap()
+        .to_string();
+    let cols = (1..=7)
+        .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
+        .collect::<String>();
+    let record = format!(
+        r#"[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-long"
+time_format = "relative-s"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV"]
+[record.file.columns]
+{cols}[record.detect]
+channel = "sum"
+threshold = 60
+pre_s = 5.5
+post_s = 1.8
+baseline_s = 4
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+plan = [{{ id = "first", description = "the first crossing of the plan" }}]
+
+"#
+    );
+    let manifest = manifest.replace(&old, &record);
+    std::fs::write(dir.join("campaign.toml"), &manifest).unwrap();
+    (manifest, long)
+}
+
+/// Appends crossing `k`'s lines to the long strain file and the deflection file.
+fn append_long_crossing(dir: &Path, pieces: &[[Vec<u8>; 2]], k: usize) {
+    append_pieces(
+        dir,
+        ["raw/day_strain.csv", "raw/day_deflection.dat"],
+        &pieces[k],
+    );
+}
+
+#[test]
+fn crossings_of_the_summed_response_of_a_growing_long_file_are_judged_while_it_grows() {
+    let t = TempDir::new("detected-long");
+    let c = t.join("campaign");
+    let (_, pieces) = long_detected_day(&c);
+    let out = t.join("out");
+    let mut w = Watcher::start_with(&c, &out, "600", &["--until-complete"]);
+    append_long_crossing(&c, &pieces, 0);
+    append_long_crossing(&c, &pieces, 1);
+    // The first crossing is judged while the record grows: the rows of a long file are
+    // taken once the lead channel is two samples past them, whatever its companions'
+    // lengths (it used to wait for the finished file).
+    w.wait_for(true, "run first:", LONG);
+    append_long_crossing(&c, &pieces, 2);
+    w.wait_for(true, "run day-2:", LONG);
+    append_long_crossing(&c, &pieces, 3);
+    append_long_crossing(&c, &pieces, 4);
+    w.wait_for(true, "run day-4:", LONG);
+    let (code, stdout, stderr) = w.finish();
+    let got = verdict_lines_of(&stdout);
+    let ids: Vec<&str> = got.iter().map(|(id, _)| id.as_str()).collect();
+    assert_eq!(
+        ids,
+        ["first", "day-2", "day-3", "day-4"],
+        "{}",
+        stderr.join("\n")
+    );
+    let reference = run_verdicts(&c, &t.join("ref"));
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(verdicts(&out.join("check.json")), reference);
+    let fails = reference.iter().filter(|(_, v)| v == "fail").count();
+    assert_eq!(code, if fails > 0 { 1 } else { 0 });
+    assert!(
+        !stderr.iter().any(|l| l.contains("not in time order")),
+        "{}",
+        stderr.join("\n")
+    );
+    no_temporaries(&t.0);
 }

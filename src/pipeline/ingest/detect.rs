@@ -29,6 +29,7 @@
 //! detection rule and samples; it must not know raw formats (files are read through
 //! [`super::read::read_streamed`]), the MCAP layout or any physics.
 
+use super::rows::{in_row, SampleSource};
 use super::threshold::{noise_sigma, spec_of, DetectSpec, Detection};
 use crate::campaign::{Campaign, Record, SensorSeries};
 use crate::store::spill::{SpillFile, SpillWriter};
@@ -122,6 +123,7 @@ struct Running {
 }
 
 /// Detection over samples streamed in time order; see the module documentation.
+#[derive(Clone)]
 pub struct StreamDetector {
     spec: DetectSpec,
     post_ns: u64,
@@ -550,16 +552,12 @@ pub(crate) fn detect_in_files(
     let m = &c.manifest;
     let series = |k: usize| &(files[k].1).0.series;
     // As runs::detection_series: the channel's first series, or the first file's series
-    // (those as long as the first: detect sums by index).
+    // (the summed response, aligned at the first one's instants by super::rows).
     let chosen: Vec<&SpillFile> = if d.channel == "sum" {
-        let first: &[(usize, (Arc<SpillFile>, String))] =
-            if files.is_empty() { &[] } else { series(0) };
-        let n = first.first().map(|(_, s)| s.0.len());
-        first
-            .iter()
-            .filter(|(_, s)| Some(s.0.len()) == n)
-            .map(|(_, s)| &*s.0)
-            .collect()
+        match files.is_empty() {
+            true => Vec::new(),
+            false => series(0).iter().map(|(_, s)| &*s.0).collect(),
+        }
     } else {
         let slot = m.sensors.iter().position(|s| s.id == d.channel);
         (0..files.len())
@@ -569,9 +567,9 @@ pub(crate) fn detect_in_files(
             .take(1)
             .collect()
     };
-    let Some(lead) = chosen.first() else {
+    if chosen.is_empty() {
         return Ok(Vec::new());
-    };
+    }
     let shown = rec
         .files
         .first()
@@ -581,25 +579,72 @@ pub(crate) fn detect_in_files(
         path: shown.clone(),
         source,
     };
-    let mut cursors = chosen
+    let mut sources = chosen
         .iter()
-        .map(|s| s.cursor(0..lead.len()))
+        .map(|s| s.cursor(0..s.len()).map(Peeked::new))
         .collect::<std::io::Result<Vec<_>>>()
         .map_err(io)?;
     let mut det = StreamDetector::new(spec_of(m, d), chosen.len(), d.post_s);
-    let mut x = vec![0.0; chosen.len()];
-    loop {
-        let mut t = None;
-        for (k, cur) in cursors.iter_mut().enumerate() {
-            match cur.next_sample().map_err(io)? {
-                Some(s) => {
-                    x[k] = s.v;
-                    t.get_or_insert(s.t);
-                }
-                None => return Ok(det.finish()),
-            }
+    stream_rows(&mut sources, |t, x| det.push(t, x)).map_err(io)?;
+    Ok(det.finish())
+}
+
+/// A spill file's samples with one looked at ahead.
+struct Peeked {
+    cursor: crate::store::spill::SpillCursor,
+    next: Option<(u64, f64)>,
+    looked: bool,
+}
+
+impl Peeked {
+    fn new(cursor: crate::store::spill::SpillCursor) -> Self {
+        Peeked {
+            cursor,
+            next: None,
+            looked: false,
         }
-        det.push(t.expect("one channel at least"), &x);
+    }
+}
+
+impl SampleSource for Peeked {
+    fn peek(&mut self) -> std::io::Result<Option<(u64, f64)>> {
+        if !self.looked {
+            self.next = self.cursor.next_sample()?.map(|s| (s.t, s.v));
+            self.looked = true;
+        }
+        Ok(self.next)
+    }
+    fn advance(&mut self) {
+        self.looked = false;
+    }
+}
+
+/// Every row of the finished record read through `sources` (the lead first) to `push`: the
+/// rows [`super::rows::values_at_lead`] gives, a sample at a time.
+fn stream_rows<S: SampleSource>(
+    sources: &mut [S],
+    mut push: impl FnMut(u64, &[f64]),
+) -> std::io::Result<()> {
+    let mut x = vec![0.0; sources.len()];
+    let Some((mut t, mut v)) = sources[0].peek()? else {
+        return Ok(());
+    };
+    sources[0].advance();
+    loop {
+        let next = sources[0].peek()?;
+        let to = next.map(|(n, _)| n);
+        x[0] = v;
+        for (c, src) in sources.iter_mut().enumerate().skip(1) {
+            x[c] = in_row(src, t, to)?;
+        }
+        push(t, &x);
+        match next {
+            Some(n) => {
+                (t, v) = n;
+                sources[0].advance();
+            }
+            None => return Ok(()),
+        }
     }
 }
 
@@ -657,6 +702,89 @@ mod tests {
             d.push(series[0].log_time[i], &x);
         }
         d.finish()
+    }
+
+    /// The rows read from spill files (`run`'s ingest) are those of the series in memory
+    /// (`watch`, the whole-series rule), for channels that share no instant: a lead with a
+    /// pause, one late and with dropouts, one early and ending after the lead.
+    #[test]
+    fn rows_streamed_from_spill_files_are_those_in_memory() {
+        let all = channels(30_000, 3);
+        let mut shifted: Vec<SensorSeries> = Vec::new();
+        for (k, s) in all.iter().enumerate() {
+            let mut o = SensorSeries::new("s", "", "");
+            for i in 0..s.len() {
+                let t = s.log_time[i];
+                match k {
+                    1 if i % 7 == 3 || (4_000..4_200).contains(&i) => continue,
+                    1 => o.push(t + 3_000_000, s.value[i], 0, i as u32),
+                    2 => o.push(t + 20_000_000 - 2_000_000, s.value[i], 0, i as u32),
+                    _ if i > 29_000 => break,
+                    _ => o.push(t, s.value[i], 0, i as u32),
+                }
+            }
+            shifted.push(o);
+        }
+        let dir = std::env::temp_dir().join(format!("bridgebounds-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files: Vec<SpillFile> = shifted
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let mut w = SpillWriter::create(&dir.join(format!("{k}.samples"))).unwrap();
+                for i in 0..s.len() {
+                    w.push(crate::store::spill::Sample {
+                        t: s.log_time[i],
+                        v: s.value[i],
+                        flags: 0,
+                        seq: i as u32,
+                    })
+                    .unwrap();
+                }
+                w.finish().unwrap()
+            })
+            .collect();
+        let mut sources: Vec<Peeked> = files
+            .iter()
+            .map(|f| Peeked::new(f.cursor(0..f.len()).unwrap()))
+            .collect();
+        let mut got: Vec<(u64, Vec<f64>)> = Vec::new();
+        stream_rows(&mut sources, |t, x| got.push((t, x.to_vec()))).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let refs: Vec<&SensorSeries> = shifted.iter().collect();
+        let want = super::super::rows::values_at_lead(&refs);
+        assert_eq!(got.len(), shifted[0].len());
+        let mut missing = 0;
+        for (i, (t, x)) in got.iter().enumerate() {
+            assert_eq!(*t, shifted[0].log_time[i]);
+            for c in 0..3 {
+                let (a, b) = (x[c], want[c][i]);
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{i} {c}"
+                );
+                missing += (c == 1 && b.is_nan()) as usize;
+            }
+        }
+        // The dropouts (one in seven, and 200 in a row) are the late channel's NaN rows,
+        // with the samples NaN already (one in 1 777).
+        assert!(missing > 29_000 / 7 + 150, "{missing}");
+        // And the streamed rows' crossings are the whole-series rule's.
+        let spec = DetectSpec {
+            channel: None,
+            threshold: 40.0,
+            pre_s: 3.0,
+            post_s: 2.0,
+            min_gap_s: 0.0,
+            baseline_s: 4.0,
+        };
+        let mut det = StreamDetector::new(spec.clone(), 3, spec.post_s);
+        for (t, x) in &got {
+            det.push(*t, x);
+        }
+        let want = super::super::threshold::finished_detections(&spec, 2_000_000_000, &refs);
+        assert!(want.len() >= 3, "{want:?}");
+        assert_eq!(det.finish(), want);
     }
 
     #[test]

@@ -38,6 +38,7 @@ pub mod hints;
 pub mod lvm;
 pub mod profile;
 pub mod read;
+pub(crate) mod rows;
 pub mod runs;
 pub mod sniff;
 pub mod table;

@@ -101,28 +101,20 @@ pub fn final_detections(
     series: &[&SensorSeries],
     finality: Finality,
 ) -> Vec<Detection> {
-    let Some(first) = series.first() else {
+    if series.is_empty() {
         return Vec::new();
-    };
+    }
     let spec = spec_of(m, d);
     let post = (d.post_s * 1e9) as u64;
-    let t = &first.log_time;
     match finality {
         Finality::Finished => finished_detections(&spec, post, series),
         Finality::Growing => {
-            // Only series as long as the first are summed (as `detect` does).
-            let series: Vec<&SensorSeries> = series
-                .iter()
-                .copied()
-                .filter(|s| s.len() == t.len())
-                .collect();
+            // The rows complete in a record written in time order (super::rows).
             let mut det = super::detect::StreamDetector::new(spec, series.len(), d.post_s);
-            let mut x = vec![0.0; series.len()];
-            for (i, &ti) in t.iter().enumerate() {
-                for (v, s) in x.iter_mut().zip(&series) {
-                    *v = s.value[i];
-                }
-                det.push(ti, &x);
+            let mut rows = super::rows::RowCursor::new(series.len());
+            // A cursor at the first row has given none that a sample could come too late for.
+            if rows.feed(series, false, |t, x| det.push(t, x)).is_err() {
+                return Vec::new();
             }
             det.settled()
         }

@@ -1,6 +1,7 @@
 //! The threshold rule that finds crossings in a record read whole: a channel's departure
 //! from its moving baseline (in the channel's unit), or the summed response of every
-//! channel (each departure in units of its own noise), above a threshold, widened by pre-
+//! channel (each departure in units of its own noise, at the first channel's instants:
+//! [`super::rows`]), above a threshold, widened by pre-
 //! and post-trigger times, nearby detections merged ([`detect`]); on a finished record only
 //! the crossings whose post-trigger time is in the data, each ending at a sample
 //! ([`finished_detections`]). The streaming detector of [`super::detect`] gives the same
@@ -96,7 +97,8 @@ fn noise_mad(d: &[f64]) -> f64 {
     1.4826 * a[a.len() / 2]
 }
 
-/// Finds crossings in channels sampled at the same instants (`series[0]`'s times).
+/// Finds crossings in `series`: the channel's, or the summed response of all of them at the
+/// first one's instants ([`super::rows`]).
 pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
     let Some(first) = series.first() else {
         return Vec::new();
@@ -116,8 +118,8 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
             let mut sum = vec![0.0; t.len()];
             let noise_end = t[0].saturating_add((spec.baseline_s * 1e9) as u64);
             let k = t.partition_point(|&x| x < noise_end);
-            for s in series.iter().filter(|s| s.len() == t.len()) {
-                let d = departure(&s.value, w);
+            for values in super::rows::values_at_lead(series) {
+                let d = departure(&values, w);
                 let sigma = noise_sigma(&d, k);
                 if sigma > 0.0 {
                     for (acc, v) in sum.iter_mut().zip(&d) {

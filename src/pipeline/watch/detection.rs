@@ -14,8 +14,9 @@
 //! This module knows the detection rule's inputs (the manifest's `[record.detect]`, the
 //! series read) and nothing of files, runs' completeness or the outputs.
 
-use crate::campaign::{Manifest, RawFormat, Record, RecordDetect, SensorSeries};
+use crate::campaign::{Manifest, Record, RecordDetect, SensorSeries};
 use crate::ingest::detect::StreamDetector;
+use crate::ingest::rows::{OutOfOrder, RowCursor};
 use crate::ingest::runs::{detection_series, final_detections, spec_of, Detection, Finality};
 
 /// One record's detector and what it has been fed.
@@ -25,11 +26,15 @@ pub(super) struct RecordDetection {
     key: String,
     /// Per file of the record, the whole read its samples continue.
     epochs: Vec<u64>,
-    /// Samples fed (the same index in every detection series), and the last one's time.
-    fed: usize,
+    /// The rows fed (at the lead channel's instants), and the last one's time.
+    rows: RowCursor,
     last_t: Option<u64>,
     det: StreamDetector,
-    /// Samples fed, counted across the states made again (a measure of the work done).
+    /// Why the record's crossings wait for the finished record (its lines are not in time
+    /// order), once found; and whether that was said.
+    unordered: Option<String>,
+    said: bool,
+    /// Rows fed, counted across the states made again (a measure of the work done).
     pub(super) work: u64,
 }
 
@@ -38,14 +43,16 @@ impl RecordDetection {
         RecordDetection {
             key,
             epochs,
-            fed: 0,
+            rows: RowCursor::new(n),
             last_t: None,
             det: StreamDetector::new(spec_of(m, d), n, d.post_s),
+            unordered: None,
+            said: false,
             work: 0,
         }
     }
 
-    /// Feeds what `series` hold past the samples fed before and gives the crossings final
+    /// Feeds what `series` hold past the rows fed before and gives the crossings final
     /// under `finality`, in time order (all of them so far, not only new ones). `state` is
     /// the record's detector, made or made again here when it cannot go on (see the module
     /// docs); `epochs` are [`super::sources::Sources::epoch`] of the record's files.
@@ -64,17 +71,6 @@ impl RecordDetection {
         let Some(lead) = series.first() else {
             return Vec::new();
         };
-        // The summed response adds its channels by index, those as long as the first: one
-        // of unequal length is left out on the finished record, which a look cannot know
-        // of a long CSV (a row per sample); wide formats give every channel every row.
-        let aligned = series.iter().all(|s| s.len() == lead.len());
-        let long = rec.files.first().map(|f| f.format) == Some(RawFormat::CsvLong);
-        if !aligned || (d.channel == "sum" && long) {
-            return match finality {
-                Finality::Finished => final_detections(m, d, &series, finality),
-                Finality::Growing => Vec::new(),
-            };
-        }
         let key = format!("{d:?}\n{:?}", m.sensors);
         let fresh = match state {
             Some(s) => !s.continues(&key, &epochs, lead, series.len()),
@@ -87,24 +83,51 @@ impl RecordDetection {
             *state = Some(s);
         }
         let s = state.as_mut().expect("made above");
-        s.feed(&series);
+        if s.unordered.is_none() {
+            if let Err(e) = s.feed(&series) {
+                s.unordered = Some(out_of_order(m, rec, &series, &e));
+            }
+        }
+        if s.unordered.is_some() {
+            return match finality {
+                Finality::Finished => final_detections(m, d, &series, finality),
+                Finality::Growing => Vec::new(),
+            };
+        }
         match finality {
             Finality::Growing => s.det.settled(),
-            Finality::Finished => s.det.finished(),
+            Finality::Finished => {
+                // The last rows taken as the record's end, the detector going on without
+                // them (the record may grow after all).
+                let (mut rows, mut det) = (s.rows.clone(), s.det.clone());
+                let _ = rows.feed(&series, true, |t, x| det.push(t, x));
+                s.work += (rows.rows() - s.rows.rows()) as u64;
+                det.finished()
+            }
         }
     }
 
-    /// True when the samples fed so far are the first of `lead` (and its companions): the
-    /// same detection, no file read whole since, the same channels, and the last sample fed
-    /// still there.
+    /// Once: why the record's crossings wait for the finished record.
+    pub(super) fn note(&mut self) -> Option<&str> {
+        if self.said {
+            return None;
+        }
+        let why = self.unordered.as_deref()?;
+        self.said = true;
+        Some(why)
+    }
+
+    /// True when the rows fed so far are the first of `lead` (and its companions): the
+    /// same detection, no file read whole since, the same channels, and the lead's sample
+    /// of the last row fed still there.
     fn continues(&self, key: &str, epochs: &[u64], lead: &SensorSeries, channels: usize) -> bool {
-        let last_same = match self.fed.checked_sub(1) {
+        let last_same = match self.rows.rows().checked_sub(1) {
             None => true,
             Some(i) => lead.log_time.get(i).copied() == self.last_t,
         };
         self.key == key
             && self.epochs == epochs
-            && self.fed <= lead.len()
+            && self.rows.rows() <= lead.len()
             && channels == self.channels()
             && last_same
     }
@@ -113,19 +136,17 @@ impl RecordDetection {
         self.det.channels()
     }
 
-    /// Feeds the samples of `series` not fed yet, in time order.
-    fn feed(&mut self, series: &[&SensorSeries]) {
-        let lead = series[0];
-        let mut x = vec![0.0; series.len()];
-        for i in self.fed..lead.len() {
-            for (v, s) in x.iter_mut().zip(series) {
-                *v = s.value[i];
-            }
-            self.det.push(lead.log_time[i], &x);
+    /// Feeds the rows of `series` complete since the last look, in time order.
+    fn feed(&mut self, series: &[&SensorSeries]) -> Result<(), OutOfOrder> {
+        let before = self.rows.rows();
+        let det = &mut self.det;
+        self.rows.feed(series, false, |t, x| det.push(t, x))?;
+        let fed = self.rows.rows();
+        self.work += (fed - before) as u64;
+        if let Some(i) = fed.checked_sub(1) {
+            self.last_t = Some(series[0].log_time[i]);
         }
-        self.work += (lead.len() - self.fed) as u64;
-        self.fed = lead.len();
-        self.last_t = lead.log_time.last().copied();
+        Ok(())
     }
 
     /// Samples the detector holds (bounded by its baseline window, not the record).
@@ -133,6 +154,18 @@ impl RecordDetection {
     pub(super) fn held(&self) -> usize {
         self.det.held()
     }
+}
+
+/// What the watch says of a record whose lines are not in time order.
+fn out_of_order(m: &Manifest, rec: &Record, series: &[&SensorSeries], e: &OutOfOrder) -> String {
+    let at = |ns| crate::campaign::time::format_ns(ns, m.utc_offset());
+    let file = rec.files.first().map_or("", |f| f.path.as_str());
+    format!(
+        "the lines of {file} are not in time order (sensor {} has a sample at {} after the rows to {} were taken); its crossings are detected once the record is finished",
+        series[e.channel].sensor_id,
+        at(e.t),
+        at(e.given_to)
+    )
 }
 
 #[cfg(test)]
@@ -156,12 +189,15 @@ mod tests {
     /// drift, crossings at `centres` (s), NaN readings, a spike; with `jitter_ns`, a logger
     /// clock whose intervals vary (so the window is fixed late); with `pause`, 30 s without
     /// rows after 250 s.
+    /// With `long`, the channels as a long-format file may give them: the second stamped
+    /// 0–3 ms late and missing one sample in ten, the third stamped 2 ms early.
     fn record(
         seed: u64,
         n: usize,
         centres: &[f64],
         jitter_ns: u64,
         pause: bool,
+        long: bool,
     ) -> Vec<(usize, SensorSeries)> {
         let mut r = Lcg(seed);
         let bump = |t: f64, c: f64| {
@@ -198,7 +234,15 @@ mod tests {
                 if i == 9000 && k == 0 {
                     v += 40.0;
                 }
-                s.push(t_ns, v * 1e-6, 0, i as u32);
+                let (t_ns, kept) = match (long, k) {
+                    (true, 1) => (t_ns + (r.next() * 3e6 + 1.5e6) as u64, r.next() > -0.4),
+                    (true, 2) => (t_ns - 2_000_000, true),
+                    _ => (t_ns, true),
+                };
+                if kept {
+                    let seq = s.len() as u32;
+                    s.push(t_ns, v * 1e-6, 0, seq);
+                }
             }
         }
         out
@@ -259,14 +303,16 @@ speed = "10 m/s"
         .unwrap()
     }
 
-    /// The record's first `k` samples (of every channel).
+    /// The record up to its first channel's first `k` samples: every channel's samples up
+    /// to that one's time (the lines a file written in time order holds).
     fn prefix(whole: &[(usize, SensorSeries)], k: usize) -> Vec<(usize, SensorSeries)> {
+        let until = match k {
+            0 => 0,
+            _ => whole[0].1.log_time[k - 1] + 1,
+        };
         whole
             .iter()
-            .map(|(slot, s)| match k {
-                0 => (*slot, s.window(0, 0)),
-                _ => (*slot, s.window(0, s.log_time[k - 1] + 1)),
-            })
+            .map(|(slot, s)| (*slot, s.window(0, until)))
             .collect()
     }
 
@@ -291,7 +337,11 @@ speed = "10 m/s"
         let mut epoch = 1;
         loop {
             let last = k == n;
-            let part = prefix(whole, k);
+            let part = if last {
+                whole.to_vec()
+            } else {
+                prefix(whole, k)
+            };
             let files = [&part[..]];
             if reread_at == Some(look) {
                 epoch += 1;
@@ -347,9 +397,29 @@ speed = "10 m/s"
             // Shorter than the rate's 5 001 intervals: only the finished record detects.
             (4, 4_000, vec![10.0, 30.0], 0, false),
         ];
-        let (mut compared, mut while_growing) = (0, 0);
-        for (seed, n, centres, jitter, pause) in records {
-            let whole = record(seed, n, &centres, jitter, pause);
+        let records = records
+            .into_iter()
+            .map(|(seed, n, c, j, p)| (seed, n, c, j, p, false))
+            // A long-format record: channels with dropouts and stamps apart.
+            .chain([(
+                5,
+                30_000,
+                vec![40.0, 44.0, 130.0, 246.0, 299.0],
+                0,
+                false,
+                true,
+            )])
+            .chain([(
+                6,
+                36_000,
+                vec![60.0, 180.0, 251.0, 347.0],
+                400_000,
+                true,
+                true,
+            )]);
+        let (mut compared, mut while_growing, mut long_sums) = (0, 0, 0);
+        for (seed, n, centres, jitter, pause, long) in records {
+            let whole = record(seed, n, &centres, jitter, pause, long);
             for (channel, threshold) in [("s1", 1.5), ("s2", 0.3), ("sum", 40.0)] {
                 for baseline_s in [4.0, 30.0] {
                     for pp in [(3.0, 2.0, 0.0), (1.0, 8.0, 5.0)] {
@@ -363,8 +433,10 @@ speed = "10 m/s"
                         let reference = finished_detections(&spec, post, &series);
                         // `run`'s ingest: the streaming detector over the finished record.
                         let mut pass = StreamDetector::new(spec.clone(), series.len(), d.post_s);
-                        for i in 0..n {
-                            let x: Vec<f64> = series.iter().map(|s| s.value[i]).collect();
+                        let at_lead = crate::ingest::rows::values_at_lead(&series);
+                        let rows = series[0].len();
+                        for i in 0..rows {
+                            let x: Vec<f64> = at_lead.iter().map(|v| v[i]).collect();
                             pass.push(series[0].log_time[i], &x);
                         }
                         assert_eq!(pass.finish(), reference, "{seed} {channel} {baseline_s}");
@@ -382,7 +454,7 @@ speed = "10 m/s"
                             );
                             let got: Vec<Detection> = taken.iter().map(|x| x.0).collect();
                             assert_eq!(got, reference, "{what}, chunks ≤ {max_chunk}");
-                            assert_eq!(state.work, n as u64, "{what}: every sample fed once");
+                            assert_eq!(state.work, rows as u64, "{what}: every row fed once");
                             if n > 10_001 {
                                 let window = (baseline_s * 100.0) as usize + 3;
                                 assert!(state.held() <= window, "{what}: holds {}", state.held());
@@ -393,17 +465,66 @@ speed = "10 m/s"
                             taken_look_by_look(&m, &rec, &whole, seed, 900, Some(7), &reference);
                         let got: Vec<Detection> = taken.iter().map(|x| x.0).collect();
                         assert_eq!(got, reference, "{what}, a file read whole again");
-                        assert!(state.work > n as u64, "{what}: fed again from the start");
+                        assert!(state.work > rows as u64, "{what}: fed again from the start");
                         compared += reference.len();
+                        if long && channel == "sum" {
+                            // The summed response of channels that share no instant still
+                            // finds the crossings before the logger's pause.
+                            for c in centres.iter().filter(|&&c| c < 240.0) {
+                                let at = (c * 1e9) as u64;
+                                assert!(
+                                    reference.iter().any(|x| x.from_ns <= at && at <= x.to_ns),
+                                    "{what}: the crossing at {c} s: {reference:?}"
+                                );
+                            }
+                            long_sums += 1;
+                        }
                     }
                 }
             }
         }
-        // Not vacuous: crossings were found (141), and of the three feeds of each more than
-        // two thirds were taken while the record grew (360 of 423).
+        // Not vacuous: crossings were found (227), and of the three feeds of each more than
+        // two thirds were taken while the record grew (606 of 681).
+        assert_eq!(long_sums, 8, "the long records' summed responses");
         assert!(
             compared > 100 && while_growing > 2 * compared,
             "{compared} compared, {while_growing} taken while growing"
         );
+    }
+
+    /// A long file written channel by channel (the first channel's day, then the others'):
+    /// the look that brings samples for rows already taken says so once, and the crossings
+    /// come from the finished record, the whole-series rule's.
+    #[test]
+    fn a_record_not_in_time_order_is_said_and_detected_once_finished() {
+        let m = manifest();
+        let whole = record(8, 30_000, &[40.0, 130.0, 246.0], 0, false, false);
+        let d = detect_spec("sum", 40.0, 4.0, (3.0, 2.0, 0.0));
+        let mut rec = m.records[0].clone();
+        rec.detect = Some(d.clone());
+        let files = [&whole[..]];
+        let series = detection_series(&m, &d, &files);
+        let reference = finished_detections(&spec_of(&m, &d), 2_000_000_000, &series);
+        assert_eq!(reference.len(), 3);
+        // The first channel whole, the others empty: their rows are given with no samples.
+        let lead_only: Vec<(usize, SensorSeries)> = whole
+            .iter()
+            .enumerate()
+            .map(|(k, (slot, s))| (*slot, if k == 0 { s.clone() } else { s.window(0, 0) }))
+            .collect();
+        let mut state = None;
+        let look = |state: &mut Option<RecordDetection>, f: &[(usize, SensorSeries)], fin| {
+            RecordDetection::look(state, &m, &rec, &[f], vec![1], fin)
+        };
+        look(&mut state, &lead_only, Finality::Growing);
+        assert!(state.as_mut().unwrap().note().is_none());
+        assert!(look(&mut state, &whole, Finality::Growing).is_empty());
+        let why = state.as_mut().unwrap().note().expect("said").to_string();
+        assert!(
+            why.contains("not in time order") && why.contains("sensor s2"),
+            "{why}"
+        );
+        assert!(state.as_mut().unwrap().note().is_none(), "said once");
+        assert_eq!(look(&mut state, &whole, Finality::Finished), reference);
     }
 }

@@ -572,6 +572,9 @@ impl Watch<'_> {
             epochs,
             finality,
         );
+        if let Some(why) = rw.detection.as_mut().and_then(|d| d.note()) {
+            on(Event::Progress(&format!("watch: record {}: {why}", rec.id)));
+        }
         let new: Vec<_> = found
             .into_iter()
             // The detector's list only grows at its end: the crossings after those taken

@@ -26,6 +26,10 @@
 //! verdict to the outputs holding it; the summary adds the verdict after the crossing's last
 //! row (where crossings queue, the detection waits too).
 //!
+//! With `--detect --long-sum` the strain file is in long format (`time,sensor,value`, a line
+//! per sample) and the record's first file, and the crossings are found on the summed
+//! response of its three channels (`--threshold`, in noise σ, default 30).
+//!
 //! A long day (`--detect --prefill-s 3600`): the record already holds that much of the
 //! logger at rest when the watch starts (written at once), so every crossing is cut from a
 //! long record; with `--runs 10` the summary gives the first and the last crossing's
@@ -123,11 +127,48 @@ fn run_files(base: usize, hh: u32, mm: u32) -> [Vec<u8>; 2] {
     [defl.into_bytes(), strain.into_bytes()]
 }
 
-/// The `[[record]]` of the `--detect` day, detecting its runs on G1-D.
+/// `--long-sum`: the `--detect` day's strain file in long format, searched by `"sum"`.
+static LONG_SUM: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn long_sum() -> bool {
+    LONG_SUM.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// The `[[record]]` of the `--detect` day, detecting its runs on G1-D (with `--long-sum`:
+/// on the summed response of its strain file's three channels, that file first and in long
+/// format).
 fn record_table() -> String {
     let cols: String = (1..=3)
         .map(|i| format!("\"G{i}-D\" = \"Defl({i})\"\n"))
         .collect();
+    if long_sum() {
+        return format!(
+            r#"
+[[record]]
+id = "day"
+start = "2026-05-03T10:15:00-05:00"
+[[record.file]]
+path = "raw/day_strain.csv"
+format = "csv-long"
+time_format = "relative-s"
+[[record.file]]
+path = "raw/day_deflection.dat"
+format = "toa5"
+ignore_columns = ["BattV", "Defl(4)", "Defl(5)", "Defl(6)", "Defl(7)"]
+[record.file.columns]
+{cols}[record.detect]
+channel = "sum"
+threshold = {}
+pre_s = 5.5
+post_s = 1.8
+baseline_s = 4
+lane = "lane1"
+direction = "increasing-x"
+speed = "17.88 m/s"
+"#,
+            arg("--threshold", 30)
+        );
+    }
     format!(
         r#"
 [[record]]
@@ -197,7 +238,15 @@ fn day_second(from: u64, crossing: Option<(usize, u64)>) -> [String; 2] {
         if t < src0 || t >= src0 + 1.0 {
             continue;
         }
-        s.push_str(&format!("{:.2},{rest}\n", from as f64 + (t - src0)));
+        let t = from as f64 + (t - src0);
+        if long_sum() {
+            // A line per sample of G1-S, G2-S and G3-S, in time order.
+            for (g, v) in rest.split(',').take(3).enumerate() {
+                s.push_str(&format!("{t:.2},G{}-S,{v}\n", g + 1));
+            }
+        } else {
+            s.push_str(&format!("{t:.2},{rest}\n"));
+        }
     }
     [d, s]
 }
@@ -227,7 +276,10 @@ fn bench_detect(runs: usize, gap_s: u64, prefill_s: u64, settle: Duration) {
         .take(4)
         .map(|l| format!("{l}\r\n"))
         .collect();
-    let strain_head = "time,G1-S,G2-S,G3-S,G4-S,G5-S,G6-S,G7-S,temp_C\n";
+    let strain_head = match long_sum() {
+        true => "time,sensor,value\n",
+        false => "time,G1-S,G2-S,G3-S,G4-S,G5-S,G6-S,G7-S,temp_C\n",
+    };
     let paths = [
         dir.join("raw/day_deflection.dat"),
         dir.join("raw/day_strain.csv"),
@@ -353,6 +405,9 @@ fn append_second(paths: &[PathBuf; 2], rows: [String; 2]) {
 
 fn main() {
     let runs = arg("--runs", 6) as usize;
+    if std::env::args().any(|a| a == "--long-sum") {
+        LONG_SUM.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
     if std::env::args().any(|a| a == "--detect") {
         let settle = Duration::from_millis(arg("--settle-ms", 2000));
         return bench_detect(runs, arg("--gap-s", 60), arg("--prefill-s", 0), settle);

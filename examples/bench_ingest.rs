@@ -381,6 +381,7 @@ fn bench_reader(
         spec: &run.files[0],
         run_start_ns: run.time_origin_ns,
         utc_offset: c.manifest.utc_offset(),
+        part: false,
     };
     let t = Instant::now();
     let data = ingest::read::read_table(&ctx, &bytes).expect("parse");

@@ -585,6 +585,7 @@ fn runs_detected_in_one_streaming_pass_are_those_of_the_whole_record() {
             spec: &rec.files[0],
             run_start_ns: rec.start.unix_ns(),
             utc_offset: c0.manifest.utc_offset(),
+            part: false,
         };
         let bytes = std::fs::read(dir.join("raw/day.txt")).unwrap();
         let data = bridgebounds::ingest::read::read_table(&ctx, &bytes).unwrap();

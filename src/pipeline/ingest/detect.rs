@@ -255,7 +255,7 @@ impl StreamDetector {
         let sigma = (0..ch)
             .map(|c| {
                 let x: Vec<f64> = (0..n).map(|i| self.head_x[i * ch + c]).collect();
-                noise_sigma(&super::threshold::departure(&x, w), k)
+                noise_sigma(&x, &super::threshold::departure(&x, w), k)
             })
             .collect();
         Some(sigma)
@@ -493,6 +493,7 @@ pub(crate) fn spill_record(
                 .utc_offset
                 .map(|o| o.0)
                 .unwrap_or_else(|| c.manifest.utc_offset()),
+            part: false,
         };
         let path = c.resolve(&f.path);
         let opened =
@@ -584,6 +585,14 @@ pub(crate) fn detect_in_files(
         .map(|s| s.cursor(0..s.len()).map(Peeked::new))
         .collect::<std::io::Result<Vec<_>>>()
         .map_err(io)?;
+    // The lead first, as runs::detection_series puts it.
+    let starts = sources
+        .iter_mut()
+        .map(|s| s.peek().map(|p| p.map(|(t, _)| t)))
+        .collect::<std::io::Result<Vec<_>>>()
+        .map_err(io)?;
+    let lead = sources.remove(super::rows::lead_of(starts));
+    sources.insert(0, lead);
     let mut det = StreamDetector::new(spec_of(m, d), chosen.len(), d.post_s);
     stream_rows(&mut sources, |t, x| det.push(t, x)).map_err(io)?;
     Ok(det.finish())

@@ -704,6 +704,7 @@ fn file_context<'a>(c: &'a Campaign, ri: usize, fi: usize) -> table::FileContext
             .utc_offset
             .map(|o| o.0)
             .unwrap_or_else(|| m.utc_offset()),
+        part: false,
     }
 }
 

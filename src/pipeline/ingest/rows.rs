@@ -34,8 +34,8 @@ pub(crate) trait SampleSource {
     fn advance(&mut self);
 }
 
-/// The value of `src` in the row from `from` to `to` (`None`: no end): its first sample at
-/// or after `from` and before `to`, or NaN; every sample before `to` is taken.
+/// The value of `src` in the row from `from` to `to` (`None`: no end): its first finite
+/// sample at or after `from` and before `to`, or NaN; every sample before `to` is taken.
 pub(crate) fn in_row<S: SampleSource>(
     src: &mut S,
     from: u64,
@@ -43,18 +43,29 @@ pub(crate) fn in_row<S: SampleSource>(
 ) -> std::io::Result<f64> {
     let before_end = |t: u64| to.is_none_or(|e| t < e);
     let mut value = f64::NAN;
-    let mut found = false;
     while let Some((t, v)) = src.peek()? {
         if !before_end(t) {
             break;
         }
-        if t >= from && !found {
+        if t >= from && !value.is_finite() {
             value = v;
-            found = true;
         }
         src.advance();
     }
     Ok(value)
+}
+
+/// The index of the lead among channels whose first samples are at `starts` (`None`: no
+/// sample yet): the one that starts first, the first listed of those that start together
+/// (every wide format: the file's first column). In a record written in time order a
+/// channel seen later starts later, so the lead, once the record's first scan is in, stays
+/// the lead however the channels' order in the file's parse changes.
+pub(crate) fn lead_of(starts: impl IntoIterator<Item = Option<u64>>) -> usize {
+    starts
+        .into_iter()
+        .enumerate()
+        .min_by_key(|&(k, t)| (t.is_none(), t, k))
+        .map_or(0, |(k, _)| k)
 }
 
 /// An in-memory series read from position `at`.
@@ -87,6 +98,8 @@ pub(crate) fn values_at_lead<'a>(series: &[&'a SensorSeries]) -> Vec<Cow<'a, [f6
     series
         .iter()
         .map(|s| {
+            // At the lead's instants (strictly increasing: every reader refuses a time that
+            // does not increase), a channel's row values are its own samples.
             if s.log_time == *t {
                 return Cow::Borrowed(&s.value[..]);
             }
@@ -318,6 +331,59 @@ mod tests {
             assert_eq!(want[2][0].to_bits(), 0.5f64.to_bits());
             assert!(want[2][2_999].is_nan());
         }
+    }
+
+    /// The logger writes a scan's lines in the order lead, late channel, early channel: the
+    /// early one's line (stamped 2 ms before the lead's) comes after the lead's. Cut after
+    /// any line, the rows given are the finished record's: the one instant of slack.
+    #[test]
+    fn a_scans_lines_in_any_order_give_the_rows_of_the_finished_record() {
+        let whole = long_record(400, 11);
+        let refs: Vec<&SensorSeries> = whole.iter().collect();
+        let want = values_at_lead(&refs);
+        // The lines in the file's order: (channel, index in its series).
+        let mut lines = Vec::new();
+        let mut next = [0usize; 3];
+        for i in 0..400 {
+            let t = whole[0].log_time[i];
+            for c in 0..3 {
+                let s = &whole[c];
+                while next[c] < s.len() && s.log_time[next[c]] < t + 5_000_000 {
+                    lines.push((c, next[c]));
+                    next[c] += 1;
+                }
+            }
+        }
+        assert_eq!(
+            lines.len(),
+            whole.iter().map(SensorSeries::len).sum::<usize>()
+        );
+        let mut cursor = RowCursor::new(3);
+        let mut got: Vec<Vec<f64>> = Vec::new();
+        for cut in 0..=lines.len() {
+            let mut part: Vec<SensorSeries> = (0..3).map(|_| series(&[])).collect();
+            for &(c, k) in &lines[..cut] {
+                part[c].push(whole[c].log_time[k], whole[c].value[k], 0, k as u32);
+            }
+            let refs: Vec<&SensorSeries> = part.iter().collect();
+            cursor
+                .feed(&refs, cut == lines.len(), |_, x| got.push(x.to_vec()))
+                .expect("a scan's lines within one instant");
+        }
+        assert_eq!(got.len(), 400);
+        for (i, x) in got.iter().enumerate() {
+            for c in 0..3 {
+                assert!(same(&x[c..=c], &want[c][i..=i]), "row {i} channel {c}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_lead_is_the_channel_that_starts_first() {
+        assert_eq!(lead_of([Some(5), Some(3), Some(3), None]), 1);
+        assert_eq!(lead_of([None, Some(9)]), 1);
+        assert_eq!(lead_of([Some(1), Some(1)]), 0);
+        assert_eq!(lead_of([None, None]), 0);
     }
 
     #[test]

@@ -79,10 +79,17 @@ pub fn detection_series<'a>(
     files: &[&'a [(usize, SensorSeries)]],
 ) -> Vec<&'a SensorSeries> {
     if d.channel == "sum" {
-        return files
+        // The first file's channels, the lead first (super::rows).
+        let mut series: Vec<&SensorSeries> = files
             .first()
             .map(|f| f.iter().map(|(_, s)| s).collect())
             .unwrap_or_default();
+        if !series.is_empty() {
+            let lead = super::rows::lead_of(series.iter().map(|s| s.log_time.first().copied()));
+            let s = series.remove(lead);
+            series.insert(0, s);
+        }
+        return series;
     }
     let slot = m.sensors.iter().position(|s| s.id == d.channel);
     files
@@ -316,6 +323,54 @@ mod tests {
             ..spec
         };
         assert_eq!(detect(&[&s], &sum).len(), 3);
+    }
+
+    /// A long-format record of a 100 Hz gauge and a 20 Hz one, both noisy, three crossings:
+    /// the summed response finds the three (the slower channel, without a sample in four
+    /// rows of five, weighed by the noise of its own samples: with the empty rows counted,
+    /// its σ was a thousandth of its peak, and its every sample a crossing).
+    #[test]
+    fn a_slower_channel_in_the_sum_weighs_by_its_own_samples() {
+        let bump = |t: f64, c: f64| {
+            if (t - c).abs() < 2.0 {
+                30.0 * (1.0 - ((t - c) / 2.0).powi(2))
+            } else {
+                0.0
+            }
+        };
+        let mut x = 5u64;
+        let mut noise = move || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut fast, mut slow) = (
+            SensorSeries::new("a", "strain", "m/m"),
+            SensorSeries::new("b", "strain", "m/m"),
+        );
+        for i in 0..60_000u64 {
+            let t = i as f64 / 100.0;
+            let v = bump(t, 150.0) + bump(t, 300.0) + bump(t, 450.0);
+            fast.push(i * 10_000_000, v + noise(), 0, i as u32);
+            if i % 5 == 2 {
+                slow.push(i * 10_000_000, v + noise(), 0, i as u32 / 5);
+            }
+        }
+        let sum = DetectSpec {
+            channel: None,
+            threshold: 40.0,
+            pre_s: 3.0,
+            post_s: 3.0,
+            min_gap_s: 0.0,
+            baseline_s: 60.0,
+        };
+        let d = detect(&[&fast, &slow], &sum);
+        assert_eq!(d.len(), 3, "{d:?}");
+        for (x, c) in d.iter().zip([150.0, 300.0, 450.0]) {
+            let mid = (x.first_above_ns + x.last_above_ns) as f64 / 2e9;
+            assert!((mid - c).abs() < 0.5, "{x:?}");
+        }
     }
 
     /// A record `day` of one strain gauge at 10 Hz whose runs are detected on it.

@@ -371,6 +371,7 @@ fn probe(
         spec: &m.runs[0].files[0],
         run_start_ns: 0,
         utc_offset: crate::campaign::time::UtcOffset(0),
+        part: false,
     };
     use super::read::read_streamed as read;
     let (summary, rows, found) = match spec {
@@ -1099,6 +1100,7 @@ mod tests {
             spec: &m.runs[0].files[0],
             run_start_ns: 0,
             utc_offset: crate::campaign::time::UtcOffset(0),
+            part: false,
         };
         let data = super::super::read::read_table(&ctx, bytes)?;
         let series: Vec<SensorSeries> = data.series.into_iter().map(|(_, s)| s).collect();

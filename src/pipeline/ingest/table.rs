@@ -27,6 +27,9 @@ pub struct FileContext<'a> {
     pub run_start_ns: u64,
     /// Offset for date-times without a zone.
     pub utc_offset: UtcOffset,
+    /// Lines read as a part of the file (what a look at a growing file adds): a sensor of a
+    /// long-format file without lines in them is not an error.
+    pub part: bool,
 }
 
 /// One file's samples, per sensor.
@@ -1243,7 +1246,7 @@ fn read_long_records<R: std::io::Read, S: SampleSink>(
     while r.next()? {
         rows += long_row(ctx, r, &h, &tp, &mut slots, sink)? as u64;
     }
-    for (sid, name) in &ctx.spec.columns {
+    for (sid, name) in ctx.spec.columns.iter().filter(|_| !ctx.part) {
         let slot = m
             .sensors
             .iter()

@@ -79,12 +79,17 @@ pub(crate) fn departure(x: &[f64], w: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Robust noise σ of a departure signal (1.4826 · median absolute value), at least 10⁻³ of
-/// its largest value (both over the first `k` samples) (a quantised or noiseless channel would otherwise weigh infinitely).
-pub(crate) fn noise_sigma(d: &[f64], k: usize) -> f64 {
-    let d = &d[..k.max(1).min(d.len())];
-    let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    noise_mad(d).max(1e-3 * peak)
+/// Robust noise σ of the departure `d` of the values `x` (1.4826 · median absolute value),
+/// at least 10⁻³ of its largest value (a quantised or noiseless channel would otherwise
+/// weigh infinitely), both over the first `k` rows where the channel has a finite value:
+/// the rows it has no sample in (its departure 0) would otherwise make the median 0 for a
+/// channel with a sample in fewer than half of them (a slower channel of a long-format
+/// file, long dropouts), and give it a thousand times its weight.
+pub(crate) fn noise_sigma(x: &[f64], d: &[f64], k: usize) -> f64 {
+    let k = k.max(1).min(d.len());
+    let own: Vec<f64> = (0..k).filter(|&i| x[i].is_finite()).map(|i| d[i]).collect();
+    let peak = own.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    noise_mad(&own).max(1e-3 * peak)
 }
 
 fn noise_mad(d: &[f64]) -> f64 {
@@ -120,7 +125,7 @@ pub fn detect(series: &[&SensorSeries], spec: &DetectSpec) -> Vec<Detection> {
             let k = t.partition_point(|&x| x < noise_end);
             for values in super::rows::values_at_lead(series) {
                 let d = departure(&values, w);
-                let sigma = noise_sigma(&d, k);
+                let sigma = noise_sigma(&values, &d, k);
                 if sigma > 0.0 {
                     for (acc, v) in sum.iter_mut().zip(&d) {
                         *acc += v.abs() / sigma;

@@ -77,9 +77,15 @@ impl RecordDetection {
             None => true,
         };
         if fresh {
-            let work = state.as_ref().map_or(0, |s| s.work);
             let mut s = RecordDetection::new(m, d, key, epochs, series.len());
-            s.work = work;
+            // A record found out of time order stays so (a whole read made after it does not
+            // start its rows from a position that can tell), and is said once.
+            if let Some(old) = state.take() {
+                s.work = old.work;
+                if old.key == s.key {
+                    (s.unordered, s.said) = (old.unordered, old.said);
+                }
+            }
             *state = Some(s);
         }
         let s = state.as_mut().expect("made above");
@@ -492,9 +498,10 @@ speed = "10 m/s"
         );
     }
 
-    /// A long file written channel by channel (the first channel's day, then the others'):
-    /// the look that brings samples for rows already taken says so once, and the crossings
-    /// come from the finished record, the whole-series rule's.
+    /// A long file written channel by channel (the first channel's day, then the others'
+    /// in turn, appended: the same whole read): once a channel's samples come in for rows
+    /// already taken, the look says so once, and the crossings come from the finished
+    /// record, the whole-series rule's.
     #[test]
     fn a_record_not_in_time_order_is_said_and_detected_once_finished() {
         let m = manifest();
@@ -506,17 +513,22 @@ speed = "10 m/s"
         let series = detection_series(&m, &d, &files);
         let reference = finished_detections(&spec_of(&m, &d), 2_000_000_000, &series);
         assert_eq!(reference.len(), 3);
-        // The first channel whole, the others empty: their rows are given with no samples.
-        let lead_only: Vec<(usize, SensorSeries)> = whole
+        let half = whole[0].1.log_time[15_000];
+        // The lead's day; then the others' first half; then all of it.
+        let lead_only = vec![whole[0].clone()];
+        let halves: Vec<(usize, SensorSeries)> = whole
             .iter()
             .enumerate()
-            .map(|(k, (slot, s))| (*slot, if k == 0 { s.clone() } else { s.window(0, 0) }))
+            .map(|(k, (slot, s))| (*slot, if k == 0 { s.clone() } else { s.window(0, half) }))
             .collect();
         let mut state = None;
         let look = |state: &mut Option<RecordDetection>, f: &[(usize, SensorSeries)], fin| {
             RecordDetection::look(state, &m, &rec, &[f], vec![1], fin)
         };
-        look(&mut state, &lead_only, Finality::Growing);
+        // The lead alone gives crossings (the watch takes them: it says so when the
+        // detection later gives others).
+        assert!(!look(&mut state, &lead_only, Finality::Growing).is_empty());
+        look(&mut state, &halves, Finality::Growing);
         assert!(state.as_mut().unwrap().note().is_none());
         assert!(look(&mut state, &whole, Finality::Growing).is_empty());
         let why = state.as_mut().unwrap().note().expect("said").to_string();

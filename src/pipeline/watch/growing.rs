@@ -247,8 +247,13 @@ impl Growing {
         Ok(Some(out))
     }
 
-    /// Reads what was appended since the last look (see the module docs).
+    /// Reads what was appended since the last look (see the module docs). The file is read
+    /// as a part of what it will be: a mapped sensor of a long-format file without lines yet
+    /// (switched on later, or dead) is not an error while it grows; `run` on the finished
+    /// file says so.
     pub fn update(&mut self, ctx: &FileContext<'_>) -> Result<Update, IngestError> {
+        let part = FileContext { part: true, ..*ctx };
+        let ctx = &part;
         let meta = std::fs::metadata(&self.path).map_err(|e| io_error(&self.path, e))?;
         let id = file_id(&meta);
         let incremental = self.head.is_some()
@@ -293,7 +298,8 @@ impl Growing {
             return false;
         };
         let first = self.blocks.is_empty() && self.series.is_empty();
-        if !first && !self.continues(&d.series) {
+        let long = ctx.spec.format == crate::campaign::RawFormat::CsvLong;
+        if !first && !self.continues(&d.series, long) {
             return false;
         }
         let span = span_of(&d.series);
@@ -313,9 +319,15 @@ impl Growing {
         true
     }
 
-    /// Appends a parse's samples (which continue the series).
+    /// Appends a parse's samples (which continue the series); a sensor first seen in it (a
+    /// long-format file) joins the series in slot order, as a whole read gives them.
     fn extend(&mut self, parsed: Vec<(usize, SensorSeries)>) {
         for (slot, s) in parsed {
+            if !self.series.iter().any(|(k, _)| *k == slot) {
+                let at = self.series.partition_point(|(k, _)| *k < slot);
+                self.series.insert(at, (slot, s));
+                continue;
+            }
             if let Some((_, dst)) = self.series.iter_mut().find(|(k, _)| *k == slot) {
                 let shift = if counts(&dst.sequence) && counts(&s.sequence) {
                     dst.len() as u32
@@ -353,15 +365,20 @@ impl Growing {
         });
     }
 
-    /// True when `parsed` has the same channels and each starts after the last sample so far.
-    fn continues(&self, parsed: &[(usize, SensorSeries)]) -> bool {
-        parsed.len() == self.series.len()
+    /// True when each channel of `parsed` starts after its last sample so far. A wide format
+    /// gives every channel in every piece; a long-format file's piece (a line per sample)
+    /// may lack a channel (a dropout, a slower channel) or bring one first seen (a sensor
+    /// switched on), which a whole read gives in slot order.
+    fn continues(&self, parsed: &[(usize, SensorSeries)], long: bool) -> bool {
+        let sorted = |v: &[(usize, SensorSeries)]| v.windows(2).all(|w| w[0].0 < w[1].0);
+        (parsed.len() == self.series.len() || (long && sorted(&self.series) && sorted(parsed)))
             && parsed.iter().all(|(slot, s)| {
                 let old = self.series.iter().find(|(k, _)| k == slot);
-                match (old.and_then(|(_, o)| o.log_time.last()), s.log_time.first()) {
-                    (Some(a), Some(b)) => b > a,
-                    (Some(_), None) => true,
-                    (None, _) => false,
+                match (old.map(|(_, o)| o.log_time.last()), s.log_time.first()) {
+                    (Some(Some(a)), Some(b)) => b > a,
+                    (Some(Some(_)), None) => true,
+                    (None, _) => long,
+                    (Some(None), _) => false,
                 }
             })
     }
@@ -590,6 +607,7 @@ comment_prefix = "#"
             spec,
             run_start_ns: m.runs[0].start.unix_ns(),
             utc_offset: m.utc_offset(),
+            part: false,
         };
         std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 50))).unwrap();
         let mut g = Growing::new(path.clone());
@@ -631,6 +649,69 @@ comment_prefix = "#"
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// A long-format file (a line per sample) grows by pieces that lack a sensor (a dropout
+    /// across looks) or bring one first seen (B switched on late, its lines named by
+    /// `[run.file.columns]`): read by appends alone, the samples and sequence numbers a
+    /// whole read gives.
+    #[test]
+    fn a_long_file_whose_pieces_lack_a_sensor_is_read_by_appends() {
+        let dir = std::env::temp_dir().join(format!("bb-growing-long-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.csv");
+        let text = MANIFEST
+            .replace("format = \"csv-wide\"", "format = \"csv-long\"")
+            .replace("comment_prefix = \"#\"\n", "")
+            .replace(
+                "\"A\" = \"a\"\n\"B\" = \"b\"",
+                "\"A\" = \"A\"\n\"B\" = \"gauge-b\"",
+            );
+        let m = Manifest::from_toml_str(&text, "campaign.toml").unwrap();
+        let ctx = FileContext {
+            manifest: &m,
+            shown: "x.csv",
+            spec: &m.runs[0].files[0],
+            run_start_ns: m.runs[0].start.unix_ns(),
+            utc_offset: m.utc_offset(),
+            part: false,
+        };
+        // A alone for 2 s, then A and B; B without lines for 3 s from 5 s.
+        let lines = |from: usize, to: usize| -> String {
+            (from..to)
+                .map(|i| {
+                    let t = i as f64 * 0.1;
+                    let mut l = format!("{t:.1},A,{}\n", i % 7);
+                    if i >= 20 && !(50..80).contains(&i) {
+                        l.push_str(&format!("{t:.1},gauge-b,{}\n", (i * 3) % 11));
+                    }
+                    l
+                })
+                .collect()
+        };
+        std::fs::write(&path, format!("time,sensor,value\n{}", lines(0, 10))).unwrap();
+        let mut g = Growing::new(path.clone());
+        assert_eq!(g.update(&ctx).unwrap(), Update::Reread);
+        assert_eq!(g.series.len(), 1);
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap();
+        for (a, b) in [(10, 30), (30, 55), (55, 60), (60, 75), (75, 100)] {
+            f.write_all(lines(a, b).as_bytes()).unwrap();
+            assert_eq!(g.update(&ctx).unwrap(), Update::Appended, "lines {a}..{b}");
+            same(&g.series, &whole(&ctx, &path));
+        }
+        assert_eq!(g.rereads, 1, "appends are not read whole");
+        assert_eq!(g.series.len(), 2);
+        assert_eq!(g.series[1].1.len(), 100 - 20 - 30);
+        // The finished file (not a part) still says which mapped sensor has no lines.
+        std::fs::write(&path, format!("time,sensor,value\n{}", lines(0, 10))).unwrap();
+        let e = read_table(&ctx, &std::fs::read(&path).unwrap())
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("no rows for sensor \"B\""), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn an_excerpt_holds_the_samples_of_its_windows_and_is_refused_when_they_changed() {
         let dir = std::env::temp_dir().join(format!("bb-growing-x-{}", std::process::id()));
@@ -643,6 +724,7 @@ comment_prefix = "#"
             spec: &m.runs[0].files[0],
             run_start_ns: m.runs[0].start.unix_ns(),
             utc_offset: m.utc_offset(),
+            part: false,
         };
         // More than a block read whole, then appends: several blocks.
         std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 40_000))).unwrap();
@@ -726,6 +808,7 @@ comment_prefix = "#"
             spec,
             run_start_ns: m.runs[0].start.unix_ns(),
             utc_offset: m.utc_offset(),
+            part: false,
         };
         let full = tob1(30_000);
         let head = tob1(0).len();

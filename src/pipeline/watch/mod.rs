@@ -209,6 +209,10 @@ struct RecordWatch {
     /// Crossings taken as runs (the first ones the detector gives), and their tables.
     taken: usize,
     tables: String,
+    /// The windows of the crossings taken, and whether a detection that no longer gives
+    /// them was said.
+    windows: Vec<crate::ingest::runs::Detection>,
+    changed_said: bool,
     /// Samples of the record given live, per slot: time of the last one.
     sent: BTreeMap<usize, u64>,
 }
@@ -575,6 +579,13 @@ impl Watch<'_> {
         if let Some(why) = rw.detection.as_mut().and_then(|d| d.note()) {
             on(Event::Progress(&format!("watch: record {}: {why}", rec.id)));
         }
+        if !rw.changed_said && rw.windows.iter().zip(&found).any(|(a, b)| a != b) {
+            rw.changed_said = true;
+            on(Event::Progress(&format!(
+                "watch: record {}: the crossings detected now are not those taken as runs (a file rewritten with other data, or lines not in time order); the runs judged stand, and `run` on the finished folder may cut them differently",
+                rec.id
+            )));
+        }
         let new: Vec<_> = found
             .into_iter()
             // The detector's list only grows at its end: the crossings after those taken
@@ -593,6 +604,7 @@ impl Watch<'_> {
             crate::campaign::time::format_ns(last.to_ns, offset)
         );
         rw.taken += new.len();
+        rw.windows.extend_from_slice(&new);
         rw.tables.push_str(&tables);
         Some(what)
     }

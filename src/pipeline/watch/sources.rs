@@ -61,6 +61,7 @@ impl Sources {
                 .utc_offset
                 .map(|o| o.0)
                 .unwrap_or_else(|| m.utc_offset()),
+            part: false,
         };
         // A manifest edit that changes how the file is read (its columns, a sensor's
         // calibration, the record's start): read whole again.

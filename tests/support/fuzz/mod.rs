@@ -206,6 +206,7 @@ fn table_target(fx: &Fixture, name: &'static str, path: &str, seed: u64, cases: 
             .utc_offset
             .map(|o| o.0)
             .unwrap_or_else(|| fx.manifest.utc_offset()),
+        part: false,
     };
     assert!(
         read::read_table(&ctx, &base).is_ok(),

@@ -432,3 +432,43 @@ fn bad_subinterval_option_is_named() {
         &["predict.subintervals", "zero"],
     );
 }
+
+/// A deflection file that stops 4.5 s into run 1, as the truck comes on (a logger's card
+/// full, a cable pulled): its sensors' quiet samples are inside the envelope, but the
+/// crossing is not in them, so they cannot be judged (they passed before), and the strain
+/// gauges, whose file is whole, are judged as before.
+#[test]
+fn a_record_that_stops_before_the_peak_cannot_be_judged() {
+    let tmp = TempDir::new("stops-early");
+    let c = tmp.join("campaign");
+    copy_dir(&campaign_dir(), &c);
+    let defl = c.join("raw/run1_deflection.dat");
+    let text = std::fs::read_to_string(&defl).unwrap();
+    let cut: String = text.lines().take(4 + 450).map(|l| format!("{l}\r\n")).collect();
+    std::fs::write(&defl, cut).unwrap();
+    let out = tmp.join("out");
+    let o = bridgebounds(&["run", s(&c), "--out", s(&out)]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("check.json")).unwrap()).unwrap();
+    let run1 = &json["runs"][0];
+    assert_eq!(run1["run"], "run1");
+    let mut judged = 0;
+    for sensor in run1["sensors"].as_array().unwrap() {
+        let (id, verdict) = (sensor["sensor"].as_str().unwrap(), &sensor["verdict"]);
+        let message = sensor["message"].as_str().unwrap();
+        if id.ends_with("-D") {
+            assert_eq!(verdict, "cannot judge", "{id}: {message}\n{stdout}");
+            assert!(
+                message.contains("end at 2026-05-03T10:15:04.49")
+                    && message.contains("before the predicted peak at 2026-05-03T10:15:0")
+                    && message.contains("the crossing is not in the record"),
+                "{id}: {message}"
+            );
+        } else {
+            assert_ne!(verdict, "cannot judge", "{id}: {message}");
+            judged += 1;
+        }
+    }
+    assert_eq!(judged, 7);
+}

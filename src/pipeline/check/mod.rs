@@ -550,6 +550,7 @@ fn envelope(
     let sign = sp.peak_sign;
     let mut peak: Option<(f64, u64, f64)> = None;
     let mut worst: (f64, u64) = (0.0, 0);
+    let mut judged: Option<(u64, u64)> = None;
     let mut j = s.range(w0, w1.saturating_add(1)).start;
     for (n, bi) in br.enumerate() {
         let t = b.log_time[bi];
@@ -564,6 +565,7 @@ fn envelope(
             continue;
         }
         c.samples += 1;
+        judged = Some((judged.map_or(t, |j| j.0), t));
         let (lo, hi) = (lo_t[n], hi_t[n]);
         if v >= lo - tol && v <= hi + tol {
             c.inside += 1;
@@ -583,6 +585,13 @@ fn envelope(
         c.verdict = Verdict::CannotJudge;
         return;
     }
+    if let (Some((first, last)), Some(at)) = (judged, sp.peak_ns) {
+        if let Some(why) = peak_not_recorded(first, last, at, dt_ns, offset) {
+            c.message = why;
+            c.verdict = Verdict::CannotJudge;
+            return;
+        }
+    }
     c.fraction_inside = c.inside as f64 / c.samples as f64;
     if let Some((p, t, _)) = peak {
         c.measured_peak = Some(p);
@@ -594,6 +603,36 @@ fn envelope(
     if worst.0 > 0.0 {
         c.worst_exceedance_time = Some(format_ns(worst.1, offset));
         c.worst_exceedance_s = Some((worst.1 as f64 - entry_ns as f64) * 1e-9);
+    }
+}
+
+/// Why a sensor whose valid samples in the crossing window run from `first` to `last`
+/// cannot be judged: they do not reach the predicted peak at `at` (within the time
+/// tolerance `dt_ns`). Such a record (a file that stops as the truck comes on, a logger
+/// started late) would pass on its quiet samples alone.
+fn peak_not_recorded(
+    first: u64,
+    last: u64,
+    at: u64,
+    dt_ns: f64,
+    offset: crate::campaign::time::UtcOffset,
+) -> Option<String> {
+    let slack = dt_ns as u64;
+    let when = |ns| format_ns(ns, offset);
+    if last.saturating_add(slack) < at {
+        Some(format!(
+            "its valid samples in the crossing window end at {}, before the predicted peak at {}: the crossing is not in the record",
+            when(last),
+            when(at)
+        ))
+    } else if first > at.saturating_add(slack) {
+        Some(format!(
+            "its valid samples in the crossing window start at {}, after the predicted peak at {}: the crossing is not in the record",
+            when(first),
+            when(at)
+        ))
+    } else {
+        None
     }
 }
 

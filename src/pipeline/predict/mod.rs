@@ -2021,7 +2021,8 @@ fn sensor_outputs(
             );
         }
         let pk = &bounds.peak[k];
-        let z = ev.baselines[k].at(w.t0 + pk.midpoint_step as f64 * w.dt - w.t_e);
+        let peak_s = w.t0 + pk.midpoint_step as f64 * w.dt - w.t_e;
+        let z = ev.baselines[k].at(peak_s);
         sensors.push(SensorPredictionRecord {
             sensor_id: sensor.id.clone(),
             quantity: sensor.kind.quantity().to_string(),
@@ -2040,6 +2041,7 @@ fn sensor_outputs(
             noise_source: ev.noise[k].1.to_string(),
             model_error: ev.model_error[k],
             samples: ev.chans[k].t.len(),
+            peak_ns: Some(to_ns(peak_s)),
         });
         series_out.push(b);
     }

@@ -221,6 +221,10 @@ pub struct SensorPredictionRecord {
     pub model_error: f64,
     /// Samples of the sensor in the run.
     pub samples: usize,
+    /// When the midpoint's peak is, ns of the store (none in a bounds file written before
+    /// 2026-12-23): the check refuses to judge a sensor whose samples do not reach it.
+    #[serde(default)]
+    pub peak_ns: Option<u64>,
 }
 
 /// What predict found for one run.

@@ -131,7 +131,11 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             out.display()
         ),
         Event::Measured { run, series } => viewer.measured(run, series),
-        Event::Verdict { check, latency } => {
+        Event::Verdict {
+            check,
+            latency,
+            since,
+        } => {
             let why = if check.reasons.is_empty() {
                 String::new()
             } else {
@@ -139,7 +143,7 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
             };
             // A closed stdout does not stop the watch (nor its outputs).
             let _ = super::print_out(&format!(
-                "run {}: {}{why} ({:.1} s after the last write of its files)\n",
+                "run {}: {}{why} ({:.1} s {since})\n",
                 check.run,
                 check.verdict.as_str().to_uppercase(),
                 latency.as_secs_f64()
@@ -163,6 +167,7 @@ fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
         ),
         Event::Progress(line) if verbose => eprintln!("  {line}"),
         Event::Progress(_) => {}
+        Event::Warning(line) => eprintln!("{line}"),
         Event::Stalled { run, why } => eprintln!("watch: run {run} not judged yet: {why}"),
         Event::Failed { run, message } => eprintln!(
             "watch: run {run} cannot be judged: {message} (tried again when its files change)"

@@ -444,7 +444,11 @@ fn a_record_that_stops_before_the_peak_cannot_be_judged() {
     copy_dir(&campaign_dir(), &c);
     let defl = c.join("raw/run1_deflection.dat");
     let text = std::fs::read_to_string(&defl).unwrap();
-    let cut: String = text.lines().take(4 + 450).map(|l| format!("{l}\r\n")).collect();
+    let cut: String = text
+        .lines()
+        .take(4 + 450)
+        .map(|l| format!("{l}\r\n"))
+        .collect();
     std::fs::write(&defl, cut).unwrap();
     let out = tmp.join("out");
     let o = bridgebounds(&["run", s(&c), "--out", s(&out)]);

@@ -1320,3 +1320,60 @@ fn crossings_of_the_summed_response_of_a_growing_long_file_are_judged_while_it_g
     );
     no_temporaries(&t.0);
 }
+
+/// A garbled line in a growing record (a logger's noisy serial link): the watch says so
+/// once, without `-v`, naming the file and line, goes on watching, and takes the crossings
+/// again once the line is corrected in place; the verdicts are `run`'s on the corrected
+/// folder.
+#[test]
+fn a_bad_line_in_a_growing_record_is_said_once_and_the_day_goes_on_once_corrected() {
+    let t = TempDir::new("bad-line");
+    let c = t.join("campaign");
+    let (_, mut pieces) = detected_day(&c);
+    // Crossing 2's first deflection row garbled.
+    let text = String::from_utf8(pieces[1][0].clone()).unwrap();
+    let (first, rest) = text.split_once('\n').unwrap();
+    let cells: Vec<&str> = first.split(',').collect();
+    let bad = format!("{},{},0.1#7,{}\n", cells[0], cells[1], cells[3..].join(","));
+    let good = first.to_string() + "\n";
+    pieces[1][0] = format!("{bad}{rest}").into_bytes();
+    let out = t.join("out");
+    let mut w = Watcher::start_with(&c, &out, "600", &["--until-complete"]);
+    append_crossing(&c, &pieces, 0);
+    append_crossing(&c, &pieces, 1);
+    append_crossing(&c, &pieces, 2);
+    let said = w.wait_for(false, "wait until the file is corrected", LONG);
+    assert!(
+        said.contains("raw/day_deflection.dat") && said.contains("line "),
+        "{said}"
+    );
+    // The line corrected by hand (the file truncated and written again: the look that
+    // finds it empty waits quietly).
+    let defl = c.join("raw/day_deflection.dat");
+    let text = std::fs::read_to_string(&defl).unwrap();
+    assert!(text.contains(&bad));
+    std::fs::write(&defl, text.replacen(&bad, &good, 1)).unwrap();
+    append_crossing(&c, &pieces, 3);
+    append_crossing(&c, &pieces, 4);
+    w.wait_for(true, "run day-4:", LONG);
+    let (_, stdout, stderr) = w.finish();
+    let warnings = stderr
+        .iter()
+        .filter(|l| l.contains("wait until the file is corrected"))
+        .count();
+    assert_eq!(warnings, 1, "said once: {}", stderr.join("\n"));
+    let got = verdict_lines_of(&stdout);
+    assert_eq!(
+        got,
+        run_verdicts(&c, &t.join("ref")),
+        "{}",
+        stderr.join("\n")
+    );
+    assert!(
+        stdout
+            .iter()
+            .all(|l| !l.starts_with("run ") || l.contains("s after its crossing was detected")),
+        "{}",
+        stdout.join("\n")
+    );
+}

@@ -136,10 +136,12 @@ pub enum Event<'a> {
         run: &'a str,
         series: &'a [SensorSeries],
     },
-    /// A run's verdict, `latency` after the last write of its files.
+    /// A run's verdict, `latency` after `since` (what completed it: the last write of its
+    /// files, its window's data read, its crossing detected).
     Verdict {
         check: &'a RunCheck,
         latency: Duration,
+        since: &'static str,
     },
     /// The output directory now holds the runs judged so far (written after `run`'s
     /// verdict, in the background); `bounds` is the final path of the bounds file (to stream
@@ -154,6 +156,9 @@ pub enum Event<'a> {
     NotWritten { run: &'a str, message: &'a str },
     /// A progress line of the stages.
     Progress(&'a str),
+    /// Something the engineer must know (a record that cannot be read on, crossings that
+    /// changed after they were taken), said once.
+    Warning(&'a str),
     /// A started run whose files have not completed within the timeout, and why.
     Stalled { run: &'a str, why: &'a str },
     /// A run whose complete files cannot be judged (an error in them); tried again when
@@ -195,6 +200,8 @@ struct RunState {
     stalled: bool,
     /// Why it was not judged at the last look.
     why: String,
+    /// When it was detected (a crossing of a `[record.detect]` record).
+    detected: Option<Instant>,
 }
 
 type Signature = Vec<Option<(u64, Option<SystemTime>)>>;
@@ -213,6 +220,8 @@ struct RecordWatch {
     /// them was said.
     windows: Vec<crate::ingest::runs::Detection>,
     changed_said: bool,
+    /// The error the record's files gave at the last look, said once.
+    error: Option<String>,
     /// Samples of the record given live, per slot: time of the last one.
     sent: BTreeMap<usize, u64>,
 }
@@ -504,6 +513,9 @@ impl Watch<'_> {
             return false;
         }
         let added = self.rebuild(on);
+        for id in &added {
+            self.state(id).detected = Some(Instant::now());
+        }
         if !added.is_empty() {
             let message = found.join("; ");
             on(Event::Detected {
@@ -548,13 +560,23 @@ impl Watch<'_> {
         for f in &rec.files {
             if let Err(e) = self.sources.update(&self.base, f, rec.start.unix_ns()) {
                 // Part of a file being written: looked at again when it changes.
-                let msg = format!("watch: record {}: {e} (read again when it changes)", rec.id);
-                on(Event::Progress(&msg));
+                let msg = format!(
+                    "watch: record {}: {e}; its crossings after that line wait until the file is corrected (read again when it changes)",
+                    rec.id
+                );
+                // An empty file is one being written again (truncated, then written): it
+                // is waited for, not warned about.
+                let empty = looks.iter().flatten().any(|s| s.len == 0);
+                if rw.error.as_deref() != Some(msg.as_str()) && !empty {
+                    on(Event::Warning(&msg));
+                    rw.error = Some(msg);
+                }
                 rw.seen = Some((sig, finality));
                 return None;
             }
         }
         rw.seen = Some((sig, finality));
+        rw.error = None;
         let files: Vec<&[(usize, SensorSeries)]> = rec
             .files
             .iter()
@@ -577,11 +599,11 @@ impl Watch<'_> {
             finality,
         );
         if let Some(why) = rw.detection.as_mut().and_then(|d| d.note()) {
-            on(Event::Progress(&format!("watch: record {}: {why}", rec.id)));
+            on(Event::Warning(&format!("watch: record {}: {why}", rec.id)));
         }
         if !rw.changed_said && rw.windows.iter().zip(&found).any(|(a, b)| a != b) {
             rw.changed_said = true;
-            on(Event::Progress(&format!(
+            on(Event::Warning(&format!(
                 "watch: record {}: the crossings detected now are not those taken as runs (a file rewritten with other data, or lines not in time order); the runs judged stand, and `run` on the finished folder may cut them differently",
                 rec.id
             )));
@@ -763,6 +785,27 @@ impl Watch<'_> {
         (tables::filter_tables(&self.text, "run", |i| keep[i]), ids)
     }
 
+    /// What completed `run`, and when: for a run of its own, the last write of its files
+    /// (their modification time, which a look taken late does not move); for a crossing
+    /// detected in a record, its detection (the record had to run on past it); for a run
+    /// cut from a record by its window, this look, which read its window's last data.
+    fn completed_at(
+        &mut self,
+        run: &Run,
+        files: &[Option<Seen>],
+    ) -> (Option<SystemTime>, &'static str) {
+        if run.record.is_none() {
+            let written = files.iter().flatten().filter_map(|s| s.modified).max();
+            return (written, "after the last write of its files");
+        }
+        let now = (SystemTime::now(), Instant::now());
+        let at = |i: Instant| now.0.checked_sub(now.1.saturating_duration_since(i));
+        match self.state(&run.id).detected {
+            Some(i) => (at(i), "after its crossing was detected"),
+            None => (Some(now.0), "after its window's data were read"),
+        }
+    }
+
     /// Judges `run` and writes the outputs of every run judged so far into a fresh output
     /// directory swapped into place. The verdict first, from the run alone (its ingest, its
     /// prediction, a bounds file of its own and its check, in a scratch directory inside
@@ -776,7 +819,7 @@ impl Watch<'_> {
         files: &[Option<Seen>],
         on: &mut dyn FnMut(Event<'_>),
     ) -> Result<(), NotYet> {
-        let last_write = files.iter().flatten().map(|s| s.changed).max();
+        let since = self.completed_at(run, files);
         // An error in files still growing, or in a record that has not reached the run's
         // window yet, is a reason to wait; in settled files of a run of its own, a failure.
         let settled =
@@ -827,7 +870,7 @@ impl Watch<'_> {
             (t2 - t1).as_secs_f64(),
             t2.elapsed().as_secs_f64()
         )));
-        give_verdicts(&todo, &report, last_write, on);
+        give_verdicts(&todo, &report, since, on);
         let t3 = Instant::now();
         let (reader, report, todo) = match alone {
             false => {
@@ -897,7 +940,7 @@ impl Watch<'_> {
         // Written here (after a change of the set-up): no older set may be swapped in after.
         let done = self.writer.settle();
         self.done.extend(done);
-        let t0 = Instant::now();
+        let (t0, began) = (Instant::now(), SystemTime::now());
         let (reader, mut todo) = self
             .ingest_and_set_up(run, work, &NotYet::Failed, false)
             .map_err(as_error)?;
@@ -910,7 +953,12 @@ impl Watch<'_> {
         self.predict_runs(&reader, &todo, on)?;
         self.order_outcomes(&reader);
         let report = self.finish_outputs(&reader, work, None, on)?;
-        give_verdicts(&todo, &report, None, on);
+        give_verdicts(
+            &todo,
+            &report,
+            (Some(began), "after the set-up changed"),
+            on,
+        );
         let verdict_in =
             |r: &CheckReport| r.runs.iter().find(|c| c.run == run.id).map(|c| c.verdict);
         if let Some(line) = writer::disagreement(&run.id, verdict_in(verdict), verdict_in(&report))
@@ -1456,17 +1504,23 @@ fn shown_as_out(e: &dyn std::fmt::Display, work: &Path, out: &Path) -> String {
         .replace(&work.display().to_string(), &out.display().to_string())
 }
 
-/// One verdict per run just judged, with its latency after the last write of its files.
+/// One verdict per run just judged, with its latency after what completed it.
 fn give_verdicts(
     todo: &[RunRecord],
     report: &CheckReport,
-    last_write: Option<Instant>,
+    (at, since): (Option<SystemTime>, &'static str),
     on: &mut dyn FnMut(Event<'_>),
 ) {
     for r in todo {
         if let Some(c) = report.runs.iter().find(|c| c.run == r.id) {
-            let latency = last_write.map(|t| t.elapsed()).unwrap_or_default();
-            on(Event::Verdict { check: c, latency });
+            let latency = at
+                .and_then(|t| SystemTime::now().duration_since(t).ok())
+                .unwrap_or_default();
+            on(Event::Verdict {
+                check: c,
+                latency,
+                since,
+            });
         }
     }
 }

@@ -218,7 +218,7 @@ struct RecordWatch {
     tables: String,
     /// The windows of the crossings taken, and whether a detection that no longer gives
     /// them was said.
-    windows: Vec<crate::ingest::runs::Detection>,
+    windows: Vec<(crate::ingest::runs::Detection, Finality)>,
     changed_said: bool,
     /// The error the record's files gave at the last look, said once.
     error: Option<String>,
@@ -601,11 +601,26 @@ impl Watch<'_> {
         if let Some(why) = rw.detection.as_mut().and_then(|d| d.note()) {
             on(Event::Warning(&format!("watch: record {}: {why}", rec.id)));
         }
-        if !rw.changed_said && rw.windows.iter().zip(&found).any(|(a, b)| a != b) {
+        let changed = rw.windows.iter().zip(&found).position(|(a, b)| a.0 != *b);
+        if let (Some(k), false) = (changed, rw.changed_said) {
             rw.changed_said = true;
+            let offset = self.base.utc_offset();
+            let at = |ns| crate::campaign::time::format_ns(ns, offset);
+            let why = match rw.windows[k].1 {
+                Finality::Finished => format!(
+                    "it was taken when the record had not changed for --timeout-s ({} s), as if the day had ended, and the logger went on",
+                    self.opts.timeout.as_secs()
+                ),
+                Finality::Growing => "a file rewritten with other data, or lines not in time order".into(),
+            };
             on(Event::Warning(&format!(
-                "watch: record {}: the crossings detected now are not those taken as runs (a file rewritten with other data, or lines not in time order); the runs judged stand, and `run` on the finished folder may cut them differently",
-                rec.id
+                "watch: record {}: crossing {} was taken as a run from {} to {}, and is now detected from {} to {} ({why}); the run judged stands, and `run` on the finished folder cuts it as now",
+                rec.id,
+                k + 1,
+                at(rw.windows[k].0.from_ns),
+                at(rw.windows[k].0.to_ns),
+                at(found[k].from_ns),
+                at(found[k].to_ns),
             )));
         }
         let new: Vec<_> = found
@@ -626,7 +641,7 @@ impl Watch<'_> {
             crate::campaign::time::format_ns(last.to_ns, offset)
         );
         rw.taken += new.len();
-        rw.windows.extend_from_slice(&new);
+        rw.windows.extend(new.iter().map(|x| (*x, finality)));
         rw.tables.push_str(&tables);
         Some(what)
     }

@@ -341,6 +341,10 @@ fn runs_written_chunk_by_chunk_are_judged_once_in_order_as_run_judges_them() {
     assert!(stalled.contains("run2_deflection.dat"), "{stalled}");
     assert_eq!(w.verdict_lines().len(), 1, "half a run was judged");
 
+    // A manifest being written again (empty for a moment): not reported.
+    std::fs::write(c.join("campaign.toml"), "").unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    std::fs::write(c.join("campaign.toml"), &manifest).unwrap();
     // A manifest edited into an invalid state: reported, the watch goes on.
     std::fs::write(c.join("campaign.toml"), "[campaign\nname = \n").unwrap();
     let bad = w.wait_for(false, "watch: manifest:", LONG);
@@ -371,6 +375,15 @@ fn runs_written_chunk_by_chunk_are_judged_once_in_order_as_run_judges_them() {
         "check.json as `run`'s"
     );
     assert_eq!(code, 1, "run2 fails by design\n{}", stderr.join("\n"));
+    let manifest_lines: Vec<&String> = stderr
+        .iter()
+        .filter(|l| l.contains("watch: manifest:"))
+        .collect();
+    assert_eq!(
+        manifest_lines.len(),
+        1,
+        "only the invalid edit: {manifest_lines:?}"
+    );
     same_outputs_as_run(&out, &t.join("ref"));
     no_temporaries(&t.0);
     no_temporaries(&out);

@@ -435,6 +435,11 @@ impl Watch<'_> {
         if text == self.base_text || self.rejected.as_deref() == Some(text.as_str()) {
             return;
         }
+        // An empty manifest is one being written again (truncated, then written by an
+        // editor or a copy): looked at again when it changes, not reported.
+        if text.trim().is_empty() {
+            return;
+        }
         match Manifest::from_toml_str(&text, &shown) {
             Ok(m) => {
                 let added: Vec<String> = m

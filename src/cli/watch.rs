@@ -100,8 +100,12 @@ pub fn run(a: WatchArgs) -> Result<ExitCode> {
         show(&e, &out, verbose, &mut viewer)
     })?;
     viewer.finish();
+    let waiting = match summary.waiting.len() {
+        0 => String::new(),
+        _ => format!("; not judged: {}", summary.waiting.join(", ")),
+    };
     eprintln!(
-        "watch: {} after {:.0} s: {} run(s) judged; outputs in {}",
+        "watch: {} after {:.0} s: {} run(s) judged{waiting}; outputs in {}",
         if summary.stopped { "stopped" } else { "done" },
         t0.elapsed().as_secs_f64(),
         summary.judged.len(),
@@ -124,9 +128,12 @@ fn exit_of(s: &WatchSummary) -> ExitCode {
 fn show(e: &Event<'_>, out: &Path, verbose: bool, viewer: &mut Viewer) {
     match e {
         Event::Started { mode, runs, setup } => eprintln!(
-            "watch: {} runs in the manifest ({}); model set up in {:.1} s; watching with {mode}; outputs in {}; Ctrl-C ends",
+            "watch: {} runs in the manifest{}; model set up in {:.1} s; watching with {mode}; outputs in {}; Ctrl-C ends",
             runs.len(),
-            runs.join(", "),
+            match runs.is_empty() {
+                true => String::new(),
+                false => format!(" ({})", runs.join(", ")),
+            },
             setup.as_secs_f64(),
             out.display()
         ),

@@ -910,7 +910,9 @@ fn ctrl_c_ends_the_watch_with_consistent_outputs_and_no_temporaries() {
     let (code, _, stderr) = w.finish();
     assert_eq!(code, 0, "run1 passes: {}", stderr.join("\n"));
     assert!(
-        stderr.iter().any(|l| l.contains("watch: stopped")),
+        stderr
+            .iter()
+            .any(|l| l.contains("watch: stopped") && l.contains("not judged: run2")),
         "{}",
         stderr.join("\n")
     );

@@ -184,6 +184,8 @@ pub struct WatchSummary {
     pub report: Option<CheckReport>,
     /// True when it ended on a stop request (Ctrl-C).
     pub stopped: bool,
+    /// Runs of the manifest not judged when it ended (started or not), in manifest order.
+    pub waiting: Vec<String>,
 }
 
 /// Per run: what is known between looks.
@@ -362,10 +364,18 @@ pub fn watch(
     let last = w.writer.finish();
     w.done.extend(last);
     w.say_written(on);
+    let waiting = w
+        .manifest
+        .runs
+        .iter()
+        .filter(|r| !w.is_judged(&r.id))
+        .map(|r| r.id.clone())
+        .collect();
     Ok(WatchSummary {
         judged: w.judged,
         report: w.report,
         stopped,
+        waiting,
     })
 }
 
@@ -1378,8 +1388,7 @@ impl Watch<'_> {
         let (id, q) = rec.sensors.iter().min_by_key(|(_, q)| q.last_ns)?;
         (q.last_ns < need).then(|| {
             format!(
-                "run \"{}\": the data of {id} end at {}, before the crossing does (the last axle leaves at about {} at the recorded speed; 1 s more is needed) in {}",
-                rec.id,
+                "the data of {id} end at {}, before the crossing does (the last axle leaves at about {} at the recorded speed; 1 s more is needed); the run's files: {}",
                 crate::campaign::time::format_ns(q.last_ns, offset),
                 crate::campaign::time::format_ns(exit, offset),
                 rec.files

@@ -228,6 +228,92 @@ struct RecordWatch {
     sent: BTreeMap<usize, u64>,
 }
 
+impl RecordWatch {
+    /// Says once that the record's files cannot be read on (`e`), unless one is empty.
+    fn cannot_read_on(
+        &mut self,
+        rec: &Record,
+        e: &dyn std::fmt::Display,
+        empty: bool,
+        on: &mut dyn FnMut(Event<'_>),
+    ) {
+        let msg = format!(
+            "watch: record {}: {e}; its crossings after that line wait until the file is corrected (read again when it changes)",
+            rec.id
+        );
+        if self.error.as_deref() != Some(msg.as_str()) && !empty {
+            on(Event::Warning(&msg));
+            self.error = Some(msg);
+        }
+    }
+
+    /// Says once when the detection no longer gives a crossing already taken, and why it
+    /// may have changed.
+    fn say_changed(
+        &mut self,
+        rec: &Record,
+        found: &[crate::ingest::runs::Detection],
+        offset: crate::campaign::time::UtcOffset,
+        timeout: Duration,
+        on: &mut dyn FnMut(Event<'_>),
+    ) {
+        let changed = self.windows.iter().zip(found).position(|(a, b)| a.0 != *b);
+        let (Some(k), false) = (changed, self.changed_said) else {
+            return;
+        };
+        self.changed_said = true;
+        let at = |ns| crate::campaign::time::format_ns(ns, offset);
+        let why = match self.windows[k].1 {
+            Finality::Finished => format!(
+                "it was taken when the record had not changed for --timeout-s ({} s), as if the day had ended, and the logger went on",
+                timeout.as_secs()
+            ),
+            Finality::Growing => "a file rewritten with other data, or lines not in time order".into(),
+        };
+        on(Event::Warning(&format!(
+            "watch: record {}: crossing {} was taken as a run from {} to {}, and is now detected from {} to {} ({why}); the run judged stands, and `run` on the finished folder cuts it as now",
+            rec.id,
+            k + 1,
+            at(self.windows[k].0.from_ns),
+            at(self.windows[k].0.to_ns),
+            at(found[k].from_ns),
+            at(found[k].to_ns),
+        )));
+    }
+
+    /// Takes the crossings after those taken as runs (their tables kept); gives a line
+    /// saying which, when there are.
+    fn take_new(
+        &mut self,
+        m: &Manifest,
+        rec: &Record,
+        found: Vec<crate::ingest::runs::Detection>,
+        finality: Finality,
+    ) -> Option<String> {
+        let new: Vec<_> = found
+            .into_iter()
+            // The detector's list only grows at its end: the crossings after those taken
+            // (by count, not by time: with a merge gap shorter than the pre- and
+            // post-trigger times, `run` gives windows that overlap).
+            .skip(self.taken)
+            .collect();
+        let last = new.last()?;
+        let tables = detected_run_tables(m, rec, &new, self.taken + 1);
+        let offset = m.utc_offset();
+        let what = format!(
+            "record {}: {} crossing(s) detected, the last from {} to {}",
+            rec.id,
+            new.len(),
+            crate::campaign::time::format_ns(new[0].from_ns, offset),
+            crate::campaign::time::format_ns(last.to_ns, offset)
+        );
+        self.taken += new.len();
+        self.windows.extend(new.iter().map(|x| (*x, finality)));
+        self.tables.push_str(&tables);
+        Some(what)
+    }
+}
+
 fn signature(files: &[Option<Seen>]) -> Signature {
     files
         .iter()
@@ -364,13 +450,7 @@ pub fn watch(
     let last = w.writer.finish();
     w.done.extend(last);
     w.say_written(on);
-    let waiting = w
-        .manifest
-        .runs
-        .iter()
-        .filter(|r| !w.is_judged(&r.id))
-        .map(|r| r.id.clone())
-        .collect();
+    let waiting = w.not_judged();
     Ok(WatchSummary {
         judged: w.judged,
         report: w.report,
@@ -391,6 +471,14 @@ impl Watch<'_> {
             .iter()
             .any(|r| r.detect.is_some() && run.record.as_ref() == Some(&r.id))
             && self.base.run(&run.id).is_none()
+    }
+
+    /// The manifest's runs not judged yet, in its order.
+    fn not_judged(&self) -> Vec<String> {
+        let runs = self.manifest.runs.iter();
+        runs.filter(|r| !self.is_judged(&r.id))
+            .map(|r| r.id.clone())
+            .collect()
     }
 
     fn is_judged(&self, id: &str) -> bool {
@@ -550,47 +638,23 @@ impl Watch<'_> {
         on: &mut dyn FnMut(Event<'_>),
     ) -> Option<String> {
         rec.detect.as_ref()?;
-        let looks: Vec<Option<Seen>> = rec
-            .files
-            .iter()
-            .map(|f| self.folder.look(&self.dir.join(&f.path)))
-            .collect();
-        if looks.iter().any(Option::is_none) {
-            return None;
-        }
-        // A record that stopped growing for the timeout (the logger stopped), or settled at
-        // the end of a watch asked to end, is finished.
-        let quiet = looks.iter().flatten().all(|s| s.settled(self.opts.timeout));
-        let settled = looks.iter().flatten().all(|s| s.settled(self.opts.settle));
-        let finality = if quiet || (finishing && settled) {
-            Finality::Finished
-        } else {
-            Finality::Growing
-        };
+        let (looks, finality) = self.record_looks(rec, finishing)?;
         let sig = signature(&looks);
         let rw = self.records.entry(rec.id.clone()).or_default();
         if rw.seen.as_ref() == Some(&(sig.clone(), finality)) {
             return None;
         }
+        rw.seen = Some((sig, finality));
         for f in &rec.files {
             if let Err(e) = self.sources.update(&self.base, f, rec.start.unix_ns()) {
-                // Part of a file being written: looked at again when it changes.
-                let msg = format!(
-                    "watch: record {}: {e}; its crossings after that line wait until the file is corrected (read again when it changes)",
-                    rec.id
-                );
-                // An empty file is one being written again (truncated, then written): it
-                // is waited for, not warned about.
+                // Part of a file being written: looked at again when it changes. An empty
+                // file is one being written again (truncated, then written): waited for,
+                // not warned about.
                 let empty = looks.iter().flatten().any(|s| s.len == 0);
-                if rw.error.as_deref() != Some(msg.as_str()) && !empty {
-                    on(Event::Warning(&msg));
-                    rw.error = Some(msg);
-                }
-                rw.seen = Some((sig, finality));
+                rw.cannot_read_on(rec, &e, empty, on);
                 return None;
             }
         }
-        rw.seen = Some((sig, finality));
         rw.error = None;
         let files: Vec<&[(usize, SensorSeries)]> = rec
             .files
@@ -616,49 +680,35 @@ impl Watch<'_> {
         if let Some(why) = rw.detection.as_mut().and_then(|d| d.note()) {
             on(Event::Warning(&format!("watch: record {}: {why}", rec.id)));
         }
-        let changed = rw.windows.iter().zip(&found).position(|(a, b)| a.0 != *b);
-        if let (Some(k), false) = (changed, rw.changed_said) {
-            rw.changed_said = true;
-            let offset = self.base.utc_offset();
-            let at = |ns| crate::campaign::time::format_ns(ns, offset);
-            let why = match rw.windows[k].1 {
-                Finality::Finished => format!(
-                    "it was taken when the record had not changed for --timeout-s ({} s), as if the day had ended, and the logger went on",
-                    self.opts.timeout.as_secs()
-                ),
-                Finality::Growing => "a file rewritten with other data, or lines not in time order".into(),
-            };
-            on(Event::Warning(&format!(
-                "watch: record {}: crossing {} was taken as a run from {} to {}, and is now detected from {} to {} ({why}); the run judged stands, and `run` on the finished folder cuts it as now",
-                rec.id,
-                k + 1,
-                at(rw.windows[k].0.from_ns),
-                at(rw.windows[k].0.to_ns),
-                at(found[k].from_ns),
-                at(found[k].to_ns),
-            )));
-        }
-        let new: Vec<_> = found
-            .into_iter()
-            // The detector's list only grows at its end: the crossings after those taken
-            // (by count, not by time: with a merge gap shorter than the pre- and
-            // post-trigger times, `run` gives windows that overlap).
-            .skip(rw.taken)
+        let (offset, timeout) = (self.base.utc_offset(), self.opts.timeout);
+        rw.say_changed(rec, &found, offset, timeout, on);
+        rw.take_new(&self.base, rec, found, finality)
+    }
+
+    /// The looks at a record's files (`None` while one is missing) and what its
+    /// crossings are taken as: finished when it stopped growing for the timeout (the
+    /// logger stopped), or settled at the end of a watch asked to end.
+    fn record_looks(
+        &mut self,
+        rec: &Record,
+        finishing: bool,
+    ) -> Option<(Vec<Option<Seen>>, Finality)> {
+        let looks: Vec<Option<Seen>> = rec
+            .files
+            .iter()
+            .map(|f| self.folder.look(&self.dir.join(&f.path)))
             .collect();
-        let last = new.last()?;
-        let tables = detected_run_tables(&self.base, rec, &new, rw.taken + 1);
-        let offset = self.base.utc_offset();
-        let what = format!(
-            "record {}: {} crossing(s) detected, the last from {} to {}",
-            rec.id,
-            new.len(),
-            crate::campaign::time::format_ns(new[0].from_ns, offset),
-            crate::campaign::time::format_ns(last.to_ns, offset)
-        );
-        rw.taken += new.len();
-        rw.windows.extend(new.iter().map(|x| (*x, finality)));
-        rw.tables.push_str(&tables);
-        Some(what)
+        if looks.iter().any(Option::is_none) {
+            return None;
+        }
+        let quiet = looks.iter().flatten().all(|s| s.settled(self.opts.timeout));
+        let settled = looks.iter().flatten().all(|s| s.settled(self.opts.settle));
+        let finality = if quiet || (finishing && settled) {
+            Finality::Finished
+        } else {
+            Finality::Growing
+        };
+        Some((looks, finality))
     }
 
     /// One look at every run not judged yet, in manifest order.

@@ -177,7 +177,7 @@ fn out_of_order(m: &Manifest, rec: &Record, series: &[&SensorSeries], e: &OutOfO
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ingest::threshold::finished_detections;
+    use crate::ingest::threshold::{finished_detections, DetectSpec};
 
     /// A seeded generator of uniform numbers in [-0.5, 0.5).
     struct Lcg(u64);
@@ -374,6 +374,57 @@ speed = "10 m/s"
         (taken, state.expect("looked at"))
     }
 
+    /// `run`'s ingest: the streaming detector over the finished record's rows.
+    fn one_pass(spec: &DetectSpec, series: &[&SensorSeries], post_s: f64) -> Vec<Detection> {
+        let mut pass = StreamDetector::new(spec.clone(), series.len(), post_s);
+        let at_lead = crate::ingest::rows::values_at_lead(series);
+        for i in 0..series[0].len() {
+            let x: Vec<f64> = at_lead.iter().map(|v| v[i]).collect();
+            pass.push(series[0].log_time[i], &x);
+        }
+        pass.finish()
+    }
+
+    /// Three feeds of the record look by look in seeded chunks of up to 50, 700 and 6 000
+    /// samples: each takes the reference's crossings, every row once, holding at most
+    /// `held` samples; gives how many were taken while the record grew.
+    fn fed_in_chunks(
+        m: &Manifest,
+        rec: &Record,
+        whole: &[(usize, SensorSeries)],
+        seed: u64,
+        held: Option<usize>,
+        reference: &[Detection],
+        what: &str,
+    ) -> usize {
+        let d = rec.detect.as_ref().expect("a detecting record");
+        let rows = detection_series(m, d, &[whole])[0].len();
+        let mut while_growing = 0;
+        for (k, max_chunk) in [(0u64, 50), (1, 700), (2, 6000)] {
+            let (taken, state) =
+                taken_look_by_look(m, rec, whole, seed * 10 + k, max_chunk, None, reference);
+            let got: Vec<Detection> = taken.iter().map(|x| x.0).collect();
+            assert_eq!(got, reference, "{what}, chunks ≤ {max_chunk}");
+            assert_eq!(state.work, rows as u64, "{what}: every row fed once");
+            if let Some(window) = held {
+                assert!(state.held() <= window, "{what}: holds {}", state.held());
+            }
+            while_growing += taken.iter().filter(|x| x.1).count();
+        }
+        while_growing
+    }
+
+    /// Every crossing centred at `centres` (s) lies in a window of `found`.
+    fn covered<'a>(found: &[Detection], centres: impl Iterator<Item = &'a f64>, what: &str) {
+        for c in centres {
+            let at = (c * 1e9) as u64;
+            assert!(
+                found.iter().any(|x| x.from_ns <= at && at <= x.to_ns),
+                "{what}: the crossing at {c} s: {found:?}"
+            );
+        }
+    }
+
     /// A record fed look by look in random chunk sizes gives exactly the crossings of one
     /// whole pass (`run`'s streaming ingest pass and the whole-series rule), every sample
     /// fed once, the detector holding a baseline window, not the record; a file read whole
@@ -437,36 +488,17 @@ speed = "10 m/s"
                         let spec = spec_of(&m, &d);
                         let post = (d.post_s * 1e9) as u64;
                         let reference = finished_detections(&spec, post, &series);
-                        // `run`'s ingest: the streaming detector over the finished record.
-                        let mut pass = StreamDetector::new(spec.clone(), series.len(), d.post_s);
-                        let at_lead = crate::ingest::rows::values_at_lead(&series);
                         let rows = series[0].len();
-                        for i in 0..rows {
-                            let x: Vec<f64> = at_lead.iter().map(|v| v[i]).collect();
-                            pass.push(series[0].log_time[i], &x);
-                        }
-                        assert_eq!(pass.finish(), reference, "{seed} {channel} {baseline_s}");
+                        assert_eq!(
+                            one_pass(&spec, &series, d.post_s),
+                            reference,
+                            "{seed} {channel} {baseline_s}"
+                        );
                         let what =
                             format!("record {seed}, {channel}, baseline {baseline_s} s, {pp:?}");
-                        for (k, max_chunk) in [(0u64, 50), (1, 700), (2, 6000)] {
-                            let (taken, state) = taken_look_by_look(
-                                &m,
-                                &rec,
-                                &whole,
-                                seed * 10 + k,
-                                max_chunk,
-                                None,
-                                &reference,
-                            );
-                            let got: Vec<Detection> = taken.iter().map(|x| x.0).collect();
-                            assert_eq!(got, reference, "{what}, chunks ≤ {max_chunk}");
-                            assert_eq!(state.work, rows as u64, "{what}: every row fed once");
-                            if n > 10_001 {
-                                let window = (baseline_s * 100.0) as usize + 3;
-                                assert!(state.held() <= window, "{what}: holds {}", state.held());
-                            }
-                            while_growing += taken.iter().filter(|x| x.1).count();
-                        }
+                        let held = (n > 10_001).then_some((baseline_s * 100.0) as usize + 3);
+                        while_growing +=
+                            fed_in_chunks(&m, &rec, &whole, seed, held, &reference, &what);
                         let (taken, state) =
                             taken_look_by_look(&m, &rec, &whole, seed, 900, Some(7), &reference);
                         let got: Vec<Detection> = taken.iter().map(|x| x.0).collect();
@@ -476,13 +508,8 @@ speed = "10 m/s"
                         if long && channel == "sum" {
                             // The summed response of channels that share no instant still
                             // finds the crossings before the logger's pause.
-                            for c in centres.iter().filter(|&&c| c < 240.0) {
-                                let at = (c * 1e9) as u64;
-                                assert!(
-                                    reference.iter().any(|x| x.from_ns <= at && at <= x.to_ns),
-                                    "{what}: the crossing at {c} s: {reference:?}"
-                                );
-                            }
+                            let before_pause = centres.iter().filter(|&&c| c < 240.0);
+                            covered(&reference, before_pause, &what);
                             long_sums += 1;
                         }
                     }

@@ -420,7 +420,7 @@ fn judge_run(
             c.message = "no predicted bounds for this sensor".into();
             c.verdict = Verdict::CannotJudge;
         }
-        if let Some(f) = &rec.fit_in_box {
+        if let (Some(f), false) = (&rec.fit_in_box, c.verdict == Verdict::CannotJudge) {
             fit_evidence(&mut c, f, m, k, z);
         }
         sensor_verdict(&mut c, opts);
@@ -551,6 +551,7 @@ fn envelope(
     let mut peak: Option<(f64, u64, f64)> = None;
     let mut worst: (f64, u64) = (0.0, 0);
     let mut judged: Option<(u64, u64)> = None;
+    let mut nearest: Option<u64> = None;
     let mut j = s.range(w0, w1.saturating_add(1)).start;
     for (n, bi) in br.enumerate() {
         let t = b.log_time[bi];
@@ -566,6 +567,11 @@ fn envelope(
         }
         c.samples += 1;
         judged = Some((judged.map_or(t, |j| j.0), t));
+        if let Some(at) = sp.peak_ns {
+            if nearest.is_none_or(|n| n.abs_diff(at) > t.abs_diff(at)) {
+                nearest = Some(t);
+            }
+        }
         let (lo, hi) = (lo_t[n], hi_t[n]);
         if v >= lo - tol && v <= hi + tol {
             c.inside += 1;
@@ -585,8 +591,15 @@ fn envelope(
         c.verdict = Verdict::CannotJudge;
         return;
     }
-    if let (Some((first, last)), Some(at)) = (judged, sp.peak_ns) {
-        if let Some(why) = peak_not_recorded(first, last, at, dt_ns, offset) {
+    // Only a response that leaves its baseline has a peak to miss (a flat prediction's is
+    // at the window's start).
+    let rises = (sp.peak_midpoint - sp.baseline_offset).abs() > c.tolerance;
+    if let (Some((first, last)), Some(at), Some(near), true) = (judged, sp.peak_ns, nearest, rises)
+    {
+        // The time tolerance and two of the sensor's own sample intervals.
+        let interval = (last - first) / (c.samples as u64 - 1).max(1);
+        let slack = dt_ns as u64 + 2 * interval;
+        if let Some(why) = peak_not_recorded((first, last, near), at, slack, offset) {
             c.message = why;
             c.verdict = Verdict::CannotJudge;
             return;
@@ -606,18 +619,17 @@ fn envelope(
     }
 }
 
-/// Why a sensor whose valid samples in the crossing window run from `first` to `last`
-/// cannot be judged: they do not reach the predicted peak at `at` (within the time
-/// tolerance `dt_ns`). Such a record (a file that stops as the truck comes on, a logger
-/// started late) would pass on its quiet samples alone.
+/// Why a sensor whose valid samples in the crossing window run from `first` to `last`, the
+/// one nearest the predicted peak at `at` being at `near`, cannot be judged: they do not
+/// reach the peak, or have a gap there (an over-range or dead stretch), beyond `slack`.
+/// Such a record (a file that stops as the truck comes on, a logger started late) would
+/// pass on its quiet samples alone.
 fn peak_not_recorded(
-    first: u64,
-    last: u64,
+    (first, last, near): (u64, u64, u64),
     at: u64,
-    dt_ns: f64,
+    slack: u64,
     offset: crate::campaign::time::UtcOffset,
 ) -> Option<String> {
-    let slack = dt_ns as u64;
     let when = |ns| format_ns(ns, offset);
     if last.saturating_add(slack) < at {
         Some(format!(
@@ -630,6 +642,12 @@ fn peak_not_recorded(
             "its valid samples in the crossing window start at {}, after the predicted peak at {}: the crossing is not in the record",
             when(first),
             when(at)
+        ))
+    } else if near.abs_diff(at) > slack {
+        Some(format!(
+            "it has no valid sample near the predicted peak at {} (the nearest at {}): the peak is not in the record",
+            when(at),
+            when(near)
         ))
     } else {
         None
@@ -732,7 +750,12 @@ fn run_verdict(rec: &PredictionRecord, sensors: &[SensorCheck]) -> (Verdict, Vec
         .filter(|s| s.verdict == Verdict::CannotJudge)
         .map(|s| s.sensor.as_str())
         .collect();
-    if reasons.is_empty() && !undetermined.is_empty() && undetermined.len() == sensors.len() {
+    // A sensor declared missing is not judged either (it passes with no samples).
+    let judged = sensors
+        .iter()
+        .filter(|s| s.verdict != Verdict::CannotJudge && s.samples > 0)
+        .count();
+    if reasons.is_empty() && !undetermined.is_empty() && judged == 0 {
         return (
             Verdict::CannotJudge,
             vec![format!(
@@ -929,6 +952,36 @@ impl CheckReport {
 
 #[cfg(test)]
 mod tests {
+    /// The samples must reach the predicted peak: not end before it, not start after it,
+    /// no gap around it, each beyond the slack.
+    #[test]
+    fn a_peak_outside_the_samples_or_in_a_gap_is_not_recorded() {
+        use super::peak_not_recorded as not;
+        let z = crate::campaign::time::UtcOffset(0);
+        let s = 1_000_000_000u64;
+        assert_eq!(not((0, 10 * s, 5 * s), 5 * s, 20_000_000, z), None);
+        // At the window's edges, within the slack.
+        assert_eq!(
+            not((0, 10 * s, 10 * s), 10 * s + 15_000_000, 20_000_000, z),
+            None
+        );
+        let end = not((0, 4 * s, 4 * s), 5 * s, 20_000_000, z).unwrap();
+        assert!(
+            end.contains("end at") && end.contains("before the predicted peak"),
+            "{end}"
+        );
+        let start = not((6 * s, 10 * s, 6 * s), 5 * s, 20_000_000, z).unwrap();
+        assert!(
+            start.contains("start at") && start.contains("after"),
+            "{start}"
+        );
+        let gap = not((0, 10 * s, 4 * s), 5 * s, 20_000_000, z).unwrap();
+        assert!(
+            gap.contains("no valid sample near the predicted peak"),
+            "{gap}"
+        );
+    }
+
     #[test]
     fn verdict_names_are_the_serialised_ones() {
         for v in [Verdict::Pass, Verdict::Fail, Verdict::CannotJudge] {

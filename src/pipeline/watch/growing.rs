@@ -247,13 +247,8 @@ impl Growing {
         Ok(Some(out))
     }
 
-    /// Reads what was appended since the last look (see the module docs). The file is read
-    /// as a part of what it will be: a mapped sensor of a long-format file without lines yet
-    /// (switched on later, or dead) is not an error while it grows; `run` on the finished
-    /// file says so.
+    /// Reads what was appended since the last look (see the module docs).
     pub fn update(&mut self, ctx: &FileContext<'_>) -> Result<Update, IngestError> {
-        let part = FileContext { part: true, ..*ctx };
-        let ctx = &part;
         let meta = std::fs::metadata(&self.path).map_err(|e| io_error(&self.path, e))?;
         let id = file_id(&meta);
         let incremental = self.head.is_some()
@@ -294,7 +289,10 @@ impl Growing {
         let mut text = Vec::with_capacity(head.len() + piece.len());
         text.extend_from_slice(head);
         text.extend_from_slice(piece);
-        let Ok(d) = read_table(ctx, &text) else {
+        // The lines appended are a part of the file: a mapped sensor of a long-format file
+        // without lines in them is not an error (a whole read still says so).
+        let part = FileContext { part: true, ..*ctx };
+        let Ok(d) = read_table(&part, &text) else {
             return false;
         };
         let first = self.blocks.is_empty() && self.series.is_empty();
@@ -650,22 +648,23 @@ comment_prefix = "#"
     }
 
     /// A long-format file (a line per sample) grows by pieces that lack a sensor (a dropout
-    /// across looks) or bring one first seen (B switched on late, its lines named by
-    /// `[run.file.columns]`): read by appends alone, the samples and sequence numbers a
-    /// whole read gives.
+    /// across looks) or bring one first seen (B switched on late): read by appends alone,
+    /// the samples and sequence numbers a whole read gives. With B mapped by
+    /// `[run.file.columns]`, a whole read without its lines is the error `run` gives.
     #[test]
     fn a_long_file_whose_pieces_lack_a_sensor_is_read_by_appends() {
         let dir = std::env::temp_dir().join(format!("bb-growing-long-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("x.csv");
-        let text = MANIFEST
+        let long = MANIFEST
             .replace("format = \"csv-wide\"", "format = \"csv-long\"")
-            .replace("comment_prefix = \"#\"\n", "")
-            .replace(
-                "\"A\" = \"a\"\n\"B\" = \"b\"",
-                "\"A\" = \"A\"\n\"B\" = \"gauge-b\"",
-            );
-        let m = Manifest::from_toml_str(&text, "campaign.toml").unwrap();
+            .replace("comment_prefix = \"#\"\n", "");
+        let by_id = long.replace("[run.file.columns]\n\"A\" = \"a\"\n\"B\" = \"b\"\n", "");
+        let mapped = long.replace(
+            "\"A\" = \"a\"\n\"B\" = \"b\"",
+            "\"A\" = \"A\"\n\"B\" = \"B\"",
+        );
+        let m = Manifest::from_toml_str(&by_id, "campaign.toml").unwrap();
         let ctx = FileContext {
             manifest: &m,
             shown: "x.csv",
@@ -681,7 +680,7 @@ comment_prefix = "#"
                     let t = i as f64 * 0.1;
                     let mut l = format!("{t:.1},A,{}\n", i % 7);
                     if i >= 20 && !(50..80).contains(&i) {
-                        l.push_str(&format!("{t:.1},gauge-b,{}\n", (i * 3) % 11));
+                        l.push_str(&format!("{t:.1},B,{}\n", (i * 3) % 11));
                     }
                     l
                 })
@@ -703,11 +702,15 @@ comment_prefix = "#"
         assert_eq!(g.rereads, 1, "appends are not read whole");
         assert_eq!(g.series.len(), 2);
         assert_eq!(g.series[1].1.len(), 100 - 20 - 30);
-        // The finished file (not a part) still says which mapped sensor has no lines.
+        // B mapped: a whole read of a file without its lines says so, as `run` does.
+        let m = Manifest::from_toml_str(&mapped, "campaign.toml").unwrap();
+        let ctx = FileContext {
+            spec: &m.runs[0].files[0],
+            manifest: &m,
+            ..ctx
+        };
         std::fs::write(&path, format!("time,sensor,value\n{}", lines(0, 10))).unwrap();
-        let e = read_table(&ctx, &std::fs::read(&path).unwrap())
-            .err()
-            .unwrap();
+        let e = Growing::new(path.clone()).update(&ctx).err().unwrap();
         assert!(e.to_string().contains("no rows for sensor \"B\""), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -268,7 +268,7 @@ impl RecordWatch {
                 "it was taken when the record had not changed for --timeout-s ({} s), as if the day had ended, and the logger went on",
                 timeout.as_secs()
             ),
-            Finality::Growing => "a file rewritten with other data, or lines not in time order".into(),
+            Finality::Growing => "a file rewritten with other data, lines not in time order, or the detection or the sensors edited in the manifest".into(),
         };
         on(Event::Warning(&format!(
             "watch: record {}: crossing {} was taken as a run from {} to {}, and is now detected from {} to {} ({why}); the run judged stands, and `run` on the finished folder cuts it as now",
@@ -645,12 +645,12 @@ impl Watch<'_> {
             return None;
         }
         rw.seen = Some((sig, finality));
-        for f in &rec.files {
+        for (f, look) in rec.files.iter().zip(&looks) {
             if let Err(e) = self.sources.update(&self.base, f, rec.start.unix_ns()) {
                 // Part of a file being written: looked at again when it changes. An empty
                 // file is one being written again (truncated, then written): waited for,
                 // not warned about.
-                let empty = looks.iter().flatten().any(|s| s.len == 0);
+                let empty = look.is_some_and(|s| s.len == 0);
                 rw.cannot_read_on(rec, &e, empty, on);
                 return None;
             }
@@ -874,12 +874,21 @@ impl Watch<'_> {
         run: &Run,
         files: &[Option<Seen>],
     ) -> (Option<SystemTime>, &'static str) {
-        if run.record.is_none() {
-            let written = files.iter().flatten().filter_map(|s| s.modified).max();
-            return (written, "after the last write of its files");
-        }
         let now = (SystemTime::now(), Instant::now());
         let at = |i: Instant| now.0.checked_sub(now.1.saturating_duration_since(i));
+        if run.record.is_none() {
+            // The modification time where it agrees with the look that saw the change; the
+            // look where it does not (a share's clock of its own, times kept by a copy).
+            let written = files.iter().flatten().filter_map(|s| s.modified).max();
+            let looked = files.iter().flatten().map(|s| s.changed).max().and_then(at);
+            let agrees =
+                |w: SystemTime, l: SystemTime| w <= now.0 && w + Duration::from_secs(2) >= l;
+            let when = match (written, looked) {
+                (Some(w), Some(l)) if agrees(w, l) => Some(w),
+                _ => looked,
+            };
+            return (when, "after the last write of its files");
+        }
         match self.state(&run.id).detected {
             Some(i) => (at(i), "after its crossing was detected"),
             None => (Some(now.0), "after its window's data were read"),

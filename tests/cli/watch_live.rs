@@ -1143,6 +1143,31 @@ fn append_pieces(dir: &Path, files: [&str; 2], pieces: &[Vec<u8>; 2]) {
     }
 }
 
+/// The detected day's four crossings judged once, in order, with the verdicts `run` gives
+/// on the finished folder, in the verdict lines, the outputs' check and the exit code; gives
+/// the runs' ids.
+fn day_judged_as_run(
+    campaign: &Path,
+    ref_dir: &Path,
+    out: &Path,
+    (code, stdout, stderr): (i32, &[String], &[String]),
+) -> Vec<String> {
+    let got = verdict_lines_of(stdout);
+    let ids: Vec<String> = got.iter().map(|(id, _)| id.clone()).collect();
+    assert_eq!(
+        ids,
+        ["first", "day-2", "day-3", "day-4"],
+        "{}",
+        stderr.join("\n")
+    );
+    let reference = run_verdicts(campaign, ref_dir);
+    assert_eq!(got, reference, "{}", stderr.join("\n"));
+    assert_eq!(verdicts(&out.join("check.json")), reference);
+    let fails = reference.iter().filter(|(_, v)| v == "fail").count();
+    assert_eq!(code, if fails > 0 { 1 } else { 0 });
+    ids
+}
+
 #[test]
 fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges_them() {
     let t = TempDir::new("detected");
@@ -1179,20 +1204,8 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
     // once the record has settled at the end of the watch.
     w.wait_for(true, "run day-4:", LONG);
     let (code, stdout, stderr) = w.finish();
-    let got = verdict_lines_of(&stdout);
-    let ids: Vec<&str> = got.iter().map(|(id, _)| id.as_str()).collect();
-    assert_eq!(
-        ids,
-        ["first", "day-2", "day-3", "day-4"],
-        "{}",
-        stderr.join("\n")
-    );
     // `run` on the finished folder detects the same crossings and gives the same verdicts.
-    let reference = run_verdicts(&c, &t.join("ref"));
-    assert_eq!(got, reference, "{}", stderr.join("\n"));
-    assert_eq!(verdicts(&out.join("check.json")), reference);
-    let fails = reference.iter().filter(|(_, v)| v == "fail").count();
-    assert_eq!(code, if fails > 0 { 1 } else { 0 });
+    let ids = day_judged_as_run(&c, &t.join("ref"), &out, (code, &stdout, &stderr));
     assert!(
         stderr.iter().any(|l| l.contains("crossing(s) detected")),
         "{}",
@@ -1210,6 +1223,7 @@ fn crossings_detected_in_a_growing_record_are_judged_once_in_order_as_run_judges
             format!("deflection:7:{}", rows("raw/day_deflection.dat", 4)),
             format!("strain:7:{}", rows("raw/day_strain.csv", 1)),
         ];
+        let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
         rrd_check(&t.join("live.rrd"), &ids, &live);
     }
 }
@@ -1315,19 +1329,8 @@ fn crossings_of_the_summed_response_of_a_growing_long_file_are_judged_while_it_g
     append_long_crossing(&c, &pieces, 4);
     w.wait_for(true, "run day-4:", LONG);
     let (code, stdout, stderr) = w.finish();
-    let got = verdict_lines_of(&stdout);
-    let ids: Vec<&str> = got.iter().map(|(id, _)| id.as_str()).collect();
-    assert_eq!(
-        ids,
-        ["first", "day-2", "day-3", "day-4"],
-        "{}",
-        stderr.join("\n")
-    );
-    let reference = run_verdicts(&c, &t.join("ref"));
-    assert_eq!(got, reference, "{}", stderr.join("\n"));
-    assert_eq!(verdicts(&out.join("check.json")), reference);
-    let fails = reference.iter().filter(|(_, v)| v == "fail").count();
-    assert_eq!(code, if fails > 0 { 1 } else { 0 });
+    // `run` on the finished folder detects the same crossings and gives the same verdicts.
+    day_judged_as_run(&c, &t.join("ref"), &out, (code, &stdout, &stderr));
     assert!(
         !stderr.iter().any(|l| l.contains("not in time order")),
         "{}",

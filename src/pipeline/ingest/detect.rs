@@ -591,8 +591,7 @@ pub(crate) fn detect_in_files(
         .map(|s| s.peek().map(|p| p.map(|(t, _)| t)))
         .collect::<std::io::Result<Vec<_>>>()
         .map_err(io)?;
-    let lead = sources.remove(super::rows::lead_of(starts));
-    sources.insert(0, lead);
+    super::rows::lead_first(&mut sources, starts);
     let mut det = StreamDetector::new(spec_of(m, d), chosen.len(), d.post_s);
     stream_rows(&mut sources, |t, x| det.push(t, x)).map_err(io)?;
     Ok(det.finish())

@@ -1,9 +1,10 @@
 //! The rows the summed response is detected on, from channels that need not share their
 //! sample instants.
 //!
-//! The rows are the instants of the lead channel (the first series of the record's first
-//! file). In row `i`, a channel's value is its first sample at or after the lead's instant
-//! `t_i` and before the next one `t_{i+1}` (after `t_i` for the last row); NaN — no
+//! The rows are the instants of the lead channel (of the record's first file's channels, the
+//! one whose samples start first: [`lead_first`]). In row `i`, a channel's value is its first
+//! finite sample at or after the lead's instant `t_i` and before the next one `t_{i+1}`
+//! (after `t_i` for the last row); NaN — no
 //! departure from the baseline — when it has none there. Channels sampled at the same
 //! instants, as every wide format gives them, keep their own samples ([`values_at_lead`]
 //! hands them over as they are). A long-format file (a line per sample) whose channels have
@@ -60,12 +61,22 @@ pub(crate) fn in_row<S: SampleSource>(
 /// (every wide format: the file's first column). In a record written in time order a
 /// channel seen later starts later, so the lead, once the record's first scan is in, stays
 /// the lead however the channels' order in the file's parse changes.
-pub(crate) fn lead_of(starts: impl IntoIterator<Item = Option<u64>>) -> usize {
+fn lead_of(starts: impl IntoIterator<Item = Option<u64>>) -> usize {
     starts
         .into_iter()
         .enumerate()
         .min_by_key(|&(k, t)| (t.is_none(), t, k))
         .map_or(0, |(k, _)| k)
+}
+
+/// Moves the lead of `channels`, whose first samples are at `starts` ([`lead_of`]), to the
+/// front; the others keep their order.
+pub(crate) fn lead_first<T>(channels: &mut Vec<T>, starts: impl IntoIterator<Item = Option<u64>>) {
+    if channels.is_empty() {
+        return;
+    }
+    let lead = channels.remove(lead_of(starts));
+    channels.insert(0, lead);
 }
 
 /// An in-memory series read from position `at`.

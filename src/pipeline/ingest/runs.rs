@@ -84,11 +84,8 @@ pub fn detection_series<'a>(
             .first()
             .map(|f| f.iter().map(|(_, s)| s).collect())
             .unwrap_or_default();
-        if !series.is_empty() {
-            let lead = super::rows::lead_of(series.iter().map(|s| s.log_time.first().copied()));
-            let s = series.remove(lead);
-            series.insert(0, s);
-        }
+        let starts: Vec<Option<u64>> = series.iter().map(|s| s.log_time.first().copied()).collect();
+        super::rows::lead_first(&mut series, starts);
         return series;
     }
     let slot = m.sensors.iter().position(|s| s.id == d.channel);

@@ -556,6 +556,19 @@ comment_prefix = "#"
 "B" = "b"
 "##;
 
+    /// The context of the manifest's first run's first file.
+    fn run_file(m: &Manifest) -> FileContext<'_> {
+        let spec = &m.runs[0].files[0];
+        FileContext {
+            manifest: m,
+            shown: spec.path.as_str(),
+            spec,
+            run_start_ns: m.runs[0].start.unix_ns(),
+            utc_offset: m.utc_offset(),
+            part: false,
+        }
+    }
+
     fn rows(from: usize, to: usize) -> String {
         (from..to)
             .map(|i| format!("{:.1},{},{}\n", i as f64 * 0.1, i % 7, (i * 3) % 11))
@@ -598,15 +611,7 @@ comment_prefix = "#"
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("x.csv");
         let m = Manifest::from_toml_str(MANIFEST, "campaign.toml").unwrap();
-        let spec = &m.runs[0].files[0];
-        let ctx = FileContext {
-            manifest: &m,
-            shown: "x.csv",
-            spec,
-            run_start_ns: m.runs[0].start.unix_ns(),
-            utc_offset: m.utc_offset(),
-            part: false,
-        };
+        let ctx = run_file(&m);
         std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 50))).unwrap();
         let mut g = Growing::new(path.clone());
         assert_eq!(g.update(&ctx).unwrap(), Update::Reread);
@@ -665,14 +670,7 @@ comment_prefix = "#"
             "\"A\" = \"A\"\n\"B\" = \"B\"",
         );
         let m = Manifest::from_toml_str(&by_id, "campaign.toml").unwrap();
-        let ctx = FileContext {
-            manifest: &m,
-            shown: "x.csv",
-            spec: &m.runs[0].files[0],
-            run_start_ns: m.runs[0].start.unix_ns(),
-            utc_offset: m.utc_offset(),
-            part: false,
-        };
+        let ctx = run_file(&m);
         // A alone for 2 s, then A and B; B without lines for 3 s from 5 s.
         let lines = |from: usize, to: usize| -> String {
             (from..to)
@@ -704,11 +702,7 @@ comment_prefix = "#"
         assert_eq!(g.series[1].1.len(), 100 - 20 - 30);
         // B mapped: a whole read of a file without its lines says so, as `run` does.
         let m = Manifest::from_toml_str(&mapped, "campaign.toml").unwrap();
-        let ctx = FileContext {
-            spec: &m.runs[0].files[0],
-            manifest: &m,
-            ..ctx
-        };
+        let ctx = run_file(&m);
         std::fs::write(&path, format!("time,sensor,value\n{}", lines(0, 10))).unwrap();
         let e = Growing::new(path.clone()).update(&ctx).err().unwrap();
         assert!(e.to_string().contains("no rows for sensor \"B\""), "{e}");
@@ -721,14 +715,7 @@ comment_prefix = "#"
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("x.csv");
         let m = Manifest::from_toml_str(MANIFEST, "campaign.toml").unwrap();
-        let ctx = FileContext {
-            manifest: &m,
-            shown: "x.csv",
-            spec: &m.runs[0].files[0],
-            run_start_ns: m.runs[0].start.unix_ns(),
-            utc_offset: m.utc_offset(),
-            part: false,
-        };
+        let ctx = run_file(&m);
         // More than a block read whole, then appends: several blocks.
         std::fs::write(&path, format!("# logger\ntime,a,b\n{}", rows(0, 40_000))).unwrap();
         let mut g = Growing::new(path.clone());
@@ -805,14 +792,7 @@ comment_prefix = "#"
         let m = Manifest::from_toml_str(&text, "campaign.toml").unwrap();
         let spec = &m.runs[0].files[0];
         assert_eq!(spec.format, RawFormat::Tob1);
-        let ctx = FileContext {
-            manifest: &m,
-            shown: "x.dat",
-            spec,
-            run_start_ns: m.runs[0].start.unix_ns(),
-            utc_offset: m.utc_offset(),
-            part: false,
-        };
+        let ctx = run_file(&m);
         let full = tob1(30_000);
         let head = tob1(0).len();
         let size = 4 + 4 + 4 + 4 + 2;

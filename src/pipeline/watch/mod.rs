@@ -215,12 +215,11 @@ struct RecordWatch {
     /// The files' signature and the rule at the last detection.
     seen: Option<(Signature, Finality)>,
     detection: Option<detection::RecordDetection>,
-    /// Crossings taken as runs (the first ones the detector gives), and their tables.
-    taken: usize,
+    /// Crossings taken as runs (the first ones the detector gives), each with the rule it
+    /// was taken under, and their tables.
+    taken: Vec<(crate::ingest::runs::Detection, Finality)>,
     tables: String,
-    /// The windows of the crossings taken, and whether a detection that no longer gives
-    /// them was said.
-    windows: Vec<(crate::ingest::runs::Detection, Finality)>,
+    /// Whether a detection that no longer gives the crossings taken was said.
     changed_said: bool,
     /// The error the record's files gave at the last look, said once.
     error: Option<String>,
@@ -257,13 +256,13 @@ impl RecordWatch {
         timeout: Duration,
         on: &mut dyn FnMut(Event<'_>),
     ) {
-        let changed = self.windows.iter().zip(found).position(|(a, b)| a.0 != *b);
+        let changed = self.taken.iter().zip(found).position(|(a, b)| a.0 != *b);
         let (Some(k), false) = (changed, self.changed_said) else {
             return;
         };
         self.changed_said = true;
         let at = |ns| crate::campaign::time::format_ns(ns, offset);
-        let why = match self.windows[k].1 {
+        let why = match self.taken[k].1 {
             Finality::Finished => format!(
                 "it was taken when the record had not changed for --timeout-s ({} s), as if the day had ended, and the logger went on",
                 timeout.as_secs()
@@ -274,8 +273,8 @@ impl RecordWatch {
             "watch: record {}: crossing {} was taken as a run from {} to {}, and is now detected from {} to {} ({why}); the run judged stands, and `run` on the finished folder cuts it as now",
             rec.id,
             k + 1,
-            at(self.windows[k].0.from_ns),
-            at(self.windows[k].0.to_ns),
+            at(self.taken[k].0.from_ns),
+            at(self.taken[k].0.to_ns),
             at(found[k].from_ns),
             at(found[k].to_ns),
         )));
@@ -295,10 +294,10 @@ impl RecordWatch {
             // The detector's list only grows at its end: the crossings after those taken
             // (by count, not by time: with a merge gap shorter than the pre- and
             // post-trigger times, `run` gives windows that overlap).
-            .skip(self.taken)
+            .skip(self.taken.len())
             .collect();
         let last = new.last()?;
-        let tables = detected_run_tables(m, rec, &new, self.taken + 1);
+        let tables = detected_run_tables(m, rec, &new, self.taken.len() + 1);
         let offset = m.utc_offset();
         let what = format!(
             "record {}: {} crossing(s) detected, the last from {} to {}",
@@ -307,8 +306,7 @@ impl RecordWatch {
             crate::campaign::time::format_ns(new[0].from_ns, offset),
             crate::campaign::time::format_ns(last.to_ns, offset)
         );
-        self.taken += new.len();
-        self.windows.extend(new.iter().map(|x| (*x, finality)));
+        self.taken.extend(new.iter().map(|x| (*x, finality)));
         self.tables.push_str(&tables);
         Some(what)
     }
